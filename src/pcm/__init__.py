@@ -1,0 +1,17 @@
+"""pcm: statics of parallel continuum manipulators (Cosserat-rod legs, shooting).
+
+Library units are SI (m, rad, N, N m); see README.md for frames and conventions.
+
+>>> import pcm
+>>> robot = pcm.load_design()            # the paper's prototype
+>>> sol = robot.inverse([0, 0, 0.4])     # platform centroid 400 mm above the base
+>>> sol.converged, sol.lengths           # doctest: +SKIP
+"""
+
+from .design import Design, DesignError, Leg, load_design
+from .rod import Rod
+from .statics import ConvergenceError, Solution, Status, forward, inverse, solve
+
+__all__ = ["Design", "DesignError", "Leg", "Rod", "load_design", "forward", "inverse", "solve",
+           "Solution", "Status", "ConvergenceError"]
+__version__ = "0.1.0"

@@ -1,0 +1,1248 @@
+"""Compiled hot code: Cosserat-rod integration with exact sensitivities, the coupled
+boundary-value residual and its structured Jacobian, and the damped Newton loop.
+
+Everything here is a numba ``@njit(cache=True)`` function on plain float64/int64 arrays.
+Nothing here knows about files, units other than SI, or Python objects; ``statics.py``
+packs a :class:`~pcm.design.Design` into the arrays described below.
+
+Rod model (paper eqs. 1-4), for one leg with arc length s in [0, L]::
+
+    p' = R v,  R' = R hat(u),  n' = -f,  m' = -p' x n - l
+    v = Kse^-1 R^T n + v*,     u = Kbt^-1 R^T m + u*
+
+with f and l constant in the base (global) frame. Then n(s) = n(0) - f s exactly, so only
+p (3), R (9, row-major) and m (3) are integrated: a 15-vector per leg.
+
+Integration is classical RK4 with ``nsteps`` equal steps h = L / nsteps. The
+sensitivities of the tip state to the leg's base unknowns, and to L itself, are obtained
+by integrating the variational equations with the same RK4 steps. Because RK4 commutes
+with linearisation, this is the exact derivative of the discrete rod map (not an
+approximation of the continuous one), and Newton converges quadratically. The L
+sensitivity w = dY/dL at fixed step count obeys w' = F_y w + F / L (the grid stretches
+with L), with dn/dL = -f s / L.
+
+Leg parameter vector ``P`` (length NP), SI units, base frame unless said otherwise:
+    [0:3]   base point b
+    [3:12]  base frame Rb (row-major): the rod leaves the base along Rb e3
+    [12:15] platform attachment point r, platform frame
+    [15:24] tip frame in the platform frame Ra (row-major); clamped tip: R(L) = Rp Ra
+    [24:27] diag(Kse)^-1 = 1/(G A), 1/(G A), 1/(E A)
+    [27:30] diag(Kbt)^-1 = 1/(E I), 1/(E I), 1/(G J)
+    [30:33] v*, rod frame
+    [33:36] u*, rod frame (1/m)
+    [36:39] distributed force f (N/m), global
+    [39:42] distributed moment l (N m / m), global
+Leg flags (int64): [base_clamped, tip_spherical, spin_unknown].
+
+Leg unknowns x (6 slots, physical units): n(0) (3, N, global), then mu (N m, base frame,
+m(0) = Rb mu): clamped base mu = x[3:6]; torsion-free base mu = (x[3], x[4], 0) and, when
+the base spin angle is an unknown (section or precurvature not symmetric about the
+tangent), x[5] = theta with R(0) = Rb Rz(theta). Otherwise R(0) = Rb and theta drops out
+(an isotropic straight rod spun about its tangent is the same rod).
+
+Residuals of one leg (scaled): tip position error (p(L) - pc - Rp r) / ls (3), then
+  clamped tip, full (clamped base or spin unknown): vee of the skew part of E = (Rp Ra)^T R(L)
+      (3; sin(angle) * axis, zero exactly when the frames coincide)
+  clamped tip, tangent only (torsion-free symmetric base): (E e3)_x, (E e3)_y (2; zero exactly
+      when the rod's tip tangent is the platform's attachment normal, at any tilt)
+  spherical tip, full: m(L) / ms (3);  tangent-only: (d1 . m(L), d2 . m(L)) / ms (2)
+Platform balance (scaled, 6): (sum n_i(L) - F - W) / fs and
+  (sum (p_i(L) - pc) x n_i(L) + m_i(L) - M - (Rp c) x W) / ms.
+
+Scales: ls (length), fs (force), ms = fs * ls (moment). Unknowns are scaled likewise:
+n(0) by fs, mu by ms, theta in rad, L and pc by ls, the platform rotation psi in rad
+(Rp <- Rp exp(hat(psi)), body frame).
+
+Global variables g (n + 6): [L_1..L_n, pc (3), psi (3)]. A solve fixes exactly n of them
+(FK: all L; IK with 6 legs: the pose); the 6 free ones are eliminated by a Schur
+complement over the per-leg blocks.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+NP = 42
+MAXDIR = 7  # 6 base unknowns + the length
+ST = 15  # integrated state: p (3), R (9), m (3)
+
+# Status codes of newton(); statics.Status gives them words.
+CONVERGED = 0
+MAX_ITER = 1
+STALLED = 2
+SINGULAR = 3
+NONFINITE = 4
+
+
+@njit(cache=True)
+def leg_sizes(flags):
+    """(number of base unknowns, number of leg residuals) of one leg."""
+    clamped = flags[0] != 0
+    spin = flags[2] != 0
+    k = 3 + (3 if clamped else 2) + (1 if (spin and not clamped) else 0)
+    return k, k
+
+
+@njit(cache=True)
+def _rhs(s, Y, nd, P, n0, jL, invL, K):
+    """Right-hand side of the rod state (row 0 of Y) and of nd tangent rows."""
+    kse0 = P[24]
+    kse1 = P[25]
+    kse2 = P[26]
+    kbt0 = P[27]
+    kbt1 = P[28]
+    kbt2 = P[29]
+    f0 = P[36]
+    f1 = P[37]
+    f2 = P[38]
+    y = Y[0]
+    r00 = y[3]
+    r01 = y[4]
+    r02 = y[5]
+    r10 = y[6]
+    r11 = y[7]
+    r12 = y[8]
+    r20 = y[9]
+    r21 = y[10]
+    r22 = y[11]
+    m0 = y[12]
+    m1 = y[13]
+    m2 = y[14]
+    nx = n0[0] - f0 * s
+    ny = n0[1] - f1 * s
+    nz = n0[2] - f2 * s
+    # v = Kse^-1 R^T n + v*,  u = Kbt^-1 R^T m + u*
+    v0 = kse0 * (r00 * nx + r10 * ny + r20 * nz) + P[30]
+    v1 = kse1 * (r01 * nx + r11 * ny + r21 * nz) + P[31]
+    v2 = kse2 * (r02 * nx + r12 * ny + r22 * nz) + P[32]
+    u0 = kbt0 * (r00 * m0 + r10 * m1 + r20 * m2) + P[33]
+    u1 = kbt1 * (r01 * m0 + r11 * m1 + r21 * m2) + P[34]
+    u2 = kbt2 * (r02 * m0 + r12 * m1 + r22 * m2) + P[35]
+    # p' = R v
+    dp0 = r00 * v0 + r01 * v1 + r02 * v2
+    dp1 = r10 * v0 + r11 * v1 + r12 * v2
+    dp2 = r20 * v0 + r21 * v1 + r22 * v2
+    k = K[0]
+    k[0] = dp0
+    k[1] = dp1
+    k[2] = dp2
+    # R' = R hat(u)
+    k[3] = r01 * u2 - r02 * u1
+    k[4] = r02 * u0 - r00 * u2
+    k[5] = r00 * u1 - r01 * u0
+    k[6] = r11 * u2 - r12 * u1
+    k[7] = r12 * u0 - r10 * u2
+    k[8] = r10 * u1 - r11 * u0
+    k[9] = r21 * u2 - r22 * u1
+    k[10] = r22 * u0 - r20 * u2
+    k[11] = r20 * u1 - r21 * u0
+    # m' = n x p' - l
+    k[12] = ny * dp2 - nz * dp1 - P[39]
+    k[13] = nz * dp0 - nx * dp2 - P[40]
+    k[14] = nx * dp1 - ny * dp0 - P[41]
+    for j in range(nd):
+        t = Y[1 + j]
+        # force variation: e_j for the n(0) directions, -f s / L for the length, else 0
+        if j == jL:
+            dnx = -f0 * s * invL
+            dny = -f1 * s * invL
+            dnz = -f2 * s * invL
+        elif j < 3:
+            dnx = 1.0 if j == 0 else 0.0
+            dny = 1.0 if j == 1 else 0.0
+            dnz = 1.0 if j == 2 else 0.0
+        else:
+            dnx = 0.0
+            dny = 0.0
+            dnz = 0.0
+        d00 = t[3]
+        d01 = t[4]
+        d02 = t[5]
+        d10 = t[6]
+        d11 = t[7]
+        d12 = t[8]
+        d20 = t[9]
+        d21 = t[10]
+        d22 = t[11]
+        dm0 = t[12]
+        dm1 = t[13]
+        dm2 = t[14]
+        # dv = Kse^-1 (dR^T n + R^T dn), du = Kbt^-1 (dR^T m + R^T dm)
+        dv0 = kse0 * (d00 * nx + d10 * ny + d20 * nz + r00 * dnx + r10 * dny + r20 * dnz)
+        dv1 = kse1 * (d01 * nx + d11 * ny + d21 * nz + r01 * dnx + r11 * dny + r21 * dnz)
+        dv2 = kse2 * (d02 * nx + d12 * ny + d22 * nz + r02 * dnx + r12 * dny + r22 * dnz)
+        du0 = kbt0 * (d00 * m0 + d10 * m1 + d20 * m2 + r00 * dm0 + r10 * dm1 + r20 * dm2)
+        du1 = kbt1 * (d01 * m0 + d11 * m1 + d21 * m2 + r01 * dm0 + r11 * dm1 + r21 * dm2)
+        du2 = kbt2 * (d02 * m0 + d12 * m1 + d22 * m2 + r02 * dm0 + r12 * dm1 + r22 * dm2)
+        # d(p') = dR v + R dv
+        e0 = d00 * v0 + d01 * v1 + d02 * v2 + r00 * dv0 + r01 * dv1 + r02 * dv2
+        e1 = d10 * v0 + d11 * v1 + d12 * v2 + r10 * dv0 + r11 * dv1 + r12 * dv2
+        e2 = d20 * v0 + d21 * v1 + d22 * v2 + r20 * dv0 + r21 * dv1 + r22 * dv2
+        q = K[1 + j]
+        q[0] = e0
+        q[1] = e1
+        q[2] = e2
+        # d(R') = dR hat(u) + R hat(du)
+        q[3] = d01 * u2 - d02 * u1 + r01 * du2 - r02 * du1
+        q[4] = d02 * u0 - d00 * u2 + r02 * du0 - r00 * du2
+        q[5] = d00 * u1 - d01 * u0 + r00 * du1 - r01 * du0
+        q[6] = d11 * u2 - d12 * u1 + r11 * du2 - r12 * du1
+        q[7] = d12 * u0 - d10 * u2 + r12 * du0 - r10 * du2
+        q[8] = d10 * u1 - d11 * u0 + r10 * du1 - r11 * du0
+        q[9] = d21 * u2 - d22 * u1 + r21 * du2 - r22 * du1
+        q[10] = d22 * u0 - d20 * u2 + r22 * du0 - r20 * du2
+        q[11] = d20 * u1 - d21 * u0 + r20 * du1 - r21 * du0
+        # d(m') = dn x p' + n x d(p')
+        q[12] = dny * dp2 - dnz * dp1 + ny * e2 - nz * e1
+        q[13] = dnz * dp0 - dnx * dp2 + nz * e0 - nx * e2
+        q[14] = dnx * dp1 - dny * dp0 + nx * e1 - ny * e0
+        if j == jL:
+            for c in range(ST):
+                q[c] += k[c] * invL
+
+
+@njit(cache=True)
+def _leg_init(P, flags, x, nd, jL, Y):
+    """Base state (row 0) and initial tangents (rows 1..nd) of one leg."""
+    clamped = flags[0] != 0
+    spin = (flags[2] != 0) and not clamped
+    for r in range(1 + nd):
+        for c in range(ST):
+            Y[r, c] = 0.0
+    y = Y[0]
+    y[0] = P[0]
+    y[1] = P[1]
+    y[2] = P[2]
+    if spin:
+        ct = np.cos(x[5])
+        st = np.sin(x[5])
+    else:
+        ct = 1.0
+        st = 0.0
+    # R0 = Rb Rz(theta)
+    for i in range(3):
+        bi0 = P[3 + 3 * i]
+        bi1 = P[4 + 3 * i]
+        bi2 = P[5 + 3 * i]
+        y[3 + 3 * i] = bi0 * ct + bi1 * st
+        y[4 + 3 * i] = -bi0 * st + bi1 * ct
+        y[5 + 3 * i] = bi2
+    mu2 = x[5] if clamped else 0.0
+    for i in range(3):
+        y[12 + i] = P[3 + 3 * i] * x[3] + P[4 + 3 * i] * x[4] + P[5 + 3 * i] * mu2
+    nm = 3 if clamped else 2
+    for a in range(nm):
+        if 3 + a < nd and 3 + a != jL:
+            for i in range(3):
+                Y[4 + a, 12 + i] = P[3 + 3 * i + a]
+    if spin and 5 < nd and jL != 5:
+        # dR0/dtheta = R0 hat(e3): columns (R0[:,1], -R0[:,0], 0)
+        t = Y[6]
+        for i in range(3):
+            t[3 + 3 * i] = y[4 + 3 * i]
+            t[4 + 3 * i] = -y[3 + 3 * i]
+            t[5 + 3 * i] = 0.0
+
+
+@njit(cache=True)
+def integrate(P, flags, L, x, nsteps, nd, jL, Y, W, rec):
+    """Integrate one leg from s = 0 to L with RK4 (state and nd tangent rows of Y).
+
+    W is a (5, MAXDIR + 1, ST) work array. When rec has nsteps + 1 rows, the state after
+    each step is stored there (row 0 is the base).
+    """
+    _leg_init(P, flags, x, nd, jL, Y)
+    n0 = x[0:3]
+    h = L / nsteps
+    invL = 1.0 / L
+    nr = 1 + nd
+    K1 = W[0]
+    K2 = W[1]
+    K3 = W[2]
+    K4 = W[3]
+    Yt = W[4]
+    record = rec.shape[0] == nsteps + 1
+    if record:
+        for c in range(ST):
+            rec[0, c] = Y[0, c]
+    for i in range(nsteps):
+        s = i * h
+        _rhs(s, Y, nd, P, n0, jL, invL, K1)
+        for r in range(nr):
+            for c in range(ST):
+                Yt[r, c] = Y[r, c] + 0.5 * h * K1[r, c]
+        _rhs(s + 0.5 * h, Yt, nd, P, n0, jL, invL, K2)
+        for r in range(nr):
+            for c in range(ST):
+                Yt[r, c] = Y[r, c] + 0.5 * h * K2[r, c]
+        _rhs(s + 0.5 * h, Yt, nd, P, n0, jL, invL, K3)
+        for r in range(nr):
+            for c in range(ST):
+                Yt[r, c] = Y[r, c] + h * K3[r, c]
+        _rhs(s + h, Yt, nd, P, n0, jL, invL, K4)
+        h6 = h / 6.0
+        for r in range(nr):
+            for c in range(ST):
+                Y[r, c] += h6 * (K1[r, c] + 2.0 * (K2[r, c] + K3[r, c]) + K4[r, c])
+        if record:
+            for c in range(ST):
+                rec[i + 1, c] = Y[0, c]
+
+
+@njit(cache=True)
+def _cross_into(a0, a1, a2, b0, b1, b2, out, o):
+    out[o] = a1 * b2 - a2 * b1
+    out[o + 1] = a2 * b0 - a0 * b2
+    out[o + 2] = a0 * b1 - a1 * b0
+
+
+@njit(cache=True)
+def _tip_rows(P, flags, Y, row, pc, Rp, scales, out, jac):
+    """Leg residual (jac False) or its linearisation along tangent row ``row`` (jac True).
+
+    Row 0 of Y holds the tip state. With jac True, out gets d(residual) for a unit change
+    of that row's variable; the caller scales the column. The pose terms are added by
+    the caller.
+    """
+    ls = scales[0]
+    ms = scales[2]
+    clamped = flags[0] != 0
+    spherical = flags[1] != 0
+    full = clamped or (flags[2] != 0)
+    y = Y[0]
+    t = Y[row]
+    if not jac:
+        # position residual
+        for i in range(3):
+            q = pc[i]
+            for c in range(3):
+                q += Rp[i, c] * P[12 + c]
+            out[i] = (y[i] - q) / ls
+    else:
+        for i in range(3):
+            out[i] = t[i] / ls
+    # orientation / tip-moment residual
+    if not spherical:
+        # E = Rt^T R(L), Rt = Rp Ra;  dE = Rt^T dR(L)
+        Rt = np.zeros((3, 3))
+        for i in range(3):
+            for c in range(3):
+                a = 0.0
+                for d in range(3):
+                    a += Rp[i, d] * P[15 + 3 * d + c]
+                Rt[i, c] = a
+        E = np.zeros((3, 3))
+        src = y if not jac else t
+        for a in range(3):
+            for b in range(3):
+                e = 0.0
+                for c in range(3):
+                    e += Rt[c, a] * src[3 + 3 * c + b]
+                E[a, b] = e
+        if full:
+            out[3] = 0.5 * (E[2, 1] - E[1, 2])
+            out[4] = 0.5 * (E[0, 2] - E[2, 0])
+            out[5] = 0.5 * (E[1, 0] - E[0, 1])
+        else:
+            out[3] = E[0, 2]
+            out[4] = E[1, 2]
+    else:
+        if full:
+            for i in range(3):
+                out[3 + i] = t[12 + i] / ms if jac else y[12 + i] / ms
+        else:
+            if not jac:
+                out[3] = (y[3] * y[12] + y[6] * y[13] + y[9] * y[14]) / ms
+                out[4] = (y[4] * y[12] + y[7] * y[13] + y[10] * y[14]) / ms
+            else:
+                out[3] = (t[3] * y[12] + t[6] * y[13] + t[9] * y[14]
+                          + y[3] * t[12] + y[6] * t[13] + y[9] * t[14]) / ms
+                out[4] = (t[4] * y[12] + t[7] * y[13] + t[10] * y[14]
+                          + y[4] * t[12] + y[7] * t[13] + y[10] * t[14]) / ms
+
+
+@njit(cache=True)
+def _eval_leg(P, flags, L, x, pc, Rp, scales, nsteps, want_jac, want_L, Y, W, rec,
+              r, A, B, C, Dc):
+    """Integrate one leg and form its residual r (kres), and, when want_jac, its blocks.
+
+    A (k x k): leg residual vs leg unknowns (scaled). B (k x 7): leg residual vs
+    [L, pc (3), psi (3)]. C (6 x k): balance vs leg unknowns. Dc (6 x 7): this leg's
+    part of balance vs [L, pc, psi]. Also returns the balance contribution in Dc's
+    caller via the function result array ``r`` rows k..k+6 (see below).
+
+    On return r[:k] is the leg residual and r[k:k+6] this leg's additive balance term
+    (sum n(L) / fs and sum ((p(L) - pc) x n(L) + m(L)) / ms).
+    """
+    k, kres = leg_sizes(flags)
+    ls = scales[0]
+    fs = scales[1]
+    ms = scales[2]
+    nd = 0
+    jL = -1
+    if want_jac:
+        nd = k
+        if want_L:
+            jL = k
+            nd = k + 1
+    integrate(P, flags, L, x, nsteps, nd, jL, Y, W, rec)
+    y = Y[0]
+    nLx = x[0] - P[36] * L
+    nLy = x[1] - P[37] * L
+    nLz = x[2] - P[38] * L
+    jcol = np.zeros(6)
+    bb = np.zeros(6)
+    _tip_rows(P, flags, Y, 0, pc, Rp, scales, r, False)
+    ax = y[0] - pc[0]
+    ay = y[1] - pc[1]
+    az = y[2] - pc[2]
+    r[k] = nLx / fs
+    r[k + 1] = nLy / fs
+    r[k + 2] = nLz / fs
+    _cross_into(ax, ay, az, nLx, nLy, nLz, r, k + 3)
+    for i in range(3):
+        r[k + 3 + i] = (r[k + 3 + i] + y[12 + i]) / ms
+    if not want_jac:
+        return
+    clamped = flags[0] != 0
+    # columns: leg unknowns, then the length
+    for j in range(nd):
+        if j == jL:
+            dnx = -P[36]
+            dny = -P[37]
+            dnz = -P[38]
+            scale = ls
+        elif j < 3:
+            dnx = 1.0 if j == 0 else 0.0
+            dny = 1.0 if j == 1 else 0.0
+            dnz = 1.0 if j == 2 else 0.0
+            scale = fs
+        elif j < 5 or clamped:
+            dnx = 0.0
+            dny = 0.0
+            dnz = 0.0
+            scale = ms
+        else:
+            dnx = 0.0
+            dny = 0.0
+            dnz = 0.0
+            scale = 1.0
+        _tip_rows(P, flags, Y, 1 + j, pc, Rp, scales, jcol, True)
+        t = Y[1 + j]
+        # balance: dn / fs;  (dp x n + a x dn + dm) / ms
+        bb[0] = dnx / fs
+        bb[1] = dny / fs
+        bb[2] = dnz / fs
+        bb[3] = (t[1] * nLz - t[2] * nLy + ay * dnz - az * dny + t[12]) / ms
+        bb[4] = (t[2] * nLx - t[0] * nLz + az * dnx - ax * dnz + t[13]) / ms
+        bb[5] = (t[0] * nLy - t[1] * nLx + ax * dny - ay * dnx + t[14]) / ms
+        if j == jL:
+            for i in range(kres):
+                B[i, 0] = jcol[i] * scale
+            for i in range(6):
+                Dc[i, 0] = bb[i] * scale
+        else:
+            for i in range(kres):
+                A[i, j] = jcol[i] * scale
+            for i in range(6):
+                C[i, j] = bb[i] * scale
+    if not want_L:
+        for i in range(kres):
+            B[i, 0] = 0.0
+        for i in range(6):
+            Dc[i, 0] = 0.0
+    # pose columns of the leg residual: d/dpc = -I (times ls / ls), d/dpsi_k
+    for i in range(kres):
+        for c in range(6):
+            B[i, 1 + c] = 0.0
+    for i in range(3):
+        B[i, 1 + i] = -1.0
+    for kk in range(3):
+        # d(Rp r)/dpsi_k = Rp (e_k x r)
+        ex = np.zeros(3)
+        ex[kk] = 1.0
+        cr = np.zeros(3)
+        _cross_into(ex[0], ex[1], ex[2], P[12], P[13], P[14], cr, 0)
+        for i in range(3):
+            B[i, 4 + kk] = -(Rp[i, 0] * cr[0] + Rp[i, 1] * cr[1] + Rp[i, 2] * cr[2]) / ls
+    if flags[1] == 0:
+        # clamped tip: dE = -hat(w) E with w = Ra^T e_k (row k of Ra)
+        full = kres == 6
+        E = np.zeros((3, 3))
+        for a in range(3):
+            for b in range(3):
+                e = 0.0
+                for c in range(3):
+                    rt = 0.0
+                    for d in range(3):
+                        rt += Rp[c, d] * P[15 + 3 * d + a]
+                    e += rt * y[3 + 3 * c + b]
+                E[a, b] = e
+        for kk in range(3):
+            w0 = P[15 + 3 * kk]
+            w1 = P[16 + 3 * kk]
+            w2 = P[17 + 3 * kk]
+            dE = np.zeros((3, 3))
+            for b in range(3):
+                # -(w x E[:, b])
+                dE[0, b] = -(w1 * E[2, b] - w2 * E[1, b])
+                dE[1, b] = -(w2 * E[0, b] - w0 * E[2, b])
+                dE[2, b] = -(w0 * E[1, b] - w1 * E[0, b])
+            if full:
+                B[3, 4 + kk] = 0.5 * (dE[2, 1] - dE[1, 2])
+                B[4, 4 + kk] = 0.5 * (dE[0, 2] - dE[2, 0])
+                B[5, 4 + kk] = 0.5 * (dE[1, 0] - dE[0, 1])
+            else:
+                B[3, 4 + kk] = dE[0, 2]
+                B[4, 4 + kk] = dE[1, 2]
+    # balance vs pc: -(dpc x n) / ms = hat(n) dpc / ms, times ls
+    for c in range(6):
+        for i in range(6):
+            Dc[i, 1 + c] = 0.0
+    sc = ls / ms
+    Dc[3, 1] = 0.0
+    Dc[3, 2] = -nLz * sc
+    Dc[3, 3] = nLy * sc
+    Dc[4, 1] = nLz * sc
+    Dc[4, 2] = 0.0
+    Dc[4, 3] = -nLx * sc
+    Dc[5, 1] = -nLy * sc
+    Dc[5, 2] = nLx * sc
+    Dc[5, 3] = 0.0
+
+
+@njit(cache=True)
+def _platform_terms(load, pc, Rp, scales, bal, Dp):
+    """Subtract the platform's applied loads from the balance and add their pose terms.
+
+    load = [F (3), M (3), Wt (3), c (3)]: force and moment at the platform-frame origin,
+    platform weight and its point of application in the platform frame. Dp (6 x 6) gets
+    d(balance)/d[pc, psi] of the weight's moment (dead loads).
+    """
+    fs = scales[1]
+    ms = scales[2]
+    a = np.zeros(3)
+    for i in range(3):
+        a[i] = Rp[i, 0] * load[9] + Rp[i, 1] * load[10] + Rp[i, 2] * load[11]
+    wx = load[6]
+    wy = load[7]
+    wz = load[8]
+    bal[0] -= (load[0] + wx) / fs
+    bal[1] -= (load[1] + wy) / fs
+    bal[2] -= (load[2] + wz) / fs
+    mw = np.zeros(3)
+    _cross_into(a[0], a[1], a[2], wx, wy, wz, mw, 0)
+    for i in range(3):
+        bal[3 + i] -= (load[3 + i] + mw[i]) / ms
+    for i in range(6):
+        for c in range(6):
+            Dp[i, c] = 0.0
+    for kk in range(3):
+        # d(Rp c)/dpsi_k = Rp (e_k x c);  d(-(a x W)) = -(da x W)
+        e = np.zeros(3)
+        e[kk] = 1.0
+        ec = np.zeros(3)
+        _cross_into(e[0], e[1], e[2], load[9], load[10], load[11], ec, 0)
+        da = np.zeros(3)
+        for i in range(3):
+            da[i] = Rp[i, 0] * ec[0] + Rp[i, 1] * ec[1] + Rp[i, 2] * ec[2]
+        dm = np.zeros(3)
+        _cross_into(da[0], da[1], da[2], wx, wy, wz, dm, 0)
+        for i in range(3):
+            Dp[3 + i, 3 + kk] = -dm[i] / ms
+
+
+@njit(cache=True)
+def _lu_factor(A, n, piv):
+    """LU factorisation with partial pivoting of A[:n, :n], in place (pivots in piv).
+
+    Returns False when a pivot is zero, not finite, or below 1e-14 of the largest entry
+    (numerically singular).
+    """
+    amax = 0.0
+    for i in range(n):
+        for j in range(n):
+            v = abs(A[i, j])
+            if v > amax:
+                amax = v
+    if not (amax > 0.0) or not np.isfinite(amax):
+        return False
+    for c in range(n):
+        p = c
+        best = abs(A[c, c])
+        for i in range(c + 1, n):
+            v = abs(A[i, c])
+            if v > best:
+                best = v
+                p = i
+        if not (best > 1e-14 * amax):
+            return False
+        piv[c] = p
+        if p != c:
+            for j in range(n):
+                tmp = A[c, j]
+                A[c, j] = A[p, j]
+                A[p, j] = tmp
+        inv = 1.0 / A[c, c]
+        for i in range(c + 1, n):
+            f = A[i, c] * inv
+            A[i, c] = f
+            if f != 0.0:
+                for j in range(c + 1, n):
+                    A[i, j] -= f * A[c, j]
+    return True
+
+
+@njit(cache=True)
+def _lu_apply(A, n, piv, Bm, nr):
+    """Solve with the factors from _lu_factor: Bm[:n, :nr] <- A^-1 Bm, in place.
+
+    The factors satisfy P A = L U with every row swap applied to the whole rows, so all
+    swaps are applied to Bm first, then the forward substitution.
+    """
+    for c in range(n):
+        p = piv[c]
+        if p != c:
+            for j in range(nr):
+                tmp = Bm[c, j]
+                Bm[c, j] = Bm[p, j]
+                Bm[p, j] = tmp
+    for c in range(n):
+        for i in range(c + 1, n):
+            f = A[i, c]
+            if f != 0.0:
+                for j in range(nr):
+                    Bm[i, j] -= f * Bm[c, j]
+    for c in range(n - 1, -1, -1):
+        inv = 1.0 / A[c, c]
+        for j in range(nr):
+            v = Bm[c, j]
+            for i in range(c + 1, n):
+                v -= A[c, i] * Bm[i, j]
+            Bm[c, j] = v * inv
+
+
+@njit(cache=True)
+def _lu_solve(A, Bm, n, nr):
+    """Solve A[:n,:n] X = Bm[:n,:nr] in place (A overwritten). False if singular."""
+    piv = np.zeros(n, dtype=np.int64)
+    if not _lu_factor(A, n, piv):
+        return False
+    _lu_apply(A, n, piv, Bm, nr)
+    return True
+
+
+@njit(cache=True)
+def evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, want_jac, want_L,
+             r_all, A_all, B_all, C_all, D_all, Y, W):
+    """Residual of the whole robot and, when want_jac, all Jacobian blocks.
+
+    r_all (n, 12): per leg [leg residual (k), balance contribution (6)], zero padded;
+    A_all (n, 6, 6), B_all (n, 6, 7), C_all (n, 6, 6); D_all (6, n + 6): balance vs
+    [L_1..L_n, pc, psi]. Returns the balance residual (6,).
+    """
+    n = Pm.shape[0]
+    bal = np.zeros(6)
+    rec = np.zeros((0, ST))
+    Dc = np.zeros((6, 7))
+    if want_jac:
+        for i in range(6):
+            for c in range(n + 6):
+                D_all[i, c] = 0.0
+    for leg in range(n):
+        k, kres = leg_sizes(Fm[leg])
+        _eval_leg(Pm[leg], Fm[leg], L[leg], X[leg], pc, Rp, scales, nsteps, want_jac,
+                  want_L, Y, W, rec, r_all[leg], A_all[leg], B_all[leg], C_all[leg], Dc)
+        for i in range(6):
+            bal[i] += r_all[leg, k + i]
+        if want_jac:
+            for i in range(6):
+                D_all[i, leg] = Dc[i, 0]
+                for c in range(6):
+                    D_all[i, n + c] += Dc[i, 1 + c]
+    Dp = np.zeros((6, 6))
+    _platform_terms(load, pc, Rp, scales, bal, Dp)
+    if want_jac:
+        for i in range(6):
+            for c in range(6):
+                D_all[i, n + c] += Dp[i, c]
+    return bal
+
+
+@njit(cache=True)
+def _max_residual(Fm, r_all, bal):
+    n = Fm.shape[0]
+    worst = 0.0
+    for leg in range(n):
+        k, kres = leg_sizes(Fm[leg])
+        for i in range(kres):
+            v = abs(r_all[leg, i])
+            if not np.isfinite(v):
+                return np.inf
+            if v > worst:
+                worst = v
+    for i in range(6):
+        v = abs(bal[i])
+        if not np.isfinite(v):
+            return np.inf
+        if v > worst:
+            worst = v
+    return worst
+
+
+@njit(cache=True)
+def _merit(Fm, r_all, bal):
+    n = Fm.shape[0]
+    s = 0.0
+    for leg in range(n):
+        k, kres = leg_sizes(Fm[leg])
+        for i in range(kres):
+            s += r_all[leg, i] * r_all[leg, i]
+    for i in range(6):
+        s += bal[i] * bal[i]
+    return s
+
+
+@njit(cache=True)
+def _rodrigues(w, R):
+    t2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
+    if t2 < 1e-16:
+        a = 1.0
+        b = 0.5
+    else:
+        t = np.sqrt(t2)
+        a = np.sin(t) / t
+        b = (1.0 - np.cos(t)) / t2
+    K = np.zeros((3, 3))
+    K[0, 1] = -w[2]
+    K[0, 2] = w[1]
+    K[1, 0] = w[2]
+    K[1, 2] = -w[0]
+    K[2, 0] = -w[1]
+    K[2, 1] = w[0]
+    for i in range(3):
+        for j in range(3):
+            kk = 0.0
+            for c in range(3):
+                kk += K[i, c] * K[c, j]
+            R[i, j] = (1.0 if i == j else 0.0) + a * K[i, j] + b * kk
+
+
+@njit(cache=True)
+def _right_jacobian(w, Jr):
+    t2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
+    if t2 < 1e-12:
+        a = 0.5
+        b = 1.0 / 6.0
+    else:
+        t = np.sqrt(t2)
+        a = (1.0 - np.cos(t)) / t2
+        b = (t - np.sin(t)) / (t2 * t)
+    K = np.zeros((3, 3))
+    K[0, 1] = -w[2]
+    K[0, 2] = w[1]
+    K[1, 0] = w[2]
+    K[1, 2] = -w[0]
+    K[2, 0] = -w[1]
+    K[2, 1] = w[0]
+    for i in range(3):
+        for j in range(3):
+            kk = 0.0
+            for c in range(3):
+                kk += K[i, c] * K[c, j]
+            Jr[i, j] = (1.0 if i == j else 0.0) - a * K[i, j] + b * kk
+
+
+@njit(cache=True)
+def _set_rotation(rot_chart, rotvec, Rbase, Rp):
+    if rot_chart:
+        _rodrigues(rotvec, Rp)
+    else:
+        for i in range(3):
+            for j in range(3):
+                Rp[i, j] = Rbase[i, j]
+
+
+@njit(cache=True)
+def _unknown_scale(i, clamped, scales):
+    """Scale of leg unknown slot i: force, moment or angle."""
+    if i < 3:
+        return scales[1]
+    if i < 5 or clamped:
+        return scales[2]
+    return 1.0
+
+
+@njit(cache=True)
+def _trial(alpha, Fm, X, L, pc, Rp, rotvec, rot_chart, dX, dy, gidx, scales,
+           Xt, Lt, pct, Rpt, rvt):
+    """State after a step alpha * (dX, dy) in scaled unknowns. False if a length <= 0."""
+    n = Fm.shape[0]
+    ls = scales[0]
+    for leg in range(n):
+        k, kres = leg_sizes(Fm[leg])
+        clamped = Fm[leg, 0] != 0
+        for i in range(6):
+            Xt[leg, i] = X[leg, i]
+        for i in range(k):
+            Xt[leg, i] = X[leg, i] + alpha * dX[leg, i] * _unknown_scale(i, clamped, scales)
+        Lt[leg] = L[leg]
+    dpsi = np.zeros(3)
+    for i in range(3):
+        pct[i] = pc[i]
+        rvt[i] = rotvec[i]
+    for c in range(6):
+        gc = gidx[c]
+        d = alpha * dy[c]
+        if gc < n:
+            Lt[gc] = L[gc] + d * ls
+        elif gc < n + 3:
+            pct[gc - n] = pc[gc - n] + d * ls
+        else:
+            dpsi[gc - n - 3] = d
+    if rot_chart:
+        for i in range(3):
+            rvt[i] = rotvec[i] + dpsi[i]
+        _rodrigues(rvt, Rpt)
+    else:
+        dR = np.zeros((3, 3))
+        _rodrigues(dpsi, dR)
+        for i in range(3):
+            for j in range(3):
+                v = 0.0
+                for q in range(3):
+                    v += Rp[i, q] * dR[q, j]
+                Rpt[i, j] = v
+    for leg in range(n):
+        if not (Lt[leg] > 0.0):
+            return False
+    return True
+
+
+@njit(cache=True)
+def _global_col(leg, i, c, gidx, n, rot_chart, Jr, B_all):
+    """d(leg residual i)/d(free global variable c) (scaled)."""
+    gc = gidx[c]
+    if gc < n:
+        return B_all[leg, i, 0] if gc == leg else 0.0
+    if gc < n + 3 or not rot_chart:
+        return B_all[leg, i, 1 + gc - n]
+    kk = gc - n - 3
+    v = 0.0
+    for q in range(3):
+        v += B_all[leg, i, 4 + q] * Jr[q, kk]
+    return v
+
+
+@njit(cache=True)
+def _balance_col(i, c, gidx, n, rot_chart, Jr, D_all):
+    """d(balance i)/d(free global variable c) (scaled)."""
+    gc = gidx[c]
+    if gc >= n + 3 and rot_chart:
+        kk = gc - n - 3
+        v = 0.0
+        for q in range(3):
+            v += D_all[i, n + 3 + q] * Jr[q, kk]
+        return v
+    return D_all[i, gc]
+
+
+@njit(cache=True)
+def _schur_factor(Fm, A_all, B_all, C_all, D_all, gidx, rot_chart, Jr, Af_all, piv_all,
+                  Z_all, S, Spiv):
+    """Factor the structured Jacobian: LU of each leg block A_i, Z_i = A_i^-1 B_i, and the
+    LU of the 6 x 6 Schur complement S = D - sum C_i Z_i. False if any is singular."""
+    n = Fm.shape[0]
+    for i in range(6):
+        for c in range(6):
+            S[i, c] = _balance_col(i, c, gidx, n, rot_chart, Jr, D_all)
+    for leg in range(n):
+        k, kres = leg_sizes(Fm[leg])
+        Af = Af_all[leg]
+        Z = Z_all[leg]
+        for i in range(k):
+            for c in range(k):
+                Af[i, c] = A_all[leg, i, c]
+            for c in range(6):
+                Z[i, c] = _global_col(leg, i, c, gidx, n, rot_chart, Jr, B_all)
+        if not _lu_factor(Af, k, piv_all[leg]):
+            return False
+        _lu_apply(Af, k, piv_all[leg], Z, 6)
+        for i in range(6):
+            for q in range(k):
+                cq = C_all[leg, i, q]
+                if cq != 0.0:
+                    for c in range(6):
+                        S[i, c] -= cq * Z[q, c]
+    return _lu_factor(S, 6, Spiv)
+
+
+@njit(cache=True)
+def _schur_apply(Fm, r_all, bal, C_all, Af_all, piv_all, Z_all, S, Spiv, dX, dy):
+    """Newton correction -J^-1 r from the factors of _schur_factor. Returns its 2-norm
+    (scaled unknowns)."""
+    n = Fm.shape[0]
+    z0 = np.zeros((6, 1))
+    rhs = np.zeros((6, 1))
+    for i in range(6):
+        rhs[i, 0] = -bal[i]
+    for leg in range(n):
+        k, kres = leg_sizes(Fm[leg])
+        for i in range(k):
+            z0[i, 0] = r_all[leg, i]
+        _lu_apply(Af_all[leg], k, piv_all[leg], z0, 1)
+        for i in range(k):
+            dX[leg, i] = z0[i, 0]
+        for i in range(6):
+            for q in range(k):
+                rhs[i, 0] += C_all[leg, i, q] * z0[q, 0]
+    _lu_apply(S, 6, Spiv, rhs, 1)
+    norm2 = 0.0
+    for c in range(6):
+        dy[c] = rhs[c, 0]
+        norm2 += dy[c] * dy[c]
+    for leg in range(n):
+        k, kres = leg_sizes(Fm[leg])
+        Z = Z_all[leg]
+        for i in range(k):
+            v = -dX[leg, i]
+            for c in range(6):
+                v -= Z[i, c] * dy[c]
+            dX[leg, i] = v
+            norm2 += v * v
+    return np.sqrt(norm2)
+
+
+@njit(cache=True)
+def _dense_free(Fm, r_all, bal, A_all, B_all, C_all, D_all, gidx, rot_chart, Jr, J, r):
+    """Square Jacobian in the free unknowns: rows leg residuals then balance, columns
+    leg unknowns then the 6 free globals. Returns its size."""
+    n = Fm.shape[0]
+    nx = 0
+    for leg in range(n):
+        k, kres = leg_sizes(Fm[leg])
+        nx += k
+    m = nx + 6
+    for i in range(m):
+        for c in range(m):
+            J[i, c] = 0.0
+    off = 0
+    for leg in range(n):
+        k, kres = leg_sizes(Fm[leg])
+        for i in range(kres):
+            r[off + i] = r_all[leg, i]
+            for c in range(k):
+                J[off + i, off + c] = A_all[leg, i, c]
+            for c in range(6):
+                J[off + i, nx + c] = _global_col(leg, i, c, gidx, n, rot_chart, Jr, B_all)
+        for i in range(6):
+            for c in range(k):
+                J[nx + i, off + c] = C_all[leg, i, c]
+        off += k
+    for i in range(6):
+        r[nx + i] = bal[i]
+        for c in range(6):
+            J[nx + i, nx + c] = _balance_col(i, c, gidx, n, rot_chart, Jr, D_all)
+    return m
+
+
+@njit(cache=True)
+def _lm_step(Fm, J, r, m, lam, dX, dy):
+    """Levenberg step (J^T J + lam I) d = -J^T r in the scaled unknowns. False if singular."""
+    n = Fm.shape[0]
+    G = np.zeros((m, m))
+    g = np.zeros((m, 1))
+    for i in range(m):
+        for c in range(i, m):
+            v = 0.0
+            for q in range(m):
+                v += J[q, i] * J[q, c]
+            G[i, c] = v
+            G[c, i] = v
+        v = 0.0
+        for q in range(m):
+            v += J[q, i] * r[q]
+        g[i, 0] = -v
+        G[i, i] += lam
+    if not _lu_solve(G, g, m, 1):
+        return False
+    off = 0
+    for leg in range(n):
+        k, kres = leg_sizes(Fm[leg])
+        for i in range(k):
+            dX[leg, i] = g[off + i, 0]
+        off += k
+    for c in range(6):
+        dy[c] = g[off + c, 0]
+    return True
+
+
+#: Smallest Newton damping factor tried before falling back to Levenberg-Marquardt.
+LAMBDA_MIN = 1e-3
+#: Largest change of a pose coordinate or length per Newton step (scaled: fractions of
+#: the mean leg length, radians). Without it a cold start far from equilibrium can send
+#: the platform through the base in one step and converge to a folded state.
+GLOBAL_STEP_MAX = 0.25
+
+
+@njit(cache=True)
+def _commit(Fm, Xt, Lt, pct, Rpt, rvt, X, L, pc, Rp, rotvec):
+    n = Fm.shape[0]
+    for leg in range(n):
+        for i in range(6):
+            X[leg, i] = Xt[leg, i]
+        L[leg] = Lt[leg]
+    for i in range(3):
+        pc[i] = pct[i]
+        rotvec[i] = rvt[i]
+        for j in range(3):
+            Rp[i, j] = Rpt[i, j]
+
+
+@njit(cache=True)
+def newton(Pm, Fm, L, gfree, pc, Rp, rotvec, rot_chart, X, load, scales, nsteps, tol,
+           maxit, info):
+    """Solve the coupled boundary-value problem in place.
+
+    Damped Newton on the exact structured Jacobian with error-oriented damping
+    (Deuflhard's natural monotonicity test: a step lambda * dx is accepted when the
+    simplified correction J^-1 r(x + lambda dx), computed with the same factorisation, is
+    shorter than (1 - lambda / 4) |dx| in the scaled unknowns). This is insensitive to the
+    very different stiffnesses of the legs (axial versus bending), where a residual-norm
+    line search stalls. When damping below LAMBDA_MIN would be needed, or the structured
+    factorisation is singular, a Levenberg-Marquardt step on the dense system is taken.
+
+    gfree (n + 6, bool): which of [L_1..L_n, pc (3), rotation (3)] are unknowns; exactly
+    six must be. rot_chart: when True the rotation unknowns are components of the rotation
+    vector ``rotvec`` (Rp = exp(hat(rotvec))), so single components can be held fixed;
+    when False the whole rotation is free and updated multiplicatively,
+    Rp <- Rp exp(hat(psi)). X (n, 6) leg unknowns, L, pc, Rp, rotvec are updated.
+
+    info (5,) receives [iterations, max |scaled residual|, last step length (scaled),
+    number of Jacobian evaluations, number of Levenberg-Marquardt steps]. Returns a status
+    code (CONVERGED, MAX_ITER, STALLED, SINGULAR, NONFINITE).
+    """
+    n = Pm.shape[0]
+    ng = n + 6
+    want_L = False
+    for i in range(n):
+        if gfree[i]:
+            want_L = True
+    r_all = np.zeros((n, 12))
+    A_all = np.zeros((n, 6, 6))
+    B_all = np.zeros((n, 6, 7))
+    C_all = np.zeros((n, 6, 6))
+    D_all = np.zeros((6, ng))
+    Y = np.zeros((MAXDIR + 1, ST))
+    W = np.zeros((5, MAXDIR + 1, ST))
+    Af_all = np.zeros((n, 6, 6))
+    piv_all = np.zeros((n, 6), dtype=np.int64)
+    Z_all = np.zeros((n, 6, 6))
+    S = np.zeros((6, 6))
+    Spiv = np.zeros(6, dtype=np.int64)
+    dX = np.zeros((n, 6))
+    dy = np.zeros(6)
+    dXb = np.zeros((n, 6))
+    dyb = np.zeros(6)
+    gidx = np.zeros(6, dtype=np.int64)
+    m = 0
+    for i in range(ng):
+        if gfree[i]:
+            if m < 6:
+                gidx[m] = i
+            m += 1
+    if m != 6:
+        info[0] = 0
+        info[1] = np.inf
+        return SINGULAR
+    Xt = np.zeros((n, 6))
+    Lt = np.zeros(n)
+    pct = np.zeros(3)
+    Rpt = np.zeros((3, 3))
+    rvt = np.zeros(3)
+    Jr = np.zeros((3, 3))
+    rt_all = np.zeros((n, 12))
+    Jd = np.zeros((6 * n + 6, 6 * n + 6))
+    rd = np.zeros(6 * n + 6)
+    if rot_chart:
+        _rodrigues(rotvec, Rp)
+    status = MAX_ITER
+    it = 0
+    njac = 0
+    nlm = 0
+    step = 0.0
+    mu = -1.0
+    lam_prev = 1.0
+    bal = evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, True, want_L,
+                   r_all, A_all, B_all, C_all, D_all, Y, W)
+    njac += 1
+    res = _max_residual(Fm, r_all, bal)
+    phi = _merit(Fm, r_all, bal)
+    while True:
+        if not np.isfinite(res):
+            status = NONFINITE
+            break
+        if res <= tol:
+            status = CONVERGED
+            break
+        if it >= maxit:
+            status = MAX_ITER
+            break
+        it += 1
+        if rot_chart:
+            _right_jacobian(rotvec, Jr)
+        accepted = False
+        ok = _schur_factor(Fm, A_all, B_all, C_all, D_all, gidx, rot_chart, Jr, Af_all,
+                           piv_all, Z_all, S, Spiv)
+        if ok:
+            nrm = _schur_apply(Fm, r_all, bal, C_all, Af_all, piv_all, Z_all, S, Spiv, dX, dy)
+            lam = 1.0 if lam_prev >= 1.0 else min(1.0, 4.0 * lam_prev)
+            for c in range(6):
+                if abs(dy[c]) * lam > GLOBAL_STEP_MAX:
+                    lam = GLOBAL_STEP_MAX / abs(dy[c])
+            while lam >= LAMBDA_MIN:
+                if _trial(lam, Fm, X, L, pc, Rp, rotvec, rot_chart, dX, dy, gidx, scales,
+                          Xt, Lt, pct, Rpt, rvt):
+                    balt = evaluate(Pm, Fm, Lt, Xt, pct, Rpt, load, scales, nsteps, False,
+                                    False, rt_all, A_all, B_all, C_all, D_all, Y, W)
+                    rest = _max_residual(Fm, rt_all, balt)
+                    if np.isfinite(rest):
+                        if rest <= tol:
+                            accepted = True
+                            break
+                        nrmb = _schur_apply(Fm, rt_all, balt, C_all, Af_all, piv_all, Z_all,
+                                            S, Spiv, dXb, dyb)
+                        if nrmb <= (1.0 - 0.25 * lam) * nrm:
+                            accepted = True
+                            break
+                        # Kantorovich estimate of a better damping factor
+                        d2 = 0.0
+                        for leg in range(n):
+                            for i in range(6):
+                                v = dXb[leg, i] - (1.0 - lam) * dX[leg, i]
+                                d2 += v * v
+                        for c in range(6):
+                            v = dyb[c] - (1.0 - lam) * dy[c]
+                            d2 += v * v
+                        lam_new = 0.5 * nrm * lam * lam / max(np.sqrt(d2), 1e-300)
+                        lam = max(min(lam_new, 0.5 * lam), 0.1 * lam)
+                        continue
+                lam *= 0.5
+            if accepted:
+                lam_prev = lam
+                step = lam * nrm
+        if not accepted:
+            # Levenberg-Marquardt: damped steps that stay short in the scaled unknowns
+            lam_prev = LAMBDA_MIN
+            msz = _dense_free(Fm, r_all, bal, A_all, B_all, C_all, D_all, gidx, rot_chart,
+                              Jr, Jd, rd)
+            if mu < 0.0:
+                dmax = 0.0
+                for c in range(msz):
+                    v = 0.0
+                    for q in range(msz):
+                        v += Jd[q, c] * Jd[q, c]
+                    dmax = max(dmax, v)
+                mu = 1e-3 * dmax
+            for _ in range(40):
+                if _lm_step(Fm, Jd, rd, msz, mu, dX, dy) and _trial(
+                        1.0, Fm, X, L, pc, Rp, rotvec, rot_chart, dX, dy, gidx, scales,
+                        Xt, Lt, pct, Rpt, rvt):
+                    balt = evaluate(Pm, Fm, Lt, Xt, pct, Rpt, load, scales, nsteps,
+                                    False, False, rt_all, A_all, B_all, C_all, D_all, Y, W)
+                    phit = _merit(Fm, rt_all, balt)
+                    if np.isfinite(phit) and phit < phi:
+                        accepted = True
+                        mu = mu / 3.0
+                        break
+                mu = mu * 4.0
+            nlm += 1
+            if not accepted:
+                status = STALLED if ok else SINGULAR
+                break
+            step = 0.0
+            for leg in range(n):
+                for i in range(6):
+                    step = max(step, abs(dX[leg, i]))
+            for c in range(6):
+                step = max(step, abs(dy[c]))
+        _commit(Fm, Xt, Lt, pct, Rpt, rvt, X, L, pc, Rp, rotvec)
+        bal = evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, True, want_L,
+                       r_all, A_all, B_all, C_all, D_all, Y, W)
+        njac += 1
+        res = _max_residual(Fm, r_all, bal)
+        phi = _merit(Fm, r_all, bal)
+    info[0] = it
+    info[1] = res
+    info[2] = step
+    info[3] = njac
+    info[4] = nlm
+    return status
+
+
+@njit(cache=True)
+def jacobian_dense(Pm, Fm, L, X, pc, Rp, load, scales, nsteps):
+    """Residual and full Jacobian of the coupled problem (scaled), for analysis.
+
+    Rows: each leg's residual (k_i), then the balance (6). Columns: each leg's unknowns
+    (k_i), then [L_1..L_n], then pc (3), psi (3) (body-frame rotation increment).
+    """
+    n = Pm.shape[0]
+    nx = 0
+    for leg in range(n):
+        k, kres = leg_sizes(Fm[leg])
+        nx += k
+    r_all = np.zeros((n, 12))
+    A_all = np.zeros((n, 6, 6))
+    B_all = np.zeros((n, 6, 7))
+    C_all = np.zeros((n, 6, 6))
+    D_all = np.zeros((6, n + 6))
+    Y = np.zeros((MAXDIR + 1, ST))
+    W = np.zeros((5, MAXDIR + 1, ST))
+    bal = evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, True, True,
+                   r_all, A_all, B_all, C_all, D_all, Y, W)
+    rows = nx + 6
+    cols = nx + n + 6
+    J = np.zeros((rows, cols))
+    r = np.zeros(rows)
+    off = 0
+    for leg in range(n):
+        k, kres = leg_sizes(Fm[leg])
+        for i in range(kres):
+            r[off + i] = r_all[leg, i]
+            for c in range(k):
+                J[off + i, off + c] = A_all[leg, i, c]
+            J[off + i, nx + leg] = B_all[leg, i, 0]
+            for c in range(6):
+                J[off + i, nx + n + c] = B_all[leg, i, 1 + c]
+        for i in range(6):
+            for c in range(k):
+                J[nx + i, off + c] = C_all[leg, i, c]
+        off += k
+    for i in range(6):
+        r[nx + i] = bal[i]
+        for c in range(n + 6):
+            J[nx + i, nx + c] = D_all[i, c]
+    return r, J
+
+
+@njit(cache=True)
+def rod_states(P, flags, L, x, nsteps):
+    """States along one leg at the nsteps + 1 grid points: (nsteps + 1, 19) array of
+    [s, p (3), R (9, row-major), n (3), m (3)], SI units, global frame."""
+    Y = np.zeros((MAXDIR + 1, ST))
+    W = np.zeros((5, MAXDIR + 1, ST))
+    rec = np.zeros((nsteps + 1, ST))
+    integrate(P, flags, L, x, nsteps, 0, -1, Y, W, rec)
+    out = np.zeros((nsteps + 1, 19))
+    h = L / nsteps
+    for i in range(nsteps + 1):
+        s = i * h
+        out[i, 0] = s
+        for c in range(12):
+            out[i, 1 + c] = rec[i, c]
+        for c in range(3):
+            out[i, 13 + c] = x[c] - P[36 + c] * s
+            out[i, 16 + c] = rec[i, 12 + c]
+    return out

@@ -1,0 +1,518 @@
+"""Forward and inverse kinematics (statics) of a parallel continuum manipulator.
+
+Both are one coupled boundary-value problem (paper eqs. 5-9) solved by shooting: guess
+each leg's unknown base values, integrate every rod, and drive the tip and platform
+residuals to zero with damped Newton on the exact structured Jacobian (kernels.py).
+
+Variables: each leg's base unknowns, plus n + 6 "global" variables
+[L_1..L_n, platform position (3), platform rotation (3)], of which exactly n are given:
+
+* forward kinematics: all leg lengths given, the pose is found;
+* inverse kinematics: the pose given, the lengths are found (6 legs). With fewer than 6
+  legs, 6 - n pose coordinates must be left free (``free=``) and are found too; with more
+  than 6, n - 6 leg lengths must be given as well (``lengths=``): the redundancy is then
+  resolved by those prescriptions, never by a least-squares guess.
+
+Units are SI: m, rad, N, N m. Frames: base frame (z up) for positions, forces and
+moments; rotations are rotation vectors theta with R = exp(hat(theta)) mapping platform to
+base frame. Applied F and M act at the platform-frame origin and are fixed in the base
+frame (dead loads).
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import kernels, so3
+from .design import Design
+
+__all__ = ["Status", "Solution", "forward", "inverse", "solve", "ConvergenceError",
+           "DEFAULT_STEPS", "DEFAULT_TOL", "POSE_NAMES"]
+
+#: RK4 steps per leg. Chosen from the convergence study in tests/test_convergence.py:
+#: errors fall as h^4, and with 40 steps the prototype's IK lengths are within 1.5e-4 mm
+#: of the converged (h -> 0) values over the workspace of the paper and the trajectory
+#: benchmark (strongly bent legs 600 mm long); 20 steps leave up to 2e-3 mm.
+DEFAULT_STEPS = 40
+#: Largest scaled residual accepted (lengths / mean leg length, forces / (EI / l^2),
+#: moments / (EI / l), angles in rad). On the prototype: 4e-8 mm, 2e-11 N, 7e-9 N mm.
+DEFAULT_TOL = 1e-10
+DEFAULT_MAX_ITER = 60
+
+POSE_NAMES = ("x", "y", "z", "rx", "ry", "rz")
+
+
+class Status(enum.Enum):
+    """Outcome of a solve; the value is a message for people."""
+
+    CONVERGED = "converged"
+    MAX_ITER = "not converged: iteration limit reached"
+    STALLED = ("not converged: no damped Newton or Levenberg-Marquardt step reduced the "
+               "error (no solution nearby, or a fold)")
+    SINGULAR = ("not converged: singular Jacobian (a bifurcation or buckled leg, or an "
+                "ill-posed problem)")
+    NONFINITE = "not converged: the residual became non-finite (the rods blew up)"
+
+
+_STATUS = {kernels.CONVERGED: Status.CONVERGED, kernels.MAX_ITER: Status.MAX_ITER,
+           kernels.STALLED: Status.STALLED, kernels.SINGULAR: Status.SINGULAR,
+           kernels.NONFINITE: Status.NONFINITE}
+
+
+class ConvergenceError(RuntimeError):
+    """Raised by ``Solution.check()`` for a solve that did not converge."""
+
+    def __init__(self, solution: "Solution"):
+        super().__init__(solution.message)
+        self.solution = solution
+
+
+@dataclass(frozen=True, eq=False)
+class Solution:
+    """Result of a forward or inverse kinematics solve (SI units, base frame).
+
+    lengths : (n,) leg lengths (m).
+    position : (3,) platform-frame origin (m). rotation : (3, 3) platform orientation;
+    rotvec : its rotation vector (rad).
+    base_force, base_moment : (n, 3) internal force n(0) (N) and moment m(0) (N m) at each
+        leg's base; the rod exerts them on its base support.
+    tensions : (n,) axial force at each base, n(0) . tangent (N, positive = tension):
+        the actuator force.
+    tip_force, tip_moment : (n, 3) n(L), m(L): what each leg carries into the platform.
+    residuals : largest residual of each block in user units: ``position_mm``,
+        ``orientation_deg`` (or tip moment for spherical tips, ``moment_Nmm``),
+        ``force_N``, ``moment_Nmm``.
+    residual : largest scaled residual (the convergence test is residual <= tol).
+    """
+
+    design: Design
+    kind: str
+    status: Status
+    iterations: int
+    residual: float
+    residuals: dict
+    lengths: np.ndarray
+    position: np.ndarray
+    rotation: np.ndarray
+    unknowns: np.ndarray
+    force: np.ndarray
+    moment: np.ndarray
+    steps: int
+    tol: float
+    jacobian_evaluations: int = 0
+    strategy: str = ""
+    _states: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def converged(self) -> bool:
+        return self.status is Status.CONVERGED
+
+    @property
+    def rotvec(self) -> np.ndarray:
+        return so3.log(self.rotation)
+
+    @property
+    def message(self) -> str:
+        r = self.residuals
+        how = f" ({self.strategy})" if self.strategy else ""
+        text = (f"{self.kind}: {self.status.value} after {self.iterations} iterations{how}; "
+                f"largest residuals: position {r['position_mm']:.3g} mm, orientation "
+                f"{r['orientation_deg']:.3g} deg, tip moment {r['tip_moment_Nmm']:.3g} N mm, "
+                f"platform force {r['force_N']:.3g} N, platform moment "
+                f"{r['moment_Nmm']:.3g} N mm (scaled {self.residual:.3g}, tolerance "
+                f"{self.tol:.3g})")
+        if not self.converged:
+            text += (". Hint: start from a nearby converged solution (guess=...), approach "
+                     "the target in smaller steps, or check that it is reachable.")
+        return text
+
+    def check(self) -> "Solution":
+        """Return self if converged, else raise :class:`ConvergenceError` with the residual."""
+        if not self.converged:
+            raise ConvergenceError(self)
+        return self
+
+    @property
+    def base_force(self) -> np.ndarray:
+        return self.unknowns[:, 0:3].copy()
+
+    @property
+    def base_moment(self) -> np.ndarray:
+        out = np.zeros((self.design.n_legs, 3))
+        for i, leg in enumerate(self.design.legs):
+            mu = self.unknowns[i, 3:6].copy()
+            if leg.base_joint != "clamped":
+                mu[2] = 0.0
+            out[i] = so3.exp(leg.base_rotation) @ mu
+        return out
+
+    @property
+    def tensions(self) -> np.ndarray:
+        t = np.array([so3.exp(leg.base_rotation)[:, 2] for leg in self.design.legs])
+        return np.einsum("ij,ij->i", self.base_force, t)
+
+    @property
+    def tip_force(self) -> np.ndarray:
+        return np.array([s["n"][-1] for s in self.rod_states()])
+
+    @property
+    def tip_moment(self) -> np.ndarray:
+        return np.array([s["m"][-1] for s in self.rod_states()])
+
+    def rod_states(self, steps: int | None = None) -> list[dict]:
+        """Each leg's state along its arc length, integrated with the solve's RK4 grid
+        (or a finer one): a list of dicts with ``s`` (m), ``p`` (k, 3) m, ``R`` (k, 3, 3),
+        ``n`` (k, 3) N, ``m`` (k, 3) N m, all in the base frame."""
+        steps = self.steps if steps is None else int(steps)
+        if steps not in self._states:
+            P, F, _ = self.design.packed()
+            out = []
+            for i in range(self.design.n_legs):
+                a = kernels.rod_states(P[i], F[i], float(self.lengths[i]),
+                                       self.unknowns[i].copy(), steps)
+                out.append({"s": a[:, 0], "p": a[:, 1:4], "R": a[:, 4:13].reshape(-1, 3, 3),
+                            "n": a[:, 13:16], "m": a[:, 16:19]})
+            self._states[steps] = out
+        return self._states[steps]
+
+
+def _scales(design: Design, lengths: np.ndarray) -> np.ndarray:
+    ls = float(np.mean(lengths))
+    fs = design.bending_stiffness / ls**2
+    return np.array([ls, fs, fs * ls])
+
+
+def _as_vec(v, n, name) -> np.ndarray:
+    a = np.asarray(v, dtype=float)
+    if a.shape != (n,):
+        raise ValueError(f"{name}: expected {n} values, got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name}: values must be finite, got {a.tolist()}")
+    return a
+
+
+def _check_lengths(design: Design, L: np.ndarray, name="lengths"):
+    if np.any(L <= 0):
+        i = int(np.argmax(L <= 0))
+        raise ValueError(f"{name}: leg {i + 1} length must be > 0, got {L[i]!r} m")
+
+
+def _cold_pose(design: Design, L: np.ndarray):
+    """Straight-leg guess for FK: platform level, above the base centroid."""
+    b = design.base_points
+    r = design.platform_points
+    d = np.linalg.norm((b - b.mean(0))[:, :2] - (r - r.mean(0))[:, :2], axis=1)
+    h = np.sqrt(np.maximum(L**2 - d**2, (0.5 * L) ** 2))
+    pc = b.mean(0) + np.array([0.0, 0.0, h.mean()]) - r.mean(0)
+    return pc, np.eye(3)
+
+
+def _beam_guess(design: Design, pc: np.ndarray, Rp: np.ndarray):
+    """Cold start for inverse kinematics from linear (Euler-Bernoulli) beam theory.
+
+    Each leg is bent from its hole to its attachment point with the required tip tangent
+    (clamped tip) or no tip moment (spherical tip); its length is the inextensible arc
+    length of that cubic, h + (1/2) int(theta^2) ds, so the axial forces start near zero.
+    (Straight legs at the straight-line distance are a singular start for IK: a length
+    change then alters only axial forces.) Returns (X (n, 6) base unknowns, L (n,) m).
+    """
+    n = design.n_legs
+    X = np.zeros((n, 6))
+    L = np.zeros(n)
+    gs, gw = np.polynomial.legendre.leggauss(4)
+    for i, leg in enumerate(design.legs):
+        Rb = so3.exp(leg.base_rotation)
+        d = Rb.T @ (pc + Rp @ leg.platform - leg.base)
+        h = float(d[2]) if d[2] > 0.05 * np.linalg.norm(d) else float(np.linalg.norm(d))
+        EI = leg.rod.EI
+        if leg.platform_joint == "spherical":
+            fx, fy = 3.0 * EI * d[0] / h**3, 3.0 * EI * d[1] / h**3
+            a, b = -h * fy, h * fx
+        else:
+            t = Rb.T @ Rp @ so3.exp(leg.platform_rotation)[:, 2]
+            tz = t[2] if abs(t[2]) > 1e-3 else 1e-3
+            # x(h) = (b h^2/2 - fx h^3/6)/EI, x'(h) = (b h - fx h^2/2)/EI, and
+            # y(h) = -(a h^2/2 + fy h^3/6)/EI, y'(h) = -(a h + fy h^2/2)/EI
+            b, fx = np.linalg.solve(np.array([[h**2 / 2, -h**3 / 6], [h, -h**2 / 2]]),
+                                    EI * np.array([d[0], t[0] / tz]))
+            a, fy = np.linalg.solve(np.array([[h**2 / 2, h**3 / 6], [h, h**2 / 2]]),
+                                    -EI * np.array([d[1], t[1] / tz]))
+        s = 0.5 * h * (gs + 1.0)
+        tx = (b * s - fx * s**2 / 2) / EI
+        ty = -(a * s + fy * s**2 / 2) / EI
+        L[i] = h + 0.25 * h * float(gw @ (tx**2 + ty**2))
+        X[i, 0:3] = Rb @ np.array([fx, fy, 0.0])
+        X[i, 3:5] = (a, b)
+    return X, L
+
+
+def _beam_pose(design: Design, L, pose, free):
+    """Refine the free pose coordinates so that the beam-theory lengths of the legs whose
+    lengths are given match them (Gauss-Newton, least squares when n != 6)."""
+    n = design.n_legs
+    fixed = ~free[:n]
+    fp = np.flatnonzero(free[n:])
+    if not fixed.any() or fp.size == 0:
+        return pose
+
+    def f(q):
+        return _beam_guess(design, q[:3], so3.exp(q[3:]))[1][fixed] - L[fixed]
+
+    q = pose.copy()
+    r = f(q)
+    for _ in range(20):
+        if np.abs(r).max() < 1e-10:
+            break
+        J = np.empty((r.size, fp.size))
+        for j, c in enumerate(fp):
+            e = np.zeros(6)
+            e[c] = 1e-7
+            J[:, j] = (f(q + e) - r) / 1e-7
+        q[fp] -= np.linalg.lstsq(J, r, rcond=None)[0]
+        r_new = f(q)
+        if not np.all(np.isfinite(r_new)):
+            return pose
+        r = r_new
+    return q
+
+
+START_METHODS = ("beam", "straight")
+
+
+def _start(design: Design, L, pose, free, method):
+    """Initial leg unknowns, lengths and pose for a cold start.
+
+    "straight": every leg straight and unloaded (the paper's zero guess) with the pose as
+    given (lengths unknown: the straight-line distances). "beam": every leg bent as a
+    linear Euler-Bernoulli beam between its end points, with the free pose coordinates
+    fitted so that the beam lengths match the given lengths (see _beam_guess).
+    """
+    n = design.n_legs
+    L = L.copy()
+    if method == "straight":
+        Rp = so3.exp(pose[3:])
+        if free[:n].any():
+            d = np.linalg.norm(pose[:3] + design.platform_points @ Rp.T - design.base_points,
+                               axis=1)
+            L[free[:n]] = d[free[:n]]
+        return np.zeros((n, 6)), L, pose
+    pose = _beam_pose(design, L, pose, free)
+    X, Lb = _beam_guess(design, pose[:3], so3.exp(pose[3:]))
+    L[free[:n]] = Lb[free[:n]]
+    return X, L, pose
+
+
+def solve(design: Design, lengths, position, rotation, free_mask, *, force=None, moment=None,
+          guess: Solution | None = None, start: str = "beam", steps: int | None = None,
+          tol: float | None = None, max_iter: int | None = None,
+          kind: str = "solve") -> Solution:
+    """General coupled solve. ``free_mask`` (n + 6 bools) marks which of
+    [L_1..L_n, x, y, z, rx, ry, rz] are unknowns; exactly 6 must be. Given values are
+    taken from ``lengths`` (m) and ``position`` (m) / ``rotation`` (rotation vector, rad);
+    the values given for unknowns seed the cold start.
+
+    With ``guess`` (an earlier Solution) the solve starts there. Otherwise it starts cold
+    by ``start`` ("beam" or "straight", see :data:`START_METHODS`) and, if that fails,
+    falls back in turn to the other cold start and to continuation: the given values are
+    moved from an easy configuration (equal lengths, or a level platform) to the target
+    in 4, then 16 steps, each warm-started from the last. ``Solution.strategy`` says
+    which one succeeded.
+    """
+    n = design.n_legs
+    free = np.asarray(free_mask, dtype=bool)
+    if free.shape != (n + 6,) or free.sum() != 6:
+        raise ValueError(f"exactly 6 of the {n + 6} lengths and pose coordinates must be "
+                         f"unknown, got {int(free.sum())}")
+    if start not in START_METHODS:
+        raise ValueError(f"start: expected one of {', '.join(START_METHODS)}, got {start!r}")
+    opts = dict(steps=DEFAULT_STEPS if steps is None else int(steps),
+                tol=DEFAULT_TOL if tol is None else float(tol),
+                max_iter=DEFAULT_MAX_ITER if max_iter is None else int(max_iter))
+    if opts["steps"] < 1:
+        raise ValueError(f"steps must be >= 1, got {opts['steps']}")
+    F = np.zeros(3) if force is None else _as_vec(force, 3, "force")
+    M = np.zeros(3) if moment is None else _as_vec(moment, 3, "moment")
+    L = np.array(lengths, dtype=float)
+    pose = np.concatenate([np.asarray(position, dtype=float), np.asarray(rotation, float)])
+    _check_lengths(design, np.where(free[:n], 1.0, L))
+    if guess is not None:
+        if guess.design.n_legs != n:
+            raise ValueError("guess: from a design with a different number of legs")
+        L0 = np.where(free[:n], guess.lengths, L)
+        pose0 = np.where(free[n:], np.concatenate([guess.position, guess.rotvec]), pose)
+        R0 = guess.rotation if free[n + 3:].all() else None
+        return _run(design, L0, pose0, R0, guess.unknowns.copy(), free, F, M, opts, kind,
+                    "warm start")
+    methods = [start] + [m for m in START_METHODS if m != start]
+    sol = None
+    for method in methods:
+        X0, L0, pose0 = _start(design, L, pose, free, method)
+        sol = _run(design, L0, pose0, None, X0, free, F, M, opts, kind, f"{method} start")
+        if sol.converged:
+            return sol
+    first = sol
+    # continuation from an easy configuration: equal given lengths, level platform
+    home_L = np.where(free[:n], L, L[~free[:n]].mean() if (~free[:n]).any() else L)
+    home_pose = pose.copy()
+    home_pose[3:] = np.where(free[n + 3:], pose[3:], 0.0)
+    home_pose[:2] = np.where(free[n:n + 2], pose[:2],
+                             design.base_points[:, :2].mean(0) - design.platform_points[:, :2].mean(0))
+    for nsub in (4, 16):
+        X0, L0, p0 = _start(design, home_L, home_pose, free, start)
+        sol = _run(design, L0, p0, None, X0, free, F, M, opts, kind, "")
+        for k in range(1, nsub + 1):
+            if not sol.converged:
+                break
+            a = k / nsub
+            Lk = np.where(free[:n], sol.lengths, home_L + a * (L - home_L))
+            pk = np.where(free[n:], np.concatenate([sol.position, sol.rotvec]),
+                          home_pose + a * (pose - home_pose))
+            Rk = sol.rotation if free[n + 3:].all() else None
+            sol = _run(design, Lk, pk, Rk, sol.unknowns.copy(), free, F, M, opts, kind,
+                       f"continuation in {nsub} steps from "
+                       f"{'equal lengths' if not free[:n].all() else 'a level platform'}")
+        if sol.converged:
+            return sol
+    return first
+
+
+def _run(design, L, pose, Rp, X, free, F, M, opts, kind, strategy) -> Solution:
+    """One Newton solve from the given start (Rp overrides the pose's rotation vector)."""
+    n = design.n_legs
+    L = np.array(L, dtype=float)
+    pc = np.array(pose[:3], dtype=float)
+    rv = np.array(pose[3:], dtype=float)
+    Rp = so3.exp(rv) if Rp is None else np.array(Rp, dtype=float)
+    rot_chart = bool(free[n + 3:].any() and not free[n + 3:].all())
+    P, Fl, Wt = design.packed()
+    load = np.concatenate([F, M, Wt, design.platform_com])
+    scales = _scales(design, L)
+    info = np.zeros(5)
+    code = kernels.newton(P, Fl, L, free, pc, Rp, rv, rot_chart, X, load, scales,
+                          opts["steps"], opts["tol"], opts["max_iter"], info)
+    Rp = so3.exp(rv) if rot_chart else Rp
+    sol = Solution(design=design, kind=kind, status=_STATUS[int(code)],
+                   iterations=int(info[0]), residual=float(info[1]), residuals={},
+                   lengths=L, position=pc, rotation=Rp, unknowns=X, force=F, moment=M,
+                   steps=opts["steps"], tol=opts["tol"], jacobian_evaluations=int(info[3]),
+                   strategy=strategy)
+    sol.residuals.update(_residual_blocks(sol, P, Fl, load, scales))
+    return sol
+
+
+def _residual_blocks(sol: Solution, P, Fl, load, scales) -> dict:
+    """Largest residual of each block, in user units, at the returned state."""
+    n = sol.design.n_legs
+    r_all = np.zeros((n, 12))
+    A = np.zeros((n, 6, 6))
+    B = np.zeros((n, 6, 7))
+    C = np.zeros((n, 6, 6))
+    D = np.zeros((6, n + 6))
+    Y = np.zeros((kernels.MAXDIR + 1, kernels.ST))
+    W = np.zeros((5, kernels.MAXDIR + 1, kernels.ST))
+    bal = kernels.evaluate(P, Fl, sol.lengths.copy(), sol.unknowns.copy(), sol.position.copy(),
+                           sol.rotation.copy(), load, scales, sol.steps, False, False,
+                           r_all, A, B, C, D, Y, W)
+    ls, fs, ms = scales
+    pos = ori = tipm = 0.0
+    for i, leg in enumerate(sol.design.legs):
+        k, _ = kernels.leg_sizes(Fl[i])
+        pos = max(pos, np.abs(r_all[i, :3]).max() * ls)
+        if leg.platform_joint == "clamped":
+            ori = max(ori, np.abs(r_all[i, 3:k]).max())
+        else:
+            tipm = max(tipm, np.abs(r_all[i, 3:k]).max() * ms)
+    bad = not np.all(np.isfinite(r_all)) or not np.all(np.isfinite(bal))
+    nan = float("nan")
+    return {"position_mm": nan if bad else pos * 1e3,
+            "orientation_deg": nan if bad else float(np.degrees(ori)),
+            "tip_moment_Nmm": nan if bad else tipm * 1e3,
+            "force_N": nan if bad else float(np.abs(bal[:3]).max() * fs),
+            "moment_Nmm": nan if bad else float(np.abs(bal[3:]).max() * ms * 1e3)}
+
+
+def forward(design: Design, lengths, *, force=None, moment=None, guess: Solution | None = None,
+            start: str = "beam", steps: int | None = None, tol: float | None = None,
+            max_iter: int | None = None) -> Solution:
+    """Forward kinematics: the equilibrium pose for given leg lengths and platform load.
+
+    lengths : (n,) leg lengths (m) between base holes and platform.
+    force, moment : applied at the platform-frame origin, base frame (N, N m).
+    guess : an earlier Solution to start from (warm start).
+    start : cold start without a guess: "beam" (legs bent as linear beams, pose fitted to
+        the lengths; the default) or "straight" (straight unloaded legs and a level
+        platform above the base, the paper's zero guess). See :func:`solve` for fallbacks.
+    steps : RK4 steps per leg (default :data:`DEFAULT_STEPS`); tol : see :data:`DEFAULT_TOL`.
+
+    Returns a :class:`Solution`; check ``.converged`` (or call ``.check()``).
+    """
+    n = design.n_legs
+    L = _as_vec(lengths, n, "lengths")
+    _check_lengths(design, L)
+    pc, Rp = _cold_pose(design, L)
+    free = np.zeros(n + 6, dtype=bool)
+    free[n:] = True
+    return solve(design, L, pc, so3.log(Rp), free, force=force, moment=moment, guess=guess,
+                 start=start, steps=steps, tol=tol, max_iter=max_iter,
+                 kind="forward kinematics")
+
+
+def inverse(design: Design, position, rotation=(0.0, 0.0, 0.0), *, force=None, moment=None,
+            free=(), lengths=None, guess: Solution | None = None, start: str = "beam",
+            steps: int | None = None, tol: float | None = None,
+            max_iter: int | None = None) -> Solution:
+    """Inverse kinematics: leg lengths and base wrenches that hold a given platform pose.
+
+    position : (3,) platform-frame origin (m, base frame); rotation : rotation vector (rad),
+        R = exp(hat(rotation)).
+    force, moment : applied at the platform-frame origin, base frame (N, N m).
+    free : for designs with fewer than 6 legs, the 6 - n pose coordinates (names from
+        ``x, y, z, rx, ry, rz``) that are outputs rather than prescribed; the given values
+        of those coordinates serve as the initial guess.
+    lengths : for designs with more than 6 legs, a dict {leg number (from 1): length (m)}
+        prescribing n - 6 lengths; the others are solved for.
+    guess : an earlier Solution to start from (warm start); start : cold start, see
+        :func:`forward`.
+    """
+    n = design.n_legs
+    p = _as_vec(position, 3, "position")
+    rv = _as_vec(rotation, 3, "rotation")
+    free = tuple(free)
+    for name in free:
+        if name not in POSE_NAMES:
+            raise ValueError(f"free: unknown pose coordinate {name!r}; expected names from "
+                             f"{', '.join(POSE_NAMES)}")
+    if len(set(free)) != len(free):
+        raise ValueError(f"free: repeated coordinate in {free}")
+    lengths = {} if lengths is None else dict(lengths)
+    need_free = max(0, 6 - n)
+    need_lengths = max(0, n - 6)
+    if len(free) != need_free:
+        raise ValueError(
+            f"a {n}-leg design has {n} actuated lengths: inverse kinematics can prescribe "
+            f"only {min(n, 6)} of the 6 pose coordinates, so exactly {need_free} must be "
+            f"left free (free=...), got {len(free)}")
+    if len(lengths) != need_lengths:
+        raise ValueError(
+            f"a {n}-leg design is redundantly actuated: give {need_lengths} leg lengths "
+            f"(lengths={{leg: length}}) to make inverse kinematics unique, got {len(lengths)}")
+    mask = np.ones(n + 6, dtype=bool)
+    mask[n:] = False
+    for name in free:
+        mask[n + POSE_NAMES.index(name)] = True
+    Rd = so3.exp(rv)
+    targets = p + design.platform_points @ Rd.T
+    L = np.linalg.norm(targets - design.base_points, axis=1)
+    for leg, value in lengths.items():
+        if not (isinstance(leg, (int, np.integer)) and 1 <= leg <= n):
+            raise ValueError(f"lengths: leg numbers run from 1 to {n}, got {leg!r}")
+        v = float(value)
+        if not (np.isfinite(v) and v > 0):
+            raise ValueError(f"lengths: leg {leg} length must be finite and > 0, got {value!r}")
+        L[leg - 1] = v
+        mask[leg - 1] = False
+    return solve(design, L, p, rv, mask, force=force, moment=moment, guess=guess, start=start,
+                 steps=steps, tol=tol, max_iter=max_iter, kind="inverse kinematics")

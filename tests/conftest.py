@@ -1,0 +1,70 @@
+"""Shared fixtures: designs built the way a user builds them (from TOML text)."""
+
+import tomllib
+
+import numpy as np
+import pytest
+
+import pcm
+from pcm.design import design_from_dict
+
+
+@pytest.fixture(scope="session")
+def prototype():
+    return pcm.load_design()
+
+
+def design_from_toml(text: str):
+    return design_from_dict(tomllib.loads(text), source="test")
+
+
+def column_design(n=3, radius_mm=20.0, base_joint="clamped", platform_joint="spherical",
+                  diameter_mm=1.3, extra="", leg_extra=""):
+    """n identical vertical legs on a circle, base points directly below the platform
+    points: each leg is a straight column until loaded."""
+    legs = []
+    for i in range(n):
+        a = 2 * np.pi * i / n
+        x, y = radius_mm * np.cos(a), radius_mm * np.sin(a)
+        legs.append(f"""
+[[leg]]
+base_mm = [{x:.15g}, {y:.15g}, 0.0]
+platform_mm = [{x:.15g}, {y:.15g}, 0.0]
+base_joint = "{base_joint}"
+platform_joint = "{platform_joint}"
+{leg_extra}""")
+    return design_from_toml(f"""
+name = "columns"
+[rod]
+diameter_mm = {diameter_mm}
+youngs_modulus_GPa = 207.0
+poisson_ratio = 0.305
+{extra}
+""" + "".join(legs))
+
+
+def paired_design(pairs=3, radius_mm=87.0, half_gap_deg=10.0, base_joint="torsion-free",
+                  platform_joint="clamped", leg_rod=""):
+    """The prototype's pattern generalised to any number of leg pairs: base pair k at
+    360 k / pairs -+ half_gap, platform pairs offset by half a period, so that the legs
+    lean alternately left and right (a laterally stiff, Stewart-like structure)."""
+    period = 360.0 / pairs
+    legs = []
+    for k in range(pairs):
+        for sgn in (-1, 1):
+            a = np.radians(k * period + sgn * half_gap_deg)
+            b = np.radians(k * period + sgn * (period / 2 - half_gap_deg))
+            legs.append(f"""
+[[leg]]
+base_mm = [{radius_mm * np.cos(a):.15g}, {radius_mm * np.sin(a):.15g}, 0.0]
+platform_mm = [{radius_mm * np.cos(b):.15g}, {radius_mm * np.sin(b):.15g}, 0.0]
+base_joint = "{base_joint}"
+platform_joint = "{platform_joint}"
+{leg_rod}""")
+    return design_from_toml(f"""
+name = "paired"
+[rod]
+diameter_mm = 1.3
+youngs_modulus_GPa = 207.0
+poisson_ratio = 0.305
+""" + "".join(legs))

@@ -1,0 +1,89 @@
+"""The pcm command, in-process and as a subprocess."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from pcm.cli import main
+
+
+def run_json(capsys, argv):
+    code = main(argv + ["--json"])
+    out = capsys.readouterr().out
+    return code, json.loads(out)
+
+
+def test_ik_json_in_process(capsys):
+    code, d = run_json(capsys, ["ik", "--position", "0", "0", "400"])
+    assert code == 0 and d["converged"]
+    assert d["lengths_mm"] == pytest.approx([405.2824] * 6, abs=1e-3)
+    assert np.abs(d["tensions_N"]).max() < 1e-9
+    for key in ("position_mm", "rotation_deg", "residual", "iterations"):
+        assert key in d
+
+
+def test_fk_json_in_process_matches_ik(capsys):
+    code, ik = run_json(capsys, ["ik", "--position", "5", "-3", "410", "--rotation", "2", "-4",
+                                 "6"])
+    assert code == 0
+    code, fk = run_json(capsys, ["fk", "--lengths", *[repr(x) for x in ik["lengths_mm"]]])
+    assert code == 0
+    assert fk["position_mm"] == pytest.approx([5, -3, 410], abs=1e-6)
+    assert fk["rotation_deg"] == pytest.approx([2, -4, 6], abs=1e-6)
+
+
+def test_table_output(capsys):
+    assert main(["fk", "--lengths", "406", "406", "406", "406", "406", "406"]) == 0
+    out = capsys.readouterr().out
+    assert "converged" in out and "length (mm)" in out and "tension (N)" in out
+
+
+@pytest.mark.parametrize("argv, text", [
+    (["fk", "--lengths", "406", "406"], "6 legs, got 2 lengths"),
+    (["fk", "--lengths", "406", "406", "406", "406", "406", "-1"], "> 0 mm"),
+    (["fk", "--lengths", "406", "406", "406", "406", "406", "nan"], "finite"),
+    (["ik", "--position", "0", "0"], "expected 3 argument"),
+    (["ik", "--position", "0", "0", "400", "--design", "/no/such.toml"], "cannot read"),
+    (["fk", "--lengths", "a"], "invalid float"),
+])
+def test_bad_input_exits_2_with_one_line(capsys, argv, text):
+    with pytest.raises(SystemExit) if "invalid" in text or "argument" in text else _noop():
+        code = main(argv)
+        assert code == 2
+    err = capsys.readouterr().err
+    assert text in err and "Traceback" not in err
+
+
+class _noop:
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *a):
+        return False
+
+
+def test_unreachable_pose_exits_1_with_residual(capsys):
+    """A pose past a fold of the IK branch (found by continuation: leg 6's length runs
+    away as the pose approaches it): no equilibrium, and the CLI says so."""
+    code = main(["ik", "--position", "36.9", "18.0", "414.1", "--rotation", "-6.7", "-10.2",
+                 "28.2"])
+    err = capsys.readouterr().err
+    assert code == 1
+    assert "not converged" in err and "mm" in err
+
+
+def test_subprocess_json_roundtrip():
+    r = subprocess.run([sys.executable, "-m", "pcm.cli", "fk", "--lengths", "406", "406",
+                        "426", "406", "406", "426", "--json"], capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    assert d["converged"] and len(d["tensions_N"]) == 6
+    # Table I configuration 4 translates the platform along +x with no rotation
+    assert d["position_mm"][0] > 50 and abs(d["position_mm"][1]) < 1e-6
+    bad = subprocess.run([sys.executable, "-m", "pcm.cli", "fk", "--lengths", "1"],
+                         capture_output=True, text=True, timeout=300)
+    assert bad.returncode == 2 and "Traceback" not in bad.stderr
