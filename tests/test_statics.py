@@ -203,18 +203,11 @@ def test_table_I_converges_cold(prototype, k):
     assert s.position[2] > 0.35
 
 
-#: Configurations where the paper's straight-leg zero guess does not yet reach the
-#: physical (upright) equilibrium: 6 falls back to the beam start, 10 converges to a
-#: folded state with the platform at z = 218 mm. Open work in issue 2.
-STRAIGHT_OPEN = {6, 10}
-
-
-@pytest.mark.parametrize("k", [pytest.param(k, marks=pytest.mark.xfail(
-    strict=True, reason="straight start: open, see STRAIGHT_OPEN")) if k in STRAIGHT_OPEN
-    else k for k in range(1, 15)])
+@pytest.mark.parametrize("k", range(1, 15))
 def test_table_I_from_straight_legs_matches_beam_start(prototype, k):
-    """From the paper's zero guess (straight unloaded legs, level platform), the solve
-    reaches the same equilibrium as from the beam start (1e-6 mm; both converged to
+    """From the paper's zero guess (straight unloaded legs; the platform pose, which the
+    paper's formulation does not carry as an unknown, fitted to the lengths by beam
+    theory), the solve reaches the same upright equilibrium as from the beam start (1e-6 mm; both converged to
     1e-10 scaled residual, about 4e-8 mm)."""
     L = np.array(TABLE_I[k - 1]) * 1e-3
     s = prototype.forward(L, start="straight").check()

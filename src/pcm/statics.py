@@ -285,13 +285,15 @@ START_METHODS = ("beam", "straight")
 def _start(design: Design, L, pose, free, method):
     """Initial leg unknowns, lengths and pose for a cold start.
 
-    "straight": every leg straight and unloaded (the paper's zero guess) with the pose as
-    given (lengths unknown: the straight-line distances). "beam": every leg bent as a
-    linear Euler-Bernoulli beam between its end points, with the free pose coordinates
-    fitted so that the beam lengths match the given lengths (see _beam_guess).
+    In both, the free pose coordinates are first fitted so that linear (Euler-Bernoulli)
+    beams between the end points would have the given lengths (see _beam_guess). Then
+    "straight": every leg straight and unloaded, the paper's zero guess for the base
+    values (unknown lengths: the straight-line distances); "beam": every leg bent as that
+    beam, with its base force and moment and its inextensible length.
     """
     n = design.n_legs
     L = L.copy()
+    pose = _beam_pose(design, L, pose, free)
     if method == "straight":
         Rp = so3.exp(pose[3:])
         if free[:n].any():
@@ -299,7 +301,6 @@ def _start(design: Design, L, pose, free, method):
                                axis=1)
             L[free[:n]] = d[free[:n]]
         return np.zeros((n, 6)), L, pose
-    pose = _beam_pose(design, L, pose, free)
     X, Lb = _beam_guess(design, pose[:3], so3.exp(pose[3:]))
     L[free[:n]] = Lb[free[:n]]
     return X, L, pose
