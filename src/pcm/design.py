@@ -142,7 +142,19 @@ class Design:
         return float(np.mean([leg.rod.EI for leg in self.legs]))
 
     def packed(self):
-        """Kernel arrays: (P (n, NP), flags (n, 3) int64, platform weight (3,) N)."""
+        """Kernel arrays: (P (n, NP), flags (n, 3) int64, platform weight (3,) N).
+
+        Computed once per design (it is immutable); the arrays are read-only.
+        """
+        cached = self.__dict__.get("_packed")
+        if cached is None:
+            cached = self._pack()
+            for a in cached:
+                a.setflags(write=False)
+            self.__dict__["_packed"] = cached
+        return cached
+
+    def _pack(self):
         n = self.n_legs
         P = np.zeros((n, NP))
         F = np.zeros((n, 3), dtype=np.int64)
@@ -160,7 +172,7 @@ class Design:
             P[i, 39:42] = rod.distributed_moment
             F[i] = (leg.base_joint == "clamped", leg.platform_joint == "spherical",
                     leg.spin_unknown)
-        return P, F, self.platform_mass * self.gravity
+        return P, F, np.array(self.platform_mass * self.gravity)
 
     # Thin conveniences over pcm.statics (imported late: statics depends on design).
     def forward(self, lengths, **kwargs):

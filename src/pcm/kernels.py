@@ -1002,7 +1002,7 @@ def _commit(Fm, Xt, Lt, pct, Rpt, rvt, X, L, pc, Rp, rotvec):
 
 @njit(cache=True)
 def newton(Pm, Fm, L, gfree, pc, Rp, rotvec, rot_chart, X, load, scales, nsteps, tol,
-           maxit, info):
+           maxit, info, r_out, bal_out):
     """Solve the coupled boundary-value problem in place.
 
     Damped Newton on the exact structured Jacobian with error-oriented damping
@@ -1020,8 +1020,9 @@ def newton(Pm, Fm, L, gfree, pc, Rp, rotvec, rot_chart, X, load, scales, nsteps,
     Rp <- Rp exp(hat(psi)). X (n, 6) leg unknowns, L, pc, Rp, rotvec are updated.
 
     info (5,) receives [iterations, max |scaled residual|, last step length (scaled),
-    number of Jacobian evaluations, number of Levenberg-Marquardt steps]. Returns a status
-    code (CONVERGED, MAX_ITER, STALLED, SINGULAR, NONFINITE).
+    number of Jacobian evaluations, number of Levenberg-Marquardt steps]; r_out (n, 12) and
+    bal_out (6,) the final scaled residuals (as in ``evaluate``). Returns a status code
+    (CONVERGED, MAX_ITER, STALLED, SINGULAR, NONFINITE).
     """
     n = Pm.shape[0]
     ng = n + 6
@@ -1178,6 +1179,11 @@ def newton(Pm, Fm, L, gfree, pc, Rp, rotvec, rot_chart, X, load, scales, nsteps,
     info[2] = step
     info[3] = njac
     info[4] = nlm
+    for leg in range(n):
+        for i in range(12):
+            r_out[leg, i] = r_all[leg, i]
+    for i in range(6):
+        bal_out[i] = bal[i]
     return status
 
 

@@ -392,34 +392,25 @@ def _run(design, L, pose, Rp, X, free, F, M, opts, kind, strategy) -> Solution:
     load = np.concatenate([F, M, Wt, design.platform_com])
     scales = _scales(design, L)
     info = np.zeros(5)
+    r_all = np.zeros((n, 12))
+    bal = np.zeros(6)
     code = kernels.newton(P, Fl, L, free, pc, Rp, rv, rot_chart, X, load, scales,
-                          opts["steps"], opts["tol"], opts["max_iter"], info)
+                          opts["steps"], opts["tol"], opts["max_iter"], info, r_all, bal)
     Rp = so3.exp(rv) if rot_chart else Rp
     sol = Solution(design=design, kind=kind, status=_STATUS[int(code)],
                    iterations=int(info[0]), residual=float(info[1]), residuals={},
                    lengths=L, position=pc, rotation=Rp, unknowns=X, force=F, moment=M,
                    steps=opts["steps"], tol=opts["tol"], jacobian_evaluations=int(info[3]),
                    strategy=strategy)
-    sol.residuals.update(_residual_blocks(sol, P, Fl, load, scales))
+    sol.residuals.update(_residual_blocks(sol.design, Fl, r_all, bal, scales))
     return sol
 
 
-def _residual_blocks(sol: Solution, P, Fl, load, scales) -> dict:
-    """Largest residual of each block, in user units, at the returned state."""
-    n = sol.design.n_legs
-    r_all = np.zeros((n, 12))
-    A = np.zeros((n, 6, 6))
-    B = np.zeros((n, 6, 7))
-    C = np.zeros((n, 6, 6))
-    D = np.zeros((6, n + 6))
-    Y = np.zeros((kernels.MAXDIR + 1, kernels.ST))
-    W = np.zeros((5, kernels.MAXDIR + 1, kernels.ST))
-    bal = kernels.evaluate(P, Fl, sol.lengths.copy(), sol.unknowns.copy(), sol.position.copy(),
-                           sol.rotation.copy(), load, scales, sol.steps, False, False,
-                           r_all, A, B, C, D, Y, W)
+def _residual_blocks(design: Design, Fl, r_all, bal, scales) -> dict:
+    """Largest residual of each block in user units, from the kernel's scaled residuals."""
     ls, fs, ms = scales
     pos = ori = tipm = 0.0
-    for i, leg in enumerate(sol.design.legs):
+    for i, leg in enumerate(design.legs):
         k, _ = kernels.leg_sizes(Fl[i])
         pos = max(pos, np.abs(r_all[i, :3]).max() * ls)
         if leg.platform_joint == "clamped":
