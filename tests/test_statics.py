@@ -269,3 +269,37 @@ def test_other_joint_types_fk_ik_roundtrip(joints):
     fk = d.forward(ik.lengths).check()
     assert np.abs(fk.position - p).max() < 1e-9
     assert np.abs(so3.log(fk.rotation.T @ so3.exp(r))).max() < 1e-9
+
+
+@pytest.mark.parametrize("leg_rod", [
+    "[leg.rod]\nprecurvature_per_m = [1.5, 0.0, 0.0]",
+    "[leg.rod]\nprecurvature_per_m = [0.0, -1.0, 0.5]",
+    "[leg.rod]\ndiameter_mm = 2.0\ninner_diameter_mm = 1.6",
+])
+@pytest.mark.parametrize("base_joint", ["torsion-free", "clamped"])
+def test_precurved_and_tube_legs_fk_ik_roundtrip(leg_rod, base_joint):
+    """Design variations of Section I-A: precurved legs (with a torsion-free base the spin
+    angle is then a real unknown) and tube legs. IK then cold FK returns the pose."""
+    from .conftest import paired_design
+    d = paired_design(3, base_joint=base_joint, leg_rod=leg_rod)
+    p, r = np.array([0.005, 0.01, 0.39]), np.radians([3.0, -2.0, 5.0])
+    ik = d.inverse(p, r).check()
+    fk = d.forward(ik.lengths).check()
+    assert np.abs(fk.position - p).max() < 1e-9
+    assert np.abs(so3.log(fk.rotation.T @ so3.exp(r))).max() < 1e-9
+
+
+def test_unloaded_precurved_rod_is_its_stress_free_arc():
+    """A clamped rod with u* = (k, 0, 0) and no load keeps its stress-free shape: a circle
+    of curvature k about the rod's x axis (its tangent turns about x), 1e-9 m."""
+    from .conftest import column_design
+    k = 2.0
+    d = column_design(3, base_joint="clamped", platform_joint="clamped",
+                      leg_extra=f"[leg.rod]\nprecurvature_per_m = [{k}, 0.0, 0.0]")
+    P, F, _ = d.packed()
+    a = kernels.rod_states(P[0], F[0], 0.5, np.zeros(6), 200)
+    s = a[:, 0]
+    p = a[:, 1:4] - P[0, 0:3]
+    # d3' = R (u x e3): with u = k e1 the tangent turns towards -y
+    exact = np.stack([0 * s, -(1 - np.cos(k * s)) / k, np.sin(k * s) / k], 1)
+    assert np.abs(p - exact).max() < 1e-9
