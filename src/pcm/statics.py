@@ -210,98 +210,33 @@ def _cold_pose(design: Design, L: np.ndarray):
     return pc, np.eye(3)
 
 
-def _beam_guess(design: Design, pc: np.ndarray, Rp: np.ndarray):
-    """Cold start for inverse kinematics from linear (Euler-Bernoulli) beam theory.
-
-    Each leg is bent from its hole to its attachment point with the required tip tangent
-    (clamped tip) or no tip moment (spherical tip); its length is the inextensible arc
-    length of that cubic, h + (1/2) int(theta^2) ds, so the axial forces start near zero.
-    (Straight legs at the straight-line distance are a singular start for IK: a length
-    change then alters only axial forces.) Returns (X (n, 6) base unknowns, L (n,) m).
-    """
-    n = design.n_legs
-    X = np.zeros((n, 6))
-    L = np.zeros(n)
-    gs, gw = np.polynomial.legendre.leggauss(4)
-    for i, leg in enumerate(design.legs):
-        Rb = so3.exp(leg.base_rotation)
-        d = Rb.T @ (pc + Rp @ leg.platform - leg.base)
-        h = float(d[2]) if d[2] > 0.05 * np.linalg.norm(d) else float(np.linalg.norm(d))
-        EI = leg.rod.EI
-        if leg.platform_joint == "spherical":
-            fx, fy = 3.0 * EI * d[0] / h**3, 3.0 * EI * d[1] / h**3
-            a, b = -h * fy, h * fx
-        else:
-            t = Rb.T @ Rp @ so3.exp(leg.platform_rotation)[:, 2]
-            tz = t[2] if abs(t[2]) > 1e-3 else 1e-3
-            # x(h) = (b h^2/2 - fx h^3/6)/EI, x'(h) = (b h - fx h^2/2)/EI, and
-            # y(h) = -(a h^2/2 + fy h^3/6)/EI, y'(h) = -(a h + fy h^2/2)/EI
-            b, fx = np.linalg.solve(np.array([[h**2 / 2, -h**3 / 6], [h, -h**2 / 2]]),
-                                    EI * np.array([d[0], t[0] / tz]))
-            a, fy = np.linalg.solve(np.array([[h**2 / 2, h**3 / 6], [h, h**2 / 2]]),
-                                    -EI * np.array([d[1], t[1] / tz]))
-        s = 0.5 * h * (gs + 1.0)
-        tx = (b * s - fx * s**2 / 2) / EI
-        ty = -(a * s + fy * s**2 / 2) / EI
-        L[i] = h + 0.25 * h * float(gw @ (tx**2 + ty**2))
-        X[i, 0:3] = Rb @ np.array([fx, fy, 0.0])
-        X[i, 3:5] = (a, b)
-    return X, L
-
-
-def _beam_pose(design: Design, L, pose, free):
-    """Refine the free pose coordinates so that the beam-theory lengths of the legs whose
-    lengths are given match them (Gauss-Newton, least squares when n != 6)."""
-    n = design.n_legs
-    fixed = ~free[:n]
-    fp = np.flatnonzero(free[n:])
-    if not fixed.any() or fp.size == 0:
-        return pose
-
-    def f(q):
-        return _beam_guess(design, q[:3], so3.exp(q[3:]))[1][fixed] - L[fixed]
-
-    q = pose.copy()
-    r = f(q)
-    for _ in range(20):
-        if np.abs(r).max() < 1e-10:
-            break
-        J = np.empty((r.size, fp.size))
-        for j, c in enumerate(fp):
-            e = np.zeros(6)
-            e[c] = 1e-7
-            J[:, j] = (f(q + e) - r) / 1e-7
-        q[fp] -= np.linalg.lstsq(J, r, rcond=None)[0]
-        r_new = f(q)
-        if not np.all(np.isfinite(r_new)):
-            return pose
-        r = r_new
-    return q
-
-
 START_METHODS = ("beam", "straight")
 
 
 def _start(design: Design, L, pose, free, method):
     """Initial leg unknowns, lengths and pose for a cold start.
 
-    In both, the free pose coordinates are first fitted so that linear (Euler-Bernoulli)
-    beams between the end points would have the given lengths (see _beam_guess). Then
-    "straight": every leg straight and unloaded, the paper's zero guess for the base
-    values (unknown lengths: the straight-line distances); "beam": every leg bent as that
-    beam, with its base force and moment and its inextensible length.
+    In both methods the free pose coordinates are first fitted so that linear
+    (Euler-Bernoulli) beams between the end points would have the given lengths (see
+    kernels.beam_guess). Then "straight": every leg straight and unloaded, the paper's
+    zero guess for the base values (unknown lengths: the straight-line distances);
+    "beam": every leg bent as that beam, with its base force and moment and its
+    inextensible length. (Straight legs at the straight-line distance are a singular
+    start for IK: a length change then alters only axial forces.)
     """
     n = design.n_legs
-    L = L.copy()
-    pose = _beam_pose(design, L, pose, free)
+    P, Fl, _ = design.packed()
+    L = np.array(L, dtype=float)
+    pose = np.array(pose, dtype=float)
+    kernels.beam_pose(P, Fl, L, pose, free)
+    X = np.zeros((n, 6))
+    Lb = np.zeros(n)
+    kernels.beam_guess(P, Fl, pose, X, Lb)
     if method == "straight":
+        X[:] = 0.0
         Rp = so3.exp(pose[3:])
-        if free[:n].any():
-            d = np.linalg.norm(pose[:3] + design.platform_points @ Rp.T - design.base_points,
-                               axis=1)
-            L[free[:n]] = d[free[:n]]
-        return np.zeros((n, 6)), L, pose
-    X, Lb = _beam_guess(design, pose[:3], so3.exp(pose[3:]))
+        Lb = np.linalg.norm(pose[:3] + design.platform_points @ Rp.T - design.base_points,
+                            axis=1)
     L[free[:n]] = Lb[free[:n]]
     return X, L, pose
 
