@@ -87,3 +87,30 @@ def test_subprocess_json_roundtrip():
     bad = subprocess.run([sys.executable, "-m", "pcm.cli", "fk", "--lengths", "1"],
                          capture_output=True, text=True, timeout=300)
     assert bad.returncode == 2 and "Traceback" not in bad.stderr
+
+
+def test_jacobian_json(capsys):
+    """pcm jacobian prints J^b in the paper's units (6 rows x 6 legs)."""
+    from .test_sensitivity import PAPER_JB
+    code, d = run_json(capsys, ["jacobian", "--lengths", *["406"] * 6])
+    assert code == 0
+    Jb = np.array(d["jacobian_body"])
+    assert Jb.shape == (6, 6) and np.abs(Jb - PAPER_JB).max() < 0.025
+
+
+def test_stiffness_json(capsys):
+    """pcm stiffness: K3 equals the library's (N/m -> N/mm), and K6 is 6 x 6."""
+    import pcm
+    from pcm.analysis import stiffness
+    code, d = run_json(capsys, ["stiffness", "--lengths", *["406"] * 6])
+    assert code == 0
+    K = stiffness(pcm.load_design().forward(np.full(6, 0.406)))
+    assert np.array(d["stiffness_N_per_mm"]) == pytest.approx(K["K3"] / 1000, rel=1e-9)
+    assert np.array(d["stiffness6"]).shape == (6, 6) and "N/mm" in d["stiffness6_units"]
+
+
+def test_subprocess_jacobian():
+    r = subprocess.run([sys.executable, "-m", "pcm.cli", "jacobian", "--lengths",
+                        *["406"] * 6, "--json"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert len(json.loads(r.stdout)["jacobian_body"]) == 6

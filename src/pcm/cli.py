@@ -73,6 +73,25 @@ def build_parser() -> argparse.ArgumentParser:
                     help="for designs with fewer than 6 legs: the pose coordinates left "
                     "free (x y z rx ry rz); their given values seed the solve")
     _common(ik)
+    jac = sub.add_parser(
+        "jacobian", help="manipulator Jacobian J^b at the FK equilibrium of given lengths",
+        description="Body-frame manipulator Jacobian J^b (Murray, Li and Sastry: twist = "
+        "g^-1 g_dot): rows vx, vy, vz (mm/mm, platform frame) and wx, wy, wz (deg/mm), one "
+        "column per leg, from the model's implicit-function sensitivities.",
+        epilog="example: pcm jacobian --lengths 406 406 406 406 406 406",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    stf = sub.add_parser(
+        "stiffness", help="platform output stiffness at the FK equilibrium of given lengths",
+        description="Output stiffness of the platform, base frame: K (N/mm) with dF = K dp "
+        "for a force at the platform origin, the platform free to rotate (the paper's K); "
+        "the same with rotation held; and the 6x6 K6 with [dF (N); dM (N*mm)] = "
+        "K6 [dp (mm); dphi (deg)].",
+        epilog="example: pcm stiffness --lengths 386 386 406 426 426 406",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    for p in (jac, stf):
+        p.add_argument("--lengths", nargs="+", type=float, required=True, metavar="L",
+                       help="leg lengths, legs 1..n (mm)")
+        _common(p)
     return parser
 
 
@@ -122,7 +141,7 @@ def _run(args) -> int:
     if args.steps is not None and args.steps < 1:
         raise BadInput(f"--steps: must be >= 1, got {args.steps}")
     kw = dict(force=force, moment=moment, steps=args.steps, start=args.start)
-    if args.command == "fk":
+    if args.command in ("fk", "jacobian", "stiffness"):
         L = np.array(args.lengths)
         if L.size != n:
             raise BadInput(f"--lengths: the design {design.name!r} has {n} legs, got "
@@ -136,14 +155,62 @@ def _run(args) -> int:
         if not (np.all(np.isfinite(p)) and np.all(np.isfinite(r))):
             raise BadInput("--position/--rotation: values must be finite")
         sol = inverse(design, p * 1e-3, np.radians(r), free=tuple(args.free), **kw)
-    if args.json:
-        print(json.dumps(solution_dict(sol), indent=2))
-    else:
-        print(_table(sol))
     if not sol.converged:
+        if args.json:
+            print(json.dumps(solution_dict(sol), indent=2))
+        else:
+            print(_table(sol))
         print(f"pcm: {sol.message}", file=sys.stderr)
         return EXIT_NOT_CONVERGED
+    out = solution_dict(sol)
+    text = _table(sol)
+    if args.command == "jacobian":
+        Jb = _jacobian_user(sol)
+        out["jacobian_body"] = Jb.tolist()
+        out["jacobian_body_rows"] = ["vx (mm/mm)", "vy (mm/mm)", "vz (mm/mm)",
+                                     "wx (deg/mm)", "wy (deg/mm)", "wz (deg/mm)"]
+        text += "\n\nbody Jacobian J^b (columns: legs 1..n)\n" + _matrix(
+            Jb, out["jacobian_body_rows"])
+    elif args.command == "stiffness":
+        K = _stiffness_user(sol)
+        out.update(K)
+        text += ("\n\nstiffness K (N/mm), platform free to rotate\n"
+                 + _matrix(np.array(K["stiffness_N_per_mm"]), ["Fx", "Fy", "Fz"])
+                 + "\n\nstiffness (N/mm), platform rotation held\n"
+                 + _matrix(np.array(K["stiffness_rotation_fixed_N_per_mm"]),
+                           ["Fx", "Fy", "Fz"])
+                 + f"\n\nK6 ({K['stiffness6_units']})\n"
+                 + _matrix(np.array(K["stiffness6"]), ["Fx", "Fy", "Fz", "Mx", "My", "Mz"]))
+    print(json.dumps(out, indent=2) if args.json else text)
     return EXIT_OK
+
+
+def _matrix(A, labels) -> str:
+    return "\n".join(f"{lab:>12} " + " ".join(f"{x:10.4f}" for x in row)
+                     for lab, row in zip(labels, A))
+
+
+def _jacobian_user(sol: Solution) -> np.ndarray:
+    """J^b in the paper's units: [mm/mm; deg/mm]."""
+    from .analysis import body_jacobian
+    Jb = body_jacobian(sol)
+    Jb[3:] = np.degrees(Jb[3:]) / 1000.0
+    return Jb
+
+
+def _stiffness_user(sol: Solution) -> dict:
+    from .analysis import stiffness
+    K = stiffness(sol)
+    K6 = K["K6"].copy()
+    K6[:3, :3] /= 1000.0  # N/m -> N/mm
+    K6[:3, 3:] *= np.pi / 180.0  # N/rad -> N/deg
+    K6[3:, 3:] *= 1000.0 * np.pi / 180.0  # N m/rad -> N mm/deg; N m/m = N mm/mm
+    return {"stiffness_N_per_mm": (K["K3"] / 1000.0).tolist(),
+            "stiffness_rotation_fixed_N_per_mm": (K["K3_rotation_fixed"] / 1000.0).tolist(),
+            "stiffness6": K6.tolist(),
+            "stiffness6_units": "[dF (N); dM (N*mm)] = K6 [dp (mm); dphi (deg)], base frame, "
+                                "at the platform origin; blocks N/mm, N/deg, N*mm/mm, "
+                                "N*mm/deg"}
 
 
 def main(argv=None) -> int:
