@@ -1,0 +1,127 @@
+"""Workspace slices: inverse kinematics over a 2-D grid of poses (paper Fig. 5).
+
+Two of the six pose coordinates (x, y, z in m; rx, ry, rz the rotation-vector components
+in rad, R = exp(hat(theta))) vary over a grid, the others stay at a nominal pose. Points
+are visited row by row in a serpentine order, each warm-started from the last; a point
+whose warm start fails is retried cold. Every point keeps its convergence status, and a
+failed point never stops the slice.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from ..design import Design
+from ..statics import POSE_NAMES, inverse
+
+__all__ = ["WorkspaceSlice", "workspace_slice", "POSE_UNITS"]
+
+#: Unit of each pose coordinate as users see it, and the factor from SI to it.
+POSE_UNITS = {"x": ("mm", 1e3), "y": ("mm", 1e3), "z": ("mm", 1e3),
+              "rx": ("deg", 180 / np.pi), "ry": ("deg", 180 / np.pi),
+              "rz": ("deg", 180 / np.pi)}
+
+
+@dataclass(frozen=True, eq=False)
+class WorkspaceSlice:
+    """IK over a grid. a, b: the varied coordinates' values (SI: m or rad); lengths,
+    tensions: (len(a), len(b), n) in m and N; converged, residual, iterations:
+    (len(a), len(b)). Unconverged points hold NaN lengths and tensions."""
+
+    design_name: str
+    vary: tuple[str, str]
+    nominal: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    lengths: np.ndarray
+    tensions: np.ndarray
+    converged: np.ndarray
+    residual: np.ndarray
+    iterations: np.ndarray
+    strategies: dict = field(default_factory=dict)
+
+    @property
+    def a_values(self) -> np.ndarray:
+        """a in user units (mm or deg)."""
+        return self.a * POSE_UNITS[self.vary[0]][1]
+
+    @property
+    def b_values(self) -> np.ndarray:
+        return self.b * POSE_UNITS[self.vary[1]][1]
+
+    @property
+    def lengths_mm(self) -> np.ndarray:
+        return self.lengths * 1e3
+
+    @property
+    def tensions_N(self) -> np.ndarray:
+        return self.tensions
+
+    @property
+    def n_failed(self) -> int:
+        return int((~self.converged).sum())
+
+
+def workspace_slice(design: Design, vary: tuple[str, str], a_range, b_range, grid: int = 9,
+                    nominal=None, steps: int | None = None,
+                    progress: Callable[[int, int], None] | None = None) -> WorkspaceSlice:
+    """Inverse kinematics over a grid x grid slice of the workspace.
+
+    vary : two distinct names from x, y, z, rx, ry, rz.
+    a_range, b_range : (min, max) of the varied coordinates (m for x, y, z; rad for
+        rotation-vector components).
+    nominal : the 6 pose coordinates [x, y, z, rx, ry, rz] (m, rad) held by the others;
+        default the design's nominal pose, else [0, 0, mean leg length guess, 0, 0, 0].
+    progress : called as progress(done, total) after each point.
+    """
+    if len(vary) != 2 or vary[0] == vary[1] or any(v not in POSE_NAMES for v in vary):
+        raise ValueError(f"vary: two distinct names from {', '.join(POSE_NAMES)}, got {vary}")
+    if grid < 2:
+        raise ValueError(f"grid must be >= 2, got {grid}")
+    if design.n_legs != 6:
+        raise ValueError("workspace slices prescribe the full pose: they need a 6-leg design")
+    if nominal is None:
+        if design.nominal_position is None:
+            raise ValueError("nominal: the design has no [nominal] position; give one")
+        nominal = np.r_[design.nominal_position, design.nominal_rotation]
+    nominal = np.asarray(nominal, dtype=float)
+    for name, rng in (("a_range", a_range), ("b_range", b_range)):
+        if len(rng) != 2 or not np.all(np.isfinite(rng)) or not rng[0] < rng[1]:
+            raise ValueError(f"{name}: expected (min, max) with min < max, got {rng}")
+    ia, ib = (POSE_NAMES.index(v) for v in vary)
+    a = np.linspace(*a_range, grid)
+    b = np.linspace(*b_range, grid)
+    n = design.n_legs
+    lengths = np.full((grid, grid, n), np.nan)
+    tensions = np.full((grid, grid, n), np.nan)
+    converged = np.zeros((grid, grid), dtype=bool)
+    residual = np.full((grid, grid), np.nan)
+    iterations = np.zeros((grid, grid), dtype=int)
+    strategies: dict = {}
+    prev = None
+    done = 0
+    for i in range(grid):
+        cols = range(grid) if i % 2 == 0 else range(grid - 1, -1, -1)
+        for j in cols:
+            pose = nominal.copy()
+            pose[ia] = a[i]
+            pose[ib] = b[j]
+            s = inverse(design, pose[:3], pose[3:], guess=prev, steps=steps)
+            if not s.converged and prev is not None:
+                s = inverse(design, pose[:3], pose[3:], steps=steps)
+            converged[i, j] = s.converged
+            residual[i, j] = s.residual
+            iterations[i, j] = s.iterations
+            strategies[s.strategy] = strategies.get(s.strategy, 0) + 1
+            if s.converged:
+                lengths[i, j] = s.lengths
+                tensions[i, j] = s.tensions
+                prev = s
+            done += 1
+            if progress is not None:
+                progress(done, grid * grid)
+    return WorkspaceSlice(design.name, tuple(vary), nominal, a, b, lengths, tensions,
+                          converged, residual, iterations, strategies)

@@ -1,0 +1,269 @@
+"""Matplotlib figures of solutions, workspaces and load sweeps.
+
+Object-oriented matplotlib only (``matplotlib.figure.Figure``, never pyplot), so every
+function works headless and never opens a window. Inputs are the library's SI objects
+(:class:`pcm.statics.Solution`) or arrays already in plot units; plots are in mm,
+degrees and N, and every axis label says its unit. Nothing here computes beyond reading
+the data.
+"""
+
+from __future__ import annotations
+
+import math
+
+import matplotlib
+import numpy as np
+from matplotlib.colors import Normalize, to_rgba
+from matplotlib.figure import Figure
+from matplotlib.patches import Patch
+from matplotlib.ticker import MaxNLocator
+from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
+
+__all__ = ["draw_robot", "figure_robot", "figure_configurations", "figure_workspace",
+           "figure_load_sweep", "save", "leg_color"]
+
+MM = 1e3                 # m -> mm
+ROD_WIDTH = 2.5          # points
+BASE_MARGIN_MM = 20.0    # base plate drawn this far beyond the base points
+TIP_MARGIN_MM = 8.0      # platform plate drawn this far beyond the rod tips
+VIEW = dict(elev=20.0, azim=-60.0)   # default view of draw_robot (degrees)
+_LEG_CMAP = matplotlib.colormaps["tab10"]
+
+# color_by -> (colorbar label, colormap, per-point value from a rod_states dict)
+_COLOR_BY = {
+    "axial": ("axial force n·t (N)", "coolwarm",
+              lambda st: np.einsum("kj,kj->k", st["R"][:, :, 2], st["n"])),
+    "moment": ("bending/torsion moment |m| (N mm)", "viridis",
+               lambda st: np.linalg.norm(st["m"], axis=1) * MM),
+}
+
+
+def leg_color(i: int):
+    """RGBA colour of leg ``i`` (0-based), shared by every figure (tab10)."""
+    return _LEG_CMAP(i % _LEG_CMAP.N)
+
+
+def _coord_label(name: str) -> str:
+    """Axis label for a pose coordinate: x, y, z in mm; rx, ry, rz in degrees."""
+    if name in ("x", "y", "z"):
+        return f"{name} (mm)"
+    if name in ("rx", "ry", "rz"):
+        return f"{name} (deg)"
+    raise ValueError(f"unknown pose coordinate {name!r}: expected x, y, z, rx, ry or rz")
+
+
+def _plate_polygon(points_mm: np.ndarray, margin_mm: float) -> np.ndarray:
+    """Vertices (n, 3) mm of a plate through ``points_mm`` (n, 3): ordered by angle in
+    the points' best-fit plane and pushed ``margin_mm`` outward from their centroid."""
+    c = points_mm.mean(axis=0)
+    d = points_mm - c
+    e1, e2 = np.linalg.svd(d)[2][:2]          # in-plane basis of the best-fit plane
+    order = np.argsort(np.arctan2(d @ e2, d @ e1))
+    d = d[order]
+    r = np.linalg.norm(d, axis=1, keepdims=True)
+    return c + d * (1.0 + margin_mm / np.maximum(r, 1e-12))
+
+
+def _robot_geometry(solution):
+    """Rod centrelines (list of (k, 3) mm), base and platform plate polygons (mm)."""
+    rods = [st["p"] * MM for st in solution.rod_states()]
+    base = _plate_polygon(solution.design.base_points * MM, BASE_MARGIN_MM)
+    base[:, 2] = 0.0                          # the base plate lies in z = 0
+    tips = np.array([p[-1] for p in rods])
+    return rods, base, _plate_polygon(tips, TIP_MARGIN_MM)
+
+
+def _robot_bounds(solution):
+    """(lo, hi) (3,) mm: the box holding the rods and both plates."""
+    rods, base, top = _robot_geometry(solution)
+    pts = np.vstack(rods + [base, top])
+    return pts.min(axis=0), pts.max(axis=0)
+
+
+def _set_limits(ax, lo, hi):
+    """Axis limits lo..hi (mm) with equal scale on x, y and z."""
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    span = np.maximum(hi - lo, 1e-3 * max(float(np.max(hi - lo)), 1.0))
+    mid = 0.5 * (lo + hi)
+    lo, hi = mid - span / 2, mid + span / 2
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_zlim(lo[2], hi[2])
+    ax.set_box_aspect(span)
+    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+        axis.set_major_locator(MaxNLocator(4))
+
+
+def draw_robot(ax, solution, *, title=None, label_legs=True, color_by=None):
+    """Draw a solved manipulator on a 3-D axes (``fig.add_subplot(projection="3d")``).
+
+    Legs are drawn as their centrelines from ``solution.rod_states()`` (mm), one tab10
+    colour per leg (:func:`leg_color`), or, with ``color_by="axial"`` (axial force
+    n · tangent, N, positive = tension) or ``"moment"`` (|m|, N mm), coloured along
+    their length on one shared colormap with a colorbar. The base plate (z = 0, through
+    the base points plus a margin) and the platform plate (through the rod tips) are
+    translucent polygons; leg numbers (1-based) sit beside the base points and a black
+    marker at the platform origin ``solution.position``. Axes are in mm with equal scale.
+    Returns ``ax``.
+    """
+    if color_by is not None and color_by not in _COLOR_BY:
+        raise ValueError(f"color_by must be None, 'axial' or 'moment', got {color_by!r}")
+    rods, base, top = _robot_geometry(solution)
+    states = solution.rod_states()
+
+    if color_by is None:
+        for i, p in enumerate(rods):
+            ax.plot(p[:, 0], p[:, 1], p[:, 2], color=leg_color(i), lw=ROD_WIDTH,
+                    solid_capstyle="round")
+    else:
+        label, cmap, value = _COLOR_BY[color_by]
+        vals = [value(st) for st in states]
+        segs = np.concatenate([np.stack([p[:-1], p[1:]], axis=1) for p in rods])
+        seg_vals = np.concatenate([0.5 * (v[:-1] + v[1:]) for v in vals])
+        lo, hi = float(seg_vals.min()), float(seg_vals.max())
+        if color_by == "axial":               # symmetric: white = no axial force
+            lo, hi = -max(abs(lo), abs(hi), 1e-12), max(abs(lo), abs(hi), 1e-12)
+        lines = Line3DCollection(segs, cmap=cmap, norm=Normalize(lo, hi), lw=ROD_WIDTH)
+        lines.set_array(seg_vals)
+        ax.add_collection3d(lines)
+        ax.figure.colorbar(lines, ax=ax, shrink=0.6, pad=0.1, label=label)
+
+    for poly, color in ((base, "0.55"), (top, "0.35")):
+        ax.add_collection3d(Poly3DCollection([poly], facecolor=to_rgba(color, 0.25),
+                                             edgecolor=to_rgba(color, 0.8), lw=0.8))
+
+    if label_legs:
+        b = solution.design.base_points * MM
+        c = b.mean(axis=0)
+        for i, q in enumerate(b):
+            d = q - c
+            d[2] = 0.0
+            at = q + 0.6 * BASE_MARGIN_MM * d / max(np.linalg.norm(d), 1e-12)
+            ax.text(at[0], at[1], 0.0, str(i + 1), ha="center", va="center", fontsize=9)
+
+    x, y, z = np.asarray(solution.position) * MM
+    ax.scatter([x], [y], [z], color="k", s=18, depthshade=False)
+
+    _set_limits(ax, *_robot_bounds(solution))
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("y (mm)")
+    ax.set_zlabel("z (mm)")
+    ax.view_init(**VIEW)
+    if title:
+        ax.set_title(title)
+    return ax
+
+
+def figure_robot(solution, title=None, color_by=None) -> Figure:
+    """One 3-D view (6 x 6 in) of ``solution``; see :func:`draw_robot`."""
+    fig = Figure(figsize=(6, 6))
+    draw_robot(fig.add_subplot(projection="3d"), solution, title=title, color_by=color_by)
+    return fig
+
+
+def figure_configurations(solutions, titles=None) -> Figure:
+    """A grid (up to 3 columns) of 3-D views, one per solution, with shared axis limits
+    (mm) so that sizes compare (the paper's Fig. 4)."""
+    solutions = list(solutions)
+    titles = [None] * len(solutions) if titles is None else list(titles)
+    if len(titles) != len(solutions):
+        raise ValueError(f"{len(solutions)} solutions but {len(titles)} titles")
+    ncols = min(3, len(solutions))
+    nrows = math.ceil(len(solutions) / ncols)
+    fig = Figure(figsize=(4.2 * ncols, 4.2 * nrows))
+    bounds = np.array([_robot_bounds(s) for s in solutions])     # (k, 2, 3)
+    lo, hi = bounds[:, 0].min(axis=0), bounds[:, 1].max(axis=0)
+    for k, (sol, title) in enumerate(zip(solutions, titles)):
+        ax = fig.add_subplot(nrows, ncols, k + 1, projection="3d")
+        draw_robot(ax, sol, title=title)
+        _set_limits(ax, lo, hi)
+    return fig
+
+
+def _convergence_note(converged) -> str:
+    """'all N points converged' or 'k of N did not converge'."""
+    converged = np.asarray(converged, bool)
+    bad = int((~converged).sum())
+    if bad == 0:
+        return f"all {converged.size} points converged"
+    return f"{bad} of {converged.size} did not converge"
+
+
+def figure_workspace(ws) -> Figure:
+    """Leg lengths (mm) and base axial tensions (N) over a 2-D workspace slice (the
+    paper's Fig. 5): two 3-D surface plots, one surface per leg in its colour.
+
+    ``ws`` has ``vary`` (two names of x, y, z, rx, ry, rz), ``a_values``, ``b_values``
+    (1-D; mm for x, y, z, degrees for rx, ry, rz), ``lengths_mm`` and ``tensions_N``
+    (na, nb, n_legs) and ``converged`` (na, nb) bool; unconverged points are left out
+    (NaN) and counted in the title.
+    """
+    a_name, b_name = ws.vary
+    A, B = np.meshgrid(np.asarray(ws.a_values, float), np.asarray(ws.b_values, float),
+                       indexing="ij")
+    ok = np.asarray(ws.converged, bool)
+    fig = Figure(figsize=(12, 5.5))
+    panels = (("leg lengths", "leg length (mm)", ws.lengths_mm),
+              ("base axial tensions", "tension (N)", ws.tensions_N))
+    n_legs = np.shape(ws.lengths_mm)[2]
+    for k, (title, zlabel, data) in enumerate(panels):
+        ax = fig.add_subplot(1, 2, k + 1, projection="3d")
+        data = np.where(ok[:, :, None], np.asarray(data, float), np.nan)
+        for i in range(n_legs):
+            ax.plot_surface(A, B, data[:, :, i], color=leg_color(i), alpha=0.7,
+                            lw=0.3, edgecolor=to_rgba(leg_color(i), 0.9), shade=False)
+        ax.set_xlabel(_coord_label(a_name))
+        ax.set_ylabel(_coord_label(b_name))
+        ax.set_zlabel(zlabel)
+        ax.set_title(title)
+    handles = [Patch(color=leg_color(i), label=f"leg {i + 1}") for i in range(n_legs)]
+    fig.legend(handles=handles, loc="lower center", ncol=n_legs, frameon=False)
+    fig.suptitle(f"workspace over {a_name}, {b_name}: {_convergence_note(ok)}")
+    return fig
+
+
+def figure_load_sweep(loads_N, displacement_mm, converged, stable=None, critical_N=None,
+                      title=None) -> Figure:
+    """Centroid displacement (mm) against load (N) for a quasistatic sweep (paper Fig. 7).
+
+    ``loads_N`` (k,), ``displacement_mm`` (k, 3) x, y, z displacement, ``converged`` (k,)
+    bool: unconverged steps are left out of the curves and marked by grey crosses on the
+    load axis. ``stable`` (k,) bool, if given: unstable stretches are dashed.
+    ``critical_N``, if given: a labelled vertical dashed line at that load.
+    """
+    loads = np.asarray(loads_N, float)
+    disp = np.asarray(displacement_mm, float)
+    ok = np.asarray(converged, bool)
+    fig = Figure(figsize=(7, 4.5))
+    ax = fig.add_subplot()
+    stable_ = np.ones_like(ok) if stable is None else np.asarray(stable, bool)
+    unstable = ~stable_
+    near = unstable.copy()                   # dashed stretches join the solid ones
+    near[1:] |= unstable[:-1]
+    near[:-1] |= unstable[1:]
+    for c, name in enumerate("xyz"):
+        y = np.where(ok, disp[:, c], np.nan)
+        color = f"C{c}"
+        ax.plot(loads, np.where(stable_, y, np.nan), "-", color=color, label=name)
+        if unstable.any():
+            ax.plot(loads, np.where(near, y, np.nan), "--", color=color)
+    if unstable.any():
+        ax.plot([], [], "--", color="0.3", label="unstable")
+    if (~ok).any():
+        ax.plot(loads[~ok], np.full((~ok).sum(), 0.03), "x", color="0.5", ms=7,
+                transform=ax.get_xaxis_transform(), clip_on=False, label="not converged")
+    if critical_N is not None:
+        ax.axvline(critical_N, ls="--", color="C3", lw=1.2,
+                   label=f"critical load {critical_N:.4g} N")
+    ax.set_xlabel("load (N)")
+    ax.set_ylabel("centroid displacement (mm)")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="best")
+    if title:
+        ax.set_title(title)
+    return fig
+
+
+def save(fig: Figure, path) -> None:
+    """Write ``fig`` to ``path`` (format from the extension) at 120 dpi, tightly cropped."""
+    fig.savefig(path, dpi=120, bbox_inches="tight")

@@ -1,0 +1,169 @@
+"""Figures: rendered headless (Agg) and checked as pictures, and the rods are where the
+model puts them."""
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import types
+
+import matplotlib.image
+import numpy as np
+import pytest
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.colors import to_rgb
+from mpl_toolkits.mplot3d import proj3d
+
+from pcm import plot
+
+CONFIG_4_MM = np.array([406, 406, 426, 406, 406, 426])
+
+
+@pytest.fixture(scope="module")
+def fk(prototype):
+    return prototype.forward(CONFIG_4_MM * 1e-3).check()
+
+
+@pytest.fixture(scope="module")
+def ik(prototype):
+    return prototype.inverse([0, 0, 0.4], np.radians([5, 0, 10])).check()
+
+
+def assert_picture(path, most=0.85):
+    """The PNG at ``path`` is a real picture: varied pixels, no single colour covering
+    more than the fraction ``most`` of it (a line plot is mostly white paper), and some
+    coloured data drawn (empty axes are only white, grey and black)."""
+    img = matplotlib.image.imread(path)[..., :3]
+    assert img.ndim == 3 and min(img.shape[:2]) > 100
+    assert img.std() > 0.05
+    q = np.round(img.reshape(-1, 3) * 255).astype(np.int64)
+    _, counts = np.unique(q[:, 0] << 16 | q[:, 1] << 8 | q[:, 2], return_counts=True)
+    assert counts.max() / counts.sum() < most
+    assert (img.max(axis=-1) - img.min(axis=-1) > 0.25).mean() > 0.003
+
+
+def render(fig):
+    """Draw ``fig`` with Agg at its own dpi: (H, W, 3) RGB floats in [0, 1], row 0 on top."""
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    return np.asarray(canvas.buffer_rgba())[..., :3] / 255.0
+
+
+def pixel_of(ax, point_mm, height):
+    """(row, col) in the rendered buffer of a 3-D point (mm), via the axes' projection."""
+    x, y, _ = proj3d.proj_transform(*point_mm, ax.get_proj())
+    px, py = ax.transData.transform((x, y))     # display pixels, origin bottom left
+    return int(round(height - py)), int(round(px))
+
+
+def has_color(img, row, col, color, radius=2, tol=0.08):
+    win = img[max(row - radius, 0):row + radius + 1, max(col - radius, 0):col + radius + 1]
+    return bool(np.any(np.all(np.abs(win - np.asarray(color)) < tol, axis=-1)))
+
+
+def test_figure_robot_png_is_a_real_picture(fk, tmp_path):
+    fig = plot.figure_robot(fk, title="configuration 4")
+    ax = fig.axes[0]
+    assert (ax.get_xlabel(), ax.get_ylabel(), ax.get_zlabel()) == ("x (mm)", "y (mm)", "z (mm)")
+    texts = {t.get_text() for t in ax.texts}
+    assert {"1", "2", "3", "4", "5", "6"} <= texts
+    path = tmp_path / "robot.png"
+    plot.save(fig, path)
+    assert_picture(path)
+
+
+def test_rods_are_drawn_where_the_model_puts_them(fk):
+    fig = plot.figure_robot(fk)
+    ax = fig.axes[0]
+    ax.view_init(elev=15, azim=-70)
+    img = render(fig)
+    h, w = img.shape[:2]
+    assert (h, w) == (round(fig.get_figheight() * fig.dpi), round(fig.get_figwidth() * fig.dpi))
+    background = to_rgb("white")
+    for i, state in enumerate(fk.rod_states()):
+        p = state["p"]
+        for k in (len(p) // 3, len(p) // 2):           # two points along each rod
+            row, col = pixel_of(ax, p[k] * 1e3, h)
+            assert 0 <= row < h and 0 <= col < w
+            assert has_color(img, row, col, to_rgb(plot.leg_color(i))), (i, k, row, col)
+    # and the check discriminates: a point far from every rod is not leg-coloured
+    lo = np.array([ax.get_xlim()[0], ax.get_ylim()[0], ax.get_zlim()[1]])
+    row, col = pixel_of(ax, lo, h)
+    assert not any(has_color(img, row, col, to_rgb(plot.leg_color(i)), radius=1)
+                   for i in range(fk.design.n_legs))
+    assert not has_color(img, 5, 5, to_rgb(plot.leg_color(0))) and has_color(img, 5, 5, background)
+
+
+@pytest.mark.parametrize("color_by, unit", [("axial", "(N)"), ("moment", "(N mm)")])
+def test_color_by_adds_a_colorbar_with_unit(ik, tmp_path, color_by, unit):
+    fig = plot.figure_robot(ik, color_by=color_by)
+    assert len(fig.axes) == 2                            # the 3-D axes and the colorbar
+    assert fig.axes[1].get_ylabel().endswith(unit)
+    plot.save(fig, tmp_path / "c.png")
+    assert_picture(tmp_path / "c.png")
+
+
+def test_color_by_unknown_is_refused(ik):
+    with pytest.raises(ValueError, match="color_by"):
+        plot.figure_robot(ik, color_by="strain")
+
+
+def test_figure_configurations_shares_limits(fk, ik, tmp_path):
+    fig = plot.figure_configurations([fk, ik, fk], ["configuration 4", "IK", "again"])
+    axes = fig.axes
+    assert len(axes) == 3 and [a.get_title() for a in axes] == ["configuration 4", "IK", "again"]
+    for get in ("get_xlim", "get_ylim", "get_zlim"):
+        assert all(np.allclose(getattr(a, get)(), getattr(axes[0], get)()) for a in axes)
+    plot.save(fig, tmp_path / "configs.png")
+    assert_picture(tmp_path / "configs.png")
+
+
+def workspace(converged):
+    a = np.array([-20.0, 0.0, 20.0])                    # x, mm
+    b = np.array([-10.0, 0.0, 10.0])                    # rz, deg
+    A, B = np.meshgrid(a, b, indexing="ij")
+    legs = np.arange(6)
+    lengths = 406 + 0.2 * A[..., None] * np.cos(legs) + 0.3 * B[..., None] * np.sin(legs)
+    tensions = 0.05 * A[..., None] * np.sin(legs) - 0.1 * B[..., None] * np.cos(legs)
+    return types.SimpleNamespace(vary=("x", "rz"), a_values=a, b_values=b,
+                                 lengths_mm=lengths, tensions_N=tensions, converged=converged)
+
+
+def test_figure_workspace_masks_unconverged_points(tmp_path):
+    ok = np.ones((3, 3), bool)
+    assert "all 9 points converged" in plot.figure_workspace(workspace(ok)).get_suptitle()
+    ok[2, 2] = False
+    ws = workspace(ok)
+    ws.lengths_mm[2, 2] = 1e5                           # garbage at the unconverged point
+    ws.tensions_N[2, 2] = -1e5
+    fig = plot.figure_workspace(ws)
+    assert "1 of 9 did not converge" in fig.get_suptitle()
+    lengths_ax, tensions_ax = fig.axes
+    assert lengths_ax.get_zlim()[1] < 500 and tensions_ax.get_zlim()[0] > -100   # masked
+    assert (lengths_ax.get_xlabel(), lengths_ax.get_ylabel()) == ("x (mm)", "rz (deg)")
+    assert lengths_ax.get_zlabel() == "leg length (mm)" and tensions_ax.get_zlabel() == "tension (N)"
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert labels == [f"leg {i}" for i in range(1, 7)]
+    plot.save(fig, tmp_path / "ws.png")
+    assert_picture(tmp_path / "ws.png")
+
+
+def test_figure_load_sweep(tmp_path):
+    loads = np.linspace(0.0, 3.0, 31)
+    disp = np.c_[0.1 * loads, 0.0 * loads, -2.0 * loads**2]
+    ok = np.ones(31, bool)
+    ok[[5, 25]] = False
+    fig = plot.figure_load_sweep(loads, disp, ok, stable=loads < 2.2, critical_N=2.2,
+                                 title="sweep")
+    ax = fig.axes[0]
+    assert ax.get_xlabel() == "load (N)" and ax.get_ylabel() == "centroid displacement (mm)"
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert labels[:3] == ["x", "y", "z"] and "not converged" in labels
+    assert any(lab.startswith("critical load 2.2") for lab in labels)
+    assert any(line.get_linestyle() == "--" and np.isfinite(line.get_ydata()).any()
+               for line in ax.get_lines()[:6])          # unstable stretches dashed
+    plot.save(fig, tmp_path / "sweep.png")
+    assert_picture(tmp_path / "sweep.png", most=0.95)
+    # without stability or critical load: three solid curves only
+    fig = plot.figure_load_sweep(loads, disp, np.ones(31, bool))
+    assert [line.get_linestyle() for line in fig.axes[0].get_lines()] == ["-"] * 3
