@@ -92,7 +92,52 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--lengths", nargs="+", type=float, required=True, metavar="L",
                        help="leg lengths, legs 1..n (mm)")
         _common(p)
+    ws = sub.add_parser(
+        "workspace", help="leg lengths and tensions over a 2-D slice of poses (IK grid)",
+        description="Inverse kinematics over a grid of poses varying two coordinates "
+        "(x, y, z in mm; rx, ry, rz rotation-vector components in degrees), the others at "
+        "the design's nominal pose (the prototype: x = y = rx = ry = rz = 0, z = 400 mm). "
+        "Every point's convergence is reported.",
+        epilog="example: pcm workspace --vary x y --range -60 60 -60 60 --out xy.png",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    ws.add_argument("--vary", nargs=2, choices=POSE_NAMES, required=True, metavar=("A", "B"),
+                    help="the two pose coordinates to vary")
+    ws.add_argument("--range", nargs=4, type=float, required=True, dest="ranges",
+                    metavar=("A_MIN", "A_MAX", "B_MIN", "B_MAX"),
+                    help="ranges of A and B (mm or degrees)")
+    ws.add_argument("--grid", type=int, default=9, help="points per coordinate (default 9)")
+    ws.add_argument("--out", metavar="FILE.png", help="write the figure (lengths and "
+                    "tensions against A and B) to this PNG file")
+    ws.add_argument("--csv", metavar="FILE.csv", help="write one row per grid point")
+    ws.add_argument("--design", metavar="FILE", help="design file (default: the prototype)")
+    ws.add_argument("--steps", type=int, help="RK4 steps per leg (default 40)")
+    ws.add_argument("--json", action="store_true", help="print one JSON object")
+    rep = sub.add_parser(
+        "report", help="recompute the paper's results and write DIR/report.md with figures",
+        description="Recompute the paper's Sections IV and V (Table I, Fig. 4, J^b, output "
+        "stiffness, Fig. 5 workspace slices) and write DIR/report.md beside PNG figures, "
+        "with the paper's printed values, the differences and a discussion of each.",
+        epilog="example: pcm report --out report",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    rep.add_argument("--out", metavar="DIR", required=True, help="output folder")
+    rep.add_argument("--design", metavar="FILE", help="design file (default: the prototype)")
     return parser
+
+
+class Progress:
+    """One-line progress on stderr, only when stderr is a terminal and output is not JSON."""
+
+    def __init__(self, enabled: bool):
+        self.enabled = enabled and sys.stderr.isatty()
+
+    def count(self, done: int, total: int, label: str = "") -> None:
+        if self.enabled:
+            end = "\n" if done == total else ""
+            print(f"\r{label} {done}/{total}", end=end, file=sys.stderr, flush=True)
+
+    def stage(self, text: str) -> None:
+        if self.enabled:
+            print(f"pcm: {text} ...", file=sys.stderr, flush=True)
 
 
 def solution_dict(sol: Solution) -> dict:
@@ -130,8 +175,85 @@ def _fmt(v) -> str:
     return "[" + ", ".join(f"{x:.6f}" for x in v) + "]"
 
 
+def _workspace(args, design) -> int:
+    from .analysis.workspace import POSE_UNITS, workspace_slice
+    a0, a1, b0, b1 = args.ranges
+    if args.vary[0] == args.vary[1]:
+        raise BadInput("--vary: the two coordinates must differ")
+    if not np.all(np.isfinite(args.ranges)) or not (a0 < a1 and b0 < b1):
+        raise BadInput(f"--range: expected A_MIN < A_MAX and B_MIN < B_MAX, got {args.ranges}")
+    if args.grid < 2 or args.grid > 201:
+        raise BadInput(f"--grid: expected 2..201 points, got {args.grid}")
+    if args.steps is not None and args.steps < 1:
+        raise BadInput(f"--steps: must be >= 1, got {args.steps}")
+    fa, fb = (POSE_UNITS[v][1] for v in args.vary)
+    bar = Progress(not args.json)
+    ws = workspace_slice(design, tuple(args.vary), (a0 / fa, a1 / fa), (b0 / fb, b1 / fb),
+                         args.grid, steps=args.steps,
+                         progress=lambda d, t: bar.count(d, t, "workspace: points"))
+    if args.out:
+        from . import plot
+        plot.save(plot.figure_workspace(ws), args.out)
+    if args.csv:
+        _workspace_csv(ws, args.csv)
+    ua, ub = (POSE_UNITS[v][0] for v in args.vary)
+    if args.json:
+        print(json.dumps({
+            "vary": list(ws.vary), f"a_values_{ua}": ws.a_values.tolist(),
+            f"b_values_{ub}": ws.b_values.tolist(),
+            "lengths_mm": np.where(np.isnan(ws.lengths_mm), None, ws.lengths_mm).tolist(),
+            "tensions_N": np.where(np.isnan(ws.tensions_N), None, ws.tensions_N).tolist(),
+            "converged": ws.converged.tolist(), "residual": ws.residual.tolist(),
+            "points": int(ws.converged.size), "failed": ws.n_failed}, indent=1))
+    else:
+        print(f"{design.name}: workspace slice {ws.vary[0]} ({ua}) x {ws.vary[1]} ({ub}), "
+              f"{args.grid} x {args.grid} points: {ws.converged.size - ws.n_failed} "
+              f"converged, {ws.n_failed} failed")
+        print(f"leg lengths {np.nanmin(ws.lengths_mm):.3f} to {np.nanmax(ws.lengths_mm):.3f} "
+              f"mm; tensions {np.nanmin(ws.tensions_N):.3f} to {np.nanmax(ws.tensions_N):.3f} N")
+        if args.out:
+            print(f"figure: {args.out}")
+        if args.csv:
+            print(f"table: {args.csv}")
+    if ws.n_failed:
+        print(f"pcm: {ws.n_failed} of {ws.converged.size} points did not converge "
+              f"(marked in the output)", file=sys.stderr)
+        return EXIT_NOT_CONVERGED
+    return EXIT_OK
+
+
+def _workspace_csv(ws, path) -> None:
+    from .analysis.workspace import POSE_UNITS
+    n = ws.lengths.shape[2]
+    ua, ub = (POSE_UNITS[v][0] for v in ws.vary)
+    head = ([f"{ws.vary[0]}_{ua}", f"{ws.vary[1]}_{ub}", "converged", "residual"]
+            + [f"L{i + 1}_mm" for i in range(n)] + [f"T{i + 1}_N" for i in range(n)])
+    lines = [",".join(head)]
+    for i, a in enumerate(ws.a_values):
+        for j, b in enumerate(ws.b_values):
+            vals = [f"{a:.6g}", f"{b:.6g}", str(bool(ws.converged[i, j])).lower(),
+                    f"{ws.residual[i, j]:.3g}"]
+            vals += [f"{x:.9g}" for x in ws.lengths_mm[i, j]]
+            vals += [f"{x:.9g}" for x in ws.tensions_N[i, j]]
+            lines.append(",".join(vals))
+    with open(path, "w") as f:
+        f.write("\n".join(lines) + "\n")
+
+
+def _report(args, design) -> int:
+    from .report import build_report
+    bar = Progress(True)
+    path = build_report(args.out, design, progress=bar.stage)
+    print(f"report: {path}")
+    return EXIT_OK
+
+
 def _run(args) -> int:
     design = load_design(args.design)
+    if args.command == "workspace":
+        return _workspace(args, design)
+    if args.command == "report":
+        return _report(args, design)
     n = design.n_legs
     force = None if args.force is None else np.array(args.force)
     moment = None if args.moment is None else np.array(args.moment) * 1e-3

@@ -264,6 +264,27 @@ def figure_load_sweep(loads_N, displacement_mm, converged, stable=None, critical
     return fig
 
 
+def figure_lines(x, series: dict, xlabel: str, ylabel: str, title=None, logy=False,
+                 hline=None) -> Figure:
+    """Curves y(x), one per entry of ``series`` ({label: y}); labels carry units.
+    hline = (value, label) draws a dotted reference line."""
+    fig = Figure(figsize=(6, 3.6))
+    ax = fig.add_subplot()
+    for label, y in series.items():
+        ax.plot(x, y, "o-", label=label)
+    if hline is not None:
+        ax.axhline(hline[0], color="grey", ls=":", label=hline[1])
+    if logy:
+        ax.set_yscale("log")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    if title:
+        ax.set_title(title)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    return fig
+
+
 def save(fig: Figure, path) -> None:
     """Write ``fig`` to ``path`` (format from the extension) at 120 dpi, tightly cropped."""
     fig.savefig(path, dpi=120, bbox_inches="tight")

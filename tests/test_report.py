@@ -1,0 +1,65 @@
+"""pcm report and pcm workspace: the main job produces everything the issue lists."""
+
+import csv
+import json
+import re
+import subprocess
+import sys
+
+import numpy as np
+
+from pcm.cli import main
+
+
+def test_report_has_figures_tables_and_discussion(tmp_path):
+    """The README's main job: report.md with >= 8 figures (PNG files present), all 14
+    Table I rows, J^b and K beside the paper's values, and the discussion."""
+    r = subprocess.run([sys.executable, "-m", "pcm.cli", "report", "--out", str(tmp_path)],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    md = (tmp_path / "report.md").read_text()
+    figs = re.findall(r"!\[[^\]]*\]\(([^)]+\.png)\)", md)
+    assert len(figs) >= 8
+    assert all((tmp_path / f).stat().st_size > 10_000 for f in figs)
+    rows = [line for line in md.splitlines() if re.match(r"\| (\d+) \| \d{3} \d{3}", line)]
+    assert len(rows) == 14 and "NOT CONVERGED" not in md
+    for text in ("**pcm**", "**paper**", "**pcm - paper**", "Investigation", "radius",
+                 "Summary of differences", "17.0", "122.0", "405.2824"):
+        assert text in md, text
+
+
+def test_workspace_json_and_csv(capsys, tmp_path):
+    """(x, y) slice: every point converged and the paper's symmetry, legs 1 and 4, 2 and
+    5, 3 and 6 equal, holds within 1e-6 mm and 1e-6 N (80 RK4 steps; it is exact in the
+    continuous model, see pcm.report.WORKSPACE_STEPS)."""
+    out = tmp_path / "xy.csv"
+    code = main(["workspace", "--vary", "x", "y", "--range", "-60", "60", "-60", "60",
+                 "--grid", "5", "--steps", "80", "--json", "--csv", str(out)])
+    d = json.loads(capsys.readouterr().out)
+    assert code == 0 and d["failed"] == 0 and d["points"] == 25
+    L = np.array(d["lengths_mm"])
+    T = np.array(d["tensions_N"])
+    for i in range(3):
+        assert np.abs(L[..., i] - L[..., i + 3]).max() < 1e-6
+        assert np.abs(T[..., i] - T[..., i + 3]).max() < 1e-6
+    with open(out) as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 25 and rows[0]["converged"] == "true" and "L1_mm" in rows[0]
+
+
+def test_workspace_z_rz_symmetry(capsys):
+    """(z, rz) slice: legs 1, 3, 5 and legs 2, 4, 6 need equal lengths and tensions (the
+    120 degree symmetry, exact in the discrete model too: 1e-9 mm)."""
+    code = main(["workspace", "--vary", "z", "rz", "--range", "340", "460", "-40", "40",
+                 "--grid", "4", "--json"])
+    d = json.loads(capsys.readouterr().out)
+    assert code == 0 and d["failed"] == 0
+    L = np.array(d["lengths_mm"])
+    for i, j in ((0, 2), (2, 4), (1, 3), (3, 5)):
+        assert np.abs(L[..., i] - L[..., j]).max() < 1e-9
+
+
+def test_workspace_bad_input(capsys):
+    assert main(["workspace", "--vary", "x", "x", "--range", "0", "1", "0", "1"]) == 2
+    assert main(["workspace", "--vary", "x", "y", "--range", "1", "0", "0", "1"]) == 2
+    assert "Traceback" not in capsys.readouterr().err
