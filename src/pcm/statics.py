@@ -21,6 +21,7 @@ frame (dead loads).
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 from dataclasses import dataclass, field
 
@@ -283,12 +284,14 @@ def solve(design: Design, lengths, position, rotation, free_mask, *, force=None,
         return _run(design, L0, pose0, R0, guess.unknowns.copy(), free, F, M, opts, kind,
                     "warm start")
     methods = [start] + [m for m in START_METHODS if m != start]
-    sol = None
+    sol = distant = None
     for method in methods:
         X0, L0, pose0 = _start(design, L, pose, free, method)
         sol = _run(design, L0, pose0, None, X0, free, F, M, opts, kind, f"{method} start")
         if sol.converged:
-            return sol
+            if _near_estimate(design, sol, L0, pose0, free):
+                return sol
+            distant = distant or sol
     first = sol
     # continuation from an easy configuration: equal given lengths, level platform
     home_L = np.where(free[:n], L, L[~free[:n]].mean() if (~free[:n]).any() else L)
@@ -311,8 +314,30 @@ def solve(design: Design, lengths, position, rotation, free_mask, *, force=None,
                        f"continuation in {nsub} steps from "
                        f"{'equal lengths' if not free[:n].all() else 'a level platform'}")
         if sol.converged:
+            if distant is not None:
+                sol = dataclasses.replace(sol, strategy=sol.strategy + (
+                    "; a cold start had converged to a distant equilibrium, not the one "
+                    "connected to this start"))
             return sol
+    if distant is not None:
+        return dataclasses.replace(distant, strategy=distant.strategy + (
+            "; far from the beam-theory estimate (a buckled or looped branch?), and "
+            "continuation found no other"))
     return first
+
+
+#: A cold-start result whose lengths or position differ from the beam-theory estimate by
+#: more than this fraction of the mean leg length is treated as a distant equilibrium (a
+#: looped or buckled branch): the solver then looks for the one connected by continuation.
+DISTANT = 0.25
+
+
+def _near_estimate(design: Design, sol: Solution, L0, pose0, free) -> bool:
+    n = design.n_legs
+    ls = float(np.mean(sol.lengths))
+    dL = np.abs(sol.lengths - L0)[free[:n]].max(initial=0.0)
+    dp = np.abs(sol.position - pose0[:3])[free[n:n + 3]].max(initial=0.0)
+    return max(dL, dp) <= DISTANT * ls
 
 
 def _run(design, L, pose, Rp, X, free, F, M, opts, kind, strategy) -> Solution:
