@@ -83,3 +83,21 @@ def test_stiffness_is_symmetric_and_positive_at_neutral(prototype):
     K3 = K["K3"]
     assert K3[0, 0] == pytest.approx(K3[1, 1], rel=1e-9)
     assert np.abs(K3 - np.diag(np.diag(K3))).max() < 1e-9 * K3.max()
+
+
+@pytest.mark.parametrize("lengths", [NEUTRAL, np.array([386, 386, 406, 426, 426, 406]) * 1e-3])
+def test_energy_check_of_the_compliance(prototype, lengths):
+    """Energy check: under a small force dF at the platform (lengths held) the strain
+    energy of the rods rises by the work of the force. The central second difference
+    U(+dF) + U(-dF) - 2 U(0) = dF^T C dF removes first-order terms; it is computed from
+    the rod states (an independent route: strain energy density integrated along the
+    rods) and compared with the implicit-function compliance within 0.5%."""
+    from pcm.analysis.energy import strain_energy
+    s = prototype.forward(lengths).check()
+    C = compliance(s)[:3, :3]
+    U0 = strain_energy(s)
+    for dF in (np.array([0.02, 0.0, 0.0]), np.array([0.0, 0.02, 0.0]),
+               np.array([0.0, 0.0, 0.2]), np.array([0.01, -0.015, 0.1])):
+        up = strain_energy(prototype.forward(lengths, force=dF, guess=s).check())
+        dn = strain_energy(prototype.forward(lengths, force=-dF, guess=s).check())
+        assert up + dn - 2 * U0 == pytest.approx(dF @ C @ dF, rel=5e-3)
