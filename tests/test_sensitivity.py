@@ -3,21 +3,13 @@
 import numpy as np
 import pytest
 
-from pcm import so3
+from pcm import paper, so3
 from pcm.analysis import body_jacobian, compliance, stiffness
 
 NEUTRAL = np.full(6, 0.406)
 
-#: The paper's J^b at all legs 406 mm (Section IV): rows vx, vy, vz (mm/mm) and
-#: wx, wy, wz (deg/mm).
-PAPER_JB = np.array([
-    [-1.62, -1.62, 1.83, -0.21, -0.21, 1.83],
-    [-1.18, 1.18, -0.82, -2.00, 2.00, 0.82],
-    [0.17, 0.17, 0.17, 0.17, 0.17, 0.17],
-    [-0.12, 0.12, 0.24, 0.12, -0.12, -0.24],
-    [-0.20, -0.20, 0.00, 0.20, 0.20, 0.00],
-    [-0.65, 0.65, -0.65, 0.65, -0.65, 0.65],
-])
+#: The paper's J^b at all legs 406 mm (Section IV).
+PAPER_JB = paper.JACOBIAN_BODY
 
 
 def jb_paper_units(Jb):

@@ -4,20 +4,12 @@ import numpy as np
 import pytest
 
 import pcm
-from pcm import kernels, so3, statics
+from pcm import kernels, paper, so3, statics
 
 from .conftest import column_design
 
 #: The paper's Table I actuator configurations (leg lengths, mm).
-TABLE_I = [
-    [406, 406, 406, 406, 406, 406], [386, 406, 386, 406, 386, 406],
-    [426, 406, 426, 406, 426, 406], [406, 406, 426, 406, 406, 426],
-    [406, 406, 386, 406, 406, 386], [406, 406, 366, 406, 406, 366],
-    [406, 406, 406, 386, 386, 406], [406, 406, 406, 366, 366, 406],
-    [406, 406, 406, 426, 426, 406], [406, 406, 406, 446, 446, 406],
-    [426, 426, 406, 386, 386, 406], [446, 446, 406, 366, 366, 406],
-    [386, 386, 406, 426, 426, 406], [366, 366, 406, 446, 446, 406],
-]
+TABLE_I = paper.TABLE_I_LENGTHS_MM.tolist()
 
 
 def random_poses(k, seed):

@@ -705,15 +705,8 @@ def _merit(Fm, r_all, bal):
 
 
 @njit(cache=True)
-def _rodrigues(w, R):
-    t2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
-    if t2 < 1e-16:
-        a = 1.0
-        b = 0.5
-    else:
-        t = np.sqrt(t2)
-        a = np.sin(t) / t
-        b = (1.0 - np.cos(t)) / t2
+def _so3_series(w, out, a, b):
+    """out = I + a hat(w) + b hat(w)^2: the form of both exp and the right Jacobian."""
     K = np.zeros((3, 3))
     K[0, 1] = -w[2]
     K[0, 2] = w[1]
@@ -726,32 +719,29 @@ def _rodrigues(w, R):
             kk = 0.0
             for c in range(3):
                 kk += K[i, c] * K[c, j]
-            R[i, j] = (1.0 if i == j else 0.0) + a * K[i, j] + b * kk
+            out[i, j] = (1.0 if i == j else 0.0) + a * K[i, j] + b * kk
+
+
+@njit(cache=True)
+def _rodrigues(w, R):
+    """R = exp(hat(w)) (Rodrigues)."""
+    t2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
+    if t2 < 1e-16:
+        _so3_series(w, R, 1.0, 0.5)
+    else:
+        t = np.sqrt(t2)
+        _so3_series(w, R, np.sin(t) / t, (1.0 - np.cos(t)) / t2)
 
 
 @njit(cache=True)
 def _right_jacobian(w, Jr):
+    """Right Jacobian of SO(3) (see so3.right_jacobian)."""
     t2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
     if t2 < 1e-12:
-        a = 0.5
-        b = 1.0 / 6.0
+        _so3_series(w, Jr, -0.5, 1.0 / 6.0)
     else:
         t = np.sqrt(t2)
-        a = (1.0 - np.cos(t)) / t2
-        b = (t - np.sin(t)) / (t2 * t)
-    K = np.zeros((3, 3))
-    K[0, 1] = -w[2]
-    K[0, 2] = w[1]
-    K[1, 0] = w[2]
-    K[1, 2] = -w[0]
-    K[2, 0] = -w[1]
-    K[2, 1] = w[0]
-    for i in range(3):
-        for j in range(3):
-            kk = 0.0
-            for c in range(3):
-                kk += K[i, c] * K[c, j]
-            Jr[i, j] = (1.0 if i == j else 0.0) - a * K[i, j] + b * kk
+        _so3_series(w, Jr, -(1.0 - np.cos(t)) / t2, (t - np.sin(t)) / (t2 * t))
 
 
 @njit(cache=True)

@@ -349,7 +349,10 @@ def inverse(p_d, R_d, F=np.zeros(3), M=np.zeros(3), gravity=np.zeros(3), density
 
     Returns dict(lengths (6), n0 (6x3) [N], m0 (6x3) [N m], theta (6) [rad],
     tensions (6) [N], residual_norm, x). `guess` may be a previous result dict.
-    Raises NotConverged if the scaled residual norm exceeds RES_TOL.
+    Cold start (guess=None): n0 = 0, m0 = 0, L_i = |p_d + R_d r_i - b_i|,
+    theta_i = yaw of R_d. Raises NotConverged if the scaled residual norm
+    exceeds RES_TOL. A converged answer can still be a far-away branch
+    (e.g. looped legs) -- check the lengths if you use a cold start.
     """
     rod = rod or Rod()
     prob = _Problem('ik', None, p_d, R_d, F, M, gravity, density, platform_mass,
