@@ -30,11 +30,11 @@ def test_report_has_figures_tables_and_discussion(tmp_path):
 
 def test_workspace_json_and_csv(capsys, tmp_path):
     """(x, y) slice: every point converged and the paper's symmetry, legs 1 and 4, 2 and
-    5, 3 and 6 equal, holds within 1e-6 mm and 1e-6 N (80 RK4 steps; it is exact in the
+    5, 3 and 6 equal, holds within 1e-6 mm and 1e-6 N (40 RK6 steps; it is exact in the
     continuous model, see pcm.report.WORKSPACE_STEPS)."""
     out = tmp_path / "xy.csv"
     code = main(["workspace", "--vary", "x", "y", "--range", "-60", "60", "-60", "60",
-                 "--grid", "5", "--steps", "80", "--json", "--csv", str(out)])
+                 "--grid", "5", "--steps", "40", "--json", "--csv", str(out)])
     d = json.loads(capsys.readouterr().out)
     assert code == 0 and d["failed"] == 0 and d["points"] == 25
     L = np.array(d["lengths_mm"])

@@ -28,14 +28,14 @@ def test_cantilever_tip_load_matches_linear_beam_theory():
 def test_pure_end_moment_bends_a_circle():
     """(b) With n = 0 and a base moment M about y, the moment is constant, so the rod is a
     circle of curvature M / EI: p(s) = ((1 - cos ks) / k, 0, sin(ks) / k). Relative
-    tolerance 1e-6 at the default step count."""
+    tolerance 1e-6 at the default step count (20 RK6 steps)."""
     rod = Rod(diameter=1.3e-3, youngs_modulus=207e9, poisson_ratio=0.305)
     d = column_design(3, base_joint="clamped", platform_joint="clamped")
     P, F, _ = d.packed()
     M = 0.1  # N m: kappa L = 1.4 rad
     L = 0.4
     x = np.array([0, 0, 0, 0, M, 0.0])
-    states = kernels.rod_states(P[0], F[0], L, x, 40)
+    states = kernels.rod_states(P[0], F[0], L, x, 20, kernels.RK6)
     kappa = M / rod.EI
     s = states[:, 0]
     p = states[:, 1:4] - P[0, 0:3]
@@ -47,10 +47,12 @@ def test_pure_end_moment_bends_a_circle():
     assert so3.log(R_tip) == pytest.approx([0, kappa * L, 0], rel=1e-6, abs=1e-9)
 
 
-def test_rk4_empirical_order_is_four():
+@pytest.mark.parametrize("scheme, order, Ns", [(kernels.RK4, 4, (8, 16, 32, 64, 128)),
+                                               (kernels.RK6, 6, (8, 16, 32, 64))])
+def test_empirical_order_of_the_integrators(scheme, order, Ns):
     """(c) Tip state of a loaded, twisted, shearable rod (general n(0), m(0), self weight
-    and a distributed moment) with N = 8..128 steps against N = 4096: the observed order
-    log2(e_N / e_2N) is 4 +- 0.3."""
+    and a distributed moment) against 4096 RK6 steps: the observed order
+    log2(e_N / e_2N) is 4 +- 0.3 for RK4 and 6 +- 0.3 for Butcher's RK6."""
     rod = Rod(diameter=1.3e-3, youngs_modulus=207e9, poisson_ratio=0.305, density=7800.0,
               distributed_moment=(0.001, -0.002, 0.0005))
     d = column_design(3, base_joint="clamped", platform_joint="clamped")
@@ -61,13 +63,13 @@ def test_rk4_empirical_order_is_four():
     x = np.array([0.3, -0.2, -1.0, 0.01, -0.02, 0.005])
     L = 0.4
 
-    def tip(N):
-        return kernels.rod_states(P, F[0], L, x, N)[-1, 1:]
+    def tip(N, sch):
+        return kernels.rod_states(P, F[0], L, x, N, sch)[-1, 1:]
 
-    ref = tip(4096)
-    errs = np.array([np.abs(tip(N) - ref).max() for N in (8, 16, 32, 64, 128)])
+    ref = tip(4096, kernels.RK6)
+    errs = np.array([np.abs(tip(N, scheme) - ref).max() for N in Ns])
     orders = np.log2(errs[:-1] / errs[1:])
-    assert np.all(np.abs(orders - 4.0) < 0.3), orders
+    assert np.all(np.abs(orders - order) < 0.3), orders
 
 
 def test_tube_and_solid_section_properties():

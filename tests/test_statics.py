@@ -50,7 +50,7 @@ def _fd_jacobian(P, F, L, X, pc, Rp, load, scales, steps, ks):
     """Central differences of the scaled residual in the same column order as
     kernels.jacobian_dense."""
     def res(X, L, pc, Rp):
-        return kernels.jacobian_dense(P, F, L, X, pc, Rp, load, scales, steps)[0]
+        return kernels.jacobian_dense(P, F, L, X, pc, Rp, load, scales, steps, kernels.RK6)[0]
 
     ls, fs, ms = scales
     eps = 1e-6
@@ -139,8 +139,8 @@ def test_structured_jacobian_equals_finite_differences(prototype, which):
     Rp = so3.exp([0.05, -0.1, 0.2])
     load = np.concatenate([[0.3, -0.2, -1.0], [0.01, 0.02, -0.03], W, d.platform_com])
     scales = statics._scales(d, L)
-    r, J = kernels.jacobian_dense(P, F, L, X, pc, Rp, load, scales, 40)
-    Jfd = _fd_jacobian(P, F, L, X, pc, Rp, load, scales, 40, ks)
+    r, J = kernels.jacobian_dense(P, F, L, X, pc, Rp, load, scales, 20, kernels.RK6)
+    Jfd = _fd_jacobian(P, F, L, X, pc, Rp, load, scales, 20, ks)
     assert np.abs(J - Jfd).max() <= 1e-6 * np.abs(J).max()
 
 
@@ -199,12 +199,14 @@ def test_table_I_converges_cold(prototype, k):
 def test_table_I_from_straight_legs_matches_beam_start(prototype, k):
     """From the paper's zero guess (straight unloaded legs; the platform pose, which the
     paper's formulation does not carry as an unknown, fitted to the lengths by beam
-    theory), the solve reaches the same upright equilibrium as from the beam start (1e-6 mm; both converged to
+    theory), directly or by continuation from equal lengths that also starts from
+    straight legs (as the paper's quasistatic simulations did), the solve reaches the same
+    upright equilibrium as from the beam start (1e-6 mm; both converged to
     1e-10 scaled residual, about 4e-8 mm)."""
     L = np.array(TABLE_I[k - 1]) * 1e-3
     s = prototype.forward(L, start="straight").check()
     b = prototype.forward(L).check()
-    assert s.strategy == "straight start"
+    assert s.strategy.endswith("straight start") or s.strategy.endswith("(straight start)")
     assert np.abs(s.position - b.position).max() < 1e-9
 
 
@@ -238,15 +240,18 @@ def test_three_leg_ik_with_free_coordinates():
 
 
 def test_redundant_design_needs_prescribed_lengths():
-    """An 8-leg design: IK needs 2 prescribed lengths. FK of given lengths gives a pose;
-    IK at that pose with 2 of those lengths prescribed returns the other 6."""
+    """An 8-leg design: IK needs 2 prescribed lengths. FK of lengths L0 gives a pose; IK at
+    that pose with legs 1 and 2 prescribed returns the other six of L0, from a cold start.
+    (Which legs are prescribed matters: the other six must form a well-conditioned
+    hexapod. Prescribing legs 1 and 5 leaves a nearly singular set, where nearby poses
+    need wildly different lengths.)"""
     from .conftest import paired_design
-    d = paired_design(4)
+    d = paired_design(4, half_gap_deg=2.5)  # legs lean 40 deg
     with pytest.raises(ValueError, match="redundantly actuated"):
         d.inverse([0, 0, 0.3])
     L0 = np.array([0.400, 0.402, 0.401, 0.400, 0.399, 0.402, 0.400, 0.401])
     fk = d.forward(L0).check()
-    ik = d.inverse(fk.position, fk.rotvec, lengths={1: L0[0], 5: L0[4]}).check()
+    ik = d.inverse(fk.position, fk.rotvec, lengths={1: L0[0], 2: L0[1]}).check()
     assert np.abs(ik.lengths - L0).max() < 1e-9  # 1e-6 mm
 
 
@@ -289,7 +294,7 @@ def test_unloaded_precurved_rod_is_its_stress_free_arc():
     d = column_design(3, base_joint="clamped", platform_joint="clamped",
                       leg_extra=f"[leg.rod]\nprecurvature_per_m = [{k}, 0.0, 0.0]")
     P, F, _ = d.packed()
-    a = kernels.rod_states(P[0], F[0], 0.5, np.zeros(6), 200)
+    a = kernels.rod_states(P[0], F[0], 0.5, np.zeros(6), 200, kernels.RK4)
     s = a[:, 0]
     p = a[:, 1:4] - P[0, 0:3]
     # d3' = R (u x e3): with u = k e1 the tangent turns towards -y

@@ -37,7 +37,9 @@ def _common(p: argparse.ArgumentParser) -> None:
                    help="force on the platform at its frame origin, base frame (N)")
     p.add_argument("--moment", nargs=3, type=float, metavar=("MX", "MY", "MZ"),
                    help="moment on the platform, base frame (N*mm)")
-    p.add_argument("--steps", type=int, help="RK4 steps per leg (default 40)")
+    p.add_argument("--steps", type=int, help="integration steps per leg (default 20)")
+    p.add_argument("--scheme", choices=("rk6", "rk4"), default="rk6",
+                   help="integration scheme (default rk6, Butcher's sixth order)")
     p.add_argument("--start", choices=("beam", "straight"), default="beam",
                    help="cold start: legs bent as linear beams (default) or straight "
                    "unloaded legs (the paper's zero guess)")
@@ -110,7 +112,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "tensions against A and B) to this PNG file")
     ws.add_argument("--csv", metavar="FILE.csv", help="write one row per grid point")
     ws.add_argument("--design", metavar="FILE", help="design file (default: the prototype)")
-    ws.add_argument("--steps", type=int, help="RK4 steps per leg (default 40)")
+    ws.add_argument("--steps", type=int, help="integration steps per leg (default 20)")
     ws.add_argument("--json", action="store_true", help="print one JSON object")
     rep = sub.add_parser(
         "report", help="recompute the paper's results and write DIR/report.md with figures",
@@ -262,7 +264,8 @@ def _run(args) -> int:
             raise BadInput(f"{name}: values must be finite, got {v.tolist()}")
     if args.steps is not None and args.steps < 1:
         raise BadInput(f"--steps: must be >= 1, got {args.steps}")
-    kw = dict(force=force, moment=moment, steps=args.steps, start=args.start)
+    kw = dict(force=force, moment=moment, steps=args.steps, start=args.start,
+              scheme=args.scheme)
     if args.command in ("fk", "jacobian", "stiffness"):
         L = np.array(args.lengths)
         if L.size != n:

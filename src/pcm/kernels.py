@@ -13,9 +13,10 @@ Rod model (paper eqs. 1-4), for one leg with arc length s in [0, L]::
 with f and l constant in the base (global) frame. Then n(s) = n(0) - f s exactly, so only
 p (3), R (9, row-major) and m (3) are integrated: a 15-vector per leg.
 
-Integration is classical RK4 with ``nsteps`` equal steps h = L / nsteps. The
-sensitivities of the tip state to the leg's base unknowns, and to L itself, are obtained
-by integrating the variational equations with the same RK4 steps. Because RK4 commutes
+Integration is an explicit Runge-Kutta scheme (Butcher's sixth-order RK6 by default, or
+classical RK4) with ``nsteps`` equal steps h = L / nsteps. The sensitivities of the tip
+state to the leg's base unknowns, and to L itself, are obtained by integrating the
+variational equations with the same steps. Because explicit Runge-Kutta methods commute
 with linearisation, this is the exact derivative of the discrete rod map (not an
 approximation of the continuous one), and Newton converges quadratically. The L
 sensitivity w = dY/dL at fixed step count obeys w' = F_y w + F / L (the grid stretches
@@ -245,49 +246,77 @@ def _leg_init(P, flags, x, nd, jL, Y):
             t[5 + 3 * i] = 0.0
 
 
-@njit(cache=True)
-def integrate(P, flags, L, x, nsteps, nd, jL, Y, W, rec):
-    """Integrate one leg from s = 0 to L with RK4 (state and nd tangent rows of Y).
+# Explicit Runge-Kutta schemes (Butcher tableaus), padded to 7 stages.
+RK4 = 0
+RK6 = 1
+SCHEME_NAMES = ("rk4", "rk6")
+_TAB_STAGES = np.array([4, 7])
+_TAB_A = np.zeros((2, 7, 7))
+_TAB_B = np.zeros((2, 7))
+_TAB_C = np.zeros((2, 7))
+# classical RK4
+_TAB_A[0, 1, 0] = 0.5
+_TAB_A[0, 2, 1] = 0.5
+_TAB_A[0, 3, 2] = 1.0
+_TAB_B[0, :4] = (1 / 6, 1 / 3, 1 / 3, 1 / 6)
+_TAB_C[0, :4] = (0.0, 0.5, 0.5, 1.0)
+# Butcher's 7-stage, sixth-order method (Butcher 1964)
+_TAB_A[1, 1, :1] = (1 / 3,)
+_TAB_A[1, 2, :2] = (0.0, 2 / 3)
+_TAB_A[1, 3, :3] = (1 / 12, 1 / 3, -1 / 12)
+_TAB_A[1, 4, :4] = (-1 / 16, 9 / 8, -3 / 16, -3 / 8)
+_TAB_A[1, 5, :5] = (0.0, 9 / 8, -3 / 8, -3 / 4, 1 / 2)
+_TAB_A[1, 6, :6] = (9 / 44, -9 / 11, 63 / 44, 18 / 11, 0.0, -16 / 11)
+_TAB_B[1, :7] = (11 / 120, 0.0, 27 / 40, 27 / 40, -4 / 15, -4 / 15, 11 / 120)
+_TAB_C[1, :7] = (0.0, 1 / 3, 2 / 3, 1 / 3, 1 / 2, 1 / 2, 1.0)
+#: Work array shape for integrate(): 7 stage slopes and one stage state.
+WORK_SHAPE = (8, MAXDIR + 1, ST)
 
-    W is a (5, MAXDIR + 1, ST) work array. When rec has nsteps + 1 rows, the state after
-    each step is stored there (row 0 is the base).
+
+@njit(cache=True)
+def integrate(P, flags, L, x, nsteps, scheme, nd, jL, Y, W, rec):
+    """Integrate one leg from s = 0 to L (state and nd tangent rows of Y) with nsteps
+    equal steps of an explicit Runge-Kutta scheme (RK4 or RK6).
+
+    W is a WORK_SHAPE work array. When rec has nsteps + 1 rows, the state after each step
+    is stored there (row 0 is the base).
     """
     _leg_init(P, flags, x, nd, jL, Y)
     n0 = x[0:3]
     h = L / nsteps
     invL = 1.0 / L
     nr = 1 + nd
-    K1 = W[0]
-    K2 = W[1]
-    K3 = W[2]
-    K4 = W[3]
-    Yt = W[4]
+    ns = _TAB_STAGES[scheme]
+    A = _TAB_A[scheme]
+    b = _TAB_B[scheme]
+    c = _TAB_C[scheme]
+    Yt = W[7]
     record = rec.shape[0] == nsteps + 1
     if record:
-        for c in range(ST):
-            rec[0, c] = Y[0, c]
+        for q in range(ST):
+            rec[0, q] = Y[0, q]
     for i in range(nsteps):
         s = i * h
-        _rhs(s, Y, nd, P, n0, jL, invL, K1)
+        _rhs(s, Y, nd, P, n0, jL, invL, W[0])
+        for st in range(1, ns):
+            for r in range(nr):
+                for q in range(ST):
+                    v = Y[r, q]
+                    for j in range(st):
+                        a = A[st, j]
+                        if a != 0.0:
+                            v += h * a * W[j, r, q]
+                    Yt[r, q] = v
+            _rhs(s + c[st] * h, Yt, nd, P, n0, jL, invL, W[st])
         for r in range(nr):
-            for c in range(ST):
-                Yt[r, c] = Y[r, c] + 0.5 * h * K1[r, c]
-        _rhs(s + 0.5 * h, Yt, nd, P, n0, jL, invL, K2)
-        for r in range(nr):
-            for c in range(ST):
-                Yt[r, c] = Y[r, c] + 0.5 * h * K2[r, c]
-        _rhs(s + 0.5 * h, Yt, nd, P, n0, jL, invL, K3)
-        for r in range(nr):
-            for c in range(ST):
-                Yt[r, c] = Y[r, c] + h * K3[r, c]
-        _rhs(s + h, Yt, nd, P, n0, jL, invL, K4)
-        h6 = h / 6.0
-        for r in range(nr):
-            for c in range(ST):
-                Y[r, c] += h6 * (K1[r, c] + 2.0 * (K2[r, c] + K3[r, c]) + K4[r, c])
+            for q in range(ST):
+                v = 0.0
+                for st in range(ns):
+                    v += b[st] * W[st, r, q]
+                Y[r, q] += h * v
         if record:
-            for c in range(ST):
-                rec[i + 1, c] = Y[0, c]
+            for q in range(ST):
+                rec[i + 1, q] = Y[0, q]
 
 
 @njit(cache=True)
@@ -363,7 +392,7 @@ def _tip_rows(P, flags, Y, row, pc, Rp, scales, out, jac):
 
 
 @njit(cache=True)
-def _eval_leg(P, flags, L, x, pc, Rp, scales, nsteps, want_jac, want_L, Y, W, rec,
+def _eval_leg(P, flags, L, x, pc, Rp, scales, nsteps, scheme, want_jac, want_L, Y, W, rec,
               r, A, B, C, Dc):
     """Integrate one leg and form its residual r (kres), and, when want_jac, its blocks.
 
@@ -386,7 +415,7 @@ def _eval_leg(P, flags, L, x, pc, Rp, scales, nsteps, want_jac, want_L, Y, W, re
         if want_L:
             jL = k
             nd = k + 1
-    integrate(P, flags, L, x, nsteps, nd, jL, Y, W, rec)
+    integrate(P, flags, L, x, nsteps, scheme, nd, jL, Y, W, rec)
     y = Y[0]
     nLx = x[0] - P[36] * L
     nLy = x[1] - P[37] * L
@@ -634,7 +663,7 @@ def _lu_solve(A, Bm, n, nr):
 
 
 @njit(cache=True)
-def evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, want_jac, want_L,
+def evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, want_jac, want_L,
              r_all, A_all, B_all, C_all, D_all, Y, W):
     """Residual of the whole robot and, when want_jac, all Jacobian blocks.
 
@@ -652,7 +681,7 @@ def evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, want_jac, want_L,
                 D_all[i, c] = 0.0
     for leg in range(n):
         k, kres = leg_sizes(Fm[leg])
-        _eval_leg(Pm[leg], Fm[leg], L[leg], X[leg], pc, Rp, scales, nsteps, want_jac,
+        _eval_leg(Pm[leg], Fm[leg], L[leg], X[leg], pc, Rp, scales, nsteps, scheme, want_jac,
                   want_L, Y, W, rec, r_all[leg], A_all[leg], B_all[leg], C_all[leg], Dc)
         for i in range(6):
             bal[i] += r_all[leg, k + i]
@@ -991,7 +1020,7 @@ def _commit(Fm, Xt, Lt, pct, Rpt, rvt, X, L, pc, Rp, rotvec):
 
 
 @njit(cache=True)
-def newton(Pm, Fm, L, gfree, pc, Rp, rotvec, rot_chart, X, load, scales, nsteps, tol,
+def newton(Pm, Fm, L, gfree, pc, Rp, rotvec, rot_chart, X, load, scales, nsteps, scheme, tol,
            maxit, info, r_out, bal_out):
     """Solve the coupled boundary-value problem in place.
 
@@ -1026,7 +1055,7 @@ def newton(Pm, Fm, L, gfree, pc, Rp, rotvec, rot_chart, X, load, scales, nsteps,
     C_all = np.zeros((n, 6, 6))
     D_all = np.zeros((6, ng))
     Y = np.zeros((MAXDIR + 1, ST))
-    W = np.zeros((5, MAXDIR + 1, ST))
+    W = np.zeros(WORK_SHAPE)
     Af_all = np.zeros((n, 6, 6))
     piv_all = np.zeros((n, 6), dtype=np.int64)
     Z_all = np.zeros((n, 6, 6))
@@ -1065,7 +1094,7 @@ def newton(Pm, Fm, L, gfree, pc, Rp, rotvec, rot_chart, X, load, scales, nsteps,
     step = 0.0
     mu = -1.0
     lam_prev = 1.0
-    bal = evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, True, want_L,
+    bal = evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, True, want_L,
                    r_all, A_all, B_all, C_all, D_all, Y, W)
     njac += 1
     res = _max_residual(Fm, r_all, bal)
@@ -1095,7 +1124,7 @@ def newton(Pm, Fm, L, gfree, pc, Rp, rotvec, rot_chart, X, load, scales, nsteps,
             while lam >= LAMBDA_MIN:
                 if _trial(lam, Fm, X, L, pc, Rp, rotvec, rot_chart, dX, dy, gidx, scales,
                           Xt, Lt, pct, Rpt, rvt):
-                    balt = evaluate(Pm, Fm, Lt, Xt, pct, Rpt, load, scales, nsteps, False,
+                    balt = evaluate(Pm, Fm, Lt, Xt, pct, Rpt, load, scales, nsteps, scheme, False,
                                     False, rt_all, A_all, B_all, C_all, D_all, Y, W)
                     rest = _max_residual(Fm, rt_all, balt)
                     if np.isfinite(rest):
@@ -1140,7 +1169,7 @@ def newton(Pm, Fm, L, gfree, pc, Rp, rotvec, rot_chart, X, load, scales, nsteps,
                 if _lm_step(Fm, Jd, rd, msz, mu, dX, dy) and _trial(
                         1.0, Fm, X, L, pc, Rp, rotvec, rot_chart, dX, dy, gidx, scales,
                         Xt, Lt, pct, Rpt, rvt):
-                    balt = evaluate(Pm, Fm, Lt, Xt, pct, Rpt, load, scales, nsteps,
+                    balt = evaluate(Pm, Fm, Lt, Xt, pct, Rpt, load, scales, nsteps, scheme,
                                     False, False, rt_all, A_all, B_all, C_all, D_all, Y, W)
                     phit = _merit(Fm, rt_all, balt)
                     if np.isfinite(phit) and phit < phi:
@@ -1159,7 +1188,7 @@ def newton(Pm, Fm, L, gfree, pc, Rp, rotvec, rot_chart, X, load, scales, nsteps,
             for c in range(6):
                 step = max(step, abs(dy[c]))
         _commit(Fm, Xt, Lt, pct, Rpt, rvt, X, L, pc, Rp, rotvec)
-        bal = evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, True, want_L,
+        bal = evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, True, want_L,
                        r_all, A_all, B_all, C_all, D_all, Y, W)
         njac += 1
         res = _max_residual(Fm, r_all, bal)
@@ -1178,7 +1207,7 @@ def newton(Pm, Fm, L, gfree, pc, Rp, rotvec, rot_chart, X, load, scales, nsteps,
 
 
 @njit(cache=True)
-def jacobian_dense(Pm, Fm, L, X, pc, Rp, load, scales, nsteps):
+def jacobian_dense(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme):
     """Residual and full Jacobian of the coupled problem (scaled), for analysis.
 
     Rows: each leg's residual (k_i), then the balance (6). Columns: each leg's unknowns
@@ -1195,8 +1224,8 @@ def jacobian_dense(Pm, Fm, L, X, pc, Rp, load, scales, nsteps):
     C_all = np.zeros((n, 6, 6))
     D_all = np.zeros((6, n + 6))
     Y = np.zeros((MAXDIR + 1, ST))
-    W = np.zeros((5, MAXDIR + 1, ST))
-    bal = evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, True, True,
+    W = np.zeros(WORK_SHAPE)
+    bal = evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, True, True,
                    r_all, A_all, B_all, C_all, D_all, Y, W)
     rows = nx + 6
     cols = nx + n + 6
@@ -1224,13 +1253,13 @@ def jacobian_dense(Pm, Fm, L, X, pc, Rp, load, scales, nsteps):
 
 
 @njit(cache=True)
-def rod_states(P, flags, L, x, nsteps):
+def rod_states(P, flags, L, x, nsteps, scheme):
     """States along one leg at the nsteps + 1 grid points: (nsteps + 1, 19) array of
     [s, p (3), R (9, row-major), n (3), m (3)], SI units, global frame."""
     Y = np.zeros((MAXDIR + 1, ST))
-    W = np.zeros((5, MAXDIR + 1, ST))
+    W = np.zeros(WORK_SHAPE)
     rec = np.zeros((nsteps + 1, ST))
-    integrate(P, flags, L, x, nsteps, 0, -1, Y, W, rec)
+    integrate(P, flags, L, x, nsteps, scheme, 0, -1, Y, W, rec)
     out = np.zeros((nsteps + 1, 19))
     h = L / nsteps
     for i in range(nsteps + 1):

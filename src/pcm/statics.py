@@ -33,11 +33,16 @@ from .design import Design
 __all__ = ["Status", "Solution", "forward", "inverse", "solve", "ConvergenceError",
            "DEFAULT_STEPS", "DEFAULT_TOL", "POSE_NAMES"]
 
-#: RK4 steps per leg. Chosen from the convergence study in tests/test_convergence.py:
-#: errors fall as h^4, and with 40 steps the prototype's IK lengths are within 1.5e-4 mm
-#: of the converged (h -> 0) values over the workspace of the paper and the trajectory
-#: benchmark (strongly bent legs 600 mm long); 20 steps leave up to 2e-3 mm.
-DEFAULT_STEPS = 40
+#: Integration scheme: Butcher's sixth-order RK6 ("rk6") or classical RK4 ("rk4").
+#: At equal cost (20 RK6 steps = 140 right-hand sides, 40 RK4 steps = 160) RK6 is 4x more
+#: accurate on the prototype's most bent legs (2.5e-5 mm against 1.1e-4 mm); see
+#: tests/test_convergence.py.
+DEFAULT_SCHEME = "rk6"
+#: Steps per leg. Chosen from the convergence study in tests/test_convergence.py: with 20
+#: RK6 steps the prototype's IK lengths are within 5e-5 mm of the converged (h -> 0)
+#: values over the paper's workspace and the trajectory benchmark (legs 600 mm long and
+#: strongly bent); errors fall as h^6.
+DEFAULT_STEPS = 20
 #: Largest scaled residual accepted (lengths / mean leg length, forces / (EI / l^2),
 #: moments / (EI / l), angles in rad). On the prototype: 4e-8 mm, 2e-11 N, 7e-9 N mm.
 DEFAULT_TOL = 1e-10
@@ -104,6 +109,7 @@ class Solution:
     steps: int
     tol: float
     jacobian_evaluations: int = 0
+    scheme: str = DEFAULT_SCHEME
     strategy: str = ""
     _states: dict = field(default_factory=dict, repr=False)
 
@@ -173,7 +179,8 @@ class Solution:
             out = []
             for i in range(self.design.n_legs):
                 a = kernels.rod_states(P[i], F[i], float(self.lengths[i]),
-                                       self.unknowns[i].copy(), steps)
+                                       self.unknowns[i].copy(), steps,
+                                       kernels.SCHEME_NAMES.index(self.scheme))
                 out.append({"s": a[:, 0], "p": a[:, 1:4], "R": a[:, 4:13].reshape(-1, 3, 3),
                             "n": a[:, 13:16], "m": a[:, 16:19]})
             self._states[steps] = out
@@ -244,7 +251,7 @@ def _start(design: Design, L, pose, free, method):
 
 def solve(design: Design, lengths, position, rotation, free_mask, *, force=None, moment=None,
           guess: Solution | None = None, start: str = "beam", steps: int | None = None,
-          tol: float | None = None, max_iter: int | None = None,
+          scheme: str | None = None, tol: float | None = None, max_iter: int | None = None,
           kind: str = "solve") -> Solution:
     """General coupled solve. ``free_mask`` (n + 6 bools) marks which of
     [L_1..L_n, x, y, z, rx, ry, rz] are unknowns; exactly 6 must be. Given values are
@@ -265,7 +272,11 @@ def solve(design: Design, lengths, position, rotation, free_mask, *, force=None,
                          f"unknown, got {int(free.sum())}")
     if start not in START_METHODS:
         raise ValueError(f"start: expected one of {', '.join(START_METHODS)}, got {start!r}")
-    opts = dict(steps=DEFAULT_STEPS if steps is None else int(steps),
+    scheme = DEFAULT_SCHEME if scheme is None else scheme
+    if scheme not in kernels.SCHEME_NAMES:
+        raise ValueError(f"scheme: expected one of {', '.join(kernels.SCHEME_NAMES)}, got "
+                         f"{scheme!r}")
+    opts = dict(steps=DEFAULT_STEPS if steps is None else int(steps), scheme=scheme,
                 tol=DEFAULT_TOL if tol is None else float(tol),
                 max_iter=DEFAULT_MAX_ITER if max_iter is None else int(max_iter))
     if opts["steps"] < 1:
@@ -283,24 +294,21 @@ def solve(design: Design, lengths, position, rotation, free_mask, *, force=None,
         R0 = guess.rotation if free[n + 3:].all() else None
         return _run(design, L0, pose0, R0, guess.unknowns.copy(), free, F, M, opts, kind,
                     "warm start")
-    methods = [start] + [m for m in START_METHODS if m != start]
-    sol = distant = None
-    for method in methods:
-        X0, L0, pose0 = _start(design, L, pose, free, method)
-        sol = _run(design, L0, pose0, None, X0, free, F, M, opts, kind, f"{method} start")
-        if sol.converged:
-            if _near_estimate(design, sol, L0, pose0, free):
-                return sol
-            distant = distant or sol
-    first = sol
     # continuation from an easy configuration: equal given lengths, level platform
     home_L = np.where(free[:n], L, L[~free[:n]].mean() if (~free[:n]).any() else L)
     home_pose = pose.copy()
     home_pose[3:] = np.where(free[n + 3:], pose[3:], 0.0)
     home_pose[:2] = np.where(free[n:n + 2], pose[:2],
                              design.base_points[:, :2].mean(0) - design.platform_points[:, :2].mean(0))
-    for nsub in (4, 16):
-        X0, L0, p0 = _start(design, home_L, home_pose, free, start)
+    home = "equal lengths" if not free[:n].all() else "a level platform"
+
+    def direct(method):
+        X0, L0, pose0 = _start(design, L, pose, free, method)
+        sol = _run(design, L0, pose0, None, X0, free, F, M, opts, kind, f"{method} start")
+        return sol, sol.converged and not _near_estimate(design, sol, L0, pose0, free)
+
+    def continuation(nsub, method):
+        X0, L0, p0 = _start(design, home_L, home_pose, free, method)
         sol = _run(design, L0, p0, None, X0, free, F, M, opts, kind, "")
         for k in range(1, nsub + 1):
             if not sol.converged:
@@ -311,18 +319,32 @@ def solve(design: Design, lengths, position, rotation, free_mask, *, force=None,
                           home_pose + a * (pose - home_pose))
             Rk = sol.rotation if free[n + 3:].all() else None
             sol = _run(design, Lk, pk, Rk, sol.unknowns.copy(), free, F, M, opts, kind,
-                       f"continuation in {nsub} steps from "
-                       f"{'equal lengths' if not free[:n].all() else 'a level platform'}")
-        if sol.converged:
+                       f"continuation in {nsub} steps from {home} ({method} start)")
+        return sol, False
+
+    other = [m for m in START_METHODS if m != start][0]
+    if start == "beam":
+        plan = [lambda: direct("beam"), lambda: direct("straight"),
+                lambda: continuation(4, "beam"), lambda: continuation(16, "beam")]
+    else:  # the paper's zero guess first, and continuation from it, before beam theory
+        plan = [lambda: direct("straight"), lambda: continuation(4, "straight"),
+                lambda: continuation(16, "straight"), lambda: direct(other)]
+    first = distant = None
+    for attempt in plan:
+        sol, far = attempt()
+        first = first or sol
+        if sol.converged and not far:
             if distant is not None:
                 sol = dataclasses.replace(sol, strategy=sol.strategy + (
-                    "; a cold start had converged to a distant equilibrium, not the one "
-                    "connected to this start"))
+                    "; an earlier cold start had converged to a distant equilibrium, not "
+                    "the one connected to this start"))
             return sol
+        if far:
+            distant = distant or sol
     if distant is not None:
         return dataclasses.replace(distant, strategy=distant.strategy + (
-            "; far from the beam-theory estimate (a buckled or looped branch?), and "
-            "continuation found no other"))
+            "; far from the beam-theory estimate (a buckled or looped branch?), and no "
+            "other start found another"))
     return first
 
 
@@ -355,13 +377,14 @@ def _run(design, L, pose, Rp, X, free, F, M, opts, kind, strategy) -> Solution:
     r_all = np.zeros((n, 12))
     bal = np.zeros(6)
     code = kernels.newton(P, Fl, L, free, pc, Rp, rv, rot_chart, X, load, scales,
-                          opts["steps"], opts["tol"], opts["max_iter"], info, r_all, bal)
+                          opts["steps"], kernels.SCHEME_NAMES.index(opts["scheme"]),
+                          opts["tol"], opts["max_iter"], info, r_all, bal)
     Rp = so3.exp(rv) if rot_chart else Rp
     sol = Solution(design=design, kind=kind, status=_STATUS[int(code)],
                    iterations=int(info[0]), residual=float(info[1]), residuals={},
                    lengths=L, position=pc, rotation=Rp, unknowns=X, force=F, moment=M,
                    steps=opts["steps"], tol=opts["tol"], jacobian_evaluations=int(info[3]),
-                   strategy=strategy)
+                   strategy=strategy, scheme=opts["scheme"])
     sol.residuals.update(_residual_blocks(sol.design, Fl, r_all, bal, scales))
     return sol
 
@@ -387,8 +410,8 @@ def _residual_blocks(design: Design, Fl, r_all, bal, scales) -> dict:
 
 
 def forward(design: Design, lengths, *, force=None, moment=None, guess: Solution | None = None,
-            start: str = "beam", steps: int | None = None, tol: float | None = None,
-            max_iter: int | None = None) -> Solution:
+            start: str = "beam", steps: int | None = None, scheme: str | None = None,
+            tol: float | None = None, max_iter: int | None = None) -> Solution:
     """Forward kinematics: the equilibrium pose for given leg lengths and platform load.
 
     lengths : (n,) leg lengths (m) between base holes and platform.
@@ -397,7 +420,8 @@ def forward(design: Design, lengths, *, force=None, moment=None, guess: Solution
     start : cold start without a guess: "beam" (legs bent as linear beams, pose fitted to
         the lengths; the default) or "straight" (straight unloaded legs and a level
         platform above the base, the paper's zero guess). See :func:`solve` for fallbacks.
-    steps : RK4 steps per leg (default :data:`DEFAULT_STEPS`); tol : see :data:`DEFAULT_TOL`.
+    steps, scheme : integration steps per leg and scheme (defaults :data:`DEFAULT_STEPS`,
+        :data:`DEFAULT_SCHEME`); tol : see :data:`DEFAULT_TOL`.
 
     Returns a :class:`Solution`; check ``.converged`` (or call ``.check()``).
     """
@@ -408,13 +432,13 @@ def forward(design: Design, lengths, *, force=None, moment=None, guess: Solution
     free = np.zeros(n + 6, dtype=bool)
     free[n:] = True
     return solve(design, L, pc, so3.log(Rp), free, force=force, moment=moment, guess=guess,
-                 start=start, steps=steps, tol=tol, max_iter=max_iter,
+                 start=start, steps=steps, scheme=scheme, tol=tol, max_iter=max_iter,
                  kind="forward kinematics")
 
 
 def inverse(design: Design, position, rotation=(0.0, 0.0, 0.0), *, force=None, moment=None,
             free=(), lengths=None, guess: Solution | None = None, start: str = "beam",
-            steps: int | None = None, tol: float | None = None,
+            steps: int | None = None, scheme: str | None = None, tol: float | None = None,
             max_iter: int | None = None) -> Solution:
     """Inverse kinematics: leg lengths and base wrenches that hold a given platform pose.
 
@@ -425,7 +449,9 @@ def inverse(design: Design, position, rotation=(0.0, 0.0, 0.0), *, force=None, m
         ``x, y, z, rx, ry, rz``) that are outputs rather than prescribed; the given values
         of those coordinates serve as the initial guess.
     lengths : for designs with more than 6 legs, a dict {leg number (from 1): length (m)}
-        prescribing n - 6 lengths; the others are solved for.
+        prescribing n - 6 lengths; the others are solved for. Choose them so that the
+        remaining six legs form a well-conditioned hexapod (for the paired patterns:
+        prescribe both legs of a pair), or nearby poses need wildly different lengths.
     guess : an earlier Solution to start from (warm start); start : cold start, see
         :func:`forward`.
     """
@@ -467,4 +493,5 @@ def inverse(design: Design, position, rotation=(0.0, 0.0, 0.0), *, force=None, m
         L[leg - 1] = v
         mask[leg - 1] = False
     return solve(design, L, p, rv, mask, force=force, moment=moment, guess=guess, start=start,
-                 steps=steps, tol=tol, max_iter=max_iter, kind="inverse kinematics")
+                 steps=steps, scheme=scheme, tol=tol, max_iter=max_iter,
+                 kind="inverse kinematics")

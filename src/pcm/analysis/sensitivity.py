@@ -49,7 +49,7 @@ def linearise(sol: Solution) -> Linearisation:
     scales = statics._scales(d, sol.lengths)
     r, J = kernels.jacobian_dense(P, F, sol.lengths.copy(), sol.unknowns.copy(),
                                   sol.position.copy(), sol.rotation.copy(), load, scales,
-                                  sol.steps)
+                                  sol.steps, kernels.SCHEME_NAMES.index(sol.scheme))
     n = d.n_legs
     nx = J.shape[1] - n - 6
     cols = np.r_[0:nx, nx + n:nx + n + 6]
