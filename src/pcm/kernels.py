@@ -274,9 +274,17 @@ WORK_SHAPE = (8, MAXDIR + 1, ST)
 
 
 @njit(cache=True)
+def _axpy(y, h, m, out, c1, k1, c2, k2, c3, k3, c4, k4, c5, k5, c6, k6):
+    """out[:m] = y + h (c1 k1 + ... + c6 k6), on flat views."""
+    for q in range(m):
+        out[q] = y[q] + h * (c1 * k1[q] + c2 * k2[q] + c3 * k3[q] + c4 * k4[q]
+                             + c5 * k5[q] + c6 * k6[q])
+
+
+@njit(cache=True)
 def integrate(P, flags, L, x, nsteps, scheme, nd, jL, Y, W, rec):
     """Integrate one leg from s = 0 to L (state and nd tangent rows of Y) with nsteps
-    equal steps of an explicit Runge-Kutta scheme (RK4 or RK6).
+    equal steps of an explicit Runge-Kutta scheme (RK4 or RK6, tableaus above).
 
     W is a WORK_SHAPE work array. When rec has nsteps + 1 rows, the state after each step
     is stored there (row 0 is the base).
@@ -286,11 +294,20 @@ def integrate(P, flags, L, x, nsteps, scheme, nd, jL, Y, W, rec):
     h = L / nsteps
     invL = 1.0 / L
     nr = 1 + nd
-    ns = _TAB_STAGES[scheme]
+    m = nr * ST
+    y = Y.reshape(Y.size)
+    Yt = W[7]
+    yt = Yt.reshape(Yt.size)
+    k = W.reshape((W.shape[0], W.shape[1] * W.shape[2]))
     A = _TAB_A[scheme]
     b = _TAB_B[scheme]
     c = _TAB_C[scheme]
-    Yt = W[7]
+    ns = _TAB_STAGES[scheme]
+    # slopes a stage does not use are multiplied by zero: clear them, so that values left
+    # by an earlier (possibly diverged) integration cannot turn into NaN
+    for st in range(7):
+        for q in range(m):
+            k[st, q] = 0.0
     record = rec.shape[0] == nsteps + 1
     if record:
         for q in range(ST):
@@ -299,21 +316,18 @@ def integrate(P, flags, L, x, nsteps, scheme, nd, jL, Y, W, rec):
         s = i * h
         _rhs(s, Y, nd, P, n0, jL, invL, W[0])
         for st in range(1, ns):
-            for r in range(nr):
-                for q in range(ST):
-                    v = Y[r, q]
-                    for j in range(st):
-                        a = A[st, j]
-                        if a != 0.0:
-                            v += h * a * W[j, r, q]
-                    Yt[r, q] = v
+            # stage state from the earlier slopes (unused coefficients are zero)
+            _axpy(y, h, m, yt, A[st, 0], k[0], A[st, 1], k[1], A[st, 2], k[2],
+                  A[st, 3], k[3], A[st, 4], k[4], A[st, 5], k[5])
             _rhs(s + c[st] * h, Yt, nd, P, n0, jL, invL, W[st])
-        for r in range(nr):
-            for q in range(ST):
-                v = 0.0
-                for st in range(ns):
-                    v += b[st] * W[st, r, q]
-                Y[r, q] += h * v
+        if ns == 4:
+            for q in range(m):
+                y[q] += h * (b[0] * k[0, q] + b[1] * k[1, q] + b[2] * k[2, q]
+                             + b[3] * k[3, q])
+        else:
+            for q in range(m):
+                y[q] += h * (b[0] * k[0, q] + b[2] * k[2, q] + b[3] * k[3, q]
+                             + b[4] * k[4, q] + b[5] * k[5, q] + b[6] * k[6, q])
         if record:
             for q in range(ST):
                 rec[i + 1, q] = Y[0, q]
