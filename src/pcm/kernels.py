@@ -1560,7 +1560,8 @@ Pm, Fm, L, gfree, pc, Rp, rotvec, X, load, scales, nsteps, scheme, tol,
     step (residual evaluations only, no sensitivities); if they contract poorly, H is
     refreshed from the exact Jacobian at the current iterate and they continue; (3) as a
     last resort, damped Newton (newton()).
-    The rotation must be entirely free or entirely given (no chart).
+    The rotation must be entirely free or entirely given (no chart); when given, it is
+    passed as the rotation vector ``rotvec`` and Rp is set from it.
 
     hist_* (3, ...) hold the last three solutions (slot 0 the latest) and nhist[0] how
     many are valid; H (m, m) and H_state[0] = 1 when valid. info (5,): [quasi-Newton
@@ -1573,6 +1574,8 @@ Pm, Fm, L, gfree, pc, Rp, rotvec, X, load, scales, nsteps, scheme, tol,
     if _free_index(gfree, gidx) != 6:
         return SINGULAR
     rot_free = gfree[n + 3]
+    if not rot_free:
+        _rodrigues(rotvec, Rp)  # the given rotation arrives as a rotation vector
     # (1) predictor: the change of the given variables as a multiple a of the last
     # step, then extrapolation of the unknowns through the last two or three solutions
     # (linear or quadratic in a, assuming steps of about equal length)

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import kernels, so3
+from . import kernels
 from .statics import (DEFAULT_MAX_ITER, DEFAULT_TOL, ConvergenceError, Solution, Status,
                       _STATUS, _residual_blocks, _scales)
 
@@ -103,7 +103,7 @@ class Tracker:
         if self.mode != "inverse":
             raise ValueError("this tracker follows leg lengths: use forward()")
         self.pc[:] = position
-        self.Rp[:] = so3.exp(rotation)
+        self.rv[:] = rotation  # the kernel sets Rp = exp(hat(rv))
         self._step()
         return self.L.copy()
 

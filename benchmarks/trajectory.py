@@ -1,0 +1,72 @@
+"""Trajectory benchmark (Till, Aloi and Rucker, ICRA 2015): real-time inverse kinematics.
+
+Prototype geometry (E = 207 GPa, nu = 0.305, 1.3 mm wire, 87 mm pattern radius, the
+20/100 degree pattern), no gravity or load, platform level. Start at p = [0, 20, 480] mm;
+100 IK solves moving y and z by +1 mm each, then 100 back; every solve warm-started from
+the one before (pcm.tracking.Tracker); the loop repeats for at least 2 s. Reports solves
+per second (median over --runs runs) and checks its own accuracy: the largest leg-length
+error against tightly converged references (fresh solves with 8x the steps and
+tolerance 1e-13) at the same poses must be at most 1e-4 mm.
+
+    python benchmarks/trajectory.py [--json] [--runs 5] [--steps 20] [--tol 1e-7]
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+import pcm
+from pcm.tracking import Tracker
+
+from _common import median, parser, report
+
+
+def main():
+    p = parser(__doc__.splitlines()[0])
+    p.add_argument("--steps", type=int, default=pcm.statics.DEFAULT_STEPS,
+                   help="RK6 steps per leg")
+    p.add_argument("--tol", type=float, default=1e-7, help="scaled residual tolerance")
+    p.add_argument("--seconds", type=float, default=2.0)
+    args = p.parse_args()
+    robot = pcm.load_design()
+    k = np.r_[np.arange(0, 101), np.arange(99, -1, -1)]
+    poses = [np.array([0.0, 0.020 + 0.001 * i, 0.480 + 0.001 * i]) for i in k]
+    rates = []
+    errors = []
+    refs = {}
+    for run in range(args.runs):
+        tr = Tracker(robot.inverse(poses[0], steps=args.steps).check(), tol=args.tol)
+        out = []
+        count = 0
+        t0 = time.perf_counter()
+        while True:
+            for pose in poses:
+                out.append(tr.inverse(pose))
+            count += len(poses)
+            if time.perf_counter() - t0 >= args.seconds:
+                break
+        rates.append(count / (time.perf_counter() - t0))
+        if run == 0:  # accuracy of every pose of the first loop
+            for i, pose in enumerate(poses):
+                key = int(k[i])
+                if key not in refs:
+                    refs[key] = robot.inverse(pose, steps=8 * args.steps, tol=1e-13).check()
+                errors.append(np.abs(out[i] - refs[key].lengths).max() * 1e3)
+    sps = median(rates)
+    err = max(errors)
+    lines = [f"trajectory IK, prototype, {args.steps} RK6 steps per leg, tol {args.tol:g}",
+             f"solves per second: median {sps:,.0f} over {args.runs} runs "
+             f"(min {min(rates):,.0f}, max {max(rates):,.0f})",
+             f"largest leg-length error against tight references: {err:.2e} mm (limit 1e-4)",
+             f"Jacobian evaluations per solve (last run): "
+             f"{tr.jacobian_evaluations / tr.solves:.3f}; quasi-Newton iterations per solve: "
+             f"{tr.quasi_newton_iterations / tr.solves:.2f}"]
+    report(args, {"solves_per_second": sps, "solves_per_second_runs": rates,
+                  "max_length_error_mm": err, "steps": args.steps, "tol": args.tol},
+           lines, err <= 1e-4)
+
+
+if __name__ == "__main__":
+    main()
