@@ -11,7 +11,9 @@ Library units are SI (m, rad, N, N m); see README.md for frames and conventions.
 from .design import Design, DesignError, Leg, load_design
 from .rod import Rod
 from .statics import ConvergenceError, Solution, Status, forward, inverse, solve
+from .sweep import SweepResult, sweep
+from .tracking import Tracker
 
 __all__ = ["Design", "DesignError", "Leg", "Rod", "load_design", "forward", "inverse", "solve",
-           "Solution", "Status", "ConvergenceError"]
+           "Solution", "Status", "ConvergenceError", "sweep", "SweepResult", "Tracker"]
 __version__ = "0.1.0"

@@ -1,0 +1,160 @@
+"""Batches of solves on any ``concurrent.futures.Executor``: one machine or a cluster.
+
+``sweep(design, poses=...)`` solves inverse kinematics at many poses, ``sweep(design,
+lengths=...)`` forward kinematics for many actuations. The work is cut into chunks; each
+chunk runs in one task, its points solved in order and warm-started from the previous
+converged one (cold where that fails), so order the points along paths or grids to get
+the benefit. The default executor is a local process pool; for a cluster pass a Dask
+client's executor (``distributed.Client(...).get_executor()``, extra ``pcm[dask]``).
+A point that does not converge never stops the sweep: it is marked and counted.
+
+Units are SI: poses are rows [x, y, z, rx, ry, rz] (m; rotation vector in rad).
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import os
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from .design import Design
+from .statics import forward, inverse
+
+__all__ = ["SweepResult", "sweep"]
+
+
+@dataclass(frozen=True, eq=False)
+class SweepResult:
+    """Per-point results, in input order (SI units, base frame). Failed points hold NaN.
+
+    kind : "inverse" or "forward". inputs : (N, 6) poses or (N, n) lengths.
+    lengths, tensions : (N, n). position, rotvec : (N, 3). converged : (N,) bool.
+    residual : (N,) largest scaled residual. iterations : (N,).
+    """
+
+    kind: str
+    inputs: np.ndarray
+    lengths: np.ndarray
+    tensions: np.ndarray
+    position: np.ndarray
+    rotvec: np.ndarray
+    converged: np.ndarray
+    residual: np.ndarray
+    iterations: np.ndarray
+
+    @property
+    def n_failed(self) -> int:
+        return int((~self.converged).sum())
+
+    def summary(self) -> str:
+        n = self.converged.size
+        return (f"{self.kind} sweep: {n - self.n_failed} of {n} points converged, "
+                f"{self.n_failed} failed")
+
+    def to_npz(self, path) -> None:
+        """Write every array to a NumPy .npz file (SI units)."""
+        np.savez(path, kind=self.kind, inputs=self.inputs, lengths=self.lengths,
+                 tensions=self.tensions, position=self.position, rotvec=self.rotvec,
+                 converged=self.converged, residual=self.residual,
+                 iterations=self.iterations)
+
+    def to_csv(self, path) -> None:
+        """Write one row per point in user units (mm, deg, N)."""
+        n = self.lengths.shape[1]
+        head = (["x_mm", "y_mm", "z_mm", "rx_deg", "ry_deg", "rz_deg", "converged",
+                 "residual"] + [f"L{i + 1}_mm" for i in range(n)]
+                + [f"T{i + 1}_N" for i in range(n)])
+        rows = [",".join(head)]
+        for i in range(self.converged.size):
+            vals = np.r_[self.position[i] * 1e3, np.degrees(self.rotvec[i])]
+            cells = [f"{v:.9g}" for v in vals] + [str(bool(self.converged[i])).lower(),
+                                                  f"{self.residual[i]:.3g}"]
+            cells += [f"{v:.9g}" for v in self.lengths[i] * 1e3]
+            cells += [f"{v:.9g}" for v in self.tensions[i]]
+            rows.append(",".join(cells))
+        with open(path, "w") as f:
+            f.write("\n".join(rows) + "\n")
+
+
+def _solve_chunk(design: Design, kind: str, items: np.ndarray, opts: dict):
+    """Solve the points of one chunk in order, each warm-started from the last converged
+    one (retried cold if that fails). Returns the per-point arrays."""
+    n = design.n_legs
+    k = items.shape[0]
+    out = {"lengths": np.full((k, n), np.nan), "tensions": np.full((k, n), np.nan),
+           "position": np.full((k, 3), np.nan), "rotvec": np.full((k, 3), np.nan),
+           "converged": np.zeros(k, dtype=bool), "residual": np.full(k, np.nan),
+           "iterations": np.zeros(k, dtype=int)}
+    prev = None
+    for i, item in enumerate(items):
+        def run(guess):
+            if kind == "inverse":
+                return inverse(design, item[:3], item[3:], guess=guess, **opts)
+            return forward(design, item, guess=guess, **opts)
+        s = run(prev)
+        if not s.converged and prev is not None:
+            s = run(None)
+        out["converged"][i] = s.converged
+        out["residual"][i] = s.residual
+        out["iterations"][i] = s.iterations
+        if s.converged:
+            out["lengths"][i] = s.lengths
+            out["tensions"][i] = s.tensions
+            out["position"][i] = s.position
+            out["rotvec"][i] = s.rotvec
+            prev = s
+    return out
+
+
+def sweep(design: Design, poses=None, lengths=None, *, executor: cf.Executor | None = None,
+          chunk_size: int | None = None, force=None, moment=None, steps: int | None = None,
+          progress: Callable[[int, int], None] | None = None) -> SweepResult:
+    """Solve many points, on ``executor`` (default: a local process pool on all cores).
+
+    poses : (N, 6) [x, y, z, rx, ry, rz] (m, rad) for inverse kinematics, or
+    lengths : (N, n) leg lengths (m) for forward kinematics (give exactly one).
+    chunk_size : points per task (default: about 4 tasks per worker, at least 16 points).
+    force, moment : platform load for every point (N, N m). progress : called as
+    progress(points done, total) when a chunk finishes.
+    """
+    if (poses is None) == (lengths is None):
+        raise ValueError("give exactly one of poses= (inverse kinematics) or lengths= "
+                         "(forward kinematics)")
+    kind = "inverse" if poses is not None else "forward"
+    items = np.asarray(poses if poses is not None else lengths, dtype=float)
+    width = 6 if kind == "inverse" else design.n_legs
+    if items.ndim != 2 or items.shape[1] != width:
+        raise ValueError(f"{'poses' if kind == 'inverse' else 'lengths'}: expected an "
+                         f"(N, {width}) array, got shape {items.shape}")
+    if not np.all(np.isfinite(items)):
+        raise ValueError("sweep inputs must be finite")
+    N = items.shape[0]
+    opts = {"force": force, "moment": moment, "steps": steps}
+    own = executor is None
+    workers = os.cpu_count() or 1
+    if chunk_size is None:
+        chunk_size = max(16, -(-N // (4 * workers)))
+    chunks = [(a, min(a + chunk_size, N)) for a in range(0, N, chunk_size)]
+    if own:
+        executor = cf.ProcessPoolExecutor(max_workers=workers)
+    try:
+        futures = {executor.submit(_solve_chunk, design, kind, items[a:b], opts): (a, b)
+                   for a, b in chunks}
+        parts = {}
+        done = 0
+        for fut in cf.as_completed(futures):
+            a, b = futures[fut]
+            parts[a] = fut.result()
+            done += b - a
+            if progress is not None:
+                progress(done, N)
+    finally:
+        if own:
+            executor.shutdown()
+    keys = ("lengths", "tensions", "position", "rotvec", "converged", "residual",
+            "iterations")
+    merged = {k: np.concatenate([parts[a][k] for a, _ in chunks]) for k in keys}
+    return SweepResult(kind=kind, inputs=items, **merged)
