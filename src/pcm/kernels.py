@@ -1686,3 +1686,102 @@ Pm, Fm, L, gfree, pc, Rp, rotvec, X, load, scales, nsteps, scheme, tol,
     info[3] = njac
     info[4] = qn
     return status
+
+
+# ------------------------------------------------------------------ chains of solves
+
+@njit(cache=True)
+def solve_chain(Pm, Fm, gfree, given, load, scales, nsteps, coarse, scheme, tol, maxit,
+                X, L, pc, Rp, out_X, out_L, out_pose, out_R, status, residual, iters):
+    """Solve a sequence of problems in order, each started from the last converged one.
+
+    given (N, n + 6): per point the values of [L_1..L_n, x, y, z, rx, ry, rz] (m, rad);
+    only the entries marked given (not gfree) are used; the rotation is either entirely
+    given (a rotation vector) or entirely free. X, L, pc, Rp hold the start (a converged
+    solution of the first point's neighbourhood) and are updated. Each point is solved
+    coarse-to-fine: Newton with ``coarse`` steps per leg to 1e3 tol, then with
+    ``nsteps`` to tol (skipped when coarse <= 0); a point that fails is retried from the
+    beam-theory start. Outputs per point: unknowns, lengths, pose [pc, rotation vector
+    unused (0)], rotation matrix, status code, residual, iterations.
+    """
+    n = Pm.shape[0]
+    N = given.shape[0]
+    rot_given = not gfree[n + 3]
+    info = np.zeros(5)
+    rout = np.zeros((n, 12))
+    bout = np.zeros(6)
+    rv = np.zeros(3)
+    X0 = np.zeros((n, 6))
+    L0 = np.zeros(n)
+    pc0 = np.zeros(3)
+    R0 = np.zeros((3, 3))
+    pose = np.zeros(6)
+    for k in range(N):
+        for i in range(n):
+            if not gfree[i]:
+                L[i] = given[k, i]
+        for i in range(3):
+            if not gfree[n + i]:
+                pc[i] = given[k, n + i]
+        if rot_given:
+            for i in range(3):
+                rv[i] = given[k, n + 3 + i]
+            _rodrigues(rv, Rp)
+        for leg in range(n):
+            L0[leg] = L[leg]
+            for i in range(6):
+                X0[leg, i] = X[leg, i]
+        for i in range(3):
+            pc0[i] = pc[i]
+            for j in range(3):
+                R0[i, j] = Rp[i, j]
+        code = MAX_ITER
+        its = 0
+        for attempt in range(2):
+            if attempt == 1:
+                # retry from the beam-theory start at this point's given values
+                for leg in range(n):
+                    L[leg] = L0[leg]
+                for i in range(3):
+                    pc[i] = pc0[i]
+                    pose[i] = pc0[i]
+                    pose[3 + i] = rv[i]
+                    for j in range(3):
+                        Rp[i, j] = R0[i, j]
+                Lb = np.zeros(n)
+                beam_guess(Pm, Fm, pose, X, Lb)
+                for i in range(n):
+                    if gfree[i]:
+                        L[i] = Lb[i]
+            if coarse > 0:
+                code = newton(Pm, Fm, L, gfree, pc, Rp, rv, False, X, load, scales, coarse,
+                              scheme, tol * 1e3, maxit, info, rout, bout)
+                its += int(info[0])
+                if code != CONVERGED:
+                    continue
+            code = newton(Pm, Fm, L, gfree, pc, Rp, rv, False, X, load, scales, nsteps,
+                          scheme, tol, maxit, info, rout, bout)
+            its += int(info[0])
+            if code == CONVERGED:
+                break
+        status[k] = code
+        residual[k] = info[1]
+        iters[k] = its
+        for leg in range(n):
+            out_L[k, leg] = L[leg]
+            for i in range(6):
+                out_X[k, leg, i] = X[leg, i]
+        for i in range(3):
+            out_pose[k, i] = pc[i]
+            for j in range(3):
+                out_R[k, i, j] = Rp[i, j]
+        if code != CONVERGED:
+            # next point starts from the last converged state
+            for leg in range(n):
+                L[leg] = L0[leg]
+                for i in range(6):
+                    X[leg, i] = X0[leg, i]
+            for i in range(3):
+                pc[i] = pc0[i]
+                for j in range(3):
+                    Rp[i, j] = R0[i, j]

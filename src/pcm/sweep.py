@@ -2,9 +2,10 @@
 
 ``sweep(design, poses=...)`` solves inverse kinematics at many poses, ``sweep(design,
 lengths=...)`` forward kinematics for many actuations. The work is cut into chunks; each
-chunk runs in one task, its points solved in order and warm-started from the previous
-converged one (cold where that fails), so order the points along paths or grids to get
-the benefit. The default executor is a local process pool; for a cluster pass a Dask
+chunk runs in one task, its points solved in order in compiled code, each started from
+the previous converged one and solved coarse-to-fine (fewer integration steps first),
+with a full cold solve where that fails; so order the points along paths, grids or a
+nearest-neighbour chain to get the benefit. The default executor is a local process pool; for a cluster pass a Dask
 client's executor (``distributed.Client(...).get_executor()``, extra ``pcm[dask]``).
 A point that does not converge never stops the sweep: it is marked and counted.
 
@@ -20,8 +21,10 @@ from typing import Callable
 
 import numpy as np
 
+from . import kernels
 from .design import Design
-from .statics import forward, inverse
+from .statics import (DEFAULT_MAX_ITER, DEFAULT_TOL, Solution, Status, _scales, forward,
+                      inverse)
 
 __all__ = ["SweepResult", "sweep"]
 
@@ -80,23 +83,23 @@ class SweepResult:
 
 
 def _solve_chunk(design: Design, kind: str, items: np.ndarray, opts: dict):
-    """Solve the points of one chunk in order, each warm-started from the last converged
-    one (retried cold if that fails). Returns the per-point arrays."""
+    """Solve the points of one chunk in order, in compiled code (kernels.solve_chain):
+    each starts from the last converged one and is solved coarse-to-fine. The first
+    point, and any point the chain fails on, get a full solve with every fallback."""
     n = design.n_legs
     k = items.shape[0]
     out = {"lengths": np.full((k, n), np.nan), "tensions": np.full((k, n), np.nan),
            "position": np.full((k, 3), np.nan), "rotvec": np.full((k, 3), np.nan),
            "converged": np.zeros(k, dtype=bool), "residual": np.full(k, np.nan),
            "iterations": np.zeros(k, dtype=int)}
-    prev = None
-    for i, item in enumerate(items):
-        def run(guess):
-            if kind == "inverse":
-                return inverse(design, item[:3], item[3:], guess=guess, **opts)
-            return forward(design, item, guess=guess, **opts)
-        s = run(prev)
-        if not s.converged and prev is not None:
-            s = run(None)
+
+    def single(i):
+        item = items[i]
+        if kind == "inverse":
+            return inverse(design, item[:3], item[3:], **opts)
+        return forward(design, item, **opts)
+
+    def store(i, s):
         out["converged"][i] = s.converged
         out["residual"][i] = s.residual
         out["iterations"][i] = s.iterations
@@ -105,7 +108,49 @@ def _solve_chunk(design: Design, kind: str, items: np.ndarray, opts: dict):
             out["tensions"][i] = s.tensions
             out["position"][i] = s.position
             out["rotvec"][i] = s.rotvec
-            prev = s
+
+    first = single(0)
+    store(0, first)
+    if k == 1:
+        return out
+    if not first.converged:  # no start for the chain: every point on its own
+        for i in range(1, k):
+            store(i, single(i))
+        return out
+    gfree = np.zeros(n + 6, dtype=bool)
+    given = np.zeros((k - 1, n + 6))
+    if kind == "inverse":
+        gfree[:n] = True
+        given[:, n:] = items[1:]
+    else:
+        gfree[n:] = True
+        given[:, :n] = items[1:]
+    P, F, W = design.packed()
+    F_ = np.zeros(3) if opts["force"] is None else np.asarray(opts["force"], float)
+    M_ = np.zeros(3) if opts["moment"] is None else np.asarray(opts["moment"], float)
+    load = np.concatenate([F_, M_, W, design.platform_com])
+    scales = _scales(design, first.lengths)
+    steps = first.steps
+    m = k - 1
+    oX, oL, opose = np.zeros((m, n, 6)), np.zeros((m, n)), np.zeros((m, 3))
+    oR = np.zeros((m, 3, 3))
+    code, res, its = np.zeros(m, dtype=np.int64), np.zeros(m), np.zeros(m, dtype=np.int64)
+    kernels.solve_chain(P, F, gfree, given, load, scales, steps, max(4, steps * 2 // 5),
+                        kernels.SCHEME_NAMES.index(first.scheme), DEFAULT_TOL,
+                        DEFAULT_MAX_ITER, first.unknowns.copy(), first.lengths.copy(),
+                        first.position.copy(), first.rotation.copy(), oX, oL, opose, oR,
+                        code, res, its)
+    for j in range(m):
+        i = j + 1
+        if code[j] != kernels.CONVERGED:
+            store(i, single(i))
+            continue
+        sol = Solution(design=design, kind="sweep", status=Status.CONVERGED,
+                       iterations=int(its[j]), residual=float(res[j]), residuals={},
+                       lengths=oL[j], position=opose[j], rotation=oR[j], unknowns=oX[j],
+                       force=F_, moment=M_, steps=steps, tol=DEFAULT_TOL,
+                       scheme=first.scheme)
+        store(i, sol)
     return out
 
 

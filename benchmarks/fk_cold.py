@@ -1,0 +1,56 @@
+"""Cold forward kinematics: the 14 Table I configurations from cold starts (no earlier
+solution): median milliseconds per solve over --runs repetitions of all 14. Checks its
+own accuracy: every solve converged, and the poses agree with the independent scipy
+reference in tests/independent/ within 1e-3 mm.
+
+    python benchmarks/fk_cold.py [--json] [--runs 5] [--start beam|straight]
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+import pcm
+from pcm.paper import TABLE_I_LENGTHS_MM
+
+from _common import median, parser, report
+
+REF = Path(__file__).resolve().parents[1] / "tests" / "independent" / "reference_prototype.json"
+
+
+def main():
+    p = parser(__doc__.splitlines()[0])
+    p.add_argument("--start", choices=("beam", "straight"), default="beam")
+    args = p.parse_args()
+    robot = pcm.load_design()
+    robot.forward(TABLE_I_LENGTHS_MM[0] * 1e-3)  # compile / load the cache
+    times = []
+    sols = []
+    for _ in range(args.runs):
+        for L in TABLE_I_LENGTHS_MM:
+            t = time.perf_counter()
+            s = robot.forward(L * 1e-3, start=args.start)
+            times.append(time.perf_counter() - t)
+            sols.append(s)
+    ok = all(s.converged for s in sols)
+    err = float("nan")
+    if REF.exists():
+        ref = json.loads(REF.read_text())["forward_table1"]
+        err = max(np.abs(s.position * 1e3 - np.array(r["position_mm"])).max()
+                  for s, r in zip(sols[:14], ref))
+        ok = ok and err < 1e-3
+    ms = median(times) * 1e3
+    lines = [f"cold FK of the 14 Table I configurations ({args.start} start)",
+             f"median {ms:.2f} ms per solve over {len(times)} solves "
+             f"(max {max(times) * 1e3:.2f} ms)",
+             f"largest position difference from the independent reference: {err:.2e} mm"]
+    report(args, {"median_ms": ms, "max_ms": max(times) * 1e3, "start": args.start,
+                  "max_position_error_mm": err}, lines, ok)
+
+
+if __name__ == "__main__":
+    main()
