@@ -1114,6 +1114,7 @@ def newton(Pm, Fm, L, gfree, pc, Rp, rotvec, rot_chart, X, load, scales, nsteps,
     step = 0.0
     mu = -1.0
     lam_prev = 1.0
+    balt = np.zeros(6)
     bal = evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, True, want_L,
                    r_all, A_all, B_all, C_all, D_all, Y, W)
     njac += 1
@@ -1208,6 +1209,17 @@ def newton(Pm, Fm, L, gfree, pc, Rp, rotvec, rot_chart, X, load, scales, nsteps,
             for c in range(6):
                 step = max(step, abs(dy[c]))
         _commit(Fm, Xt, Lt, pct, Rpt, rvt, X, L, pc, Rp, rotvec)
+        # the accepted trial's residual is known: stop there if it passes, without the
+        # Jacobian at the solution
+        rest = _max_residual(Fm, rt_all, balt)
+        if rest <= tol:
+            for leg in range(n):
+                for i in range(12):
+                    r_all[leg, i] = rt_all[leg, i]
+            bal = balt
+            res = rest
+            status = CONVERGED
+            break
         bal = evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, True, want_L,
                        r_all, A_all, B_all, C_all, D_all, Y, W)
         njac += 1

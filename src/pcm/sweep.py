@@ -21,10 +21,9 @@ from typing import Callable
 
 import numpy as np
 
-from . import kernels
+from . import kernels, so3
 from .design import Design
-from .statics import (DEFAULT_MAX_ITER, DEFAULT_TOL, Solution, Status, _scales, forward,
-                      inverse)
+from .statics import DEFAULT_MAX_ITER, DEFAULT_TOL, _scales, forward, inverse
 
 __all__ = ["SweepResult", "sweep"]
 
@@ -140,17 +139,18 @@ def _solve_chunk(design: Design, kind: str, items: np.ndarray, opts: dict):
                         DEFAULT_MAX_ITER, first.unknowns.copy(), first.lengths.copy(),
                         first.position.copy(), first.rotation.copy(), oX, oL, opose, oR,
                         code, res, its)
-    for j in range(m):
-        i = j + 1
-        if code[j] != kernels.CONVERGED:
-            store(i, single(i))
-            continue
-        sol = Solution(design=design, kind="sweep", status=Status.CONVERGED,
-                       iterations=int(its[j]), residual=float(res[j]), residuals={},
-                       lengths=oL[j], position=opose[j], rotation=oR[j], unknowns=oX[j],
-                       force=F_, moment=M_, steps=steps, tol=DEFAULT_TOL,
-                       scheme=first.scheme)
-        store(i, sol)
+    tangents = np.array([so3.exp(leg.base_rotation)[:, 2] for leg in design.legs])
+    ok = code == kernels.CONVERGED
+    idx = np.flatnonzero(ok) + 1
+    out["converged"][idx] = True
+    out["residual"][idx] = res[ok]
+    out["iterations"][idx] = its[ok]
+    out["lengths"][idx] = oL[ok]
+    out["tensions"][idx] = np.einsum("kij,ij->ki", oX[ok][:, :, 0:3], tangents)
+    out["position"][idx] = opose[ok]
+    out["rotvec"][idx] = [so3.log(R) for R in oR[ok]]
+    for j in np.flatnonzero(~ok):
+        store(j + 1, single(j + 1))
     return out
 
 
