@@ -1103,8 +1103,8 @@ def newton(Pm, Fm, L, gfree, pc, Rp, rotvec, rot_chart, X, load, scales, nsteps,
     rvt = np.zeros(3)
     Jr = np.zeros((3, 3))
     rt_all = np.zeros((n, 12))
-    Jd = np.zeros((6 * n + 6, 6 * n + 6))
-    rd = np.zeros(6 * n + 6)
+    Jd = np.zeros((1, 1))  # allocated at the first Levenberg-Marquardt step
+    rd = np.zeros(1)
     if rot_chart:
         _rodrigues(rotvec, Rp)
     status = MAX_ITER
@@ -1176,6 +1176,9 @@ def newton(Pm, Fm, L, gfree, pc, Rp, rotvec, rot_chart, X, load, scales, nsteps,
         if not accepted:
             # Levenberg-Marquardt: damped steps that stay short in the scaled unknowns
             lam_prev = LAMBDA_MIN
+            if Jd.shape[0] == 1:
+                Jd = np.zeros((6 * n + 6, 6 * n + 6))
+                rd = np.zeros(6 * n + 6)
             msz = _dense_free(Fm, r_all, bal, A_all, B_all, C_all, D_all, gidx, rot_chart,
                               Jr, Jd, rd)
             if mu < 0.0:
