@@ -714,37 +714,33 @@ def evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, want_jac, want_
 
 
 @njit(cache=True)
-def _max_residual(Fm, r_all, bal):
+def _norms(Fm, r_all, bal):
+    """(largest |scaled residual| (inf if any is not finite), sum of squares)."""
     n = Fm.shape[0]
     worst = 0.0
-    for leg in range(n):
-        k, kres = leg_sizes(Fm[leg])
+    ssq = 0.0
+    for leg in range(n + 1):
+        if leg < n:
+            k, kres = leg_sizes(Fm[leg])
+        else:
+            kres = 6
         for i in range(kres):
-            v = abs(r_all[leg, i])
+            v = r_all[leg, i] if leg < n else bal[i]
             if not np.isfinite(v):
-                return np.inf
-            if v > worst:
-                worst = v
-    for i in range(6):
-        v = abs(bal[i])
-        if not np.isfinite(v):
-            return np.inf
-        if v > worst:
-            worst = v
-    return worst
+                return np.inf, np.inf
+            worst = max(worst, abs(v))
+            ssq += v * v
+    return worst, ssq
+
+
+@njit(cache=True)
+def _max_residual(Fm, r_all, bal):
+    return _norms(Fm, r_all, bal)[0]
 
 
 @njit(cache=True)
 def _merit(Fm, r_all, bal):
-    n = Fm.shape[0]
-    s = 0.0
-    for leg in range(n):
-        k, kres = leg_sizes(Fm[leg])
-        for i in range(kres):
-            s += r_all[leg, i] * r_all[leg, i]
-    for i in range(6):
-        s += bal[i] * bal[i]
-    return s
+    return _norms(Fm, r_all, bal)[1]
 
 
 @njit(cache=True)
