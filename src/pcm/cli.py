@@ -123,7 +123,48 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter)
     rep.add_argument("--out", metavar="DIR", required=True, help="output folder")
     rep.add_argument("--design", metavar="FILE", help="design file (default: the prototype)")
+    _design_parser(sub)
     return parser
+
+
+def _design_parser(sub) -> None:
+    dsg = sub.add_parser(
+        "design", help="check a design file (derived quantities, neutral pose) or draw it",
+        description="Work on a design file (TOML, see README.md): 'check' validates it and "
+        "prints derived quantities and the neutral pose, 'show' draws it.",
+        epilog="examples:\n  pcm design check examples/designs/tripod.toml\n"
+        "  pcm design show examples/designs/tripod.toml --out tripod.png",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    act = dsg.add_subparsers(dest="action", required=True, parser_class=_Parser,
+                             metavar="ACTION")
+    chk = act.add_parser(
+        "check", help="validate FILE; print derived quantities and the neutral pose",
+        description="Load and validate a design file, then print per leg EA and GA (N), EI "
+        "and GJ (N*mm^2), the radius of gyration (mm) and slenderness (nominal length / "
+        "radius of gyration), the platform mass (kg), weight (N) and gravity (m/s^2); with a "
+        "[nominal] section, inverse kinematics at the nominal pose and forward kinematics at "
+        "the nominal lengths: lengths (mm), tensions (N), pose (mm, degrees). Designs with "
+        "n < 6 legs leave the first 6 - n of x, y, rz free. Exit codes: 0 valid and "
+        "converged, 1 a solve did not converge, 2 bad file.",
+        epilog="example: pcm design check examples/designs/tripod.toml --json",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    chk.add_argument("file", metavar="FILE", help="design file (TOML; mm, degrees, GPa)")
+    chk.add_argument("--json", action="store_true", help="print one JSON object (keys "
+                     "carry their units: EA_N, EI_Nmm2, lengths_mm, ...)")
+    shw = act.add_parser(
+        "show", help="draw the FK equilibrium of FILE at given lengths to a PNG",
+        description="Forward kinematics at the given leg lengths (mm; default: the "
+        "design's [nominal] lengths_mm) and a 3-D view of the rods and plates (mm) written "
+        "to a PNG file.",
+        epilog="example: pcm design show examples/designs/miniature.toml --out mini.png "
+        "--lengths 25 25 25.5 25.5 25 25",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    shw.add_argument("file", metavar="FILE", help="design file (TOML; mm, degrees, GPa)")
+    shw.add_argument("--out", metavar="FIG.png", required=True, help="figure file to write")
+    shw.add_argument("--lengths", nargs="+", type=float, metavar="L",
+                     help="leg lengths, legs 1..n (mm); default: [nominal] lengths_mm")
+    shw.add_argument("--json", action="store_true", help="print the FK solution as one "
+                     "JSON object")
 
 
 class Progress:
@@ -250,7 +291,123 @@ def _report(args, design) -> int:
     return EXIT_OK
 
 
+def _lengths_arg(lengths, design) -> np.ndarray:
+    """--lengths (mm) checked against the design: one finite positive value per leg."""
+    L = np.array(lengths, dtype=float)
+    n = design.n_legs
+    if L.size != n:
+        raise BadInput(f"--lengths: the design {design.name!r} has {n} legs, got "
+                       f"{L.size} lengths")
+    if not np.all(np.isfinite(L)) or np.any(L <= 0):
+        raise BadInput(f"--lengths: lengths must be finite and > 0 mm, got {L.tolist()}")
+    return L
+
+
+def _design(args) -> int:
+    design = load_design(args.file)
+    if args.action == "check":
+        return _design_check(args, design)
+    return _design_show(args, design)
+
+
+def _design_check(args, design) -> int:
+    from .designinfo import mismatch, nominal_solutions, summary
+    info = summary(design)
+    sols = nominal_solutions(design)
+    info["ik"] = None if sols["ik"] is None else solution_dict(sols["ik"])
+    info["fk"] = None if sols["fk"] is None else solution_dict(sols["fk"])
+    info.update(mismatch(design, sols))
+    failed = [s for s in sols.values() if s is not None and not s.converged]
+    info["converged"] = not failed
+    print(json.dumps(info, indent=2) if args.json else _check_text(info))
+    for sol in failed:
+        print(f"pcm: {sol.message}", file=sys.stderr)
+    return EXIT_NOT_CONVERGED if failed else EXIT_OK
+
+
+def _opt(x, fmt) -> str:
+    return "-" if x is None else format(x, fmt)
+
+
+def _check_text(info: dict) -> str:
+    rows = [f"{info['design']}: {info['n_legs']} legs ({info['source']})"]
+    if info["description"]:
+        rows.append(f"  {info['description']}")
+    rows += [f"joints: base {', '.join(info['base_joints'])}; platform "
+             f"{', '.join(info['platform_joints'])}",
+             f"platform: mass {info['platform_mass_kg']:g} kg, weight "
+             f"{info['platform_weight_N']:.6g} N; gravity "
+             f"[{', '.join(f'{g:g}' for g in info['gravity_m_s2'])}] m/s^2"]
+    if info["ik_free"]:
+        rows.append(f"inverse kinematics leaves {', '.join(info['ik_free'])} free")
+    rows += ["", " leg  base / platform joint    d (mm)      EA (N)      GA (N)  EI (N*mm^2)"
+                 "  GJ (N*mm^2)  r_g (mm)    L (mm)  L/r_g"]
+    for g in info["legs"]:
+        d = f"{g['diameter_mm']:g}" + (f"/{g['inner_diameter_mm']:g}"
+                                        if g["inner_diameter_mm"] else "")
+        rows.append(f"{g['leg']:4d}  {g['base_joint'] + ' / ' + g['platform_joint']:24s}"
+                    f"{d:>7s} {g['EA_N']:11.5g} {g['GA_N']:11.5g} {g['EI_Nmm2']:12.5g} "
+                    f"{g['GJ_Nmm2']:12.5g} {g['radius_of_gyration_mm']:9.4g} "
+                    f"{_opt(g['length_mm'], '9.3f')} {_opt(g['slenderness'], '6.0f')}")
+    nom = info["nominal"]
+    if nom is None:
+        rows += ["", "no [nominal] section: neutral pose not solved"]
+        return "\n".join(rows)
+    if nom["position_mm"] is not None:
+        rows += ["", f"nominal pose: position {_fmt(nom['position_mm'])} mm, rotation "
+                 f"{_fmt(nom['rotation_deg'])} deg"]
+    for key, what in (("ik", "inverse kinematics at the nominal pose"),
+                      ("fk", "forward kinematics at the nominal lengths")):
+        sol = info[key]
+        if sol is None:
+            continue
+        state = "converged" if sol["converged"] else "NOT CONVERGED"
+        rows += ["", f"{what}: {state} ({sol['iterations']} iterations, {sol['strategy']})",
+                 f"  position (mm) {_fmt(sol['position_mm'])}, rotation (deg) "
+                 f"{_fmt(sol['rotation_deg'])}",
+                 "  leg   length (mm)   tension (N)"]
+        rows += [f"  {i + 1:3d} {L:13.6f} {T:13.6f}"
+                 for i, (L, T) in enumerate(zip(sol["lengths_mm"], sol["tensions_N"]))]
+    diffs = [(info["ik_lengths_minus_nominal_mm"], "IK lengths - nominal lengths", "mm"),
+             (info["fk_position_minus_nominal_mm"], "FK position - nominal position", "mm"),
+             (info["fk_rotation_minus_nominal_deg"], "FK rotation - nominal rotation", "deg")]
+    shown = [f"  {label}: {v:.3g} {unit}" for v, label, unit in diffs if v is not None]
+    if shown:
+        rows += ["", "nominal section against the model (largest difference):"] + shown
+    return "\n".join(rows)
+
+
+def _design_show(args, design) -> int:
+    if args.lengths is not None:
+        L = _lengths_arg(args.lengths, design) * 1e-3
+        which = "given"
+    elif design.nominal_lengths is not None:
+        L = design.nominal_lengths
+        which = "nominal"
+    else:
+        raise BadInput(f"--lengths: the design {design.name!r} has no [nominal] lengths_mm; "
+                       f"give {design.n_legs} leg lengths (mm)")
+    sol = forward(design, L)
+    if not sol.converged:
+        print(json.dumps(solution_dict(sol), indent=2) if args.json else _table(sol))
+        print(f"pcm: {sol.message}", file=sys.stderr)
+        return EXIT_NOT_CONVERGED
+    from . import plot
+    fig = plot.figure_robot(sol, f"{design.name}: FK at the {which} lengths")
+    try:
+        plot.save(fig, args.out)
+    except OSError as e:
+        raise BadInput(f"--out: cannot write {args.out} ({e.strerror or e})") from None
+    if args.json:
+        print(json.dumps(dict(solution_dict(sol), figure=args.out), indent=2))
+    else:
+        print(_table(sol) + f"\n\nfigure: {args.out}")
+    return EXIT_OK
+
+
 def _run(args) -> int:
+    if args.command == "design":
+        return _design(args)
     design = load_design(args.design)
     if args.command == "workspace":
         return _workspace(args, design)
@@ -267,13 +424,7 @@ def _run(args) -> int:
     kw = dict(force=force, moment=moment, steps=args.steps, start=args.start,
               scheme=args.scheme)
     if args.command in ("fk", "jacobian", "stiffness"):
-        L = np.array(args.lengths)
-        if L.size != n:
-            raise BadInput(f"--lengths: the design {design.name!r} has {n} legs, got "
-                           f"{L.size} lengths")
-        if not np.all(np.isfinite(L)) or np.any(L <= 0):
-            raise BadInput(f"--lengths: lengths must be finite and > 0 mm, got {L.tolist()}")
-        sol = forward(design, L * 1e-3, **kw)
+        sol = forward(design, _lengths_arg(args.lengths, design) * 1e-3, **kw)
     else:
         p = np.array(args.position)
         r = np.array(args.rotation)

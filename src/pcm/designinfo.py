@@ -1,0 +1,153 @@
+"""Derived quantities of a design and its neutral (nominal) configuration.
+
+Everything returned by :func:`summary` is in CLI units (mm, N, N*mm^2, kg, m/s^2) and
+every key says its unit, so that ``pcm design check --json`` can print it as it is.
+:func:`nominal_solutions` solves inverse kinematics at the design's nominal pose and
+forward kinematics at its nominal lengths (SI :class:`~pcm.statics.Solution` objects).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import so3
+from .design import Design
+from .statics import Solution
+
+__all__ = ["summary", "nominal_solutions", "mismatch", "ik_free", "FREE_ORDER"]
+
+#: Pose coordinates left free by :func:`nominal_solutions` for designs with fewer than
+#: six legs (6 - n of them, in this order).
+FREE_ORDER = ("x", "y", "rz", "z", "rx", "ry")
+
+
+def ik_free(n_legs: int) -> tuple[str, ...]:
+    """The pose coordinates inverse kinematics leaves free for an ``n_legs`` design: the
+    first 6 - n of :data:`FREE_ORDER` (none for six or more legs)."""
+    return FREE_ORDER[:max(0, 6 - n_legs)]
+
+
+def _straight_lengths(design: Design) -> np.ndarray | None:
+    """Base-to-attachment distances (m) at the nominal pose, or None without one."""
+    if design.nominal_position is None:
+        return None
+    R = so3.exp(design.nominal_rotation)
+    tips = design.nominal_position + design.platform_points @ R.T
+    return np.linalg.norm(tips - design.base_points, axis=1)
+
+
+def summary(design: Design) -> dict:
+    """Derived quantities of ``design`` (no solve), in CLI units.
+
+    Per leg: joints, diameters (mm), EA and GA (N), EI and GJ (N*mm^2), area (mm^2),
+    radius of gyration r = sqrt(I / A) (mm) and slenderness L / r, with L the nominal
+    length (``[nominal] lengths_mm``, else the straight base-to-platform distance at the
+    nominal pose; ``slenderness`` is None without either). Platform mass (kg), its weight
+    (N) and gravity (m/s^2); the nominal configuration if the design has one.
+    """
+    lengths = design.nominal_lengths
+    length_source = "nominal lengths_mm"
+    if lengths is None:
+        lengths = _straight_lengths(design)
+        length_source = "straight distance at the nominal pose"
+    if lengths is None:
+        length_source = None
+    legs = []
+    for i, leg in enumerate(design.legs):
+        rod = leg.rod
+        r_g = math.sqrt(rod.second_moment / rod.area)
+        L = None if lengths is None else float(lengths[i])
+        legs.append({
+            "leg": i + 1,
+            "base_joint": leg.base_joint,
+            "platform_joint": leg.platform_joint,
+            "diameter_mm": rod.diameter * 1e3,
+            "inner_diameter_mm": rod.inner_diameter * 1e3,
+            "youngs_modulus_GPa": rod.youngs_modulus * 1e-9,
+            "poisson_ratio": rod.poisson_ratio,
+            "area_mm2": rod.area * 1e6,
+            "EA_N": rod.EA,
+            "GA_N": rod.GA,
+            "EI_Nmm2": rod.EI * 1e6,
+            "GJ_Nmm2": rod.GJ * 1e6,
+            "radius_of_gyration_mm": r_g * 1e3,
+            "length_mm": None if L is None else L * 1e3,
+            "slenderness": None if L is None else L / r_g,
+            "precurvature_per_m": list(rod.precurvature),
+            "spin_unknown": leg.spin_unknown,
+        })
+    nominal = None
+    if design.nominal_position is not None or design.nominal_lengths is not None:
+        nominal = {
+            "position_mm": None if design.nominal_position is None
+            else (design.nominal_position * 1e3).tolist(),
+            "rotation_deg": np.degrees(design.nominal_rotation).tolist(),
+            "lengths_mm": None if design.nominal_lengths is None
+            else (design.nominal_lengths * 1e3).tolist(),
+        }
+    return {
+        "design": design.name,
+        "description": design.description,
+        "source": design.source,
+        "n_legs": design.n_legs,
+        "base_joints": sorted({leg.base_joint for leg in design.legs}),
+        "platform_joints": sorted({leg.platform_joint for leg in design.legs}),
+        "ik_free": list(ik_free(design.n_legs)),
+        "legs": legs,
+        "slenderness_length": length_source,
+        "platform_mass_kg": design.platform_mass,
+        "platform_center_of_mass_mm": (design.platform_com * 1e3).tolist(),
+        "gravity_m_s2": design.gravity.tolist(),
+        "platform_weight_N": float(design.platform_mass * np.linalg.norm(design.gravity)),
+        "nominal": nominal,
+    }
+
+
+def nominal_solutions(design: Design, **kwargs) -> dict[str, Solution | None]:
+    """Solve the nominal configuration: ``{"ik": ..., "fk": ...}``.
+
+    ``"ik"``: inverse kinematics at ``[nominal] position_mm, rotation_deg`` (None without
+    a nominal position). Designs with fewer than 6 legs leave :func:`ik_free` coordinates
+    free (seeded with the nominal values); designs with more than 6 prescribe the last
+    n - 6 legs at their nominal lengths (or their straight lengths without them).
+    ``"fk"``: forward kinematics at ``[nominal] lengths_mm`` (None without them).
+    Keyword arguments (``steps``, ``scheme``, ...) go to both solves.
+    """
+    out: dict[str, Solution | None] = {"ik": None, "fk": None}
+    n = design.n_legs
+    if design.nominal_position is not None:
+        prescribed = None
+        if n > 6:
+            ref = design.nominal_lengths
+            if ref is None:
+                ref = _straight_lengths(design)
+            prescribed = {leg: float(ref[leg - 1]) for leg in range(7, n + 1)}
+        free = ik_free(n)
+        out["ik"] = design.inverse(design.nominal_position, design.nominal_rotation,
+                                   free=free, lengths=prescribed, **kwargs)
+    if design.nominal_lengths is not None:
+        out["fk"] = design.forward(design.nominal_lengths, **kwargs)
+    return out
+
+
+def mismatch(design: Design, solutions: dict) -> dict:
+    """How far the nominal section is from the model (CLI units, None where not solved):
+    ``ik_lengths_minus_nominal_mm`` (largest |IK length - nominal length| at the nominal
+    pose) and ``fk_position_minus_nominal_mm`` / ``fk_rotation_minus_nominal_deg``
+    (largest coordinate difference of the FK position at the nominal lengths from the
+    nominal position; angle of the rotation between the FK and the nominal orientation).
+    Near zero (the rounding of the file's values) for a self-consistent nominal section."""
+    ik, fk = solutions.get("ik"), solutions.get("fk")
+    out = {"ik_lengths_minus_nominal_mm": None, "fk_position_minus_nominal_mm": None,
+           "fk_rotation_minus_nominal_deg": None}
+    if ik is not None and ik.converged and design.nominal_lengths is not None:
+        out["ik_lengths_minus_nominal_mm"] = float(
+            np.abs(ik.lengths - design.nominal_lengths).max() * 1e3)
+    if fk is not None and fk.converged and design.nominal_position is not None:
+        out["fk_position_minus_nominal_mm"] = float(
+            np.abs(fk.position - design.nominal_position).max() * 1e3)
+        dR = fk.rotation @ so3.exp(design.nominal_rotation).T
+        out["fk_rotation_minus_nominal_deg"] = float(np.degrees(np.linalg.norm(so3.log(dR))))
+    return out
