@@ -114,3 +114,23 @@ def test_subprocess_jacobian():
                         *["406"] * 6, "--json"], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     assert len(json.loads(r.stdout)["jacobian_body"]) == 6
+
+
+def test_render_png_in_process_and_subprocess(capsys, tmp_path):
+    """pcm render writes a real picture (not blank) from lengths (FK) or a pose (IK)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    from matplotlib.image import imread
+    out = tmp_path / "bend.png"
+    code = main(["render", "--lengths", "386", "386", "406", "426", "426", "406", "--out",
+                 str(out), "--color-by", "axial", "--json"])
+    d = json.loads(capsys.readouterr().out)
+    assert code == 0 and d["figure"] == str(out)
+    img = imread(out)
+    assert img.std() > 0.05
+    out2 = tmp_path / "tilt.png"
+    r = subprocess.run([sys.executable, "-m", "pcm.cli", "render", "--position", "0", "0",
+                        "400", "--rotation", "10", "0", "0", "--out", str(out2)],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert imread(out2).std() > 0.05

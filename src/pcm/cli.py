@@ -124,6 +124,30 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--out", metavar="DIR", required=True, help="output folder")
     rep.add_argument("--design", metavar="FILE", help="design file (default: the prototype)")
     _design_parser(sub)
+    ren = sub.add_parser(
+        "render", help="draw the robot at given lengths (FK) or a given pose (IK) to a PNG",
+        description="A 3-D view (mm) of the rods, base and platform plates and leg numbers "
+        "at the forward kinematics equilibrium of --lengths (mm) or the inverse kinematics "
+        "solution at --position (mm) / --rotation (rotation vector, degrees); rods can be "
+        "coloured by axial force (N) or bending moment (N*mm).",
+        epilog="examples:\n  pcm render --lengths 386 386 406 426 426 406 --out bend.png "
+        "--color-by axial\n  pcm render --position 0 0 400 --rotation 10 0 0 --out tilt.png",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    where = ren.add_mutually_exclusive_group(required=True)
+    where.add_argument("--lengths", nargs="+", type=float, metavar="L",
+                       help="leg lengths, legs 1..n (mm)")
+    where.add_argument("--position", nargs=3, type=float, metavar=("X", "Y", "Z"),
+                       help="platform-frame origin, base frame (mm)")
+    ren.add_argument("--rotation", nargs=3, type=float, default=[0.0, 0.0, 0.0],
+                     metavar=("RX", "RY", "RZ"), help="rotation vector (degrees); with "
+                     "--position")
+    ren.add_argument("--free", nargs="+", choices=POSE_NAMES, default=[], metavar="COORD",
+                     help="with --position, for designs with fewer than 6 legs: the pose "
+                     "coordinates left free")
+    ren.add_argument("--out", metavar="FIG.png", required=True, help="figure file to write")
+    ren.add_argument("--color-by", choices=("axial", "moment"), dest="color_by",
+                     help="colour the rods by axial force (N) or bending moment (N*mm)")
+    _common(ren)
     return parser
 
 
@@ -423,7 +447,8 @@ def _run(args) -> int:
         raise BadInput(f"--steps: must be >= 1, got {args.steps}")
     kw = dict(force=force, moment=moment, steps=args.steps, start=args.start,
               scheme=args.scheme)
-    if args.command in ("fk", "jacobian", "stiffness"):
+    if args.command in ("fk", "jacobian", "stiffness") or (
+            args.command == "render" and args.lengths is not None):
         sol = forward(design, _lengths_arg(args.lengths, design) * 1e-3, **kw)
     else:
         p = np.array(args.position)
@@ -440,7 +465,12 @@ def _run(args) -> int:
         return EXIT_NOT_CONVERGED
     out = solution_dict(sol)
     text = _table(sol)
-    if args.command == "jacobian":
+    if args.command == "render":
+        from . import plot
+        plot.save(plot.figure_robot(sol, f"{design.name}", color_by=args.color_by), args.out)
+        out["figure"] = args.out
+        text += f"\n\nfigure: {args.out}"
+    elif args.command == "jacobian":
         Jb = _jacobian_user(sol)
         out["jacobian_body"] = Jb.tolist()
         out["jacobian_body_rows"] = ["vx (mm/mm)", "vy (mm/mm)", "vz (mm/mm)",
