@@ -61,7 +61,7 @@ platform_mm = [{radius_mm * np.cos(b):.15g}, {radius_mm * np.sin(b):.15g}, 0.0]
 base_joint = "{base_joint}"
 platform_joint = "{platform_joint}"
 {leg_rod}""")
-    return design_from_toml(f"""
+    return design_from_toml("""
 name = "paired"
 [rod]
 diameter_mm = 1.3

@@ -5,7 +5,6 @@ import concurrent.futures as cf
 import numpy as np
 import pytest
 
-import pcm
 from pcm.sweep import sweep
 
 

@@ -437,7 +437,6 @@ def _run(args) -> int:
         return _workspace(args, design)
     if args.command == "report":
         return _report(args, design)
-    n = design.n_legs
     force = None if args.force is None else np.array(args.force)
     moment = None if args.moment is None else np.array(args.moment) * 1e-3
     for name, v in (("--force", force), ("--moment", moment)):

@@ -408,15 +408,13 @@ def _tip_rows(P, flags, Y, row, pc, Rp, scales, out, jac):
 @njit(cache=True)
 def _eval_leg(P, flags, L, x, pc, Rp, scales, nsteps, scheme, want_jac, want_L, Y, W, rec,
               r, A, B, C, Dc):
-    """Integrate one leg and form its residual r (kres), and, when want_jac, its blocks.
+    """Integrate one leg and form its residual and, when want_jac, its Jacobian blocks.
 
-    A (k x k): leg residual vs leg unknowns (scaled). B (k x 7): leg residual vs
-    [L, pc (3), psi (3)]. C (6 x k): balance vs leg unknowns. Dc (6 x 7): this leg's
-    part of balance vs [L, pc, psi]. Also returns the balance contribution in Dc's
-    caller via the function result array ``r`` rows k..k+6 (see below).
-
-    On return r[:k] is the leg residual and r[k:k+6] this leg's additive balance term
-    (sum n(L) / fs and sum ((p(L) - pc) x n(L) + m(L)) / ms).
+    On return r[:k] is the leg residual and r[k:k+6] this leg's additive term of the
+    platform balance (n(L) / fs and ((p(L) - pc) x n(L) + m(L)) / ms), all scaled.
+    Blocks (scaled): A (k x k) leg residual vs leg unknowns; B (k x 7) leg residual vs
+    [L, pc (3), psi (3)]; C (6 x k) balance vs leg unknowns; Dc (6 x 7) this leg's part
+    of the balance vs [L, pc, psi]. The L columns are zero unless want_L.
     """
     k, kres = leg_sizes(flags)
     ls = scales[0]
