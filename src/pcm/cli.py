@@ -17,16 +17,24 @@ from .design import DesignError, load_design
 from .statics import POSE_NAMES, Solution, forward, inverse
 
 EXIT_OK, EXIT_NOT_CONVERGED, EXIT_BAD_INPUT = 0, 1, 2
+#: Largest --steps accepted: the solve's cost grows linearly with it (2 s at 100,000 for one
+#: converging FK solve), so a mistyped huge value would otherwise run for hours.
+MAX_STEPS = 10_000
 
 
 class BadInput(Exception):
     """Input the CLI refuses; printed as one line, exit code 2."""
 
 
+def _one_line(message) -> str:
+    """An error message on one line (argv tokens or file names may hold line breaks)."""
+    return str(message).replace("\r", "\\r").replace("\n", "\\n")
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message):
         self.print_usage(sys.stderr)
-        print(f"pcm: error: {message}", file=sys.stderr)
+        print(f"pcm: error: {_one_line(message)}", file=sys.stderr)
         raise SystemExit(EXIT_BAD_INPUT)
 
 
@@ -37,7 +45,7 @@ def _common(p: argparse.ArgumentParser) -> None:
                    help="force on the platform at its frame origin, base frame (N)")
     p.add_argument("--moment", nargs=3, type=float, metavar=("MX", "MY", "MZ"),
                    help="moment on the platform, base frame (N*mm)")
-    p.add_argument("--steps", type=int, help="integration steps per leg (default 20)")
+    p.add_argument("--steps", type=int, help="integration steps per leg (default 20, at most 10000)")
     p.add_argument("--scheme", choices=("rk6", "rk4"), default="rk6",
                    help="integration scheme (default rk6, Butcher's sixth order)")
     p.add_argument("--start", choices=("beam", "straight"), default="beam",
@@ -112,7 +120,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "tensions against A and B) to this PNG file")
     ws.add_argument("--csv", metavar="FILE.csv", help="write one row per grid point")
     ws.add_argument("--design", metavar="FILE", help="design file (default: the prototype)")
-    ws.add_argument("--steps", type=int, help="integration steps per leg (default 20)")
+    ws.add_argument("--steps", type=int, help="integration steps per leg (default 20, at most 10000)")
     ws.add_argument("--json", action="store_true", help="print one JSON object")
     rep = sub.add_parser(
         "report", help="recompute the paper's results and write DIR/report.md with figures",
@@ -242,6 +250,19 @@ def _fmt(v) -> str:
     return "[" + ", ".join(f"{x:.6f}" for x in v) + "]"
 
 
+def _check_steps(steps) -> None:
+    if steps is not None and not 1 <= steps <= MAX_STEPS:
+        raise BadInput(f"--steps: must be 1..{MAX_STEPS}, got {steps}")
+
+
+def _save_figure(fig, path) -> None:
+    from . import plot
+    try:
+        plot.save(fig, path)
+    except OSError as e:
+        raise BadInput(f"--out: cannot write {path} ({e.strerror or e})") from None
+
+
 def _workspace(args, design) -> int:
     from .analysis.workspace import POSE_UNITS, workspace_slice
     a0, a1, b0, b1 = args.ranges
@@ -251,8 +272,7 @@ def _workspace(args, design) -> int:
         raise BadInput(f"--range: expected A_MIN < A_MAX and B_MIN < B_MAX, got {args.ranges}")
     if args.grid < 2 or args.grid > 201:
         raise BadInput(f"--grid: expected 2..201 points, got {args.grid}")
-    if args.steps is not None and args.steps < 1:
-        raise BadInput(f"--steps: must be >= 1, got {args.steps}")
+    _check_steps(args.steps)
     fa, fb = (POSE_UNITS[v][1] for v in args.vary)
     bar = Progress(not args.json)
     ws = workspace_slice(design, tuple(args.vary), (a0 / fa, a1 / fa), (b0 / fb, b1 / fb),
@@ -260,7 +280,7 @@ def _workspace(args, design) -> int:
                          progress=lambda d, t: bar.count(d, t, "workspace: points"))
     if args.out:
         from . import plot
-        plot.save(plot.figure_workspace(ws), args.out)
+        _save_figure(plot.figure_workspace(ws), args.out)
     if args.csv:
         _workspace_csv(ws, args.csv)
     ua, ub = (POSE_UNITS[v][0] for v in args.vary)
@@ -303,8 +323,11 @@ def _workspace_csv(ws, path) -> None:
             vals += [f"{x:.9g}" for x in ws.lengths_mm[i, j]]
             vals += [f"{x:.9g}" for x in ws.tensions_N[i, j]]
             lines.append(",".join(vals))
-    with open(path, "w") as f:
-        f.write("\n".join(lines) + "\n")
+    try:
+        with open(path, "w") as f:
+            f.write("\n".join(lines) + "\n")
+    except OSError as e:
+        raise BadInput(f"--csv: cannot write {path} ({e.strerror or e})") from None
 
 
 def _report(args, design) -> int:
@@ -417,11 +440,8 @@ def _design_show(args, design) -> int:
         print(f"pcm: {sol.message}", file=sys.stderr)
         return EXIT_NOT_CONVERGED
     from . import plot
-    fig = plot.figure_robot(sol, f"{design.name}: FK at the {which} lengths")
-    try:
-        plot.save(fig, args.out)
-    except OSError as e:
-        raise BadInput(f"--out: cannot write {args.out} ({e.strerror or e})") from None
+    _save_figure(plot.figure_robot(sol, f"{design.name}: FK at the {which} lengths"),
+                 args.out)
     if args.json:
         print(json.dumps(dict(solution_dict(sol), figure=args.out), indent=2))
     else:
@@ -442,8 +462,7 @@ def _run(args) -> int:
     for name, v in (("--force", force), ("--moment", moment)):
         if v is not None and not np.all(np.isfinite(v)):
             raise BadInput(f"{name}: values must be finite, got {v.tolist()}")
-    if args.steps is not None and args.steps < 1:
-        raise BadInput(f"--steps: must be >= 1, got {args.steps}")
+    _check_steps(args.steps)
     kw = dict(force=force, moment=moment, steps=args.steps, start=args.start,
               scheme=args.scheme)
     if args.command in ("fk", "jacobian", "stiffness") or (
@@ -466,7 +485,8 @@ def _run(args) -> int:
     text = _table(sol)
     if args.command == "render":
         from . import plot
-        plot.save(plot.figure_robot(sol, f"{design.name}", color_by=args.color_by), args.out)
+        _save_figure(plot.figure_robot(sol, f"{design.name}", color_by=args.color_by),
+                     args.out)
         out["figure"] = args.out
         text += f"\n\nfigure: {args.out}"
     elif args.command == "jacobian":
@@ -524,7 +544,13 @@ def main(argv=None) -> int:
     try:
         return _run(args)
     except (BadInput, DesignError, ValueError) as e:
-        print(f"pcm: error: {e}", file=sys.stderr)
+        print(f"pcm: error: {_one_line(e)}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except ArithmeticError as e:
+        # Python-float arithmetic in the solver set-up (e.g. a length of 1e300 mm squared,
+        # a position of 1e300 mm) overflowing or dividing by zero: absurd input magnitudes.
+        print(f"pcm: error: an input value is out of range (numerical "
+              f"{type(e).__name__}: {e})", file=sys.stderr)
         return EXIT_BAD_INPUT
     except BrokenPipeError:
         # the reader (e.g. `| head`) went away: not an error of ours

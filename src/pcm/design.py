@@ -296,7 +296,10 @@ def _rod_values(table, where, required) -> dict:
     for key, (kind, req, scale) in _ROD_KEYS.items():
         v = _get(table, key, kind, where, required and req)
         if v is not None:
-            out[key] = v * scale
+            v = v * scale
+            if not np.all(np.isfinite(v)):  # finite in the file, but overflows in SI
+                raise DesignError(f"{where}.{key}: out of range, got {table[key]!r}")
+            out[key] = v
     return out
 
 
@@ -316,7 +319,10 @@ def _make_rod(values: dict, where: str) -> Rod:
         raise DesignError(f"{where}.inner_diameter_mm: must be smaller than diameter_mm "
                           f"({values['diameter_mm'] * 1e3:g} mm), got "
                           f"{values['inner_diameter_mm'] * 1e3:g} mm")
-    return Rod(**{_ROD_FIELDS[k]: v for k, v in values.items()})
+    try:
+        return Rod(**{_ROD_FIELDS[k]: v for k, v in values.items()})
+    except ValueError as e:  # e.g. a section whose stiffness over- or underflows
+        raise DesignError(f"{where}: {e}") from None
 
 
 def design_from_dict(data: dict, source: str | None = None) -> Design:

@@ -1794,3 +1794,54 @@ def solve_chain(Pm, Fm, gfree, given, load, scales, nsteps, coarse, scheme, tol,
                 pc[i] = pc0[i]
                 for j in range(3):
                     Rp[i, j] = R0[i, j]
+
+
+@njit(cache=True)
+def leg_tangents_along(P, flags, L, x, nsteps, scheme):
+    """State and the tangents to the leg's k base unknowns after every step:
+    (nsteps + 1, 1 + k, ST), row 0 the state, rows 1.. d/d(unknown j) (unscaled)."""
+    k, kres = leg_sizes(flags)
+    Y = np.zeros((MAXDIR + 1, ST))
+    W = np.zeros(WORK_SHAPE)
+    out = np.zeros((nsteps + 1, 1 + k, ST))
+    _leg_init(P, flags, x, k, -1, Y)
+    for r in range(1 + k):
+        for c in range(ST):
+            out[0, r, c] = Y[r, c]
+    for i in range(nsteps):
+        # one step at a time so every step's tangents can be read
+        integrate_span(P, flags, L, x, nsteps, scheme, k, Y, W, i)
+        for r in range(1 + k):
+            for c in range(ST):
+                out[i + 1, r, c] = Y[r, c]
+    return out
+
+
+@njit(cache=True)
+def integrate_span(P, flags, L, x, nsteps, scheme, nd, Y, W, i):
+    """Advance Y (state and nd tangent rows, no length direction) by step i of the
+    nsteps-step grid of integrate()."""
+    n0 = x[0:3]
+    h = L / nsteps
+    invL = 1.0 / L
+    nr = 1 + nd
+    m = nr * ST
+    y = Y.reshape(Y.size)
+    Yt = W[7]
+    yt = Yt.reshape(Yt.size)
+    k = W.reshape((W.shape[0], W.shape[1] * W.shape[2]))
+    A = _TAB_A[scheme]
+    b = _TAB_B[scheme]
+    c = _TAB_C[scheme]
+    ns = _TAB_STAGES[scheme]
+    s = i * h
+    _rhs(s, Y, nd, P, n0, -1, invL, W[0])
+    for st in range(1, ns):
+        _axpy(y, h, m, yt, A[st, 0], k[0], A[st, 1], k[1], A[st, 2], k[2],
+              A[st, 3], k[3], A[st, 4], k[4], A[st, 5], k[5])
+        _rhs(s + c[st] * h, Yt, nd, P, n0, -1, invL, W[st])
+    for q in range(m):
+        v = 0.0
+        for st in range(ns):
+            v += b[st] * k[st, q]
+        y[q] += h * v

@@ -69,6 +69,17 @@ class Rod:
         for name in ("precurvature", "distributed_force", "distributed_moment"):
             if not np.all(np.isfinite(getattr(self, name))):
                 raise ValueError(f"rod {name} must be finite, got {getattr(self, name)!r}")
+        # The solver divides by EA, GA, EI and GJ: they must be normal positive floats
+        # (a diameter of 1e200 m overflows d**4, one of 1e-100 m underflows it to 0).
+        try:
+            stiff = (self.EA, self.GA, self.EI, self.GJ)
+        except OverflowError:
+            stiff = (np.inf,)
+        if not all(np.isfinite(k) and k >= np.finfo(float).tiny for k in stiff):
+            raise ValueError(
+                f"rod section stiffness out of range (EA, GA, EI, GJ must be finite and "
+                f"> 0; diameter {self.diameter!r} m, Young's modulus "
+                f"{self.youngs_modulus!r} Pa)")
 
     @property
     def shear_modulus(self) -> float:

@@ -1,0 +1,179 @@
+"""Elastic stability of an equilibrium (Till and Rucker, IEEE T-RO 33(3), 2017).
+
+The equilibrium of rods coupled through a rigid platform is stable when the second
+variation of the total potential energy is positive definite on all admissible
+variations. Split into (a) variations of each rod with both of its ends held and (b) the
+platform's motion with the rods re-equilibrated, it is positive definite exactly when
+
+(a) no rod has a conjugate point on (0, L]: the matrix M(s) mapping the rod's base-unknown
+    variations to the variations of its position and of its tip condition at s (the
+    frame, the tangent, or the moment, as its platform joint holds it) stays
+    non-singular; a sign change of det M(s) along the rod marks one; and
+(b) the platform's 6 x 6 tangent stiffness (the Schur complement: the response to a
+    platform wrench, loads taken as dead loads) is positive definite. This is tested by
+    its eigenvalues in the congruent scaling [dp / l; dphi], never by a determinant: with
+    a symmetric design two eigenvalues can cross zero together and the determinant keeps
+    its sign.
+
+Early version (issue 4): load sweeps, critical loads and continuation build on it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import kernels
+from ..statics import Solution
+from .sensitivity import compliance
+
+__all__ = ["StabilityReport", "stability", "platform_eigenvalues", "conjugate_points"]
+
+
+@dataclass(frozen=True)
+class StabilityReport:
+    """stable: both conditions hold. platform_eigenvalues: ascending, of the symmetric
+    part of the scaled platform stiffness (N m per unit of [dp / l; dphi]).
+    conjugate_points: per leg, the arc lengths (m) where det M(s) changed sign."""
+
+    stable: bool
+    platform_eigenvalues: np.ndarray
+    conjugate_points: list
+
+    @property
+    def message(self) -> str:
+        if self.stable:
+            return "stable"
+        why = []
+        bad = [i + 1 for i, c in enumerate(self.conjugate_points) if c]
+        if bad:
+            why.append(f"leg(s) {', '.join(map(str, bad))} buckle with their ends held "
+                       f"(conjugate point)")
+        neg = int((self.platform_eigenvalues <= 0).sum())
+        if neg:
+            why.append(f"{neg} platform stiffness eigenvalue(s) <= 0")
+        return "unstable: " + "; ".join(why)
+
+
+def platform_eigenvalues(sol: Solution) -> np.ndarray:
+    """Eigenvalues of the symmetric part of S K6 S, S = diag(l I, I), l the mean leg
+    length (a congruence, so their signs are those of K6's quadratic form)."""
+    K6 = np.linalg.inv(compliance(sol))
+    ls = float(np.mean(sol.lengths))
+    S = np.diag([ls, ls, ls, 1.0, 1.0, 1.0])
+    Ks = S @ K6 @ S
+    return np.linalg.eigvalsh(0.5 * (Ks + Ks.T))
+
+
+def _tip_condition_rows(flags, y, t, k):
+    """Variation of the held tip condition at s for tangent row t (state row y)."""
+    R = y[3:12].reshape(3, 3)
+    dR = t[3:12].reshape(3, 3)
+    spherical = flags[1] != 0
+    full = k == 6
+    if spherical:
+        dm = t[12:15]
+        return dm if full else np.array([R[:, 0] @ dm, R[:, 1] @ dm])
+    eta = R.T @ dR  # body-frame rotation variation (skew to first order)
+    w = 0.5 * np.array([eta[2, 1] - eta[1, 2], eta[0, 2] - eta[2, 0], eta[1, 0] - eta[0, 1]])
+    return w if full else np.array([R[:, 0] @ dR[:, 2], R[:, 1] @ dR[:, 2]])
+
+
+def _held_matrix(P, F, i, x, s_len, steps, scheme, scales):
+    """M(s) at the grid points of a rod of length s_len (scaled, k x k each): position
+    and held-tip-condition variations per base-unknown variation."""
+    ls, fs, ms = scales
+    k, _ = kernels.leg_sizes(F[i])
+    a = kernels.leg_tangents_along(P[i], F[i], float(s_len), x.copy(), steps, scheme)
+    colscale = np.array([fs, fs, fs] + [ms] * (k - 3))
+    if k == 6 and not F[i, 0]:
+        colscale[5] = 1.0  # spin angle
+    Ms = []
+    for st in a[1:]:
+        M = np.empty((k, k))
+        for j in range(k):
+            t = st[1 + j]
+            M[:3, j] = t[:3] / ls
+            M[3:, j] = _tip_condition_rows(F[i], st[0], t, k)
+        if F[i, 1]:
+            M[3:] /= ms
+        Ms.append(M * colscale)
+    return Ms
+
+
+#: A local minimum of |det M(s)| is a (double) root when it is below this fraction of
+#: |det M| one grid step either side of it.
+DOUBLE_ROOT = 1e-8
+
+
+def conjugate_points(sol: Solution) -> list:
+    """Per leg, the arc lengths s (m) in (0, L) where M(s) is singular (conjugate points).
+
+    Candidates are grid intervals where det M(s) changes sign (a simple root) and interior
+    local minima of |det M(s)| (a double root, as the two bending planes of a straight
+    round rod give, touches zero without a change of sign). Each is refined on rods cut at
+    intermediate lengths (the state at s does not depend on L): bisection on the sign,
+    or golden-section search on |det|, kept if |det| falls below DOUBLE_ROOT times its
+    value a grid step away (a comparison at one scaling, so units do not matter).
+    """
+    d = sol.design
+    P, F, _ = d.packed()
+    ls = float(np.mean(sol.lengths))
+    fs = d.bending_stiffness / ls**2
+    scales = (ls, fs, fs * ls)
+    scheme = kernels.SCHEME_NAMES.index(sol.scheme)
+    N = sol.steps
+    out = []
+    for i in range(d.n_legs):
+        L = float(sol.lengths[i])
+        x = sol.unknowns[i]
+        h = L / N
+
+        def det_at(s_len):
+            # the rod cut at s_len, integrated with steps of about h
+            steps = max(1, int(round(s_len / h)))
+            return np.linalg.det(_held_matrix(P, F, i, x, s_len, steps, scheme, scales)[-1])
+
+        Ms = _held_matrix(P, F, i, x, L, N, scheme, scales)
+        s_grid = np.linspace(0.0, L, N + 1)[1:]
+        det = np.array([np.linalg.det(M) for M in Ms])
+        found = []
+        for j in range(1, N):
+            if np.sign(det[j]) != np.sign(det[j - 1]):
+                a, b = s_grid[j - 1], s_grid[j]
+                sa = np.sign(det[j - 1])
+                for _ in range(40):
+                    mid = 0.5 * (a + b)
+                    if np.sign(det_at(mid)) == sa:
+                        a = mid
+                    else:
+                        b = mid
+                found.append(0.5 * (a + b))
+            elif j < N - 1 and abs(det[j]) < abs(det[j - 1]) and abs(det[j]) <= abs(det[j + 1]):
+                lo, hi = s_grid[j - 1], s_grid[j + 1]
+                ref = max(abs(det[j - 1]), abs(det[j + 1]))
+                g = (np.sqrt(5) - 1) / 2
+                c1, c2 = hi - g * (hi - lo), lo + g * (hi - lo)
+                f1, f2 = abs(det_at(c1)), abs(det_at(c2))
+                for _ in range(40):
+                    if f1 < f2:
+                        hi, c2, f2 = c2, c1, f1
+                        c1 = hi - g * (hi - lo)
+                        f1 = abs(det_at(c1))
+                    else:
+                        lo, c1, f1 = c1, c2, f2
+                        c2 = lo + g * (hi - lo)
+                        f2 = abs(det_at(c2))
+                if min(f1, f2) < DOUBLE_ROOT * ref:
+                    found.append(0.5 * (lo + hi))
+        out.append(sorted(found))
+    return out
+
+
+def stability(sol: Solution) -> StabilityReport:
+    """Stability of a converged equilibrium: conditions (a) and (b) of the module doc."""
+    sol.check()
+    eig = platform_eigenvalues(sol)
+    cp = conjugate_points(sol)
+    return StabilityReport(bool(eig.min() > 0 and not any(cp)), eig, cp)
