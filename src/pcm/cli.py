@@ -132,6 +132,7 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--out", metavar="DIR", required=True, help="output folder")
     rep.add_argument("--design", metavar="FILE", help="design file (default: the prototype)")
     _design_parser(sub)
+    _load_parsers(sub)
     ren = sub.add_parser(
         "render", help="draw the robot at given lengths (FK) or a given pose (IK) to a PNG",
         description="A 3-D view (mm) of the rods, base and platform plates and leg numbers "
@@ -197,6 +198,133 @@ def _design_parser(sub) -> None:
                      help="leg lengths, legs 1..n (mm); default: [nominal] lengths_mm")
     shw.add_argument("--json", action="store_true", help="print the FK solution as one "
                      "JSON object")
+
+
+def _load_parsers(sub) -> None:
+    ld = sub.add_parser(
+        "load", help="quasistatic load sweep at fixed leg lengths, with stability per step",
+        description="Grow a platform force F = lambda * direction (N, base frame, at the "
+        "platform origin; optionally a moment lambda * MOMENT_DIRECTION, N*mm per N) from 0 "
+        "to --max in --steps steps, the leg lengths held; each step is warm-started from the "
+        "last and tested for elastic stability (conjugate points of each leg, platform "
+        "stiffness eigenvalues). Prints load (N), centroid position and displacement (mm), "
+        "rotation (deg), tensions (N), converged and stable per step.",
+        epilog="example: pcm load --lengths 406 406 426 406 406 426 --direction 0 0 -1 "
+        "--max 20 --steps 40 --out sweep.png",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    bk = sub.add_parser(
+        "buckle", help="critical load along a direction: the smallest load where the "
+        "equilibrium stops being stable",
+        description="Critical load (N) of the platform force along DIRECTION at fixed leg "
+        "lengths: a load sweep brackets it, bisection refines it (1e-4 relative); reports "
+        "whether it is a bifurcation or a limit point (fold), the buckling mode (platform "
+        "displacement direction, mm and deg) and the legs that buckle with their ends held.",
+        epilog="example: pcm buckle --lengths 406 406 426 406 406 426 --direction 0 0 -1 "
+        "--max 40 --out mode.png",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    for p in (ld, bk):
+        p.add_argument("--lengths", nargs="+", type=float, required=True, metavar="L",
+                       help="leg lengths, legs 1..n (mm)")
+        p.add_argument("--direction", nargs=3, type=float, required=True,
+                       metavar=("FX", "FY", "FZ"), help="force direction (normalised)")
+        p.add_argument("--moment-direction", nargs=3, type=float, dest="moment_direction",
+                       metavar=("MX", "MY", "MZ"), help="moment added per newton of "
+                       "force (N*mm / N)")
+        p.add_argument("--max", type=float, required=True, dest="max_load",
+                       help="largest load (N)")
+        p.add_argument("--steps", type=int, default=40, help="load steps (default 40)")
+        p.add_argument("--design", metavar="FILE", help="design file (default: the "
+                       "prototype)")
+        p.add_argument("--out", metavar="FIG.png", help="figure: displacement against "
+                       "load (load) or the robot at the critical load (buckle)")
+        p.add_argument("--csv", metavar="FILE.csv", help="one row per load step (load)")
+        p.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def _loading(args, design) -> int:
+    from .analysis.loading import critical_load, load_sweep
+    L = _lengths_arg(args.lengths, design) * 1e-3
+    if not (np.isfinite(args.max_load) and args.max_load > 0):
+        raise BadInput(f"--max: must be finite and > 0 N, got {args.max_load}")
+    if args.steps < 1 or args.steps > 10_000:
+        raise BadInput(f"--steps: expected 1..10000, got {args.steps}")
+    d = np.array(args.direction)
+    if not (np.all(np.isfinite(d)) and np.linalg.norm(d) > 0):
+        raise BadInput(f"--direction: expected a finite non-zero vector, got {d.tolist()}")
+    mdir = None
+    if args.moment_direction is not None:
+        mdir = np.array(args.moment_direction) * 1e-3
+        if not np.all(np.isfinite(mdir)):
+            raise BadInput("--moment-direction: values must be finite")
+    if args.command == "load":
+        bar = Progress(not args.json)
+        sw = load_sweep(design, L, d, args.max_load, args.steps, mdir,
+                        progress=lambda i, k: bar.count(i, k, "load: steps"))
+        rows = []
+        for i in range(sw.loads.size):
+            rows.append({"load_N": float(sw.loads[i]), "converged": bool(sw.converged[i]),
+                         "stable": bool(sw.stable[i]),
+                         "position_mm": _nan_list(sw.position[i] * 1e3),
+                         "displacement_mm": _nan_list(sw.displacement[i] * 1e3),
+                         "rotation_deg": _nan_list(np.degrees(sw.rotvec[i])),
+                         "tensions_N": _nan_list(sw.tensions[i])})
+        if args.out:
+            from . import plot
+            first = int(np.argmin(sw.stable)) if not sw.stable.all() else None
+            plot.save(plot.figure_load_sweep(
+                sw.loads, sw.displacement * 1e3, sw.converged, stable=sw.stable,
+                critical_N=None if first is None else float(sw.loads[first]),
+                title=f"{design.name}: load along {np.round(sw.direction, 3).tolist()}"),
+                args.out)
+        if args.csv:
+            n = design.n_legs
+            lines = [",".join(["load_N", "converged", "stable", "x_mm", "y_mm", "z_mm",
+                               "dx_mm", "dy_mm", "dz_mm"] + [f"T{i + 1}_N" for i in range(n)])]
+            for r in rows:
+                lines.append(",".join([f"{r['load_N']:.9g}", str(r["converged"]).lower(),
+                                       str(r["stable"]).lower()]
+                                      + [f"{v:.9g}" if v is not None else "nan" for v in
+                                         r["position_mm"] + r["displacement_mm"]
+                                         + r["tensions_N"]]))
+            with open(args.csv, "w") as f:
+                f.write("\n".join(lines) + "\n")
+        if args.json:
+            print(json.dumps({"direction": sw.direction.tolist(), "steps": rows}, indent=1))
+        else:
+            print(f"{design.name}: load sweep along {np.round(sw.direction, 4).tolist()}")
+            print("  load (N)  converged  stable   dx (mm)   dy (mm)   dz (mm)")
+            for r in rows:
+                dd = r["displacement_mm"]
+                print(f"{r['load_N']:10.4f}  {str(r['converged']):>9}  {str(r['stable']):>6}"
+                      + "".join(f"{(v if v is not None else float('nan')):10.4f}" for v in dd))
+        return EXIT_OK if sw.converged.all() else EXIT_NOT_CONVERGED
+    c = critical_load(design, L, d, args.max_load, args.steps, moment_direction=mdir)
+    mode = c.mode
+    if args.out and c.solution is not None:
+        from . import plot
+        plot.save(plot.figure_robot(c.solution, f"{design.name}: just below the critical "
+                                    f"load {c.critical_load:.3f} N", color_by="axial"),
+                  args.out)
+    res = {"critical_load_N": None if not np.isfinite(c.critical_load) else c.critical_load,
+           "kind": c.kind, "mode_scaled": None if mode is None else mode.tolist(),
+           "mode_units": "[dp / mean leg length; dphi (rad)], unit norm, base frame",
+           "legs_buckled": c.legs_buckled, "max_load_N": args.max_load}
+    if args.json:
+        print(json.dumps(res, indent=1))
+    elif c.kind == "none":
+        print(f"{design.name}: stable up to {args.max_load} N along "
+              f"{np.round(d / np.linalg.norm(d), 4).tolist()}")
+    else:
+        print(f"{design.name}: critical load {c.critical_load:.4f} N ({c.kind})")
+        print(f"  mode [dx, dy, dz] / leg length, [drx, dry, drz] (rad), unit norm: "
+              f"{np.round(mode, 4).tolist()}")
+        if c.legs_buckled:
+            print(f"  legs buckling with ends held just past it: {c.legs_buckled}")
+    return EXIT_OK
+
+
+def _nan_list(a):
+    return [None if not np.isfinite(v) else float(v) for v in a]
 
 
 class Progress:
@@ -457,6 +585,8 @@ def _run(args) -> int:
         return _workspace(args, design)
     if args.command == "report":
         return _report(args, design)
+    if args.command in ("load", "buckle"):
+        return _loading(args, design)
     force = None if args.force is None else np.array(args.force)
     moment = None if args.moment is None else np.array(args.moment) * 1e-3
     for name, v in (("--force", force), ("--moment", moment)):
