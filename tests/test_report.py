@@ -24,7 +24,8 @@ def test_report_has_figures_tables_and_discussion(tmp_path):
     rows = [line for line in md.splitlines() if re.match(r"\| (\d+) \| \d{3} \d{3}", line)]
     assert len(rows) == 14 and "NOT CONVERGED" not in md
     for text in ("**pcm**", "**paper**", "**pcm - paper**", "Investigation", "radius",
-                 "Summary of differences", "17.0", "122.0", "405.2824"):
+                 "Summary of differences", "17.0", "122.0", "405.2824",
+                 "critical load (N)", "bifurcation"):
         assert text in md, text
 
 

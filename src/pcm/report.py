@@ -318,8 +318,51 @@ def build_report(out: str | Path, design: Design | None = None,
 
     # 7. Fig. 7 --------------------------------------------------------------------------
     w("## 7. Load sweeps and buckling (Fig. 7)\n")
-    w("Not yet computed: quasistatic load sweeps with a rigorous stability test, critical "
-      "loads and continuation through snap-through are issue 4.\n")
+    if is_prototype:
+        from .analysis.loading import critical_load, load_sweep
+        w("A downward force through the platform centroid grows in steps at fixed leg "
+          "lengths; each step is warm-started from the last and tested for elastic "
+          "stability (Till and Rucker 2017: conjugate points of each leg with its ends "
+          "held, and the eigenvalues of the platform stiffness). The critical load is "
+          "bracketed by the sweep and refined by bisection (1e-4 relative).\n")
+        w("| Table I # | critical load (N) | type | mode (largest components) | legs "
+          "buckling with ends held just past it |")
+        w("|---|---|---|---|---|")
+        names = ["x", "y", "z", "rx", "ry", "rz"]
+        crit = {}
+        for k, fmax in ((1, 60.0), (4, 30.0), (5, 30.0)):
+            say(f"Fig. 7: load sweep and critical load, Table I #{k}")
+            Lk = paper.TABLE_I_LENGTHS_MM[k - 1] * 1e-3
+            c = critical_load(design, Lk, [0, 0, -1], fmax, steps=30)
+            crit[k] = c
+            top = "none" if c.mode is None else ", ".join(
+                f"{names[j]} {c.mode[j]:+.2f}" for j in np.argsort(-np.abs(c.mode))[:2])
+            w(f"| {k} | {c.critical_load:.3f} | {c.kind} | {top} | "
+              f"{', '.join(map(str, c.legs_buckled)) or '-'} |")
+            sw = load_sweep(design, Lk, [0, 0, -1], min(fmax, 1.5 * c.critical_load)
+                            if np.isfinite(c.critical_load) else fmax, steps=30)
+            f = plot.figure_load_sweep(sw.loads, sw.displacement * 1e3, sw.converged,
+                                       stable=sw.stable, critical_N=c.critical_load,
+                                       title=f"Table I #{k}: downward load")
+            figs_name = f"fig7_config{k}.png"
+            fig(f, figs_name)
+            crit[k] = (c, figs_name)
+        w("")
+        for k in (1, 4, 5):
+            w(f"![Fig. 7, Table I #{k}]({crit[k][1]})\n")
+        w("**Comparison with the paper.** The paper's simulation of configuration 1 "
+          "\"converged to a buckled solution\" near the measured buckling load, and for 4 "
+          "and 5 \"failed to converge just prior\" to it; the measured loads appear only as "
+          "lines in its Fig. 7, so we cannot difference them here. Our model finds all "
+          "three critical points to be bifurcations: an equilibrium continues past them "
+          "(our solver still converges on it), but it is no longer stable, which a "
+          "convergence failure alone cannot reveal; the sweeps then jump to distant "
+          "buckled states (the large displacements in the figures). At a bifurcation the forward "
+          "kinematics Jacobian is singular, which explains why an unstabilised Newton "
+          "iteration near it stalls, as the paper's did. Continuation through limit "
+          "points and branch switching (issue 4) are not done yet.\n")
+    else:
+        w("Computed for the prototype only.\n")
 
     # 8. summary -------------------------------------------------------------------------
     w("## 8. Summary of differences from the paper\n")
@@ -329,7 +372,9 @@ def build_report(out: str | Path, design: Design | None = None,
           "- Stiffness: the stated wire does not reproduce the printed matrices; d = 2.6 mm "
           "reproduces the neutral lateral stiffness only (section 5).\n"
           "- Table I and Fig. 5: no printed model values to compare; the symmetries the "
-          "paper states hold to the integration error (section 6).\n")
+          "paper states hold to the integration error (section 6).\n"
+          "- Fig. 7: critical loads are computed by a stability test rather than read off "
+          "convergence failures (section 7).\n")
     w(f"Figures: {len(figs)} ({', '.join(figs)}).\n")
     path = out / "report.md"
     path.write_text("\n".join(md))
