@@ -19,7 +19,7 @@ from .statics import POSE_NAMES, Solution, forward, inverse
 EXIT_OK, EXIT_NOT_CONVERGED, EXIT_BAD_INPUT = 0, 1, 2
 #: Largest --steps accepted: the solve's cost grows linearly with it (2 s at 100,000 for one
 #: converging FK solve), so a mistyped huge value would otherwise run for hours.
-MAX_STEPS = 10_000
+MAX_STEPS = 1_000
 
 
 class BadInput(Exception):
@@ -45,7 +45,8 @@ def _common(p: argparse.ArgumentParser) -> None:
                    help="force on the platform at its frame origin, base frame (N)")
     p.add_argument("--moment", nargs=3, type=float, metavar=("MX", "MY", "MZ"),
                    help="moment on the platform, base frame (N*mm)")
-    p.add_argument("--steps", type=int, help="integration steps per leg (default 20, at most 10000)")
+    p.add_argument("--steps", type=int, help="integration steps per leg (default 20, "
+                   "at most 1000)")
     p.add_argument("--scheme", choices=("rk6", "rk4"), default="rk6",
                    help="integration scheme (default rk6, Butcher's sixth order)")
     p.add_argument("--start", choices=("beam", "straight"), default="beam",
@@ -120,7 +121,8 @@ def build_parser() -> argparse.ArgumentParser:
                     "tensions against A and B) to this PNG file")
     ws.add_argument("--csv", metavar="FILE.csv", help="write one row per grid point")
     ws.add_argument("--design", metavar="FILE", help="design file (default: the prototype)")
-    ws.add_argument("--steps", type=int, help="integration steps per leg (default 20, at most 10000)")
+    ws.add_argument("--steps", type=int, help="integration steps per leg (default 20, "
+                    "at most 1000)")
     ws.add_argument("--json", action="store_true", help="print one JSON object")
     rep = sub.add_parser(
         "report", help="recompute the paper's results and write DIR/report.md with figures",
