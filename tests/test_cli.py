@@ -134,3 +134,42 @@ def test_render_png_in_process_and_subprocess(capsys, tmp_path):
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     assert imread(out2).std() > 0.05
+
+
+SUBPROCESS_CASES = [
+    (["ik", "--position", "0", "0", "400", "--json"], "lengths_mm"),
+    (["fk", "--lengths", *["406"] * 6, "--json"], "position_mm"),
+    (["jacobian", "--lengths", *["406"] * 6, "--json"], "jacobian_body"),
+    (["stiffness", "--lengths", *["406"] * 6, "--json"], "stiffness_N_per_mm"),
+    (["workspace", "--vary", "x", "y", "--range", "-10", "10", "-10", "10", "--grid", "2",
+      "--json"], "lengths_mm"),
+    (["load", "--lengths", *["406"] * 6, "--direction", "0", "0", "-1", "--max", "2",
+      "--steps", "2", "--json"], "steps"),
+    (["buckle", "--lengths", *["406"] * 6, "--direction", "0", "0", "-1", "--max", "2",
+      "--steps", "2", "--json"], "critical_load_N"),
+    (["design", "check", "examples/designs/tripod.toml", "--json"], None),
+]
+
+
+@pytest.mark.parametrize("argv, key", SUBPROCESS_CASES, ids=[c[0][0] for c in SUBPROCESS_CASES])
+def test_every_command_as_a_subprocess(argv, key):
+    """Each command run as a user runs it: exit 0 and a JSON object with its key."""
+    from pathlib import Path
+    root = Path(__file__).resolve().parents[1]
+    r = subprocess.run([sys.executable, "-m", "pcm.cli", *argv], capture_output=True,
+                       text=True, timeout=600, cwd=root)
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    assert key is None or key in d
+
+
+def test_report_in_process(tmp_path, capsys):
+    """pcm report in-process on a 3-leg design (the prototype's report runs as a
+    subprocess in test_report.py): the sections that need the prototype say so."""
+    from pathlib import Path
+    root = Path(__file__).resolve().parents[1]
+    code = main(["report", "--out", str(tmp_path), "--design",
+                 str(root / "examples" / "designs" / "tripod.toml")])
+    assert code == 0
+    md = (tmp_path / "report.md").read_text()
+    assert "Table I is the prototype's" in md and "Computed for the prototype only" in md
