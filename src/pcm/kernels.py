@@ -282,12 +282,13 @@ def _axpy(y, h, m, out, c1, k1, c2, k2, c3, k3, c4, k4, c5, k5, c6, k6):
 
 
 @njit(cache=True)
-def integrate(P, flags, L, x, nsteps, scheme, nd, jL, Y, W, rec):
+def integrate(P, flags, L, x, nsteps, scheme, nd, jL, Y, W, rec, rec_all=np.zeros((0, 1, 1))):
     """Integrate one leg from s = 0 to L (state and nd tangent rows of Y) with nsteps
     equal steps of an explicit Runge-Kutta scheme (RK4 or RK6, tableaus above).
 
     W is a WORK_SHAPE work array. When rec has nsteps + 1 rows, the state after each step
-    is stored there (row 0 is the base).
+    is stored there (row 0 is the base); when rec_all has nsteps + 1 rows, the state and
+    the tangent rows are.
     """
     _leg_init(P, flags, x, nd, jL, Y)
     n0 = x[0:3]
@@ -309,9 +310,14 @@ def integrate(P, flags, L, x, nsteps, scheme, nd, jL, Y, W, rec):
         for q in range(m):
             k[st, q] = 0.0
     record = rec.shape[0] == nsteps + 1
+    record_all = rec_all.shape[0] == nsteps + 1
     if record:
         for q in range(ST):
             rec[0, q] = Y[0, q]
+    if record_all:
+        for r in range(nr):
+            for q in range(ST):
+                rec_all[0, r, q] = Y[r, q]
     for i in range(nsteps):
         s = i * h
         _rhs(s, Y, nd, P, n0, jL, invL, W[0])
@@ -331,6 +337,10 @@ def integrate(P, flags, L, x, nsteps, scheme, nd, jL, Y, W, rec):
         if record:
             for q in range(ST):
                 rec[i + 1, q] = Y[0, q]
+        if record_all:
+            for r in range(nr):
+                for q in range(ST):
+                    rec_all[i + 1, r, q] = Y[r, q]
 
 
 @njit(cache=True)
@@ -1804,44 +1814,5 @@ def leg_tangents_along(P, flags, L, x, nsteps, scheme):
     Y = np.zeros((MAXDIR + 1, ST))
     W = np.zeros(WORK_SHAPE)
     out = np.zeros((nsteps + 1, 1 + k, ST))
-    _leg_init(P, flags, x, k, -1, Y)
-    for r in range(1 + k):
-        for c in range(ST):
-            out[0, r, c] = Y[r, c]
-    for i in range(nsteps):
-        # one step at a time so every step's tangents can be read
-        integrate_span(P, flags, L, x, nsteps, scheme, k, Y, W, i)
-        for r in range(1 + k):
-            for c in range(ST):
-                out[i + 1, r, c] = Y[r, c]
+    integrate(P, flags, L, x, nsteps, scheme, k, -1, Y, W, np.zeros((0, ST)), out)
     return out
-
-
-@njit(cache=True)
-def integrate_span(P, flags, L, x, nsteps, scheme, nd, Y, W, i):
-    """Advance Y (state and nd tangent rows, no length direction) by step i of the
-    nsteps-step grid of integrate()."""
-    n0 = x[0:3]
-    h = L / nsteps
-    invL = 1.0 / L
-    nr = 1 + nd
-    m = nr * ST
-    y = Y.reshape(Y.size)
-    Yt = W[7]
-    yt = Yt.reshape(Yt.size)
-    k = W.reshape((W.shape[0], W.shape[1] * W.shape[2]))
-    A = _TAB_A[scheme]
-    b = _TAB_B[scheme]
-    c = _TAB_C[scheme]
-    ns = _TAB_STAGES[scheme]
-    s = i * h
-    _rhs(s, Y, nd, P, n0, -1, invL, W[0])
-    for st in range(1, ns):
-        _axpy(y, h, m, yt, A[st, 0], k[0], A[st, 1], k[1], A[st, 2], k[2],
-              A[st, 3], k[3], A[st, 4], k[4], A[st, 5], k[5])
-        _rhs(s + c[st] * h, Yt, nd, P, n0, -1, invL, W[st])
-    for q in range(m):
-        v = 0.0
-        for st in range(ns):
-            v += b[st] * k[st, q]
-        y[q] += h * v
