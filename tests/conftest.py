@@ -4,6 +4,12 @@ import tomllib
 
 import numpy as np
 import pytest
+from hypothesis import settings
+
+# Property and fuzz tests draw the same examples on every run (CI must not flake on a
+# lucky draw); benchmarks/fuzz.py explores fresh random inputs at scale.
+settings.register_profile("pcm", derandomize=True, database=None)
+settings.load_profile("pcm")
 
 import pcm
 from pcm.design import design_from_dict

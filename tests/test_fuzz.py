@@ -16,7 +16,7 @@ fuzz = importlib.util.module_from_spec(_spec)
 sys.modules["pcm_fuzz"] = fuzz  # dataclasses look their module up there
 _spec.loader.exec_module(fuzz)
 
-HANG_SECONDS = 20.0
+HANG_SECONDS = 120.0  # a hang never returns; allow for a first compile on a busy machine
 FUZZ = dict(deadline=None, database=None,
             suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
                                    HealthCheck.filter_too_much, HealthCheck.large_base_example])
