@@ -1710,6 +1710,19 @@ Pm, Fm, L, gfree, pc, Rp, rotvec, X, load, scales, nsteps, scheme, tol,
 # ------------------------------------------------------------------ chains of solves
 
 @njit(cache=True)
+def _copy_state(X, L, pc, Rp, Xd, Ld, pcd, Rpd):
+    """Copy leg unknowns, lengths, platform position and rotation into the *d arrays."""
+    for leg in range(X.shape[0]):
+        Ld[leg] = L[leg]
+        for i in range(6):
+            Xd[leg, i] = X[leg, i]
+    for i in range(3):
+        pcd[i] = pc[i]
+        for j in range(3):
+            Rpd[i, j] = Rp[i, j]
+
+
+@njit(cache=True)
 def solve_chain(Pm, Fm, gfree, given, load, scales, nsteps, coarse, scheme, tol, maxit,
                 X, L, pc, Rp, out_X, out_L, out_pose, out_R, status, residual, iters):
     """Solve a sequence of problems in order, each started from the last converged one.
@@ -1746,27 +1759,16 @@ def solve_chain(Pm, Fm, gfree, given, load, scales, nsteps, coarse, scheme, tol,
             for i in range(3):
                 rv[i] = given[k, n + 3 + i]
             _rodrigues(rv, Rp)
-        for leg in range(n):
-            L0[leg] = L[leg]
-            for i in range(6):
-                X0[leg, i] = X[leg, i]
-        for i in range(3):
-            pc0[i] = pc[i]
-            for j in range(3):
-                R0[i, j] = Rp[i, j]
+        _copy_state(X, L, pc, Rp, X0, L0, pc0, R0)
         code = MAX_ITER
         its = 0
         for attempt in range(2):
             if attempt == 1:
                 # retry from the beam-theory start at this point's given values
-                for leg in range(n):
-                    L[leg] = L0[leg]
+                _copy_state(X0, L0, pc0, R0, X, L, pc, Rp)
                 for i in range(3):
-                    pc[i] = pc0[i]
                     pose[i] = pc0[i]
                     pose[3 + i] = rv[i]
-                    for j in range(3):
-                        Rp[i, j] = R0[i, j]
                 Lb = np.zeros(n)
                 beam_guess(Pm, Fm, pose, X, Lb)
                 for i in range(n):
@@ -1796,14 +1798,7 @@ def solve_chain(Pm, Fm, gfree, given, load, scales, nsteps, coarse, scheme, tol,
                 out_R[k, i, j] = Rp[i, j]
         if code != CONVERGED:
             # next point starts from the last converged state
-            for leg in range(n):
-                L[leg] = L0[leg]
-                for i in range(6):
-                    X[leg, i] = X0[leg, i]
-            for i in range(3):
-                pc[i] = pc0[i]
-                for j in range(3):
-                    Rp[i, j] = R0[i, j]
+            _copy_state(X0, L0, pc0, R0, X, L, pc, Rp)
 
 
 @njit(cache=True)
