@@ -968,7 +968,6 @@ def _dense_free(Fm, r_all, bal, A_all, B_all, C_all, D_all, gidx, rot_chart, Jr,
     for leg in range(n):
         k, kres = leg_sizes(Fm[leg])
         for i in range(kres):
-            r[off + i] = r_all[leg, i]
             for c in range(k):
                 J[off + i, off + c] = A_all[leg, i, c]
             for c in range(6):
@@ -978,9 +977,9 @@ def _dense_free(Fm, r_all, bal, A_all, B_all, C_all, D_all, gidx, rot_chart, Jr,
                 J[nx + i, off + c] = C_all[leg, i, c]
         off += k
     for i in range(6):
-        r[nx + i] = bal[i]
         for c in range(6):
             J[nx + i, nx + c] = _balance_col(i, c, gidx, n, rot_chart, Jr, D_all)
+    _pack_residual(Fm, r_all, bal, r)
     return m
 
 
@@ -1004,14 +1003,7 @@ def _lm_step(Fm, J, r, m, lam, dX, dy):
         G[i, i] += lam
     if not _lu_solve(G, g, m, 1):
         return False
-    off = 0
-    for leg in range(n):
-        k, kres = leg_sizes(Fm[leg])
-        for i in range(k):
-            dX[leg, i] = g[off + i, 0]
-        off += k
-    for c in range(6):
-        dy[c] = g[off + c, 0]
+    _unpack_step(Fm, g[:, 0], dX, dy)
     return True
 
 
