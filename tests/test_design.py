@@ -79,14 +79,24 @@ def test_bad_files_name_the_key(edit, key):
         design_from_toml(GOOD.replace(*edit, 1))
 
 
-def test_too_few_legs_and_collinear_pattern():
-    two = GOOD[:GOOD.rindex("[[leg]]")]
-    with pytest.raises(DesignError, match="at least 3 legs"):
-        design_from_toml(two)
+def test_degenerate_patterns():
+    """A platform held only by spherical joints on one line, or by one leg that is not
+    clamped at both ends, can turn freely: refused. Clamped tips on a line resist the turn
+    by bending, so two legs, or collinear clamped tips, are accepted."""
+    no_legs = GOOD[:GOOD.index("[[leg]]")]
+    with pytest.raises(DesignError, match="leg: missing"):
+        design_from_toml(no_legs)
+    one = GOOD[:GOOD.index("[[leg]]", GOOD.index("[[leg]]") + 1)]
+    with pytest.raises(DesignError, match="single leg must be clamped"):
+        design_from_toml(one)
+    assert design_from_toml(one.replace('"torsion-free"', '"clamped"')).n_legs == 1
+    assert design_from_toml(GOOD[:GOOD.rindex("[[leg]]")]).n_legs == 2
     collinear = GOOD.replace("[-15.0, 26.0, 0.0]", "[0.0, 0.0, 0.0]").replace(
         "[-15.0, -26.0, 0.0]", "[-30.0, 0.0, 0.0]")
+    assert design_from_toml(collinear).n_legs == 3
     with pytest.raises(DesignError, match="collinear"):
-        design_from_toml(collinear)
+        design_from_toml(collinear.replace('platform_joint = "clamped"',
+                                           'platform_joint = "spherical"'))
 
 
 def test_load_design_errors(tmp_path):

@@ -49,6 +49,52 @@ def test_clamped_free_columns_under_a_pinned_top():
                                                                              rel=1e-3)
 
 
+GUIDE = """
+[platform]
+held = ["x", "y", "rx", "ry", "rz"]
+[nominal]
+position_mm = [0.0, 0.0, 300.0]
+"""
+
+
+@pytest.mark.parametrize("joints, guide, factor", [
+    (("clamped", "clamped"), "", 0.25),          # clamped-free: the top is free
+    (("spherical", "spherical"), GUIDE, 1.0),    # pinned-pinned: top guided axially
+    (("clamped", "clamped"), GUIDE, 4.0),        # clamped-clamped: top guided axially
+], ids=["clamped-free", "pinned-pinned", "clamped-clamped"])
+def test_single_euler_column(joints, guide, factor):
+    """One column under a dead axial load at its top, P_cr = factor pi^2 EI / L^2 (Euler's
+    cases: 1/4 clamped-free, 1 pinned-pinned, 4 clamped-clamped), within 1e-3 relative.
+    The free top is the platform (one clamped leg carries it); the guided tops use a
+    platform guide (platform.held) that leaves only z free, so the column itself must
+    buckle: there the instability is a conjugate point of the rod, a double one (two
+    bending planes of a round rod), while with the free top it is the platform's
+    stiffness. Built from a design file as a user would."""
+    d = column_design(1, radius_mm=0.0, base_joint=joints[0], platform_joint=joints[1],
+                      extra=guide)
+    expected = factor * np.pi**2 * d.legs[0].rod.EI / L**2
+    assert critical_load(d, 0.9 * expected, 1.1 * expected) == pytest.approx(expected,
+                                                                             rel=1e-3)
+    past = stability(d.forward([L], force=[0, 0, -1.02 * expected]))
+    assert bool(past.conjugate_points[0]) == bool(guide)
+    assert (past.platform_eigenvalues.min() < 0) == (not guide)
+
+
+def test_guide_reaction_and_refusals():
+    """The guided column's pose stays where the guide holds it (x = y = 0, level, to
+    1e-12), a sideways load on it is the guide's and leaves the column straight, and
+    inverse kinematics is refused with a message naming the guide."""
+    d = column_design(1, radius_mm=0.0, base_joint="spherical", platform_joint="spherical",
+                      extra=GUIDE)
+    s = d.forward([L], force=[3.0, -2.0, -5.0]).check()
+    assert np.abs(s.position[:2]).max() < 1e-12
+    assert np.abs(s.rotvec).max() < 1e-12
+    assert np.abs(s.base_force[0] - [0.0, 0.0, -5.0]).max() < 1e-9
+    assert s.position[2] < L  # shortened by the axial load
+    with pytest.raises(ValueError, match="platform.held"):
+        d.inverse([0.0, 0.0, L])
+
+
 def test_eigenvalues_catch_a_double_crossing_that_the_determinant_misses():
     """With three-fold symmetry the two sway modes lose stability together: just past
     P_cr two eigenvalues are negative, so the determinant of the platform stiffness keeps

@@ -52,12 +52,12 @@ def _fd_jacobian(P, F, L, X, pc, Rp, load, scales, steps, ks):
     def res(X, L, pc, Rp):
         return kernels.jacobian_dense(P, F, L, X, pc, Rp, load, scales, steps, kernels.RK6)[0]
 
-    ls, fs, ms = scales
+    ls = scales[0]
     eps = 1e-6
     cols = []
     for leg, k in enumerate(ks):
         for j in range(k):
-            sc = fs if j < 3 else (ms if (j < 5 or F[leg, 0]) else 1.0)
+            sc = kernels._unknown_scale(j, F[leg, 0], np.asarray(scales, dtype=float))
             Xp, Xm = X.copy(), X.copy()
             Xp[leg, j] += eps * sc
             Xm[leg, j] -= eps * sc
@@ -114,6 +114,19 @@ platform_joint = "spherical"
 base_rotation_deg = [5.0, 3.0, 0.0]
 [leg.rod]
 precurvature_per_m = [0.8, -0.3, 0.2]
+[[leg]]
+base_mm = [60.0, 60.0, 0.0]
+platform_mm = [30.0, 30.0, 0.0]
+base_joint = "spherical"
+platform_joint = "clamped"
+[[leg]]
+base_mm = [-80.0, 5.0, 0.0]
+platform_mm = [-40.0, 0.0, 0.0]
+base_joint = "spherical"
+platform_joint = "clamped"
+base_rotation_deg = [-4.0, 2.0, 10.0]
+[leg.rod]
+precurvature_per_m = [-0.5, 0.4, 0.1]
 """
 
 
@@ -122,8 +135,9 @@ def test_structured_jacobian_equals_finite_differences(prototype, which):
     """(f) Every block of the exact (variational) Jacobian, including the length columns
     and the platform pose columns, equals central finite differences of the residual at a
     generic state (not an equilibrium), within 1e-6 of the largest entry. The mixed design
-    covers all joint types, a precurved leg with a spin unknown, a tilted hole, gravity
-    and a platform weight off its origin."""
+    covers all joint types (spherical bases with and without a spin unknown among them),
+    a precurved leg with a spin unknown, tilted holes, gravity and a platform weight off
+    its origin."""
     from .conftest import design_from_toml
     d = prototype if which == "prototype" else design_from_toml(MIXED)
     P, F, W = d.packed()
@@ -137,7 +151,7 @@ def test_structured_jacobian_equals_finite_differences(prototype, which):
     L = rng.uniform(0.38, 0.42, n)
     pc = np.array([0.01, -0.02, 0.39])
     Rp = so3.exp([0.05, -0.1, 0.2])
-    load = np.concatenate([[0.3, -0.2, -1.0], [0.01, 0.02, -0.03], W, d.platform_com])
+    load = d.load_vector([0.3, -0.2, -1.0], [0.01, 0.02, -0.03])
     scales = statics._scales(d, L)
     r, J = kernels.jacobian_dense(P, F, L, X, pc, Rp, load, scales, 20, kernels.RK6)
     Jfd = _fd_jacobian(P, F, L, X, pc, Rp, load, scales, 20, ks)

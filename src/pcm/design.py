@@ -25,7 +25,10 @@ from .rod import Rod
 __all__ = ["Leg", "Design", "DesignError", "load_design", "design_from_dict",
            "BASE_JOINTS", "PLATFORM_JOINTS"]
 
-BASE_JOINTS = ("torsion-free", "clamped")
+#: Base joints; the index is the kernel's code (kernels.TORSION_FREE, CLAMPED, SPHERICAL).
+BASE_JOINTS = ("torsion-free", "clamped", "spherical")
+#: Platform pose coordinates: origin x, y, z (base frame) and rotation-vector components.
+POSE_NAMES = ("x", "y", "z", "rx", "ry", "rz")
 PLATFORM_JOINTS = ("clamped", "spherical")
 
 #: Two points closer than this (m) are "coincident".
@@ -50,7 +53,9 @@ class Leg:
     platform : attachment point (m, platform frame).
     rod : the leg's :class:`~pcm.rod.Rod`.
     base_joint : ``"torsion-free"`` (position and tangent fixed, free to spin about the
-        tangent, zero torsional moment; the paper's eq. 5) or ``"clamped"``.
+        tangent, zero torsional moment; the paper's eq. 5), ``"clamped"`` (position and
+        frame fixed) or ``"spherical"`` (a pin: position fixed, zero moment, the rod's
+        base tangent free).
     platform_joint : ``"clamped"`` (tip frame fixed to the platform) or ``"spherical"``
         (tip position fixed to the platform, zero tip moment).
     base_rotation : rotation vector (rad) of the hole's frame in the base frame; the rod
@@ -82,9 +87,9 @@ class Leg:
 
     @property
     def spin_unknown(self) -> bool:
-        """True when a torsion-free base's spin angle is a real unknown (rod not symmetric
-        about its tangent)."""
-        return self.base_joint == "torsion-free" and not self.rod.spin_symmetric
+        """True when the base lets the rod spin (torsion-free or spherical) and the spin
+        angle is a real unknown (rod not symmetric about its tangent)."""
+        return self.base_joint != "clamped" and not self.rod.spin_symmetric
 
 
 @dataclass(frozen=True, eq=False)
@@ -97,6 +102,11 @@ class Design:
     gravity : m/s^2, base frame (zero: no gravity).
     nominal_position, nominal_rotation, nominal_lengths : an optional reference
         configuration (m, rotation vector in rad, m) used for defaults and reports.
+    platform_held : pose coordinates (names of ``POSE_NAMES``: x, y, z of the platform
+        origin in the base frame; rx, ry, rz, which only go together) that a frictionless
+        guide holds at the nominal pose, as a test rig's linear bearing does; the guide's
+        reaction takes up the balance in those directions. Forward kinematics and load
+        sweeps honour it; inverse kinematics refuses such a design.
     """
 
     name: str
@@ -107,11 +117,13 @@ class Design:
     nominal_position: np.ndarray | None = None
     nominal_rotation: np.ndarray = field(default_factory=lambda: _vec3((0, 0, 0)))
     nominal_lengths: np.ndarray | None = None
+    platform_held: tuple = ()
     description: str = ""
     source: str | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "legs", tuple(self.legs))
+        object.__setattr__(self, "platform_held", tuple(self.platform_held))
         for name in ("platform_com", "gravity", "nominal_rotation"):
             object.__setattr__(self, name, _vec3(getattr(self, name)))
         if self.nominal_position is not None:
@@ -170,9 +182,31 @@ class Design:
             P[i, 33:36] = rod.precurvature
             P[i, 36:39] = rod.line_force(self.gravity)
             P[i, 39:42] = rod.distributed_moment
-            F[i] = (leg.base_joint == "clamped", leg.platform_joint == "spherical",
+            F[i] = (BASE_JOINTS.index(leg.base_joint), leg.platform_joint == "spherical",
                     leg.spin_unknown)
         return P, F, np.array(self.platform_mass * self.gravity)
+
+    @property
+    def held_mask(self) -> np.ndarray:
+        """(6,) bool over POSE_NAMES: the coordinates the platform guide holds."""
+        return np.array([name in self.platform_held for name in POSE_NAMES])
+
+    @property
+    def held_pose(self) -> np.ndarray:
+        """(6,) the pose the guide holds: nominal position (m) and rotation vector (rad)."""
+        p = self.nominal_position if self.nominal_position is not None else np.zeros(3)
+        return np.concatenate([p, self.nominal_rotation])
+
+    def load_vector(self, force=(0.0, 0.0, 0.0), moment=(0.0, 0.0, 0.0)) -> np.ndarray:
+        """The kernels' platform-load array (30,): applied force F (N) and moment M (N m)
+        at the platform-frame origin (base frame), the platform weight (N, base frame)
+        and its point of application (m, platform frame), then the guide: a held mask
+        over POSE_NAMES (6) and the pose it holds, the nominal position (3, m) and
+        rotation matrix (9, row-major)."""
+        return np.concatenate([np.asarray(force, float), np.asarray(moment, float),
+                               self.platform_mass * self.gravity, self.platform_com,
+                               self.held_mask.astype(float), self.held_pose[:3],
+                               so3.exp(self.nominal_rotation).ravel()])
 
     # Thin conveniences over pcm.statics (imported late: statics depends on design).
     def forward(self, lengths, **kwargs):
@@ -190,8 +224,8 @@ def _check_design(d: Design) -> None:
     if not isinstance(d.name, str) or not d.name.strip():
         raise DesignError("name: must be a non-empty string")
     n = len(d.legs)
-    if n < 3:
-        raise DesignError(f"leg: a design needs at least 3 legs, got {n}")
+    if n < 1:
+        raise DesignError("leg: a design needs at least 1 leg, got 0")
     if not (np.isfinite(d.platform_mass) and d.platform_mass >= 0.0):
         raise DesignError(f"platform.mass_kg: must be finite and >= 0, got {d.platform_mass}")
     for name in ("platform_com", "gravity", "nominal_rotation"):
@@ -204,11 +238,36 @@ def _check_design(d: Design) -> None:
                     raise DesignError(f"leg[{i + 1}].{what}: coincides with leg[{j + 1}].{what} "
                                       f"({(pts[i] * 1e3).round(6).tolist()} mm); attachment "
                                       f"points must be distinct")
-        c = pts - pts.mean(axis=0)
+    held = d.platform_held
+    for name in held:
+        if name not in POSE_NAMES:
+            raise DesignError(f"platform.held: unknown coordinate {name!r}; expected some of "
+                              f"{', '.join(POSE_NAMES)}")
+    if len(set(held)) != len(held):
+        raise DesignError(f"platform.held: a coordinate is named twice in {list(held)}")
+    if 0 < len({"rx", "ry", "rz"} & set(held)) < 3:
+        raise DesignError(f"platform.held: rx, ry and rz are held together or not at all, "
+                          f"got {list(held)}")
+    if set(held) & {"x", "y", "z"} and d.nominal_position is None:
+        raise DesignError("platform.held: needs [nominal] position_mm (the guide holds the "
+                          "platform there)")
+    if len(held) == 6:
+        raise DesignError("platform.held: holding all six coordinates leaves nothing to solve")
+    # Spherical tips on one line let the platform turn about it freely; clamped tips
+    # resist that turn by bending, and a single leg resists its own spin only when clamped
+    # at both ends.
+    if "rx" not in held and all(leg.platform_joint == "spherical" for leg in d.legs):
+        c = d.platform_points - d.platform_points.mean(axis=0)
         sv = np.linalg.svd(c, compute_uv=False)
-        if sv[1] < 1e-6 * max(sv[0], 1e-300):
-            raise DesignError(f"leg.{what}: the points are collinear (a degenerate pattern); "
-                              f"the platform's rotation about that line would be undetermined")
+        if n < 3 or sv[1] < 1e-6 * max(sv[0], 1e-300):
+            raise DesignError("leg.platform_mm: the spherical platform joints are collinear "
+                              "(a degenerate pattern); the platform's rotation about that "
+                              "line would be undetermined")
+    elif n == 1 and "rx" not in held and (d.legs[0].base_joint,
+                                         d.legs[0].platform_joint) != ("clamped", "clamped"):
+        raise DesignError("leg: a single leg must be clamped at both ends "
+                          "(base_joint = platform_joint = \"clamped\"), or the platform's "
+                          "spin about it would be undetermined")
     if d.nominal_lengths is not None:
         if d.nominal_lengths.shape != (n,):
             raise DesignError(f"nominal.lengths_mm: expected {n} lengths (one per leg), got "
@@ -240,7 +299,7 @@ _ROD_FIELDS = {
     "distributed_moment_Nm_per_m": "distributed_moment",
 }
 _TOP_KEYS = {"name", "description", "rod", "platform", "gravity", "nominal", "leg"}
-_PLATFORM_KEYS = {"mass_kg", "center_of_mass_mm"}
+_PLATFORM_KEYS = {"mass_kg", "center_of_mass_mm", "held"}
 _GRAVITY_KEYS = {"vector_m_s2"}
 _NOMINAL_KEYS = {"position_mm", "rotation_deg", "lengths_mm"}
 _LEG_KEYS = {"base_mm", "platform_mm", "base_joint", "platform_joint", "base_rotation_deg",
@@ -343,6 +402,9 @@ def design_from_dict(data: dict, source: str | None = None) -> Design:
     if mass < 0:
         raise DesignError(f"platform.mass_kg: must be >= 0, got {mass:g}")
     com = _get(platform, "center_of_mass_mm", "vec3", "platform", False, np.zeros(3)) * 1e-3
+    held = platform.get("held", [])
+    if not isinstance(held, list) or not all(isinstance(h, str) for h in held):
+        raise DesignError(f"platform.held: expected a list of coordinate names, got {held!r}")
     gravity_t = data.get("gravity", {})
     _check_keys(gravity_t, _GRAVITY_KEYS, "gravity")
     gravity = _get(gravity_t, "vector_m_s2", "vec3", "gravity", False, np.zeros(3))
@@ -361,11 +423,10 @@ def design_from_dict(data: dict, source: str | None = None) -> Design:
         nom_l = nom_l * 1e-3
     legs_t = data.get("leg")
     if legs_t is None:
-        raise DesignError("leg: missing; give at least 3 [[leg]] tables")
+        raise DesignError("leg: missing; give at least one [[leg]] table")
     if not isinstance(legs_t, list) or not all(isinstance(t, dict) for t in legs_t):
         raise DesignError("leg: must be an array of tables ([[leg]])")
-    if len(legs_t) < 3:
-        raise DesignError(f"leg: a design needs at least 3 legs, got {len(legs_t)}")
+
     legs = []
     for i, t in enumerate(legs_t):
         where = f"leg[{i + 1}]"
@@ -392,7 +453,7 @@ def design_from_dict(data: dict, source: str | None = None) -> Design:
                   gravity=gravity,
                   nominal_position=None if nom_p is None else nom_p * 1e-3,
                   nominal_rotation=np.radians(nom_r), nominal_lengths=nom_l,
-                  description=description, source=source)
+                  platform_held=tuple(held), description=description, source=source)
 
 
 def load_design(path: str | Path | None = None) -> Design:

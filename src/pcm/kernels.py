@@ -33,13 +33,17 @@ Leg parameter vector ``P`` (length NP), SI units, base frame unless said otherwi
     [33:36] u*, rod frame (1/m)
     [36:39] distributed force f (N/m), global
     [39:42] distributed moment l (N m / m), global
-Leg flags (int64): [base_clamped, tip_spherical, spin_unknown].
+Leg flags (int64): [base joint (TORSION_FREE, CLAMPED or SPHERICAL), tip_spherical,
+spin_unknown].
 
-Leg unknowns x (6 slots, physical units): n(0) (3, N, global), then mu (N m, base frame,
-m(0) = Rb mu): clamped base mu = x[3:6]; torsion-free base mu = (x[3], x[4], 0) and, when
-the base spin angle is an unknown (section or precurvature not symmetric about the
-tangent), x[5] = theta with R(0) = Rb Rz(theta). Otherwise R(0) = Rb and theta drops out
-(an isotropic straight rod spun about its tangent is the same rod).
+Leg unknowns x (6 slots, physical units): n(0) (3, N, global), then
+  clamped base: mu = x[3:6] (N m, base frame, m(0) = Rb mu), R(0) = Rb;
+  torsion-free base: mu = (x[3], x[4], 0), R(0) = Rb Rz(theta);
+  spherical base: m(0) = 0 and the base tilt a = (x[3], x[4], 0) (rad, a rotation vector
+      in the hole frame), R(0) = Rb exp(hat(a)) Rz(theta);
+where theta = x[5] is an unknown only when the base can spin and the rod is not symmetric
+about its tangent (section or precurvature); otherwise theta = 0 drops out (an isotropic
+straight rod spun about its tangent is the same rod).
 
 Residuals of one leg (scaled): tip position error (p(L) - pc - Rp r) / ls (3), then
   clamped tip, full (clamped base or spin unknown): vee of the skew part of E = (Rp Ra)^T R(L)
@@ -68,6 +72,11 @@ NP = 42
 MAXDIR = 7  # 6 base unknowns + the length
 ST = 15  # integrated state: p (3), R (9), m (3)
 
+# Base joint codes (leg flag 0).
+TORSION_FREE = 0
+CLAMPED = 1
+SPHERICAL = 2
+
 # Status codes of newton(); statics.Status gives them words.
 CONVERGED = 0
 MAX_ITER = 1
@@ -79,7 +88,7 @@ NONFINITE = 4
 @njit(cache=True)
 def leg_sizes(flags):
     """(number of base unknowns, number of leg residuals) of one leg."""
-    clamped = flags[0] != 0
+    clamped = flags[0] == CLAMPED
     spin = flags[2] != 0
     k = 3 + (3 if clamped else 2) + (1 if (spin and not clamped) else 0)
     return k, k
@@ -204,9 +213,20 @@ def _rhs(s, Y, nd, P, n0, jL, invL, K):
 
 
 @njit(cache=True)
+def _mul33(A, B):
+    """A B for 3 x 3 arrays."""
+    C = np.zeros((3, 3))
+    for i in range(3):
+        for j in range(3):
+            C[i, j] = A[i, 0] * B[0, j] + A[i, 1] * B[1, j] + A[i, 2] * B[2, j]
+    return C
+
+
+@njit(cache=True)
 def _leg_init(P, flags, x, nd, jL, Y):
     """Base state (row 0) and initial tangents (rows 1..nd) of one leg."""
-    clamped = flags[0] != 0
+    clamped = flags[0] == CLAMPED
+    tilt = flags[0] == SPHERICAL
     spin = (flags[2] != 0) and not clamped
     for r in range(1 + nd):
         for c in range(ST):
@@ -221,22 +241,50 @@ def _leg_init(P, flags, x, nd, jL, Y):
     else:
         ct = 1.0
         st = 0.0
-    # R0 = Rb Rz(theta)
+    # Q = Rb (times exp(hat(a)) for a spherical base); R0 = Q Rz(theta)
+    Q = np.zeros((3, 3))
     for i in range(3):
-        bi0 = P[3 + 3 * i]
-        bi1 = P[4 + 3 * i]
-        bi2 = P[5 + 3 * i]
-        y[3 + 3 * i] = bi0 * ct + bi1 * st
-        y[4 + 3 * i] = -bi0 * st + bi1 * ct
-        y[5 + 3 * i] = bi2
-    mu2 = x[5] if clamped else 0.0
+        for c in range(3):
+            Q[i, c] = P[3 + 3 * i + c]
+    if tilt:
+        a = np.zeros(3)
+        a[0] = x[3]
+        a[1] = x[4]
+        Ea = np.zeros((3, 3))
+        _rodrigues(a, Ea)
+        Q = _mul33(Q, Ea)
     for i in range(3):
-        y[12 + i] = P[3 + 3 * i] * x[3] + P[4 + 3 * i] * x[4] + P[5 + 3 * i] * mu2
-    nm = 3 if clamped else 2
-    for a in range(nm):
-        if 3 + a < nd and 3 + a != jL:
-            for i in range(3):
-                Y[4 + a, 12 + i] = P[3 + 3 * i + a]
+        y[3 + 3 * i] = Q[i, 0] * ct + Q[i, 1] * st
+        y[4 + 3 * i] = -Q[i, 0] * st + Q[i, 1] * ct
+        y[5 + 3 * i] = Q[i, 2]
+    if tilt:
+        # m(0) = 0; dR0/da_k = Q hat(Jr(a) e_k) Rz(theta)
+        Jr = np.zeros((3, 3))
+        _right_jacobian(a, Jr)
+        for kk in range(2):
+            if 3 + kk < nd and 3 + kk != jL:
+                w = np.zeros((3, 3))
+                w[0, 1] = -Jr[2, kk]
+                w[0, 2] = Jr[1, kk]
+                w[1, 0] = Jr[2, kk]
+                w[1, 2] = -Jr[0, kk]
+                w[2, 0] = -Jr[1, kk]
+                w[2, 1] = Jr[0, kk]
+                G = _mul33(Q, w)
+                t = Y[4 + kk]
+                for i in range(3):
+                    t[3 + 3 * i] = G[i, 0] * ct + G[i, 1] * st
+                    t[4 + 3 * i] = -G[i, 0] * st + G[i, 1] * ct
+                    t[5 + 3 * i] = G[i, 2]
+    else:
+        mu2 = x[5] if clamped else 0.0
+        for i in range(3):
+            y[12 + i] = P[3 + 3 * i] * x[3] + P[4 + 3 * i] * x[4] + P[5 + 3 * i] * mu2
+        nm = 3 if clamped else 2
+        for a in range(nm):
+            if 3 + a < nd and 3 + a != jL:
+                for i in range(3):
+                    Y[4 + a, 12 + i] = P[3 + 3 * i + a]
     if spin and 5 < nd and jL != 5:
         # dR0/dtheta = R0 hat(e3): columns (R0[:,1], -R0[:,0], 0)
         t = Y[6]
@@ -360,7 +408,7 @@ def _tip_rows(P, flags, Y, row, pc, Rp, scales, out, jac):
     """
     ls = scales[0]
     ms = scales[2]
-    clamped = flags[0] != 0
+    clamped = flags[0] == CLAMPED
     spherical = flags[1] != 0
     full = clamped or (flags[2] != 0)
     y = Y[0]
@@ -456,7 +504,6 @@ def _eval_leg(P, flags, L, x, pc, Rp, scales, nsteps, scheme, want_jac, want_L, 
         r[k + 3 + i] = (r[k + 3 + i] + y[12 + i]) / ms
     if not want_jac:
         return
-    clamped = flags[0] != 0
     # columns: leg unknowns, then the length
     for j in range(nd):
         if j == jL:
@@ -469,16 +516,11 @@ def _eval_leg(P, flags, L, x, pc, Rp, scales, nsteps, scheme, want_jac, want_L, 
             dny = 1.0 if j == 1 else 0.0
             dnz = 1.0 if j == 2 else 0.0
             scale = fs
-        elif j < 5 or clamped:
-            dnx = 0.0
-            dny = 0.0
-            dnz = 0.0
-            scale = ms
         else:
             dnx = 0.0
             dny = 0.0
             dnz = 0.0
-            scale = 1.0
+            scale = _unknown_scale(j, flags[0], scales)
         _tip_rows(P, flags, Y, 1 + j, pc, Rp, scales, jcol, True)
         t = Y[1 + j]
         # balance: dn / fs;  (dp x n + a x dn + dm) / ms
@@ -567,9 +609,9 @@ def _eval_leg(P, flags, L, x, pc, Rp, scales, nsteps, scheme, want_jac, want_L, 
 def _platform_terms(load, pc, Rp, scales, bal, Dp):
     """Subtract the platform's applied loads from the balance and add their pose terms.
 
-    load = [F (3), M (3), Wt (3), c (3)]: force and moment at the platform-frame origin,
-    platform weight and its point of application in the platform frame. Dp (6 x 6) gets
-    d(balance)/d[pc, psi] of the weight's moment (dead loads).
+    load = [F (3), M (3), Wt (3), c (3), ...]: force and moment at the platform-frame
+    origin, platform weight and its point of application in the platform frame (the rest:
+    see _hold). Dp (6 x 6) gets d(balance)/d[pc, psi] of the weight's moment (dead loads).
     """
     fs = scales[1]
     ms = scales[2]
@@ -718,7 +760,50 @@ def evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, want_jac, want_
         for i in range(6):
             for c in range(6):
                 D_all[i, n + c] += Dp[i, c]
+    _hold(load, pc, Rp, scales, bal, C_all, D_all, want_jac, n)
     return bal
+
+
+@njit(cache=True)
+def _hold(load, pc, Rp, scales, bal, C_all, D_all, want_jac, n):
+    """A guide holding platform coordinates: load[12:18] marks the held ones (x, y, z,
+    then rx, ry, rz together), load[18:21] the position and load[21:30] the rotation
+    (row-major) they are held at. Each held balance row is replaced by its constraint:
+    (pc_i - target_i) / ls, or for the rotation vee(skew(Rt^T Rp)) (zero when the
+    frames coincide; its derivative along psi is (tr(E) I - E^T) / 2, E = Rt^T Rp). The
+    guide's reaction carries the replaced balance."""
+    ls = scales[0]
+    for i in range(3):
+        if load[12 + i] != 0.0:
+            bal[i] = (pc[i] - load[18 + i]) / ls
+            if want_jac:
+                for c in range(n + 6):
+                    D_all[i, c] = 0.0
+                D_all[i, n + i] = 1.0 / ls
+                for leg in range(n):
+                    for q in range(6):
+                        C_all[leg, i, q] = 0.0
+    if load[15] != 0.0:
+        E = np.zeros((3, 3))
+        for a in range(3):
+            for b in range(3):
+                e = 0.0
+                for c in range(3):
+                    e += load[21 + 3 * c + a] * Rp[c, b]
+                E[a, b] = e
+        bal[3] = 0.5 * (E[2, 1] - E[1, 2])
+        bal[4] = 0.5 * (E[0, 2] - E[2, 0])
+        bal[5] = 0.5 * (E[1, 0] - E[0, 1])
+        if want_jac:
+            tr = E[0, 0] + E[1, 1] + E[2, 2]
+            for i in range(3):
+                for c in range(n + 6):
+                    D_all[3 + i, c] = 0.0
+                for c in range(3):
+                    D_all[3 + i, n + 3 + c] = 0.5 * ((tr if i == c else 0.0) - E[c, i])
+                for leg in range(n):
+                    for q in range(6):
+                        C_all[leg, 3 + i, q] = 0.0
 
 
 @njit(cache=True)
@@ -802,11 +887,12 @@ def _set_rotation(rot_chart, rotvec, Rbase, Rp):
 
 
 @njit(cache=True)
-def _unknown_scale(i, clamped, scales):
-    """Scale of leg unknown slot i: force, moment or angle."""
+def _unknown_scale(i, base, scales):
+    """Scale of leg unknown slot i of a leg with base joint code ``base``: force (n(0)),
+    moment (mu) or angle (the spherical base's tilt, the spin theta)."""
     if i < 3:
         return scales[1]
-    if i < 5 or clamped:
+    if base == CLAMPED or (i < 5 and base == TORSION_FREE):
         return scales[2]
     return 1.0
 
@@ -819,11 +905,11 @@ def _trial(alpha, Fm, X, L, pc, Rp, rotvec, rot_chart, dX, dy, gidx, scales,
     ls = scales[0]
     for leg in range(n):
         k, kres = leg_sizes(Fm[leg])
-        clamped = Fm[leg, 0] != 0
         for i in range(6):
             Xt[leg, i] = X[leg, i]
         for i in range(k):
-            Xt[leg, i] = X[leg, i] + alpha * dX[leg, i] * _unknown_scale(i, clamped, scales)
+            Xt[leg, i] = X[leg, i] + alpha * dX[leg, i] * _unknown_scale(i, Fm[leg, 0],
+                                                                          scales)
         Lt[leg] = L[leg]
     dpsi = np.zeros(3)
     for i in range(3):
@@ -1369,6 +1455,16 @@ def beam_guess(Pm, Fm, pose, X, L):
             sy = -(a * s + fy * s * s / 2.0) / EIx
             acc += _GL_W[g] * (sx * sx + sy * sy)
         L[leg] = h + 0.25 * h * acc
+        if Fm[leg, 0] == SPHERICAL:
+            # a pin-ended strut: straight along the chord, no lateral base force; the tilt
+            # a takes e3 to the chord direction (hole frame)
+            fx = 0.0
+            fy = 0.0
+            ang = np.arccos(min(1.0, max(-1.0, d[2] / dn))) if dn > 0.0 else 0.0
+            sxy = np.sqrt(d[0] * d[0] + d[1] * d[1])
+            a = -ang * d[1] / sxy if sxy > 0.0 else 0.0
+            b = ang * d[0] / sxy if sxy > 0.0 else 0.0
+            L[leg] = dn
         for i in range(3):
             X[leg, i] = P[3 + 3 * i] * fx + P[4 + 3 * i] * fy
         X[leg, 3] = a

@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import kernels, so3
-from .design import Design
+from .design import POSE_NAMES, Design
 
 __all__ = ["Status", "Solution", "forward", "inverse", "solve", "ConvergenceError",
            "DEFAULT_STEPS", "DEFAULT_TOL", "POSE_NAMES"]
@@ -48,7 +48,6 @@ DEFAULT_STEPS = 20
 DEFAULT_TOL = 1e-10
 DEFAULT_MAX_ITER = 60
 
-POSE_NAMES = ("x", "y", "z", "rx", "ry", "rz")
 
 
 class Status(enum.Enum):
@@ -151,15 +150,28 @@ class Solution:
         out = np.zeros((self.design.n_legs, 3))
         for i, leg in enumerate(self.design.legs):
             mu = self.unknowns[i, 3:6].copy()
+            if leg.base_joint == "spherical":
+                continue
             if leg.base_joint != "clamped":
                 mu[2] = 0.0
             out[i] = so3.exp(leg.base_rotation) @ mu
         return out
 
     @property
+    def base_tangents(self) -> np.ndarray:
+        """(n, 3) unit tangent of each rod at its base (base frame): the hole's axis, or
+        for a spherical base the tilted one."""
+        out = np.zeros((self.design.n_legs, 3))
+        for i, leg in enumerate(self.design.legs):
+            R0 = so3.exp(leg.base_rotation)
+            if leg.base_joint == "spherical":
+                R0 = R0 @ so3.exp(np.array([self.unknowns[i, 3], self.unknowns[i, 4], 0.0]))
+            out[i] = R0[:, 2]
+        return out
+
+    @property
     def tensions(self) -> np.ndarray:
-        t = np.array([so3.exp(leg.base_rotation)[:, 2] for leg in self.design.legs])
-        return np.einsum("ij,ij->i", self.base_force, t)
+        return np.einsum("ij,ij->i", self.base_force, self.base_tangents)
 
     @property
     def tip_force(self) -> np.ndarray:
@@ -236,7 +248,11 @@ def _start(design: Design, L, pose, free, method):
     P, Fl, _ = design.packed()
     L = np.array(L, dtype=float)
     pose = np.array(pose, dtype=float)
-    kernels.beam_pose(P, Fl, L, pose, free)
+    held = design.held_mask
+    pose[held] = design.held_pose[held]
+    fit = free.copy()
+    fit[n:] &= ~held
+    kernels.beam_pose(P, Fl, L, pose, fit)
     X = np.zeros((n, 6))
     Lb = np.zeros(n)
     kernels.beam_guess(P, Fl, pose, X, Lb)
@@ -370,8 +386,8 @@ def _run(design, L, pose, Rp, X, free, F, M, opts, kind, strategy) -> Solution:
     rv = np.array(pose[3:], dtype=float)
     Rp = so3.exp(rv) if Rp is None else np.array(Rp, dtype=float)
     rot_chart = bool(free[n + 3:].any() and not free[n + 3:].all())
-    P, Fl, Wt = design.packed()
-    load = np.concatenate([F, M, Wt, design.platform_com])
+    P, Fl, _ = design.packed()
+    load = design.load_vector(F, M)
     scales = _scales(design, L)
     info = np.zeros(5)
     r_all = np.zeros((n, 12))
@@ -429,6 +445,10 @@ def forward(design: Design, lengths, *, force=None, moment=None, guess: Solution
     L = _as_vec(lengths, n, "lengths")
     _check_lengths(design, L)
     pc, Rp = _cold_pose(design, L)
+    if design.platform_held:
+        pose = np.concatenate([pc, so3.log(Rp)])
+        pose[design.held_mask] = design.held_pose[design.held_mask]
+        pc, Rp = pose[:3], so3.exp(pose[3:])
     free = np.zeros(n + 6, dtype=bool)
     free[n:] = True
     return solve(design, L, pc, so3.log(Rp), free, force=force, moment=moment, guess=guess,
@@ -456,6 +476,10 @@ def inverse(design: Design, position, rotation=(0.0, 0.0, 0.0), *, force=None, m
         :func:`forward`.
     """
     n = design.n_legs
+    if design.platform_held:
+        raise ValueError(f"inverse kinematics: the design's platform guide holds "
+                         f"{', '.join(design.platform_held)} (platform.held), so the pose "
+                         f"is not the actuators' to set; use forward kinematics")
     p = _as_vec(position, 3, "position")
     rv = _as_vec(rotation, 3, "rotation")
     free = tuple(free)

@@ -124,10 +124,10 @@ def _solve_chunk(design: Design, kind: str, items: np.ndarray, opts: dict):
     else:
         gfree[n:] = True
         given[:, :n] = items[1:]
-    P, F, W = design.packed()
+    P, F, _ = design.packed()
     F_ = np.zeros(3) if opts["force"] is None else np.asarray(opts["force"], float)
     M_ = np.zeros(3) if opts["moment"] is None else np.asarray(opts["moment"], float)
-    load = np.concatenate([F_, M_, W, design.platform_com])
+    load = design.load_vector(F_, M_)
     scales = _scales(design, first.lengths)
     steps = first.steps
     m = k - 1

@@ -48,8 +48,8 @@ class Tracker:
             self.gfree[:n] = True
         else:
             self.gfree[n:] = True
-        self.P, self.F, W = d.packed()
-        self.load = np.concatenate([start.force, start.moment, W, d.platform_com])
+        self.P, self.F, _ = d.packed()
+        self.load = d.load_vector(start.force, start.moment)
         self.scales = _scales(d, start.lengths)
         self.steps = start.steps
         self.scheme = kernels.SCHEME_NAMES.index(start.scheme)

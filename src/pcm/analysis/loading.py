@@ -17,7 +17,7 @@ import numpy as np
 
 from ..design import Design
 from ..statics import Solution, forward
-from .stability import StabilityReport, stability
+from .stability import StabilityReport, platform_modes, stability
 
 __all__ = ["LoadSweep", "load_sweep", "CriticalLoad", "critical_load"]
 
@@ -136,10 +136,5 @@ def critical_load(design: Design, lengths, direction, max_load: float, steps: in
     rep = stability(good)
     legs = [i + 1 for i, c in enumerate(stability(beyond).conjugate_points if
                                           beyond.converged else []) if c]
-    from .sensitivity import compliance
-    K6 = np.linalg.inv(compliance(good))
-    ls = float(np.mean(good.lengths))
-    S = np.diag([ls, ls, ls, 1.0, 1.0, 1.0])
-    w, V = np.linalg.eigh(0.5 * (S @ K6 @ S + (S @ K6 @ S).T))
-    mode = V[:, 0] * np.sign(V[np.argmax(np.abs(V[:, 0])), 0])
+    mode = platform_modes(good)[1][:, 0]
     return CriticalLoad(0.5 * (lo + hi), kind, mode, good, rep, legs)

@@ -44,8 +44,8 @@ def linearise(sol: Solution) -> Linearisation:
     """Factorise dr/dx at a converged forward or inverse kinematics solution."""
     sol.check()
     d = sol.design
-    P, F, W = d.packed()
-    load = np.concatenate([sol.force, sol.moment, W, d.platform_com])
+    P, F, _ = d.packed()
+    load = d.load_vector(sol.force, sol.moment)
     scales = statics._scales(d, sol.lengths)
     r, J = kernels.jacobian_dense(P, F, sol.lengths.copy(), sol.unknowns.copy(),
                                   sol.position.copy(), sol.rotation.copy(), load, scales,
@@ -79,15 +79,18 @@ def body_jacobian(sol: Solution, lin: Linearisation | None = None) -> np.ndarray
 def compliance(sol: Solution, lin: Linearisation | None = None) -> np.ndarray:
     """Platform compliance C (6, 6): [dp; dphi] (m, rad; base frame, dphi a base-frame
     rotation vector) per unit [dF; dM] (N, N m; base frame, at the platform origin), leg
-    lengths held, loads dead. The platform is free to move in all six directions."""
+    lengths held, loads dead. The platform is free to move in all six directions, except
+    those its guide holds (``design.platform_held``): their rows and columns are zero."""
     lin = linearise(sol) if lin is None else lin
     fs, ms = lin.scales[1], lin.scales[2]
     nx = lin.n_unknowns
     m = lin.lu[0].shape[0]
     dr = np.zeros((m, 6))
-    # balance rows: (sum n - F - W) / fs and (sum moments - M - ...) / ms
+    # balance rows: (sum n - F - W) / fs and (sum moments - M - ...) / ms; a held row is
+    # the guide's constraint instead, which the wrench does not enter
     dr[nx:nx + 3, 0:3] = -np.eye(3) / fs
     dr[nx + 3:nx + 6, 3:6] = -np.eye(3) / ms
+    dr[nx:nx + 6][sol.design.held_mask] = 0.0
     dp, dpsi = _pose_rows(lin, lin.solve(dr))
     return np.vstack([dp, sol.rotation @ dpsi])
 
@@ -102,6 +105,9 @@ def stiffness(sol: Solution, lin: Linearisation | None = None) -> dict:
     ``K6``: (6, 6), [dF; dM] = K6 [dp; dphi], ordering [translation; rotation], units
         N/m, N/rad, N m/m, N m/rad (the inverse of :func:`compliance`).
     """
+    if sol.design.platform_held:
+        raise ValueError(f"stiffness: the platform guide holds {', '.join(sol.design.platform_held)}"
+                         f" (infinitely stiff there); use compliance() for the free directions")
     C = compliance(sol, lin)
     K6 = np.linalg.inv(C)
     return {"K3": np.linalg.inv(C[:3, :3]), "K3_rotation_fixed": K6[:3, :3], "K6": K6}

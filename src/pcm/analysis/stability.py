@@ -28,7 +28,8 @@ from .. import kernels
 from ..statics import Solution
 from .sensitivity import compliance
 
-__all__ = ["StabilityReport", "stability", "platform_eigenvalues", "conjugate_points"]
+__all__ = ["StabilityReport", "stability", "platform_modes", "platform_eigenvalues",
+           "conjugate_points"]
 
 
 @dataclass(frozen=True)
@@ -56,14 +57,28 @@ class StabilityReport:
         return "unstable: " + "; ".join(why)
 
 
-def platform_eigenvalues(sol: Solution) -> np.ndarray:
-    """Eigenvalues of the symmetric part of S K6 S, S = diag(l I, I), l the mean leg
-    length (a congruence, so their signs are those of K6's quadratic form)."""
-    K6 = np.linalg.inv(compliance(sol))
+def platform_modes(sol: Solution) -> tuple[np.ndarray, np.ndarray]:
+    """Eigenvalues (ascending) and unit eigenvectors (6, k; columns, zero in held
+    directions) of the symmetric part of S K S, S = diag(l I, I), l the mean leg length
+    (a congruence, so their signs are those of K's quadratic form), K the platform
+    stiffness in the k directions its guide leaves free (all six without a guide).
+    Vectors are [dp / l; dphi (rad)], base frame; each signed so its largest entry is
+    positive."""
+    free = ~sol.design.held_mask
+    C = compliance(sol)[np.ix_(free, free)]
     ls = float(np.mean(sol.lengths))
-    S = np.diag([ls, ls, ls, 1.0, 1.0, 1.0])
-    Ks = S @ K6 @ S
-    return np.linalg.eigvalsh(0.5 * (Ks + Ks.T))
+    S = np.diag(np.array([ls, ls, ls, 1.0, 1.0, 1.0])[free])
+    Ks = S @ np.linalg.inv(C) @ S
+    w, V = np.linalg.eigh(0.5 * (Ks + Ks.T))
+    V = V * np.sign(V[np.argmax(np.abs(V), axis=0), np.arange(V.shape[1])])
+    full = np.zeros((6, V.shape[1]))
+    full[free] = V
+    return w, full
+
+
+def platform_eigenvalues(sol: Solution) -> np.ndarray:
+    """The eigenvalues of :func:`platform_modes`."""
+    return platform_modes(sol)[0]
 
 
 def _tip_condition_rows(flags, y, t, k):
@@ -86,9 +101,8 @@ def _held_matrix(P, F, i, x, s_len, steps, scheme, scales):
     ls, fs, ms = scales
     k, _ = kernels.leg_sizes(F[i])
     a = kernels.leg_tangents_along(P[i], F[i], float(s_len), x.copy(), steps, scheme)
-    colscale = np.array([fs, fs, fs] + [ms] * (k - 3))
-    if k == 6 and not F[i, 0]:
-        colscale[5] = 1.0  # spin angle
+    sc = np.asarray(scales, dtype=float)
+    colscale = np.array([kernels._unknown_scale(j, F[i, 0], sc) for j in range(k)])
     Ms = []
     for st in a[1:]:
         M = np.empty((k, k))
@@ -150,9 +164,11 @@ def conjugate_points(sol: Solution) -> list:
                     else:
                         b = mid
                 found.append(0.5 * (a + b))
-            elif j < N - 1 and abs(det[j]) < abs(det[j - 1]) and abs(det[j]) <= abs(det[j + 1]):
-                lo, hi = s_grid[j - 1], s_grid[j + 1]
-                ref = max(abs(det[j - 1]), abs(det[j + 1]))
+            elif abs(det[j]) < abs(det[j - 1]) and (j == N - 1 or abs(det[j]) <= abs(det[j + 1])):
+                # an interior minimum of |det|, or |det| still falling at the tip (a double
+                # root in the last interval, kept only if it lies inside the rod)
+                lo, hi = s_grid[j - 1], s_grid[min(j + 1, N - 1)]
+                ref = max(abs(det[j - 1]), abs(det[min(j + 1, N - 1)]))
                 g = (np.sqrt(5) - 1) / 2
                 c1, c2 = hi - g * (hi - lo), lo + g * (hi - lo)
                 f1, f2 = abs(det_at(c1)), abs(det_at(c2))
@@ -165,8 +181,9 @@ def conjugate_points(sol: Solution) -> list:
                         lo, c1, f1 = c1, c2, f2
                         c2 = lo + g * (hi - lo)
                         f2 = abs(det_at(c2))
-                if min(f1, f2) < DOUBLE_ROOT * ref:
-                    found.append(0.5 * (lo + hi))
+                s_min = 0.5 * (lo + hi)
+                if min(f1, f2) < DOUBLE_ROOT * ref and s_min < L * (1.0 - 1e-7):
+                    found.append(s_min)
         out.append(sorted(found))
     return out
 
