@@ -20,17 +20,21 @@ from matplotlib.ticker import MaxNLocator
 from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
 
 __all__ = ["draw_robot", "figure_robot", "figure_configurations", "figure_workspace",
-           "figure_load_sweep", "save", "leg_color"]
+           "figure_load_sweep", "save", "leg_color", "robot_geometry", "robot_bounds",
+           "leg_label_points", "rod_segment_values", "COLOR_BY", "AXIS_TICKS"]
 
 MM = 1e3                 # m -> mm
 ROD_WIDTH = 2.5          # points
 BASE_MARGIN_MM = 20.0    # base plate drawn this far beyond the base points
 TIP_MARGIN_MM = 8.0      # platform plate drawn this far beyond the rod tips
 VIEW = dict(elev=20.0, azim=-60.0)   # default view of draw_robot (degrees)
+AXIS_TICKS = 4           # at most this many ticks per axis of a 3-D view
+PLATE_GREYS = ("0.55", "0.35")       # base, platform plate (matplotlib grey levels)
+PLATE_ALPHA = 0.25       # plate fill opacity (edges 0.8)
 _LEG_CMAP = matplotlib.colormaps["tab10"]
 
-# color_by -> (colorbar label, colormap, per-point value from a rod_states dict)
-_COLOR_BY = {
+#: color_by -> (colorbar label, colormap name, per-point value from a rod_states dict)
+COLOR_BY = {
     "axial": ("axial force n·t (N)", "coolwarm",
               lambda st: np.einsum("kj,kj->k", st["R"][:, :, 2], st["n"])),
     "moment": ("bending/torsion moment |m| (N mm)", "viridis",
@@ -64,8 +68,10 @@ def _plate_polygon(points_mm: np.ndarray, margin_mm: float) -> np.ndarray:
     return c + d * (1.0 + margin_mm / np.maximum(r, 1e-12))
 
 
-def _robot_geometry(solution):
-    """Rod centrelines (list of (k, 3) mm), base and platform plate polygons (mm)."""
+def robot_geometry(solution):
+    """Rod centrelines (list of (k, 3) mm, base frame, base end first), the base plate
+    polygon (z = 0, through the base points plus ``BASE_MARGIN_MM``) and the platform
+    plate polygon (through the rod tips plus ``TIP_MARGIN_MM``), each (n, 3) mm."""
     rods = [st["p"] * MM for st in solution.rod_states()]
     base = _plate_polygon(solution.design.base_points * MM, BASE_MARGIN_MM)
     base[:, 2] = 0.0                          # the base plate lies in z = 0
@@ -73,9 +79,9 @@ def _robot_geometry(solution):
     return rods, base, _plate_polygon(tips, TIP_MARGIN_MM)
 
 
-def _robot_bounds(solution):
-    """(lo, hi) (3,) mm: the box holding the rods and both plates."""
-    rods, base, top = _robot_geometry(solution)
+def robot_bounds(solution):
+    """(lo, hi) (3,) mm, base frame: the box holding the rods and both plates."""
+    rods, base, top = robot_geometry(solution)
     pts = np.vstack(rods + [base, top])
     return pts.min(axis=0), pts.max(axis=0)
 
@@ -91,7 +97,41 @@ def _set_limits(ax, lo, hi):
     ax.set_zlim(lo[2], hi[2])
     ax.set_box_aspect(span)
     for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
-        axis.set_major_locator(MaxNLocator(4))
+        axis.set_major_locator(MaxNLocator(AXIS_TICKS))
+
+
+def leg_label_points(solution) -> np.ndarray:
+    """(n, 3) mm, base frame: where leg number i + 1 is written, on the base plane z = 0
+    beside base point i, 0.6 ``BASE_MARGIN_MM`` outward from the base points' centroid."""
+    b = solution.design.base_points * MM
+    d = b - b.mean(axis=0)
+    d[:, 2] = 0.0
+    at = b + 0.6 * BASE_MARGIN_MM * d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True),
+                                                   1e-12)
+    at[:, 2] = 0.0
+    return at
+
+
+def rod_segment_values(solution, color_by):
+    """Values to colour the rods by, one per centreline segment.
+
+    ``color_by``: ``"axial"`` (axial force n · tangent, N, positive = tension) or
+    ``"moment"`` (|m|, N mm). Returns ``(label, cmap, values, (lo, hi))``: the colorbar
+    label with its unit, the colormap name, a list with one (k - 1,) array per rod (the
+    mean of the two end points' values of each segment of :func:`robot_geometry`'s
+    centreline) and the colour range, symmetric about 0 for the axial force (so that
+    white is no force).
+    """
+    if color_by not in COLOR_BY:
+        raise ValueError(f"color_by must be None, 'axial' or 'moment', got {color_by!r}")
+    label, cmap, value = COLOR_BY[color_by]
+    vals = [value(st) for st in solution.rod_states()]
+    seg_vals = [0.5 * (v[:-1] + v[1:]) for v in vals]
+    allv = np.concatenate(seg_vals)
+    lo, hi = float(allv.min()), float(allv.max())
+    if color_by == "axial":
+        lo, hi = -max(abs(lo), abs(hi), 1e-12), max(abs(lo), abs(hi), 1e-12)
+    return label, cmap, seg_vals, (lo, hi)
 
 
 def draw_robot(ax, solution, *, title=None, label_legs=True, color_by=None):
@@ -106,45 +146,32 @@ def draw_robot(ax, solution, *, title=None, label_legs=True, color_by=None):
     marker at the platform origin ``solution.position``. Axes are in mm with equal scale.
     Returns ``ax``.
     """
-    if color_by is not None and color_by not in _COLOR_BY:
-        raise ValueError(f"color_by must be None, 'axial' or 'moment', got {color_by!r}")
-    rods, base, top = _robot_geometry(solution)
-    states = solution.rod_states()
+    rods, base, top = robot_geometry(solution)
 
     if color_by is None:
         for i, p in enumerate(rods):
             ax.plot(p[:, 0], p[:, 1], p[:, 2], color=leg_color(i), lw=ROD_WIDTH,
                     solid_capstyle="round")
     else:
-        label, cmap, value = _COLOR_BY[color_by]
-        vals = [value(st) for st in states]
+        label, cmap, seg_vals, (lo, hi) = rod_segment_values(solution, color_by)
         segs = np.concatenate([np.stack([p[:-1], p[1:]], axis=1) for p in rods])
-        seg_vals = np.concatenate([0.5 * (v[:-1] + v[1:]) for v in vals])
-        lo, hi = float(seg_vals.min()), float(seg_vals.max())
-        if color_by == "axial":               # symmetric: white = no axial force
-            lo, hi = -max(abs(lo), abs(hi), 1e-12), max(abs(lo), abs(hi), 1e-12)
         lines = Line3DCollection(segs, cmap=cmap, norm=Normalize(lo, hi), lw=ROD_WIDTH)
-        lines.set_array(seg_vals)
+        lines.set_array(np.concatenate(seg_vals))
         ax.add_collection3d(lines)
         ax.figure.colorbar(lines, ax=ax, shrink=0.6, pad=0.1, label=label)
 
-    for poly, color in ((base, "0.55"), (top, "0.35")):
-        ax.add_collection3d(Poly3DCollection([poly], facecolor=to_rgba(color, 0.25),
+    for poly, color in zip((base, top), PLATE_GREYS):
+        ax.add_collection3d(Poly3DCollection([poly], facecolor=to_rgba(color, PLATE_ALPHA),
                                              edgecolor=to_rgba(color, 0.8), lw=0.8))
 
     if label_legs:
-        b = solution.design.base_points * MM
-        c = b.mean(axis=0)
-        for i, q in enumerate(b):
-            d = q - c
-            d[2] = 0.0
-            at = q + 0.6 * BASE_MARGIN_MM * d / max(np.linalg.norm(d), 1e-12)
-            ax.text(at[0], at[1], 0.0, str(i + 1), ha="center", va="center", fontsize=9)
+        for i, at in enumerate(leg_label_points(solution)):
+            ax.text(*at, str(i + 1), ha="center", va="center", fontsize=9)
 
     x, y, z = np.asarray(solution.position) * MM
     ax.scatter([x], [y], [z], color="k", s=18, depthshade=False)
 
-    _set_limits(ax, *_robot_bounds(solution))
+    _set_limits(ax, *robot_bounds(solution))
     ax.set_xlabel("x (mm)")
     ax.set_ylabel("y (mm)")
     ax.set_zlabel("z (mm)")
@@ -171,7 +198,7 @@ def figure_configurations(solutions, titles=None) -> Figure:
     ncols = min(3, len(solutions))
     nrows = math.ceil(len(solutions) / ncols)
     fig = Figure(figsize=(4.2 * ncols, 4.2 * nrows))
-    bounds = np.array([_robot_bounds(s) for s in solutions])     # (k, 2, 3)
+    bounds = np.array([robot_bounds(s) for s in solutions])     # (k, 2, 3)
     lo, hi = bounds[:, 0].min(axis=0), bounds[:, 1].max(axis=0)
     for k, (sol, title) in enumerate(zip(solutions, titles)):
         ax = fig.add_subplot(nrows, ncols, k + 1, projection="3d")
