@@ -1,0 +1,158 @@
+"""A self-contained interactive 3-D view of a solution: one HTML file that rotates in a
+browser.
+
+The page needs no network and no WebGL: the scene is embedded as JSON (mm, base frame)
+and drawn by a small vanilla-JavaScript Canvas 2D renderer (``html_view.js`` and
+``html_view.css`` beside this module, inlined into the page). It draws what
+:func:`pcm.plot.draw_robot` draws, from the same helpers: rod centrelines (leg colours,
+or coloured by axial force or moment), base and platform plates, leg numbers, the
+platform origin, and x, y, z axes in mm. Drag orbits the view, the wheel zooms, the
+"reset view" button (or double-click) returns to the PNG's view (elevation 20 deg,
+azimuth -60 deg). Segments are depth-sorted (painter's algorithm).
+
+After the first draw the page sets ``document.body.dataset.rendered = "1"`` and writes
+the number of rods drawn into ``#rod-count``, so a headless browser can check that it
+rendered.
+"""
+
+from __future__ import annotations
+
+import html
+import json
+from importlib import resources
+
+import numpy as np
+from matplotlib import colormaps
+from matplotlib.colors import Normalize, to_hex, to_rgba
+from matplotlib.ticker import MaxNLocator
+
+from . import plot
+
+__all__ = ["scene_data", "html_string", "write_html"]
+
+COLORBAR_STOPS = 11      # colours sampled along the colormap for the legend's gradient
+
+
+def _css_rgba(color, alpha: float) -> str:
+    r, g, b, a = to_rgba(color, alpha)
+    return f"rgba({round(255 * r)}, {round(255 * g)}, {round(255 * b)}, {a:.3g})"
+
+
+def _toward(poly: np.ndarray, target: np.ndarray) -> list:
+    """Unit normal (3,) of the plane through polygon ``poly`` (n, 3), on the side of
+    ``target`` (3,): the page draws a plate behind the rods when the eye is on this side."""
+    c = poly.mean(axis=0)
+    normal = np.linalg.svd(poly - c)[2][2]
+    return (normal if normal @ (target - c) >= 0 else -normal).tolist()
+
+
+def _ticks(lo: float, hi: float) -> list:
+    """Tick positions (mm) within lo..hi, chosen as the PNG's axes choose them."""
+    t = MaxNLocator(plot.AXIS_TICKS).tick_values(lo, hi)
+    eps = 1e-9 * max(hi - lo, 1.0)
+    return [float(x) for x in t if lo - eps <= x <= hi + eps]
+
+
+def scene_data(solution, color_by=None, title=None) -> dict:
+    """The scene the page draws, as a JSON-ready dict; lengths in mm, base frame.
+
+    ``rods``: one entry per leg with ``leg`` (1-based), ``points`` (k, 3) the centreline
+    from base to tip, ``color`` (the leg colour) and, with ``color_by`` = ``"axial"`` (N)
+    or ``"moment"`` (N mm), ``segment_values`` (k - 1,) and ``segment_colors``, as in
+    :func:`pcm.plot.rod_segment_values`; ``colorbar`` then gives the label, range and
+    colours. ``plates`` (base, platform), ``labels`` (leg numbers), ``origin`` (platform
+    frame origin), ``bounds``, ``ticks`` (per axis), ``view`` (degrees) and ``pose``
+    (position mm, rotation vector deg, lengths mm, tensions N, converged).
+    """
+    rods, base, top = plot.robot_geometry(solution)
+    lo, hi = plot.robot_bounds(solution)
+    design = solution.design
+    rod_centre = np.vstack(rods).mean(axis=0)
+    entries = [{"leg": i + 1, "points": p.tolist(), "color": to_hex(plot.leg_color(i))}
+               for i, p in enumerate(rods)]
+    colorbar = None
+    if color_by is not None:
+        label, cmap_name, seg_vals, (vmin, vmax) = plot.rod_segment_values(solution, color_by)
+        cmap, norm = colormaps[cmap_name], Normalize(vmin, vmax)
+        for entry, v in zip(entries, seg_vals):
+            entry["segment_values"] = v.tolist()
+            entry["segment_colors"] = [to_hex(c) for c in cmap(norm(v))]
+        colorbar = {"label": label, "lo": vmin, "hi": vmax,
+                    "colors": [to_hex(c) for c in cmap(np.linspace(0, 1, COLORBAR_STOPS))]}
+    plates = [{"name": name, "points": poly.tolist(), "fill": _css_rgba(grey, plot.PLATE_ALPHA),
+               "edge": _css_rgba(grey, 0.8), "toward_rods": _toward(poly, rod_centre)}
+              for name, poly, grey in zip(("base", "platform"), (base, top), plot.PLATE_GREYS)]
+    labels = [{"text": str(i + 1), "at": at.tolist()}
+              for i, at in enumerate(plot.leg_label_points(solution))]
+    if title is None:
+        title = f"{design.name}: {solution.kind}"
+    return {
+        "title": title,
+        "units": "mm",
+        "rods": entries,
+        "plates": plates,
+        "labels": labels,
+        "origin": (np.asarray(solution.position) * plot.MM).tolist(),
+        "bounds": {"lo": lo.tolist(), "hi": hi.tolist()},
+        "ticks": [_ticks(lo[k], hi[k]) for k in range(3)],
+        "view": dict(plot.VIEW),
+        "colorbar": colorbar,
+        "pose": {"converged": bool(solution.converged),
+                 "position_mm": (np.asarray(solution.position) * plot.MM).tolist(),
+                 "rotation_deg": np.degrees(solution.rotvec).tolist(),
+                 "lengths_mm": (np.asarray(solution.lengths) * plot.MM).tolist(),
+                 "tensions_N": np.asarray(solution.tensions).tolist()},
+    }
+
+
+def _asset(name: str) -> str:
+    return resources.files("pcm").joinpath(name).read_text(encoding="utf-8")
+
+
+def _inline(text: str, tag: str) -> str:
+    """``text`` safe inside <tag>...</tag>: no closing tag can end it early."""
+    return text.replace(f"</{tag}", f"<\\/{tag}")
+
+
+def html_string(solution, color_by=None, title=None) -> str:
+    """The page for ``solution`` (see :func:`scene_data`) as one HTML string: data, script
+    and style inline, no external resource."""
+    data = scene_data(solution, color_by=color_by, title=title)
+    # "<" escaped as in JSON strings: no "</script>" or "<!--" can end or bend the block
+    payload = json.dumps(data, allow_nan=False).replace("<", "\\u003c")
+    return f"""<!DOCTYPE html>
+<html lang="en">
+<head>
+<meta charset="utf-8">
+<meta name="viewport" content="width=device-width, initial-scale=1">
+<title>{html.escape(data["title"])}</title>
+<style>
+{_inline(_asset("html_view.css"), "style")}
+</style>
+</head>
+<body>
+<canvas id="view" aria-label="3-D view of the manipulator (drag to rotate, wheel to zoom)">
+</canvas>
+<div id="panel">
+<h1 id="title"></h1>
+<div id="pose"></div>
+<table id="legs"></table>
+<div id="colorbar"></div>
+<p class="hint">units: mm &middot; <span id="rod-count"></span> rods drawn<br>
+drag: rotate &middot; wheel: zoom &middot; <button id="reset" type="button">reset view</button></p>
+</div>
+<script type="application/json" id="pcm-data">{payload}</script>
+<script>
+{_inline(_asset("html_view.js"), "script")}
+</script>
+</body>
+</html>
+"""
+
+
+def write_html(solution, path, color_by=None, title=None) -> None:
+    """Write the interactive view of ``solution`` to ``path`` (UTF-8); see
+    :func:`html_string`. Raises ``OSError`` if the file cannot be written."""
+    text = html_string(solution, color_by=color_by, title=title)
+    with open(path, "w", encoding="utf-8") as f:
+        f.write(text)
