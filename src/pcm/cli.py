@@ -136,13 +136,17 @@ def build_parser() -> argparse.ArgumentParser:
     _design_parser(sub)
     _load_parsers(sub)
     ren = sub.add_parser(
-        "render", help="draw the robot at given lengths (FK) or a given pose (IK) to a PNG",
+        "render", help="draw the robot at given lengths (FK) or a given pose (IK) to a PNG "
+        "or an interactive HTML page",
         description="A 3-D view (mm) of the rods, base and platform plates and leg numbers "
         "at the forward kinematics equilibrium of --lengths (mm) or the inverse kinematics "
         "solution at --position (mm) / --rotation (rotation vector, degrees); rods can be "
-        "coloured by axial force (N) or bending moment (N*mm).",
+        "coloured by axial force (N) or bending moment (N*mm). --out writes a PNG, --html a "
+        "self-contained page (no network) that rotates in a browser; give one or both.",
         epilog="examples:\n  pcm render --lengths 386 386 406 426 426 406 --out bend.png "
-        "--color-by axial\n  pcm render --position 0 0 400 --rotation 10 0 0 --out tilt.png",
+        "--color-by axial\n  pcm render --position 0 0 400 --rotation 10 0 0 --out tilt.png"
+        "\n  pcm render --position 0 0 400 --rotation 10 0 0 --html tilt.html "
+        "--color-by moment",
         formatter_class=argparse.RawDescriptionHelpFormatter)
     where = ren.add_mutually_exclusive_group(required=True)
     where.add_argument("--lengths", nargs="+", type=float, metavar="L",
@@ -155,7 +159,7 @@ def build_parser() -> argparse.ArgumentParser:
     ren.add_argument("--free", nargs="+", choices=POSE_NAMES, default=[], metavar="COORD",
                      help="with --position, for designs with fewer than 6 legs: the pose "
                      "coordinates left free")
-    ren.add_argument("--out", metavar="FIG.png", required=True, help="figure file to write")
+    _view_outputs(ren)
     ren.add_argument("--color-by", choices=("axial", "moment"), dest="color_by",
                      help="colour the rods by axial force (N) or bending moment (N*mm)")
     _common(ren)
@@ -187,19 +191,59 @@ def _design_parser(sub) -> None:
     chk.add_argument("--json", action="store_true", help="print one JSON object (keys "
                      "carry their units: EA_N, EI_Nmm2, lengths_mm, ...)")
     shw = act.add_parser(
-        "show", help="draw the FK equilibrium of FILE at given lengths to a PNG",
+        "show", help="draw the FK equilibrium of FILE at given lengths to a PNG or an "
+        "interactive HTML page",
         description="Forward kinematics at the given leg lengths (mm; default: the "
         "design's [nominal] lengths_mm) and a 3-D view of the rods and plates (mm) written "
-        "to a PNG file.",
-        epilog="example: pcm design show examples/designs/miniature.toml --out mini.png "
-        "--lengths 25 25 25.5 25.5 25 25",
+        "to a PNG file (--out) and/or a self-contained HTML page that rotates in a browser "
+        "(--html).",
+        epilog="examples:\n  pcm design show examples/designs/miniature.toml --out mini.png "
+        "--lengths 25 25 25.5 25.5 25 25\n"
+        "  pcm design show examples/designs/tripod.toml --html tripod.html",
         formatter_class=argparse.RawDescriptionHelpFormatter)
     shw.add_argument("file", metavar="FILE", help="design file (TOML; mm, degrees, GPa)")
-    shw.add_argument("--out", metavar="FIG.png", required=True, help="figure file to write")
+    _view_outputs(shw)
     shw.add_argument("--lengths", nargs="+", type=float, metavar="L",
                      help="leg lengths, legs 1..n (mm); default: [nominal] lengths_mm")
     shw.add_argument("--json", action="store_true", help="print the FK solution as one "
                      "JSON object")
+
+
+def _view_outputs(p: argparse.ArgumentParser) -> None:
+    """--out and --html of the commands that draw the robot (at least one is required,
+    checked by :func:`_check_view_outputs`)."""
+    p.add_argument("--out", metavar="FIG.png", help="write a PNG figure to this file")
+    p.add_argument("--html", metavar="FILE.html", help="write a self-contained interactive "
+                   "3-D view (mm; drag rotates, wheel zooms) to this HTML file")
+
+
+def _check_view_outputs(args) -> None:
+    if not (args.out or args.html):
+        what = "design show" if args.command == "design" else args.command
+        raise BadInput(f"{what}: nothing to write: give --out FIG.png and/or "
+                       f"--html FILE.html")
+
+
+def _write_views(args, sol: Solution, title: str, color_by=None) -> dict:
+    """Write the PNG (--out) and/or HTML view (--html) of ``sol``; returns
+    {"figure": path, "html": path} for those written. Unwritable paths: BadInput."""
+    written = {}
+    if args.out:
+        from . import plot
+        _save_figure(plot.figure_robot(sol, title, color_by=color_by), args.out)
+        written["figure"] = args.out
+    if args.html:
+        from .html_view import write_html
+        try:
+            write_html(sol, args.html, color_by=color_by, title=title)
+        except OSError as e:
+            raise BadInput(f"--html: cannot write {args.html} ({e.strerror or e})") from None
+        written["html"] = args.html
+    return written
+
+
+def _written_text(written: dict) -> str:
+    return "".join(f"\n{key}: {path}" for key, path in written.items())
 
 
 def _load_parsers(sub) -> None:
@@ -555,6 +599,7 @@ def _check_text(info: dict) -> str:
 
 
 def _design_show(args, design) -> int:
+    _check_view_outputs(args)
     if args.lengths is not None:
         L = _lengths_arg(args.lengths, design) * 1e-3
         which = "given"
@@ -569,13 +614,11 @@ def _design_show(args, design) -> int:
         print(json.dumps(solution_dict(sol), indent=2) if args.json else _table(sol))
         print(f"pcm: {sol.message}", file=sys.stderr)
         return EXIT_NOT_CONVERGED
-    from . import plot
-    _save_figure(plot.figure_robot(sol, f"{design.name}: FK at the {which} lengths"),
-                 args.out)
+    written = _write_views(args, sol, f"{design.name}: FK at the {which} lengths")
     if args.json:
-        print(json.dumps(dict(solution_dict(sol), figure=args.out), indent=2))
+        print(json.dumps(dict(solution_dict(sol), **written), indent=2))
     else:
-        print(_table(sol) + f"\n\nfigure: {args.out}")
+        print(_table(sol) + "\n" + _written_text(written))
     return EXIT_OK
 
 
@@ -589,6 +632,8 @@ def _run(args) -> int:
         return _report(args, design)
     if args.command in ("load", "buckle"):
         return _loading(args, design)
+    if args.command == "render":
+        _check_view_outputs(args)
     force = None if args.force is None else np.array(args.force)
     moment = None if args.moment is None else np.array(args.moment) * 1e-3
     for name, v in (("--force", force), ("--moment", moment)):
@@ -616,11 +661,10 @@ def _run(args) -> int:
     out = solution_dict(sol)
     text = _table(sol)
     if args.command == "render":
-        from . import plot
-        _save_figure(plot.figure_robot(sol, f"{design.name}", color_by=args.color_by),
-                     args.out)
-        out["figure"] = args.out
-        text += f"\n\nfigure: {args.out}"
+        written = _write_views(args, sol, f"{design.name}: {sol.kind}",
+                               color_by=args.color_by)
+        out.update(written)
+        text += "\n" + _written_text(written)
     elif args.command == "jacobian":
         Jb = _jacobian_user(sol)
         out["jacobian_body"] = Jb.tolist()

@@ -82,9 +82,9 @@
         ctx.beginPath(); ctx.moveTo(a.x, a.y); ctx.lineTo(c.x, c.y); ctx.stroke();
         ctx.fillStyle = "#444"; ctx.font = "11px sans-serif";
         ctx.textAlign = "center"; ctx.textBaseline = "middle";
-        // labels sit outward from the scene centre, perpendicular-ish to the edge
+        // labels sit outward from the scene centre; the vertical axis's straight sideways
         var out = function (q, px) {
-          var dx = q.x - mid.x, dy = q.y - mid.y, n = Math.hypot(dx, dy) || 1;
+          var dx = q.x - mid.x, dy = k === 2 ? 0 : q.y - mid.y, n = Math.hypot(dx, dy) || 1;
           return { x: q.x + px * dx / n, y: q.y + px * dy / n };
         };
         scene.ticks[k].forEach(function (t) {
