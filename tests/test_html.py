@@ -1,0 +1,249 @@
+"""The interactive HTML view: self-contained, carries the solution's numbers, and renders
+in headless Chromium without console errors (pcm render --html, pcm design show --html)."""
+
+import json
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pcm import html_view, so3
+from pcm.cli import main
+
+CHROMIUM = Path("/usr/bin/chromium")       # Debian's package; .ci/run installs it
+BEND_MM = ["386", "386", "406", "426", "426", "406"]
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def fk(prototype):
+    return prototype.forward(np.array(BEND_MM, float) * 1e-3).check()
+
+
+@pytest.fixture(scope="module")
+def ik(prototype):
+    return prototype.inverse([0, 0, 0.4], np.radians([10, 0, 0])).check()
+
+
+def embedded(page: str) -> dict:
+    """The scene JSON embedded in a page."""
+    m = re.search(r'<script type="application/json" id="pcm-data">(.*?)</script>', page, re.S)
+    assert m, "no embedded scene"
+    return json.loads(m.group(1))
+
+
+def test_page_is_self_contained(fk):
+    page = html_view.html_string(fk)
+    assert page.startswith("<!DOCTYPE html>")
+    assert "://" not in page                          # no http(s), no file, no CDN URL
+    assert not re.search(r"<(script|img|iframe)[^>]*\bsrc\s*=", page, re.I)
+    assert not re.search(r"<link\b|@import|url\(", page, re.I)
+    assert page.count("<script") == 2                 # the data block and the inline script
+
+
+def test_embedded_scene_matches_the_solution(fk):
+    d = embedded(html_view.html_string(fk))
+    states = fk.rod_states()
+    assert d["units"] == "mm" and len(d["rods"]) == fk.design.n_legs == 6
+    R = fk.rotation
+    for i, (rod, st) in enumerate(zip(d["rods"], states)):
+        pts = np.array(rod["points"])
+        assert rod["leg"] == i + 1 and pts.shape == (fk.steps + 1, 3)
+        assert np.abs(pts - st["p"] * 1e3).max() <= 1e-9          # mm, the whole centreline
+        # and physically: the rod starts at its base hole and ends on the platform (mm)
+        assert np.abs(pts[0] - fk.design.legs[i].base * 1e3).max() < 1e-9
+        tip = (fk.position + R @ fk.design.legs[i].platform) * 1e3
+        assert np.abs(pts[-1] - tip).max() < 1e-6
+        assert "segment_values" not in rod and rod["color"].startswith("#")
+    pose = d["pose"]
+    assert pose["converged"] is True
+    assert np.abs(np.array(pose["position_mm"]) - fk.position * 1e3).max() <= 1e-9
+    assert np.abs(np.array(pose["rotation_deg"]) - np.degrees(so3.log(R))).max() <= 1e-9
+    assert pose["lengths_mm"] == pytest.approx([float(x) for x in BEND_MM], abs=1e-9)
+    assert pose["tensions_N"] == pytest.approx(fk.tensions.tolist(), abs=1e-12)
+    assert [lab["text"] for lab in d["labels"]] == [str(i) for i in range(1, 7)]
+    assert all(lab["at"][2] == 0.0 for lab in d["labels"])       # on the base plane
+    base, top = d["plates"]
+    assert base["name"] == "base" and np.allclose(np.array(base["points"])[:, 2], 0.0)
+    assert np.array(base["toward_rods"]) == pytest.approx([0, 0, 1], abs=1e-12)
+    # the platform plate passes through the rod tips, its normal points down to the rods
+    assert np.array(top["toward_rods"]) @ R[:, 2] == pytest.approx(-1.0, abs=1e-9)
+    lo, hi = np.array(d["bounds"]["lo"]), np.array(d["bounds"]["hi"])
+    assert np.all(lo <= np.vstack([s["p"] for s in states]).min(axis=0) * 1e3)
+    assert all(lo[k] - 1e-9 <= t <= hi[k] + 1e-9 for k in range(3) for t in d["ticks"][k])
+    assert d["colorbar"] is None and d["view"] == {"elev": 20.0, "azim": -60.0}
+
+
+def test_color_by_axial_embeds_segment_forces(ik):
+    d = embedded(html_view.html_string(ik, color_by="axial"))
+    for rod, st, tension in zip(d["rods"], ik.rod_states(), ik.tensions):
+        axial = np.einsum("kj,kj->k", st["R"][:, :, 2], st["n"])   # n . tangent (N)
+        seg = np.array(rod["segment_values"])
+        assert seg == pytest.approx(0.5 * (axial[:-1] + axial[1:]), rel=1e-12, abs=1e-12)
+        assert len(rod["segment_colors"]) == len(seg)
+        assert axial[0] == pytest.approx(tension, abs=1e-9)   # the actuator force (N)
+    cb = d["colorbar"]
+    assert cb["label"].endswith("(N)") and cb["hi"] > 0 and cb["lo"] == -cb["hi"]
+    top = max(abs(v) for rod in d["rods"] for v in rod["segment_values"])
+    assert cb["hi"] == pytest.approx(top, rel=1e-12)
+    d = embedded(html_view.html_string(ik, color_by="moment"))
+    assert d["colorbar"]["label"].endswith("(N mm)")
+    with pytest.raises(ValueError, match="color_by"):
+        html_view.html_string(ik, color_by="strain")
+
+
+def test_title_cannot_break_out_of_the_page(fk):
+    title = 'bad </script><script>alert(1)</script> <!-- & "q"'
+    page = html_view.html_string(fk, title=title)
+    assert page.count("<script") == 2 and "alert(1)</script>" not in page
+    assert embedded(page)["title"] == title
+
+
+def test_write_html_unwritable_path_raises(fk, tmp_path):
+    with pytest.raises(OSError):
+        html_view.write_html(fk, tmp_path / "no" / "such" / "dir.html")
+
+
+# --- headless Chromium -------------------------------------------------------------
+
+def needs_chromium():
+    if CHROMIUM.exists():
+        return
+    if os.environ.get("CI"):
+        pytest.fail(f"{CHROMIUM} missing in CI: .ci/run should have installed chromium")
+    pytest.skip(f"{CHROMIUM} not installed (Debian package chromium; .ci/run installs it)")
+
+
+def chromium(url_path: Path, tmp_path: Path, *args) -> subprocess.CompletedProcess:
+    """Run headless Chromium on a local file with console logging on stderr."""
+    needs_chromium()
+    cmd = [str(CHROMIUM), "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
+           "--no-first-run", "--disable-background-networking", "--disable-component-update",
+           "--disable-sync", f"--user-data-dir={tmp_path / 'chromium-profile'}",
+           "--enable-logging=stderr", "--v=0", "--virtual-time-budget=3000", *args,
+           url_path.resolve().as_uri()]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=60, cwd=tmp_path)
+
+
+def console_problems(stderr: str) -> list:
+    """Lines of Chromium's stderr that report page console output or an uncaught error.
+
+    Chromium logs every console call as ``INFO:CONSOLE(...)`` whatever its level, so the
+    page must log nothing at all."""
+    return [line for line in stderr.splitlines() if ":CONSOLE" in line or "Uncaught" in line]
+
+
+def test_console_check_catches_a_broken_page(fk, tmp_path):
+    """The check below can fail: the real page with its draw call misspelt, and a page
+    that calls console.error, are both reported (and the first never sets the marker)."""
+    page = html_view.html_string(fk)
+    assert page.count("String(draw())") == 1
+    broken = tmp_path / "broken.html"
+    broken.write_text(page.replace("String(draw())", "String(drawx())"))
+    r = chromium(broken, tmp_path, "--dump-dom")
+    problems = console_problems(r.stderr)
+    assert any("Uncaught ReferenceError: drawx is not defined" in p for p in problems), r.stderr
+    assert 'data-rendered="1"' not in r.stdout
+    noisy = tmp_path / "noisy.html"
+    noisy.write_text("<!DOCTYPE html><body><script>console.error('x')</script></body>")
+    assert console_problems(chromium(noisy, tmp_path, "--dump-dom").stderr)
+
+
+@pytest.mark.parametrize("color_by", [None, "axial"])
+def test_page_renders_in_headless_chromium(fk, tmp_path, color_by):
+    path = tmp_path / "view.html"
+    html_view.write_html(fk, path, color_by=color_by)
+    r = chromium(path, tmp_path, "--dump-dom")
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert console_problems(r.stderr) == []
+    assert re.search(r'<body[^>]*data-rendered="1"', r.stdout), r.stdout[:2000]
+    assert '<span id="rod-count">6</span>' in r.stdout
+    # the panel was filled: one table row per leg plus the header, lengths in mm
+    assert r.stdout.count("<tr>") == 7 and "426.000" in r.stdout
+    assert ("axial force" in r.stdout) == (color_by == "axial")
+
+
+def test_screenshot_shows_the_rods(fk, tmp_path):
+    """A screenshot (800 x 600) is a real picture, and every leg's colour is drawn in the
+    scene part of it (right of the panel, which also shows the colours as swatches)."""
+    from matplotlib.colors import to_rgb
+    from matplotlib.image import imread
+
+    from pcm.plot import leg_color
+    path = tmp_path / "view.html"
+    html_view.write_html(fk, path)
+    shot = tmp_path / "shot.png"
+    r = chromium(path, tmp_path, f"--screenshot={shot}", "--window-size=800,600")
+    assert r.returncode == 0 and shot.exists(), r.stderr[-2000:]
+    assert console_problems(r.stderr) == []
+    img = imread(shot)[..., :3]
+    assert img.shape[:2] == (600, 800) and img.std() > 0.05
+    scene = img[:, 400:].reshape(-1, 3)
+    for i in range(6):
+        c = np.array(to_rgb(leg_color(i)))
+        # far parts are mixed with white ("fog", up to 35 %): colour c + (1 - c) f
+        f = np.clip((scene - c) @ (1 - c) / ((1 - c) @ (1 - c)), 0.0, 0.4)[:, None]
+        near = np.all(np.abs(scene - (c + (1 - c) * f)) < 0.05, axis=1)
+        assert near.sum() > 200, (i, near.sum())        # a 4 px rod ~ 300 px tall
+
+
+# --- command line ------------------------------------------------------------------
+
+def test_render_html_in_process(capsys, tmp_path):
+    out = tmp_path / "bend.html"
+    code = main(["render", "--lengths", *BEND_MM, "--html", str(out), "--color-by", "axial",
+                 "--json"])
+    d = json.loads(capsys.readouterr().out)
+    assert code == 0 and d["html"] == str(out) and "figure" not in d
+    scene = embedded(out.read_text())
+    assert len(scene["rods"]) == 6 and scene["colorbar"]["label"].endswith("(N)")
+    assert scene["pose"]["position_mm"] == pytest.approx(d["position_mm"], abs=1e-9)
+    assert scene["title"] == "prototype: forward kinematics"
+
+
+def test_render_png_and_html_together(capsys, tmp_path):
+    png, page = tmp_path / "a.png", tmp_path / "a.html"
+    assert main(["render", "--position", "0", "0", "400", "--out", str(png), "--html",
+                 str(page)]) == 0
+    text = capsys.readouterr().out
+    assert f"figure: {png}" in text and f"html: {page}" in text
+    assert png.stat().st_size > 1000 and embedded(page.read_text())["pose"]["converged"]
+
+
+def test_render_html_as_a_subprocess(tmp_path):
+    out = tmp_path / "tilt.html"
+    r = subprocess.run([sys.executable, "-m", "pcm.cli", "render", "--position", "0", "0",
+                        "400", "--rotation", "10", "0", "0", "--html", str(out),
+                        "--color-by", "moment"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert f"html: {out}" in r.stdout
+    pose = embedded(out.read_text())["pose"]
+    assert pose["rotation_deg"] == pytest.approx([10, 0, 0], abs=1e-6)
+    assert pose["position_mm"] == pytest.approx([0, 0, 400], abs=1e-6)
+
+
+def test_design_show_html(capsys, tmp_path):
+    out = tmp_path / "tripod.html"
+    code = main(["design", "show", str(ROOT / "examples" / "designs" / "tripod.toml"),
+                 "--html", str(out), "--json"])
+    d = json.loads(capsys.readouterr().out)
+    assert code == 0 and d["html"] == str(out)
+    scene = embedded(out.read_text())
+    assert len(scene["rods"]) == 3 and scene["title"] == "tripod: FK at the nominal lengths"
+
+
+@pytest.mark.parametrize("argv, text", [
+    (["render", "--position", "0", "0", "400"], "give --out FIG.png and/or --html"),
+    (["design", "show", "examples/designs/tripod.toml"], "design show: nothing to write"),
+    (["render", "--position", "0", "0", "400", "--html", "/no/such/dir/v.html"],
+     "--html: cannot write /no/such/dir/v.html"),
+])
+def test_html_bad_input_exits_2(capsys, monkeypatch, argv, text):
+    monkeypatch.chdir(ROOT)
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert text in err and "Traceback" not in err and err.count("\n") == 1
