@@ -31,7 +31,7 @@ def ik(prototype):
 
 def embedded(page: str) -> dict:
     """The scene JSON embedded in a page."""
-    m = re.search(r'<script type="application/json" id="pcm-data">(.*?)</script>', page, re.S)
+    m = re.search(r'<script type="application/json" id="pcm-data">(.*?)</script>', page, re.DOTALL)
     assert m, "no embedded scene"
     return json.loads(m.group(1))
 
@@ -40,8 +40,8 @@ def test_page_is_self_contained(fk):
     page = html_view.html_string(fk)
     assert page.startswith("<!DOCTYPE html>")
     assert "://" not in page                          # no http(s), no file, no CDN URL
-    assert not re.search(r"<(script|img|iframe)[^>]*\bsrc\s*=", page, re.I)
-    assert not re.search(r"<link\b|@import|url\(", page, re.I)
+    assert not re.search(r"<(script|img|iframe)[^>]*\bsrc\s*=", page, re.IGNORECASE)
+    assert not re.search(r"<link\b|@import|url\(", page, re.IGNORECASE)
     assert page.count("<script") == 2                 # the data block and the inline script
 
 
@@ -126,7 +126,8 @@ def chromium(url_path: Path, tmp_path: Path, *args) -> subprocess.CompletedProce
            "--disable-sync", f"--user-data-dir={tmp_path / 'chromium-profile'}",
            "--enable-logging=stderr", "--v=0", "--virtual-time-budget=3000", *args,
            url_path.resolve().as_uri()]
-    return subprocess.run(cmd, capture_output=True, text=True, timeout=60, cwd=tmp_path)
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=60, cwd=tmp_path,
+                          check=False)
 
 
 def console_problems(stderr: str) -> list:
@@ -151,6 +152,14 @@ def test_console_check_catches_a_broken_page(fk, tmp_path):
     noisy = tmp_path / "noisy.html"
     noisy.write_text("<!DOCTYPE html><body><script>console.error('x')</script></body>")
     assert console_problems(chromium(noisy, tmp_path, "--dump-dom").stderr)
+    # and the DevTools-protocol check of the interaction test
+    from .cdp import Browser
+    with Browser(CHROMIUM, tmp_path / "cdp-profile") as b:
+        for page in (broken, noisy):
+            b.open(page.resolve().as_uri(), marker="document.readyState === 'complete'")
+        found = b.problems()
+    assert len(found) == 2 and "drawx is not defined" in found[0], found
+    assert found[1].startswith("console.error"), found
 
 
 @pytest.mark.parametrize("color_by", [None, "axial"])
@@ -191,6 +200,44 @@ def test_screenshot_shows_the_rods(fk, tmp_path):
         assert near.sum() > 200, (i, near.sum())        # a 4 px rod ~ 300 px tall
 
 
+def test_drag_rotates_wheel_zooms_and_reset_restores(fk, tmp_path):
+    """Driven over the DevTools protocol: a mouse drag changes the picture (the view
+    orbits), the wheel changes it again (zoom), "reset view" brings back the first
+    picture; no console error or uncaught exception on the way."""
+    from matplotlib.image import imread
+
+    from .cdp import Browser
+    needs_chromium()
+    path = tmp_path / "view.html"
+    html_view.write_html(fk, path)
+    shots = []
+    with Browser(CHROMIUM, tmp_path / "cdp-profile") as b:
+        b.open(path.resolve().as_uri())
+
+        def shot():
+            b.next_frame()
+            out = tmp_path / f"shot{len(shots)}.png"
+            b.screenshot(out)
+            shots.append(imread(out)[..., :3])
+
+        shot()
+        b.drag((560, 300), (680, 330))
+        shot()
+        b.mouse("mouseWheel", 560, 300, deltaX=0, deltaY=-400)
+        shot()
+        b.evaluate("document.getElementById('reset').click()")
+        shot()
+        assert b.evaluate("document.getElementById('rod-count').textContent") == "6"
+        assert b.problems() == []
+    first, dragged, zoomed, reset = shots
+
+    def change(a, c):
+        return float(np.abs(a - c).mean())
+
+    assert change(first, dragged) > 5e-3 and change(dragged, zoomed) > 5e-3
+    assert change(first, reset) < 1e-4
+
+
 # --- command line ------------------------------------------------------------------
 
 def test_render_html_in_process(capsys, tmp_path):
@@ -218,7 +265,8 @@ def test_render_html_as_a_subprocess(tmp_path):
     out = tmp_path / "tilt.html"
     r = subprocess.run([sys.executable, "-m", "pcm.cli", "render", "--position", "0", "0",
                         "400", "--rotation", "10", "0", "0", "--html", str(out),
-                        "--color-by", "moment"], capture_output=True, text=True, timeout=300)
+                        "--color-by", "moment"], capture_output=True, text=True, timeout=300,
+                       check=False)
     assert r.returncode == 0, r.stderr
     assert f"html: {out}" in r.stdout
     pose = embedded(out.read_text())["pose"]

@@ -126,8 +126,10 @@
     var project = projector(width, height, width >= 2.2 * panel ? panel : 0), b = basis();
     var back = [], front = [], segments = [];
     scene.plates.forEach(function (plate) {
-      var c = plate.points.reduce(function (s, p) { return [s[0] + p[0], s[1] + p[1], s[2] + p[2]]; },
-                                  [0, 0, 0]).map(function (v) { return v / plate.points.length; });
+      var c = [0, 1, 2].map(function (k) {
+        var sum = plate.points.reduce(function (acc, p) { return acc + p[k]; }, 0);
+        return sum / plate.points.length;
+      });
       var item = { depth: project(c).depth, draw: plateDraw(plate, project) };
       (dot(b.eye, plate.toward_rods) >= 0 ? back : front).push(item);
     });
@@ -229,7 +231,10 @@
     redraw();
   });
   ["pointerup", "pointercancel"].forEach(function (type) {
-    canvas.addEventListener(type, function () { drag = null; canvas.classList.remove("dragging"); });
+    canvas.addEventListener(type, function () {
+      drag = null;
+      canvas.classList.remove("dragging");
+    });
   });
   canvas.addEventListener("wheel", function (ev) {
     ev.preventDefault();

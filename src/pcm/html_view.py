@@ -28,7 +28,7 @@ from matplotlib.ticker import MaxNLocator
 
 from . import plot
 
-__all__ = ["scene_data", "html_string", "write_html"]
+__all__ = ["html_string", "scene_data", "write_html"]
 
 COLORBAR_STOPS = 11      # colours sampled along the colormap for the legend's gradient
 
