@@ -468,6 +468,8 @@ def cli_argvs(draw):
                                               OutFile("")]))], p=0.2)
     if cmd in ("render", "design show"):
         maybe("--out", [draw(out_arg)], p=0.9)
+        maybe("--html", [draw(st.sampled_from([OutFile("view.html"), OutFile("missing/v.html"),
+                                               OutFile("")]))], p=0.3)
     if cmd == "render":
         maybe("--color-by", [draw(st.sampled_from(["axial", "moment", "shear"]))], p=0.3)
     if cmd.startswith("design"):
