@@ -62,7 +62,7 @@ complement over the per-leg blocks.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from ._jitcache import njit  # numba.njit with a cache that survives bad cache files
 
 NP = 42
 MAXDIR = 7  # 6 base unknowns + the length

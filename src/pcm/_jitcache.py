@@ -1,0 +1,196 @@
+"""numba's on-disk cache for pcm's kernels, made safe: ``njit`` here replaces numba's.
+
+``kernels.py`` imports :func:`njit` from this module instead of from numba. With
+``cache=True`` it compiles exactly as numba does and uses numba's cache files and
+locations (``NUMBA_CACHE_DIR`` if writable, else the package's ``__pycache__``, else the
+user cache folder ``~/.cache/numba``), but survives the cases where plain numba 0.68
+crashes or, worse, runs the wrong code:
+
+=====================================  ==========================  ============================
+case                                   plain numba 0.68            here
+=====================================  ==========================  ============================
+no writable cache folder at all        RuntimeError at import      compiles in memory, says so
+(read-only install, no writable home)  ("no locator available")
+``NUMBA_CACHE_DIR`` not writable       silently caches elsewhere   caches elsewhere, says where
+index file (.nbi) truncated/garbage    EOFError/UnpicklingError    recompiles, rewrites, says so
+                                       on the first call
+data file (.nbc) truncated/garbage     EOFError/UnpicklingError/   recompiles, rewrites, says so
+                                       OverflowError
+data file with flipped bytes           LLVM assertion: the         checksum mismatch: as above
+                                       process aborts
+data file of another function or of    runs that code: silently    stored key mismatch: as above
+an older source under the same name    wrong results
+cache folder unwritable after import   OSError from the call       compiles in memory, says so
+stale: source edited, other numba      recompiles quietly          the same (quietly)
+version, other CPU, index of another
+function
+=====================================  ==========================  ============================
+
+"Says so" is one line on stderr through the ``pcm`` logger (level WARNING), at most once
+per kind of problem per process; further instances are logged at DEBUG. Configure or
+silence it with ``logging.getLogger("pcm")``.
+
+Integrity check: every data file written here starts with :data:`MAGIC` and the SHA-256 of
+its file name and pickled payload, and the payload holds the source stamp (a hash of
+``kernels.py``) and the index key it was saved under (numba's index key alone does not
+tell apart two functions whose bytecode differs only in constants); a file that fails
+either check is a cache miss, rewritten by the next save. The index header carries ``numba.__version__ + FORMAT`` so files written by
+plain numba (or an older format) are stale to this module and vice versa: never
+misread, only recompiled.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import os
+import pickle
+
+import numba
+from numba.core import caching, config
+
+__all__ = ["njit", "MAGIC", "FORMAT"]
+
+log = logging.getLogger("pcm")
+
+#: Tag appended to numba's version in each index file's header (bump on a format change).
+FORMAT = "+pcm1"
+#: First bytes of each data file written here; a SHA-256 digest (32 bytes) follows.
+MAGIC = b"pcm-nbc1"
+
+#: Kinds of problem already reported in this process (each is reported once).
+_reported: set[str] = set()
+
+#: What compiling in memory costs, for the messages.
+COST = "the first solve of a run compiles the kernels, ~30 s on a 2-core machine"
+
+
+def _report(kind: str, message: str) -> None:
+    """Log ``message`` as a warning the first time ``kind`` occurs, at DEBUG after that."""
+    if kind in _reported:
+        log.debug(message)
+    else:
+        _reported.add(kind)
+        log.warning(message)
+
+
+class _CorruptEntry(Exception):
+    """A cache data file that fails the integrity check."""
+
+
+class _CheckedCacheFile(caching.IndexDataCacheFile):
+    """numba's index + data files, with the integrity checks in the module docstring."""
+
+    def __init__(self, cache_path, filename_base, source_stamp):
+        super().__init__(cache_path, filename_base, source_stamp)
+        self._version = numba.__version__ + FORMAT
+
+    def _load_index(self):
+        try:
+            return super()._load_index()  # {} if missing or stale
+        except Exception as e:  # any unreadable index is a miss; the next save rewrites it
+            _report("corrupt", _corrupt_message(self._index_path, e))
+            return {}
+
+    def save(self, key, data):
+        super().save(key, (self._source_stamp, key, data))
+
+    def load(self, key):
+        name = self._load_index().get(key)
+        if name is None:
+            return None
+        path = self._data_path(name)
+        try:
+            stamp, stored_key, data = self._load_data(name)
+            if stamp != self._source_stamp or stored_key != key:
+                raise _CorruptEntry("it holds the code of another function or source")
+        except Exception as e:  # a miss: numba compiles, and save_overload rewrites the file
+            _report("corrupt", _corrupt_message(path, e))
+            return None
+        return data
+
+    def _save_data(self, name, data):
+        raw = self._dump(data)
+        with self._open_for_write(self._data_path(name)) as f:
+            f.write(MAGIC + _digest(name, raw) + raw)
+
+    def _load_data(self, name):
+        with open(self._data_path(name), "rb") as f:
+            blob = f.read()
+        n = len(MAGIC)
+        raw = blob[n + 32:]
+        if blob[:n] != MAGIC or blob[n:n + 32] != _digest(name, raw):
+            raise _CorruptEntry("its checksum does not match (truncated or overwritten)")
+        return pickle.loads(raw)
+
+
+def _digest(name: str, raw: bytes) -> bytes:
+    return hashlib.sha256(name.encode() + b"\0" + raw).digest()
+
+
+def _corrupt_message(path: str, e: Exception) -> str:
+    reason = str(e) if isinstance(e, _CorruptEntry) else f"{type(e).__name__}: {e}"
+    return (f"pcm: numba cache file {path} is unreadable ({reason}); recompiling what it "
+            "held (a slower first solve) and rewriting it.")
+
+
+class _CheckedCache(caching.FunctionCache):
+    """numba's per-function cache with checked files and a save that cannot fail a call."""
+
+    def __init__(self, py_func):
+        super().__init__(py_func)
+        self._cache_file = _CheckedCacheFile(self._cache_path, self._impl.filename_base,
+                                             self._impl.locator.get_source_stamp())
+
+    def save_overload(self, sig, data):
+        try:
+            super().save_overload(sig, data)
+        except OSError as e:  # e.g. the folder became read-only or the disk is full
+            _report("save", f"pcm: cannot write the numba cache at {self._cache_path} "
+                            f"({e}); compiling in memory ({COST}, in every run). "
+                            "Set NUMBA_CACHE_DIR to a writable folder to keep compiled "
+                            "code.")
+
+
+def _candidate_dirs(py_func) -> list[str]:
+    """The cache folders numba tries for ``py_func``, in its order."""
+    path = os.path.abspath(py_func.__code__.co_filename)
+    classes = [caching.InTreeCacheLocator, caching.UserWideCacheLocator]
+    if config.CACHE_DIR:
+        classes.insert(0, caching.UserProvidedCacheLocator)
+    return [cls(py_func, path).get_cache_path() for cls in classes]
+
+
+def _enable_cache(dispatcher) -> None:
+    """Give ``dispatcher`` a :class:`_CheckedCache`, or none if no folder is writable."""
+    py_func = dispatcher.py_func
+    try:
+        cache = _CheckedCache(py_func)
+    except RuntimeError as e:  # numba: "cannot cache function ...: no locator available"
+        log.debug("numba: %s", e)
+        _report("unwritable", f"pcm: no writable numba cache folder (tried "
+                              f"{', '.join(_candidate_dirs(py_func))}); compiling in memory "
+                              f"({COST}, in every run). Set NUMBA_CACHE_DIR to a writable "
+                              "folder to keep compiled code.")
+        return
+    if config.CACHE_DIR:
+        wanted = _candidate_dirs(py_func)[0]
+        if os.path.abspath(cache.cache_path) != os.path.abspath(wanted):
+            _report("fallback", f"pcm: NUMBA_CACHE_DIR={config.CACHE_DIR} is not writable; "
+                                f"numba caches compiled code in {cache.cache_path} instead.")
+    dispatcher._cache = cache  # what numba's Dispatcher.enable_caching() sets
+
+
+def njit(func=None, *, cache: bool = False, **options):
+    """``numba.njit`` (``@njit(...)`` or ``@njit``); ``cache=True`` uses the checked cache.
+
+    Takes numba's keyword options. Compiled code and results are identical to numba's:
+    only where the machine code is stored and read back differs.
+    """
+    def decorate(f):
+        dispatcher = numba.njit(**options)(f)
+        if cache:
+            _enable_cache(dispatcher)
+        return dispatcher
+
+    return decorate if func is None else decorate(func)
