@@ -4,39 +4,48 @@
 ``cache=True`` it compiles exactly as numba does and uses numba's cache files and
 locations (``NUMBA_CACHE_DIR`` if writable, else the package's ``__pycache__``, else the
 user cache folder ``~/.cache/numba``), but survives the cases where plain numba 0.68
-crashes or, worse, runs the wrong code:
+crashes or, worse, runs the wrong code (each found by experiment, see
+tests/test_jitcache.py):
 
-=====================================  ==========================  ============================
-case                                   plain numba 0.68            here
-=====================================  ==========================  ============================
-no writable cache folder at all        RuntimeError at import      compiles in memory, says so
-(read-only install, no writable home)  ("no locator available")
-``NUMBA_CACHE_DIR`` not writable       silently caches elsewhere   caches elsewhere, says where
-index file (.nbi) truncated/garbage    EOFError/UnpicklingError    recompiles, rewrites, says so
-                                       on the first call
-data file (.nbc) truncated/garbage     EOFError/UnpicklingError/   recompiles, rewrites, says so
-                                       OverflowError
-data file with flipped bytes           LLVM assertion: the         checksum mismatch: as above
-                                       process aborts
-data file of another function or of    runs that code: silently    stored key mismatch: as above
-an older source under the same name    wrong results
-cache folder unwritable after import   OSError from the call       compiles in memory, says so
-stale: source edited, other numba      recompiles quietly          the same (quietly)
-version, other CPU, index of another
-function
-=====================================  ==========================  ============================
+======================================  =========================  ==========================
+case                                    plain numba 0.68           here
+======================================  =========================  ==========================
+no writable cache folder at all         RuntimeError at import     compiles in memory;
+(read-only install, no writable home)   ("no locator available")   says so
+``NUMBA_CACHE_DIR`` not writable        silently caches in the     the same; says where
+                                        next folder
+index file (.nbi) truncated/garbage     EOFError/UnpicklingError   recompiles and rewrites
+                                        from the first call        it; says so
+data file (.nbc) truncated/garbage      EOFError/UnpicklingError/  the same
+                                        OverflowError
+data file with flipped bytes            LLVM assertion: the        checksum fails: the same
+                                        process aborts
+data file of another function, or of    runs that code: silently   owner check fails:
+an older source under the same name     wrong results              recompiles; says so
+index copied from another function      the same if the bytecode   foreign entries dropped:
+                                        differs only in constants  the same
+index names a missing data file         recompiles quietly         recompiles; says so
+cache folder unusable after import      OSError from the call      compiles in memory;
+                                                                   says so
+stale: source edited, other numba       recompiles quietly and     the same
+version, index written for another      rewrites
+source file
+======================================  =========================  ==========================
 
-"Says so" is one line on stderr through the ``pcm`` logger (level WARNING), at most once
-per kind of problem per process; further instances are logged at DEBUG. Configure or
-silence it with ``logging.getLogger("pcm")``.
+(Code compiled for another CPU is a miss too: numba's index key holds the CPU name and
+features.) "Says so" is one line on stderr through the ``pcm`` logger (level WARNING), at
+most once per kind of problem per process; further instances are logged at DEBUG.
+Configure or silence it with ``logging.getLogger("pcm")``.
 
-Integrity check: every data file written here starts with :data:`MAGIC` and the SHA-256 of
-its file name and pickled payload, and the payload holds the source stamp (a hash of
-``kernels.py``) and the index key it was saved under (numba's index key alone does not
-tell apart two functions whose bytecode differs only in constants); a file that fails
-either check is a cache miss, rewritten by the next save. The index header carries ``numba.__version__ + FORMAT`` so files written by
-plain numba (or an older format) are stale to this module and vice versa: never
-misread, only recompiled.
+Integrity check: every data file written here starts with :data:`MAGIC` and the SHA-256
+of its file name and pickled payload, and the payload holds the name of the index it
+belongs to, the source stamp (a hash of ``kernels.py``) and the index key it was saved
+under (numba's index key alone does not tell apart two functions whose bytecode differs
+only in constants). A file that fails any check is a cache miss, rewritten by the next
+save. An ``OSError`` while reading (other than a missing data file) is a miss logged at
+DEBUG: the folder itself is unusable, and the save that follows reports it. The index
+header carries ``numba.__version__ + FORMAT``, so files written by plain numba (or in an
+older format) are stale here and vice versa: never misread, only recompiled.
 """
 
 from __future__ import annotations
@@ -54,7 +63,7 @@ __all__ = ["njit", "MAGIC", "FORMAT"]
 log = logging.getLogger("pcm")
 
 #: Tag appended to numba's version in each index file's header (bump on a format change).
-FORMAT = "+pcm1"
+FORMAT = "+pcm2"
 #: First bytes of each data file written here; a SHA-256 digest (32 bytes) follows.
 MAGIC = b"pcm-nbc1"
 
@@ -62,7 +71,7 @@ MAGIC = b"pcm-nbc1"
 _reported: set[str] = set()
 
 #: What compiling in memory costs, for the messages.
-COST = "the first solve of a run compiles the kernels, ~30 s on a 2-core machine"
+COST = "so each run's first solve takes ~30 s longer (2 cores)"
 
 
 def _report(kind: str, message: str) -> None:
@@ -75,7 +84,7 @@ def _report(kind: str, message: str) -> None:
 
 
 class _CorruptEntry(Exception):
-    """A cache data file that fails the integrity check."""
+    """A cache file whose content fails a check: checksum, owner or foreign entries."""
 
 
 class _CheckedCacheFile(caching.IndexDataCacheFile):
@@ -87,13 +96,28 @@ class _CheckedCacheFile(caching.IndexDataCacheFile):
 
     def _load_index(self):
         try:
-            return super()._load_index()  # {} if missing or stale
-        except Exception as e:  # any unreadable index is a miss; the next save rewrites it
+            overloads = super()._load_index()  # {} if missing or stale
+        except OSError as e:  # the folder is unusable, and the save that follows says so
+            log.debug("pcm: cannot read %s (%s)", self._index_path, e)
+            return {}
+        except Exception as e:  # unreadable content: a miss, and the next save rewrites it
             _report("corrupt", _corrupt_message(self._index_path, e))
             return {}
+        # Only this function's data files: numba's save() reuses the name an entry gives,
+        # so an index copied from another function would overwrite that one's code.
+        mine = self._index_name[:-len("nbi")]
+        own = {k: v for k, v in overloads.items() if isinstance(v, str) and v.startswith(mine)}
+        if len(own) < len(overloads):
+            _report("corrupt", _corrupt_message(self._index_path, _CorruptEntry(
+                "it names data files of another function")))
+        return own
+
+    def _owner(self):
+        """What a data file must hold besides the code: whose and which version it is."""
+        return self._index_name, self._source_stamp
 
     def save(self, key, data):
-        super().save(key, (self._source_stamp, key, data))
+        super().save(key, (self._owner(), key, data))
 
     def load(self, key):
         name = self._load_index().get(key)
@@ -101,10 +125,16 @@ class _CheckedCacheFile(caching.IndexDataCacheFile):
             return None
         path = self._data_path(name)
         try:
-            stamp, stored_key, data = self._load_data(name)
-            if stamp != self._source_stamp or stored_key != key:
+            owner, stored_key, data = self._load_data(name)
+            if owner != self._owner() or stored_key != key:
                 raise _CorruptEntry("it holds the code of another function or source")
-        except Exception as e:  # a miss: numba compiles, and save_overload rewrites the file
+        except FileNotFoundError as e:  # the index names a data file that is not there
+            _report("corrupt", _corrupt_message(path, e))
+            return None
+        except OSError as e:  # the folder is unusable, and the save that follows says so
+            log.debug("pcm: cannot read %s (%s)", path, e)
+            return None
+        except Exception as e:  # a miss: numba compiles, and save_overload rewrites it
             _report("corrupt", _corrupt_message(path, e))
             return None
         return data
@@ -130,7 +160,7 @@ def _digest(name: str, raw: bytes) -> bytes:
 
 def _corrupt_message(path: str, e: Exception) -> str:
     reason = str(e) if isinstance(e, _CorruptEntry) else f"{type(e).__name__}: {e}"
-    return (f"pcm: numba cache file {path} is unreadable ({reason}); recompiling what it "
+    return (f"pcm: numba cache file {path} is damaged ({reason}); recompiling what it "
             "held (a slower first solve) and rewriting it.")
 
 
@@ -147,9 +177,8 @@ class _CheckedCache(caching.FunctionCache):
             super().save_overload(sig, data)
         except OSError as e:  # e.g. the folder became read-only or the disk is full
             _report("save", f"pcm: cannot write the numba cache at {self._cache_path} "
-                            f"({e}); compiling in memory ({COST}, in every run). "
-                            "Set NUMBA_CACHE_DIR to a writable folder to keep compiled "
-                            "code.")
+                            f"({e}); compiled code is kept in memory only, {COST}. "
+                            "Set NUMBA_CACHE_DIR to a writable folder to keep it.")
 
 
 def _candidate_dirs(py_func) -> list[str]:
@@ -169,9 +198,9 @@ def _enable_cache(dispatcher) -> None:
     except RuntimeError as e:  # numba: "cannot cache function ...: no locator available"
         log.debug("numba: %s", e)
         _report("unwritable", f"pcm: no writable numba cache folder (tried "
-                              f"{', '.join(_candidate_dirs(py_func))}); compiling in memory "
-                              f"({COST}, in every run). Set NUMBA_CACHE_DIR to a writable "
-                              "folder to keep compiled code.")
+                              f"{', '.join(_candidate_dirs(py_func))}); compiling in memory, "
+                              f"{COST}. Set NUMBA_CACHE_DIR to a writable folder to keep "
+                              "compiled code.")
         return
     if config.CACHE_DIR:
         wanted = _candidate_dirs(py_func)[0]
