@@ -105,5 +105,21 @@ def test_process_pool_sweep_equals_serial(prototype):
     assert [k for k in a if a[k].tobytes() != b[k].tobytes()] == []
 
 
+def test_default_chunking_does_not_depend_on_the_core_count(prototype, monkeypatch):
+    """Warm starts run along each chunk, so another chunking changes the last bits; the
+    default chunk size must not follow os.cpu_count() (it used to: 25 points per chunk
+    on 1 core, 16 on 8 for these 100 points)."""
+    poses = sweep_poses(100)
+    runs = []
+    for cores in (1, 8):
+        monkeypatch.setattr(os, "cpu_count", lambda: cores)
+        with cf.ThreadPoolExecutor(1) as serial:
+            runs.append(_sweep_arrays("s", pcm.sweep(prototype, poses=poses,
+                                                     executor=serial)))
+    a, b = runs
+    assert np.all(a["s.converged"])
+    assert [k for k in a if a[k].tobytes() != b[k].tobytes()] == []
+
+
 if __name__ == "__main__":
     print(json.dumps(_hex(outputs())))

@@ -27,6 +27,10 @@ from .statics import DEFAULT_MAX_ITER, DEFAULT_TOL, _scales, forward, inverse
 
 __all__ = ["SweepResult", "sweep"]
 
+#: Tasks a large sweep is cut into by default (about 4 per worker on 8 cores). Not tied to
+#: the core count: the results depend on the chunking (see ``sweep``).
+DEFAULT_TASKS = 32
+
 
 @dataclass(frozen=True, eq=False)
 class SweepResult:
@@ -161,7 +165,11 @@ def sweep(design: Design, poses=None, lengths=None, *, executor: cf.Executor | N
 
     poses : (N, 6) [x, y, z, rx, ry, rz] (m, rad) for inverse kinematics, or
     lengths : (N, n) leg lengths (m) for forward kinematics (give exactly one).
-    chunk_size : points per task (default: about 4 tasks per worker, at least 16 points).
+    chunk_size : points per task (default: N / DEFAULT_TASKS rounded up, at least 16
+        points). Each chunk's first point is solved cold and the others from their
+        neighbour, so the results depend on the chunking in the last digits (~1e-11 m);
+        the default depends on N alone, so the same input gives the same bits on any
+        machine and executor.
     force, moment : platform load for every point (N, N m). progress : called as
     progress(points done, total) when a chunk finishes.
     """
@@ -181,7 +189,7 @@ def sweep(design: Design, poses=None, lengths=None, *, executor: cf.Executor | N
     own = executor is None
     workers = os.cpu_count() or 1
     if chunk_size is None:
-        chunk_size = max(16, -(-N // (4 * workers)))
+        chunk_size = max(16, -(-N // DEFAULT_TASKS))
     chunks = [(a, min(a + chunk_size, N)) for a in range(0, N, chunk_size)]
     if own:
         executor = cf.ProcessPoolExecutor(max_workers=workers)
