@@ -112,7 +112,7 @@ def test_default_chunking_does_not_depend_on_the_core_count(prototype, monkeypat
     poses = sweep_poses(100)
     runs = []
     for cores in (1, 8):
-        monkeypatch.setattr(os, "cpu_count", lambda: cores)
+        monkeypatch.setattr(os, "cpu_count", lambda c=cores: c)
         with cf.ThreadPoolExecutor(1) as serial:
             runs.append(_sweep_arrays("s", pcm.sweep(prototype, poses=poses,
                                                      executor=serial)))

@@ -144,7 +144,7 @@ def test_corrupt_and_stale_cache_files(tmp_path):
         rest = fh.read()
     numba_index.write_bytes(pickle.dumps("0.60.0" + FORMAT) + rest)
     shutil.copy(_files(cache, "swap", "s")[0], _files(cache, "stale", "other_file")[0])
-    swap_index, swap_data = _files(cache, "swap", "s")
+    swap_data = _files(cache, "swap", "s")[1]
     old_swap_data = swap_data.read_bytes()
     (pkg / "swap.py").write_text(_module(["s"], first_k=4))  # same lines, other constant
 

@@ -58,7 +58,7 @@ import pickle
 import numba
 from numba.core import caching, config
 
-__all__ = ["njit", "MAGIC", "FORMAT"]
+__all__ = ["FORMAT", "MAGIC", "njit"]
 
 log = logging.getLogger("pcm")
 
