@@ -1,10 +1,13 @@
 """Stability of equilibria against classical critical loads (Euler), built from design
 files through the same code path a user takes (early part of issue 4)."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
-from pcm.analysis.stability import platform_eigenvalues, stability
+import pcm
+from pcm.analysis.stability import buckling_mode, platform_eigenvalues, stability
 
 from .conftest import column_design
 
@@ -49,6 +52,7 @@ def test_clamped_free_columns_under_a_pinned_top():
                                                                              rel=1e-3)
 
 
+BUCKLING = Path(__file__).parents[1] / "examples" / "buckling"
 GUIDE = """
 [platform]
 held = ["x", "y", "rx", "ry", "rz"]
@@ -57,27 +61,36 @@ position_mm = [0.0, 0.0, 300.0]
 """
 
 
-@pytest.mark.parametrize("joints, guide, factor", [
-    (("clamped", "clamped"), "", 0.25),          # clamped-free: the top is free
-    (("spherical", "spherical"), GUIDE, 1.0),    # pinned-pinned: top guided axially
-    (("clamped", "clamped"), GUIDE, 4.0),        # clamped-clamped: top guided axially
-], ids=["clamped-free", "pinned-pinned", "clamped-clamped"])
-def test_single_euler_column(joints, guide, factor):
-    """One column under a dead axial load at its top, P_cr = factor pi^2 EI / L^2 (Euler's
-    cases: 1/4 clamped-free, 1 pinned-pinned, 4 clamped-clamped), within 1e-3 relative.
-    The free top is the platform (one clamped leg carries it); the guided tops use a
-    platform guide (platform.held) that leaves only z free, so the column itself must
-    buckle: there the instability is a conjugate point of the rod, a double one (two
-    bending planes of a round rod), while with the free top it is the platform's
-    stiffness. Built from a design file as a user would."""
-    d = column_design(1, radius_mm=0.0, base_joint=joints[0], platform_joint=joints[1],
-                      extra=guide)
+@pytest.mark.parametrize("name, factor, shape", [
+    ("euler_clamped_free", 0.25, lambda s: 1 - np.cos(np.pi * s / (2 * L))),
+    ("euler_pinned_pinned", 1.0, lambda s: np.sin(np.pi * s / L)),
+    ("euler_clamped_clamped", 4.0, lambda s: 1 - np.cos(2 * np.pi * s / L)),
+])
+def test_single_euler_column(name, factor, shape):
+    """One column under a dead axial load at its top, from the design files in
+    examples/buckling/: P_cr = factor pi^2 EI / L^2 (Euler's cases: 1/4 clamped-free,
+    1 pinned-pinned, 4 clamped-clamped), within 1e-3 relative. The free top is the
+    platform (one clamped leg carries it); the guided tops use a platform guide
+    (platform.held) that leaves only z free, so that the column itself must buckle:
+    there the instability is a conjugate point of the rod (a double one: the two
+    bending planes of a round rod), with the free top the platform's stiffness.
+    The buckling mode at 0.999 P_cr has Euler's shape: its lateral displacement
+    correlates with 1 - cos(pi s / 2L), sin(pi s / L), 1 - cos(2 pi s / L) to 1e-5."""
+    d = pcm.load_design(BUCKLING / f"{name}.toml")
+    guided = bool(d.platform_held)
     expected = factor * np.pi**2 * d.legs[0].rod.EI / L**2
     assert critical_load(d, 0.9 * expected, 1.1 * expected) == pytest.approx(expected,
                                                                              rel=1e-3)
     past = stability(d.forward([L], force=[0, 0, -1.02 * expected]))
-    assert bool(past.conjugate_points[0]) == bool(guide)
-    assert (past.platform_eigenvalues.min() < 0) == (not guide)
+    assert bool(past.conjugate_points[0]) == guided
+    assert (past.platform_eigenvalues.min() < 0) == (not guided)
+    near = d.forward([L], force=[0, 0, -0.999 * expected]).check()
+    mode = buckling_mode(near, 1 if guided else None)
+    lateral = mode.rod_displacements()[0][:, :2]
+    w = lateral @ np.linalg.svd(lateral, full_matrices=False)[2][0]
+    ref = shape(near.rod_states()[0]["s"])
+    assert abs(w @ ref) / (np.linalg.norm(w) * np.linalg.norm(ref)) > 1 - 1e-5
+    assert mode.kind == ("leg" if guided else "platform")
 
 
 def test_guide_reaction_and_refusals():

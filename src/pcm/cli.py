@@ -254,9 +254,14 @@ def _load_parsers(sub) -> None:
         "to --max in --steps steps, the leg lengths held; each step is warm-started from the "
         "last and tested for elastic stability (conjugate points of each leg, platform "
         "stiffness eigenvalues). Prints load (N), centroid position and displacement (mm), "
-        "rotation (deg), tensions (N), converged and stable per step.",
-        epilog="example: pcm load --lengths 406 406 426 406 406 426 --direction 0 0 -1 "
-        "--max 20 --steps 40 --out sweep.png",
+        "rotation (deg), tensions (N), converged and stable per step. With --continuation "
+        "the path of equilibria is traced by pseudo-arclength continuation instead, round "
+        "limit points (folds) where load stepping stops, and a snap-through's target is "
+        "found.",
+        epilog="examples:\n  pcm load --lengths 406 406 426 406 406 426 --direction 0 0 -1 "
+        "--max 20 --steps 40 --out sweep.png\n  pcm load --design examples/buckling/"
+        "snap_arch.toml --lengths 100.124922 100.124922 --direction 0 0 -1 --max 60 "
+        "--continuation --out snap.png",
         formatter_class=argparse.RawDescriptionHelpFormatter)
     bk = sub.add_parser(
         "buckle", help="critical load along a direction: the smallest load where the "
@@ -264,7 +269,9 @@ def _load_parsers(sub) -> None:
         description="Critical load (N) of the platform force along DIRECTION at fixed leg "
         "lengths: a load sweep brackets it, bisection refines it (1e-4 relative); reports "
         "whether it is a bifurcation or a limit point (fold), the buckling mode (platform "
-        "displacement direction, mm and deg) and the legs that buckle with their ends held.",
+        "displacement direction, mm and deg) and the legs that buckle with their ends held; "
+        "at a limit point, the equilibrium the robot snaps to. --out draws the buckling "
+        "mode (the null vector of the equilibrium equations' Jacobian) over the robot.",
         epilog="example: pcm buckle --lengths 406 406 426 406 406 426 --direction 0 0 -1 "
         "--max 40 --out mode.png",
         formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -285,6 +292,11 @@ def _load_parsers(sub) -> None:
                        "load (load) or the robot at the critical load (buckle)")
         p.add_argument("--csv", metavar="FILE.csv", help="one row per load step (load)")
         p.add_argument("--json", action="store_true", help="print one JSON object")
+    ld.add_argument("--continuation", action="store_true", help="trace the path by "
+                    "pseudo-arclength continuation (loads may fall after a fold and go "
+                    "down to -MAX)")
+    ld.add_argument("--max-points", type=int, default=400, dest="max_points",
+                    help="with --continuation: most points on the path (default 400)")
 
 
 def _loading(args, design) -> int:
@@ -302,18 +314,15 @@ def _loading(args, design) -> int:
         mdir = np.array(args.moment_direction) * 1e-3
         if not np.all(np.isfinite(mdir)):
             raise BadInput("--moment-direction: values must be finite")
+    if args.command == "load" and args.continuation:
+        return _continuation(args, design, L, d, mdir)
     if args.command == "load":
         bar = Progress(not args.json)
         sw = load_sweep(design, L, d, args.max_load, args.steps, mdir,
                         progress=lambda i, k: bar.count(i, k, "load: steps"))
-        rows = []
-        for i in range(sw.loads.size):
-            rows.append({"load_N": float(sw.loads[i]), "converged": bool(sw.converged[i]),
-                         "stable": bool(sw.stable[i]),
-                         "position_mm": _nan_list(sw.position[i] * 1e3),
-                         "displacement_mm": _nan_list(sw.displacement[i] * 1e3),
-                         "rotation_deg": _nan_list(np.degrees(sw.rotvec[i])),
-                         "tensions_N": _nan_list(sw.tensions[i])})
+        rows = [_load_row(sw.loads[i], sw.converged[i], sw.stable[i], sw.position[i],
+                          sw.displacement[i], sw.rotvec[i], sw.tensions[i])
+                for i in range(sw.loads.size)]
         if args.out:
             from . import plot
             first = int(np.argmin(sw.stable)) if not sw.stable.all() else None
@@ -323,38 +332,32 @@ def _loading(args, design) -> int:
                 title=f"{design.name}: load along {np.round(sw.direction, 3).tolist()}"),
                 args.out)
         if args.csv:
-            n = design.n_legs
-            lines = [",".join(["load_N", "converged", "stable", "x_mm", "y_mm", "z_mm",
-                               "dx_mm", "dy_mm", "dz_mm"] + [f"T{i + 1}_N" for i in range(n)])]
-            for r in rows:
-                lines.append(",".join([f"{r['load_N']:.9g}", str(r["converged"]).lower(),
-                                       str(r["stable"]).lower()]
-                                      + [f"{v:.9g}" if v is not None else "nan" for v in
-                                         r["position_mm"] + r["displacement_mm"]
-                                         + r["tensions_N"]]))
-            with open(args.csv, "w") as f:
-                f.write("\n".join(lines) + "\n")
+            _load_csv(rows, design.n_legs, args.csv)
         if args.json:
             print(json.dumps({"direction": sw.direction.tolist(), "steps": rows}, indent=1))
         else:
             print(f"{design.name}: load sweep along {np.round(sw.direction, 4).tolist()}")
-            print("  load (N)  converged  stable   dx (mm)   dy (mm)   dz (mm)")
-            for r in rows:
-                dd = r["displacement_mm"]
-                print(f"{r['load_N']:10.4f}  {str(r['converged']):>9}  {str(r['stable']):>6}"
-                      + "".join(f"{(v if v is not None else float('nan')):10.4f}" for v in dd))
+            _load_table(rows)
         return EXIT_OK if sw.converged.all() else EXIT_NOT_CONVERGED
     c = critical_load(design, L, d, args.max_load, args.steps, moment_direction=mdir)
     mode = c.mode
     if args.out and c.solution is not None:
         from . import plot
-        plot.save(plot.figure_robot(c.solution, f"{design.name}: just below the critical "
-                                    f"load {c.critical_load:.3f} N", color_by="axial"),
+        from .analysis.stability import buckling_mode
+        leg = c.legs_buckled[0] if c.legs_buckled else None
+        plot.save(plot.figure_mode(buckling_mode(c.solution, leg), title=f"{design.name}: "
+                                   f"buckling mode at {c.critical_load:.4g} N ({c.kind})"),
                   args.out)
+    jump = None
+    if c.jump is not None:
+        jump = {"load_N": float(c.jump.force @ (d / np.linalg.norm(d))),
+                "position_mm": (c.jump.position * 1e3).tolist(),
+                "rotation_deg": np.degrees(c.jump.rotvec).tolist(),
+                "tensions_N": c.jump.tensions.tolist()}
     res = {"critical_load_N": None if not np.isfinite(c.critical_load) else c.critical_load,
            "kind": c.kind, "mode_scaled": None if mode is None else mode.tolist(),
            "mode_units": "[dp / mean leg length; dphi (rad)], unit norm, base frame",
-           "legs_buckled": c.legs_buckled, "max_load_N": args.max_load}
+           "legs_buckled": c.legs_buckled, "jump": jump, "max_load_N": args.max_load}
     if args.json:
         print(json.dumps(res, indent=1))
     elif c.kind == "none":
@@ -366,6 +369,82 @@ def _loading(args, design) -> int:
               f"{np.round(mode, 4).tolist()}")
         if c.legs_buckled:
             print(f"  legs buckling with ends held just past it: {c.legs_buckled}")
+        if jump is not None:
+            print(f"  snaps to: position {np.round(jump['position_mm'], 3).tolist()} mm, "
+                  f"rotation {np.round(jump['rotation_deg'], 3).tolist()} deg")
+    return EXIT_OK
+
+
+def _load_row(load, converged, stable, position, displacement, rotvec, tensions) -> dict:
+    """One load step or path point in CLI units (mm, degrees, N)."""
+    return {"load_N": float(load), "converged": bool(converged), "stable": bool(stable),
+            "position_mm": _nan_list(position * 1e3),
+            "displacement_mm": _nan_list(displacement * 1e3),
+            "rotation_deg": _nan_list(np.degrees(rotvec)), "tensions_N": _nan_list(tensions)}
+
+
+def _load_csv(rows, n, path) -> None:
+    lines = [",".join(["load_N", "converged", "stable", "x_mm", "y_mm", "z_mm",
+                       "dx_mm", "dy_mm", "dz_mm"] + [f"T{i + 1}_N" for i in range(n)])]
+    for r in rows:
+        lines.append(",".join([f"{r['load_N']:.9g}", str(r["converged"]).lower(),
+                               str(r["stable"]).lower()]
+                              + [f"{v:.9g}" if v is not None else "nan" for v in
+                                 r["position_mm"] + r["displacement_mm"] + r["tensions_N"]]))
+    try:
+        with open(path, "w") as f:
+            f.write("\n".join(lines) + "\n")
+    except OSError as e:
+        raise BadInput(f"--csv: cannot write {path} ({e.strerror or e})") from None
+
+
+def _load_table(rows) -> None:
+    print("  load (N)  converged  stable   dx (mm)   dy (mm)   dz (mm)")
+    for r in rows:
+        dd = r["displacement_mm"]
+        print(f"{r['load_N']:10.4f}  {str(r['converged']):>9}  {str(r['stable']):>6}"
+              + "".join(f"{(v if v is not None else float('nan')):10.4f}" for v in dd))
+
+
+def _continuation(args, design, L, d, mdir) -> int:
+    from .analysis.continuation import continuation
+    if not 2 <= args.max_points <= 100_000:
+        raise BadInput(f"--max-points: expected 2..100000, got {args.max_points}")
+    bar = Progress(not args.json)
+    br = continuation(design, L, d, args.max_load, moment_direction=mdir,
+                      max_points=args.max_points,
+                      progress=lambda i, k: bar.count(i, k, "load: path points"))
+    bar.count(br.loads.size, br.loads.size, "load: path points")
+    p0 = br.position[0]
+    rows = [_load_row(br.loads[i], True, br.stable[i], br.position[i], br.position[i] - p0,
+                      br.rotvec[i], br.tensions[i]) for i in range(br.loads.size)]
+    jump = None if br.jump is None else {
+        "load_N": float(br.jump.force @ br.direction),
+        "position_mm": (br.jump.position * 1e3).tolist(),
+        "displacement_mm": ((br.jump.position - p0) * 1e3).tolist(),
+        "rotation_deg": np.degrees(br.jump.rotvec).tolist()}
+    changes = [{"load_N": lam, "stability": what} for lam, what, _ in br.stability_changes]
+    if args.out:
+        from . import plot
+        plot.save(plot.figure_branch(br, title=f"{design.name}: path of equilibria along "
+                                     f"{np.round(br.direction, 3).tolist()}"), args.out)
+    if args.csv:
+        _load_csv(rows, design.n_legs, args.csv)
+    if args.json:
+        print(json.dumps({"direction": br.direction.tolist(), "points": rows,
+                          "limit_points_N": br.limit_points, "stability_changes": changes,
+                          "jump": jump, "stopped": br.message}, indent=1))
+        return EXIT_OK
+    print(f"{design.name}: path of equilibria along {np.round(br.direction, 4).tolist()} "
+          f"({br.loads.size} points; {br.message})")
+    _load_table(rows)
+    for lam in br.limit_points:
+        print(f"limit point (the load turns back) at {lam:.4f} N")
+    for c in changes:
+        print(f"stability {c['stability']} at {c['load_N']:.4f} N")
+    if jump is not None:
+        print(f"snap-through at {jump['load_N']:.4f} N to position "
+              f"{np.round(jump['position_mm'], 3).tolist()} mm")
     return EXIT_OK
 
 

@@ -113,11 +113,12 @@ def nominal_solutions(design: Design, **kwargs) -> dict[str, Solution | None]:
     free (seeded with the nominal values); designs with more than 6 prescribe the last
     n - 6 legs at their nominal lengths (or their straight lengths without them).
     ``"fk"``: forward kinematics at ``[nominal] lengths_mm`` (None without them).
+    A design whose platform guide holds coordinates (``platform.held``) gets no IK.
     Keyword arguments (``steps``, ``scheme``, ...) go to both solves.
     """
     out: dict[str, Solution | None] = {"ik": None, "fk": None}
     n = design.n_legs
-    if design.nominal_position is not None:
+    if design.nominal_position is not None and not design.platform_held:
         prescribed = None
         if n > 6:
             ref = design.nominal_lengths

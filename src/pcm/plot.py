@@ -20,8 +20,9 @@ from matplotlib.ticker import MaxNLocator
 from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
 
 __all__ = ["draw_robot", "figure_robot", "figure_configurations", "figure_workspace",
-           "figure_load_sweep", "save", "leg_color", "robot_geometry", "robot_bounds",
-           "leg_label_points", "rod_segment_values", "COLOR_BY", "AXIS_TICKS"]
+           "figure_load_sweep", "figure_branch", "figure_mode", "save", "leg_color",
+           "robot_geometry", "robot_bounds", "leg_label_points", "rod_segment_values",
+           "COLOR_BY", "AXIS_TICKS"]
 
 MM = 1e3                 # m -> mm
 ROD_WIDTH = 2.5          # points
@@ -188,6 +189,26 @@ def figure_robot(solution, title=None, color_by=None) -> Figure:
     return fig
 
 
+def figure_mode(mode, amplitude_mm: float | None = None, title=None) -> Figure:
+    """The buckling mode (:class:`pcm.analysis.stability.BucklingMode`): the robot moved
+    by ``amplitude_mm`` (largest rod displacement, mm; default 15% of the mean leg
+    length) along the mode, in leg colours, over the equilibrium's rods in dashed grey."""
+    sol = mode.solution
+    a = 0.15 * float(np.mean(sol.lengths)) * 1e3 if amplitude_mm is None else amplitude_mm
+    fig = Figure(figsize=(6, 6))
+    ax = fig.add_subplot(projection="3d")
+    moved = mode.displaced(a * 1e-3)
+    draw_robot(ax, moved, title=title)
+    for p in robot_geometry(sol)[0]:
+        ax.plot(p[:, 0], p[:, 1], p[:, 2], color="0.55", lw=1.0, ls="--")
+    lo = np.minimum(robot_bounds(sol)[0], robot_bounds(moved)[0])
+    hi = np.maximum(robot_bounds(sol)[1], robot_bounds(moved)[1])
+    _set_limits(ax, lo, hi)
+    ax.text2D(0.02, 0.02, f"mode x {a:.3g} mm (dashed: equilibrium)", transform=ax.transAxes,
+              fontsize=8)
+    return fig
+
+
 def figure_configurations(solutions, titles=None) -> Figure:
     """A grid (up to 3 columns) of 3-D views, one per solution, with shared axis limits
     (mm) so that sizes compare (the paper's Fig. 4)."""
@@ -282,6 +303,50 @@ def figure_load_sweep(loads_N, displacement_mm, converged, stable=None, critical
     if critical_N is not None:
         ax.axvline(critical_N, ls="--", color="C3", lw=1.2,
                    label=f"critical load {critical_N:.4g} N")
+    ax.set_xlabel("load (N)")
+    ax.set_ylabel("centroid displacement (mm)")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="best")
+    if title:
+        ax.set_title(title)
+    return fig
+
+
+def figure_branch(branch, title=None) -> Figure:
+    """A traced path of equilibria (:class:`pcm.analysis.continuation.Branch`): centroid
+    displacement (mm, x, y, z, from the path's first point) against load (N), as curves in
+    path order, so that they turn back at limit points (marked). Unstable stretches are
+    dashed; a snap-through (``branch.jump``) is a dotted arrow from the fold to the state
+    the robot jumps to."""
+    loads = np.asarray(branch.loads, float)
+    disp = (branch.position - branch.position[0]) * MM
+    unstable = ~np.asarray(branch.stable, bool)
+    near = unstable.copy()
+    near[1:] |= unstable[:-1]
+    near[:-1] |= unstable[1:]
+    fig = Figure(figsize=(7, 4.5))
+    ax = fig.add_subplot()
+    for c, name in enumerate("xyz"):
+        y = disp[:, c]
+        ax.plot(loads, np.where(unstable, np.nan, y), "-", color=f"C{c}", label=name)
+        if unstable.any():
+            ax.plot(loads, np.where(near, y, np.nan), "--", color=f"C{c}")
+    if unstable.any():
+        ax.plot([], [], "--", color="0.3", label="unstable")
+    for k, lam in enumerate(branch.limit_points):
+        ax.axvline(lam, ls=":", color="C3", lw=1.0,
+                   label="limit point" if k == 0 else None)
+    if branch.jump is not None and branch.limit_points:
+        j = int(np.argmin(np.abs(loads - branch.limit_points[0])))
+        to = (branch.jump.position - branch.position[0]) * MM
+        lam = float(branch.jump.force @ branch.direction)
+        span = max(float(np.ptp(disp)), 1e-9)
+        for c in range(3):
+            if abs(to[c] - disp[j, c]) < 0.02 * span:
+                continue  # no visible jump in this component
+            ax.annotate("", xy=(lam, to[c]), xytext=(loads[j], disp[j, c]),
+                        arrowprops=dict(arrowstyle="->", ls=":", color=f"C{c}"))
+        ax.plot([], [], ":", color="0.3", label="snap-through")
     ax.set_xlabel("load (N)")
     ax.set_ylabel("centroid displacement (mm)")
     ax.grid(alpha=0.3)

@@ -92,12 +92,15 @@ def load_sweep(design: Design, lengths, direction, max_load: float, steps: int =
 
 @dataclass(frozen=True, eq=False)
 class CriticalLoad:
-    """critical_load (N) within tol; kind: "bifurcation" (the equilibrium continues past
-    the critical load but is unstable there) or "limit point" (no equilibrium nearby
-    beyond it: a fold, the robot snaps) or "none" (stable up to max_load). mode: the
-    lowest eigenvector of the scaled platform stiffness, [dp / l; dphi (rad)] with l the
-    mean leg length, unit norm (the platform's buckling motion), or None. solution: the last stable
-    equilibrium; report: its stability."""
+    """critical_load (N) within tol; kind: "bifurcation" (the path of equilibria goes on
+    to larger loads but unstable), "limit point" (the path turns back in the load: a
+    fold, where the robot under a growing load snaps) or "none" (stable up to max_load);
+    told apart by a short pseudo-arclength continuation through the critical point.
+    mode: the lowest eigenvector of the scaled platform stiffness, [dp / l; dphi (rad)]
+    with l the mean leg length, unit norm (the platform's buckling motion), or None.
+    solution: the last stable equilibrium; report: its stability. jump: at a limit
+    point, a stable equilibrium just past the critical load reached from the fold (FK
+    warm-started there), the state the robot snaps to, or None."""
 
     critical_load: float
     kind: str
@@ -105,6 +108,7 @@ class CriticalLoad:
     solution: Solution | None
     report: StabilityReport | None
     legs_buckled: list
+    jump: Solution | None = None
 
 
 def critical_load(design: Design, lengths, direction, max_load: float, steps: int = 40,
@@ -132,9 +136,35 @@ def critical_load(design: Design, lengths, direction, max_load: float, steps: in
         else:
             hi = mid
     beyond = _solve(design, lengths, hi * (1 + 10 * tol), direction, mdir, good)
-    kind = "bifurcation" if beyond.converged else "limit point"
+    kind = _kind(design, lengths, direction, mdir, good, hi)
+    if kind is None:  # the continuation did not get through: judge by the FK solve
+        kind = "bifurcation" if beyond.converged else "limit point"
     rep = stability(good)
+    jump = None
+    if kind == "limit point":
+        if beyond.converged and stability(beyond).stable:
+            jump = beyond
+        else:  # follow the path round the fold until it is stable again at this load
+            from .continuation import continuation
+            jump = continuation(design, lengths, direction, 3.0 * hi, moment_direction=mdir,
+                                start=good, max_points=400).jump
     legs = [i + 1 for i, c in enumerate(stability(beyond).conjugate_points if
                                           beyond.converged else []) if c]
     mode = platform_modes(good)[1][:, 0]
-    return CriticalLoad(0.5 * (lo + hi), kind, mode, good, rep, legs)
+    return CriticalLoad(0.5 * (lo + hi), kind, mode, good, rep, legs, jump)
+
+
+def _kind(design, lengths, direction, mdir, good, hi):
+    """"limit point" if the path of equilibria through the last stable state ``good``
+    turns back in the load where it loses stability, "bifurcation" if it goes on to
+    larger loads, None if a short continuation finds no loss of stability."""
+    from .continuation import continuation
+    br = continuation(design, lengths, direction, 2.0 * hi, moment_direction=mdir,
+                      start=good, ds=0.02, ds_max=0.2, max_points=12)
+    bad = np.flatnonzero(~br.stable)
+    if bad.size == 0:
+        return None
+    i = int(bad[0])
+    after = br.loads[i + 1] if i + 1 < br.loads.size else br.loads[i]
+    turned = br.loads[i] < br.loads[i - 1] or after < br.loads[i]
+    return "limit point" if turned else "bifurcation"

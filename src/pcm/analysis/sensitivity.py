@@ -30,6 +30,7 @@ class Linearisation:
     """The FK residual's Jacobian at a solution, factorised (scaled units, see kernels)."""
 
     solution: Solution
+    J: np.ndarray  # dr/dx, scaled: rows leg residuals then balance, columns x
     lu: tuple
     J_lengths: np.ndarray  # dr/dL, scaled
     n_unknowns: int  # leg unknowns; the pose (pc, psi) follows them
@@ -53,8 +54,8 @@ def linearise(sol: Solution) -> Linearisation:
     n = d.n_legs
     nx = J.shape[1] - n - 6
     cols = np.r_[0:nx, nx + n:nx + n + 6]
-    lu = scipy.linalg.lu_factor(J[:, cols])
-    return Linearisation(sol, lu, J[:, nx:nx + n], nx, scales)
+    Jx = J[:, cols]
+    return Linearisation(sol, Jx, scipy.linalg.lu_factor(Jx), J[:, nx:nx + n], nx, scales)
 
 
 def _pose_rows(lin: Linearisation, dx: np.ndarray):

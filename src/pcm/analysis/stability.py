@@ -20,16 +20,17 @@ Early version (issue 4): load sweeps, critical loads and continuation build on i
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 
-from .. import kernels
-from ..statics import Solution
-from .sensitivity import compliance
+from .. import kernels, so3
+from ..statics import Solution, forward
+from .sensitivity import compliance, linearise
 
 __all__ = ["StabilityReport", "stability", "platform_modes", "platform_eigenvalues",
-           "conjugate_points"]
+           "conjugate_points", "BucklingMode", "buckling_mode"]
 
 
 @dataclass(frozen=True)
@@ -186,6 +187,101 @@ def conjugate_points(sol: Solution) -> list:
                     found.append(s_min)
         out.append(sorted(found))
     return out
+
+
+@dataclass(frozen=True, eq=False)
+class BucklingMode:
+    """A buckling mode at a solution near a critical load, as a change of the
+    equilibrium unknowns, of one of two kinds (the two conditions of the module doc):
+
+    ``"platform"``: the platform moves along the lowest eigenvector of its stiffness
+        (:func:`platform_modes`) and the rods follow, re-equilibrated with their ends
+        attached (dX = -A^-1 B dpose, from the exact Jacobian);
+    ``"leg"``: one leg buckles with both ends held: the null vector of its own shooting
+        Jacobian A_i (nearly singular at its conjugate point); the platform stays.
+
+    unknowns : (n, 6) change of each leg's base unknowns (physical units, see kernels);
+    dp : (3,) m, platform-origin displacement; dpsi : (3,) rad, body-frame rotation
+    (R <- R exp(hat(dpsi))). Scaled so that the largest rod or platform displacement is
+    1 m per unit amplitude; the sign puts the largest entry positive.
+    """
+
+    solution: Solution
+    kind: str
+    unknowns: np.ndarray
+    dp: np.ndarray
+    dpsi: np.ndarray
+
+    def _moved(self, amplitude: float) -> Solution:
+        """The base unknowns and the pose moved along the mode (rods re-integrated)."""
+        s = self.solution
+        return dataclasses.replace(s, unknowns=s.unknowns + amplitude * self.unknowns,
+                                   position=s.position + amplitude * self.dp,
+                                   rotation=s.rotation @ so3.exp(amplitude * self.dpsi),
+                                   _states={})
+
+    def rod_displacements(self) -> list:
+        """Per leg, the linearised centreline displacement (k, 3) per unit amplitude
+        (m/m, base frame) at the solution's grid points."""
+        eps = 1e-6 * float(np.mean(self.solution.lengths))
+        plus, minus = self._moved(eps).rod_states(), self._moved(-eps).rod_states()
+        return [(a["p"] - b["p"]) / (2 * eps) for a, b in zip(plus, minus)]
+
+    def displaced(self, amplitude: float) -> Solution:
+        """For drawing (not an equilibrium): the solution whose rod centrelines are moved
+        by ``amplitude`` (m of largest displacement) times the linearised mode shape, and
+        its platform by amplitude * (dp, dpsi)."""
+        s = self.solution
+        states = [dict(st, p=st["p"] + amplitude * dp)
+                  for st, dp in zip(s.rod_states(), self.rod_displacements())]
+        return dataclasses.replace(s, position=s.position + amplitude * self.dp,
+                                   rotation=s.rotation @ so3.exp(amplitude * self.dpsi),
+                                   _states={s.steps: states})
+
+
+def buckling_mode(sol: Solution, leg: int | None = None) -> BucklingMode:
+    """The platform mode of :class:`BucklingMode` at a converged solution, or with ``leg``
+    (a leg number from 1) that leg's own mode with its ends held."""
+    lin = linearise(sol)
+    d = sol.design
+    _, F, _ = d.packed()
+    scales = np.asarray(lin.scales, dtype=float)
+    ks = [kernels.leg_sizes(F[i])[0] for i in range(d.n_legs)]
+    nx = sum(ks)
+    u = np.zeros(nx + 6)
+    if leg is None:
+        vec = platform_modes(sol)[1][:, 0]
+        dp = vec[:3] * float(np.mean(sol.lengths))
+        u[nx:nx + 3] = dp / scales[0]
+        u[nx + 3:] = sol.rotation.T @ vec[3:]
+        u[:nx] = np.linalg.solve(lin.J[:nx, :nx], -lin.J[:nx, nx:] @ u[nx:])
+        kind = "platform"
+    else:
+        # The leg's shooting Jacobian A is nearly singular in its buckling direction, but
+        # its smallest singular value may be another (the axial one, of a stiff rod in
+        # scaled units): take the right singular vector whose singular value fell most
+        # from the same equilibrium at 90% of the load.
+        off = sum(ks[:leg - 1])
+        k = ks[leg - 1]
+        blk = np.s_[off:off + k, off:off + k]
+        _, sv, Vt = np.linalg.svd(lin.J[blk])
+        ref = forward(d, sol.lengths, force=0.9 * sol.force, moment=0.9 * sol.moment,
+                      guess=sol, steps=sol.steps, scheme=sol.scheme).check()
+        drop = np.linalg.norm(linearise(ref).J[blk] @ Vt.T, axis=0) / np.maximum(sv, 1e-300)
+        u[off:off + k] = Vt[int(np.argmax(drop))]
+        kind = "leg"
+    dX = np.zeros((d.n_legs, 6))
+    off = 0
+    for i, k in enumerate(ks):
+        for j in range(k):
+            dX[i, j] = u[off + j] * kernels._unknown_scale(j, F[i, 0], scales)
+        off += k
+    mode = BucklingMode(sol, kind, dX, u[nx:nx + 3] * scales[0], u[nx + 3:])
+    big = max(max(np.abs(r).max() for r in mode.rod_displacements()), np.abs(mode.dp).max(),
+              1e-300)
+    sign = 1.0 if u[np.argmax(np.abs(u))] > 0 else -1.0
+    return BucklingMode(sol, kind, sign * dX / big, sign * mode.dp / big,
+                        sign * mode.dpsi / big)
 
 
 def stability(sol: Solution) -> StabilityReport:

@@ -1,0 +1,279 @@
+"""Pseudo-arclength continuation of equilibria in the load (issue 4).
+
+The load F = lambda * direction (N, base frame, at the platform-frame origin; optionally
+with a moment lambda * moment_direction, N m) is an unknown beside the forward
+kinematics unknowns u (every leg's base values and the platform pose), and the path
+(u, lambda) is followed by arclength s in the scaled variables (the kernels' scaled
+unknowns and lambda / fs, fs the force scale): a predictor along the tangent t of the
+path, then Newton on
+
+    r(u, lambda) = 0,    t . ((u, lambda / fs) - (u0, lambda0 / fs)) = ds,
+
+whose Jacobian [dr/du, dr/dlambda; t] stays regular at a limit point (a fold in lambda,
+where dr/du alone is singular). So the path goes round folds that a load-stepping sweep
+cannot pass: at a fold the robot under load control snaps, and the equilibrium it jumps
+to is found on the traced path, where it comes back to the fold's load on a stable
+segment.
+
+Each point is polished into a :class:`~pcm.statics.Solution` (forward kinematics warm
+started from it, which returns at once) and tested with :func:`stability`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from .. import kernels, so3, statics
+from ..design import Design
+from ..statics import Solution, forward
+from .loading import _unit
+from .stability import stability
+
+__all__ = ["Branch", "continuation"]
+
+
+@dataclass(frozen=True, eq=False)
+class Branch:
+    """A traced path of equilibria, in order along it.
+
+    loads (k,) N along the direction; position (k, 3) m; rotvec (k, 3) rad; tensions
+    (k, n) N; stable (k,) bool; min_eigenvalue (k,) of the scaled platform stiffness;
+    solutions: the k :class:`Solution` objects. limit_points: loads (N) where the path
+    turns back in the load (folds), located by bisection on the arclength to 1e-4 of a
+    step; stability_changes: list of (load N, "lost" or
+    "regained", index of the first point after the change). jump: for the first fold at
+    which a stable path loses stability, the stable equilibrium at the same load further
+    along the path (the snap-through target) as a Solution, or None. message: why the
+    trace stopped."""
+
+    direction: np.ndarray
+    loads: np.ndarray
+    position: np.ndarray
+    rotvec: np.ndarray
+    tensions: np.ndarray
+    stable: np.ndarray
+    min_eigenvalue: np.ndarray
+    solutions: list
+    limit_points: list
+    stability_changes: list
+    jump: Solution | None
+    message: str
+
+
+class _Path:
+    """The scaled residual, its Jacobian and updates of one design's FK state."""
+
+    def __init__(self, design: Design, lengths, direction, mdir, sol: Solution):
+        self.d = design
+        self.P, self.F, _ = design.packed()
+        self.L = np.asarray(lengths, dtype=float).copy()
+        self.dir = direction
+        self.mdir = np.zeros(3) if mdir is None else mdir
+        self.scales = statics._scales(design, self.L)
+        self.steps = sol.steps
+        self.scheme = kernels.SCHEME_NAMES.index(sol.scheme)
+        self.template = sol
+        n = design.n_legs
+        self.ks = [kernels.leg_sizes(self.F[i])[0] for i in range(n)]
+        self.nx = sum(self.ks)
+        self.cols = np.r_[0:self.nx, self.nx + n:self.nx + n + 6]
+        ls, fs, ms = self.scales
+        rl = np.zeros(self.nx + 6)  # d r / d(lambda / fs)
+        rl[self.nx:self.nx + 3] = -self.dir
+        rl[self.nx + 3:] = -self.mdir * fs / ms
+        rl[self.nx:][design.held_mask] = 0.0
+        self.r_lam = rl
+
+    def eval(self, X, pc, R, lam):
+        load = self.d.load_vector(lam * self.dir, lam * self.mdir)
+        r, J = kernels.jacobian_dense(self.P, self.F, self.L, X.copy(), pc.copy(), R.copy(),
+                                      load, self.scales, self.steps, self.scheme)
+        return r, np.column_stack([J[:, self.cols], self.r_lam])
+
+    def step(self, X, pc, R, lam, du):
+        """State moved by the scaled increment du (leg unknowns, pc, psi, lambda / fs)."""
+        X = X.copy()
+        off = 0
+        for leg, k in enumerate(self.ks):
+            for j in range(k):
+                X[leg, j] += du[off + j] * kernels._unknown_scale(j, self.F[leg, 0],
+                                                                  self.scales)
+            off += k
+        pc = pc + du[off:off + 3] * self.scales[0]
+        R = R @ so3.exp(du[off + 3:off + 6])
+        return X, pc, R, lam + du[-1] * self.scales[1]
+
+    def solution(self, X, pc, R, lam) -> Solution:
+        """Polish (X, pc, R, lam) into a Solution by a warm-started FK solve."""
+        g = dataclasses.replace(self.template, unknowns=X, position=pc, rotation=R)
+        return forward(self.d, self.L, force=lam * self.dir,
+                       moment=None if not self.mdir.any() else lam * self.mdir, guess=g,
+                       steps=self.steps, scheme=kernels.SCHEME_NAMES[self.scheme])
+
+
+def _tangent(A, prev):
+    """Unit null vector of the (m, m + 1) matrix A, oriented along prev."""
+    t = np.linalg.svd(A)[2][-1]
+    if prev is not None and t @ prev < 0:
+        t = -t
+    return t
+
+
+def _correct(path, state, t, ds, tol, max_iter=8):
+    """Newton on [r = 0; t . (delta) = ds] from the predictor; None if it fails."""
+    X0, pc0, R0, lam0 = state
+    X, pc, R, lam = path.step(X0, pc0, R0, lam0, ds * t)
+    acc = ds * t.copy()
+    for _ in range(max_iter):
+        r, A = path.eval(X, pc, R, lam)
+        g = t @ acc - ds
+        if not np.all(np.isfinite(r)):
+            return None
+        if np.abs(r).max() <= tol and abs(g) <= 1e-8 * max(ds, 1e-12):
+            return (X, pc, R, lam), A
+        try:
+            du = np.linalg.solve(np.vstack([A, t]), -np.concatenate([r, [g]]))
+        except np.linalg.LinAlgError:
+            return None
+        X, pc, R, lam = path.step(X, pc, R, lam, du)
+        acc += du
+    return None
+
+
+def continuation(design: Design, lengths, direction, max_load: float, *,
+                 moment_direction=None, ds: float = 0.25, ds_max: float = 4.0,
+                 max_points: int = 400, start: Solution | None = None,
+                 progress: Callable[[int, int], None] | None = None) -> Branch:
+    """Trace the equilibria of fixed leg lengths (m) as the load grows along
+    ``direction`` from 0 (or from ``start``, a converged FK solution of these lengths
+    under a load along the direction), round limit points, until the load leaves
+    [-max_load, max_load] (N) or ``max_points`` points are traced. ds, ds_max: initial
+    and largest step in scaled arclength (adapted: halved on a failed corrector, grown
+    after an easy one)."""
+    if not (np.isfinite(max_load) and max_load > 0):
+        raise ValueError(f"max_load: must be finite and > 0, got {max_load!r}")
+    direction = _unit(direction, "direction")
+    mdir = None if moment_direction is None else np.asarray(moment_direction, float)
+    if start is None:
+        start = forward(design, lengths, moment=None)
+    sol = start.check()
+    lam = float(sol.force @ direction)
+    path = _Path(design, lengths, direction, mdir, sol)
+    tol = sol.tol
+    state = (sol.unknowns.copy(), sol.position.copy(), sol.rotation.copy(), lam)
+    r, A = path.eval(*state)
+    t = _tangent(A, None)
+    if t[-1] < 0:
+        t = -t  # start towards larger loads
+    sols, reports = [sol], [stability(sol)]
+    states, tangents, hs = [state], [t], [0.0]
+    message = f"reached {max_points} points"
+    h = ds
+    while len(sols) < max_points:
+        out = _correct(path, state, t, h, tol)
+        if out is None:
+            h *= 0.5
+            if h < 1e-6:
+                message = (f"stopped at load {state[3]:.6g} N: the corrector failed even "
+                           f"with a step of {h:.2g}")
+                break
+            continue
+        state, A = out
+        s = path.solution(*state)
+        if not s.converged:
+            message = f"stopped at load {state[3]:.6g} N: {s.message}"
+            break
+        sols.append(s)
+        reports.append(stability(s))
+        states.append(state)
+        hs.append(h)
+        t = _tangent(A, t)
+        tangents.append(t)
+        h = min(ds_max, h * 1.5)
+        if progress is not None:
+            progress(len(sols), max_points)
+        if abs(state[3]) > max_load:
+            message = f"load left [-{max_load:g}, {max_load:g}] N"
+            break
+    return _branch(path, direction, sols, reports, message, states, tangents, hs)
+
+
+def _refine_change(path, state, t, h, was_stable, tol, rel=1e-4):
+    """Load (N) where stability changes between ``state`` and the point a step h along
+    tangent t: bisection on the arclength, to ``rel`` of the step."""
+    lo, hi = 0.0, h
+    lam_lo, lam_hi = state[3], None
+    while hi - lo > rel * h:
+        mid = 0.5 * (lo + hi)
+        out = _correct(path, state, t, mid, tol)
+        if out is None:
+            break
+        s = path.solution(*out[0])
+        if s.converged and stability(s).stable == was_stable:
+            lo, lam_lo = mid, out[0][3]
+        else:
+            hi, lam_hi = mid, out[0][3]
+    return lam_lo if lam_hi is None else 0.5 * (lam_lo + lam_hi)
+
+
+def _refine_fold(path, state, t, h, tol, rel=1e-4):
+    """Load (N) of the limit point between ``state`` and the point a step h along tangent
+    t, where the path's tangent turns back in the load: bisection on the arclength."""
+    lo, hi = 0.0, h
+    lam = state[3]
+    while hi - lo > rel * h:
+        mid = 0.5 * (lo + hi)
+        out = _correct(path, state, t, mid, tol)
+        if out is None:
+            break
+        (st, A) = out
+        if _tangent(A, t)[-1] * t[-1] > 0:
+            lo, lam = mid, st[3]
+        else:
+            hi = mid
+    return lam
+
+
+def _branch(path, direction, sols, reports, message, states, tangents, hs) -> Branch:
+    loads = np.array([s.force @ direction for s in sols])
+    stable = np.array([r.stable for r in reports])
+    folds = [float(_refine_fold(path, states[i - 1], tangents[i - 1], hs[i], sols[0].tol))
+             for i in range(1, len(loads)) if tangents[i - 1][-1] * tangents[i][-1] < 0]
+    changes = [(float(_refine_change(path, states[i - 1], tangents[i - 1], hs[i],
+                                     bool(stable[i - 1]), sols[0].tol)),
+                "lost" if stable[i - 1] else "regained", i)
+               for i in range(1, len(loads)) if stable[i] != stable[i - 1]]
+    jump = _jump(path, loads, stable, sols, changes)
+    return Branch(direction, loads, np.array([s.position for s in sols]),
+                  np.array([s.rotvec for s in sols]), np.array([s.tensions for s in sols]),
+                  stable, np.array([r.platform_eigenvalues.min() for r in reports]), sols,
+                  folds, changes, jump, message)
+
+
+def _jump(path, loads, stable, sols, changes):
+    """The snap-through target: after the first loss of stability at a fold (the load
+    turns back there), the first stable stretch of the path that comes back to that
+    load; the point there is polished by FK at the fold's load. None if the traced path
+    never comes back."""
+    k = len(loads)
+    for lam_f, what, i in changes:
+        if what != "lost":
+            continue
+        after = loads[i + 1] if i + 1 < k else loads[i]
+        if not (loads[i] < loads[i - 1] or after < loads[i]):
+            return None  # a bifurcation: the path itself goes on
+        for j in range(i + 1, k - 1):
+            if stable[j] and stable[j + 1] and (loads[j] - lam_f) * (loads[j + 1] - lam_f) <= 0:
+                near = sols[j] if abs(loads[j] - lam_f) < abs(loads[j + 1] - lam_f) \
+                    else sols[j + 1]
+                s = forward(near.design, path.L, force=lam_f * path.dir,
+                            moment=None if not path.mdir.any() else lam_f * path.mdir,
+                            guess=near, steps=path.steps,
+                            scheme=kernels.SCHEME_NAMES[path.scheme])
+                return s if s.converged and stability(s).stable else None
+        return None
+    return None

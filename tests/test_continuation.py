@@ -1,0 +1,134 @@
+"""Pseudo-arclength continuation, limit points and snap-through (issue 4), and the
+agreement of the three ways pcm finds a critical load: the load sweep, `pcm buckle`
+(sweep + bisection) and continuation."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import pcm
+from pcm.analysis.continuation import continuation
+from pcm.analysis.loading import critical_load, load_sweep
+from pcm.analysis.stability import stability
+from pcm.cli import main
+from pcm.paper import TABLE_I_LENGTHS_MM
+
+ARCH = Path(__file__).parents[1] / "examples" / "buckling" / "snap_arch.toml"
+DOWN = np.array([0.0, 0.0, -1.0])
+
+
+@pytest.fixture(scope="module")
+def arch():
+    d = pcm.load_design(ARCH)
+    return d, continuation(d, d.nominal_lengths, DOWN, 60.0)
+
+
+def test_path_goes_round_both_folds_of_the_arch(arch):
+    """The shallow arch's path of equilibria rises to a limit point, falls (unstable)
+    through the flat state, turns again at a second limit point and rises on the
+    inverted, stable arch: load stepping cannot pass the first fold, continuation does.
+    Stability (platform stiffness eigenvalues) is lost and regained exactly where the
+    load turns (theory: at a fold of a load-controlled conservative system the tangent
+    stiffness is singular), to 1e-3 of the fold load."""
+    d, br = arch
+    assert len(br.limit_points) == 2
+    hi, lo = br.limit_points
+    assert 25.0 < hi < 35.0 and 0.0 < lo < hi
+    assert [c[1] for c in br.stability_changes] == ["lost", "regained"]
+    lost, regained = br.stability_changes[0][0], br.stability_changes[1][0]
+    assert lost == pytest.approx(hi, rel=1e-3)
+    assert regained == pytest.approx(lo, rel=1e-3)
+    assert br.position[-1, 2] < 0.0  # the arch is inverted at the end of the path
+    assert all(s.converged for s in br.solutions)
+
+
+def test_snap_through_target(arch):
+    """At the limit point the robot jumps to the inverted arch at the same load: the jump
+    target is stable, below the base line (z < 0), carries the fold's load, and `pcm
+    buckle`'s own search (FK from the fold, or continuation round it) finds the same
+    state."""
+    d, br = arch
+    j = br.jump
+    assert j is not None and j.converged and stability(j).stable
+    assert j.position[2] < 0.0
+    assert float(j.force @ DOWN) == pytest.approx(br.stability_changes[0][0], rel=1e-9)
+    c = critical_load(d, d.nominal_lengths, DOWN, 60.0)
+    assert c.kind == "limit point"
+    assert c.jump is not None
+    # the same equilibrium at (nearly) the same load: on the inverted arch z changes by
+    # 0.03 mm/N, so the two agree within 1e-6 mm plus 0.1 mm/N times their load gap
+    dz = abs(c.jump.position[2] - j.position[2]) * 1e3
+    dl = abs(float(c.jump.force @ DOWN) - float(j.force @ DOWN))
+    assert dz < 1e-6 + 0.1 * dl
+
+
+def test_three_methods_agree_on_the_arch(arch):
+    """The critical load of the arch from continuation (where stability is lost), from
+    bisection on warm-started FK solves (`pcm buckle`) and the bracket of a plain load
+    sweep agree: the first two within 1e-3 relative, and the sweep's last stable step
+    is below and its first failed step above them."""
+    d, br = arch
+    c = critical_load(d, d.nominal_lengths, DOWN, 60.0)
+    lost = br.stability_changes[0][0]
+    assert c.critical_load == pytest.approx(lost, rel=1e-3)
+    sw = load_sweep(d, d.nominal_lengths, DOWN, 60.0, steps=30)
+    ok = sw.converged & sw.stable
+    k = int(np.argmin(ok))
+    assert sw.loads[k - 1] <= c.critical_load <= sw.loads[k]
+    assert not sw.converged[k]  # past the fold there is no equilibrium nearby
+
+
+@pytest.mark.parametrize("config, kind", [(4, "limit point"), (5, "bifurcation")])
+def test_table_I_critical_loads_agree(prototype, config, kind):
+    """Table I configurations 4 and 5 under a downward force through the platform
+    origin: `pcm buckle`'s critical load and the load where continuation loses stability
+    agree within 1e-3 relative, and so do their verdicts. Configuration 4 is a limit
+    point (the path turns back: the prototype snaps); in configuration 5 stability is
+    lost while the load still rises (a symmetric bifurcation), 0.11% below the fold
+    that follows it."""
+    L = TABLE_I_LENGTHS_MM[config - 1] * 1e-3
+    c = critical_load(prototype, L, DOWN, 30.0)
+    br = continuation(prototype, L, DOWN, 30.0, max_points=60)
+    lost = next(lam for lam, what, _ in br.stability_changes if what == "lost")
+    assert c.kind == kind
+    assert c.critical_load == pytest.approx(lost, rel=1e-3)
+    # both paths have a fold just above: the refined loss of stability coincides with it
+    # (1e-6 relative; measured 1e-11) at a limit point, and comes before it (measured by
+    # 0.11%) at the bifurcation
+    fold = min(f for f in br.limit_points if f >= lost * (1 - 1e-6))
+    gap = (fold - lost) / fold
+    assert gap < 1e-6 if kind == "limit point" else gap > 5e-4
+
+
+def test_cli_load_continuation_json(capsys):
+    """`pcm load --continuation --json`, in-process: the path, its limit points, the
+    stability changes and the jump, in CLI units."""
+    code = main(["load", "--design", str(ARCH), "--lengths", "100.124922", "100.124922",
+                 "--direction", "0", "0", "-1", "--max", "60", "--continuation", "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert code == 0
+    assert len(out["limit_points_N"]) == 2
+    assert 25.0 < out["limit_points_N"][0] < 35.0
+    assert out["jump"]["position_mm"][2] < 0.0
+    assert out["points"][0]["load_N"] == 0.0 and out["points"][0]["stable"]
+
+
+def test_cli_buckle_subprocess(tmp_path):
+    """`pcm buckle` as a subprocess on the user's design file: the pinned-pinned column's
+    critical load within 1e-3 of pi^2 EI / L^2, a mode figure written."""
+    f = Path(__file__).parents[1] / "examples" / "buckling" / "euler_pinned_pinned.toml"
+    png = tmp_path / "mode.png"
+    r = subprocess.run([sys.executable, "-m", "pcm.cli", "buckle", "--design", str(f),
+                        "--lengths", "300", "--direction", "0", "0", "-1", "--max", "30",
+                        "--json", "--out", str(png)], capture_output=True, text=True,
+                       timeout=600)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    EI = pcm.load_design(f).legs[0].rod.EI
+    assert out["critical_load_N"] == pytest.approx(np.pi**2 * EI / 0.3**2, rel=1e-3)
+    assert out["kind"] == "bifurcation" and out["legs_buckled"] == [1]
+    assert png.stat().st_size > 10_000
