@@ -1,0 +1,104 @@
+"""Several equilibria of one actuation and load (issue 4).
+
+Rods coupled through a platform can balance the same leg lengths and load in more than
+one shape (an arch pressed between its limit points: up, flat-ish and inverted). Newton
+finds the one its start leads to, so :func:`equilibria` starts it from many platform
+poses: the default cold starts, then the platform displaced along each coordinate the
+guide leaves free, by several fractions of the mean leg length (translations) or angles
+(rotations), with the legs bent as linear beams to reach each displaced pose. Distinct
+converged solutions are kept (two are the same when their poses and rod shapes agree to
+``same_mm`` mm), each with its stability (:func:`pcm.analysis.stability.stability`) and
+total potential energy, sorted by energy.
+
+This is a search, not a proof: equilibria that no start leads to are missed. Continuation
+(:mod:`pcm.analysis.continuation`) is the complement: along a traced path every crossing
+of the load is an equilibrium.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import kernels, so3
+from ..design import Design
+from ..statics import Solution, forward
+from .energy import strain_energy
+from .stability import StabilityReport, stability
+
+__all__ = ["Equilibrium", "equilibria", "potential_energy"]
+
+#: Displacements of the platform tried along each free coordinate: translations as
+#: fractions of the mean leg length, rotations in degrees (both signs).
+SHIFTS = (0.02, 0.06, 0.15, 0.3)
+TURNS_DEG = (5.0, 15.0, 40.0)
+
+
+@dataclass(frozen=True, eq=False)
+class Equilibrium:
+    """solution: a converged FK Solution; report: its stability; energy: its total
+    potential energy (J, see :func:`potential_energy`)."""
+
+    solution: Solution
+    report: StabilityReport
+    energy: float
+
+
+def potential_energy(sol: Solution) -> float:
+    """Total potential energy (J) of a solution under dead loads: the rods' strain energy
+    minus the work of the platform force and moment and of the platform weight from the
+    base frame's origin (rod self weight is not included)."""
+    d = sol.design
+    com = sol.position + sol.rotation @ d.platform_com
+    work = sol.force @ sol.position + d.platform_mass * d.gravity @ com
+    work += sol.moment @ so3.log(sol.rotation)  # exact for a fixed rotation axis
+    return strain_energy(sol) - float(work)
+
+
+def _starts(design: Design, base: Solution):
+    """Guess Solutions: the platform moved along each free coordinate, legs as beams."""
+    P, F, _ = design.packed()
+    free = np.flatnonzero(~design.held_mask)
+    lm = float(np.mean(base.lengths))
+    pose0 = np.concatenate([base.position, base.rotvec])
+    for c in free:
+        amounts = [lm * f for f in SHIFTS] if c < 3 else np.radians(TURNS_DEG)
+        for a in amounts:
+            for sign in (1.0, -1.0):
+                pose = pose0.copy()
+                pose[c] += sign * a
+                X = np.zeros((design.n_legs, 6))
+                kernels.beam_guess(P, F, pose, X, np.zeros(design.n_legs))
+                yield dataclasses.replace(base, unknowns=X, position=pose[:3],
+                                          rotation=so3.exp(pose[3:]), _states={})
+
+
+def _distance_mm(a: Solution, b: Solution) -> float:
+    """Largest difference (mm) of the rod centrelines of two solutions."""
+    return max(float(np.abs(x["p"] - y["p"]).max()) for x, y in
+               zip(a.rod_states(), b.rod_states())) * 1e3
+
+
+def equilibria(design: Design, lengths, *, force=None, moment=None, same_mm: float = 1e-4,
+               steps: int | None = None) -> list[Equilibrium]:
+    """Distinct equilibria of leg lengths (m) under a platform force (N) and moment
+    (N m) at the platform origin (base frame), found from many starts (module doc);
+    sorted by potential energy. Raises ValueError if not even the default start
+    converges."""
+    found: list[Solution] = []
+
+    def keep(s: Solution):
+        if s.converged and all(_distance_mm(s, o) > same_mm for o in found):
+            found.append(s)
+
+    first = forward(design, lengths, force=force, moment=moment, steps=steps)
+    keep(first)
+    keep(forward(design, lengths, force=force, moment=moment, start="straight", steps=steps))
+    if not found:
+        raise ValueError(f"equilibria: no start converged; {first.message}")
+    for g in _starts(design, found[0]):
+        keep(forward(design, lengths, force=force, moment=moment, guess=g, steps=steps))
+    out = [Equilibrium(s, stability(s), potential_energy(s)) for s in found]
+    return sorted(out, key=lambda e: e.energy)
