@@ -132,3 +132,32 @@ def test_cli_buckle_subprocess(tmp_path):
     assert out["critical_load_N"] == pytest.approx(np.pi**2 * EI / 0.3**2, rel=1e-3)
     assert out["kind"] == "bifurcation" and out["legs_buckled"] == [1]
     assert png.stat().st_size > 10_000
+
+
+def test_branch_switching_at_the_sway_arch_bifurcation():
+    """The sway arch (examples/buckling/sway_arch.toml) loses stability at a symmetric
+    bifurcation, not a fold: `pcm buckle` and continuation of the symmetric path agree on
+    the load (1e-3) and the path still rises there. Switching branch along the buckling
+    mode (a sideways sway with a tilt about x) gives a path off the symmetry plane
+    (|y| > 1 mm) that starts just above the critical load and is stable (a supercritical
+    pitchfork: Koiter's exchange of stability). The two directions of the mode give
+    mirror images: y and rx change sign, the loads and z agree within 1e-9."""
+    from pcm.analysis.continuation import switch_branch
+    d = pcm.load_design(ARCH.with_name("sway_arch.toml"))
+    L = d.nominal_lengths
+    c = critical_load(d, L, DOWN, 100.0)
+    assert c.kind == "bifurcation"
+    main_path = continuation(d, L, DOWN, 100.0, max_points=40)
+    lost = next(lam for lam, what, _ in main_path.stability_changes if what == "lost")
+    assert c.critical_load == pytest.approx(lost, rel=1e-3)
+    assert not any(abs(f - lost) < 0.05 * lost for f in main_path.limit_points)
+    up = switch_branch(d, L, DOWN, c.solution, 100.0, ds=0.1, max_points=4)
+    down = switch_branch(d, L, DOWN, c.solution, 100.0, ds=0.1, max_points=4, sign=-1.0)
+    first = up.solutions[0]
+    assert abs(first.position[1]) > 1e-3
+    assert c.critical_load < up.loads[0] < 1.05 * c.critical_load
+    assert up.stable.all()
+    assert np.abs(up.loads - down.loads).max() < 1e-9 * up.loads.max()
+    assert np.abs(up.position[:, 2] - down.position[:, 2]).max() * 1e3 < 1e-9
+    assert np.abs(up.position[:, 1] + down.position[:, 1]).max() * 1e3 < 1e-9
+    assert np.abs(up.rotvec[:, 0] + down.rotvec[:, 0]).max() < 1e-9

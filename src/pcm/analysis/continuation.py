@@ -33,7 +33,7 @@ from ..statics import Solution, forward
 from .loading import _unit
 from .stability import stability
 
-__all__ = ["Branch", "continuation"]
+__all__ = ["Branch", "continuation", "switch_branch"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -147,13 +147,15 @@ def _correct(path, state, t, ds, tol, max_iter=8):
 def continuation(design: Design, lengths, direction, max_load: float, *,
                  moment_direction=None, ds: float = 0.25, ds_max: float = 4.0,
                  max_points: int = 400, start: Solution | None = None,
+                 towards: np.ndarray | None = None,
                  progress: Callable[[int, int], None] | None = None) -> Branch:
     """Trace the equilibria of fixed leg lengths (m) as the load grows along
     ``direction`` from 0 (or from ``start``, a converged FK solution of these lengths
     under a load along the direction), round limit points, until the load leaves
     [-max_load, max_load] (N) or ``max_points`` points are traced. ds, ds_max: initial
     and largest step in scaled arclength (adapted: halved on a failed corrector, grown
-    after an easy one)."""
+    after an easy one). towards: a vector in the scaled unknowns (as
+    :attr:`BucklingMode.vector`) the path should start along; default: larger loads."""
     if not (np.isfinite(max_load) and max_load > 0):
         raise ValueError(f"max_load: must be finite and > 0, got {max_load!r}")
     direction = _unit(direction, "direction")
@@ -167,8 +169,8 @@ def continuation(design: Design, lengths, direction, max_load: float, *,
     state = (sol.unknowns.copy(), sol.position.copy(), sol.rotation.copy(), lam)
     r, A = path.eval(*state)
     t = _tangent(A, None)
-    if t[-1] < 0:
-        t = -t  # start towards larger loads
+    if (t[:-1] @ towards if towards is not None else t[-1]) < 0:
+        t = -t  # start along ``towards``, or towards larger loads
     sols, reports = [sol], [stability(sol)]
     states, tangents, hs = [state], [t], [0.0]
     message = f"reached {max_points} points"
@@ -200,6 +202,42 @@ def continuation(design: Design, lengths, direction, max_load: float, *,
             message = f"load left [-{max_load:g}, {max_load:g}] N"
             break
     return _branch(path, direction, sols, reports, message, states, tangents, hs)
+
+
+def switch_branch(design: Design, lengths, direction, near: Solution, max_load: float, *,
+                  leg: int | None = None, sign: float = 1.0, moment_direction=None,
+                  ds: float = 0.5, max_points: int = 100,
+                  progress: Callable[[int, int], None] | None = None) -> Branch:
+    """Trace the branch that bifurcates from the path at a critical point.
+
+    near : a converged solution just below the critical load (as
+    :attr:`CriticalLoad.solution`); leg : a leg number if a leg buckles with its ends
+    held (:attr:`CriticalLoad.legs_buckled`), else the platform mode is used; sign: which
+    of the two directions of the mode (a symmetric bifurcation has both).
+    The first point is found by the corrector with the arclength constraint along the
+    buckling mode phi (scaled, ``sign`` * :func:`buckling_mode`.vector): t = (phi, 0),
+    |step| = ds, the load free - at a pitchfork the branch leaves in that direction. From
+    there :func:`continuation` goes on, away from the bifurcation."""
+    from .stability import buckling_mode
+    direction = _unit(direction, "direction")
+    mdir = None if moment_direction is None else np.asarray(moment_direction, float)
+    sol = near.check()
+    phi = sign * buckling_mode(sol, leg).vector
+    path = _Path(design, lengths, direction, mdir, sol)
+    state = (sol.unknowns.copy(), sol.position.copy(), sol.rotation.copy(),
+             float(sol.force @ direction))
+    t = np.append(phi, 0.0)
+    for h in (ds, 0.5 * ds, 0.25 * ds, 2.0 * ds):
+        out = _correct(path, state, t, h, sol.tol)
+        if out is not None:
+            break
+    else:
+        raise RuntimeError("switch_branch: the corrector did not converge off the path "
+                           "(steps of 0.25 to 2 times ds along the mode)")
+    first = path.solution(*out[0]).check()
+    return continuation(design, lengths, direction, max_load, moment_direction=mdir,
+                        start=first, towards=phi, max_points=max_points,
+                        progress=progress)
 
 
 def _refine_change(path, state, t, h, was_stable, tol, rel=1e-4):

@@ -211,6 +211,7 @@ class BucklingMode:
     unknowns: np.ndarray
     dp: np.ndarray
     dpsi: np.ndarray
+    vector: np.ndarray | None = None  # the same, in the kernels' scaled unknowns, unit norm
 
     def _moved(self, amplitude: float) -> Solution:
         """The base unknowns and the pose moved along the mode (rods re-integrated)."""
@@ -281,7 +282,7 @@ def buckling_mode(sol: Solution, leg: int | None = None) -> BucklingMode:
               1e-300)
     sign = 1.0 if u[np.argmax(np.abs(u))] > 0 else -1.0
     return BucklingMode(sol, kind, sign * dX / big, sign * mode.dp / big,
-                        sign * mode.dpsi / big)
+                        sign * mode.dpsi / big, sign * u / np.linalg.norm(u))
 
 
 def stability(sol: Solution) -> StabilityReport:
