@@ -25,7 +25,7 @@ def test_report_has_figures_tables_and_discussion(tmp_path):
     assert len(rows) == 14 and "NOT CONVERGED" not in md
     for text in ("**pcm**", "**paper**", "**pcm - paper**", "Investigation", "radius",
                  "Summary of differences", "17.0", "122.0", "405.2824",
-                 "critical load (N)", "bifurcation"):
+                 "critical load, buckle (N)", "continuation (N)", "limit point"):
         assert text in md, text
 
 

@@ -319,48 +319,69 @@ def build_report(out: str | Path, design: Design | None = None,
     # 7. Fig. 7 --------------------------------------------------------------------------
     w("## 7. Load sweeps and buckling (Fig. 7)\n")
     if is_prototype:
+        from .analysis.continuation import continuation
         from .analysis.loading import critical_load, load_sweep
-        w("A downward force through the platform centroid grows in steps at fixed leg "
-          "lengths; each step is warm-started from the last and tested for elastic "
-          "stability (Till and Rucker 2017: conjugate points of each leg with its ends "
-          "held, and the eigenvalues of the platform stiffness). The critical load is "
-          "bracketed by the sweep and refined by bisection (1e-4 relative).\n")
-        w("| Table I # | critical load (N) | type | mode (largest components) | legs "
-          "buckling with ends held just past it |")
-        w("|---|---|---|---|---|")
+        w("A downward force through the platform centroid grows at fixed leg lengths. "
+          "Every equilibrium is tested for elastic stability (Till and Rucker 2017: "
+          "conjugate points of each leg with its ends held, and the eigenvalues of the "
+          "platform stiffness). Two independent searches give the critical load: `pcm "
+          "buckle` (a warm-started load sweep brackets it, bisection refines it to 1e-4) "
+          "and pseudo-arclength continuation of the path of equilibria (which also passes "
+          "limit points, where the sweep stops). The type follows from the path: at a "
+          "limit point the load turns back where stability is lost, at a bifurcation it "
+          "still rises.\n")
+        w("| Table I # | critical load, buckle (N) | continuation (N) | type | nearest fold "
+          "of the path (N) | platform mode (largest components) | legs buckling with "
+          "ends held just past it |")
+        w("|---|---|---|---|---|---|---|")
         names = ["x", "y", "z", "rx", "ry", "rz"]
         crit = {}
         for k, fmax in ((1, 60.0), (4, 30.0), (5, 30.0)):
-            say(f"Fig. 7: load sweep and critical load, Table I #{k}")
+            say(f"Fig. 7: critical load and path of equilibria, Table I #{k}")
             Lk = paper.TABLE_I_LENGTHS_MM[k - 1] * 1e-3
             c = critical_load(design, Lk, [0, 0, -1], fmax, steps=30)
-            crit[k] = c
             top = "none" if c.mode is None else ", ".join(
                 f"{names[j]} {c.mode[j]:+.2f}" for j in np.argsort(-np.abs(c.mode))[:2])
-            w(f"| {k} | {c.critical_load:.3f} | {c.kind} | {top} | "
+            span = 1.3 * c.critical_load if np.isfinite(c.critical_load) else fmax
+            br = continuation(design, Lk, [0, 0, -1], span, max_points=80)
+            lost = next((lam for lam, what, _ in br.stability_changes if what == "lost"),
+                        float("nan"))
+            folds = [f for f in br.limit_points if f >= 0.99 * lost]
+            fold = min(folds) if folds else float("nan")
+            w(f"| {k} | {c.critical_load:.3f} | {lost:.3f} | {c.kind} | "
+              f"{'-' if not folds else f'{fold:.3f}'} | {top} | "
               f"{', '.join(map(str, c.legs_buckled)) or '-'} |")
-            sw = load_sweep(design, Lk, [0, 0, -1], min(fmax, 1.5 * c.critical_load)
-                            if np.isfinite(c.critical_load) else fmax, steps=30)
-            f = plot.figure_load_sweep(sw.loads, sw.displacement * 1e3, sw.converged,
-                                       stable=sw.stable, critical_N=c.critical_load,
-                                       title=f"Table I #{k}: downward load")
-            figs_name = f"fig7_config{k}.png"
-            fig(f, figs_name)
-            crit[k] = (c, figs_name)
+            sw = load_sweep(design, Lk, [0, 0, -1], span, steps=30)
+            f1 = fig(plot.figure_load_sweep(sw.loads, sw.displacement * 1e3, sw.converged,
+                                            stable=sw.stable, critical_N=c.critical_load,
+                                            title=f"Table I #{k}: load sweep, downward "
+                                            f"force"), f"fig7_config{k}.png")
+            f2 = fig(plot.figure_branch(br, title=f"Table I #{k}: path of equilibria "
+                                        f"(continuation)"), f"fig7_config{k}_path.png")
+            crit[k] = (c, lost, fold, f1, f2)
         w("")
         for k in (1, 4, 5):
-            w(f"![Fig. 7, Table I #{k}]({crit[k][1]})\n")
-        w("**Comparison with the paper.** The paper's simulation of configuration 1 "
-          "\"converged to a buckled solution\" near the measured buckling load, and for 4 "
-          "and 5 \"failed to converge just prior\" to it; the measured loads appear only as "
-          "lines in its Fig. 7, so we cannot difference them here. Our model finds all "
-          "three critical points to be bifurcations: an equilibrium continues past them "
-          "(our solver still converges on it), but it is no longer stable, which a "
-          "convergence failure alone cannot reveal; the sweeps then jump to distant "
-          "buckled states (the large displacements in the figures). At a bifurcation the forward "
-          "kinematics Jacobian is singular, which explains why an unstabilised Newton "
-          "iteration near it stalls, as the paper's did. Continuation through limit "
-          "points and branch switching (issue 4) are not done yet.\n")
+            w(f"![Fig. 7, Table I #{k}]({crit[k][3]}) ![path, Table I #{k}]({crit[k][4]})\n")
+        w("**Comparison with the paper.** The paper's measured buckling loads appear only "
+          "as lines in its Fig. 7, so we cannot difference them here; we compare what "
+          "happened. Configuration 1: the paper's simulation \"converged to a buckled "
+          "solution\" near the measured load; ours is a "
+          f"{crit[1][0].kind} at {crit[1][0].critical_load:.2f} N, "
+          + ("where the path goes on (unstable) and a sweep jumps to a buckled state, as "
+             "the paper's did. " if crit[1][0].kind == "bifurcation" else
+             "where no equilibrium is nearby beyond it. ")
+          + "Configurations 4 and 5: the paper's simulation \"failed to converge just "
+          "prior\" to the measured load, \"indicating that the buckled mode is not "
+          "relatively close to the unbuckled state\". Ours: #4 is a "
+          f"{crit[4][0].kind} at {crit[4][0].critical_load:.2f} N and #5 a "
+          f"{crit[5][0].kind} at {crit[5][0].critical_load:.2f} N"
+          + (f", {100 * (crit[5][2] / crit[5][1] - 1):.2f}% below a limit point of the "
+             f"path at {crit[5][2]:.2f} N" if np.isfinite(crit[5][2]) else "")
+          + ". Past a limit point there is no equilibrium nearby, so a load-stepping "
+          "solver must fail or jump far away: the paper's observation. The two searches "
+          "of the table agree within 1e-3 (tested). A convergence failure is not a "
+          "stability criterion: past a bifurcation the solver goes on converging on the "
+          "unstable path.\n")
     else:
         w("Computed for the prototype only.\n")
 
@@ -374,7 +395,9 @@ def build_report(out: str | Path, design: Design | None = None,
           "- Table I and Fig. 5: no printed model values to compare; the symmetries the "
           "paper states hold to the integration error (section 6).\n"
           "- Fig. 7: critical loads are computed by a stability test rather than read off "
-          "convergence failures (section 7).\n")
+          "convergence failures: "
+          + "; ".join(f"#{k} a {crit[k][0].kind} at {crit[k][0].critical_load:.2f} N"
+                      for k in (1, 4, 5)) + " (section 7).\n")
     w(f"Figures: {len(figs)} ({', '.join(figs)}).\n")
     path = out / "report.md"
     path.write_text("\n".join(md))

@@ -147,9 +147,12 @@ def critical_load(design: Design, lengths, direction, max_load: float, steps: in
         else:  # follow the path round the fold until it is stable again at this load
             from .continuation import continuation
             jump = continuation(design, lengths, direction, 3.0 * hi, moment_direction=mdir,
-                                start=good, max_points=400).jump
+                                start=good, max_points=150).jump
+    # past a bifurcation the path goes on nearby: which legs buckle with their ends held
+    # there; past a limit point ``beyond`` is a distant state, which says nothing
     legs = [i + 1 for i, c in enumerate(stability(beyond).conjugate_points if
-                                          beyond.converged else []) if c]
+                                          beyond.converged and kind == "bifurcation"
+                                          else []) if c]
     mode = platform_modes(good)[1][:, 0]
     return CriticalLoad(0.5 * (lo + hi), kind, mode, good, rep, legs, jump)
 
