@@ -163,13 +163,23 @@ def test_every_command_as_a_subprocess(argv, key):
     assert key is None or key in d
 
 
-def test_report_in_process(tmp_path, capsys):
+def test_report_in_process(tmp_path, capsys, monkeypatch):
     """pcm report in-process on a 3-leg design (the prototype's report runs as a
-    subprocess in test_report.py): the sections that need the prototype say so."""
+    subprocess in test_report.py): the sections that need the prototype say so. On a
+    terminal it prints a line per stage; elsewhere nothing."""
     from pathlib import Path
+
+    from .test_progress import FakeTTY
     root = Path(__file__).resolve().parents[1]
+    tty = FakeTTY()
+    monkeypatch.setattr(sys, "stderr", tty)
     code = main(["report", "--out", str(tmp_path), "--design",
                  str(root / "examples" / "designs" / "tripod.toml")])
     assert code == 0
     md = (tmp_path / "report.md").read_text()
     assert "Table I is the prototype's" in md and "Computed for the prototype only" in md
+    stages = tty.getvalue().split("\n")
+    assert stages[0].startswith("pcm: [0.") and stages[0].endswith("] neutral inverse "
+                                                                   "kinematics ...")
+    assert len(stages) >= 3 and all(x.startswith("pcm: [") for x in stages[:-1])
+    assert stages[-1] == ""

@@ -14,6 +14,7 @@ import sys
 import numpy as np
 
 from .design import DesignError, load_design
+from .progress import Progress
 from .statics import POSE_NAMES, Solution, forward, inverse
 
 EXIT_OK, EXIT_NOT_CONVERGED, EXIT_BAD_INPUT = 0, 1, 2
@@ -373,22 +374,6 @@ def _nan_list(a):
     return [None if not np.isfinite(v) else float(v) for v in a]
 
 
-class Progress:
-    """One-line progress on stderr, only when stderr is a terminal and output is not JSON."""
-
-    def __init__(self, enabled: bool):
-        self.enabled = enabled and sys.stderr.isatty()
-
-    def count(self, done: int, total: int, label: str = "") -> None:
-        if self.enabled:
-            end = "\n" if done == total else ""
-            print(f"\r{label} {done}/{total}", end=end, file=sys.stderr, flush=True)
-
-    def stage(self, text: str) -> None:
-        if self.enabled:
-            print(f"pcm: {text} ...", file=sys.stderr, flush=True)
-
-
 def solution_dict(sol: Solution) -> dict:
     """JSON-ready summary of a solution in CLI units (mm, degrees, N, N*mm)."""
     return {
@@ -448,10 +433,9 @@ def _workspace(args, design) -> int:
         raise BadInput(f"--grid: expected 2..201 points, got {args.grid}")
     _check_steps(args.steps)
     fa, fb = (POSE_UNITS[v][1] for v in args.vary)
-    bar = Progress(not args.json)
     ws = workspace_slice(design, tuple(args.vary), (a0 / fa, a1 / fa), (b0 / fb, b1 / fb),
                          args.grid, steps=args.steps,
-                         progress=lambda d, t: bar.count(d, t, "workspace: points"))
+                         progress=Progress(not args.json, label="workspace: points"))
     if args.out:
         from . import plot
         _save_figure(plot.figure_workspace(ws), args.out)
@@ -506,8 +490,7 @@ def _workspace_csv(ws, path) -> None:
 
 def _report(args, design) -> int:
     from .report import build_report
-    bar = Progress(True)
-    path = build_report(args.out, design, progress=bar.stage)
+    path = build_report(args.out, design, progress=True)
     print(f"report: {path}")
     return EXIT_OK
 

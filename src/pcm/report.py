@@ -18,6 +18,7 @@ from . import __version__, paper, plot
 from .analysis import body_jacobian, stiffness
 from .analysis.workspace import workspace_slice
 from .design import Design, load_design
+from .progress import Progress
 from .statics import DEFAULT_SCHEME, DEFAULT_STEPS, Solution
 
 __all__ = ["build_report", "WORKSPACE_SLICES"]
@@ -63,15 +64,22 @@ def _with_diameter(design: Design, d_mm: float) -> Design:
 
 
 def build_report(out: str | Path, design: Design | None = None,
-                 progress: Callable[[str], None] | None = None) -> Path:
-    """Compute everything and write ``out/report.md`` with its figures. Returns the path.
+                 progress: bool | Callable[[str], None] | None = None) -> Path:
+    """Compute everything and write ``out/report.md`` with its figures (PNG) beside it;
+    returns the path of report.md. design : default the built-in prototype.
 
-    progress : called with a short description before each stage.
+    progress : True shows progress on stderr when it is a terminal (a line per stage with
+    the elapsed time, a bar over each workspace grid and load sweep); a callable is
+    called with a short description before each stage.
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     design = load_design() if design is None else design
-    say = progress or (lambda msg: None)
+    bar = Progress() if progress is True else None
+    say = bar.stage if bar is not None else (progress or (lambda msg: None))
+
+    def counter(label):  # a (done, total) callback for the bar, or None
+        return None if bar is None else (lambda done, total: bar.count(done, total, label))
     figs: list[str] = []
 
     def fig(f, name):
@@ -292,7 +300,7 @@ def build_report(out: str | Path, design: Design | None = None,
         for vary, ra, rb in WORKSPACE_SLICES:
             say(f"workspace slice {vary[0]}-{vary[1]}")
             ws = workspace_slice(design, vary, _user(vary[0], ra), _user(vary[1], rb), 9,
-                                 steps=WORKSPACE_STEPS)
+                                 steps=WORKSPACE_STEPS, progress=counter("  grid points"))
             name = f"workspace_{vary[0]}_{vary[1]}.png"
             L, T = ws.lengths_mm, ws.tensions_N
             w(f"**{vary[0]}-{vary[1]}** over [{ra[0]}, {ra[1]}] x [{rb[0]}, {rb[1]}] "
@@ -340,7 +348,8 @@ def build_report(out: str | Path, design: Design | None = None,
             w(f"| {k} | {c.critical_load:.3f} | {c.kind} | {top} | "
               f"{', '.join(map(str, c.legs_buckled)) or '-'} |")
             sw = load_sweep(design, Lk, [0, 0, -1], min(fmax, 1.5 * c.critical_load)
-                            if np.isfinite(c.critical_load) else fmax, steps=30)
+                            if np.isfinite(c.critical_load) else fmax, steps=30,
+                            progress=counter("  load steps"))
             f = plot.figure_load_sweep(sw.loads, sw.displacement * 1e3, sw.converged,
                                        stable=sw.stable, critical_N=c.critical_load,
                                        title=f"Table I #{k}: downward load")

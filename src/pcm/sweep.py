@@ -23,6 +23,7 @@ import numpy as np
 
 from . import kernels, so3
 from .design import Design
+from .progress import as_callback
 from .statics import DEFAULT_MAX_ITER, DEFAULT_TOL, _scales, forward, inverse
 
 __all__ = ["SweepResult", "sweep"]
@@ -156,14 +157,18 @@ def _solve_chunk(design: Design, kind: str, items: np.ndarray, opts: dict):
 
 def sweep(design: Design, poses=None, lengths=None, *, executor: cf.Executor | None = None,
           chunk_size: int | None = None, force=None, moment=None, steps: int | None = None,
-          progress: Callable[[int, int], None] | None = None) -> SweepResult:
+          progress: bool | Callable[[int, int], None] | None = None) -> SweepResult:
     """Solve many points, on ``executor`` (default: a local process pool on all cores).
 
     poses : (N, 6) [x, y, z, rx, ry, rz] (m, rad) for inverse kinematics, or
     lengths : (N, n) leg lengths (m) for forward kinematics (give exactly one).
     chunk_size : points per task (default: about 4 tasks per worker, at least 16 points).
-    force, moment : platform load for every point (N, N m). progress : called as
-    progress(points done, total) when a chunk finishes.
+    force, moment : platform load (N, N m) at the platform-frame origin, base frame, for
+        every point.
+    steps : integration steps per leg (default 20).
+    progress : True draws a bar on stderr (points done, rate, time left) when stderr is
+        a terminal; a callable is called as progress(points done, total) when a chunk
+        finishes.
     """
     if (poses is None) == (lengths is None):
         raise ValueError("give exactly one of poses= (inverse kinematics) or lengths= "
@@ -177,6 +182,7 @@ def sweep(design: Design, poses=None, lengths=None, *, executor: cf.Executor | N
     if not np.all(np.isfinite(items)):
         raise ValueError("sweep inputs must be finite")
     N = items.shape[0]
+    progress = as_callback(progress, f"{kind} sweep: points")
     opts = {"force": force, "moment": moment, "steps": steps}
     own = executor is None
     workers = os.cpu_count() or 1

@@ -1,0 +1,113 @@
+"""Progress bars (pcm.progress): drawn on a terminal, silent on pipes and under --json."""
+
+import concurrent.futures as cf
+import io
+import sys
+
+import numpy as np
+import pytest
+
+from pcm.cli import main
+from pcm.progress import Progress, as_callback
+from pcm.sweep import sweep
+
+
+class FakeTTY(io.StringIO):
+    def isatty(self):
+        return True
+
+
+def test_bar_draws_count_rate_and_eta_then_ends_the_line(monkeypatch):
+    clock = iter(np.arange(0.0, 100.0, 1.0))  # one second per call of time.monotonic
+    monkeypatch.setattr("pcm.progress.time.monotonic", lambda: next(clock))
+    tty = FakeTTY()
+    bar = Progress(stream=tty, label="points")
+    for done in range(1, 5):
+        bar.count(done, 4, "points")
+    text = tty.getvalue()
+    frames = text.split("\r")[1:]
+    assert len(frames) == 4 and text.endswith("\n") and text.count("\n") == 1
+    assert frames[0].rstrip() == "points [" + "#" * 6 + "-" * 18 + "] 1/4"  # no rate yet
+    # second call: 1 point per second since the first, 2 left
+    assert "2/4  1/s  ETA 2.0 s" in frames[1]
+    assert frames[3].startswith("points [" + "#" * 24 + "] 4/4  1/s  in 4.0 s")
+
+
+def test_bar_is_silent_off_a_terminal_or_when_disabled():
+    for stream, enabled in ((io.StringIO(), True), (FakeTTY(), False)):
+        bar = Progress(enabled, stream=stream)
+        bar.count(1, 2)
+        bar.count(2, 2)
+        bar.stage("stage")
+        assert stream.getvalue() == ""
+
+
+def test_stage_lines_and_an_unfinished_bar_keeps_its_line():
+    tty = FakeTTY()
+    bar = Progress(stream=tty)
+    bar.stage("first")
+    bar.count(1, 3)
+    bar.stage("second")
+    lines = tty.getvalue().split("\n")
+    assert lines[0].startswith("pcm: [") and lines[0].endswith("] first ...")
+    assert lines[1].startswith("\r[") and "1/3" in lines[1]
+    assert lines[2].endswith("] second ...") and lines[3] == ""
+
+
+def test_as_callback():
+    assert as_callback(None) is None and as_callback(False) is None
+    f = lambda done, total: None  # noqa: E731
+    assert as_callback(f) is f
+    assert isinstance(as_callback(True, "x"), Progress)
+    with pytest.raises(TypeError, match="progress"):
+        as_callback("yes")
+
+
+def _poses(k=5):
+    poses = np.zeros((k, 6))
+    poses[:, 2] = np.linspace(0.39, 0.41, k)
+    return poses
+
+
+def test_sweep_progress_true_draws_on_a_terminal_only(prototype, monkeypatch):
+    tty = FakeTTY()
+    monkeypatch.setattr(sys, "stderr", tty)
+    with cf.ThreadPoolExecutor(1) as ex:
+        res = sweep(prototype, poses=_poses(), executor=ex, chunk_size=2, progress=True)
+    assert res.n_failed == 0
+    text = tty.getvalue()
+    assert "inverse sweep: points [" in text and "5/5" in text and text.endswith("\n")
+    assert text.count("\n") == 1
+    pipe = io.StringIO()
+    monkeypatch.setattr(sys, "stderr", pipe)
+    with cf.ThreadPoolExecutor(1) as ex:
+        sweep(prototype, poses=_poses(), executor=ex, chunk_size=2, progress=True)
+    assert pipe.getvalue() == ""
+
+
+def test_sweep_progress_callable_gets_every_chunk(prototype):
+    calls = []
+    with cf.ThreadPoolExecutor(1) as ex:
+        sweep(prototype, poses=_poses(), executor=ex, chunk_size=2,
+              progress=lambda done, total: calls.append((done, total)))
+    assert calls == [(2, 5), (4, 5), (5, 5)]
+
+
+WORKSPACE = ["workspace", "--vary", "x", "y", "--range", "-5", "5", "-5", "5", "--grid", "2"]
+
+
+def test_cli_workspace_bar_on_a_terminal_quiet_under_json(monkeypatch, capsys):
+    tty = FakeTTY()
+    monkeypatch.setattr(sys, "stderr", tty)
+    assert main(WORKSPACE) == 0
+    text = tty.getvalue()
+    assert text.startswith("\rworkspace: points [") and "4/4" in text
+    assert text.endswith("\n") and text.count("\n") == 1
+    tty2 = FakeTTY()
+    monkeypatch.setattr(sys, "stderr", tty2)
+    assert main(WORKSPACE + ["--json"]) == 0
+    assert tty2.getvalue() == ""
+    monkeypatch.undo()
+    capsys.readouterr()
+    assert main(WORKSPACE) == 0  # capsys's stderr is not a terminal
+    assert capsys.readouterr().err == ""
