@@ -464,6 +464,7 @@ def cli_argvs(draw):
         maybe("--grid", [draw(st.sampled_from(["2", "3", "0", "1", "-4", "202", "1000000",
                                                "x", "2.0"]))], p=0.9)
         maybe("--out", [draw(out_arg)], p=0.1)
+    if cmd in ("fk", "ik", "jacobian", "stiffness", "workspace"):
         maybe("--csv", [draw(st.sampled_from([OutFile("t.csv"), OutFile("no/dir/t.csv"),
                                               OutFile("")]))], p=0.2)
     if cmd in ("render", "design show"):

@@ -183,3 +183,80 @@ def test_report_in_process(tmp_path, capsys, monkeypatch):
                                                                    "kinematics ...")
     assert len(stages) >= 3 and all(x.startswith("pcm: [") for x in stages[:-1])
     assert stages[-1] == ""
+
+
+def _read_csv(path):
+    import csv
+    with open(path, newline="") as f:
+        return list(csv.reader(f))
+
+
+POSE_COLUMNS = ["x_mm", "y_mm", "z_mm", "rx_deg", "ry_deg", "rz_deg"]
+
+
+@pytest.mark.parametrize("argv", [
+    ["fk", "--lengths", "406", "406", "426", "406", "406", "426", "--force", "0", "0", "-1"],
+    ["ik", "--position", "5", "-3", "410", "--rotation", "2", "-4", "6"],
+], ids=["fk", "ik"])
+def test_solution_csv_one_row_per_leg_equals_the_json(capsys, tmp_path, argv):
+    out = tmp_path / "legs.csv"
+    code, d = run_json(capsys, argv + ["--csv", str(out)])
+    assert code == 0 and d["table"] == str(out)
+    head, *rows = _read_csv(out)
+    assert head == ["leg", "length_mm", "tension_N", "base_fx_N", "base_fy_N", "base_fz_N",
+                    "base_mx_Nmm", "base_my_Nmm", "base_mz_Nmm"] + POSE_COLUMNS
+    assert [int(r[0]) for r in rows] == [1, 2, 3, 4, 5, 6]
+    v = np.array([[float(x) for x in r[1:]] for r in rows])
+    assert v[:, 0] == pytest.approx(d["lengths_mm"], rel=1e-8)
+    assert v[:, 1] == pytest.approx(d["tensions_N"], rel=1e-8, abs=1e-12)
+    assert v[:, 2:5] == pytest.approx(np.array(d["base_force_N"]), rel=1e-8, abs=1e-12)
+    assert v[:, 5:8] == pytest.approx(np.array(d["base_moment_Nmm"]), rel=1e-8, abs=1e-9)
+    pose = d["position_mm"] + d["rotation_deg"]
+    assert v[:, 8:] == pytest.approx(np.tile(pose, (6, 1)), rel=1e-8, abs=1e-12)
+    if argv[0] == "ik":
+        assert v[0, 8:] == pytest.approx([5, -3, 410, 2, -4, 6], abs=1e-9)
+
+
+def test_jacobian_csv_equals_the_json(capsys, tmp_path):
+    out = tmp_path / "jb.csv"
+    code, d = run_json(capsys, ["jacobian", "--lengths", *["406"] * 6, "--csv", str(out)])
+    assert code == 0
+    head, *rows = _read_csv(out)
+    assert head == ["matrix", "row"] + [f"L{i}_mm" for i in range(1, 7)]
+    assert [r[:2] for r in rows] == [["Jb", x] for x in ("vx_mm", "vy_mm", "vz_mm",
+                                                           "wx_deg", "wy_deg", "wz_deg")]
+    Jb = np.array([[float(x) for x in r[2:]] for r in rows])
+    assert Jb == pytest.approx(np.array(d["jacobian_body"]), rel=1e-8, abs=1e-12)
+
+
+def test_stiffness_csv_as_a_subprocess_equals_the_json(tmp_path):
+    """pcm stiffness --csv run as a user runs it: K, K with rotation held (rotation
+    columns empty) and K6 in one table, equal to the --json matrices."""
+    out = tmp_path / "k.csv"
+    r = subprocess.run([sys.executable, "-m", "pcm.cli", "stiffness", "--lengths", "386",
+                        "386", "406", "426", "426", "406", "--csv", str(out), "--json"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    head, *rows = _read_csv(out)
+    assert head == ["matrix", "row"] + POSE_COLUMNS
+    forces, wrench = ["Fx_N", "Fy_N", "Fz_N"], ["Fx_N", "Fy_N", "Fz_N", "Mx_Nmm", "My_Nmm",
+                                                 "Mz_Nmm"]
+    assert [r[:2] for r in rows] == ([["K", x] for x in forces]
+                                     + [["K_rotation_held", x] for x in forces]
+                                     + [["K6", x] for x in wrench])
+    assert all(r[5:] == ["", "", ""] for r in rows[:6])
+    num = lambda rs, k: np.array([[float(x) for x in r[2:2 + k]] for r in rs])  # noqa: E731
+    for got, key in ((num(rows[:3], 3), "stiffness_N_per_mm"),
+                     (num(rows[3:6], 3), "stiffness_rotation_fixed_N_per_mm"),
+                     (num(rows[6:], 6), "stiffness6")):
+        assert got == pytest.approx(np.array(d[key]), rel=1e-8, abs=1e-9)
+
+
+@pytest.mark.parametrize("command", ["fk", "ik", "jacobian", "stiffness"])
+def test_csv_unwritable_path_exits_2_with_one_line(capsys, tmp_path, command):
+    where = ["--position", "0", "0", "400"] if command == "ik" else ["--lengths", *["406"] * 6]
+    bad = tmp_path / "no" / "dir" / "t.csv"
+    assert main([command, *where, "--csv", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert err == f"pcm: error: --csv: cannot write {bad} (No such file or directory)\n"

@@ -39,6 +39,14 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(EXIT_BAD_INPUT)
 
 
+def _solution_csv_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--csv", metavar="FILE.csv", help="write one row per leg: leg, "
+                   "length_mm, tension_N, base_fx_N, base_fy_N, base_fz_N (internal force "
+                   "at the leg's base, base frame), base_mx_Nmm, base_my_Nmm, base_mz_Nmm "
+                   "(moment), then the platform pose x_mm, y_mm, z_mm, rx_deg, ry_deg, "
+                   "rz_deg (the same on every row); written only if the solve converges")
+
+
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--design", metavar="FILE", help="design file (TOML); default: the "
                    "built-in prototype of the paper")
@@ -69,6 +77,7 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter)
     fk.add_argument("--lengths", nargs="+", type=float, required=True, metavar="L",
                     help="leg lengths between base holes and platform, legs 1..n (mm)")
+    _solution_csv_arg(fk)
     _common(fk)
     ik = sub.add_parser(
         "ik", help="inverse kinematics: platform pose -> leg lengths and tensions",
@@ -84,6 +93,7 @@ def build_parser() -> argparse.ArgumentParser:
     ik.add_argument("--free", nargs="+", choices=POSE_NAMES, default=[], metavar="COORD",
                     help="for designs with fewer than 6 legs: the pose coordinates left "
                     "free (x y z rx ry rz); their given values seed the solve")
+    _solution_csv_arg(ik)
     _common(ik)
     jac = sub.add_parser(
         "jacobian", help="manipulator Jacobian J^b at the FK equilibrium of given lengths",
@@ -100,9 +110,17 @@ def build_parser() -> argparse.ArgumentParser:
         "K6 [dp (mm); dphi (deg)].",
         epilog="example: pcm stiffness --lengths 386 386 406 426 426 406",
         formatter_class=argparse.RawDescriptionHelpFormatter)
-    for p in (jac, stf):
+    jac_csv = ("write J^b as a table: header matrix, row, L1_mm .. Ln_mm; rows vx_mm, vy_mm, "
+               "vz_mm, wx_deg, wy_deg, wz_deg (platform frame); each entry is "
+               "d(row)/d(column): mm/mm, deg/mm")
+    stf_csv = ("write the matrices as one table: header matrix, row, x_mm, y_mm, z_mm, "
+               "rx_deg, ry_deg, rz_deg; rows Fx_N .. Fz_N of K and K_rotation_held (rotation "
+               "columns empty), then Fx_N .. Mz_Nmm of K6 (base frame); each entry is "
+               "d(row)/d(column): N/mm, N/deg, N*mm/mm, N*mm/deg")
+    for p, csv_help in ((jac, jac_csv), (stf, stf_csv)):
         p.add_argument("--lengths", nargs="+", type=float, required=True, metavar="L",
                        help="leg lengths, legs 1..n (mm)")
+        p.add_argument("--csv", metavar="FILE.csv", help=csv_help)
         _common(p)
     ws = sub.add_parser(
         "workspace", help="leg lengths and tensions over a 2-D slice of poses (IK grid)",
@@ -439,7 +457,7 @@ def _workspace(args, design) -> int:
     if args.out:
         from . import plot
         _save_figure(plot.figure_workspace(ws), args.out)
-    if args.csv:
+    if args.csv is not None:
         _workspace_csv(ws, args.csv)
     ua, ub = (POSE_UNITS[v][0] for v in args.vary)
     if args.json:
@@ -458,7 +476,7 @@ def _workspace(args, design) -> int:
               f"mm; tensions {np.nanmin(ws.tensions_N):.3f} to {np.nanmax(ws.tensions_N):.3f} N")
         if args.out:
             print(f"figure: {args.out}")
-        if args.csv:
+        if args.csv is not None:
             print(f"table: {args.csv}")
     if ws.n_failed:
         print(f"pcm: {ws.n_failed} of {ws.converged.size} points did not converge "
@@ -473,19 +491,57 @@ def _workspace_csv(ws, path) -> None:
     ua, ub = (POSE_UNITS[v][0] for v in ws.vary)
     head = ([f"{ws.vary[0]}_{ua}", f"{ws.vary[1]}_{ub}", "converged", "residual"]
             + [f"L{i + 1}_mm" for i in range(n)] + [f"T{i + 1}_N" for i in range(n)])
-    lines = [",".join(head)]
+    rows = []
     for i, a in enumerate(ws.a_values):
         for j, b in enumerate(ws.b_values):
             vals = [f"{a:.6g}", f"{b:.6g}", str(bool(ws.converged[i, j])).lower(),
                     f"{ws.residual[i, j]:.3g}"]
             vals += [f"{x:.9g}" for x in ws.lengths_mm[i, j]]
             vals += [f"{x:.9g}" for x in ws.tensions_N[i, j]]
-            lines.append(",".join(vals))
+            rows.append(vals)
+    _write_csv(path, head, rows)
+
+
+def _write_csv(path, head: list, rows: list) -> None:
+    """One header row, then ``rows`` (floats to 9 significant digits, as in every CSV of
+    pcm); an unwritable path is BadInput (exit 2)."""
+    import csv
     try:
-        with open(path, "w") as f:
-            f.write("\n".join(lines) + "\n")
+        with open(path, "w", newline="") as f:
+            w = csv.writer(f, lineterminator="\n")
+            w.writerow(head)
+            w.writerows([f"{x:.9g}" if isinstance(x, float) else x for x in row]
+                        for row in rows)
     except OSError as e:
         raise BadInput(f"--csv: cannot write {path} ({e.strerror or e})") from None
+
+
+#: CSV column names of a platform pose (mm, deg), as in pcm.sweep.SweepResult.to_csv.
+POSE_COLUMNS = ["x_mm", "y_mm", "z_mm", "rx_deg", "ry_deg", "rz_deg"]
+JACOBIAN_ROWS = ["vx_mm", "vy_mm", "vz_mm", "wx_deg", "wy_deg", "wz_deg"]
+WRENCH_ROWS = ["Fx_N", "Fy_N", "Fz_N", "Mx_Nmm", "My_Nmm", "Mz_Nmm"]
+
+
+def _csv_table(command: str, out: dict) -> tuple[list, list]:
+    """(header, rows) of --csv for fk, ik, jacobian and stiffness (layouts in --help),
+    from the command's JSON dict ``out`` (CLI units), so the two always agree."""
+    if command == "jacobian":
+        n = len(out["lengths_mm"])
+        return (["matrix", "row"] + [f"L{i + 1}_mm" for i in range(n)],
+                [["Jb", lab, *row] for lab, row in zip(JACOBIAN_ROWS, out["jacobian_body"])])
+    if command == "stiffness":
+        rows = [["K", lab, *row, "", "", ""]
+                for lab, row in zip(WRENCH_ROWS, out["stiffness_N_per_mm"])]
+        rows += [["K_rotation_held", lab, *row, "", "", ""]
+                 for lab, row in zip(WRENCH_ROWS, out["stiffness_rotation_fixed_N_per_mm"])]
+        rows += [["K6", lab, *row] for lab, row in zip(WRENCH_ROWS, out["stiffness6"])]
+        return ["matrix", "row"] + POSE_COLUMNS, rows
+    head = (["leg", "length_mm", "tension_N", "base_fx_N", "base_fy_N", "base_fz_N",
+             "base_mx_Nmm", "base_my_Nmm", "base_mz_Nmm"] + POSE_COLUMNS)
+    pose = out["position_mm"] + out["rotation_deg"]
+    rows = [[i + 1, L, T, *F, *M, *pose] for i, (L, T, F, M) in enumerate(zip(
+        out["lengths_mm"], out["tensions_N"], out["base_force_N"], out["base_moment_Nmm"]))]
+    return head, rows
 
 
 def _report(args, design) -> int:
@@ -665,6 +721,10 @@ def _run(args) -> int:
                            ["Fx", "Fy", "Fz"])
                  + f"\n\nK6 ({K['stiffness6_units']})\n"
                  + _matrix(np.array(K["stiffness6"]), ["Fx", "Fy", "Fz", "Mx", "My", "Mz"]))
+    if getattr(args, "csv", None) is not None:
+        _write_csv(args.csv, *_csv_table(args.command, out))
+        out["table"] = args.csv
+        text += _written_text({"table": args.csv})
     print(json.dumps(out, indent=2) if args.json else text)
     return EXIT_OK
 
