@@ -17,6 +17,9 @@ from .design import DesignError, load_design
 from .progress import Progress
 from .statics import POSE_NAMES, Solution, forward, inverse
 
+__all__ = ["main", "build_parser", "solution_dict", "EXIT_OK", "EXIT_NOT_CONVERGED",
+           "EXIT_BAD_INPUT"]
+
 EXIT_OK, EXIT_NOT_CONVERGED, EXIT_BAD_INPUT = 0, 1, 2
 #: Largest --steps accepted: the solve's cost grows linearly with it (2 s at 100,000 for one
 #: converging FK solve), so a mistyped huge value would otherwise run for hours.
@@ -66,6 +69,7 @@ def _common(p: argparse.ArgumentParser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of every sub-command (its --help texts carry the units)."""
     parser = _Parser(prog="pcm", description="Statics of parallel continuum manipulators "
                      "(Cosserat-rod legs, shooting). Units: mm, degrees, N, N*mm.")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)

@@ -33,9 +33,12 @@ __all__ = ["SweepResult", "sweep"]
 class SweepResult:
     """Per-point results, in input order (SI units, base frame). Failed points hold NaN.
 
-    kind : "inverse" or "forward". inputs : (N, 6) poses or (N, n) lengths.
-    lengths, tensions : (N, n). position, rotvec : (N, 3). converged : (N,) bool.
-    residual : (N,) largest scaled residual. iterations : (N,).
+    kind : "inverse" or "forward". inputs : (N, 6) poses [x, y, z, rx, ry, rz] (m, rad)
+    or (N, n) leg lengths (m), as given. lengths : (N, n) leg lengths (m); tensions :
+    (N, n) axial force at each leg's base (N, positive = tension). position : (N, 3)
+    platform-frame origin (m, base frame); rotvec : (N, 3) platform rotation vector
+    (rad). converged : (N,) bool. residual : (N,) largest scaled residual (converged
+    when <= the solver's tolerance). iterations : (N,) Newton iterations.
     """
 
     kind: str
@@ -50,9 +53,11 @@ class SweepResult:
 
     @property
     def n_failed(self) -> int:
+        """Number of points that did not converge."""
         return int((~self.converged).sum())
 
     def summary(self) -> str:
+        """One line: how many points converged and failed."""
         n = self.converged.size
         return (f"{self.kind} sweep: {n - self.n_failed} of {n} points converged, "
                 f"{self.n_failed} failed")
@@ -65,7 +70,9 @@ class SweepResult:
                  iterations=self.iterations)
 
     def to_csv(self, path) -> None:
-        """Write one row per point in user units (mm, deg, N)."""
+        """Write one row per point in user units: the pose x_mm .. rz_deg (mm, rotation
+        vector in deg), converged, residual, the lengths L1_mm .. Ln_mm and the tensions
+        T1_N .. Tn_N; failed points hold nan."""
         n = self.lengths.shape[1]
         head = (["x_mm", "y_mm", "z_mm", "rx_deg", "ry_deg", "rz_deg", "converged",
                  "residual"] + [f"L{i + 1}_mm" for i in range(n)]

@@ -98,8 +98,8 @@ class Tracker:
             raise ConvergenceError(failed)
 
     def inverse(self, position, rotation=(0.0, 0.0, 0.0)) -> np.ndarray:
-        """Leg lengths (m) holding the platform at ``position`` (m) with rotation vector
-        ``rotation`` (rad), warm-started from the previous call. Returns a new array."""
+        """Leg lengths (m) holding the platform-frame origin at ``position`` (m, base frame)
+        with rotation vector ``rotation`` (rad), warm-started from the previous call. Returns a new array."""
         if self.mode != "inverse":
             raise ValueError("this tracker follows leg lengths: use forward()")
         self.pc[:] = position
@@ -108,7 +108,8 @@ class Tracker:
         return self.L.copy()
 
     def forward(self, lengths) -> tuple[np.ndarray, np.ndarray]:
-        """Platform position (m) and rotation matrix for leg lengths (m), warm-started."""
+        """Platform-frame origin (m, base frame) and rotation matrix (platform to base
+        frame) for leg lengths (m), warm-started from the previous call. New arrays."""
         if self.mode != "forward":
             raise ValueError("this tracker follows poses: use inverse()")
         self.L[:] = lengths

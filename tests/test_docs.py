@@ -1,0 +1,57 @@
+"""Documentation that code can check: docstrings on the public names, --help examples
+that the parser accepts."""
+
+import argparse
+import importlib
+import inspect
+import pkgutil
+import shlex
+
+import pytest
+
+import pcm
+from pcm.cli import build_parser
+
+#: Compiled numba kernels: an implementation module with no public API of its own.
+INTERNAL = {"pcm.kernels"}
+MODULES = sorted({m.name for m in pkgutil.walk_packages(pcm.__path__, "pcm.")} - INTERNAL)
+
+
+@pytest.mark.parametrize("name", ["pcm"] + MODULES)
+def test_every_public_name_has_a_docstring(name):
+    mod = importlib.import_module(name)
+    assert inspect.getdoc(mod), f"{name} has no module docstring"
+    if not hasattr(mod, "__path__"):  # packages may re-export only
+        assert hasattr(mod, "__all__"), f"{name} has no __all__"
+    for attr in getattr(mod, "__all__", []):
+        obj = getattr(mod, attr)
+        if inspect.isclass(obj) or inspect.isfunction(obj):
+            assert inspect.getdoc(obj), f"{name}.{attr} has no docstring"
+
+
+def _subparsers(parser):
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in dict.fromkeys(action.choices.values()):
+                yield sub
+                yield from _subparsers(sub)
+
+
+def _help_examples():
+    out = []
+    for sub in _subparsers(build_parser()):
+        for line in (sub.epilog or "").splitlines():
+            line = line.split("example:", 1)[-1].strip()
+            if line.startswith("pcm "):
+                out.append(line)
+    return out
+
+
+def test_every_command_has_a_help_example_the_parser_accepts():
+    examples = _help_examples()
+    commands = {e.split()[1] for e in examples}
+    assert commands == {"fk", "ik", "jacobian", "stiffness", "workspace", "report", "design",
+                        "load", "buckle", "render"}
+    parser = build_parser()
+    for example in examples:
+        parser.parse_args(shlex.split(example)[1:])  # exits 2 on a stale flag
