@@ -72,7 +72,7 @@ class Progress:
         bar = "#" * filled + "-" * (BAR_WIDTH - filled)
         line = f"{label} [{bar}] {done}/{total}" if label else f"[{bar}] {done}/{total}"
         if rate is not None:
-            line += f"  {rate:.3g}/s"
+            line += f"  {rate:.0f}/s" if rate >= 10 else f"  {rate:.2g}/s"
         if last:
             line += f"  in {_duration(now - self._t0)}"
         elif rate is not None:
