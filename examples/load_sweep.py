@@ -1,7 +1,7 @@
 """A quasistatic load sweep (paper Fig. 7 style): push the platform of Table I
 configuration 4 down through its centroid in steps, each solve warm-started from the
-last, and plot the centroid's displacement. (A rigorous stability test for each step is
-issue 4; here a step is marked only by convergence.)
+last, and plot the centroid's displacement. (Here a step is marked only by convergence;
+``pcm load`` and ``pcm.analysis.loading.load_sweep`` also test each step's stability.)
 
     python examples/load_sweep.py [OUT.png]
 """

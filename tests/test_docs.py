@@ -55,3 +55,31 @@ def test_every_command_has_a_help_example_the_parser_accepts():
     parser = build_parser()
     for example in examples:
         parser.parse_args(shlex.split(example)[1:])  # exits 2 on a stale flag
+
+
+def _console_examples():
+    """(argv, expected lines) of each ``$ pcm ...`` in README.md's console blocks."""
+    from pathlib import Path
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    out = []
+    for block in text.split("```console\n")[1:]:
+        lines = block.split("```")[0].rstrip("\n").split("\n")
+        assert lines[0].startswith("$ pcm ")
+        out.append((shlex.split(lines[0][2:])[1:], lines[1:]))
+    return out
+
+
+def test_readme_console_examples_print_what_the_readme_shows(capsys):
+    """Every shown line is printed as shown; a line ending in '...' is a prefix."""
+    from pcm.cli import main
+    examples = _console_examples()
+    assert examples
+    for argv, expected in examples:
+        assert main(argv) == 0, argv
+        got = capsys.readouterr().out.rstrip("\n").split("\n")
+        assert len(got) == len(expected), argv
+        for g, e in zip(got, expected):
+            if e.endswith("..."):
+                assert g.startswith(e[:-3]), (g, e)
+            else:
+                assert g == e
