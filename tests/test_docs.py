@@ -12,9 +12,11 @@ import pytest
 import pcm
 from pcm.cli import build_parser
 
-#: Compiled numba kernels: an implementation module with no public API of its own.
+#: Compiled numba kernels: an implementation module with no public API of its own
+#: (like the private ``pcm._*`` modules, also left out).
 INTERNAL = {"pcm.kernels"}
-MODULES = sorted({m.name for m in pkgutil.walk_packages(pcm.__path__, "pcm.")} - INTERNAL)
+MODULES = sorted({m.name for m in pkgutil.walk_packages(pcm.__path__, "pcm.")
+                  if not m.name.rsplit(".", 1)[-1].startswith("_")} - INTERNAL)
 
 
 @pytest.mark.parametrize("name", ["pcm"] + MODULES)
