@@ -240,13 +240,16 @@ def test_stiffness_csv_as_a_subprocess_equals_the_json(tmp_path):
     d = json.loads(r.stdout)
     head, *rows = _read_csv(out)
     assert head == ["matrix", "row"] + POSE_COLUMNS
-    forces, wrench = ["Fx_N", "Fy_N", "Fz_N"], ["Fx_N", "Fy_N", "Fz_N", "Mx_Nmm", "My_Nmm",
-                                                 "Mz_Nmm"]
+    forces = ["Fx_N", "Fy_N", "Fz_N"]
+    wrench = forces + ["Mx_Nmm", "My_Nmm", "Mz_Nmm"]
     assert [r[:2] for r in rows] == ([["K", x] for x in forces]
                                      + [["K_rotation_held", x] for x in forces]
                                      + [["K6", x] for x in wrench])
     assert all(r[5:] == ["", "", ""] for r in rows[:6])
-    num = lambda rs, k: np.array([[float(x) for x in r[2:2 + k]] for r in rs])  # noqa: E731
+
+    def num(rs, k):
+        return np.array([[float(x) for x in r[2:2 + k]] for r in rs])
+
     for got, key in ((num(rows[:3], 3), "stiffness_N_per_mm"),
                      (num(rows[3:6], 3), "stiffness_rotation_fixed_N_per_mm"),
                      (num(rows[6:], 6), "stiffness6")):

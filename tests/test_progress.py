@@ -56,7 +56,9 @@ def test_stage_lines_and_an_unfinished_bar_keeps_its_line():
 
 def test_as_callback():
     assert as_callback(None) is None and as_callback(False) is None
-    f = lambda done, total: None  # noqa: E731
+    def f(done, total):
+        pass
+
     assert as_callback(f) is f
     assert isinstance(as_callback(True, "x"), Progress)
     with pytest.raises(TypeError, match="progress"):

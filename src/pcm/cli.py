@@ -17,8 +17,8 @@ from .design import DesignError, load_design
 from .progress import Progress
 from .statics import POSE_NAMES, Solution, forward, inverse
 
-__all__ = ["main", "build_parser", "solution_dict", "EXIT_OK", "EXIT_NOT_CONVERGED",
-           "EXIT_BAD_INPUT"]
+__all__ = ["EXIT_BAD_INPUT", "EXIT_NOT_CONVERGED", "EXIT_OK", "build_parser", "main",
+           "solution_dict"]
 
 EXIT_OK, EXIT_NOT_CONVERGED, EXIT_BAD_INPUT = 0, 1, 2
 #: Largest --steps accepted: the solve's cost grows linearly with it (2 s at 100,000 for one

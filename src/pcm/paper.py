@@ -3,8 +3,8 @@
 
 import numpy as np
 
-__all__ = ["TABLE_I_LENGTHS_MM", "TABLE_I_ERROR_MM", "TABLE_I_ERROR_PERCENT", "JACOBIAN_BODY",
-           "STIFFNESS_NEUTRAL", "STIFFNESS_BENDING", "FIG4_LENGTHS_MM"]
+__all__ = ["FIG4_LENGTHS_MM", "JACOBIAN_BODY", "STIFFNESS_BENDING", "STIFFNESS_NEUTRAL",
+           "TABLE_I_ERROR_MM", "TABLE_I_ERROR_PERCENT", "TABLE_I_LENGTHS_MM"]
 
 #: Table I: actuator configurations (leg lengths, mm, legs 1..6) and the measured model
 #: error (mm, total Cartesian error in the x-z plane) and percent error.

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import sys
 import time
-from typing import Callable
+from collections.abc import Callable
 
 __all__ = ["Progress", "as_callback"]
 
@@ -23,7 +23,7 @@ def _duration(s: float) -> str:
         return f"{s:.1f} s"
     if s < 60:
         return f"{s:.0f} s"
-    m, s = divmod(int(round(s)), 60)
+    m, s = divmod(round(s), 60)
     return f"{m} min {s:02d} s" if m < 60 else f"{m // 60} h {m % 60:02d} min"
 
 
