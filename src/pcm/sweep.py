@@ -23,6 +23,7 @@ import numpy as np
 
 from . import kernels, so3
 from .design import Design
+from .progress import as_callback
 from .statics import DEFAULT_MAX_ITER, DEFAULT_TOL, _scales, forward, inverse
 
 __all__ = ["SweepResult", "sweep"]
@@ -36,9 +37,12 @@ DEFAULT_TASKS = 32
 class SweepResult:
     """Per-point results, in input order (SI units, base frame). Failed points hold NaN.
 
-    kind : "inverse" or "forward". inputs : (N, 6) poses or (N, n) lengths.
-    lengths, tensions : (N, n). position, rotvec : (N, 3). converged : (N,) bool.
-    residual : (N,) largest scaled residual. iterations : (N,).
+    kind : "inverse" or "forward". inputs : (N, 6) poses [x, y, z, rx, ry, rz] (m, rad)
+    or (N, n) leg lengths (m), as given. lengths : (N, n) leg lengths (m); tensions :
+    (N, n) axial force at each leg's base (N, positive = tension). position : (N, 3)
+    platform-frame origin (m, base frame); rotvec : (N, 3) platform rotation vector
+    (rad). converged : (N,) bool. residual : (N,) largest scaled residual (converged
+    when <= the solver's tolerance). iterations : (N,) Newton iterations.
     """
 
     kind: str
@@ -53,9 +57,11 @@ class SweepResult:
 
     @property
     def n_failed(self) -> int:
+        """Number of points that did not converge."""
         return int((~self.converged).sum())
 
     def summary(self) -> str:
+        """One line: how many points converged and failed."""
         n = self.converged.size
         return (f"{self.kind} sweep: {n - self.n_failed} of {n} points converged, "
                 f"{self.n_failed} failed")
@@ -68,7 +74,9 @@ class SweepResult:
                  iterations=self.iterations)
 
     def to_csv(self, path) -> None:
-        """Write one row per point in user units (mm, deg, N)."""
+        """Write one row per point in user units: the pose x_mm .. rz_deg (mm, rotation
+        vector in deg), converged, residual, the lengths L1_mm .. Ln_mm and the tensions
+        T1_N .. Tn_N; failed points hold nan."""
         n = self.lengths.shape[1]
         head = (["x_mm", "y_mm", "z_mm", "rx_deg", "ry_deg", "rz_deg", "converged",
                  "residual"] + [f"L{i + 1}_mm" for i in range(n)]
@@ -160,7 +168,7 @@ def _solve_chunk(design: Design, kind: str, items: np.ndarray, opts: dict):
 
 def sweep(design: Design, poses=None, lengths=None, *, executor: cf.Executor | None = None,
           chunk_size: int | None = None, force=None, moment=None, steps: int | None = None,
-          progress: Callable[[int, int], None] | None = None) -> SweepResult:
+          progress: bool | Callable[[int, int], None] | None = None) -> SweepResult:
     """Solve many points, on ``executor`` (default: a local process pool on all cores).
 
     poses : (N, 6) [x, y, z, rx, ry, rz] (m, rad) for inverse kinematics, or
@@ -170,8 +178,12 @@ def sweep(design: Design, poses=None, lengths=None, *, executor: cf.Executor | N
         neighbour, so the results depend on the chunking in the last digits (~1e-11 m);
         the default depends on N alone, so the same input gives the same bits on any
         machine and executor.
-    force, moment : platform load for every point (N, N m). progress : called as
-    progress(points done, total) when a chunk finishes.
+    force, moment : platform load (N, N m) at the platform-frame origin, base frame, for
+        every point.
+    steps : integration steps per leg (default 20).
+    progress : True draws a bar on stderr (points done, rate, time left) when stderr is
+        a terminal; a callable is called as progress(points done, total) when a chunk
+        finishes.
     """
     if (poses is None) == (lengths is None):
         raise ValueError("give exactly one of poses= (inverse kinematics) or lengths= "
@@ -185,6 +197,7 @@ def sweep(design: Design, poses=None, lengths=None, *, executor: cf.Executor | N
     if not np.all(np.isfinite(items)):
         raise ValueError("sweep inputs must be finite")
     N = items.shape[0]
+    progress = as_callback(progress, f"{kind} sweep: points")
     opts = {"force": force, "moment": moment, "steps": steps}
     own = executor is None
     workers = os.cpu_count() or 1
