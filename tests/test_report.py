@@ -64,3 +64,17 @@ def test_workspace_bad_input(capsys):
     assert main(["workspace", "--vary", "x", "x", "--range", "0", "1", "0", "1"]) == 2
     assert main(["workspace", "--vary", "x", "y", "--range", "1", "0", "0", "1"]) == 2
     assert "Traceback" not in capsys.readouterr().err
+
+
+def test_workspace_warm_starts_never_land_on_a_looped_branch(prototype):
+    """A coarse slice (60 mm between grid points) warm-starts each IK from a distant
+    neighbour; one such start used to converge to a looped branch (a leg of 1505 mm,
+    reported as converged). Every point now equals a cold IK of its own pose (1e-6 mm),
+    the branch a user gets from `pcm ik`."""
+    from pcm.analysis.workspace import workspace_slice
+    ws = workspace_slice(prototype, ("x", "y"), (-0.06, 0.06), (-0.06, 0.06), grid=3)
+    assert ws.converged.all()
+    for i, x in enumerate(ws.a):
+        for j, y in enumerate(ws.b):
+            cold = prototype.inverse([x, y, 0.4]).check()
+            assert np.abs(ws.lengths[i, j] - cold.lengths).max() * 1e3 < 1e-6

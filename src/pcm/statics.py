@@ -279,7 +279,9 @@ def solve(design: Design, lengths, position, rotation, free_mask, *, force=None,
     falls back in turn to the other cold start and to continuation: the given values are
     moved from an easy configuration (equal lengths, or a level platform) to the target
     in 4, then 16 steps, each warm-started from the last. ``Solution.strategy`` says
-    which one succeeded.
+    which one succeeded. A warm-started inverse kinematics result far from the
+    beam-theory estimate (:data:`DISTANT`; a looped branch reached from a distant guess)
+    is replaced by the cold plan's, when that one is not far too.
     """
     n = design.n_legs
     free = np.asarray(free_mask, dtype=bool)
@@ -308,8 +310,29 @@ def solve(design: Design, lengths, position, rotation, free_mask, *, force=None,
         L0 = np.where(free[:n], guess.lengths, L)
         pose0 = np.where(free[n:], np.concatenate([guess.position, guess.rotvec]), pose)
         R0 = guess.rotation if free[n + 3:].all() else None
-        return _run(design, L0, pose0, R0, guess.unknowns.copy(), free, F, M, opts, kind,
+        warm = _run(design, L0, pose0, R0, guess.unknowns.copy(), free, F, M, opts, kind,
                     "warm start")
+        if not (warm.converged and free[:n].any()):
+            return warm
+        # IK from a guess far from the target can land on a looped branch (legs several
+        # times too long); check it against beam theory as a cold result is, and if it is
+        # far, take the cold plan's answer when that one is not
+        _, Lb, pb = _start(design, L, pose, free, "beam")
+        if _near_estimate(design, warm, Lb, pb, free):
+            return warm
+        cold = _cold_plan(design, L, pose, free, F, M, opts, kind, start)
+        if cold.converged and "far from the beam-theory estimate" not in cold.strategy:
+            return dataclasses.replace(cold, strategy=cold.strategy + (
+                "; the warm start had converged to a distant equilibrium (a looped branch)"))
+        return dataclasses.replace(warm, strategy=warm.strategy + (
+            "; far from the beam-theory estimate (a looped branch?), and no cold start "
+            "found another"))
+    return _cold_plan(design, L, pose, free, F, M, opts, kind, start)
+
+
+def _cold_plan(design, L, pose, free, F, M, opts, kind, start) -> Solution:
+    """Cold starts with fallbacks (see :func:`solve`)."""
+    n = design.n_legs
     # continuation from an easy configuration: equal given lengths, level platform
     home_L = np.where(free[:n], L, L[~free[:n]].mean() if (~free[:n]).any() else L)
     home_pose = pose.copy()
