@@ -362,7 +362,8 @@ def _loading(args, design) -> int:
             print(f"{design.name}: load sweep along {np.round(sw.direction, 4).tolist()}")
             _load_table(rows)
         return EXIT_OK if sw.converged.all() else EXIT_NOT_CONVERGED
-    c = critical_load(design, L, d, args.max_load, args.steps, moment_direction=mdir)
+    c = critical_load(design, L, d, args.max_load, args.steps, moment_direction=mdir,
+                      progress=Progress(not args.json, label="buckle: steps"))
     mode = c.mode
     if args.out and c.solution is not None:
         from . import plot

@@ -57,7 +57,10 @@ def _solve(design, lengths, lam, direction, mdir, guess):
 def load_sweep(design: Design, lengths, direction, max_load: float, steps: int = 20,
                moment_direction=None,
                progress: Callable[[int, int], None] | None = None) -> LoadSweep:
-    """Sweep the load magnitude from 0 to max_load (N) in ``steps`` steps."""
+    """Sweep the load magnitude from 0 to max_load (N) in ``steps`` steps, at leg lengths
+    (m), along ``direction`` (base frame, through the platform-frame origin; a moment
+    ``moment_direction`` N m per N of load may be added). progress: called as
+    progress(done, total) after each step."""
     if not (np.isfinite(max_load) and max_load > 0):
         raise ValueError(f"max_load: must be finite and > 0, got {max_load!r}")
     if steps < 1:
@@ -112,23 +115,39 @@ class CriticalLoad:
 
 
 def critical_load(design: Design, lengths, direction, max_load: float, steps: int = 40,
-                  tol: float = 1e-4, moment_direction=None) -> CriticalLoad:
-    """Smallest load (N) along ``direction`` at which the equilibrium stops being stable
-    (or stops existing), searched up to max_load: a sweep of ``steps`` steps brackets it,
-    bisection refines it to ``tol`` relative."""
-    sw = load_sweep(design, lengths, direction, max_load, steps, moment_direction)
+                  tol: float = 1e-4, moment_direction=None,
+                  progress: Callable[[int, int], None] | None = None) -> CriticalLoad:
+    """Smallest load (N) along ``direction`` (base frame, through the platform-frame
+    origin; with ``moment_direction`` N m per N) at which the equilibrium of the leg
+    lengths (m) stops being stable (or stops existing), searched up to max_load: a sweep
+    of ``steps`` steps brackets it, bisection refines it to ``tol`` relative, and a short
+    continuation through it tells a limit point from a bifurcation. progress: called as
+    progress(done, total) over the sweep steps and the bisection."""
+    n_bis = int(np.ceil(np.log2(1.0 / tol))) + 2
+    total = steps + 1 + n_bis
+
+    def tick(i):
+        if progress is not None:
+            progress(min(i, total), total)
+
+    sw = load_sweep(design, lengths, direction, max_load, steps, moment_direction,
+                    progress=lambda i, k: tick(i))
     direction = sw.direction
     mdir = None if moment_direction is None else np.asarray(moment_direction, float)
     lengths = np.asarray(lengths, dtype=float)
     ok = sw.converged & sw.stable
     if ok.all():
+        tick(total)
         return CriticalLoad(float("inf"), "none", None, None, None, [])
     first_bad = int(np.argmin(ok))
     if first_bad == 0:
         raise ValueError("the unloaded equilibrium is already unstable or not found")
     lo, hi = sw.loads[first_bad - 1], sw.loads[first_bad]
     good = _solve(design, lengths, lo, direction, mdir, None)
+    done = steps + 1
     while hi - lo > tol * hi:
+        done += 1
+        tick(done)
         mid = 0.5 * (lo + hi)
         s = _solve(design, lengths, mid, direction, mdir, good)
         if s.converged and stability(s).stable:
@@ -154,6 +173,7 @@ def critical_load(design: Design, lengths, direction, max_load: float, steps: in
                                           beyond.converged and kind == "bifurcation"
                                           else []) if c]
     mode = platform_modes(good)[1][:, 0]
+    tick(total)
     return CriticalLoad(0.5 * (lo + hi), kind, mode, good, rep, legs, jump)
 
 
