@@ -82,20 +82,29 @@ def test_three_methods_agree_on_the_arch(arch):
     assert not sw.converged[k]  # past the fold there is no equilibrium nearby
 
 
-@pytest.mark.parametrize("config, kind", [(4, "limit point"), (5, "bifurcation")])
-def test_table_I_critical_loads_agree(prototype, config, kind):
-    """Table I configurations 4 and 5 under a downward force through the platform
+@pytest.mark.parametrize("config, kind, fmax", [(1, "bifurcation", 60.0),
+                                                (4, "limit point", 30.0),
+                                                (5, "bifurcation", 30.0)])
+def test_table_I_critical_loads_agree(prototype, config, kind, fmax):
+    """Table I configurations 1, 4 and 5 under a downward force through the platform
     origin: `pcm buckle`'s critical load and the load where continuation loses stability
-    agree within 1e-3 relative, and so do their verdicts. Configuration 4 is a limit
-    point (the path turns back: the prototype snaps); in configuration 5 stability is
-    lost while the load still rises (a symmetric bifurcation), 0.11% below the fold
-    that follows it."""
+    agree within 1e-3 relative, a plain 30-step load sweep brackets them, and the
+    verdicts agree. Configuration 4 is a limit point (the path turns back: the prototype
+    snaps); in configuration 5 stability is lost while the load still rises (a
+    bifurcation), 0.11% below the fold that follows it; configuration 1 is a
+    bifurcation with no fold near it."""
     L = TABLE_I_LENGTHS_MM[config - 1] * 1e-3
-    c = critical_load(prototype, L, DOWN, 30.0)
-    br = continuation(prototype, L, DOWN, 30.0, max_points=60)
+    c = critical_load(prototype, L, DOWN, fmax, steps=30)
+    br = continuation(prototype, L, DOWN, 1.2 * c.critical_load, max_points=100)
     lost = next(lam for lam, what, _ in br.stability_changes if what == "lost")
     assert c.kind == kind
     assert c.critical_load == pytest.approx(lost, rel=1e-3)
+    sw = load_sweep(prototype, L, DOWN, fmax, steps=30)
+    k = int(np.argmin(sw.converged & sw.stable))
+    assert sw.loads[k - 1] <= c.critical_load <= sw.loads[k]
+    if config == 1:
+        assert not any(abs(f - lost) < 0.05 * lost for f in br.limit_points)
+        return
     # both paths have a fold just above: the refined loss of stability coincides with it
     # (1e-6 relative; measured 1e-11) at a limit point, and comes before it (measured by
     # 0.11%) at the bifurcation

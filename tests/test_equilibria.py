@@ -78,3 +78,24 @@ def test_strain_energy_grows_by_the_work_of_the_load():
     assert dU == pytest.approx(-F * dz, rel=1e-6)
     assert potential_energy(s0) == pytest.approx(strain_energy(s0) + F * s0.position[2],
                                                  rel=1e-12)
+
+
+def test_cli_fk_all(capsys):
+    """`pcm fk --all --json` in-process and as a subprocess: the arch's three equilibria at
+    20 N with their stability, lowest energy first, in mm."""
+    import json
+    import subprocess
+    import sys
+
+    from pcm.cli import main
+    argv = ["fk", "--design", str(ARCH), "--lengths", "100.124922", "100.124922",
+            "--force", "0", "0", "-20", "--all", "--json"]
+    assert main(argv) == 0
+    rows = json.loads(capsys.readouterr().out)["equilibria"]
+    assert [r["stable"] for r in rows] == [True, True, False]
+    assert rows[0]["position_mm"][2] < 0 < rows[2]["position_mm"][2] < rows[1]["position_mm"][2]
+    r = subprocess.run([sys.executable, "-m", "pcm.cli"] + argv, capture_output=True,
+                       text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    sub = json.loads(r.stdout)["equilibria"]
+    assert [x["position_mm"] for x in sub] == [x["position_mm"] for x in rows]

@@ -77,10 +77,15 @@ def build_parser() -> argparse.ArgumentParser:
         "fk", help="forward kinematics: leg lengths -> platform pose and leg tensions",
         description="Forward kinematics: the equilibrium platform pose for given leg "
         "lengths (mm) and an optional platform load.",
-        epilog="example: pcm fk --lengths 406 406 426 406 406 426 --force 0 0 -1",
+        epilog="examples:\n  pcm fk --lengths 406 406 426 406 406 426 --force 0 0 -1\n"
+        "  pcm fk --design examples/buckling/snap_arch.toml --lengths 100.124922 "
+        "100.124922 --force 0 0 -20 --all",
         formatter_class=argparse.RawDescriptionHelpFormatter)
     fk.add_argument("--lengths", nargs="+", type=float, required=True, metavar="L",
                     help="leg lengths between base holes and platform, legs 1..n (mm)")
+    fk.add_argument("--all", action="store_true", help="search for every equilibrium of "
+                    "these lengths and load (many starts) and print each with its "
+                    "stability and potential energy (J), lowest energy first")
     _solution_csv_arg(fk)
     _common(fk)
     ik = sub.add_parser(
@@ -765,6 +770,8 @@ def _run(args) -> int:
     _check_steps(args.steps)
     kw = dict(force=force, moment=moment, steps=args.steps, start=args.start,
               scheme=args.scheme)
+    if args.command == "fk" and args.all:
+        return _all_equilibria(args, design, _lengths_arg(args.lengths, design) * 1e-3, kw)
     if args.command in ("fk", "jacobian", "stiffness") or (
             args.command == "render" and args.lengths is not None):
         sol = forward(design, _lengths_arg(args.lengths, design) * 1e-3, **kw)
@@ -810,6 +817,26 @@ def _run(args) -> int:
         out["table"] = args.csv
         text += _written_text({"table": args.csv})
     print(json.dumps(out, indent=2) if args.json else text)
+    return EXIT_OK
+
+
+def _all_equilibria(args, design, L, kw) -> int:
+    """``pcm fk --all``: the equilibria :func:`pcm.analysis.equilibria.equilibria` finds."""
+    from .analysis.equilibria import equilibria
+    if args.start != "beam" or args.scheme != "rk6" or getattr(args, "csv", None):
+        raise BadInput("--all: takes the default --start and --scheme, and no --csv")
+    eqs = equilibria(design, L, force=kw["force"], moment=kw["moment"], steps=kw["steps"])
+    rows = [dict(solution_dict(e.solution), stable=bool(e.report.stable),
+                 potential_energy_J=float(e.energy)) for e in eqs]
+    if args.json:
+        print(json.dumps({"equilibria": rows}, indent=1))
+        return EXIT_OK
+    print(f"{design.name}: {len(rows)} equilibria found (lowest potential energy first)")
+    print("   #  stable  energy (J)   position (mm)                    rotation (deg)")
+    for i, r in enumerate(rows):
+        print(f"  {i + 1:2d}  {str(r['stable']):>6}  {r['potential_energy_J']:10.5g}   "
+              f"{np.round(r['position_mm'], 3).tolist()!s:32} "
+              f"{np.round(r['rotation_deg'], 3).tolist()}")
     return EXIT_OK
 
 

@@ -329,6 +329,7 @@ def build_report(out: str | Path, design: Design | None = None,
     if is_prototype:
         from .analysis.continuation import continuation
         from .analysis.loading import critical_load, load_sweep
+        from .analysis.stability import buckling_mode
         w("A downward force through the platform centroid grows at fixed leg lengths. "
           "Every equilibrium is tested for elastic stability (Till and Rucker 2017: "
           "conjugate points of each leg with its ends held, and the eigenvalues of the "
@@ -368,10 +369,15 @@ def build_report(out: str | Path, design: Design | None = None,
                                             f"force"), f"fig7_config{k}.png")
             f2 = fig(plot.figure_branch(br, title=f"Table I #{k}: path of equilibria "
                                         f"(continuation)"), f"fig7_config{k}_path.png")
-            crit[k] = (c, lost, fold, f1, f2)
+            mode = buckling_mode(c.solution, c.legs_buckled[0] if c.legs_buckled else None)
+            f3 = fig(plot.figure_mode(mode, title=f"Table I #{k}: buckling mode "
+                                      f"({c.kind}, {c.critical_load:.2f} N)"),
+                     f"fig7_config{k}_mode.png")
+            crit[k] = (c, lost, fold, f1, f2, f3)
         w("")
         for k in (1, 4, 5):
-            w(f"![Fig. 7, Table I #{k}]({crit[k][3]}) ![path, Table I #{k}]({crit[k][4]})\n")
+            w(f"![Fig. 7, Table I #{k}]({crit[k][3]}) ![path, Table I #{k}]({crit[k][4]}) "
+              f"![mode, Table I #{k}]({crit[k][5]})\n")
         w("**Comparison with the paper.** The paper's measured buckling loads appear only "
           "as lines in its Fig. 7, so we cannot difference them here; we compare what "
           "happened. Configuration 1: the paper's simulation \"converged to a buckled "
