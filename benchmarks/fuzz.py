@@ -88,7 +88,8 @@ KNOWN_KEYS = ["name", "description", "rod", "platform", "gravity", "nominal", "l
               "density_kg_m3", "precurvature_per_m", "distributed_force_N_per_m",
               "distributed_moment_Nm_per_m", "mass_kg", "center_of_mass_mm", "vector_m_s2",
               "position_mm", "rotation_deg", "lengths_mm", "base_mm", "platform_mm",
-              "base_joint", "platform_joint", "base_rotation_deg", "platform_rotation_deg"]
+              "base_joint", "platform_joint", "base_rotation_deg", "platform_rotation_deg",
+              "held"]
 JOINTS = ["torsion-free", "clamped", "spherical", "pinned", "Clamped", "torsion_free", "",
           " clamped", "free", "fixed"]
 
@@ -208,8 +209,18 @@ def _legs(d):
 def _mutate(draw, d):
     kind = draw(st.sampled_from(["drop", "add", "replace", "number", "vector", "joint",
                                  "dup_leg", "drop_legs", "more_legs", "coincident",
-                                 "collinear", "leg_rod", "nominal", "leg_type"]))
+                                 "collinear", "leg_rod", "nominal", "leg_type", "held"]))
     paths = _paths(d)
+    if kind == "held":
+        # a platform guide: valid sets, rotations split up, unknown names, non-lists
+        names = ["x", "y", "z", "rx", "ry", "rz", "w", "X", ""]
+        d.setdefault("platform", {})
+        if isinstance(d["platform"], dict):
+            d["platform"]["held"] = draw(st.one_of(
+                st.lists(st.sampled_from(names), max_size=7),
+                st.sampled_from([["x", "y", "rx", "ry", "rz"], ["rx", "ry", "rz"], ["z"]]),
+                text, numbers))
+        return d
     if kind == "drop" and paths:
         path, _ = draw(st.sampled_from(paths))
         del _at(d, path[:-1])[path[-1]]
@@ -327,7 +338,8 @@ def _write(text: str | bytes, path: Path) -> Path:
 def sane(design: Design) -> None:
     """Basic sanity of an accepted design (raises AssertionError)."""
     assert isinstance(design, Design)
-    assert design.n_legs >= 3
+    assert design.n_legs >= 1
+    assert set(design.platform_held) <= {"x", "y", "z", "rx", "ry", "rz"}
     for a in (design.base_points, design.platform_points, design.platform_com,
               design.gravity, design.nominal_rotation):
         assert np.all(np.isfinite(a))
@@ -445,6 +457,8 @@ def cli_argvs(draw):
             st.lists(st.floats(-20, 20).map(lambda x: f"{x:.3f}"), min_size=3,
                      max_size=3), counted(3))))
         maybe("--scheme", [draw(st.sampled_from(["rk6", "rk4", "rk5", ""]))], p=0.15)
+        if cmd == "fk":
+            maybe("--all", [], p=0.05)
         maybe("--start", [draw(st.sampled_from(["beam", "straight", "cold"]))], p=0.15)
     if cmd in ("fk", "ik", "jacobian", "stiffness", "render", "workspace"):
         maybe("--steps", [draw(st.one_of(st.integers(-3, 40).map(str), st.sampled_from(

@@ -280,29 +280,38 @@ def figure_load_sweep(loads_N, displacement_mm, converged, stable=None, critical
     ``critical_N``, if given: a labelled vertical dashed line at that load.
     """
     loads = np.asarray(loads_N, float)
-    disp = np.asarray(displacement_mm, float)
     ok = np.asarray(converged, bool)
-    fig = Figure(figsize=(7, 4.5))
-    ax = fig.add_subplot()
-    stable_ = np.ones_like(ok) if stable is None else np.asarray(stable, bool)
-    unstable = ~stable_
-    near = unstable.copy()                   # dashed stretches join the solid ones
-    near[1:] |= unstable[:-1]
-    near[:-1] |= unstable[1:]
-    for c, name in enumerate("xyz"):
-        y = np.where(ok, disp[:, c], np.nan)
-        color = f"C{c}"
-        ax.plot(loads, np.where(stable_, y, np.nan), "-", color=color, label=name)
-        if unstable.any():
-            ax.plot(loads, np.where(near, y, np.nan), "--", color=color)
-    if unstable.any():
-        ax.plot([], [], "--", color="0.3", label="unstable")
+    disp = np.where(ok[:, None], np.asarray(displacement_mm, float), np.nan)
+    fig, ax = _displacement_curves(loads, disp, np.ones_like(ok) if stable is None
+                                   else np.asarray(stable, bool))
     if (~ok).any():
         ax.plot(loads[~ok], np.full((~ok).sum(), 0.03), "x", color="0.5", ms=7,
                 transform=ax.get_xaxis_transform(), clip_on=False, label="not converged")
     if critical_N is not None:
         ax.axvline(critical_N, ls="--", color="C3", lw=1.2,
                    label=f"critical load {critical_N:.4g} N")
+    return _finish_load_axes(fig, ax, title)
+
+
+def _displacement_curves(loads, disp, stable):
+    """A figure of x, y, z centroid displacement (mm, (k, 3)) against load (N, (k,)) in
+    the given order, solid where ``stable`` (k,) and dashed where not."""
+    fig = Figure(figsize=(7, 4.5))
+    ax = fig.add_subplot()
+    unstable = ~stable
+    near = unstable.copy()                   # dashed stretches join the solid ones
+    near[1:] |= unstable[:-1]
+    near[:-1] |= unstable[1:]
+    for c, name in enumerate("xyz"):
+        ax.plot(loads, np.where(stable, disp[:, c], np.nan), "-", color=f"C{c}", label=name)
+        if unstable.any():
+            ax.plot(loads, np.where(near, disp[:, c], np.nan), "--", color=f"C{c}")
+    if unstable.any():
+        ax.plot([], [], "--", color="0.3", label="unstable")
+    return fig, ax
+
+
+def _finish_load_axes(fig, ax, title):
     ax.set_xlabel("load (N)")
     ax.set_ylabel("centroid displacement (mm)")
     ax.grid(alpha=0.3)
@@ -320,19 +329,7 @@ def figure_branch(branch, title=None) -> Figure:
     the robot jumps to."""
     loads = np.asarray(branch.loads, float)
     disp = (branch.position - branch.position[0]) * MM
-    unstable = ~np.asarray(branch.stable, bool)
-    near = unstable.copy()
-    near[1:] |= unstable[:-1]
-    near[:-1] |= unstable[1:]
-    fig = Figure(figsize=(7, 4.5))
-    ax = fig.add_subplot()
-    for c, name in enumerate("xyz"):
-        y = disp[:, c]
-        ax.plot(loads, np.where(unstable, np.nan, y), "-", color=f"C{c}", label=name)
-        if unstable.any():
-            ax.plot(loads, np.where(near, y, np.nan), "--", color=f"C{c}")
-    if unstable.any():
-        ax.plot([], [], "--", color="0.3", label="unstable")
+    fig, ax = _displacement_curves(loads, disp, np.asarray(branch.stable, bool))
     for k, lam in enumerate(branch.limit_points):
         ax.axvline(lam, ls=":", color="C3", lw=1.0,
                    label="limit point" if k == 0 else None)
@@ -347,13 +344,7 @@ def figure_branch(branch, title=None) -> Figure:
             ax.annotate("", xy=(lam, to[c]), xytext=(loads[j], disp[j, c]),
                         arrowprops=dict(arrowstyle="->", ls=":", color=f"C{c}"))
         ax.plot([], [], ":", color="0.3", label="snap-through")
-    ax.set_xlabel("load (N)")
-    ax.set_ylabel("centroid displacement (mm)")
-    ax.grid(alpha=0.3)
-    ax.legend(loc="best")
-    if title:
-        ax.set_title(title)
-    return fig
+    return _finish_load_axes(fig, ax, title)
 
 
 def figure_lines(x, series: dict, xlabel: str, ylabel: str, title=None, logy=False,
