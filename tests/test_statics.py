@@ -314,3 +314,22 @@ def test_unloaded_precurved_rod_is_its_stress_free_arc():
     # d3' = R (u x e3): with u = k e1 the tangent turns towards -y
     exact = np.stack([0 * s, -(1 - np.cos(k * s)) / k, np.sin(k * s) / k], 1)
     assert np.abs(p - exact).max() < 1e-9
+
+
+@pytest.mark.parametrize("call, name", [
+    (lambda d: d.forward([1e300] * 6), "lengths"),
+    (lambda d: d.forward([1e-300] * 6), "lengths"),
+    (lambda d: d.forward([0.4] * 6, force=[0.0, 0.0, -1e12]), "force"),
+    (lambda d: d.forward([0.4] * 6, moment=[1e10, 0.0, 0.0]), "moment"),
+    (lambda d: d.inverse([0.0, 0.0, 1e300]), "position"),
+    (lambda d: d.inverse([0.0, 0.0, 0.4], [1e7, 0.0, 0.0]), "rotation"),
+])
+def test_absurd_magnitudes_are_refused_by_name(prototype, call, name):
+    """Magnitudes whose arithmetic would over- or underflow (statics.LIMITS) are refused
+    at the API with a ValueError naming the argument, not an ArithmeticError from deep
+    inside, a warning or a NaN result."""
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(ValueError, match=name):
+            call(prototype)

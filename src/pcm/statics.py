@@ -205,19 +205,32 @@ def _scales(design: Design, lengths: np.ndarray) -> np.ndarray:
     return np.array([ls, fs, fs * ls])
 
 
-def _as_vec(v, n, name) -> np.ndarray:
+#: Largest magnitudes accepted (SI: m, N, N m, rad) and the shortest leg (m). Beyond them
+#: the solver's arithmetic over- or underflows; no robot comes near them.
+LIMITS = {"length": 1e6, "force": 1e9, "moment": 1e9, "rotation": 1e6}
+MIN_LENGTH = 1e-6
+
+
+def _as_vec(v, n, name, limit=None) -> np.ndarray:
+    """v as a float (n,) array; finite, and with |v_i| <= LIMITS[limit] if given."""
     a = np.asarray(v, dtype=float)
     if a.shape != (n,):
         raise ValueError(f"{name}: expected {n} values, got shape {a.shape}")
     if not np.all(np.isfinite(a)):
         raise ValueError(f"{name}: values must be finite, got {a.tolist()}")
+    if limit is not None and np.abs(a).max(initial=0.0) > LIMITS[limit]:
+        raise ValueError(f"{name}: {a.tolist()} is out of range: pcm takes magnitudes up "
+                         f"to {LIMITS[limit]:g} (SI units)")
     return a
 
 
 def _check_lengths(design: Design, L: np.ndarray, name="lengths"):
-    if np.any(L <= 0):
-        i = int(np.argmax(L <= 0))
-        raise ValueError(f"{name}: leg {i + 1} length must be > 0, got {L[i]!r} m")
+    bad = (L <= 0) | (L < MIN_LENGTH) | (L > LIMITS["length"])
+    if np.any(bad):
+        i = int(np.argmax(bad))
+        what = "must be > 0" if L[i] <= 0 else (f"is out of range ({MIN_LENGTH:g} to "
+                                                 f"{LIMITS['length']:g} m)")
+        raise ValueError(f"{name}: leg {i + 1} length {what}, got {float(L[i])!r} m")
 
 
 def _cold_pose(design: Design, L: np.ndarray):
@@ -299,8 +312,8 @@ def solve(design: Design, lengths, position, rotation, free_mask, *, force=None,
                 max_iter=DEFAULT_MAX_ITER if max_iter is None else int(max_iter))
     if opts["steps"] < 1:
         raise ValueError(f"steps must be >= 1, got {opts['steps']}")
-    F = np.zeros(3) if force is None else _as_vec(force, 3, "force")
-    M = np.zeros(3) if moment is None else _as_vec(moment, 3, "moment")
+    F = np.zeros(3) if force is None else _as_vec(force, 3, "force", "force")
+    M = np.zeros(3) if moment is None else _as_vec(moment, 3, "moment", "moment")
     L = np.array(lengths, dtype=float)
     pose = np.concatenate([np.asarray(position, dtype=float), np.asarray(rotation, float)])
     _check_lengths(design, np.where(free[:n], 1.0, L))
@@ -503,8 +516,8 @@ def inverse(design: Design, position, rotation=(0.0, 0.0, 0.0), *, force=None, m
         raise ValueError(f"inverse kinematics: the design's platform guide holds "
                          f"{', '.join(design.platform_held)} (platform.held), so the pose "
                          f"is not the actuators' to set; use forward kinematics")
-    p = _as_vec(position, 3, "position")
-    rv = _as_vec(rotation, 3, "rotation")
+    p = _as_vec(position, 3, "position", "length")
+    rv = _as_vec(rotation, 3, "rotation", "rotation")
     free = tuple(free)
     for name in free:
         if name not in POSE_NAMES:
