@@ -4,8 +4,9 @@ Random designs (strategy ``cases``): paired Stewart-like patterns of 2, 3 or 4 l
 (4, 6, 8 legs; tests/conftest.py::paired_design with the half gap drawn as 3-20 % of
 the period) and a 3-leg family (base and platform triangles, platform turned by
 15-60 deg); base and platform radii 40-120 mm, wire diameter 0.8-2 mm, E 50-210 GPa,
-Poisson ratio 0-0.45, base joints torsion-free/clamped and platform joints
-clamped/spherical (one kind for all legs, or mixed leg by leg), optionally gravity with
+Poisson ratio 0-0.45, base joints torsion-free/clamped/spherical and platform joints
+clamped/spherical, all pairs but spherical-spherical (one kind for all legs, or mixed
+leg by leg), optionally gravity with
 rod self-weight and a platform mass. Poses: height 4.3-4.7 base radii, tilt <= 5 deg,
 twist <= 10 deg, offset <= 10 % of the base radius. IK is made square as the library
 requires: 3 legs free=("x", "y", "rz"), 4 legs free=("x", "y"), 8 legs prescribe legs 1
@@ -66,8 +67,11 @@ MAX_OTHER_EQUILIBRIA = 0.03
 # database=None: no .hypothesis/ directory; a failure prints its example (make_case(...))
 SETTINGS = settings(max_examples=EXAMPLES, deadline=None, database=None)
 GRAVITY = np.array([0.0, 0.0, -9.81])
-BASE_JOINTS = ("torsion-free", "clamped")
-PLATFORM_JOINTS = ("clamped", "spherical")
+#: (base, platform) joint pairs of a leg: every combination but a strut pinned at both
+#: ends (spherical-spherical), which carries only axial force and leaves designs of fewer
+#: than six legs a mechanism.
+JOINT_PAIRS = (("torsion-free", "clamped"), ("torsion-free", "spherical"),
+               ("clamped", "clamped"), ("clamped", "spherical"), ("spherical", "clamped"))
 
 
 # ----------------------------------------------------------------------------- designs
@@ -212,7 +216,7 @@ def cases(draw, loaded=True):
     legs = draw(st.sampled_from([3, 4, 6, 8]))
     shape = (draw(_f(15.0, 60.0)) * draw(st.sampled_from([-1, 1])) if legs == 3
              else draw(_f(0.03, 0.20)))
-    joint = st.tuples(st.sampled_from(BASE_JOINTS), st.sampled_from(PLATFORM_JOINTS))
+    joint = st.sampled_from(JOINT_PAIRS)
     if draw(st.booleans()):
         joints = [draw(joint)] * legs                          # one kind for all legs
     else:

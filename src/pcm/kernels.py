@@ -1455,7 +1455,26 @@ def beam_guess(Pm, Fm, pose, X, L):
             sy = -(a * s + fy * s * s / 2.0) / EIx
             acc += _GL_W[g] * (sx * sx + sy * sy)
         L[leg] = h + 0.25 * h * acc
-        if Fm[leg, 0] == SPHERICAL:
+        if Fm[leg, 0] == SPHERICAL and Fm[leg, 1] == 0:
+            # pinned base, clamped tip: y = a1 s + a3 s^3 per plane (no base moment),
+            # y(h) = d, y'(h) = t; lateral force -6 EI a3, base tilt the slope a1
+            tz = tb[2] if abs(tb[2]) > 1e-3 else 1e-3
+            a3x = (tb[0] / tz - d[0] / h) / (2.0 * h * h)
+            a3y = (tb[1] / tz - d[1] / h) / (2.0 * h * h)
+            a1x = d[0] / h - a3x * h * h
+            a1y = d[1] / h - a3y * h * h
+            fx = -6.0 * EIy * a3x
+            fy = -6.0 * EIx * a3y
+            a = -a1y  # tilt about x turns e3 towards -y
+            b = a1x
+            acc = 0.0
+            for g in range(4):
+                s = 0.5 * h * (_GL_X[g] + 1.0)
+                sx = a1x + 3.0 * a3x * s * s
+                sy = a1y + 3.0 * a3y * s * s
+                acc += _GL_W[g] * (sx * sx + sy * sy)
+            L[leg] = h + 0.25 * h * acc
+        elif Fm[leg, 0] == SPHERICAL:
             # a pin-ended strut: straight along the chord, no lateral base force; the tilt
             # a takes e3 to the chord direction (hole frame)
             fx = 0.0
