@@ -170,3 +170,49 @@ def test_branch_switching_at_the_sway_arch_bifurcation():
     assert np.abs(up.position[:, 2] - down.position[:, 2]).max() * 1e3 < 1e-9
     assert np.abs(up.position[:, 1] + down.position[:, 1]).max() * 1e3 < 1e-9
     assert np.abs(up.rotvec[:, 0] + down.rotvec[:, 0]).max() < 1e-9
+
+
+@pytest.mark.parametrize("path", sorted(ARCH.parent.glob("*.toml")), ids=lambda p: p.stem)
+def test_buckling_examples_check(capsys, path):
+    """Every design in examples/buckling/ passes `pcm design check`: forward kinematics
+    at its nominal lengths returns its nominal pose (1e-3 mm; the guided ones get no IK,
+    the others' IK lengths match the nominal ones within 1e-3 mm)."""
+    assert main(["design", "check", str(path), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    m = info
+    assert info["converged"]
+    assert m["fk_position_minus_nominal_mm"] < 1e-3
+    guided = bool(pcm.load_design(path).platform_held)
+    assert (m["ik_lengths_minus_nominal_mm"] is None) == guided
+    if not guided:
+        assert m["ik_lengths_minus_nominal_mm"] < 1e-3
+
+
+def test_cli_buckle_branch_json(capsys, tmp_path):
+    """`pcm buckle --branch FIG.png --json` on the sway arch: a bifurcation, and the branch
+    leaving it, stable, starting just above the critical load, off the symmetry plane;
+    the figure is written."""
+    sway = ARCH.with_name("sway_arch.toml")
+    png = tmp_path / "branch.png"
+    code = main(["buckle", "--design", str(sway), "--lengths", "101.980390", "101.980390",
+                 "--direction", "0", "0", "-1", "--max", "100", "--branch", str(png),
+                 "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert code == 0 and out["kind"] == "bifurcation"
+    b = out["branch"]
+    assert out["critical_load_N"] < b["loads_N"][0] < 1.05 * out["critical_load_N"]
+    assert all(b["stable"]) and abs(b["position_mm"][0][1]) > 1.0
+    assert png.stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("extra", [["--out", "no/such/dir/f.png"], ["--csv", ""],
+                                   ["--branch", "no/such/dir/b.png"]])
+def test_cli_loading_unwritable_outputs_exit_2_at_once(capsys, extra):
+    """An output path in a missing folder is refused before the computation: exit 2,
+    one line naming the flag."""
+    cmd = "buckle" if extra[0] == "--branch" else "load"
+    code = main([cmd, "--lengths"] + ["406"] * 6 + ["--direction", "0", "0", "-1",
+                                                   "--max", "5", "--steps", "2"] + extra)
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err.count("\n") == 1 and extra[0] in err

@@ -325,10 +325,26 @@ def _load_parsers(sub) -> None:
                     "down to -MAX)")
     ld.add_argument("--max-points", type=int, default=400, dest="max_points",
                     help="with --continuation: most points on the path (default 400)")
+    bk.add_argument("--branch", metavar="FIG.png", help="at a bifurcation, trace the "
+                    "branch that leaves it along the buckling mode up to --max and draw "
+                    "it (centroid displacement, mm, against load, N); JSON key branch")
+
+
+def _output_folders_exist(args, flags) -> None:
+    """Refuse, before a long computation, output paths whose folder does not exist."""
+    import os
+    for flag in flags:
+        path = getattr(args, flag.lstrip("-").replace("-", "_"), None)
+        if path is None:
+            continue
+        folder = os.path.dirname(os.path.abspath(path)) if path else ""
+        if not path or not os.path.isdir(folder):
+            raise BadInput(f"{flag}: cannot write {path!r} (no such folder)")
 
 
 def _loading(args, design) -> int:
     from .analysis.loading import critical_load, load_sweep
+    _output_folders_exist(args, ("--out", "--csv", "--branch"))
     L = _lengths_arg(args.lengths, design) * 1e-3
     if not (np.isfinite(args.max_load) and args.max_load > 0):
         raise BadInput(f"--max: must be finite and > 0 N, got {args.max_load}")
@@ -354,7 +370,7 @@ def _loading(args, design) -> int:
         if args.out:
             from . import plot
             first = int(np.argmin(sw.stable)) if not sw.stable.all() else None
-            plot.save(plot.figure_load_sweep(
+            _save_figure(plot.figure_load_sweep(
                 sw.loads, sw.displacement * 1e3, sw.converged, stable=sw.stable,
                 critical_N=None if first is None else float(sw.loads[first]),
                 title=f"{design.name}: load along {np.round(sw.direction, 3).tolist()}"),
@@ -374,9 +390,25 @@ def _loading(args, design) -> int:
         from . import plot
         from .analysis.stability import buckling_mode
         leg = c.legs_buckled[0] if c.legs_buckled else None
-        plot.save(plot.figure_mode(buckling_mode(c.solution, leg), title=f"{design.name}: "
-                                   f"buckling mode at {c.critical_load:.4g} N ({c.kind})"),
-                  args.out)
+        _save_figure(plot.figure_mode(buckling_mode(c.solution, leg), title=f"{design.name}"
+                                      f": buckling mode at {c.critical_load:.4g} N "
+                                      f"({c.kind})"), args.out)
+    branch = None
+    if args.branch and c.kind == "bifurcation":
+        from . import plot
+        from .analysis.continuation import switch_branch
+        br = switch_branch(design, L, d, c.solution, args.max_load,
+                           leg=c.legs_buckled[0] if c.legs_buckled else None,
+                           moment_direction=mdir, max_points=60)
+        _save_figure(plot.figure_branch(br, title=f"{design.name}: the branch leaving the "
+                                        f"bifurcation at {c.critical_load:.4g} N"),
+                     args.branch, "--branch")
+        branch = {"loads_N": br.loads.tolist(), "stable": br.stable.tolist(),
+                  "position_mm": (br.position * 1e3).tolist(),
+                  "rotation_deg": np.degrees(br.rotvec).tolist(), "stopped": br.message}
+    elif args.branch:
+        print(f"pcm: --branch: the critical point is a {c.kind}, not a bifurcation; no "
+              f"branch drawn", file=sys.stderr)
     jump = None
     if c.jump is not None:
         jump = {"load_N": float(c.jump.force @ (d / np.linalg.norm(d))),
@@ -386,7 +418,8 @@ def _loading(args, design) -> int:
     res = {"critical_load_N": None if not np.isfinite(c.critical_load) else c.critical_load,
            "kind": c.kind, "mode_scaled": None if mode is None else mode.tolist(),
            "mode_units": "[dp / mean leg length; dphi (rad)], unit norm, base frame",
-           "legs_buckled": c.legs_buckled, "jump": jump, "max_load_N": args.max_load}
+           "legs_buckled": c.legs_buckled, "jump": jump, "branch": branch,
+           "max_load_N": args.max_load}
     if args.json:
         print(json.dumps(res, indent=1))
     elif c.kind == "none":
@@ -401,6 +434,11 @@ def _loading(args, design) -> int:
         if jump is not None:
             print(f"  snaps to: position {np.round(jump['position_mm'], 3).tolist()} mm, "
                   f"rotation {np.round(jump['rotation_deg'], 3).tolist()} deg")
+        if branch is not None:
+            print(f"  bifurcating branch: {len(branch['loads_N'])} points, loads "
+                  f"{branch['loads_N'][0]:.4f} to {branch['loads_N'][-1]:.4f} N, "
+                  f"{'stable' if all(branch['stable']) else 'partly unstable'}; figure "
+                  f"{args.branch}")
     return EXIT_OK
 
 
@@ -455,8 +493,9 @@ def _continuation(args, design, L, d, mdir) -> int:
     changes = [{"load_N": lam, "stability": what} for lam, what, _ in br.stability_changes]
     if args.out:
         from . import plot
-        plot.save(plot.figure_branch(br, title=f"{design.name}: path of equilibria along "
-                                     f"{np.round(br.direction, 3).tolist()}"), args.out)
+        _save_figure(plot.figure_branch(br, title=f"{design.name}: path of equilibria "
+                                        f"along {np.round(br.direction, 3).tolist()}"),
+                     args.out)
     if args.csv:
         _load_csv(rows, design.n_legs, args.csv)
     if args.json:
@@ -521,12 +560,13 @@ def _check_steps(steps) -> None:
         raise BadInput(f"--steps: must be 1..{MAX_STEPS}, got {steps}")
 
 
-def _save_figure(fig, path) -> None:
+def _save_figure(fig, path, flag="--out") -> None:
+    """Write a figure; an unwritable path is bad input (exit 2) naming ``flag``."""
     from . import plot
     try:
         plot.save(fig, path)
     except OSError as e:
-        raise BadInput(f"--out: cannot write {path} ({e.strerror or e})") from None
+        raise BadInput(f"{flag}: cannot write {path} ({e.strerror or e})") from None
 
 
 def _workspace(args, design) -> int:
