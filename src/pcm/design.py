@@ -2,7 +2,7 @@
 gravity; loading and validating design files (TOML).
 
 Library units are SI (m, rad, N, kg). Design files use mm, degrees, GPa and say so in
-every key name (see ``docs`` in README.md and ``designs/prototype.toml``). Frames: the
+every key name (see "Design files" in README.md and ``designs/prototype.toml``). Frames: the
 base frame sits at the base plate with z up; each ``platform`` point is given in the
 platform frame, whose origin is the point that poses and applied loads refer to (the
 attachment points' centroid in the built-in designs).
@@ -136,6 +136,7 @@ class Design:
 
     @property
     def n_legs(self) -> int:
+        """Number of legs (numbered 1..n_legs in everything a user sees)."""
         return len(self.legs)
 
     @property
@@ -388,7 +389,9 @@ def design_from_dict(data: dict, source: str | None = None) -> Design:
     """Build a :class:`Design` from the parsed contents of a design file.
 
     Raises :class:`DesignError` naming the offending key for unknown or missing keys,
-    non-finite or non-physical values, fewer than 3 legs or a degenerate pattern.
+    non-finite or non-physical values, no legs, or a degenerate pattern (spherical
+    platform joints on a line, a single leg not clamped at both ends, an inconsistent
+    platform guide).
     """
     _check_keys(data, _TOP_KEYS, "")
     name = _get(data, "name", "string", "", True)

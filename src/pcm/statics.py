@@ -80,8 +80,8 @@ class Solution:
     """Result of a forward or inverse kinematics solve (SI units, base frame).
 
     lengths : (n,) leg lengths (m).
-    position : (3,) platform-frame origin (m). rotation : (3, 3) platform orientation;
-    rotvec : its rotation vector (rad).
+    position : (3,) platform-frame origin (m). rotation : (3, 3) platform orientation,
+    mapping platform-frame vectors to the base frame; rotvec : its rotation vector (rad).
     base_force, base_moment : (n, 3) internal force n(0) (N) and moment m(0) (N m) at each
         leg's base; the rod exerts them on its base support.
     tensions : (n,) axial force at each base, n(0) . tangent (N, positive = tension):
@@ -114,14 +114,18 @@ class Solution:
 
     @property
     def converged(self) -> bool:
+        """True when the residual met the tolerance (``status`` is CONVERGED)."""
         return self.status is Status.CONVERGED
 
     @property
     def rotvec(self) -> np.ndarray:
+        """(3,) rotation vector (rad) of ``rotation``: R = exp(hat(rotvec))."""
         return so3.log(self.rotation)
 
     @property
     def message(self) -> str:
+        """One line: how the solve ended, iterations, strategy and residual per block
+        (mm, deg, N, N mm); with a hint when it did not converge."""
         r = self.residuals
         how = f" ({self.strategy})" if self.strategy else ""
         text = (f"{self.kind}: {self.status.value} after {self.iterations} iterations{how}; "
@@ -143,10 +147,13 @@ class Solution:
 
     @property
     def base_force(self) -> np.ndarray:
+        """(n, 3) internal force n(0) at each leg's base (N, base frame)."""
         return self.unknowns[:, 0:3].copy()
 
     @property
     def base_moment(self) -> np.ndarray:
+        """(n, 3) internal moment m(0) at each leg's base (N m, base frame); zero about the
+        tangent of a torsion-free base and zero for a spherical one."""
         out = np.zeros((self.design.n_legs, 3))
         for i, leg in enumerate(self.design.legs):
             mu = self.unknowns[i, 3:6].copy()
@@ -171,14 +178,19 @@ class Solution:
 
     @property
     def tensions(self) -> np.ndarray:
+        """(n,) axial force at each base, n(0) . tangent (N, positive = tension): the
+        actuator force."""
         return np.einsum("ij,ij->i", self.base_force, self.base_tangents)
 
     @property
     def tip_force(self) -> np.ndarray:
+        """(n, 3) internal force n(L) at each leg's tip (N, base frame): what the leg
+        carries into the platform."""
         return np.array([s["n"][-1] for s in self.rod_states()])
 
     @property
     def tip_moment(self) -> np.ndarray:
+        """(n, 3) internal moment m(L) at each leg's tip (N m, base frame)."""
         return np.array([s["m"][-1] for s in self.rod_states()])
 
     def rod_states(self, steps: int | None = None) -> list[dict]:
@@ -510,6 +522,10 @@ def inverse(design: Design, position, rotation=(0.0, 0.0, 0.0), *, force=None, m
         prescribe both legs of a pair), or nearby poses need wildly different lengths.
     guess : an earlier Solution to start from (warm start); start : cold start, see
         :func:`forward`.
+
+    Returns a :class:`Solution` (its ``lengths`` are the answer; ``tensions`` the
+    actuator forces); check ``.converged`` (or call ``.check()``). Refused (ValueError)
+    for a design whose platform guide holds coordinates (``platform.held``).
     """
     n = design.n_legs
     if design.platform_held:

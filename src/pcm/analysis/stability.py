@@ -45,6 +45,8 @@ class StabilityReport:
 
     @property
     def message(self) -> str:
+        """"stable", or "unstable: " and which condition fails (which legs, how many
+        platform stiffness eigenvalues <= 0)."""
         if self.stable:
             return "stable"
         why = []

@@ -50,18 +50,22 @@ class WorkspaceSlice:
 
     @property
     def b_values(self) -> np.ndarray:
+        """b in user units (mm or deg)."""
         return self.b * POSE_UNITS[self.vary[1]][1]
 
     @property
     def lengths_mm(self) -> np.ndarray:
+        """(grid, grid, n) leg lengths (mm), NaN where not converged."""
         return self.lengths * 1e3
 
     @property
     def tensions_N(self) -> np.ndarray:
+        """(grid, grid, n) leg tensions (N, positive = tension), NaN where not converged."""
         return self.tensions
 
     @property
     def n_failed(self) -> int:
+        """Number of grid points that did not converge."""
         return int((~self.converged).sum())
 
 
@@ -74,7 +78,8 @@ def workspace_slice(design: Design, vary: tuple[str, str], a_range, b_range, gri
     a_range, b_range : (min, max) of the varied coordinates (m for x, y, z; rad for
         rotation-vector components).
     nominal : the 6 pose coordinates [x, y, z, rx, ry, rz] (m, rad) held by the others;
-        default the design's nominal pose, else [0, 0, mean leg length guess, 0, 0, 0].
+        default the design's nominal pose (a design without one needs ``nominal``).
+    The design must have 6 legs (the pose is prescribed in full).
     progress : called as progress(done, total) after each point.
     """
     if len(vary) != 2 or vary[0] == vary[1] or any(v not in POSE_NAMES for v in vary):
