@@ -107,6 +107,11 @@ class _Path:
         R = R @ so3.exp(du[off + 3:off + 6])
         return X, pc, R, lam + du[-1] * self.scales[1]
 
+    def state(self, sol: Solution):
+        """(X, pc, R, lambda) of a solution: the path's state."""
+        return (sol.unknowns.copy(), sol.position.copy(), sol.rotation.copy(),
+                float(sol.force @ self.dir))
+
     def solution(self, X, pc, R, lam) -> Solution:
         """Polish (X, pc, R, lam) into a Solution by a warm-started FK solve."""
         g = dataclasses.replace(self.template, unknowns=X, position=pc, rotation=R)
@@ -163,10 +168,9 @@ def continuation(design: Design, lengths, direction, max_load: float, *,
     if start is None:
         start = forward(design, lengths, moment=None)
     sol = start.check()
-    lam = float(sol.force @ direction)
     path = _Path(design, lengths, direction, mdir, sol)
     tol = sol.tol
-    state = (sol.unknowns.copy(), sol.position.copy(), sol.rotation.copy(), lam)
+    state = path.state(sol)
     r, A = path.eval(*state)
     t = _tangent(A, None)
     if (t[:-1] @ towards if towards is not None else t[-1]) < 0:
@@ -224,8 +228,7 @@ def switch_branch(design: Design, lengths, direction, near: Solution, max_load: 
     sol = near.check()
     phi = sign * buckling_mode(sol, leg).vector
     path = _Path(design, lengths, direction, mdir, sol)
-    state = (sol.unknowns.copy(), sol.position.copy(), sol.rotation.copy(),
-             float(sol.force @ direction))
+    state = path.state(sol)
     t = np.append(phi, 0.0)
     for h in (ds, 0.5 * ds, 0.25 * ds, 2.0 * ds):
         out = _correct(path, state, t, h, sol.tol)
@@ -240,9 +243,11 @@ def switch_branch(design: Design, lengths, direction, near: Solution, max_load: 
                         progress=progress)
 
 
-def _refine_change(path, state, t, h, was_stable, tol, rel=1e-4):
-    """Load (N) where stability changes between ``state`` and the point a step h along
-    tangent t: bisection on the arclength, to ``rel`` of the step."""
+def _bisect_arclength(path, state, t, h, tol, same, rel=1e-4):
+    """Bisection on the arclength between ``state`` (s = 0) and the point a step h along
+    tangent t, to ``rel`` of the step, for where ``same(point, A)`` (the corrected state
+    and its augmented Jacobian) stops holding. Returns the loads (N) of the last point
+    where it held and of the first where it did not (None if none was met)."""
     lo, hi = 0.0, h
     lam_lo, lam_hi = state[3], None
     while hi - lo > rel * h:
@@ -250,30 +255,36 @@ def _refine_change(path, state, t, h, was_stable, tol, rel=1e-4):
         out = _correct(path, state, t, mid, tol)
         if out is None:
             break
-        s = path.solution(*out[0])
-        if s.converged and stability(s).stable == was_stable:
+        if same(*out):
             lo, lam_lo = mid, out[0][3]
         else:
             hi, lam_hi = mid, out[0][3]
+    return lam_lo, lam_hi
+
+
+def _refine_change(path, state, t, h, was_stable, tol):
+    """Load (N) where stability changes between ``state`` and the point a step h along
+    tangent t."""
+    def same(st, A):
+        s = path.solution(*st)
+        return s.converged and stability(s).stable == was_stable
+
+    lam_lo, lam_hi = _bisect_arclength(path, state, t, h, tol, same)
     return lam_lo if lam_hi is None else 0.5 * (lam_lo + lam_hi)
 
 
-def _refine_fold(path, state, t, h, tol, rel=1e-4):
+def _refine_fold(path, state, t, h, tol):
     """Load (N) of the limit point between ``state`` and the point a step h along tangent
-    t, where the path's tangent turns back in the load: bisection on the arclength."""
-    lo, hi = 0.0, h
-    lam = state[3]
-    while hi - lo > rel * h:
-        mid = 0.5 * (lo + hi)
-        out = _correct(path, state, t, mid, tol)
-        if out is None:
-            break
-        (st, A) = out
-        if _tangent(A, t)[-1] * t[-1] > 0:
-            lo, lam = mid, st[3]
-        else:
-            hi = mid
-    return lam
+    t, where the path's tangent turns back in the load."""
+    return _bisect_arclength(path, state, t, h, tol,
+                             lambda st, A: _tangent(A, t)[-1] * t[-1] > 0)[0]
+
+
+def turns_back(loads, i) -> bool:
+    """Whether a path's load (N, (k,)) turns back at point i, where it is first
+    unstable: falls into it or just after it (a limit point, not a bifurcation)."""
+    after = loads[i + 1] if i + 1 < len(loads) else loads[i]
+    return bool(loads[i] < loads[i - 1] or after < loads[i])
 
 
 def _branch(path, direction, sols, reports, message, states, tangents, hs) -> Branch:
@@ -301,17 +312,13 @@ def _jump(path, loads, stable, sols, changes):
     for lam_f, what, i in changes:
         if what != "lost":
             continue
-        after = loads[i + 1] if i + 1 < k else loads[i]
-        if not (loads[i] < loads[i - 1] or after < loads[i]):
+        if not turns_back(loads, i):
             return None  # a bifurcation: the path itself goes on
         for j in range(i + 1, k - 1):
             if stable[j] and stable[j + 1] and (loads[j] - lam_f) * (loads[j + 1] - lam_f) <= 0:
                 near = sols[j] if abs(loads[j] - lam_f) < abs(loads[j + 1] - lam_f) \
                     else sols[j + 1]
-                s = forward(near.design, path.L, force=lam_f * path.dir,
-                            moment=None if not path.mdir.any() else lam_f * path.mdir,
-                            guess=near, steps=path.steps,
-                            scheme=kernels.SCHEME_NAMES[path.scheme])
+                s = path.solution(*path.state(near)[:3], lam_f)
                 return s if s.converged and stability(s).stable else None
         return None
     return None

@@ -144,24 +144,26 @@ def critical_load(design: Design, lengths, direction, max_load: float, steps: in
         raise ValueError("the unloaded equilibrium is already unstable or not found")
     lo, hi = sw.loads[first_bad - 1], sw.loads[first_bad]
     good = _solve(design, lengths, lo, direction, mdir, None)
+    rep = stability(good)
     done = steps + 1
     while hi - lo > tol * hi:
         done += 1
         tick(done)
         mid = 0.5 * (lo + hi)
         s = _solve(design, lengths, mid, direction, mdir, good)
-        if s.converged and stability(s).stable:
-            lo, good = mid, s
+        r = stability(s) if s.converged else None
+        if r is not None and r.stable:
+            lo, good, rep = mid, s, r
         else:
             hi = mid
     beyond = _solve(design, lengths, hi * (1 + 10 * tol), direction, mdir, good)
     kind = _kind(design, lengths, direction, mdir, good, hi)
     if kind is None:  # the continuation did not get through: judge by the FK solve
         kind = "bifurcation" if beyond.converged else "limit point"
-    rep = stability(good)
+    rep_beyond = stability(beyond) if beyond.converged else None
     jump = None
     if kind == "limit point":
-        if beyond.converged and stability(beyond).stable:
+        if rep_beyond is not None and rep_beyond.stable:
             jump = beyond
         else:  # follow the path round the fold until it is stable again at this load
             from .continuation import continuation
@@ -169,8 +171,8 @@ def critical_load(design: Design, lengths, direction, max_load: float, steps: in
                                 start=good, max_points=150).jump
     # past a bifurcation the path goes on nearby: which legs buckle with their ends held
     # there; past a limit point ``beyond`` is a distant state, which says nothing
-    legs = [i + 1 for i, c in enumerate(stability(beyond).conjugate_points if
-                                          beyond.converged and kind == "bifurcation"
+    legs = [i + 1 for i, c in enumerate(rep_beyond.conjugate_points if
+                                          rep_beyond is not None and kind == "bifurcation"
                                           else []) if c]
     mode = platform_modes(good)[1][:, 0]
     tick(total)
@@ -181,13 +183,10 @@ def _kind(design, lengths, direction, mdir, good, hi):
     """"limit point" if the path of equilibria through the last stable state ``good``
     turns back in the load where it loses stability, "bifurcation" if it goes on to
     larger loads, None if a short continuation finds no loss of stability."""
-    from .continuation import continuation
+    from .continuation import continuation, turns_back
     br = continuation(design, lengths, direction, 2.0 * hi, moment_direction=mdir,
                       start=good, ds=0.02, ds_max=0.2, max_points=12)
     bad = np.flatnonzero(~br.stable)
     if bad.size == 0:
         return None
-    i = int(bad[0])
-    after = br.loads[i + 1] if i + 1 < br.loads.size else br.loads[i]
-    turned = br.loads[i] < br.loads[i - 1] or after < br.loads[i]
-    return "limit point" if turned else "bifurcation"
+    return "limit point" if turns_back(br.loads, int(bad[0])) else "bifurcation"

@@ -101,7 +101,7 @@ def _tip_condition_rows(flags, y, t, k):
 def _held_matrix(P, F, i, x, s_len, steps, scheme, scales):
     """M(s) at the grid points of a rod of length s_len (scaled, k x k each): position
     and held-tip-condition variations per base-unknown variation."""
-    ls, fs, ms = scales
+    ls, _, ms = scales
     k, _ = kernels.leg_sizes(F[i])
     a = kernels.leg_tangents_along(P[i], F[i], float(s_len), x.copy(), steps, scheme)
     sc = np.asarray(scales, dtype=float)
