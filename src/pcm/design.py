@@ -221,6 +221,19 @@ class Design:
         return inverse(self, position, rotation, **kwargs)
 
 
+def check_pose_names(names, where: str, error=ValueError) -> tuple:
+    """``names`` as a tuple of distinct names from POSE_NAMES; otherwise ``error`` (an
+    exception class) with a message naming ``where``."""
+    names = tuple(names)
+    for name in names:
+        if name not in POSE_NAMES:
+            raise error(f"{where}: unknown pose coordinate {name!r}; expected names from "
+                        f"{', '.join(POSE_NAMES)}")
+    if len(set(names)) != len(names):
+        raise error(f"{where}: a coordinate is named twice in {list(names)}")
+    return names
+
+
 def _check_design(d: Design) -> None:
     if not isinstance(d.name, str) or not d.name.strip():
         raise DesignError("name: must be a non-empty string")
@@ -239,13 +252,7 @@ def _check_design(d: Design) -> None:
                     raise DesignError(f"leg[{i + 1}].{what}: coincides with leg[{j + 1}].{what} "
                                       f"({(pts[i] * 1e3).round(6).tolist()} mm); attachment "
                                       f"points must be distinct")
-    held = d.platform_held
-    for name in held:
-        if name not in POSE_NAMES:
-            raise DesignError(f"platform.held: unknown coordinate {name!r}; expected some of "
-                              f"{', '.join(POSE_NAMES)}")
-    if len(set(held)) != len(held):
-        raise DesignError(f"platform.held: a coordinate is named twice in {list(held)}")
+    held = check_pose_names(d.platform_held, "platform.held", DesignError)
     if 0 < len({"rx", "ry", "rz"} & set(held)) < 3:
         raise DesignError(f"platform.held: rx, ry and rz are held together or not at all, "
                           f"got {list(held)}")

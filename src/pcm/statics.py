@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import kernels, so3
-from .design import POSE_NAMES, Design
+from .design import POSE_NAMES, Design, check_pose_names
 
 __all__ = ["Status", "Solution", "forward", "inverse", "solve", "ConvergenceError",
            "DEFAULT_STEPS", "DEFAULT_TOL", "POSE_NAMES"]
@@ -492,11 +492,7 @@ def forward(design: Design, lengths, *, force=None, moment=None, guess: Solution
     n = design.n_legs
     L = _as_vec(lengths, n, "lengths")
     _check_lengths(design, L)
-    pc, Rp = _cold_pose(design, L)
-    if design.platform_held:
-        pose = np.concatenate([pc, so3.log(Rp)])
-        pose[design.held_mask] = design.held_pose[design.held_mask]
-        pc, Rp = pose[:3], so3.exp(pose[3:])
+    pc, Rp = _cold_pose(design, L)  # held coordinates: _start puts them at the guide's
     free = np.zeros(n + 6, dtype=bool)
     free[n:] = True
     return solve(design, L, pc, so3.log(Rp), free, force=force, moment=moment, guess=guess,
@@ -534,13 +530,7 @@ def inverse(design: Design, position, rotation=(0.0, 0.0, 0.0), *, force=None, m
                          f"is not the actuators' to set; use forward kinematics")
     p = _as_vec(position, 3, "position", "length")
     rv = _as_vec(rotation, 3, "rotation", "rotation")
-    free = tuple(free)
-    for name in free:
-        if name not in POSE_NAMES:
-            raise ValueError(f"free: unknown pose coordinate {name!r}; expected names from "
-                             f"{', '.join(POSE_NAMES)}")
-    if len(set(free)) != len(free):
-        raise ValueError(f"free: repeated coordinate in {free}")
+    free = check_pose_names(free, "free")
     lengths = {} if lengths is None else dict(lengths)
     need_free = max(0, 6 - n)
     need_lengths = max(0, n - 6)
