@@ -24,7 +24,7 @@ def machine() -> dict:
 
 def report(args, result: dict, lines: list[str], ok: bool) -> None:
     """Print the result as text or JSON; exit 1 if the benchmark's own check failed."""
-    result = dict(result, accuracy_ok=ok, machine=machine())
+    result = dict(result, accuracy_ok=bool(ok), machine=machine())
     if args.json:
         print(json.dumps(result, indent=2))
     else:

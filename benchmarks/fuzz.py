@@ -537,7 +537,10 @@ def check_cli(r: CliResult, hang: float) -> str:
     if r.via == "SystemExit":  # argparse: --help (0) or a usage error (2)
         assert r.code in (0, 2), f"SystemExit({r.code!r})"
     else:
-        assert r.code in (0, 1, 2), f"main returned {r.code!r}"
+        # 3: converged but flagged; 4 (an internal error) is a bug, as a traceback is
+        assert r.code in (0, 1, 2, 3), f"main returned {r.code!r}"
+    if r.code == 3:
+        assert "flagged (" in r.stdout, f"exit 3 without a flagged verdict: {r.stdout!r}"
     if r.code == 2:
         # split on newlines only: str.splitlines also splits at \x1c-\x1e, \x85, ...
         lines = [x for x in r.stderr.split("\n") if x.startswith("pcm: error:")]

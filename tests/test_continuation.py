@@ -115,11 +115,15 @@ def test_table_I_critical_loads_agree(prototype, config, kind, fmax):
 
 def test_cli_load_continuation_json(capsys):
     """`pcm load --continuation --json`, in-process: the path, its limit points, the
-    stability changes and the jump, in CLI units."""
+    stability changes and the jump, in CLI units. The path passes the unstable stretch
+    between the folds, so the result is flagged (exit 3), and the points flagged
+    "unstable" are exactly those with stable false."""
     code = main(["load", "--design", str(ARCH), "--lengths", "100.124922", "100.124922",
                  "--direction", "0", "0", "-1", "--max", "60", "--continuation", "--json"])
     out = json.loads(capsys.readouterr().out)
-    assert code == 0
+    assert code == 3
+    assert all(("unstable" in p["flags"]) == (not p["stable"]) for p in out["points"])
+    assert any(not p["stable"] for p in out["points"])
     assert len(out["limit_points_N"]) == 2
     assert 25.0 < out["limit_points_N"][0] < 35.0
     assert out["jump"]["position_mm"][2] < 0.0

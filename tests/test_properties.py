@@ -43,6 +43,10 @@ continuation counts as a failure, since it may have found another branch).
 5. The leg order in the design does not matter: permuting the legs (and renumbering the
    prescribed ones) permutes the IK lengths and tensions (1e-7 mm, 1e-7 N) and leaves
    the pose unchanged: the equations are a set of legs.
+
+Every converged cold solve with no flags (what the CLI exits 0 for) is also admissible by
+the test's own check (tests/geometry_check.py: densely sampled centrelines, its own
+distances and plate planes).
 """
 
 from __future__ import annotations
@@ -57,6 +61,8 @@ from hypothesis import strategies as st
 from pcm import kernels, so3
 from pcm.design import Design, Leg
 from pcm.rod import Rod
+
+from .geometry_check import admissible_by_sampling
 
 EXAMPLES = 200
 #: Smallest fraction of cold solves that must converge, per property.
@@ -259,6 +265,10 @@ def converged(prop: str, solution) -> bool:
     start, the equilibrium connected to the linear-beam estimate (a solve that needed a
     fallback start or continuation counts as a failure: it may be another branch)."""
     ok = solution.converged and solution.strategy == "beam start"
+    if solution.converged and not solution.flags:
+        # exit 0: admissible by the test's own distance computation too
+        fine, details = admissible_by_sampling(solution)
+        assert fine, (details, solution.verdict)
     TALLY.setdefault(prop, []).append(ok)
     event(f"{solution.kind}: " + ("converged" if ok else "converged: " + solution.strategy
                                   if solution.converged else "not converged"))
@@ -416,3 +426,36 @@ def _leg_order(data, case):
 
 def test_leg_order():
     run_property("order", _leg_order)
+
+
+# ------------------------------------------- exit 0 means stable, by an energy Hessian
+
+@st.composite
+def three_leg_loaded(draw):
+    """A random 3-leg design (the 3-leg family of ``cases``, no gravity) under a random
+    platform force below its safe load (no moment: tests/discrete_rod.py takes dead
+    forces only)."""
+    case = draw(cases(loaded=False).filter(lambda c: c.n == 3))
+    F = np.array([draw(_f(-1, 1)) for _ in range(3)])
+    F = F / max(1.0, np.linalg.norm(F)) * draw(_f(0.0, 0.999)) * min(1.0, case.capacity)
+    return case, F
+
+
+@settings(max_examples=12, deadline=None, database=None)
+@given(data=three_leg_loaded())
+def test_unflagged_answers_are_stable_by_an_energy_hessian(data):
+    """Any answer the CLI would exit 0 for (converged, no flags) is a stable equilibrium by
+    an independent check: the finite-difference Hessian of the total potential energy of
+    a coarse discrete model of the same robot (tests/discrete_rod.py, 8 segments per leg,
+    numpy only) is positive definite at its equilibrium next to pcm's (the two differ by
+    the discretisation, O(h^2): under 2 mm here)."""
+    from .discrete_rod import discrete_stability
+    case, F = data
+    ik = case.ik()
+    assume(ik.converged)
+    fk = case.design.forward(ik.lengths, force=F)
+    assume(fk.converged and not fk.flags)
+    r = discrete_stability(fk, segments=8)
+    assert r["converged"], r
+    assert r["max_shape_difference_m"] < 2e-3, r
+    assert r["min_eigenvalue"] > 0, (r["eigenvalues"][:4], fk.verdict)

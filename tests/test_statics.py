@@ -213,14 +213,16 @@ def test_table_I_converges_cold(prototype, k):
 def test_table_I_from_straight_legs_matches_beam_start(prototype, k):
     """From the paper's zero guess (straight unloaded legs; the platform pose, which the
     paper's formulation does not carry as an unknown, fitted to the lengths by beam
-    theory), directly or by continuation from equal lengths that also starts from
-    straight legs (as the paper's quasistatic simulations did), the solve reaches the same
-    upright equilibrium as from the beam start (1e-6 mm; both converged to
-    1e-10 scaled residual, about 4e-8 mm)."""
+    theory), directly or by continuation from the reference configuration (all legs
+    406 mm, itself solved from straight legs, as the paper's quasistatic simulations
+    started), the solve reaches the same upright equilibrium as from the beam start
+    (1e-6 mm; both converged to 1e-10 scaled residual, about 4e-8 mm), on the branch."""
     L = np.array(TABLE_I[k - 1]) * 1e-3
     s = prototype.forward(L, start="straight").check()
     b = prototype.forward(L).check()
-    assert s.strategy.endswith("straight start") or s.strategy.endswith("(straight start)")
+    assert s.on_branch and not s.flags
+    assert (s.strategy == "straight start"
+            or s.strategy.startswith("continuation from the reference configuration"))
     assert np.abs(s.position - b.position).max() < 1e-9
 
 

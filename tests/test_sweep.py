@@ -63,3 +63,53 @@ def test_sweep_input_errors(prototype):
         sweep(prototype)
     with pytest.raises(ValueError, match=r"\(N, 6\)"):
         sweep(prototype, poses=np.zeros((3, 5)))
+
+
+def _every_point_equals_a_single_solve(design, res, single):
+    """Each point of ``res`` against the single solve ``single(i)`` (both at tol 1e-12):
+    lengths within 1e-9 mm, tensions within 1e-9 N, the same verdicts."""
+    for i in range(res.converged.size):
+        ref = single(i)
+        assert res.converged[i] == ref.converged, i
+        if not ref.converged:
+            continue
+        assert np.abs(res.lengths[i] - ref.lengths).max() * 1e3 < 1e-9, i
+        assert np.abs(res.tensions[i] - ref.tensions).max() < 1e-9, i
+        assert res.stable[i] == ref.stable and res.admissible[i] == ref.admissible, i
+        assert res.flags[i] == tuple(f.value for f in ref.flags), i
+
+
+def test_sweep_equals_single_solves_at_every_point(prototype):
+    """An IK path of 30 poses in chunks of 10 (3 cold solves, 27 points continued in
+    compiled chains): every point equals a single cold IK at the same tolerance, lengths
+    to 1e-9 mm and tensions (the actuator forces, computed in one place for both) to
+    1e-9 N. The tolerance 1e-12 (scaled) puts both solves within ~1e-10 mm of the root;
+    at the default 1e-10 they agree to ~1e-8 mm."""
+    P = np.zeros((30, 6))
+    P[:, 0] = np.linspace(-0.01, 0.02, 30)
+    P[:, 2] = np.linspace(0.38, 0.42, 30)
+    P[:, 5] = np.radians(np.linspace(0.0, 12.0, 30))
+    with cf.ThreadPoolExecutor(1) as ex:
+        res = sweep(prototype, poses=P, executor=ex, chunk_size=10, tol=1e-12)
+    assert res.n_failed == 0 and res.verdicts
+    _every_point_equals_a_single_solve(
+        prototype, res, lambda i: prototype.inverse(P[i, :3], P[i, 3:], tol=1e-12))
+
+
+def test_sweep_equals_single_solves_with_spherical_bases():
+    """Spherical (pinned) bases: the rod's base tangent tilts, so the tension is n(0)
+    along the tilted tangent, not along the hole axis (sweep once took the hole axis:
+    0.022 N off). FK over 24 actuations in chunks of 8: every point equals a single cold
+    FK (1e-9 mm, 1e-9 N)."""
+    from .conftest import paired_design
+    d = paired_design(base_joint="spherical")
+    L0 = d.inverse([0, 0, 0.4]).check().lengths
+    t = np.linspace(0.0, 1.0, 24)[:, None]
+    L = L0 + 0.012 * t * np.array([1, -1, 0.5, 0, -0.5, 1])
+    with cf.ThreadPoolExecutor(1) as ex:
+        res = sweep(d, lengths=L, executor=ex, chunk_size=8, tol=1e-12)
+    assert res.n_failed == 0
+    tilt = [np.degrees(np.arccos(s.base_tangents[:, 2].min()))
+            for s in (d.forward(L[-1]),)]
+    assert tilt[0] > 1.0  # the tangents do tilt, so a hole-axis tension would be off
+    _every_point_equals_a_single_solve(d, res, lambda i: d.forward(L[i], tol=1e-12))

@@ -10,10 +10,12 @@ Library units are SI (m, rad, N, N m); see README.md for frames and conventions.
 
 from .design import Design, DesignError, Leg, load_design
 from .rod import Rod
-from .statics import ConvergenceError, Solution, Status, forward, inverse, solve
+from .statics import ConvergenceError, Solution, State, Status, forward, inverse, solve
 from .sweep import SweepResult, sweep
 from .tracking import Tracker
+from .verdicts import Flag
 
 __all__ = ["Design", "DesignError", "Leg", "Rod", "load_design", "forward", "inverse", "solve",
-           "Solution", "Status", "ConvergenceError", "sweep", "SweepResult", "Tracker"]
+           "Solution", "State", "Status", "Flag", "ConvergenceError", "sweep", "SweepResult",
+           "Tracker"]
 __version__ = "0.1.0"

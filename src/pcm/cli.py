@@ -1,8 +1,11 @@
 """The ``pcm`` command: a thin layer over the library.
 
-The CLI speaks mm, degrees, N and N*mm (the library speaks SI). Exit codes: 0 converged,
-1 a solve did not converge (the message gives the residual), 2 bad input (one line on
-stderr, no traceback).
+The CLI speaks mm, degrees, N and N*mm (the library speaks SI). Exit codes: 0 converged
+and not flagged; 3 converged but flagged (unstable, through a plate, rods in contact, a
+distant branch: the result is still printed); 1 a solve or an analysis did not converge
+(the message gives the residual); 2 bad input (one line on stderr, no traceback); 4 an
+internal error (a bug: the traceback is printed). Exception classes decide them, never
+message texts.
 """
 
 from __future__ import annotations
@@ -15,12 +18,23 @@ import numpy as np
 
 from .design import DesignError, load_design
 from .progress import Progress
-from .statics import POSE_NAMES, Solution, forward, inverse
+from .statics import POSE_NAMES, ConvergenceError, Solution, forward, inverse
 
-__all__ = ["EXIT_BAD_INPUT", "EXIT_NOT_CONVERGED", "EXIT_OK", "build_parser", "main",
+__all__ = ["EXIT_BAD_INPUT", "EXIT_FLAGGED", "EXIT_INTERNAL", "EXIT_NOT_CONVERGED", "EXIT_OK",
+           "build_parser", "main",
            "solution_dict"]
 
-EXIT_OK, EXIT_NOT_CONVERGED, EXIT_BAD_INPUT = 0, 1, 2
+EXIT_OK, EXIT_NOT_CONVERGED, EXIT_BAD_INPUT, EXIT_FLAGGED, EXIT_INTERNAL = 0, 1, 2, 3, 4
+#: What every command's --help says about the verdicts and exit codes.
+VERDICTS_HELP = (
+    "\n\nverdicts: every equilibrium printed says whether it is stable, admissible (no "
+    "rod through the base or platform plate, no two rods in contact; clearance_mm the "
+    "smallest rod-rod gap) and on the branch followed (connected by continuation to the "
+    "reference configuration, or to the previous step); JSON keys stable, admissible, "
+    "on_branch, flags (unstable, through_base, through_platform, rod_contact, "
+    "distant_branch), clearance_mm.\nexit codes: 0 converged and not flagged, 3 converged "
+    "but flagged (the result is still printed), 1 not converged, 2 bad input, 4 internal "
+    "error.")
 #: Largest --steps accepted: the solve's cost grows linearly with it (2 s at 100,000 for one
 #: converging FK solve), so a mistyped huge value would otherwise run for hours.
 MAX_STEPS = 1_000
@@ -191,7 +205,17 @@ def build_parser() -> argparse.ArgumentParser:
     ren.add_argument("--color-by", choices=("axial", "moment"), dest="color_by",
                      help="colour the rods by axial force (N) or bending moment (N*mm)")
     _common(ren)
+    _add_verdicts_help(sub)
     return parser
+
+
+def _add_verdicts_help(sub) -> None:
+    """Append the verdicts and exit codes to every sub-command's --help."""
+    for p in sub.choices.values():
+        nested = [a for a in p._actions if isinstance(a, argparse._SubParsersAction)]
+        if nested:
+            _add_verdicts_help(nested[0])
+        p.epilog = (p.epilog or "") + VERDICTS_HELP
 
 
 def _design_parser(sub) -> None:
@@ -364,25 +388,34 @@ def _loading(args, design) -> int:
         bar = Progress(not args.json)
         sw = load_sweep(design, L, d, args.max_load, args.steps, mdir,
                         progress=lambda i, k: bar.count(i, k, "load: steps"))
+        c = critical_load(design, L, d, args.max_load, moment_direction=mdir, sweep=sw)
+        crit = c.critical_load if np.isfinite(c.critical_load) else None
         rows = [_load_row(sw.loads[i], sw.converged[i], sw.stable[i], sw.position[i],
-                          sw.displacement[i], sw.rotvec[i], sw.tensions[i])
+                          sw.displacement[i], sw.rotvec[i], sw.tensions[i], sw.flags[i],
+                          bool(sw.jump[i]))
                 for i in range(sw.loads.size)]
         if args.out:
             from . import plot
-            first = int(np.argmin(sw.stable)) if not sw.stable.all() else None
             _save_figure(plot.figure_load_sweep(
                 sw.loads, sw.displacement * 1e3, sw.converged, stable=sw.stable,
-                critical_N=None if first is None else float(sw.loads[first]),
+                jump=sw.jump, critical_N=crit,
+                inadmissible=[s is not None and s.admissible is False for s in sw.solutions],
                 title=f"{design.name}: load along {np.round(sw.direction, 3).tolist()}"),
                 args.out)
         if args.csv:
             _load_csv(rows, design.n_legs, args.csv)
         if args.json:
-            print(json.dumps({"direction": sw.direction.tolist(), "steps": rows}, indent=1))
+            print(json.dumps({"direction": sw.direction.tolist(), "steps": rows,
+                              "critical_load_N": crit, "critical_kind": c.kind}, indent=1))
         else:
             print(f"{design.name}: load sweep along {np.round(sw.direction, 4).tolist()}")
             _load_table(rows)
-        return EXIT_OK if sw.converged.all() else EXIT_NOT_CONVERGED
+            print(f"stable up to {args.max_load:g} N" if crit is None else
+                  f"critical load {crit:.4f} N ({c.kind}): the stability boundary of the "
+                  f"branch followed from zero load")
+        if not sw.converged.all():
+            return EXIT_NOT_CONVERGED
+        return EXIT_FLAGGED if any(r["flags"] or r["jump"] for r in rows) else EXIT_OK
     c = critical_load(design, L, d, args.max_load, args.steps, moment_direction=mdir,
                       progress=Progress(not args.json, label="buckle: steps"))
     mode = c.mode
@@ -414,7 +447,9 @@ def _loading(args, design) -> int:
         jump = {"load_N": float(c.jump.force @ (d / np.linalg.norm(d))),
                 "position_mm": (c.jump.position * 1e3).tolist(),
                 "rotation_deg": np.degrees(c.jump.rotvec).tolist(),
-                "tensions_N": c.jump.tensions.tolist()}
+                "tensions_N": c.jump.tensions.tolist(), "stable": c.jump.stable,
+                "admissible": c.jump.admissible,
+                "flags": [f.value for f in c.jump.flags]}
     res = {"critical_load_N": None if not np.isfinite(c.critical_load) else c.critical_load,
            "kind": c.kind, "mode_scaled": None if mode is None else mode.tolist(),
            "mode_units": "[dp / mean leg length; dphi (rad)], unit norm, base frame",
@@ -442,20 +477,24 @@ def _loading(args, design) -> int:
     return EXIT_OK
 
 
-def _load_row(load, converged, stable, position, displacement, rotvec, tensions) -> dict:
-    """One load step or path point in CLI units (mm, degrees, N)."""
-    return {"load_N": float(load), "converged": bool(converged), "stable": bool(stable),
-            "position_mm": _nan_list(position * 1e3),
+def _load_row(load, converged, stable, position, displacement, rotvec, tensions, flags,
+              jump) -> dict:
+    """One load step or path point in CLI units (mm, degrees, N), with its verdicts:
+    flags (names) and jump (not connected to the branch followed up to the step before)."""
+    return {"load_N": float(load), "converged": bool(converged),
+            "stable": bool(stable) if converged else None, "flags": list(flags),
+            "jump": bool(jump), "position_mm": _nan_list(position * 1e3),
             "displacement_mm": _nan_list(displacement * 1e3),
             "rotation_deg": _nan_list(np.degrees(rotvec)), "tensions_N": _nan_list(tensions)}
 
 
 def _load_csv(rows, n, path) -> None:
-    lines = [",".join(["load_N", "converged", "stable", "x_mm", "y_mm", "z_mm",
-                       "dx_mm", "dy_mm", "dz_mm"] + [f"T{i + 1}_N" for i in range(n)])]
+    lines = [",".join(["load_N", "converged", "stable", "jump", "flags", "x_mm", "y_mm",
+                       "z_mm", "dx_mm", "dy_mm", "dz_mm"] + [f"T{i + 1}_N" for i in range(n)])]
     for r in rows:
         lines.append(",".join([f"{r['load_N']:.9g}", str(r["converged"]).lower(),
-                               str(r["stable"]).lower()]
+                               str(bool(r["stable"])).lower(), str(r["jump"]).lower(),
+                               "+".join(r["flags"])]
                               + [f"{v:.9g}" if v is not None else "nan" for v in
                                  r["position_mm"] + r["displacement_mm"] + r["tensions_N"]]))
     try:
@@ -466,11 +505,13 @@ def _load_csv(rows, n, path) -> None:
 
 
 def _load_table(rows) -> None:
-    print("  load (N)  converged  stable   dx (mm)   dy (mm)   dz (mm)")
+    print("  load (N)  converged  stable   dx (mm)   dy (mm)   dz (mm)  flags")
     for r in rows:
         dd = r["displacement_mm"]
+        marks = r["flags"] + (["jump"] if r["jump"] else [])
         print(f"{r['load_N']:10.4f}  {str(r['converged']):>9}  {str(r['stable']):>6}"
-              + "".join(f"{(v if v is not None else float('nan')):10.4f}" for v in dd))
+              + "".join(f"{(v if v is not None else float('nan')):10.4f}" for v in dd)
+              + f"  {', '.join(marks) or '-'}")
 
 
 def _continuation(args, design, L, d, mdir) -> int:
@@ -484,12 +525,15 @@ def _continuation(args, design, L, d, mdir) -> int:
     bar.count(br.loads.size, br.loads.size, "load: path points")
     p0 = br.position[0]
     rows = [_load_row(br.loads[i], True, br.stable[i], br.position[i], br.position[i] - p0,
-                      br.rotvec[i], br.tensions[i]) for i in range(br.loads.size)]
+                      br.rotvec[i], br.tensions[i],
+                      [f.value for f in br.solutions[i].flags], False)
+            for i in range(br.loads.size)]
     jump = None if br.jump is None else {
         "load_N": float(br.jump.force @ br.direction),
         "position_mm": (br.jump.position * 1e3).tolist(),
         "displacement_mm": ((br.jump.position - p0) * 1e3).tolist(),
-        "rotation_deg": np.degrees(br.jump.rotvec).tolist()}
+        "rotation_deg": np.degrees(br.jump.rotvec).tolist(), "stable": br.jump.stable,
+        "admissible": br.jump.admissible, "flags": [f.value for f in br.jump.flags]}
     changes = [{"load_N": lam, "stability": what} for lam, what, _ in br.stability_changes]
     if args.out:
         from . import plot
@@ -502,7 +546,7 @@ def _continuation(args, design, L, d, mdir) -> int:
         print(json.dumps({"direction": br.direction.tolist(), "points": rows,
                           "limit_points_N": br.limit_points, "stability_changes": changes,
                           "jump": jump, "stopped": br.message}, indent=1))
-        return EXIT_OK
+        return EXIT_FLAGGED if any(r["flags"] for r in rows) else EXIT_OK
     print(f"{design.name}: path of equilibria along {np.round(br.direction, 4).tolist()} "
           f"({br.loads.size} points; {br.message})")
     _load_table(rows)
@@ -513,7 +557,7 @@ def _continuation(args, design, L, d, mdir) -> int:
     if jump is not None:
         print(f"snap-through at {jump['load_N']:.4f} N to position "
               f"{np.round(jump['position_mm'], 3).tolist()} mm")
-    return EXIT_OK
+    return EXIT_FLAGGED if any(r["flags"] for r in rows) else EXIT_OK
 
 
 def _nan_list(a):
@@ -537,11 +581,25 @@ def solution_dict(sol: Solution) -> dict:
         "iterations": sol.iterations,
         "strategy": sol.strategy,
         "steps_per_leg": sol.steps,
+        "stable": sol.stable,
+        "admissible": sol.admissible,
+        "on_branch": sol.on_branch,
+        "flags": [f.value for f in sol.flags],
+        "clearance_mm": (None if sol.clearance is None or not np.isfinite(sol.clearance)
+                         else sol.clearance * 1e3),
+        "verdict": sol.verdict,
     }
 
 
+def _exit_code(sol: Solution) -> int:
+    """0 converged and not flagged, 3 converged but flagged, 1 not converged."""
+    if not sol.converged:
+        return EXIT_NOT_CONVERGED
+    return EXIT_FLAGGED if sol.flags else EXIT_OK
+
+
 def _table(sol: Solution) -> str:
-    rows = [f"{sol.design.name}: {sol.message}", "",
+    rows = [f"{sol.design.name}: {sol.message}", f"verdict: {sol.verdict}", "",
             f"platform position (mm):        {_fmt(sol.position * 1e3)}",
             f"platform rotation vector (deg): {_fmt(np.degrees(sol.rotvec))}", "",
             " leg   length (mm)   tension (N)   base force (N)"]
@@ -589,6 +647,7 @@ def _workspace(args, design) -> int:
     if args.csv is not None:
         _workspace_csv(ws, args.csv)
     ua, ub = (POSE_UNITS[v][0] for v in args.vary)
+    n_flagged = sum(1 for row in ws.flags for f in row if f)
     if args.json:
         print(json.dumps({
             "vary": list(ws.vary), f"a_values_{ua}": ws.a_values.tolist(),
@@ -596,11 +655,14 @@ def _workspace(args, design) -> int:
             "lengths_mm": np.where(np.isnan(ws.lengths_mm), None, ws.lengths_mm).tolist(),
             "tensions_N": np.where(np.isnan(ws.tensions_N), None, ws.tensions_N).tolist(),
             "converged": ws.converged.tolist(), "residual": ws.residual.tolist(),
-            "points": int(ws.converged.size), "failed": ws.n_failed}, indent=1))
+            "stable": ws.stable.tolist(), "admissible": ws.admissible.tolist(),
+            "flags": ws.flags, "points": int(ws.converged.size), "failed": ws.n_failed,
+            "flagged": n_flagged}, indent=1))
     else:
         print(f"{design.name}: workspace slice {ws.vary[0]} ({ua}) x {ws.vary[1]} ({ub}), "
               f"{args.grid} x {args.grid} points: {ws.converged.size - ws.n_failed} "
-              f"converged, {ws.n_failed} failed")
+              f"converged, {ws.n_failed} failed, {n_flagged} flagged (unstable, "
+              f"inadmissible or on a distant branch)")
         print(f"leg lengths {np.nanmin(ws.lengths_mm):.3f} to {np.nanmax(ws.lengths_mm):.3f} "
               f"mm; tensions {np.nanmin(ws.tensions_N):.3f} to {np.nanmax(ws.tensions_N):.3f} N")
         if args.out:
@@ -611,7 +673,7 @@ def _workspace(args, design) -> int:
         print(f"pcm: {ws.n_failed} of {ws.converged.size} points did not converge "
               f"(marked in the output)", file=sys.stderr)
         return EXIT_NOT_CONVERGED
-    return EXIT_OK
+    return EXIT_FLAGGED if n_flagged else EXIT_OK
 
 
 def _workspace_csv(ws, path) -> None:
@@ -619,7 +681,8 @@ def _workspace_csv(ws, path) -> None:
     n = ws.lengths.shape[2]
     ua, ub = (POSE_UNITS[v][0] for v in ws.vary)
     head = ([f"{ws.vary[0]}_{ua}", f"{ws.vary[1]}_{ub}", "converged", "residual"]
-            + [f"L{i + 1}_mm" for i in range(n)] + [f"T{i + 1}_N" for i in range(n)])
+            + [f"L{i + 1}_mm" for i in range(n)] + [f"T{i + 1}_N" for i in range(n)]
+            + ["stable", "admissible", "flags"])
     rows = []
     for i, a in enumerate(ws.a_values):
         for j, b in enumerate(ws.b_values):
@@ -627,6 +690,8 @@ def _workspace_csv(ws, path) -> None:
                     f"{ws.residual[i, j]:.3g}"]
             vals += [f"{x:.9g}" for x in ws.lengths_mm[i, j]]
             vals += [f"{x:.9g}" for x in ws.tensions_N[i, j]]
+            vals += [str(bool(ws.stable[i, j])).lower(), str(bool(ws.admissible[i, j])).lower(),
+                     "+".join(ws.flags[i][j])]
             rows.append(vals)
     _write_csv(path, head, rows)
 
@@ -711,7 +776,9 @@ def _design_check(args, design) -> int:
     print(json.dumps(info, indent=2) if args.json else _check_text(info))
     for sol in failed:
         print(f"pcm: {sol.message}", file=sys.stderr)
-    return EXIT_NOT_CONVERGED if failed else EXIT_OK
+    codes = [_exit_code(s) for s in sols.values() if s is not None]
+    return EXIT_NOT_CONVERGED if failed else (EXIT_FLAGGED if EXIT_FLAGGED in codes
+                                              else EXIT_OK)
 
 
 def _opt(x, fmt) -> str:
@@ -752,6 +819,7 @@ def _check_text(info: dict) -> str:
             continue
         state = "converged" if sol["converged"] else "NOT CONVERGED"
         rows += ["", f"{what}: {state} ({sol['iterations']} iterations, {sol['strategy']})",
+                 f"  verdict: {sol['verdict']}",
                  f"  position (mm) {_fmt(sol['position_mm'])}, rotation (deg) "
                  f"{_fmt(sol['rotation_deg'])}",
                  "  leg   length (mm)   tension (N)"]
@@ -787,7 +855,7 @@ def _design_show(args, design) -> int:
         print(json.dumps(dict(solution_dict(sol), **written), indent=2))
     else:
         print(_table(sol) + "\n" + _written_text(written))
-    return EXIT_OK
+    return _exit_code(sol)
 
 
 def _run(args) -> int:
@@ -857,7 +925,7 @@ def _run(args) -> int:
         out["table"] = args.csv
         text += _written_text({"table": args.csv})
     print(json.dumps(out, indent=2) if args.json else text)
-    return EXIT_OK
+    return _exit_code(sol)
 
 
 def _all_equilibria(args, design, L, kw) -> int:
@@ -866,18 +934,22 @@ def _all_equilibria(args, design, L, kw) -> int:
     if args.start != "beam" or args.scheme != "rk6" or getattr(args, "csv", None):
         raise BadInput("--all: takes the default --start and --scheme, and no --csv")
     eqs = equilibria(design, L, force=kw["force"], moment=kw["moment"], steps=kw["steps"])
-    rows = [dict(solution_dict(e.solution), stable=bool(e.report.stable),
-                 potential_energy_J=float(e.energy)) for e in eqs]
+    rows = [dict(solution_dict(e.solution), potential_energy_J=float(e.energy)) for e in eqs]
+    # the set is a result when one of its equilibria is stable, admissible and on the
+    # branch of the reference configuration
+    code = EXIT_OK if any(not e.solution.flags for e in eqs) else EXIT_FLAGGED
     if args.json:
         print(json.dumps({"equilibria": rows}, indent=1))
-        return EXIT_OK
+        return code
     print(f"{design.name}: {len(rows)} equilibria found (lowest potential energy first)")
-    print("   #  stable  energy (J)   position (mm)                    rotation (deg)")
+    print("   #  stable  energy (J)   position (mm)                    rotation (deg)"
+          "                   flags")
     for i, r in enumerate(rows):
         print(f"  {i + 1:2d}  {str(r['stable']):>6}  {r['potential_energy_J']:10.5g}   "
               f"{np.round(r['position_mm'], 3).tolist()!s:32} "
-              f"{np.round(r['rotation_deg'], 3).tolist()}")
-    return EXIT_OK
+              f"{np.round(r['rotation_deg'], 3).tolist()!s:24} "
+              f"{', '.join(r['flags']) or '-'}")
+    return code
 
 
 def _matrix(A, labels) -> str:
@@ -913,20 +985,30 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return _run(args)
+    except ConvergenceError as e:
+        print(f"pcm: {_one_line(e)}", file=sys.stderr)
+        return EXIT_NOT_CONVERGED
+    except np.linalg.LinAlgError:  # a ValueError, but never the user's input: a bug
+        return _internal_error()
     except (BadInput, DesignError, ValueError) as e:
         print(f"pcm: error: {_one_line(e)}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except ArithmeticError as e:
-        # Python-float arithmetic in the solver set-up (e.g. a length of 1e300 mm squared,
-        # a position of 1e300 mm) overflowing or dividing by zero: absurd input magnitudes.
-        print(f"pcm: error: an input value is out of range (numerical "
-              f"{type(e).__name__}: {e})", file=sys.stderr)
         return EXIT_BAD_INPUT
     except BrokenPipeError:
         # the reader (e.g. `| head`) went away: not an error of ours
         import os
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return EXIT_OK
+    except Exception:
+        return _internal_error()
+
+
+def _internal_error() -> int:
+    """Print the traceback of an unexpected exception as the bug it is; exit code 4."""
+    import traceback
+    traceback.print_exc()
+    print("pcm: internal error (a bug in pcm, not in your input): please report it with "
+          "the command line and the traceback above", file=sys.stderr)
+    return EXIT_INTERNAL
 
 
 if __name__ == "__main__":

@@ -71,6 +71,20 @@ from ._jitcache import njit  # numba.njit with a cache that survives bad cache f
 NP = 42
 MAXDIR = 7  # 6 base unknowns + the length
 ST = 15  # integrated state: p (3), R (9), m (3)
+#: Width of a leg's row of residuals (r_all): leg residual (k <= 6), its balance
+#: contribution (6), then ALIGN: the cosine of the angle between the rod's tip frame (or
+#: tangent) and the one the platform holds (1 for a spherical tip). The orientation
+#: residual vanishes at a half turn too (sin = 0): ALIGN <= 0 marks that spurious root.
+RW = 13
+ALIGN = 12
+#: Length of newton()'s info array: [iterations, max |scaled residual|, last step length
+#: (scaled), Jacobian evaluations, Levenberg-Marquardt steps, THETA]. THETA is the
+#: largest contraction |simplified correction| / |correction| of the Newton steps (0 when
+#: the start met the tolerance, or each step met it at once; inf when a step had to be
+#: damped or was Levenberg-Marquardt): Deuflhard's convergence monitor, an estimate of
+#: half the Newton-Kantorovich quantity along the iteration.
+INFO = 6
+THETA = 5
 
 # Base joint codes (leg flag 0).
 TORSION_FREE = 0
@@ -83,6 +97,7 @@ MAX_ITER = 1
 STALLED = 2
 SINGULAR = 3
 NONFINITE = 4
+FLIPPED = 5  # the residual vanished at a tip frame (or the guide) turned by a half turn
 
 
 @njit(cache=True)
@@ -448,7 +463,11 @@ def _tip_rows(P, flags, Y, row, pc, Rp, scales, out, jac):
         else:
             out[3] = E[0, 2]
             out[4] = E[1, 2]
+        if not jac:
+            out[ALIGN] = 0.5 * (E[0, 0] + E[1, 1] + E[2, 2] - 1.0) if full else E[2, 2]
     else:
+        if not jac:
+            out[ALIGN] = 1.0
         if full:
             for i in range(3):
                 out[3 + i] = t[12 + i] / ms if jac else y[12 + i] / ms
@@ -465,14 +484,16 @@ def _tip_rows(P, flags, Y, row, pc, Rp, scales, out, jac):
 
 @njit(cache=True)
 def _eval_leg(P, flags, L, x, pc, Rp, scales, nsteps, scheme, want_jac, want_L, Y, W, rec,
-              r, A, B, C, Dc):
+              r, A, B, C, Dc, rec_all=np.zeros((0, 1, 1))):
     """Integrate one leg and form its residual and, when want_jac, its Jacobian blocks.
 
     On return r[:k] is the leg residual and r[k:k+6] this leg's additive term of the
     platform balance (n(L) / fs and ((p(L) - pc) x n(L) + m(L)) / ms), all scaled.
     Blocks (scaled): A (k x k) leg residual vs leg unknowns; B (k x 7) leg residual vs
     [L, pc (3), psi (3)]; C (6 x k) balance vs leg unknowns; Dc (6 x 7) this leg's part
-    of the balance vs [L, pc, psi]. The L columns are zero unless want_L.
+    of the balance vs [L, pc, psi]. The L columns are zero unless want_L. When rec_all
+    has nsteps + 1 rows, the state and tangent rows after every step are stored there
+    (see integrate).
     """
     k, kres = leg_sizes(flags)
     ls = scales[0]
@@ -485,7 +506,7 @@ def _eval_leg(P, flags, L, x, pc, Rp, scales, nsteps, scheme, want_jac, want_L, 
         if want_L:
             jL = k
             nd = k + 1
-    integrate(P, flags, L, x, nsteps, scheme, nd, jL, Y, W, rec)
+    integrate(P, flags, L, x, nsteps, scheme, nd, jL, Y, W, rec, rec_all)
     y = Y[0]
     nLx = x[0] - P[36] * L
     nLy = x[1] - P[37] * L
@@ -731,7 +752,8 @@ def evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, want_jac, want_
              r_all, A_all, B_all, C_all, D_all, Y, W):
     """Residual of the whole robot and, when want_jac, all Jacobian blocks.
 
-    r_all (n, 12): per leg [leg residual (k), balance contribution (6)], zero padded;
+    r_all (n, RW): per leg [leg residual (k), balance contribution (6)], zero padded,
+    and the tip alignment at ALIGN;
     A_all (n, 6, 6), B_all (n, 6, 7), C_all (n, 6, 6); D_all (6, n + 6): balance vs
     [L_1..L_n, pc, psi]. Returns the balance residual (6,).
     """
@@ -824,6 +846,23 @@ def _norms(Fm, r_all, bal):
             worst = max(worst, abs(v))
             ssq += v * v
     return worst, ssq
+
+
+@njit(cache=True)
+def _flipped(Fm, r_all, load, Rp):
+    """True when a clamped tip, or the guide's held rotation, sits at the spurious root
+    of its orientation residual: the frames (or tangents) at 90 degrees or more apart."""
+    for leg in range(Fm.shape[0]):
+        if r_all[leg, ALIGN] <= 0.0:
+            return True
+    if load[15] != 0.0:
+        tr = 0.0
+        for a in range(3):
+            for c in range(3):
+                tr += load[21 + 3 * c + a] * Rp[c, a]
+        if tr <= 1.0:
+            return True
+    return False
 
 
 @njit(cache=True)
@@ -1129,7 +1168,7 @@ def _commit(Fm, Xt, Lt, pct, Rpt, rvt, X, L, pc, Rp, rotvec):
 
 @njit(cache=True)
 def newton(Pm, Fm, L, gfree, pc, Rp, rotvec, rot_chart, X, load, scales, nsteps, scheme, tol,
-           maxit, info, r_out, bal_out):
+           maxit, info, r_out, bal_out, theta_stop=np.inf):
     """Solve the coupled boundary-value problem in place.
 
     Damped Newton on the exact structured Jacobian with error-oriented damping
@@ -1146,10 +1185,13 @@ def newton(Pm, Fm, L, gfree, pc, Rp, rotvec, rot_chart, X, load, scales, nsteps,
     when False the whole rotation is free and updated multiplicatively,
     Rp <- Rp exp(hat(psi)). X (n, 6) leg unknowns, L, pc, Rp, rotvec are updated.
 
-    info (5,) receives [iterations, max |scaled residual|, last step length (scaled),
-    number of Jacobian evaluations, number of Levenberg-Marquardt steps]; r_out (n, 12) and
-    bal_out (6,) the final scaled residuals (as in ``evaluate``). Returns a status code
-    (CONVERGED, MAX_ITER, STALLED, SINGULAR, NONFINITE).
+    info (INFO,) receives [iterations, max |scaled residual|, last step length (scaled),
+    number of Jacobian evaluations, number of Levenberg-Marquardt steps, THETA]; r_out
+    (n, RW) and bal_out (6,) the final scaled residuals (as in ``evaluate``). Returns a
+    status code (CONVERGED, MAX_ITER, STALLED, SINGULAR, NONFINITE, or FLIPPED when the
+    residual vanished at a half-turn root of a tip condition: rejected, not converged).
+    theta_stop: give up (STALLED) as soon as the contraction monitor THETA exceeds it
+    (a damped step counts as inf); for continuation steps, which are then halved.
     """
     n = Pm.shape[0]
     ng = n + 6
@@ -1157,7 +1199,7 @@ def newton(Pm, Fm, L, gfree, pc, Rp, rotvec, rot_chart, X, load, scales, nsteps,
     for i in range(n):
         if gfree[i]:
             want_L = True
-    r_all = np.zeros((n, 12))
+    r_all = np.zeros((n, RW))
     A_all = np.zeros((n, 6, 6))
     B_all = np.zeros((n, 6, 7))
     C_all = np.zeros((n, 6, 6))
@@ -1184,7 +1226,7 @@ def newton(Pm, Fm, L, gfree, pc, Rp, rotvec, rot_chart, X, load, scales, nsteps,
     Rpt = np.zeros((3, 3))
     rvt = np.zeros(3)
     Jr = np.zeros((3, 3))
-    rt_all = np.zeros((n, 12))
+    rt_all = np.zeros((n, RW))
     Jd = np.zeros((1, 1))  # allocated at the first Levenberg-Marquardt step
     rd = np.zeros(1)
     if rot_chart:
@@ -1202,12 +1244,13 @@ def newton(Pm, Fm, L, gfree, pc, Rp, rotvec, rot_chart, X, load, scales, nsteps,
     njac += 1
     res = _max_residual(Fm, r_all, bal)
     phi = _merit(Fm, r_all, bal)
+    theta = 0.0
     while True:
         if not np.isfinite(res):
             status = NONFINITE
             break
         if res <= tol:
-            status = CONVERGED
+            status = FLIPPED if _flipped(Fm, r_all, load, Rp) else CONVERGED
             break
         if it >= maxit:
             status = MAX_ITER
@@ -1238,6 +1281,7 @@ def newton(Pm, Fm, L, gfree, pc, Rp, rotvec, rot_chart, X, load, scales, nsteps,
                                             S, Spiv, dXb, dyb)
                         if nrmb <= (1.0 - 0.25 * lam) * nrm:
                             accepted = True
+                            theta = max(theta, nrmb / max(nrm, 1e-300))
                             break
                         # Kantorovich estimate of a better damping factor
                         d2 = 0.0
@@ -1255,7 +1299,16 @@ def newton(Pm, Fm, L, gfree, pc, Rp, rotvec, rot_chart, X, load, scales, nsteps,
             if accepted:
                 lam_prev = lam
                 step = lam * nrm
+                if lam != 1.0:
+                    theta = np.inf
+                if theta > theta_stop:
+                    status = STALLED
+                    break
         if not accepted:
+            theta = np.inf
+            if theta_stop < np.inf:
+                status = STALLED
+                break
             # Levenberg-Marquardt: damped steps that stay short in the scaled unknowns
             lam_prev = LAMBDA_MIN
             if Jd.shape[0] == 1:
@@ -1299,11 +1352,11 @@ def newton(Pm, Fm, L, gfree, pc, Rp, rotvec, rot_chart, X, load, scales, nsteps,
         rest = _max_residual(Fm, rt_all, balt)
         if rest <= tol:
             for leg in range(n):
-                for i in range(12):
+                for i in range(RW):
                     r_all[leg, i] = rt_all[leg, i]
             bal = balt
             res = rest
-            status = CONVERGED
+            status = FLIPPED if _flipped(Fm, r_all, load, Rp) else CONVERGED
             break
         bal = evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, True, want_L,
                        r_all, A_all, B_all, C_all, D_all, Y, W)
@@ -1315,11 +1368,230 @@ def newton(Pm, Fm, L, gfree, pc, Rp, rotvec, rot_chart, X, load, scales, nsteps,
     info[2] = step
     info[3] = njac
     info[4] = nlm
+    info[THETA] = theta
     for leg in range(n):
-        for i in range(12):
+        for i in range(RW):
             r_out[leg, i] = r_all[leg, i]
     for i in range(6):
         bal_out[i] = bal[i]
+    return status
+
+
+#: Largest contraction THETA accepted by follow(): a step whose Newton iteration takes
+#: full steps, each contracting by at least 4x, starts inside the Newton-Kantorovich ball
+#: of the last equilibrium, where the root is unique and moves continuously with the
+#: parameters along the step; otherwise the step is halved.
+THETA_MAX = 0.5
+#: Scaled residual to which follow() solves the points on the way (the end: tol).
+FOLLOW_TOL = 1e-7
+#: Smallest step of follow(), as a fraction of the whole path from g0 to g1.
+FOLLOW_MIN_STEP = 1.0 / 4096.0
+#: follow(): the path could not be followed to its end (a fold, or no convergence even
+#: with the smallest step). Not a status of a solve: the caller decides.
+PATH_ENDED = 6
+
+
+@njit(cache=True)
+def _set_given(gfree, g0, g1, t, L, pc, rotvec, Rp, rot_chart, n):
+    """Given values at t in [0, 1] of the straight path g0 -> g1 ([L, pc, rotation
+    vector]) into L, pc and the rotation (Rp from the rotation vector when it is given
+    entirely; the given components of rotvec in a chart)."""
+    for i in range(n + 6):
+        if not gfree[i]:
+            v = g0[i] + t * (g1[i] - g0[i])
+            if i < n:
+                L[i] = v
+            elif i < n + 3:
+                pc[i - n] = v
+            else:
+                rotvec[i - n - 3] = v
+    if not gfree[n + 3] and not rot_chart:
+        _rodrigues(rotvec, Rp)
+
+
+@njit(cache=True)
+def _log_so3(R, w):
+    """w = vee(log(R)) for a rotation matrix R (angle < pi)."""
+    c = 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)
+    c = min(1.0, max(-1.0, c))
+    a = np.arccos(c)
+    f = 0.5 if a < 1e-8 else 0.5 * a / np.sin(a)
+    w[0] = f * (R[2, 1] - R[1, 2])
+    w[1] = f * (R[0, 2] - R[2, 0])
+    w[2] = f * (R[1, 0] - R[0, 1])
+
+
+@njit(cache=True)
+def _state_gap(Fm, gfree, rot_chart, scales, X1, L1, pc1, Rp1, rv1, X2, L2, pc2, Rp2, rv2):
+    """Distance between two states in the scaled unknowns (leg unknowns by their scales,
+    free lengths and position by ls, free rotation in rad)."""
+    n = Fm.shape[0]
+    ls = scales[0]
+    d2 = 0.0
+    for leg in range(n):
+        k, kres = leg_sizes(Fm[leg])
+        for i in range(k):
+            v = (X1[leg, i] - X2[leg, i]) / _unknown_scale(i, Fm[leg, 0], scales)
+            d2 += v * v
+        if gfree[leg]:
+            v = (L1[leg] - L2[leg]) / ls
+            d2 += v * v
+    for i in range(3):
+        if gfree[n + i]:
+            v = (pc1[i] - pc2[i]) / ls
+            d2 += v * v
+    if rot_chart:
+        for i in range(3):
+            if gfree[n + 3 + i]:
+                v = rv1[i] - rv2[i]
+                d2 += v * v
+    elif gfree[n + 3]:
+        E = np.zeros((3, 3))
+        for a in range(3):
+            for b in range(3):
+                for c in range(3):
+                    E[a, b] += Rp1[c, a] * Rp2[c, b]
+        w = np.zeros(3)
+        _log_so3(E, w)
+        d2 += w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
+    return np.sqrt(d2)
+
+
+@njit(cache=True)
+def follow(Pm, Fm, gfree, rot_chart, g0, g1, load0, load1, X, L, pc, Rp, rotvec, scales,
+           nsteps, scheme, tol, maxit, info, r_out, bal_out):
+    """Natural-parameter continuation along the straight path from (g0, load0) to
+    (g1, load1), in place, from the converged state (X, L, pc, Rp, rotvec) at its start.
+
+    g0, g1 (n + 6): values of [L_1..L_n, pc, rotation vector] (only the given entries,
+    not gfree, are used); load0, load1: load arrays (see Design.load_vector), linearly
+    interpolated. Each step predicts the unknowns by extrapolating the last two accepted
+    equilibria (the first from the start alone) and corrects them by Newton. A step is
+    accepted only if Newton converged with full steps, each contracting by THETA_MAX or
+    better (the Newton-Kantorovich regime: the root is the unique one near the
+    prediction), and the correction is shorter than the prediction's own move (a jump to
+    another branch would need a long one); otherwise it is halved, down to
+    FOLLOW_MIN_STEP of the path, and accepted steps double the next. info (INFO,):
+    [Newton iterations, final residual, t reached, Jacobian evaluations, accepted steps,
+    largest accepted THETA]. Returns CONVERGED at t = 1 (the state is the end's
+    equilibrium), else PATH_ENDED (the state is the last equilibrium reached, at t =
+    info[2]).
+    """
+    n = Pm.shape[0]
+    sub = np.zeros(INFO)
+    load = load0.copy()
+    # the last accepted equilibrium (s) and the one before it (q), at t and t_q
+    Xs = X.copy()
+    Ls = L.copy()
+    pcs = pc.copy()
+    Rps = Rp.copy()
+    rvs = rotvec.copy()
+    Xq = X.copy()
+    Lq = L.copy()
+    pcq = pc.copy()
+    Rpq = Rp.copy()
+    rvq = rotvec.copy()
+    Xp = X.copy()
+    Lp = L.copy()
+    pcp = pc.copy()
+    Rpp = Rp.copy()
+    rvp = rotvec.copy()
+    dR = np.zeros((3, 3))
+    w = np.zeros(3)
+    t = 0.0
+    tq = -1.0
+    dt = 1.0
+    its = 0
+    njac = 0
+    acc = 0
+    worst = 0.0
+    res = np.inf
+    status = CONVERGED
+    while t < 1.0:
+        tt = min(1.0, t + dt)
+        for i in range(load.shape[0]):
+            load[i] = load0[i] + tt * (load1[i] - load0[i])
+        # predictor: secant through the last two equilibria (rotations on SO(3))
+        a = (tt - t) / (t - tq) if tq >= 0.0 else 0.0
+        for leg in range(n):
+            for i in range(6):
+                X[leg, i] = Xs[leg, i] + a * (Xs[leg, i] - Xq[leg, i])
+            L[leg] = Ls[leg] + a * (Ls[leg] - Lq[leg]) if gfree[leg] else Ls[leg]
+        for i in range(3):
+            pc[i] = pcs[i] + a * (pcs[i] - pcq[i]) if gfree[n + i] else pcs[i]
+            rotvec[i] = rvs[i] + a * (rvs[i] - rvq[i]) if gfree[n + 3 + i] else rvs[i]
+        if gfree[n + 3] and not rot_chart and a != 0.0:
+            for r_ in range(3):
+                for c in range(3):
+                    v = 0.0
+                    for q in range(3):
+                        v += Rpq[q, r_] * Rps[q, c]
+                    dR[r_, c] = v
+            _log_so3(dR, w)
+            for i in range(3):
+                w[i] *= a
+            _rodrigues(w, dR)
+            for r_ in range(3):
+                for c in range(3):
+                    v = 0.0
+                    for q in range(3):
+                        v += Rps[r_, q] * dR[q, c]
+                    Rp[r_, c] = v
+        else:
+            for r_ in range(3):
+                for c in range(3):
+                    Rp[r_, c] = Rps[r_, c]
+        _set_given(gfree, g0, g1, tt, L, pc, rotvec, Rp, rot_chart, n)
+        _copy_state(X, L, pc, Rp, Xp, Lp, pcp, Rpp)
+        for i in range(3):
+            rvp[i] = rotvec[i]
+        # points on the way need not be polished: FOLLOW_TOL, and tol only at the end
+        code = newton(Pm, Fm, L, gfree, pc, Rp, rotvec, rot_chart, X, load, scales, nsteps,
+                      scheme, tol if tt >= 1.0 else max(tol, FOLLOW_TOL), maxit, sub, r_out,
+                      bal_out, THETA_MAX)
+        its += int(sub[0])
+        njac += int(sub[3])
+        ok = code == CONVERGED and sub[THETA] <= THETA_MAX
+        if ok and a != 0.0:
+            moved = _state_gap(Fm, gfree, rot_chart, scales, Xp, Lp, pcp, Rpp, rvp, Xs, Ls,
+                               pcs, Rps, rvs)
+            fixed = _state_gap(Fm, gfree, rot_chart, scales, X, L, pc, Rp, rotvec, Xp, Lp,
+                               pcp, Rpp, rvp)
+            ok = fixed <= moved
+        if ok:
+            _copy_state(Xs, Ls, pcs, Rps, Xq, Lq, pcq, Rpq)
+            for i in range(3):
+                rvq[i] = rvs[i]
+            tq = t
+            t = tt
+            acc += 1
+            worst = max(worst, sub[THETA])
+            res = sub[1]
+            _copy_state(X, L, pc, Rp, Xs, Ls, pcs, Rps)
+            for i in range(3):
+                rvs[i] = rotvec[i]
+            dt = 2.0 * dt
+        else:
+            _copy_state(Xs, Ls, pcs, Rps, X, L, pc, Rp)
+            for i in range(3):
+                rotvec[i] = rvs[i]
+            dt = 0.5 * dt
+            if dt < FOLLOW_MIN_STEP:
+                status = PATH_ENDED
+                break
+    if status == PATH_ENDED and acc > 0:
+        # leave the residuals of the last equilibrium reached in r_out, bal_out
+        for i in range(load.shape[0]):
+            load[i] = load0[i] + t * (load1[i] - load0[i])
+        newton(Pm, Fm, L, gfree, pc, Rp, rotvec, rot_chart, X, load, scales, nsteps,
+               scheme, tol, maxit, sub, r_out, bal_out)
+        res = sub[1]
+    info[0] = its
+    info[1] = res
+    info[2] = t
+    info[3] = njac
+    info[4] = acc
+    info[THETA] = worst
     return status
 
 
@@ -1335,7 +1607,7 @@ def jacobian_dense(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme):
     for leg in range(n):
         k, kres = leg_sizes(Fm[leg])
         nx += k
-    r_all = np.zeros((n, 12))
+    r_all = np.zeros((n, RW))
     A_all = np.zeros((n, 6, 6))
     B_all = np.zeros((n, 6, 7))
     C_all = np.zeros((n, 6, 6))
@@ -1684,8 +1956,9 @@ Pm, Fm, L, gfree, pc, Rp, rotvec, X, load, scales, nsteps, scheme, tol,
     given variables; (2) quasi-Newton iterations with H, an approximate inverse Jacobian
     (scaled, dense) kept between calls and improved by Broyden's update after every
     step (residual evaluations only, no sensitivities); if they contract poorly, H is
-    refreshed from the exact Jacobian at the current iterate and they continue; (3) as a
-    last resort, damped Newton (newton()).
+    refreshed from the exact Jacobian at the current iterate and they continue. If that
+    fails, the state is restored to the last solution and the status returned: the
+    caller continues from there (statics' follow), so that no solve jumps branches.
     The rotation must be entirely free or entirely given (no chart); when given, it is
     passed as the rotation vector ``rotvec`` and Rp is set from it.
 
@@ -1745,7 +2018,7 @@ Pm, Fm, L, gfree, pc, Rp, rotvec, X, load, scales, nsteps, scheme, tol,
         for i in range(3):
             if gfree[n + i]:
                 pc[i] = w0 * hist_pc[0, i] + w1 * hist_pc[1, i] + w2 * hist_pc[2, i]
-    r_all = np.zeros((n, 12))
+    r_all = np.zeros((n, RW))
     A_all = np.zeros((n, 6, 6))
     B_all = np.zeros((n, 6, 7))
     C_all = np.zeros((n, 6, 6))
@@ -1778,15 +2051,19 @@ Pm, Fm, L, gfree, pc, Rp, rotvec, X, load, scales, nsteps, scheme, tol,
                                   nsteps, scheme, tol, H, r, res, r_all, A_all, B_all,
                                   C_all, D_all, Y, W)
         qn += k
+    if status == CONVERGED and _flipped(Fm, r_all, load, Rp):
+        status = FLIPPED
     if status != CONVERGED:
-        # (3) last resort: damped Newton from here; H is refreshed at the next solve
-        rout = np.zeros((n, 12))
-        bout = np.zeros(6)
-        sub = np.zeros(5)
-        status = newton(Pm, Fm, L, gfree, pc, Rp, rotvec, False, X, load, scales, nsteps,
-                        scheme, tol, maxit, sub, rout, bout)
-        res = sub[1]
-        njac += int(sub[3])
+        # the caller falls back to continuation from the last solution (hist slot 0),
+        # restored here; H is refreshed at the next solve
+        for leg in range(n):
+            for i in range(6):
+                X[leg, i] = hist_X[0, leg, i]
+            L[leg] = hist_L[0, leg]
+        for i in range(3):
+            pc[i] = hist_pc[0, i]
+            for j in range(3):
+                Rp[i, j] = hist_R[0, i, j]
         H_state[0] = 0
     if status == CONVERGED:
         for h in range(hist_X.shape[0] - 1, 0, -1):
@@ -1832,69 +2109,59 @@ def _copy_state(X, L, pc, Rp, Xd, Ld, pcd, Rpd):
 @njit(cache=True)
 def solve_chain(Pm, Fm, gfree, given, load, scales, nsteps, coarse, scheme, tol, maxit,
                 X, L, pc, Rp, out_X, out_L, out_pose, out_R, status, residual, iters):
-    """Solve a sequence of problems in order, each started from the last converged one.
+    """Solve a sequence of problems in order, each continued from the last converged one.
 
     given (N, n + 6): per point the values of [L_1..L_n, x, y, z, rx, ry, rz] (m, rad);
     only the entries marked given (not gfree) are used; the rotation is either entirely
     given (a rotation vector) or entirely free. X, L, pc, Rp hold the start (a converged
-    solution of the first point's neighbourhood) and are updated. Each point is solved
-    coarse-to-fine: Newton with ``coarse`` steps per leg to 1e3 tol, then with
-    ``nsteps`` to tol (skipped when coarse <= 0); a point that fails is retried from the
-    beam-theory start. Outputs per point: unknowns, lengths, pose [pc, rotation vector
-    unused (0)], rotation matrix, status code, residual, iterations.
+    solution at ``given0``, the values of the point before the first; see below) and are
+    updated. Each point is reached by follow() from the last converged one (so it is on
+    its branch), with ``coarse`` steps per leg, then polished by Newton with ``nsteps``
+    (with coarse <= 0: follow() at nsteps alone). A point that fails keeps its status
+    and the next starts from the last converged one. given[0] must be the start's own
+    values: it is not solved (its outputs are the start). Outputs per point: unknowns,
+    lengths, platform position, rotation matrix, status code, residual, iterations.
     """
     n = Pm.shape[0]
     N = given.shape[0]
-    rot_given = not gfree[n + 3]
-    info = np.zeros(5)
-    rout = np.zeros((n, 12))
+    info = np.zeros(INFO)
+    rout = np.zeros((n, RW))
     bout = np.zeros(6)
     rv = np.zeros(3)
     X0 = np.zeros((n, 6))
     L0 = np.zeros(n)
     pc0 = np.zeros(3)
     R0 = np.zeros((3, 3))
-    pose = np.zeros(6)
+    last = 0
     for k in range(N):
-        for i in range(n):
-            if not gfree[i]:
-                L[i] = given[k, i]
-        for i in range(3):
-            if not gfree[n + i]:
-                pc[i] = given[k, n + i]
-        if rot_given:
+        if k > 0:
+            _copy_state(X, L, pc, Rp, X0, L0, pc0, R0)
             for i in range(3):
-                rv[i] = given[k, n + 3 + i]
-            _rodrigues(rv, Rp)
-        _copy_state(X, L, pc, Rp, X0, L0, pc0, R0)
-        code = MAX_ITER
-        its = 0
-        for attempt in range(2):
-            if attempt == 1:
-                # retry from the beam-theory start at this point's given values
-                _copy_state(X0, L0, pc0, R0, X, L, pc, Rp)
-                for i in range(3):
-                    pose[i] = pc0[i]
-                    pose[3 + i] = rv[i]
-                Lb = np.zeros(n)
-                beam_guess(Pm, Fm, pose, X, Lb)
-                for i in range(n):
-                    if gfree[i]:
-                        L[i] = Lb[i]
-            if coarse > 0:
-                code = newton(Pm, Fm, L, gfree, pc, Rp, rv, False, X, load, scales, coarse,
-                              scheme, tol * 1e3, maxit, info, rout, bout)
+                rv[i] = given[last, n + 3 + i]
+            fine = nsteps if coarse <= 0 else coarse
+            code = follow(Pm, Fm, gfree, False, given[last], given[k], load, load, X, L, pc,
+                          Rp, rv, scales, fine, scheme, tol if coarse <= 0 else tol * 1e3,
+                          maxit, info, rout, bout)
+            its = int(info[0])
+            if code == CONVERGED and coarse > 0:
+                code = newton(Pm, Fm, L, gfree, pc, Rp, rv, False, X, load, scales, nsteps,
+                              scheme, tol, maxit, info, rout, bout, THETA_MAX)
                 its += int(info[0])
-                if code != CONVERGED:
-                    continue
-            code = newton(Pm, Fm, L, gfree, pc, Rp, rv, False, X, load, scales, nsteps,
-                          scheme, tol, maxit, info, rout, bout)
-            its += int(info[0])
-            if code == CONVERGED:
-                break
-        status[k] = code
-        residual[k] = info[1]
-        iters[k] = its
+            if code != CONVERGED:
+                status[k] = code
+                residual[k] = info[1]
+                iters[k] = its
+                # the next point starts from the last converged state
+                _copy_state(X0, L0, pc0, R0, X, L, pc, Rp)
+                continue
+            status[k] = CONVERGED
+            residual[k] = info[1]
+            iters[k] = its
+            last = k
+        else:
+            status[k] = CONVERGED
+            residual[k] = 0.0
+            iters[k] = 0
         for leg in range(n):
             out_L[k, leg] = L[leg]
             for i in range(6):
@@ -1903,9 +2170,6 @@ def solve_chain(Pm, Fm, gfree, given, load, scales, nsteps, coarse, scheme, tol,
             out_pose[k, i] = pc[i]
             for j in range(3):
                 out_R[k, i, j] = Rp[i, j]
-        if code != CONVERGED:
-            # next point starts from the last converged state
-            _copy_state(X0, L0, pc0, R0, X, L, pc, Rp)
 
 
 @njit(cache=True)
@@ -1918,3 +2182,340 @@ def leg_tangents_along(P, flags, L, x, nsteps, scheme):
     out = np.zeros((nsteps + 1, 1 + k, ST))
     integrate(P, flags, L, x, nsteps, scheme, k, -1, Y, W, np.zeros((0, ST)), out)
     return out
+
+
+# ------------------------------------------------------------------ stability scan
+
+#: Conjugate points stored per leg by verdict_scan (more are counted, not stored).
+MAXCP = 8
+#: A local minimum of |det M(s)| is a (double) root when it is below this fraction of
+#: |det M| one grid step either side of it.
+DOUBLE_ROOT = 1e-8
+
+
+@njit(cache=True)
+def _held_column(flags, k, y, t, ls, ms, scale, M, j):
+    """Column j of M(s): the variation of position (scaled by ls) and of the held tip
+    condition at s along tangent row t (state y), times the unknown's scale."""
+    for i in range(3):
+        M[i, j] = t[i] / ls * scale
+    spherical = flags[1] != 0
+    full = k == 6
+    if spherical:
+        if full:
+            for i in range(3):
+                M[3 + i, j] = t[12 + i] / ms * scale
+        else:
+            # (R[:, 0] . dm, R[:, 1] . dm)
+            M[3, j] = (y[3] * t[12] + y[6] * t[13] + y[9] * t[14]) / ms * scale
+            M[4, j] = (y[4] * t[12] + y[7] * t[13] + y[10] * t[14]) / ms * scale
+    elif full:
+        # vee of the skew part of R^T dR (body-frame rotation variation)
+        e = np.zeros((3, 3))
+        for a in range(3):
+            for b in range(3):
+                v = 0.0
+                for c in range(3):
+                    v += y[3 + 3 * c + a] * t[3 + 3 * c + b]
+                e[a, b] = v
+        M[3, j] = 0.5 * (e[2, 1] - e[1, 2]) * scale
+        M[4, j] = 0.5 * (e[0, 2] - e[2, 0]) * scale
+        M[5, j] = 0.5 * (e[1, 0] - e[0, 1]) * scale
+    else:
+        # (R[:, 0] . dR[:, 2], R[:, 1] . dR[:, 2])
+        M[3, j] = (y[3] * t[5] + y[6] * t[8] + y[9] * t[11]) * scale
+        M[4, j] = (y[4] * t[5] + y[7] * t[8] + y[10] * t[11]) * scale
+
+
+@njit(cache=True)
+def _det(M, k):
+    """Determinant of M[:k, :k] by LU with partial pivoting (M is overwritten)."""
+    d = 1.0
+    for c in range(k):
+        p = c
+        best = abs(M[c, c])
+        for i in range(c + 1, k):
+            if abs(M[i, c]) > best:
+                best = abs(M[i, c])
+                p = i
+        if best == 0.0:
+            return 0.0
+        if p != c:
+            d = -d
+            for j in range(k):
+                tmp = M[c, j]
+                M[c, j] = M[p, j]
+                M[p, j] = tmp
+        d *= M[c, c]
+        for i in range(c + 1, k):
+            f = M[i, c] / M[c, c]
+            for j in range(c + 1, k):
+                M[i, j] -= f * M[c, j]
+    return d
+
+
+@njit(cache=True)
+def _held_det(flags, k, y, T, ls, ms, scales, M):
+    """det M(s) from the state y and the k tangent rows T[0..k-1] at s."""
+    for j in range(k):
+        _held_column(flags, k, y, T[j], ls, ms, _unknown_scale(j, flags[0], scales), M, j)
+    return _det(M, k)
+
+
+@njit(cache=True)
+def _held_det_at(P, flags, x, s_len, steps, scheme, scales, k, Y, W, M):
+    """det M(s_len) of the rod cut at s_len (the state at s does not depend on L)."""
+    integrate(P, flags, s_len, x, steps, scheme, k, -1, Y, W, np.zeros((0, ST)))
+    return _held_det(flags, k, Y[0], Y[1:], scales[0], scales[2], scales, M)
+
+
+@njit(cache=True)
+def _sgn(v):
+    return 1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0)
+
+
+@njit(cache=True)
+def _leg_conjugate_points(P, flags, L, x, nsteps, scheme, scales, rec_all, out):
+    """Conjugate points of one leg with its ends held: arc lengths s in (0, L) where
+    M(s) (position and held-tip-condition variations per base-unknown variation) is
+    singular, from the tangents recorded after every step (rec_all, nsteps + 1 rows).
+
+    Candidates are grid intervals where det M(s) changes sign (a simple root) and
+    interior local minima of |det M(s)| (a double root, as the two bending planes of a
+    straight round rod give, touches zero without a change of sign). Each is refined on
+    the rod cut at intermediate lengths: bisection on the sign (40 halvings), or
+    golden-section search on |det| (40 steps), kept if |det| falls below DOUBLE_ROOT
+    times its value a grid step away. Stores up to MAXCP of them in out, ascending;
+    returns how many there are.
+    """
+    k, kres = leg_sizes(flags)
+    ls = scales[0]
+    ms = scales[2]
+    N = nsteps
+    h = L / N
+    M = np.zeros((6, 6))
+    Y = np.zeros((MAXDIR + 1, ST))
+    W = np.zeros(WORK_SHAPE)
+    det = np.zeros(N)
+    for j in range(N):
+        det[j] = _held_det(flags, k, rec_all[j + 1, 0], rec_all[j + 1, 1:], ls, ms, scales,
+                           M)
+    count = 0
+    g = (np.sqrt(5.0) - 1.0) / 2.0
+    for j in range(1, N):
+        a = h * j
+        b = h * (j + 1)
+        root = -1.0
+        if _sgn(det[j]) != _sgn(det[j - 1]):
+            sa = _sgn(det[j - 1])
+            for _ in range(40):
+                mid = 0.5 * (a + b)
+                steps = max(1, int(np.round(mid / h)))
+                if _sgn(_held_det_at(P, flags, x, mid, steps, scheme, scales, k, Y, W,
+                                     M)) == sa:
+                    a = mid
+                else:
+                    b = mid
+            root = 0.5 * (a + b)
+        elif abs(det[j]) < abs(det[j - 1]) and (j == N - 1 or abs(det[j]) <= abs(det[j + 1])):
+            jn = min(j + 1, N - 1)
+            lo = h * j
+            hi = h * (jn + 1)
+            ref = max(abs(det[j - 1]), abs(det[jn]))
+            c1 = hi - g * (hi - lo)
+            c2 = lo + g * (hi - lo)
+            f1 = abs(_held_det_at(P, flags, x, c1, max(1, int(np.round(c1 / h))), scheme,
+                                  scales, k, Y, W, M))
+            f2 = abs(_held_det_at(P, flags, x, c2, max(1, int(np.round(c2 / h))), scheme,
+                                  scales, k, Y, W, M))
+            for _ in range(40):
+                if f1 < f2:
+                    hi = c2
+                    c2 = c1
+                    f2 = f1
+                    c1 = hi - g * (hi - lo)
+                    f1 = abs(_held_det_at(P, flags, x, c1, max(1, int(np.round(c1 / h))),
+                                          scheme, scales, k, Y, W, M))
+                else:
+                    lo = c1
+                    c1 = c2
+                    f1 = f2
+                    c2 = lo + g * (hi - lo)
+                    f2 = abs(_held_det_at(P, flags, x, c2, max(1, int(np.round(c2 / h))),
+                                          scheme, scales, k, Y, W, M))
+            s_min = 0.5 * (lo + hi)
+            if min(f1, f2) < DOUBLE_ROOT * ref and s_min < L * (1.0 - 1e-7):
+                root = s_min
+        if root >= 0.0:
+            # the same root can be found from both sides of a grid point (a sign change
+            # in one interval, a minimum of |det| in the next): keep it once
+            for q in range(min(count, out.shape[0])):
+                if abs(out[q] - root) <= 1e-6 * L:
+                    root = -1.0
+        if root >= 0.0:
+            if count < out.shape[0]:
+                # insertion keeps them ascending (a refined double root can precede a
+                # sign change found in the same interval)
+                q = count
+                while q > 0 and out[q - 1] > root:
+                    out[q] = out[q - 1]
+                    q -= 1
+                out[q] = root
+            count += 1
+    return count
+
+
+@njit(cache=True)
+def verdict_scan(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, J, r, cps, ncp,
+                 centres, curvature):
+    """Everything the verdicts on an equilibrium need, from one integration per leg.
+
+    J, r: the residual and full Jacobian as jacobian_dense (rows: leg residuals, then the
+    balance; columns: leg unknowns, then [L_1..L_n], pc, psi); cps (n, MAXCP), ncp (n,):
+    each leg's conjugate points with its ends held (_leg_conjugate_points); centres (n,
+    nsteps + 1, 3): the centrelines at the grid points (m, base frame); curvature (n,):
+    the largest bending curvature |u_x, u_y| of each leg on the grid (1/m).
+    """
+    n = Pm.shape[0]
+    nx = 0
+    for leg in range(n):
+        k, kres = leg_sizes(Fm[leg])
+        nx += k
+    r_all = np.zeros((n, RW))
+    A_all = np.zeros((n, 6, 6))
+    B_all = np.zeros((n, 6, 7))
+    C_all = np.zeros((n, 6, 6))
+    D_all = np.zeros((6, n + 6))
+    Y = np.zeros((MAXDIR + 1, ST))
+    W = np.zeros(WORK_SHAPE)
+    Dc = np.zeros((6, 7))
+    rec = np.zeros((0, ST))
+    bal = np.zeros(6)
+    for leg in range(n):
+        k, kres = leg_sizes(Fm[leg])
+        rec_all = np.zeros((nsteps + 1, k + 2, ST))
+        P = Pm[leg]
+        _eval_leg(P, Fm[leg], L[leg], X[leg], pc, Rp, scales, nsteps, scheme, True, True,
+                  Y, W, rec, r_all[leg], A_all[leg], B_all[leg], C_all[leg], Dc, rec_all)
+        for i in range(6):
+            bal[i] += r_all[leg, k + i]
+            D_all[i, leg] = Dc[i, 0]
+            for c in range(6):
+                D_all[i, n + c] += Dc[i, 1 + c]
+        ncp[leg] = _leg_conjugate_points(P, Fm[leg], L[leg], X[leg], nsteps, scheme,
+                                         scales, rec_all, cps[leg])
+        kmax = 0.0
+        for q in range(nsteps + 1):
+            y = rec_all[q, 0]
+            for i in range(3):
+                centres[leg, q, i] = y[i]
+            m0 = y[12]
+            m1 = y[13]
+            m2 = y[14]
+            u0 = P[27] * (y[3] * m0 + y[6] * m1 + y[9] * m2) + P[33]
+            u1 = P[28] * (y[4] * m0 + y[7] * m1 + y[10] * m2) + P[34]
+            kmax = max(kmax, np.sqrt(u0 * u0 + u1 * u1))
+        curvature[leg] = kmax
+    Dp = np.zeros((6, 6))
+    _platform_terms(load, pc, Rp, scales, bal, Dp)
+    for i in range(6):
+        for c in range(6):
+            D_all[i, n + c] += Dp[i, c]
+    _hold(load, pc, Rp, scales, bal, C_all, D_all, True, n)
+    off = 0
+    for leg in range(n):
+        k, kres = leg_sizes(Fm[leg])
+        for i in range(kres):
+            r[off + i] = r_all[leg, i]
+            for c in range(k):
+                J[off + i, off + c] = A_all[leg, i, c]
+            J[off + i, nx + leg] = B_all[leg, i, 0]
+            for c in range(6):
+                J[off + i, nx + n + c] = B_all[leg, i, 1 + c]
+        for i in range(6):
+            for c in range(k):
+                J[nx + i, off + c] = C_all[leg, i, c]
+        off += k
+    for i in range(6):
+        r[nx + i] = bal[i]
+        for c in range(n + 6):
+            J[nx + i, nx + c] = D_all[i, c]
+
+
+# ------------------------------------------------------------------ geometry of the rods
+
+@njit(cache=True)
+def _segment_distance(p0, p1, q0, q1):
+    """Shortest distance between the segments p0-p1 and q0-q1 (3-D)."""
+    d1 = p1 - p0
+    d2 = q1 - q0
+    r = p0 - q0
+    a = d1 @ d1
+    e = d2 @ d2
+    f = d2 @ r
+    if a <= 1e-300 and e <= 1e-300:
+        return np.sqrt(r @ r)
+    if a <= 1e-300:
+        s = 0.0
+        t = min(max(f / e, 0.0), 1.0)
+    else:
+        c = d1 @ r
+        if e <= 1e-300:
+            t = 0.0
+            s = min(max(-c / a, 0.0), 1.0)
+        else:
+            b = d1 @ d2
+            den = a * e - b * b
+            s = min(max((b * f - c * e) / den, 0.0), 1.0) if den > 1e-300 * a * e else 0.0
+            t = (b * s + f) / e
+            if t < 0.0:
+                t = 0.0
+                s = min(max(-c / a, 0.0), 1.0)
+            elif t > 1.0:
+                t = 1.0
+                s = min(max((b - c) / a, 0.0), 1.0)
+    w = r + s * d1 - t * d2
+    return np.sqrt(w @ w)
+
+
+@njit(cache=True)
+def rod_gaps(centres, radii, gaps, where):
+    """Surface gaps between every pair of rods: gaps (n, n), gaps[i, j] = the shortest
+    distance between the centreline polylines of rods i and j (centres (n, k, 3), m,
+    base frame) minus radii[i] + radii[j] (negative: the rods interpenetrate); the
+    diagonal is inf. where (n, n, 2): the arc-length indices of the closest segments."""
+    n = centres.shape[0]
+    k = centres.shape[1]
+    # bounding spheres of the segments: a pair is skipped when their spheres are
+    # farther apart than the closest pair found so far
+    mid = np.zeros((n, k - 1, 3))
+    rad = np.zeros((n, k - 1))
+    for i in range(n):
+        for a in range(k - 1):
+            mid[i, a] = 0.5 * (centres[i, a] + centres[i, a + 1])
+            d = centres[i, a + 1] - centres[i, a]
+            rad[i, a] = 0.5 * np.sqrt(d @ d)
+    for i in range(n):
+        gaps[i, i] = np.inf
+        for j in range(i + 1, n):
+            best = np.inf
+            bi = 0
+            bj = 0
+            for a in range(k - 1):
+                for b in range(k - 1):
+                    w = mid[i, a] - mid[j, b]
+                    if np.sqrt(w @ w) - rad[i, a] - rad[j, b] >= best:
+                        continue
+                    d = _segment_distance(centres[i, a], centres[i, a + 1], centres[j, b],
+                                          centres[j, b + 1])
+                    if d < best:
+                        best = d
+                        bi = a
+                        bj = b
+            g = best - radii[i] - radii[j]
+            gaps[i, j] = g
+            gaps[j, i] = g
+            where[i, j, 0] = bi
+            where[i, j, 1] = bj
+            where[j, i, 0] = bj
+            where[j, i, 1] = bi

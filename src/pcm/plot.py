@@ -15,6 +15,7 @@ import matplotlib
 import numpy as np
 from matplotlib.colors import Normalize, to_rgba
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 from matplotlib.ticker import MaxNLocator
 from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
@@ -260,30 +261,66 @@ def figure_workspace(ws) -> Figure:
         for i in range(n_legs):
             ax.plot_surface(A, B, data[:, :, i], color=leg_color(i), alpha=0.7,
                             lw=0.3, edgecolor=to_rgba(leg_color(i), 0.9), shade=False)
+        for mask, marker, color in _flag_marks(ws, ok):
+            lo = np.nanmin(data, axis=2)
+            ax.scatter(A[mask], B[mask], lo[mask], marker=marker, color=color, s=30,
+                       depthshade=False)
         ax.set_xlabel(_coord_label(a_name))
         ax.set_ylabel(_coord_label(b_name))
         ax.set_zlabel(zlabel)
         ax.set_title(title)
     handles = [Patch(color=leg_color(i), label=f"leg {i + 1}") for i in range(n_legs)]
-    fig.legend(handles=handles, loc="lower center", ncol=n_legs, frameon=False)
+    handles += [Line2D([], [], ls="", marker=m, color=c, label=lab)
+                for (mask, m, c), lab in zip(_flag_marks(ws, ok), _FLAG_LABELS) if mask.any()]
+    fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 9),
+               frameon=False)
     fig.suptitle(f"workspace over {a_name}, {b_name}: {_convergence_note(ok)}")
     return fig
 
 
+_FLAG_LABELS = ("unstable", "inadmissible (through a plate, rods in contact)",
+                "distant branch")
+
+
+def _flag_marks(ws, ok):
+    """(mask, marker, colour) per kind of flagged grid point (see _FLAG_LABELS); none
+    when the slice carries no verdicts."""
+    flags = getattr(ws, "flags", None)
+    if flags is None:
+        return []
+    F = [[set(f) for f in row] for row in flags]
+
+    def mask(names):
+        return np.array([[bool(f & names) for f in row] for row in F]) & ok
+
+    return [(mask({"unstable"}), "v", "k"),
+            (mask({"through_base", "through_platform", "rod_contact"}), "X", "C3"),
+            (mask({"distant_branch"}), "D", "C4")]
+
+
 def figure_load_sweep(loads_N, displacement_mm, converged, stable=None, critical_N=None,
-                      title=None) -> Figure:
+                      title=None, jump=None, inadmissible=None) -> Figure:
     """Centroid displacement (mm) against load (N) for a quasistatic sweep (paper Fig. 7).
 
     ``loads_N`` (k,), ``displacement_mm`` (k, 3) x, y, z displacement, ``converged`` (k,)
     bool: unconverged steps are left out of the curves and marked by grey crosses on the
     load axis. ``stable`` (k,) bool, if given: unstable stretches are dashed.
-    ``critical_N``, if given: a labelled vertical dashed line at that load.
+    ``jump`` (k,) bool, if given: a step not connected to the one before is never joined
+    to it (a new curve starts there, its first point ringed). ``inadmissible`` (k,)
+    bool, if given: steps with rods through a plate or through each other, crossed in
+    red. ``critical_N``, if given: a labelled vertical dashed line at that load.
     """
     loads = np.asarray(loads_N, float)
     ok = np.asarray(converged, bool)
     disp = np.where(ok[:, None], np.asarray(displacement_mm, float), np.nan)
+    jumped = np.zeros_like(ok) if jump is None else np.asarray(jump, bool)
     fig, ax = _displacement_curves(loads, disp, np.ones_like(ok) if stable is None
-                                   else np.asarray(stable, bool))
+                                   else np.asarray(stable, bool), jumped)
+    if jumped.any():
+        for c in range(3):
+            ax.plot(loads[jumped], disp[jumped, c], "o", mfc="none", color=f"C{c}", ms=8)
+        ax.plot([], [], "o", mfc="none", color="0.3", label="jump (another branch)")
+    _mark_inadmissible(ax, loads, disp, inadmissible)
     if (~ok).any():
         ax.plot(loads[~ok], np.full((~ok).sum(), 0.03), "x", color="0.5", ms=7,
                 transform=ax.get_xaxis_transform(), clip_on=False, label="not converged")
@@ -293,19 +330,37 @@ def figure_load_sweep(loads_N, displacement_mm, converged, stable=None, critical
     return _finish_load_axes(fig, ax, title)
 
 
-def _displacement_curves(loads, disp, stable):
+def _mark_inadmissible(ax, loads, disp, inadmissible) -> None:
+    """Red crosses on the x, y, z curves where ``inadmissible`` (k,) is set."""
+    if inadmissible is None or not np.any(inadmissible):
+        return
+    bad = np.asarray(inadmissible, bool)
+    for c in range(3):
+        ax.plot(loads[bad], disp[bad, c], "x", color="C3", ms=6)
+    ax.plot([], [], "x", color="C3", label="inadmissible (rods through a plate or each other)")
+
+
+def _displacement_curves(loads, disp, stable, jumped=None):
     """A figure of x, y, z centroid displacement (mm, (k, 3)) against load (N, (k,)) in
-    the given order, solid where ``stable`` (k,) and dashed where not."""
+    the given order, solid where ``stable`` (k,) and dashed where not; a point where
+    ``jumped`` (k,) is not joined to the one before it."""
     fig = Figure(figsize=(7, 4.5))
     ax = fig.add_subplot()
     unstable = ~stable
     near = unstable.copy()                   # dashed stretches join the solid ones
     near[1:] |= unstable[:-1]
     near[:-1] |= unstable[1:]
+    # a jump: NaN rows between the point before it and it break every line there
+    cut = np.flatnonzero(np.zeros(len(loads), bool) if jumped is None else jumped)
+    ins = np.insert(np.arange(len(loads), dtype=float), cut, np.nan)
+    idx = np.where(np.isnan(ins), 0, ins).astype(int)
+    gap = np.isnan(ins)
+    x = np.where(gap, np.nan, loads[idx])
     for c, name in enumerate("xyz"):
-        ax.plot(loads, np.where(stable, disp[:, c], np.nan), "-", color=f"C{c}", label=name)
+        y = np.where(gap, np.nan, disp[idx, c])
+        ax.plot(x, np.where(stable[idx] & ~gap, y, np.nan), "-", color=f"C{c}", label=name)
         if unstable.any():
-            ax.plot(loads, np.where(near, disp[:, c], np.nan), "--", color=f"C{c}")
+            ax.plot(x, np.where(near[idx] & ~gap, y, np.nan), "--", color=f"C{c}")
     if unstable.any():
         ax.plot([], [], "--", color="0.3", label="unstable")
     return fig, ax
@@ -325,11 +380,12 @@ def figure_branch(branch, title=None) -> Figure:
     """A traced path of equilibria (:class:`pcm.analysis.continuation.Branch`): centroid
     displacement (mm, x, y, z, from the path's first point) against load (N), as curves in
     path order, so that they turn back at limit points (marked). Unstable stretches are
-    dashed; a snap-through (``branch.jump``) is a dotted arrow from the fold to the state
-    the robot jumps to."""
+    dashed, inadmissible points crossed in red; a snap-through (``branch.jump``) is a
+    dotted arrow from the fold to the state the robot jumps to."""
     loads = np.asarray(branch.loads, float)
     disp = (branch.position - branch.position[0]) * MM
     fig, ax = _displacement_curves(loads, disp, np.asarray(branch.stable, bool))
+    _mark_inadmissible(ax, loads, disp, [s.admissible is False for s in branch.solutions])
     for k, lam in enumerate(branch.limit_points):
         ax.axvline(lam, ls=":", color="C3", lw=1.0,
                    label="limit point" if k == 0 else None)

@@ -21,16 +21,18 @@ frame (dead loads).
 
 from __future__ import annotations
 
-import dataclasses
 import enum
 from dataclasses import dataclass, field
+from types import MappingProxyType
 
 import numpy as np
 
 from . import kernels, so3
 from .design import POSE_NAMES, Design, check_pose_names
+from .verdicts import Flag, Geometry, StabilityReport, assess
 
-__all__ = ["Status", "Solution", "forward", "inverse", "solve", "ConvergenceError",
+__all__ = ["Status", "State", "Solution", "Flag", "forward", "inverse", "solve",
+           "equilibrium", "tensions", "base_tangents", "base_forces", "ConvergenceError",
            "DEFAULT_STEPS", "DEFAULT_TOL", "POSE_NAMES"]
 
 #: Integration scheme: Butcher's sixth-order RK6 ("rk6") or classical RK4 ("rk4").
@@ -60,24 +62,92 @@ class Status(enum.Enum):
     SINGULAR = ("not converged: singular Jacobian (a bifurcation or buckled leg, or an "
                 "ill-posed problem)")
     NONFINITE = "not converged: the residual became non-finite (the rods blew up)"
+    FLIPPED = ("not converged: the residual vanished at a spurious root, a tip frame (or "
+               "the guide's rotation) turned by a half turn from the one it must match")
+    BRANCH_ENDED = ("not converged: the branch followed from the guess ends before the "
+                    "target (a fold), and no other start was tried (fallback=False)")
 
 
 _STATUS = {kernels.CONVERGED: Status.CONVERGED, kernels.MAX_ITER: Status.MAX_ITER,
            kernels.STALLED: Status.STALLED, kernels.SINGULAR: Status.SINGULAR,
-           kernels.NONFINITE: Status.NONFINITE}
+           kernels.NONFINITE: Status.NONFINITE,
+           kernels.FLIPPED: Status.FLIPPED,
+           kernels.PATH_ENDED: Status.BRANCH_ENDED}
 
 
 class ConvergenceError(RuntimeError):
-    """Raised by ``Solution.check()`` for a solve that did not converge."""
+    """A solve, or an analysis built on solves, that did not converge: raised by
+    ``Solution.check()`` and by analyses that cannot go on (the CLI's exit code 1).
+    ``solution`` is the last Solution tried (it may be a converged one an analysis could
+    not continue from); the message says what failed."""
 
-    def __init__(self, solution: "Solution"):
-        super().__init__(solution.message)
+    def __init__(self, solution: "Solution", message: str | None = None):
+        super().__init__(solution.message if message is None else message)
         self.solution = solution
 
 
-@dataclass(frozen=True, eq=False)
-class Solution:
-    """Result of a forward or inverse kinematics solve (SI units, base frame).
+def _frozen(a, dtype=float) -> np.ndarray:
+    """A read-only float copy of a."""
+    out = np.array(a, dtype=dtype)
+    out.setflags(write=False)
+    return out
+
+
+@dataclass(frozen=True, eq=False, kw_only=True)
+class State:
+    """A configuration of the model, not necessarily an equilibrium (SI units, base
+    frame): a start for a solve (``guess=``), or the shape of a drawing.
+
+    lengths : (n,) leg lengths (m). position : (3,) platform-frame origin (m).
+    rotation : (3, 3) platform orientation, platform to base frame; rotvec its rotation
+    vector (rad). force, moment : (3,) the applied platform load (N, N m; base frame, at
+    the platform origin). unknowns : (n, 6) each leg's base values in the kernels'
+    layout (see :mod:`pcm.kernels`). steps, scheme : the integration grid of rod_states.
+    """
+
+    design: Design
+    lengths: np.ndarray
+    position: np.ndarray
+    rotation: np.ndarray
+    unknowns: np.ndarray
+    force: np.ndarray = field(default_factory=lambda: _frozen(np.zeros(3)))
+    moment: np.ndarray = field(default_factory=lambda: _frozen(np.zeros(3)))
+    steps: int = DEFAULT_STEPS
+    scheme: str = DEFAULT_SCHEME
+    _states: dict = field(default_factory=dict, repr=False, compare=False)
+
+    def __post_init__(self):
+        for name in ("lengths", "position", "rotation", "unknowns", "force", "moment"):
+            object.__setattr__(self, name, _frozen(getattr(self, name)))
+
+    @property
+    def rotvec(self) -> np.ndarray:
+        """(3,) rotation vector (rad) of ``rotation``: R = exp(hat(rotvec))."""
+        return so3.log(self.rotation)
+
+    def rod_states(self, steps: int | None = None) -> list[dict]:
+        """Each leg's state along its arc length, integrated with the solve's grid
+        (``steps`` equal steps of its scheme, or as many as given): a list of dicts with
+        ``s`` (m), ``p`` (k, 3) m, ``R`` (k, 3, 3), ``n`` (k, 3) N, ``m`` (k, 3) N m, all
+        in the base frame."""
+        steps = self.steps if steps is None else int(steps)
+        if steps not in self._states:
+            P, F, _ = self.design.packed()
+            out = []
+            for i in range(self.design.n_legs):
+                a = kernels.rod_states(P[i], F[i], float(self.lengths[i]),
+                                       self.unknowns[i].copy(), steps,
+                                       kernels.SCHEME_NAMES.index(self.scheme))
+                out.append({"s": a[:, 0], "p": a[:, 1:4], "R": a[:, 4:13].reshape(-1, 3, 3),
+                            "n": a[:, 13:16], "m": a[:, 16:19]})
+            self._states[steps] = out
+        return self._states[steps]
+
+
+@dataclass(frozen=True, eq=False, kw_only=True)
+class Solution(State):
+    """Result of a forward or inverse kinematics solve (SI units, base frame): immutable,
+    its residuals and verdicts computed when it was made.
 
     lengths : (n,) leg lengths (m).
     position : (3,) platform-frame origin (m). rotation : (3, 3) platform orientation,
@@ -88,29 +158,31 @@ class Solution:
         the actuator force.
     tip_force, tip_moment : (n, 3) n(L), m(L): what each leg carries into the platform.
     residuals : largest residual of each block in user units: ``position_mm``,
-        ``orientation_deg`` (or tip moment for spherical tips, ``moment_Nmm``),
-        ``force_N``, ``moment_Nmm``.
+        ``orientation_deg``, ``tip_moment_Nmm``, ``force_N``, ``moment_Nmm``.
     residual : largest scaled residual (the convergence test is residual <= tol).
+
+    Verdicts (None where not computed: an unconverged solve, or a caller that skipped
+    them): ``stable``, ``admissible``, ``on_branch`` and ``flags`` (a tuple of
+    :class:`~pcm.verdicts.Flag`, empty when all is well), ``clearance`` (m), and the
+    reports behind them, ``stability`` and ``geometry`` (see :mod:`pcm.verdicts`).
     """
 
-    design: Design
     kind: str
     status: Status
     iterations: int
     residual: float
     residuals: dict
-    lengths: np.ndarray
-    position: np.ndarray
-    rotation: np.ndarray
-    unknowns: np.ndarray
-    force: np.ndarray
-    moment: np.ndarray
-    steps: int
     tol: float
     jacobian_evaluations: int = 0
-    scheme: str = DEFAULT_SCHEME
     strategy: str = ""
-    _states: dict = field(default_factory=dict, repr=False)
+    stability: StabilityReport | None = None
+    geometry: Geometry | None = None
+    on_branch: bool | None = None
+    _jacobian: np.ndarray | None = field(default=None, repr=False)
+
+    def __post_init__(self):
+        super().__post_init__()
+        object.__setattr__(self, "residuals", MappingProxyType(dict(self.residuals)))
 
     @property
     def converged(self) -> bool:
@@ -118,9 +190,78 @@ class Solution:
         return self.status is Status.CONVERGED
 
     @property
-    def rotvec(self) -> np.ndarray:
-        """(3,) rotation vector (rad) of ``rotation``: R = exp(hat(rotvec))."""
-        return so3.log(self.rotation)
+    def stable(self) -> bool | None:
+        """Elastically stable (see :mod:`pcm.verdicts`); None if not tested."""
+        return None if self.stability is None else self.stability.stable
+
+    @property
+    def admissible(self) -> bool | None:
+        """No rod through the base or platform plate, no two rods interpenetrating;
+        None if not tested."""
+        return None if self.geometry is None else self.geometry.admissible
+
+    @property
+    def clearance(self) -> float | None:
+        """Smallest rod-rod surface gap (m; negative: interpenetration; inf with one
+        leg); None if not tested."""
+        return None if self.geometry is None else self.geometry.clearance
+
+    @property
+    def flags(self) -> tuple:
+        """The :class:`~pcm.verdicts.Flag` s of a converged solution, in the vocabulary's
+        order; empty when it is stable, admissible and on the branch followed (or when
+        those were not tested)."""
+        out = []
+        if self.stable is False:
+            out.append(Flag.UNSTABLE)
+        if self.geometry is not None:
+            out += list(self.geometry.flags)
+        if self.on_branch is False:
+            out.append(Flag.DISTANT_BRANCH)
+        return tuple(f for f in Flag if f in out)
+
+    @property
+    def verdict(self) -> str:
+        """One line for people: the verdicts, and what each flag means here."""
+        if not self.converged:
+            return "not converged"
+        parts = []
+        if self.stability is None:
+            parts.append("stability not tested")
+        else:
+            parts.append(self.stability.message)
+        g = self.geometry
+        if g is None:
+            parts.append("geometry not tested")
+        else:
+            gap = ""
+            if np.isfinite(g.clearance):
+                a, b = g.contact
+                gap = (f"legs {a} and {b} interpenetrate by {-g.clearance * 1e3:.3g} mm"
+                       if g.clearance < 0 else
+                       f"smallest rod gap {g.clearance * 1e3:.3g} mm, legs {a} and {b}")
+            if not g.flags:
+                parts.append(f"admissible ({gap})" if gap else "admissible")
+            else:
+                bits = []
+                if Flag.THROUGH_BASE in g.flags:
+                    i = int(np.argmax(g.base_depth))
+                    bits.append(f"leg {i + 1} passes {g.base_depth[i] * 1e3:.3g} mm through "
+                                f"the base plate")
+                if Flag.THROUGH_PLATFORM in g.flags:
+                    i = int(np.argmax(g.platform_depth))
+                    bits.append(f"leg {i + 1} passes {g.platform_depth[i] * 1e3:.3g} mm "
+                                f"through the platform plate")
+                if Flag.ROD_CONTACT in g.flags:
+                    bits.append(gap)
+                parts.append("inadmissible: " + "; ".join(bits))
+        if self.on_branch is None:
+            parts.append("branch not verified")
+        else:
+            parts.append("on the branch followed" if self.on_branch else
+                         "on a distant branch (not connected to the branch followed)")
+        flags = ", ".join(f.value for f in self.flags)
+        return ("flagged (" + flags + "): " if flags else "ok: ") + "; ".join(parts)
 
     @property
     def message(self) -> str:
@@ -148,7 +289,7 @@ class Solution:
     @property
     def base_force(self) -> np.ndarray:
         """(n, 3) internal force n(0) at each leg's base (N, base frame)."""
-        return self.unknowns[:, 0:3].copy()
+        return base_forces(self.unknowns)
 
     @property
     def base_moment(self) -> np.ndarray:
@@ -168,19 +309,13 @@ class Solution:
     def base_tangents(self) -> np.ndarray:
         """(n, 3) unit tangent of each rod at its base (base frame): the hole's axis, or
         for a spherical base the tilted one."""
-        out = np.zeros((self.design.n_legs, 3))
-        for i, leg in enumerate(self.design.legs):
-            R0 = so3.exp(leg.base_rotation)
-            if leg.base_joint == "spherical":
-                R0 = R0 @ so3.exp(np.array([self.unknowns[i, 3], self.unknowns[i, 4], 0.0]))
-            out[i] = R0[:, 2]
-        return out
+        return base_tangents(self.design, self.unknowns)
 
     @property
     def tensions(self) -> np.ndarray:
         """(n,) axial force at each base, n(0) . tangent (N, positive = tension): the
         actuator force."""
-        return np.einsum("ij,ij->i", self.base_force, self.base_tangents)
+        return tensions(self.design, self.unknowns)
 
     @property
     def tip_force(self) -> np.ndarray:
@@ -193,22 +328,33 @@ class Solution:
         """(n, 3) internal moment m(L) at each leg's tip (N m, base frame)."""
         return np.array([s["m"][-1] for s in self.rod_states()])
 
-    def rod_states(self, steps: int | None = None) -> list[dict]:
-        """Each leg's state along its arc length, integrated with the solve's RK4 grid
-        (or a finer one): a list of dicts with ``s`` (m), ``p`` (k, 3) m, ``R`` (k, 3, 3),
-        ``n`` (k, 3) N, ``m`` (k, 3) N m, all in the base frame."""
-        steps = self.steps if steps is None else int(steps)
-        if steps not in self._states:
-            P, F, _ = self.design.packed()
-            out = []
-            for i in range(self.design.n_legs):
-                a = kernels.rod_states(P[i], F[i], float(self.lengths[i]),
-                                       self.unknowns[i].copy(), steps,
-                                       kernels.SCHEME_NAMES.index(self.scheme))
-                out.append({"s": a[:, 0], "p": a[:, 1:4], "R": a[:, 4:13].reshape(-1, 3, 3),
-                            "n": a[:, 13:16], "m": a[:, 16:19]})
-            self._states[steps] = out
-        return self._states[steps]
+
+def base_forces(unknowns: np.ndarray) -> np.ndarray:
+    """(..., n, 3) internal force n(0) at each leg's base (N, base frame), from leg
+    unknowns in the kernels' layout (..., n, 6)."""
+    return np.array(unknowns)[..., 0:3].copy()
+
+
+def base_tangents(design: Design, unknowns: np.ndarray) -> np.ndarray:
+    """(..., n, 3) unit tangent of each rod at its base (base frame) from leg unknowns
+    (..., n, 6): the hole's axis, or for a spherical base the tilted one."""
+    X = np.asarray(unknowns, dtype=float)
+    out = np.zeros(X.shape[:-1] + (3,))
+    for i, leg in enumerate(design.legs):
+        R0 = so3.exp(leg.base_rotation)
+        if leg.base_joint == "spherical":
+            for idx in np.ndindex(X.shape[:-2]):
+                a = X[idx + (i,)]
+                out[idx + (i,)] = (R0 @ so3.exp(np.array([a[3], a[4], 0.0])))[:, 2]
+        else:
+            out[..., i, :] = R0[:, 2]
+    return out
+
+
+def tensions(design: Design, unknowns: np.ndarray) -> np.ndarray:
+    """(..., n) axial force at each leg's base, n(0) . tangent (N, positive = tension),
+    from leg unknowns in the kernels' layout (..., n, 6): the one place it is computed."""
+    return np.einsum("...j,...j->...", base_forces(unknowns), base_tangents(design, unknowns))
 
 
 def _scales(design: Design, lengths: np.ndarray) -> np.ndarray:
@@ -290,23 +436,346 @@ def _start(design: Design, L, pose, free, method):
     return X, L, pose
 
 
+class _Problem:
+    """One target of the solver: the design's kernel arrays, which of [L_1..L_n, pc,
+    rotation vector] are unknown (``free``), the values ``g`` of the given ones (and a
+    seed for the others), the load, the options."""
+
+    def __init__(self, design, free, g, F, M, opts, kind, start):
+        n = design.n_legs
+        self.design, self.free, self.g = design, free, g
+        self.F, self.M, self.opts, self.kind, self.start = F, M, opts, kind, start
+        self.P, self.Fl, _ = design.packed()
+        self.load = design.load_vector(F, M)
+        self.load0 = design.load_vector(np.zeros(3), np.zeros(3))
+        self.rot_chart = bool(free[n + 3:].any() and not free[n + 3:].all())
+        self.scheme = kernels.SCHEME_NAMES.index(opts["scheme"])
+
+    def with_values(self, g, F, M) -> "_Problem":
+        """The same problem at other given values and load."""
+        return _Problem(self.design, self.free, g, F, M, self.opts, self.kind, self.start)
+
+
+class _Raw:
+    """A solver state (kernel arrays) and how the last solve of it ended."""
+
+    def __init__(self, X, L, pc, Rp, rv):
+        n = X.shape[0]
+        self.X, self.L, self.pc, self.Rp, self.rv = X, L, pc, Rp, rv
+        self.code = kernels.MAX_ITER
+        self.info = np.zeros(kernels.INFO)
+        self.r_all = np.zeros((n, kernels.RW))
+        self.bal = np.zeros(6)
+        self.steps = 0  # continuation steps taken (follow)
+        self.t = 0.0  # how far along a followed path it got
+        self.scales = None  # of the last solve (its tolerance refers to them)
+
+    @classmethod
+    def of(cls, state: State) -> "_Raw":
+        return cls(state.unknowns.copy(), state.lengths.copy(), state.position.copy(),
+                   state.rotation.copy(), state.rotvec.copy())
+
+    def copy(self) -> "_Raw":
+        out = _Raw(self.X.copy(), self.L.copy(), self.pc.copy(), self.Rp.copy(),
+                   self.rv.copy())
+        out.code, out.info, out.scales = self.code, self.info.copy(), self.scales
+        out.r_all, out.bal = self.r_all.copy(), self.bal.copy()
+        return out
+
+    @property
+    def converged(self) -> bool:
+        return self.code == kernels.CONVERGED
+
+
+def _newton(pb: _Problem, raw: _Raw) -> _Raw:
+    """One damped Newton solve of ``pb`` from ``raw`` (given values set from pb.g)."""
+    n = pb.design.n_legs
+    raw = raw.copy()
+    g = pb.g
+    raw.L[~pb.free[:n]] = g[:n][~pb.free[:n]]
+    raw.pc[~pb.free[n:n + 3]] = g[n:n + 3][~pb.free[n:n + 3]]
+    if not pb.free[n + 3:].all():
+        raw.rv[~pb.free[n + 3:]] = g[n + 3:][~pb.free[n + 3:]]
+        if not pb.rot_chart:
+            raw.Rp = so3.exp(raw.rv)
+    o = pb.opts
+    raw.scales = _scales(pb.design, raw.L)  # from the start, as every solve's tolerance
+    raw.code = int(kernels.newton(pb.P, pb.Fl, raw.L, pb.free, raw.pc, raw.Rp, raw.rv,
+                                  pb.rot_chart, raw.X, pb.load, raw.scales, o["steps"],
+                                  pb.scheme, o["tol"], o["max_iter"], raw.info, raw.r_all,
+                                  raw.bal))
+    if pb.rot_chart:
+        raw.Rp = so3.exp(raw.rv)
+    return raw
+
+
+def _follow(pb: _Problem, raw: _Raw, g0, load0, g1, load1) -> _Raw:
+    """Continue the equilibrium ``raw`` (at g0, load0) along the straight path to
+    (g1, load1) (kernels.follow); ``converged`` on the returned state means it got
+    there, on the branch of ``raw``."""
+    out = raw.copy()
+    o = pb.opts
+    out.scales = _scales(pb.design, raw.L)
+    code = kernels.follow(pb.P, pb.Fl, pb.free, pb.rot_chart, np.asarray(g0, float),
+                          np.asarray(g1, float), load0, load1, out.X, out.L, out.pc, out.Rp,
+                          out.rv, out.scales, o["steps"], pb.scheme, o["tol"], o["max_iter"],
+                          out.info, out.r_all, out.bal)
+    out.code = int(code)
+    out.steps = raw.steps + int(out.info[4])
+    out.t = float(out.info[2])
+    if pb.rot_chart:
+        out.Rp = so3.exp(out.rv)
+    return out
+
+
+def _start_raw(pb: _Problem, method: str) -> _Raw:
+    """A cold start for pb (see :func:`_start`)."""
+    n = pb.design.n_legs
+    X, L, pose = _start(pb.design, pb.g[:n], pb.g[n:], pb.free, method)
+    return _Raw(X, L, pose[:3].copy(), so3.exp(pose[3:]), pose[3:].copy())
+
+
+def _direct(pb: _Problem, method: str) -> _Raw:
+    """Newton from a cold start at the target."""
+    return _newton(pb, _start_raw(pb, method))
+
+
+def _home_continuation(pb: _Problem, nsub: int, method: str) -> _Raw:
+    """The given values moved from an easy configuration (equal lengths, a level
+    platform) to the target in nsub steps, each Newton from the last (a path that may
+    jump: used only to find some equilibrium once the branch is known not to reach)."""
+    d, n = pb.design, pb.design.n_legs
+    g = pb.g
+    home = g.copy()
+    L = g[:n]
+    home[:n] = np.where(pb.free[:n], L, L[~pb.free[:n]].mean() if (~pb.free[:n]).any() else L)
+    home[n + 3:] = np.where(pb.free[n + 3:], g[n + 3:], 0.0)
+    home[n:n + 2] = np.where(pb.free[n:n + 2], g[n:n + 2],
+                             d.base_points[:, :2].mean(0) - d.platform_points[:, :2].mean(0))
+    raw = _direct(pb.with_values(home, pb.F, pb.M), method)
+    for k in range(1, nsub + 1):
+        if not raw.converged:
+            break
+        raw = _newton(pb.with_values(home + k / nsub * (g - home), pb.F, pb.M), raw)
+    return raw
+
+
+def _reference_values(pb: _Problem) -> np.ndarray:
+    """The given values of the reference configuration. Forward kinematics (all lengths
+    given): the design's [nominal] lengths, else equal lengths (their mean). Inverse
+    kinematics: the design's [nominal] pose, else a level platform centred over the base
+    at the target's height; lengths prescribed beside the pose (more than 6 legs) keep
+    their difference from the linear-beam estimate of the length at each pose, the slack
+    they were chosen with (a strut's length cannot stay put while the pose moves: the
+    axial force would change by EA times the strain)."""
+    d, n, g = pb.design, pb.design.n_legs, pb.g
+    ref = g.copy()
+    given_L = ~pb.free[:n]
+    if given_L.all():
+        ref[:n] = d.nominal_lengths if d.nominal_lengths is not None else g[:n].mean()
+        return ref
+    if d.nominal_position is not None:
+        ref[n:n + 3] = d.nominal_position
+        ref[n + 3:] = d.nominal_rotation
+    else:
+        ref[n:n + 2] = d.base_points[:, :2].mean(0) - d.platform_points[:, :2].mean(0)
+        ref[n + 3:] = 0.0
+    if given_L.any():
+        P, Fl, _ = d.packed()
+
+        def beam_lengths(pose):
+            X, Lb = np.zeros((n, 6)), np.zeros(n)
+            kernels.beam_guess(P, Fl, np.array(pose, dtype=float), X, Lb)
+            return Lb
+
+        shift = beam_lengths(ref[n:]) - beam_lengths(g[n:])
+        ref[:n][given_L] = g[:n][given_L] + shift[given_L]
+    return ref
+
+
+def _reference(pb: _Problem):
+    """(given values, converged state) of the reference configuration of pb, unloaded
+    (gravity stays): the root of the branch a cold solve follows. Solved once per design,
+    free set and options, and kept on the design; None if it cannot be solved."""
+    gref = _reference_values(pb)
+    o = pb.opts
+    key = (pb.free.tobytes(), gref[~pb.free].tobytes(), o["steps"], o["scheme"], o["tol"],
+           o["max_iter"], pb.start)
+    cache = pb.design.__dict__.setdefault("_references", {})
+    if key not in cache:
+        rp = _Problem(pb.design, pb.free, gref, np.zeros(3), np.zeros(3), o, pb.kind,
+                      pb.start)
+        raw = None
+        for attempt in (lambda: _direct(rp, pb.start), lambda: _direct(rp, _other(pb.start)),
+                        lambda: _home_continuation(rp, 4, pb.start)):
+            raw = attempt()
+            if raw.converged:
+                break
+        cache[key] = (gref, raw if raw.converged else None)
+    return cache[key]
+
+
+def _other(method: str) -> str:
+    return [m for m in START_METHODS if m != method][0]
+
+
+def _same_state(pb: _Problem, a: _Raw, b: _Raw) -> bool:
+    """Whether two converged states are the same equilibrium: unknowns equal to 1e-6 in
+    the scaled units (both solves reach 1e-10; distinct equilibria differ by O(1))."""
+    sc = a.scales
+    Fl = pb.Fl
+    for i in range(pb.design.n_legs):
+        for j in range(kernels.leg_sizes(Fl[i])[0]):
+            u = kernels._unknown_scale(j, Fl[i, 0], sc)
+            if abs(a.X[i, j] - b.X[i, j]) > 1e-6 * u:
+                return False
+    rot = np.linalg.norm(so3.log(a.Rp.T @ b.Rp))
+    return bool(np.abs(a.L - b.L).max() <= 1e-6 * sc[0]
+                and np.abs(a.pc - b.pc).max() <= 1e-6 * sc[0] and rot <= 1e-6)
+
+
+def _to_target(pb: _Problem, raw: _Raw, gref) -> _Raw:
+    """Follow the reference state to the target: first the actuation (given lengths or
+    pose) unloaded, then the load."""
+    out = _follow(pb, raw, gref, pb.load0, pb.g, pb.load0)
+    if out.converged and (pb.F.any() or pb.M.any()):
+        out = _follow(pb, out, pb.g, pb.load0, pb.g, pb.load)
+    return out
+
+
+def _from_target(pb: _Problem, raw: _Raw, gref) -> _Raw:
+    """The same path backwards: a target's equilibrium unloaded, then moved to gref."""
+    out = raw
+    if pb.F.any() or pb.M.any():
+        out = _follow(pb, out, pb.g, pb.load, pb.g, pb.load0)
+    if out.converged:
+        out = _follow(pb, out, pb.g, pb.load0, gref, pb.load0)
+    return out
+
+
+def _cold(pb: _Problem) -> tuple[_Raw, bool | None, str]:
+    """The cold plan: (state, on the reference's branch?, strategy).
+
+    A direct Newton solve from ``start`` (beam or straight); its answer is on the branch
+    when continuation from it back to the reference configuration (load removed, then
+    the actuation moved to the reference's) arrives at the reference equilibrium. If not,
+    the reference equilibrium is continued to the target (actuation, then load): where
+    that gets there, its end is the answer. Only when the branch does not reach the
+    target (a fold on the way) is another equilibrium returned, flagged distant: from the
+    direct start, the other cold start, or continuation from an easy configuration in 4,
+    then 16 steps.
+    """
+    gref, ref = _reference(pb)
+    first = _direct(pb, pb.start)
+    note = ""
+    if ref is None:
+        note = "; branch not verified: the reference configuration did not converge"
+    elif first.converged:
+        back = _from_target(pb, first, gref)
+        if back.converged and _same_state(pb, back, ref):
+            return first, True, f"{pb.start} start"
+    if ref is not None:
+        path = _to_target(pb, ref, gref)
+        if path.converged:
+            how = (f"continuation from the reference configuration in {path.steps} steps")
+            if first.converged:
+                how += f"; the {pb.start} start had converged to another equilibrium"
+            return path, True, how
+        note = (f"; not the branch of the reference configuration, which ends (a fold) "
+                f"{100 * path.t:.0f}% of the way to this target")
+    if first.converged:
+        return first, None if ref is None else False, f"{pb.start} start" + note
+    other = _other(pb.start)
+    for attempt, how in ((lambda: _direct(pb, other), f"{other} start"),
+                         (lambda: _home_continuation(pb, 4, pb.start),
+                          "continuation in 4 steps from an easy configuration"),
+                         (lambda: _home_continuation(pb, 16, pb.start),
+                          "continuation in 16 steps from an easy configuration")):
+        raw = attempt()
+        if raw.converged:
+            return raw, None if ref is None else False, how + note
+    return first, None, f"{pb.start} start" + note
+
+
+def _warm(pb: _Problem, guess: State, fallback: bool) -> tuple[_Raw, bool | None, str]:
+    """The warm plan: (state, on the guess's branch?, strategy). A converged Solution of
+    the same design is continued along the straight path from its values and load to the
+    target's; if that path ends first, the cold plan's answer is returned, not on the
+    guess's branch. Any other guess is a start for Newton, judged by the reference as a
+    cold result is (and if Newton fails there, the cold plan's answer). With ``fallback``
+    False no cold plan is tried."""
+    if isinstance(guess, Solution) and guess.converged and guess.design is pb.design:
+        g0 = np.concatenate([guess.lengths, guess.position, guess.rotvec])
+        load0 = pb.design.load_vector(guess.force, guess.moment)
+        path = _follow(pb, _Raw.of(guess), g0, load0, pb.g, pb.load)
+        if path.converged:
+            how = ("warm start" if path.steps <= 1 else
+                   f"continuation from the guess in {path.steps} steps")
+            return path, True, how
+        ended = (f"the path from the guess ends (a fold) {100 * path.t:.0f}% of the way "
+                 f"to this target")
+        if not fallback:
+            return path, None, ended
+        raw, _, how = _cold(pb)
+        return raw, False if raw.converged else None, f"{how}; {ended}"
+    raw = _newton(pb, _Raw.of(guess))
+    if not raw.converged:
+        if not fallback:
+            return raw, None, "from the given start"
+        cold, on, how = _cold(pb)
+        return cold, on, f"{how}; Newton from the given start did not converge"
+    gref, ref = _reference(pb)
+    if ref is None:
+        return raw, None, "from the given start; branch not verified"
+    back = _from_target(pb, raw, gref)
+    return raw, bool(back.converged and _same_state(pb, back, ref)), "from the given start"
+
+
+def _finish(pb: _Problem, raw: _Raw, on_branch, strategy: str, verdicts: bool) -> Solution:
+    """The Solution of a solver state, with its residuals and (when converged and
+    ``verdicts``) its stability and geometry."""
+    o = pb.opts
+    status = _STATUS[int(raw.code)]
+    stab = geom = J = None
+    if status is Status.CONVERGED and verdicts:
+        a = assess(pb.design, raw.L, raw.X, raw.pc, raw.Rp, pb.load, raw.scales, o["steps"],
+                   pb.scheme)
+        stab, geom, J = a.stability, a.geometry, a.jacobian
+    return Solution(design=pb.design, kind=pb.kind, status=status,
+                    iterations=int(raw.info[0]), residual=float(raw.info[1]),
+                    residuals=_residual_blocks(pb.design, pb.Fl, raw.r_all, raw.bal,
+                                               raw.scales),
+                    lengths=raw.L, position=raw.pc, rotation=raw.Rp, unknowns=raw.X,
+                    force=pb.F, moment=pb.M, steps=o["steps"], tol=o["tol"],
+                    jacobian_evaluations=int(raw.info[3]), strategy=strategy,
+                    scheme=o["scheme"], stability=stab, geometry=geom,
+                    on_branch=on_branch if status is Status.CONVERGED else None,
+                    _jacobian=J)
+
+
 def solve(design: Design, lengths, position, rotation, free_mask, *, force=None, moment=None,
-          guess: Solution | None = None, start: str = "beam", steps: int | None = None,
+          guess: State | None = None, start: str = "beam", steps: int | None = None,
           scheme: str | None = None, tol: float | None = None, max_iter: int | None = None,
-          kind: str = "solve") -> Solution:
+          kind: str = "solve", verdicts: bool = True, fallback: bool = True) -> Solution:
     """General coupled solve. ``free_mask`` (n + 6 bools) marks which of
     [L_1..L_n, x, y, z, rx, ry, rz] are unknowns; exactly 6 must be. Given values are
     taken from ``lengths`` (m) and ``position`` (m) / ``rotation`` (rotation vector, rad);
     the values given for unknowns seed the cold start.
 
-    With ``guess`` (an earlier Solution) the solve starts there. Otherwise it starts cold
-    by ``start`` ("beam" or "straight", see :data:`START_METHODS`) and, if that fails,
-    falls back in turn to the other cold start and to continuation: the given values are
-    moved from an easy configuration (equal lengths, or a level platform) to the target
-    in 4, then 16 steps, each warm-started from the last. ``Solution.strategy`` says
-    which one succeeded. A warm-started inverse kinematics result far from the
-    beam-theory estimate (:data:`DISTANT`; a looped branch reached from a distant guess)
-    is replaced by the cold plan's, when that one is not far too.
+    The branch followed: with ``guess`` a converged Solution of this design, its own
+    (the solve continues it along the straight path of the given values and load);
+    otherwise the branch of the design's reference configuration (its [nominal] lengths
+    or pose, unloaded): see :func:`_cold`. ``Solution.on_branch`` says whether the
+    answer is on it, ``Solution.strategy`` how it was found. Continuation steps are
+    accepted only when Newton's first step from the last equilibrium contracts by
+    kernels.THETA_MAX (a Newton-Kantorovich test: the equilibrium then moves
+    continuously along the step), so no step jumps to another branch.
+
+    verdicts : compute stability and geometry (default); False skips them (the
+        Solution's ``stable`` and ``admissible`` are then None).
+    fallback : when the path from ``guess`` ends before the target, try the cold plan
+        (default; its answer is then flagged distant); False returns status
+        BRANCH_ENDED instead, the state where the path ended (load sweeps, tracking).
     """
     n = design.n_legs
     free = np.asarray(free_mask, dtype=bool)
@@ -327,130 +796,38 @@ def solve(design: Design, lengths, position, rotation, free_mask, *, force=None,
     F = np.zeros(3) if force is None else _as_vec(force, 3, "force", "force")
     M = np.zeros(3) if moment is None else _as_vec(moment, 3, "moment", "moment")
     L = np.array(lengths, dtype=float)
-    pose = np.concatenate([np.asarray(position, dtype=float), np.asarray(rotation, float)])
     _check_lengths(design, np.where(free[:n], 1.0, L))
+    g = np.concatenate([L, np.asarray(position, dtype=float), np.asarray(rotation, float)])
+    held = design.held_mask
+    g[n:][held] = design.held_pose[held]
+    pb = _Problem(design, free, g, F, M, opts, kind, start)
     if guess is not None:
         if guess.design.n_legs != n:
             raise ValueError("guess: from a design with a different number of legs")
-        L0 = np.where(free[:n], guess.lengths, L)
-        pose0 = np.where(free[n:], np.concatenate([guess.position, guess.rotvec]), pose)
-        R0 = guess.rotation if free[n + 3:].all() else None
-        warm = _run(design, L0, pose0, R0, guess.unknowns.copy(), free, F, M, opts, kind,
-                    "warm start")
-        if not (warm.converged and free[:n].any()):
-            return warm
-        # IK from a guess far from the target can land on a looped branch (legs several
-        # times too long); check it against beam theory as a cold result is, and if it is
-        # far, take the cold plan's answer when that one is not
-        _, Lb, pb = _start(design, L, pose, free, "beam")
-        if _near_estimate(design, warm, Lb, pb, free):
-            return warm
-        cold = _cold_plan(design, L, pose, free, F, M, opts, kind, start)
-        if cold.converged and "far from the beam-theory estimate" not in cold.strategy:
-            return dataclasses.replace(cold, strategy=cold.strategy + (
-                "; the warm start had converged to a distant equilibrium (a looped branch)"))
-        return dataclasses.replace(warm, strategy=warm.strategy + (
-            "; far from the beam-theory estimate (a looped branch?), and no cold start "
-            "found another"))
-    return _cold_plan(design, L, pose, free, F, M, opts, kind, start)
+        raw, on, how = _warm(pb, guess, fallback)
+    else:
+        raw, on, how = _cold(pb)
+    return _finish(pb, raw, on, how, verdicts)
 
 
-def _cold_plan(design, L, pose, free, F, M, opts, kind, start) -> Solution:
-    """Cold starts with fallbacks (see :func:`solve`)."""
+def equilibrium(design: Design, state: State, *, free=None, kind: str = "forward kinematics",
+                strategy: str = "", on_branch: bool | None = None, tol: float | None = None,
+                verdicts: bool = True) -> Solution:
+    """The Solution of an equilibrium the caller found itself (continuation, tracking):
+    ``state`` at its lengths and load, polished by Newton (no iterations when it already
+    meets the tolerance). free : (n + 6,) bool, the unknowns of [L, pose] (default: the
+    pose, as forward kinematics); on_branch : the caller's verdict on the branch (None:
+    not verified)."""
     n = design.n_legs
-    # continuation from an easy configuration: equal given lengths, level platform
-    home_L = np.where(free[:n], L, L[~free[:n]].mean() if (~free[:n]).any() else L)
-    home_pose = pose.copy()
-    home_pose[3:] = np.where(free[n + 3:], pose[3:], 0.0)
-    home_pose[:2] = np.where(free[n:n + 2], pose[:2],
-                             design.base_points[:, :2].mean(0) - design.platform_points[:, :2].mean(0))
-    home = "equal lengths" if not free[:n].all() else "a level platform"
-
-    def direct(method):
-        X0, L0, pose0 = _start(design, L, pose, free, method)
-        sol = _run(design, L0, pose0, None, X0, free, F, M, opts, kind, f"{method} start")
-        return sol, sol.converged and not _near_estimate(design, sol, L0, pose0, free)
-
-    def continuation(nsub, method):
-        X0, L0, p0 = _start(design, home_L, home_pose, free, method)
-        sol = _run(design, L0, p0, None, X0, free, F, M, opts, kind, "")
-        for k in range(1, nsub + 1):
-            if not sol.converged:
-                break
-            a = k / nsub
-            Lk = np.where(free[:n], sol.lengths, home_L + a * (L - home_L))
-            pk = np.where(free[n:], np.concatenate([sol.position, sol.rotvec]),
-                          home_pose + a * (pose - home_pose))
-            Rk = sol.rotation if free[n + 3:].all() else None
-            sol = _run(design, Lk, pk, Rk, sol.unknowns.copy(), free, F, M, opts, kind,
-                       f"continuation in {nsub} steps from {home} ({method} start)")
-        return sol, False
-
-    other = [m for m in START_METHODS if m != start][0]
-    if start == "beam":
-        plan = [lambda: direct("beam"), lambda: direct("straight"),
-                lambda: continuation(4, "beam"), lambda: continuation(16, "beam")]
-    else:  # the paper's zero guess first, and continuation from it, before beam theory
-        plan = [lambda: direct("straight"), lambda: continuation(4, "straight"),
-                lambda: continuation(16, "straight"), lambda: direct(other)]
-    first = distant = None
-    for attempt in plan:
-        sol, far = attempt()
-        first = first or sol
-        if sol.converged and not far:
-            if distant is not None:
-                sol = dataclasses.replace(sol, strategy=sol.strategy + (
-                    "; an earlier cold start had converged to a distant equilibrium, not "
-                    "the one connected to this start"))
-            return sol
-        if far:
-            distant = distant or sol
-    if distant is not None:
-        return dataclasses.replace(distant, strategy=distant.strategy + (
-            "; far from the beam-theory estimate (a buckled or looped branch?), and no "
-            "other start found another"))
-    return first
-
-
-#: A cold-start result whose lengths or position differ from the beam-theory estimate by
-#: more than this fraction of the mean leg length is treated as a distant equilibrium (a
-#: looped or buckled branch): the solver then looks for the one connected by continuation.
-DISTANT = 0.25
-
-
-def _near_estimate(design: Design, sol: Solution, L0, pose0, free) -> bool:
-    n = design.n_legs
-    ls = float(np.mean(sol.lengths))
-    dL = np.abs(sol.lengths - L0)[free[:n]].max(initial=0.0)
-    dp = np.abs(sol.position - pose0[:3])[free[n:n + 3]].max(initial=0.0)
-    return max(dL, dp) <= DISTANT * ls
-
-
-def _run(design, L, pose, Rp, X, free, F, M, opts, kind, strategy) -> Solution:
-    """One Newton solve from the given start (Rp overrides the pose's rotation vector)."""
-    n = design.n_legs
-    L = np.array(L, dtype=float)
-    pc = np.array(pose[:3], dtype=float)
-    rv = np.array(pose[3:], dtype=float)
-    Rp = so3.exp(rv) if Rp is None else np.array(Rp, dtype=float)
-    rot_chart = bool(free[n + 3:].any() and not free[n + 3:].all())
-    P, Fl, _ = design.packed()
-    load = design.load_vector(F, M)
-    scales = _scales(design, L)
-    info = np.zeros(5)
-    r_all = np.zeros((n, 12))
-    bal = np.zeros(6)
-    code = kernels.newton(P, Fl, L, free, pc, Rp, rv, rot_chart, X, load, scales,
-                          opts["steps"], kernels.SCHEME_NAMES.index(opts["scheme"]),
-                          opts["tol"], opts["max_iter"], info, r_all, bal)
-    Rp = so3.exp(rv) if rot_chart else Rp
-    sol = Solution(design=design, kind=kind, status=_STATUS[int(code)],
-                   iterations=int(info[0]), residual=float(info[1]), residuals={},
-                   lengths=L, position=pc, rotation=Rp, unknowns=X, force=F, moment=M,
-                   steps=opts["steps"], tol=opts["tol"], jacobian_evaluations=int(info[3]),
-                   strategy=strategy, scheme=opts["scheme"])
-    sol.residuals.update(_residual_blocks(sol.design, Fl, r_all, bal, scales))
-    return sol
+    if free is None:
+        free = np.zeros(n + 6, dtype=bool)
+        free[n:] = True
+    free = np.asarray(free, dtype=bool)
+    opts = dict(steps=state.steps, scheme=state.scheme,
+                tol=DEFAULT_TOL if tol is None else float(tol), max_iter=DEFAULT_MAX_ITER)
+    g = np.concatenate([state.lengths, state.position, state.rotvec])
+    pb = _Problem(design, free, g, state.force, state.moment, opts, kind, "beam")
+    return _finish(pb, _newton(pb, _Raw.of(state)), on_branch, strategy, verdicts)
 
 
 def _residual_blocks(design: Design, Fl, r_all, bal, scales) -> dict:
@@ -473,21 +850,26 @@ def _residual_blocks(design: Design, Fl, r_all, bal, scales) -> dict:
             "moment_Nmm": nan if bad else float(np.abs(bal[3:]).max() * ms * 1e3)}
 
 
-def forward(design: Design, lengths, *, force=None, moment=None, guess: Solution | None = None,
+def forward(design: Design, lengths, *, force=None, moment=None, guess: State | None = None,
             start: str = "beam", steps: int | None = None, scheme: str | None = None,
-            tol: float | None = None, max_iter: int | None = None) -> Solution:
+            tol: float | None = None, max_iter: int | None = None,
+            verdicts: bool = True, fallback: bool = True) -> Solution:
     """Forward kinematics: the equilibrium pose for given leg lengths and platform load.
 
     lengths : (n,) leg lengths (m) between base holes and platform.
     force, moment : applied at the platform-frame origin, base frame (N, N m).
-    guess : an earlier Solution to start from (warm start).
+    guess : an earlier Solution to continue from (warm start; the answer is then on its
+        branch), or a :class:`State` to start Newton from.
     start : cold start without a guess: "beam" (legs bent as linear beams, pose fitted to
         the lengths; the default) or "straight" (straight unloaded legs and a level
-        platform above the base, the paper's zero guess). See :func:`solve` for fallbacks.
+        platform above the base, the paper's zero guess). See :func:`solve` for the
+        branch a cold solve follows and its fallbacks.
     steps, scheme : integration steps per leg and scheme (defaults :data:`DEFAULT_STEPS`,
-        :data:`DEFAULT_SCHEME`); tol : see :data:`DEFAULT_TOL`.
+        :data:`DEFAULT_SCHEME`); tol : see :data:`DEFAULT_TOL`; verdicts, fallback : see
+        :func:`solve`.
 
-    Returns a :class:`Solution`; check ``.converged`` (or call ``.check()``).
+    Returns a :class:`Solution`; check ``.converged`` (or call ``.check()``) and its
+    verdicts (``.flags`` empty: stable, admissible, on the branch followed).
     """
     n = design.n_legs
     L = _as_vec(lengths, n, "lengths")
@@ -497,13 +879,14 @@ def forward(design: Design, lengths, *, force=None, moment=None, guess: Solution
     free[n:] = True
     return solve(design, L, pc, so3.log(Rp), free, force=force, moment=moment, guess=guess,
                  start=start, steps=steps, scheme=scheme, tol=tol, max_iter=max_iter,
-                 kind="forward kinematics")
+                 kind="forward kinematics", verdicts=verdicts, fallback=fallback)
 
 
 def inverse(design: Design, position, rotation=(0.0, 0.0, 0.0), *, force=None, moment=None,
-            free=(), lengths=None, guess: Solution | None = None, start: str = "beam",
+            free=(), lengths=None, guess: State | None = None, start: str = "beam",
             steps: int | None = None, scheme: str | None = None, tol: float | None = None,
-            max_iter: int | None = None) -> Solution:
+            max_iter: int | None = None, verdicts: bool = True,
+            fallback: bool = True) -> Solution:
     """Inverse kinematics: leg lengths and base wrenches that hold a given platform pose.
 
     position : (3,) platform-frame origin (m, base frame); rotation : rotation vector (rad),
@@ -516,8 +899,8 @@ def inverse(design: Design, position, rotation=(0.0, 0.0, 0.0), *, force=None, m
         prescribing n - 6 lengths; the others are solved for. Choose them so that the
         remaining six legs form a well-conditioned hexapod (for the paired patterns:
         prescribe both legs of a pair), or nearby poses need wildly different lengths.
-    guess : an earlier Solution to start from (warm start); start : cold start, see
-        :func:`forward`.
+    guess : an earlier Solution to continue from, or a State to start from; start : cold
+        start; verdicts, fallback: see :func:`forward`.
 
     Returns a :class:`Solution` (its ``lengths`` are the answer; ``tensions`` the
     actuator forces); check ``.converged`` (or call ``.check()``). Refused (ValueError)
@@ -560,4 +943,4 @@ def inverse(design: Design, position, rotation=(0.0, 0.0, 0.0), *, force=None, m
         mask[leg - 1] = False
     return solve(design, L, p, rv, mask, force=force, moment=moment, guess=guess, start=start,
                  steps=steps, scheme=scheme, tol=tol, max_iter=max_iter,
-                 kind="inverse kinematics")
+                 kind="inverse kinematics", verdicts=verdicts, fallback=fallback)

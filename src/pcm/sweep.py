@@ -21,10 +21,10 @@ from typing import Callable
 
 import numpy as np
 
-from . import kernels, so3
+from . import kernels, statics
 from .design import Design
 from .progress import as_callback
-from .statics import DEFAULT_MAX_ITER, DEFAULT_TOL, _scales, forward, inverse
+from .statics import DEFAULT_MAX_ITER, DEFAULT_TOL, State, forward, inverse
 
 __all__ = ["SweepResult", "sweep"]
 
@@ -43,6 +43,11 @@ class SweepResult:
     platform-frame origin (m, base frame); rotvec : (N, 3) platform rotation vector
     (rad). converged : (N,) bool. residual : (N,) largest scaled residual (converged
     when <= the solver's tolerance). iterations : (N,) Newton iterations.
+    Verdicts (see :class:`pcm.statics.Solution`), computed when ``verdicts`` is True:
+    stable, admissible, on_branch : (N,) bool (False where not converged, or not
+    tested); clearance : (N,) smallest rod-rod gap (m, NaN where not tested); flags : N
+    tuples of flag names. A chunk's first point is a cold solve; the others are continued
+    from it, so their on_branch is the first point's.
     """
 
     kind: str
@@ -54,33 +59,58 @@ class SweepResult:
     converged: np.ndarray
     residual: np.ndarray
     iterations: np.ndarray
+    verdicts: bool = False
+    stable: np.ndarray | None = None
+    admissible: np.ndarray | None = None
+    on_branch: np.ndarray | None = None
+    clearance: np.ndarray | None = None
+    flags: list | None = None
 
     @property
     def n_failed(self) -> int:
         """Number of points that did not converge."""
         return int((~self.converged).sum())
 
+    @property
+    def n_flagged(self) -> int:
+        """Number of converged points with a flag (unstable, inadmissible, distant)."""
+        return 0 if self.flags is None else sum(1 for f in self.flags if f)
+
     def summary(self) -> str:
-        """One line: how many points converged and failed."""
+        """One line: how many points converged, failed and were flagged."""
         n = self.converged.size
-        return (f"{self.kind} sweep: {n - self.n_failed} of {n} points converged, "
+        text = (f"{self.kind} sweep: {n - self.n_failed} of {n} points converged, "
                 f"{self.n_failed} failed")
+        if self.verdicts:
+            text += f", {self.n_flagged} flagged"
+        else:
+            text += " (verdicts not computed)"
+        return text
 
     def to_npz(self, path) -> None:
-        """Write every array to a NumPy .npz file (SI units)."""
+        """Write every array to a NumPy .npz file (SI units; flags as strings joined by
+        '+')."""
+        extra = {}
+        if self.verdicts:
+            extra = dict(stable=self.stable, admissible=self.admissible,
+                         on_branch=self.on_branch, clearance=self.clearance,
+                         flags=np.array(["+".join(f) for f in self.flags]))
         np.savez(path, kind=self.kind, inputs=self.inputs, lengths=self.lengths,
                  tensions=self.tensions, position=self.position, rotvec=self.rotvec,
                  converged=self.converged, residual=self.residual,
-                 iterations=self.iterations)
+                 iterations=self.iterations, **extra)
 
     def to_csv(self, path) -> None:
         """Write one row per point in user units: the pose x_mm .. rz_deg (mm, rotation
         vector in deg), converged, residual, the lengths L1_mm .. Ln_mm and the tensions
-        T1_N .. Tn_N; failed points hold nan."""
+        T1_N .. Tn_N, then (with verdicts) stable, admissible, clearance_mm and flags
+        (names joined by '+'); failed points hold nan."""
         n = self.lengths.shape[1]
         head = (["x_mm", "y_mm", "z_mm", "rx_deg", "ry_deg", "rz_deg", "converged",
                  "residual"] + [f"L{i + 1}_mm" for i in range(n)]
                 + [f"T{i + 1}_N" for i in range(n)])
+        if self.verdicts:
+            head += ["stable", "admissible", "clearance_mm", "flags"]
         rows = [",".join(head)]
         for i in range(self.converged.size):
             vals = np.r_[self.position[i] * 1e3, np.degrees(self.rotvec[i])]
@@ -88,6 +118,10 @@ class SweepResult:
                                                   f"{self.residual[i]:.3g}"]
             cells += [f"{v:.9g}" for v in self.lengths[i] * 1e3]
             cells += [f"{v:.9g}" for v in self.tensions[i]]
+            if self.verdicts:
+                cells += [str(bool(self.stable[i])).lower(),
+                          str(bool(self.admissible[i])).lower(),
+                          f"{self.clearance[i] * 1e3:.9g}", "+".join(self.flags[i])]
             rows.append(",".join(cells))
         with open(path, "w") as f:
             f.write("\n".join(rows) + "\n")
@@ -95,30 +129,40 @@ class SweepResult:
 
 def _solve_chunk(design: Design, kind: str, items: np.ndarray, opts: dict):
     """Solve the points of one chunk in order, in compiled code (kernels.solve_chain):
-    each starts from the last converged one and is solved coarse-to-fine. The first
+    each is continued from the last converged one and solved coarse-to-fine. The first
     point, and any point the chain fails on, get a full solve with every fallback."""
     n = design.n_legs
     k = items.shape[0]
+    verdicts = opts["verdicts"]
     out = {"lengths": np.full((k, n), np.nan), "tensions": np.full((k, n), np.nan),
            "position": np.full((k, 3), np.nan), "rotvec": np.full((k, 3), np.nan),
            "converged": np.zeros(k, dtype=bool), "residual": np.full(k, np.nan),
-           "iterations": np.zeros(k, dtype=int)}
+           "iterations": np.zeros(k, dtype=int), "stable": np.zeros(k, dtype=bool),
+           "admissible": np.zeros(k, dtype=bool), "on_branch": np.zeros(k, dtype=bool),
+           "clearance": np.full(k, np.nan), "flags": [()] * k}
+    solve_opts = {key: opts[key] for key in ("force", "moment", "steps", "verdicts", "tol")}
 
     def single(i):
         item = items[i]
         if kind == "inverse":
-            return inverse(design, item[:3], item[3:], **opts)
-        return forward(design, item, **opts)
+            return inverse(design, item[:3], item[3:], **solve_opts)
+        return forward(design, item, **solve_opts)
 
-    def store(i, s):
+    def store(i, s, iterations=None):
         out["converged"][i] = s.converged
         out["residual"][i] = s.residual
-        out["iterations"][i] = s.iterations
+        out["iterations"][i] = s.iterations if iterations is None else iterations
         if s.converged:
             out["lengths"][i] = s.lengths
             out["tensions"][i] = s.tensions
             out["position"][i] = s.position
             out["rotvec"][i] = s.rotvec
+            out["on_branch"][i] = bool(s.on_branch)
+            if verdicts:
+                out["stable"][i] = bool(s.stable)
+                out["admissible"][i] = bool(s.admissible)
+                out["clearance"][i] = s.clearance
+                out["flags"][i] = tuple(f.value for f in s.flags)
 
     first = single(0)
     store(0, first)
@@ -129,45 +173,42 @@ def _solve_chunk(design: Design, kind: str, items: np.ndarray, opts: dict):
             store(i, single(i))
         return out
     gfree = np.zeros(n + 6, dtype=bool)
-    given = np.zeros((k - 1, n + 6))
+    given = np.zeros((k, n + 6))
     if kind == "inverse":
         gfree[:n] = True
-        given[:, n:] = items[1:]
+        given[:, n:] = items
     else:
         gfree[n:] = True
-        given[:, :n] = items[1:]
+        given[:, :n] = items
     P, F, _ = design.packed()
-    F_ = np.zeros(3) if opts["force"] is None else np.asarray(opts["force"], float)
-    M_ = np.zeros(3) if opts["moment"] is None else np.asarray(opts["moment"], float)
-    load = design.load_vector(F_, M_)
-    scales = _scales(design, first.lengths)
+    load = design.load_vector(first.force, first.moment)
+    scales = statics._scales(design, first.lengths)
     steps = first.steps
-    m = k - 1
-    oX, oL, opose = np.zeros((m, n, 6)), np.zeros((m, n)), np.zeros((m, 3))
-    oR = np.zeros((m, 3, 3))
-    code, res, its = np.zeros(m, dtype=np.int64), np.zeros(m), np.zeros(m, dtype=np.int64)
+    oX, oL, opose = np.zeros((k, n, 6)), np.zeros((k, n)), np.zeros((k, 3))
+    oR = np.zeros((k, 3, 3))
+    code, res, its = np.zeros(k, dtype=np.int64), np.zeros(k), np.zeros(k, dtype=np.int64)
     kernels.solve_chain(P, F, gfree, given, load, scales, steps, max(4, steps * 2 // 5),
-                        kernels.SCHEME_NAMES.index(first.scheme), DEFAULT_TOL,
+                        kernels.SCHEME_NAMES.index(first.scheme), opts["tol"],
                         DEFAULT_MAX_ITER, first.unknowns.copy(), first.lengths.copy(),
                         first.position.copy(), first.rotation.copy(), oX, oL, opose, oR,
                         code, res, its)
-    tangents = np.array([so3.exp(leg.base_rotation)[:, 2] for leg in design.legs])
-    ok = code == kernels.CONVERGED
-    idx = np.flatnonzero(ok) + 1
-    out["converged"][idx] = True
-    out["residual"][idx] = res[ok]
-    out["iterations"][idx] = its[ok]
-    out["lengths"][idx] = oL[ok]
-    out["tensions"][idx] = np.einsum("kij,ij->ki", oX[ok][:, :, 0:3], tangents)
-    out["position"][idx] = opose[ok]
-    out["rotvec"][idx] = [so3.log(R) for R in oR[ok]]
-    for j in np.flatnonzero(~ok):
-        store(j + 1, single(j + 1))
+    for j in range(1, k):
+        if code[j] != kernels.CONVERGED:
+            store(j, single(j))
+            continue
+        st = State(design=design, lengths=oL[j], position=opose[j], rotation=oR[j],
+                   unknowns=oX[j], force=first.force, moment=first.moment, steps=steps,
+                   scheme=first.scheme)
+        sol = statics.equilibrium(design, st, free=gfree, kind=first.kind,
+                                  strategy="sweep chain", on_branch=first.on_branch,
+                                  tol=opts["tol"], verdicts=verdicts)
+        store(j, sol, int(its[j]))
     return out
 
 
 def sweep(design: Design, poses=None, lengths=None, *, executor: cf.Executor | None = None,
           chunk_size: int | None = None, force=None, moment=None, steps: int | None = None,
+          tol: float | None = None, verdicts: bool = True,
           progress: bool | Callable[[int, int], None] | None = None) -> SweepResult:
     """Solve many points, on ``executor`` (default: a local process pool on all cores).
 
@@ -180,7 +221,10 @@ def sweep(design: Design, poses=None, lengths=None, *, executor: cf.Executor | N
         machine and executor.
     force, moment : platform load (N, N m) at the platform-frame origin, base frame, for
         every point.
-    steps : integration steps per leg (default 20).
+    steps : integration steps per leg (default 20); tol : the solver's tolerance (scaled
+        residual, default :data:`pcm.statics.DEFAULT_TOL`), for single solves and chains.
+    verdicts : compute every point's stability and geometry (default); False skips them
+        for speed (about half of a point's cost), and the result says so.
     progress : True draws a bar on stderr (points done, rate, time left) when stderr is
         a terminal; a callable is called as progress(points done, total) when a chunk
         finishes.
@@ -198,7 +242,8 @@ def sweep(design: Design, poses=None, lengths=None, *, executor: cf.Executor | N
         raise ValueError("sweep inputs must be finite")
     N = items.shape[0]
     progress = as_callback(progress, f"{kind} sweep: points")
-    opts = {"force": force, "moment": moment, "steps": steps}
+    opts = {"force": force, "moment": moment, "steps": steps, "verdicts": bool(verdicts),
+            "tol": DEFAULT_TOL if tol is None else float(tol)}
     own = executor is None
     workers = os.cpu_count() or 1
     if chunk_size is None:
@@ -221,6 +266,10 @@ def sweep(design: Design, poses=None, lengths=None, *, executor: cf.Executor | N
         if own:
             executor.shutdown()
     keys = ("lengths", "tensions", "position", "rotvec", "converged", "residual",
-            "iterations")
+            "iterations", "stable", "admissible", "on_branch", "clearance")
     merged = {k: np.concatenate([parts[a][k] for a, _ in chunks]) for k in keys}
-    return SweepResult(kind=kind, inputs=items, **merged)
+    merged["flags"] = [f for a, _ in chunks for f in parts[a]["flags"]]
+    if not verdicts:
+        for key in ("stable", "admissible", "clearance", "flags"):
+            merged[key] = None
+    return SweepResult(kind=kind, inputs=items, verdicts=bool(verdicts), **merged)

@@ -21,7 +21,6 @@ started from it, which returns at once) and tested with :func:`stability`.
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 from typing import Callable
 
@@ -29,11 +28,10 @@ import numpy as np
 
 from .. import kernels, so3, statics
 from ..design import Design
-from ..statics import Solution, forward
-from .loading import _unit
+from ..statics import ConvergenceError, Solution, State, forward
 from .stability import stability
 
-__all__ = ["Branch", "continuation", "switch_branch"]
+__all__ = ["Branch", "continuation", "switch_branch", "unit_direction", "load_derivative"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -64,6 +62,29 @@ class Branch:
     message: str
 
 
+def unit_direction(v, name) -> np.ndarray:
+    """v (3,) normalised; ValueError naming ``name`` unless finite and non-zero."""
+    v = np.asarray(v, dtype=float)
+    if v.shape != (3,) or not np.all(np.isfinite(v)) or not np.linalg.norm(v) > 0:
+        raise ValueError(f"{name}: expected a finite non-zero 3-vector, got {v.tolist()}")
+    return v / np.linalg.norm(v)
+
+
+def load_derivative(sol: Solution, direction, mdir=None) -> np.ndarray:
+    """d r / d(lambda / fs) (scaled residual rows, as the solver's Jacobian) for the load
+    lambda * (direction, mdir) at ``sol`` (fs the force scale): the balance rows only,
+    zero where a guide holds the platform."""
+    d = sol.design
+    P, F, _ = d.packed()
+    nx = sum(kernels.leg_sizes(F[i])[0] for i in range(d.n_legs))
+    _, fs, ms = statics._scales(d, sol.lengths)
+    rl = np.zeros(nx + 6)
+    rl[nx:nx + 3] = -np.asarray(direction, float)
+    rl[nx + 3:] = -(np.zeros(3) if mdir is None else np.asarray(mdir, float)) * fs / ms
+    rl[nx:][d.held_mask] = 0.0
+    return rl
+
+
 class _Path:
     """The scaled residual, its Jacobian and updates of one design's FK state."""
 
@@ -76,17 +97,11 @@ class _Path:
         self.scales = statics._scales(design, self.L)
         self.steps = sol.steps
         self.scheme = kernels.SCHEME_NAMES.index(sol.scheme)
-        self.template = sol
         n = design.n_legs
         self.ks = [kernels.leg_sizes(self.F[i])[0] for i in range(n)]
         self.nx = sum(self.ks)
         self.cols = np.r_[0:self.nx, self.nx + n:self.nx + n + 6]
-        ls, fs, ms = self.scales
-        rl = np.zeros(self.nx + 6)  # d r / d(lambda / fs)
-        rl[self.nx:self.nx + 3] = -self.dir
-        rl[self.nx + 3:] = -self.mdir * fs / ms
-        rl[self.nx:][design.held_mask] = 0.0
-        self.r_lam = rl
+        self.r_lam = load_derivative(sol, self.dir, self.mdir)
 
     def eval(self, X, pc, R, lam):
         load = self.d.load_vector(lam * self.dir, lam * self.mdir)
@@ -113,11 +128,13 @@ class _Path:
                 float(sol.force @ self.dir))
 
     def solution(self, X, pc, R, lam) -> Solution:
-        """Polish (X, pc, R, lam) into a Solution by a warm-started FK solve."""
-        g = dataclasses.replace(self.template, unknowns=X, position=pc, rotation=R)
-        return forward(self.d, self.L, force=lam * self.dir,
-                       moment=None if not self.mdir.any() else lam * self.mdir, guess=g,
-                       steps=self.steps, scheme=kernels.SCHEME_NAMES[self.scheme])
+        """The Solution (with its verdicts) of the corrected point (X, pc, R, lam), polished
+        by Newton; a point of the traced path, whose branch is the path's own
+        (``on_branch`` None)."""
+        st = State(design=self.d, lengths=self.L, unknowns=X, position=pc, rotation=R,
+                   force=lam * self.dir, moment=lam * self.mdir, steps=self.steps,
+                   scheme=kernels.SCHEME_NAMES[self.scheme])
+        return statics.equilibrium(self.d, st, strategy="continuation")
 
 
 def _tangent(A, prev):
@@ -163,7 +180,7 @@ def continuation(design: Design, lengths, direction, max_load: float, *,
     :attr:`BucklingMode.vector`) the path should start along; default: larger loads."""
     if not (np.isfinite(max_load) and max_load > 0):
         raise ValueError(f"max_load: must be finite and > 0, got {max_load!r}")
-    direction = _unit(direction, "direction")
+    direction = unit_direction(direction, "direction")
     mdir = None if moment_direction is None else np.asarray(moment_direction, float)
     if start is None:
         start = forward(design, lengths, moment=None)
@@ -223,7 +240,7 @@ def switch_branch(design: Design, lengths, direction, near: Solution, max_load: 
     |step| = ds, the load free - at a pitchfork the branch leaves in that direction. From
     there :func:`continuation` goes on, away from the bifurcation."""
     from .stability import buckling_mode
-    direction = _unit(direction, "direction")
+    direction = unit_direction(direction, "direction")
     mdir = None if moment_direction is None else np.asarray(moment_direction, float)
     sol = near.check()
     phi = sign * buckling_mode(sol, leg).vector
@@ -235,8 +252,8 @@ def switch_branch(design: Design, lengths, direction, near: Solution, max_load: 
         if out is not None:
             break
     else:
-        raise RuntimeError("switch_branch: the corrector did not converge off the path "
-                           "(steps of 0.25 to 2 times ds along the mode)")
+        raise ConvergenceError(sol, "switch_branch: the corrector did not converge off "
+                               "the path (steps of 0.25 to 2 times ds along the mode)")
     first = path.solution(*out[0]).check()
     return continuation(design, lengths, direction, max_load, moment_direction=mdir,
                         start=first, towards=phi, max_points=max_points,

@@ -7,7 +7,7 @@ poses: the default cold starts, then the platform displaced along each coordinat
 guide leaves free, by several fractions of the mean leg length (translations) or angles
 (rotations), with the legs bent as linear beams to reach each displaced pose. Distinct
 converged solutions are kept (two are the same when their poses and rod shapes agree to
-``same_mm`` mm), each with its stability (:func:`pcm.analysis.stability.stability`) and
+``same_mm`` mm), each with its verdicts (stability: :mod:`pcm.verdicts`) and
 total potential energy, sorted by energy.
 
 This is a search, not a proof: equilibria that no start leads to are missed. Continuation
@@ -17,16 +17,15 @@ of the load is an equilibrium.
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 
 from .. import kernels, so3
 from ..design import Design
-from ..statics import Solution, forward
+from ..statics import ConvergenceError, Solution, State, forward
 from .energy import strain_energy
-from .stability import StabilityReport, stability
+from ..verdicts import StabilityReport
 
 __all__ = ["Equilibrium", "equilibria", "potential_energy"]
 
@@ -58,7 +57,8 @@ def potential_energy(sol: Solution) -> float:
 
 
 def _starts(design: Design, base: Solution):
-    """Guess Solutions: the platform moved along each free coordinate, legs as beams."""
+    """Starts (States, not equilibria): the platform moved along each free coordinate,
+    legs bent as linear beams to reach it."""
     P, F, _ = design.packed()
     free = np.flatnonzero(~design.held_mask)
     lm = float(np.mean(base.lengths))
@@ -71,8 +71,10 @@ def _starts(design: Design, base: Solution):
                 pose[c] += sign * a
                 X = np.zeros((design.n_legs, 6))
                 kernels.beam_guess(P, F, pose, X, np.zeros(design.n_legs))
-                yield dataclasses.replace(base, unknowns=X, position=pose[:3],
-                                          rotation=so3.exp(pose[3:]), _states={})
+                yield State(design=design, lengths=base.lengths, unknowns=X,
+                            position=pose[:3], rotation=so3.exp(pose[3:]),
+                            force=base.force, moment=base.moment, steps=base.steps,
+                            scheme=base.scheme)
 
 
 def _distance_mm(a: Solution, b: Solution) -> float:
@@ -85,8 +87,9 @@ def equilibria(design: Design, lengths, *, force=None, moment=None, same_mm: flo
                steps: int | None = None) -> list[Equilibrium]:
     """Distinct equilibria of leg lengths (m) under a platform force (N) and moment
     (N m) at the platform origin (base frame), found from many starts (module doc);
-    sorted by potential energy. Raises ValueError if not even the default start
-    converges."""
+    sorted by potential energy. Each solution carries its verdicts; ``on_branch`` tells
+    the one connected to the reference configuration. Raises ConvergenceError if not
+    even the default start converges."""
     found: list[Solution] = []
 
     def keep(s: Solution):
@@ -97,8 +100,9 @@ def equilibria(design: Design, lengths, *, force=None, moment=None, same_mm: flo
     keep(first)
     keep(forward(design, lengths, force=force, moment=moment, start="straight", steps=steps))
     if not found:
-        raise ValueError(f"equilibria: no start converged; {first.message}")
+        raise ConvergenceError(first, f"equilibria: no start converged; {first.message}")
     for g in _starts(design, found[0]):
-        keep(forward(design, lengths, force=force, moment=moment, guess=g, steps=steps))
-    out = [Equilibrium(s, stability(s), potential_energy(s)) for s in found]
+        keep(forward(design, lengths, force=force, moment=moment, guess=g, steps=steps,
+                     fallback=False))
+    out = [Equilibrium(s, s.stability, potential_energy(s)) for s in found]
     return sorted(out, key=lambda e: e.energy)

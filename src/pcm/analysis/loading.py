@@ -1,11 +1,19 @@
-"""Quasistatic load sweeps and critical loads (paper Fig. 7; issue 4, first part).
+"""Quasistatic load sweeps and critical loads (paper Fig. 7).
 
 A load F = lambda * direction (N, base frame, at the platform-frame origin; optionally
-with a moment lambda * moment_direction, N m) grows in steps with the leg lengths held;
-each forward kinematics solve is warm-started from the last converged one and every
-equilibrium gets the stability test of :mod:`pcm.analysis.stability`. The critical load
-is then bracketed between the last stable and the first unstable (or unconverged) step
-and refined by bisection.
+with a moment lambda * moment_direction, N m) grows in steps with the leg lengths held.
+Each step continues the last converged equilibrium to the new load (the solver's warm
+start: no step jumps to another branch, see :func:`pcm.statics.solve`), and every
+equilibrium carries its verdicts. Where the branch ends (a fold) the next steps are
+solved cold: an answer there is marked as a jump (``jump``: not connected to the branch
+followed so far) and the sweep goes on along the branch it landed on.
+
+The critical load is the refined stability boundary of the branch followed from zero
+load: bracketed between its last stable step and the next step that is unstable, not
+converged or jumped, and refined by bisection with warm solves continued from the last
+stable one (never cold re-solves, which can land on another branch). Whether it is a
+limit point or a bifurcation is told by a short pseudo-arclength continuation through
+it, or, when that does not get through, by the left null vector of the Jacobian there.
 """
 
 from __future__ import annotations
@@ -16,8 +24,10 @@ from typing import Callable
 import numpy as np
 
 from ..design import Design
-from ..statics import Solution, forward
-from .stability import StabilityReport, platform_modes, stability
+from ..statics import ConvergenceError, Solution, forward
+from ..verdicts import StabilityReport
+from .continuation import continuation, load_derivative, turns_back, unit_direction
+from .stability import linearise, platform_modes
 
 __all__ = ["LoadSweep", "load_sweep", "CriticalLoad", "critical_load"]
 
@@ -26,7 +36,12 @@ __all__ = ["LoadSweep", "load_sweep", "CriticalLoad", "critical_load"]
 class LoadSweep:
     """loads (k,) N along the direction; position (k, 3) m; displacement (k, 3) m from
     the unloaded pose; rotvec (k, 3) rad; tensions (k, n) N; converged, stable (k,) bool;
-    min_eigenvalue (k,) of the scaled platform stiffness. NaN where not converged."""
+    jump (k,) bool: the step is not connected to the branch followed up to the step
+    before (the robot would snap); flags: k tuples of flag names (empty where not
+    converged); min_eigenvalue (k,) of the scaled platform stiffness; solutions: the k
+    Solutions. NaN where not converged. critical_load: the refined stability boundary of
+    the branch followed from zero load (N), inf if it stays stable up to the last load,
+    None if not computed (see :func:`critical_load`)."""
 
     direction: np.ndarray
     loads: np.ndarray
@@ -36,22 +51,17 @@ class LoadSweep:
     tensions: np.ndarray
     converged: np.ndarray
     stable: np.ndarray
+    jump: np.ndarray
+    flags: list
     min_eigenvalue: np.ndarray
+    solutions: list
 
 
-def _unit(v, name) -> np.ndarray:
-    v = np.asarray(v, dtype=float)
-    if v.shape != (3,) or not np.all(np.isfinite(v)) or not np.linalg.norm(v) > 0:
-        raise ValueError(f"{name}: expected a finite non-zero 3-vector, got {v.tolist()}")
-    return v / np.linalg.norm(v)
-
-
-def _solve(design, lengths, lam, direction, mdir, guess):
+def _solve(design, lengths, lam, direction, mdir, guess, fallback=True):
+    """FK at load lam (N), continued from ``guess`` (or cold)."""
     M = None if mdir is None else lam * mdir
-    s = forward(design, lengths, force=lam * direction, moment=M, guess=guess)
-    if not s.converged and guess is not None:
-        s = forward(design, lengths, force=lam * direction, moment=M)
-    return s
+    return forward(design, lengths, force=lam * direction, moment=M, guess=guess,
+                   fallback=fallback)
 
 
 def load_sweep(design: Design, lengths, direction, max_load: float, steps: int = 20,
@@ -59,13 +69,14 @@ def load_sweep(design: Design, lengths, direction, max_load: float, steps: int =
                progress: Callable[[int, int], None] | None = None) -> LoadSweep:
     """Sweep the load magnitude from 0 to max_load (N) in ``steps`` steps, at leg lengths
     (m), along ``direction`` (base frame, through the platform-frame origin; a moment
-    ``moment_direction`` N m per N of load may be added). progress: called as
-    progress(done, total) after each step."""
+    ``moment_direction`` N m per N of load may be added). Each step continues the last
+    converged one (module doc). progress: called as progress(done, total) after each
+    step. Raises ConvergenceError if the unloaded equilibrium is not found."""
     if not (np.isfinite(max_load) and max_load > 0):
         raise ValueError(f"max_load: must be finite and > 0, got {max_load!r}")
     if steps < 1:
         raise ValueError(f"steps: must be >= 1, got {steps}")
-    direction = _unit(direction, "direction")
+    direction = unit_direction(direction, "direction")
     mdir = None if moment_direction is None else np.asarray(moment_direction, float)
     lengths = np.asarray(lengths, dtype=float)
     n = design.n_legs
@@ -76,34 +87,45 @@ def load_sweep(design: Design, lengths, direction, max_load: float, steps: int =
     ten = np.full((k, n), np.nan)
     conv = np.zeros(k, dtype=bool)
     stab = np.zeros(k, dtype=bool)
+    jump = np.zeros(k, dtype=bool)
+    flags: list = [()] * k
     emin = np.full(k, np.nan)
+    sols: list = [None] * k
     prev = None
     for i, lam in enumerate(loads):
         s = _solve(design, lengths, lam, direction, mdir, prev)
+        if i == 0 and not s.converged:
+            raise ConvergenceError(s, f"load sweep: the unloaded equilibrium was not found; "
+                                   f"{s.message}")
+        sols[i] = s
         conv[i] = s.converged
         if s.converged:
-            r = stability(s)
             pos[i], rot[i], ten[i] = s.position, s.rotvec, s.tensions
-            stab[i] = r.stable
-            emin[i] = r.platform_eigenvalues.min()
+            stab[i] = bool(s.stable)
+            emin[i] = s.stability.platform_eigenvalues.min()
+            # a step from the branch followed that lands elsewhere is a jump; the first
+            # step is judged against the reference configuration
+            jump[i] = prev is not None and s.on_branch is False
+            flags[i] = tuple(f.value for f in s.flags)
             prev = s
         if progress is not None:
             progress(i + 1, k)
-    disp = pos - pos[0] if conv[0] else np.full_like(pos, np.nan)
-    return LoadSweep(direction, loads, pos, disp, rot, ten, conv, stab, emin)
+    disp = pos - pos[0]
+    return LoadSweep(direction, loads, pos, disp, rot, ten, conv, stab, jump, flags, emin,
+                     sols)
 
 
 @dataclass(frozen=True, eq=False)
 class CriticalLoad:
     """critical_load (N) within tol; kind: "bifurcation" (the path of equilibria goes on
     to larger loads but unstable), "limit point" (the path turns back in the load: a
-    fold, where the robot under a growing load snaps) or "none" (stable up to max_load);
-    told apart by a short pseudo-arclength continuation through the critical point.
+    fold, where the robot under a growing load snaps), "none" (stable up to max_load) or
+    "unstable unloaded" (critical_load 0: the unloaded equilibrium is not stable).
     mode: the lowest eigenvector of the scaled platform stiffness, [dp / l; dphi (rad)]
     with l the mean leg length, unit norm (the platform's buckling motion), or None.
     solution: the last stable equilibrium; report: its stability. jump: at a limit
-    point, a stable equilibrium just past the critical load reached from the fold (FK
-    warm-started there), the state the robot snaps to, or None."""
+    point, the stable equilibrium the robot snaps to (found on the path traced round the
+    fold), or None. sweep: the load sweep the bracket came from."""
 
     critical_load: float
     kind: str
@@ -112,81 +134,93 @@ class CriticalLoad:
     report: StabilityReport | None
     legs_buckled: list
     jump: Solution | None = None
+    sweep: LoadSweep | None = None
+
+
+def _bracket(sw: LoadSweep):
+    """Index of the last step of the branch followed from zero load that is stable, with
+    the next one unstable, not converged or jumped; None if all are stable."""
+    ok = sw.converged & sw.stable & ~sw.jump
+    if ok.all():
+        return None
+    return int(np.argmin(ok)) - 1
 
 
 def critical_load(design: Design, lengths, direction, max_load: float, steps: int = 40,
                   tol: float = 1e-4, moment_direction=None,
-                  progress: Callable[[int, int], None] | None = None) -> CriticalLoad:
+                  progress: Callable[[int, int], None] | None = None,
+                  sweep: LoadSweep | None = None) -> CriticalLoad:
     """Smallest load (N) along ``direction`` (base frame, through the platform-frame
     origin; with ``moment_direction`` N m per N) at which the equilibrium of the leg
-    lengths (m) stops being stable (or stops existing), searched up to max_load: a sweep
-    of ``steps`` steps brackets it, bisection refines it to ``tol`` relative, and a short
+    lengths (m), followed from zero load, stops being stable (or stops existing),
+    searched up to max_load: a sweep of ``steps`` steps (or ``sweep``, one already made)
+    brackets it, bisection with warm solves refines it to ``tol`` relative, and a short
     continuation through it tells a limit point from a bifurcation. progress: called as
     progress(done, total) over the sweep steps and the bisection."""
     n_bis = int(np.ceil(np.log2(1.0 / tol))) + 2
-    total = steps + 1 + n_bis
+    total = (0 if sweep is not None else steps + 1) + n_bis
 
     def tick(i):
         if progress is not None:
             progress(min(i, total), total)
 
-    sw = load_sweep(design, lengths, direction, max_load, steps, moment_direction,
-                    progress=lambda i, k: tick(i))
+    sw = sweep if sweep is not None else load_sweep(
+        design, lengths, direction, max_load, steps, moment_direction,
+        progress=lambda i, k: tick(i))
+    done = 0 if sweep is not None else steps + 1
     direction = sw.direction
     mdir = None if moment_direction is None else np.asarray(moment_direction, float)
     lengths = np.asarray(lengths, dtype=float)
-    ok = sw.converged & sw.stable
-    if ok.all():
+    last = _bracket(sw)
+    if last is None:
         tick(total)
-        return CriticalLoad(float("inf"), "none", None, None, None, [])
-    first_bad = int(np.argmin(ok))
-    if first_bad == 0:
-        raise ValueError("the unloaded equilibrium is already unstable or not found")
-    lo, hi = sw.loads[first_bad - 1], sw.loads[first_bad]
-    good = _solve(design, lengths, lo, direction, mdir, None)
-    rep = stability(good)
-    done = steps + 1
+        return CriticalLoad(float("inf"), "none", None, None, None, [], sweep=sw)
+    if last < 0:
+        s0 = sw.solutions[0]
+        tick(total)
+        return CriticalLoad(0.0, "unstable unloaded", platform_modes(s0)[1][:, 0], s0,
+                            s0.stability, [], sweep=sw)
+    lo, hi = sw.loads[last], sw.loads[last + 1]
+    good = sw.solutions[last]
     while hi - lo > tol * hi:
         done += 1
         tick(done)
         mid = 0.5 * (lo + hi)
-        s = _solve(design, lengths, mid, direction, mdir, good)
-        r = stability(s) if s.converged else None
-        if r is not None and r.stable:
-            lo, good, rep = mid, s, r
+        s = _solve(design, lengths, mid, direction, mdir, good, fallback=False)
+        if s.converged and s.on_branch and s.stable:
+            lo, good = mid, s
         else:
             hi = mid
-    beyond = _solve(design, lengths, hi * (1 + 10 * tol), direction, mdir, good)
+    beyond = _solve(design, lengths, hi * (1 + 10 * tol), direction, mdir, good,
+                    fallback=False)
     kind = _kind(design, lengths, direction, mdir, good, hi)
-    if kind is None:  # the continuation did not get through: judge by the FK solve
-        kind = "bifurcation" if beyond.converged else "limit point"
-    rep_beyond = stability(beyond) if beyond.converged else None
     jump = None
     if kind == "limit point":
-        if rep_beyond is not None and rep_beyond.stable:
-            jump = beyond
-        else:  # follow the path round the fold until it is stable again at this load
-            from .continuation import continuation
-            jump = continuation(design, lengths, direction, 3.0 * hi, moment_direction=mdir,
-                                start=good, max_points=150).jump
+        jump = continuation(design, lengths, direction, 3.0 * hi, moment_direction=mdir,
+                            start=good, max_points=150).jump
     # past a bifurcation the path goes on nearby: which legs buckle with their ends held
-    # there; past a limit point ``beyond`` is a distant state, which says nothing
-    legs = [i + 1 for i, c in enumerate(rep_beyond.conjugate_points if
-                                          rep_beyond is not None and kind == "bifurcation"
-                                          else []) if c]
+    # there; past a limit point there is nothing nearby to say it
+    legs = []
+    if kind == "bifurcation" and beyond.converged and beyond.stability is not None:
+        legs = [i + 1 for i, c in enumerate(beyond.stability.conjugate_points) if len(c)]
     mode = platform_modes(good)[1][:, 0]
     tick(total)
-    return CriticalLoad(0.5 * (lo + hi), kind, mode, good, rep, legs, jump)
+    return CriticalLoad(0.5 * (lo + hi), kind, mode, good, good.stability, legs, jump, sw)
 
 
-def _kind(design, lengths, direction, mdir, good, hi):
+def _kind(design, lengths, direction, mdir, good, hi) -> str:
     """"limit point" if the path of equilibria through the last stable state ``good``
     turns back in the load where it loses stability, "bifurcation" if it goes on to
-    larger loads, None if a short continuation finds no loss of stability."""
-    from .continuation import continuation, turns_back
+    larger loads. A short continuation decides; if it finds no loss of stability, the
+    left null vector psi of the Jacobian at ``good`` does: at a fold the load enters the
+    singular direction (psi . dr/dlambda != 0), at a bifurcation it does not."""
     br = continuation(design, lengths, direction, 2.0 * hi, moment_direction=mdir,
                       start=good, ds=0.02, ds_max=0.2, max_points=12)
     bad = np.flatnonzero(~br.stable)
-    if bad.size == 0:
-        return None
-    return "limit point" if turns_back(br.loads, int(bad[0])) else "bifurcation"
+    if bad.size:
+        return "limit point" if turns_back(br.loads, int(bad[0])) else "bifurcation"
+    lin = linearise(good)
+    U = np.linalg.svd(lin.J)[0]
+    r_lam = load_derivative(good, direction, mdir)
+    return "limit point" if abs(U[:, -1] @ r_lam) > 1e-3 * np.linalg.norm(r_lam) \
+        else "bifurcation"

@@ -21,6 +21,7 @@ import scipy.linalg
 
 from .. import kernels, statics
 from ..statics import Solution
+from ..verdicts import compliance_from_jacobian
 
 __all__ = ["Linearisation", "linearise", "body_jacobian", "compliance", "stiffness"]
 
@@ -35,6 +36,7 @@ class Linearisation:
     J_lengths: np.ndarray  # dr/dL, scaled
     n_unknowns: int  # leg unknowns; the pose (pc, psi) follows them
     scales: np.ndarray
+    full: np.ndarray  # dr/d[x, L], scaled, as kernels.jacobian_dense
 
     def solve(self, rhs: np.ndarray) -> np.ndarray:
         """-(dr/dx)^-1 rhs: the unknowns' response to a residual perturbation."""
@@ -42,20 +44,24 @@ class Linearisation:
 
 
 def linearise(sol: Solution) -> Linearisation:
-    """Factorise dr/dx at a converged forward or inverse kinematics solution."""
+    """Factorise dr/dx at a converged forward or inverse kinematics solution (the
+    Jacobian computed with its verdicts, or computed now)."""
     sol.check()
     d = sol.design
-    P, F, _ = d.packed()
-    load = d.load_vector(sol.force, sol.moment)
     scales = statics._scales(d, sol.lengths)
-    r, J = kernels.jacobian_dense(P, F, sol.lengths.copy(), sol.unknowns.copy(),
-                                  sol.position.copy(), sol.rotation.copy(), load, scales,
-                                  sol.steps, kernels.SCHEME_NAMES.index(sol.scheme))
+    J = sol._jacobian
+    if J is None:
+        P, F, _ = d.packed()
+        load = d.load_vector(sol.force, sol.moment)
+        _, J = kernels.jacobian_dense(P, F, sol.lengths.copy(), sol.unknowns.copy(),
+                                      sol.position.copy(), sol.rotation.copy(), load, scales,
+                                      sol.steps, kernels.SCHEME_NAMES.index(sol.scheme))
     n = d.n_legs
     nx = J.shape[1] - n - 6
     cols = np.r_[0:nx, nx + n:nx + n + 6]
     Jx = J[:, cols]
-    return Linearisation(sol, Jx, scipy.linalg.lu_factor(Jx), J[:, nx:nx + n], nx, scales)
+    return Linearisation(sol, Jx, scipy.linalg.lu_factor(Jx), J[:, nx:nx + n], nx, scales,
+                         J)
 
 
 def _pose_rows(lin: Linearisation, dx: np.ndarray):
@@ -83,17 +89,8 @@ def compliance(sol: Solution, lin: Linearisation | None = None) -> np.ndarray:
     lengths held, loads dead. The platform is free to move in all six directions, except
     those its guide holds (``design.platform_held``): their rows and columns are zero."""
     lin = linearise(sol) if lin is None else lin
-    fs, ms = lin.scales[1], lin.scales[2]
-    nx = lin.n_unknowns
-    m = lin.lu[0].shape[0]
-    dr = np.zeros((m, 6))
-    # balance rows: (sum n - F - W) / fs and (sum moments - M - ...) / ms; a held row is
-    # the guide's constraint instead, which the wrench does not enter
-    dr[nx:nx + 3, 0:3] = -np.eye(3) / fs
-    dr[nx + 3:nx + 6, 3:6] = -np.eye(3) / ms
-    dr[nx:nx + 6][sol.design.held_mask] = 0.0
-    dp, dpsi = _pose_rows(lin, lin.solve(dr))
-    return np.vstack([dp, sol.rotation @ dpsi])
+    return compliance_from_jacobian(lin.full, sol.design.n_legs, sol.design.held_mask,
+                                    lin.scales, sol.rotation)
 
 
 def stiffness(sol: Solution, lin: Linearisation | None = None) -> dict:

@@ -2,13 +2,14 @@
 
 Two of the six pose coordinates (x, y, z in m; rx, ry, rz the rotation-vector components
 in rad, R = exp(hat(theta))) vary over a grid, the others stay at a nominal pose. Points
-are visited row by row in a serpentine order, each warm-started from the last; a point
-whose warm start fails is retried cold. Every point keeps its convergence status, and a
-failed point never stops the slice.
+are visited row by row in a serpentine order, each continued from the last (so on its
+branch); a point the neighbour's branch does not reach is solved cold. Every point keeps
+its convergence status and verdicts, and a failed point never stops the slice.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -29,7 +30,10 @@ POSE_UNITS = {"x": ("mm", 1e3), "y": ("mm", 1e3), "z": ("mm", 1e3),
 class WorkspaceSlice:
     """IK over a grid. a, b: the varied coordinates' values (SI: m or rad); lengths,
     tensions: (len(a), len(b), n) in m and N; converged, residual, iterations:
-    (len(a), len(b)). Unconverged points hold NaN lengths and tensions."""
+    (len(a), len(b)). Unconverged points hold NaN lengths and tensions. Verdicts per
+    point: stable, admissible (len(a), len(b)) bool (False where not converged) and
+    flags (nested lists of flag names), each point's branch judged against the
+    reference configuration as a cold solve's is."""
 
     design_name: str
     vary: tuple[str, str]
@@ -42,6 +46,9 @@ class WorkspaceSlice:
     residual: np.ndarray
     iterations: np.ndarray
     strategies: dict = field(default_factory=dict)
+    stable: np.ndarray | None = None
+    admissible: np.ndarray | None = None
+    flags: list | None = None
 
     @property
     def a_values(self) -> np.ndarray:
@@ -105,6 +112,9 @@ def workspace_slice(design: Design, vary: tuple[str, str], a_range, b_range, gri
     converged = np.zeros((grid, grid), dtype=bool)
     residual = np.full((grid, grid), np.nan)
     iterations = np.zeros((grid, grid), dtype=int)
+    stable = np.zeros((grid, grid), dtype=bool)
+    admissible = np.zeros((grid, grid), dtype=bool)
+    flags = [[[] for _ in range(grid)] for _ in range(grid)]
     strategies: dict = {}
     prev = None
     done = 0
@@ -114,10 +124,17 @@ def workspace_slice(design: Design, vary: tuple[str, str], a_range, b_range, gri
             pose = nominal.copy()
             pose[ia] = a[i]
             pose[ib] = b[j]
-            s = inverse(design, pose[:3], pose[3:], guess=prev, steps=steps)
-            if not s.converged and prev is not None:
+            s = inverse(design, pose[:3], pose[3:], guess=prev, steps=steps, fallback=False)
+            if prev is not None and not (s.converged and prev.on_branch):
+                # the neighbour's branch ends here, or the neighbour was not on the
+                # reference's: a cold solve, judged against the reference
                 s = inverse(design, pose[:3], pose[3:], steps=steps)
+            elif prev is not None:
+                s = _with_branch(s, prev.on_branch)
             converged[i, j] = s.converged
+            stable[i, j] = bool(s.stable)
+            admissible[i, j] = bool(s.admissible)
+            flags[i][j] = [f.value for f in s.flags]
             residual[i, j] = s.residual
             iterations[i, j] = s.iterations
             strategies[s.strategy] = strategies.get(s.strategy, 0) + 1
@@ -129,4 +146,10 @@ def workspace_slice(design: Design, vary: tuple[str, str], a_range, b_range, gri
             if progress is not None:
                 progress(done, grid * grid)
     return WorkspaceSlice(design.name, tuple(vary), nominal, a, b, lengths, tensions,
-                          converged, residual, iterations, strategies)
+                          converged, residual, iterations, strategies, stable, admissible,
+                          flags)
+
+
+def _with_branch(s, on_branch):
+    """s, continued from a neighbour on the reference's branch: on that branch too."""
+    return dataclasses.replace(s, on_branch=on_branch) if s.converged else s

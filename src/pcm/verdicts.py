@@ -1,0 +1,243 @@
+"""Verdicts on an equilibrium: is it stable, is it physically admissible?
+
+Computed once, when the solver layer (:mod:`pcm.statics`) makes a Solution, from one
+integration per leg (``kernels.verdict_scan``: the same variational equations that give
+the exact Jacobian, recorded along each rod). The third verdict, whether the solution is
+on the branch the user followed, comes from the solver's continuation and is decided in
+:mod:`pcm.statics`.
+
+Stability (Till and Rucker, IEEE T-RO 33(3), 2017). The second variation of the total
+potential energy is positive definite on all admissible variations exactly when
+
+(a) no rod has a conjugate point on (0, L]: the matrix M(s) mapping the rod's base-unknown
+    variations to the variations of its position and of its held tip condition at s (the
+    frame, the tangent, or the moment, as its platform joint holds it) stays
+    non-singular; and
+(b) the platform's 6 x 6 tangent stiffness (the Schur complement: the response to a
+    platform wrench, loads taken as dead loads) is positive definite, tested by its
+    eigenvalues in the congruent scaling [dp / l; dphi] (with a symmetric design two can
+    cross zero together and a determinant would keep its sign).
+
+Admissibility (geometry of the rods, SI units, base frame), each rod on its solve's grid:
+
+* ``through_base``: a rod point on the far side of the plane through the rod's own hole,
+  normal to the hole's axis (the base plate around the hole), by more than
+  PLATE_TOLERANCE of the rod's radius;
+* ``through_platform``: a rod point beyond the plane through the rod's attachment point,
+  normal to the attachment axis (the platform plate there), by the same tolerance;
+* ``rod_contact``: two centrelines closer than the sum of the rods' radii (true 3-D
+  distances between the polylines; where the answer is within the chord error of the
+  polylines, the two rods are re-integrated on a grid 8x finer). ``clearance`` is the
+  smallest surface gap over all pairs (m; negative: interpenetration; inf for one leg).
+
+There is no contact model: a flagged state is an equilibrium of the model that the robot
+cannot take.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import kernels, so3
+
+__all__ = ["Flag", "StabilityReport", "Geometry", "Assessment", "assess",
+           "compliance_from_jacobian", "platform_modes_from_jacobian", "PLATE_TOLERANCE"]
+
+#: A rod point may lie this fraction of the rod's radius beyond a plate's plane before it
+#: counts as through the plate (round-off and the hole's edge).
+PLATE_TOLERANCE = 0.1
+#: Finer grid (x the solve's steps) on which two rods are re-integrated when their
+#: polyline gap is within its chord error of zero.
+CONTACT_REFINE = 8
+
+
+class Flag(str, enum.Enum):
+    """Why a converged solution is not one to accept as it is (strings in JSON)."""
+
+    UNSTABLE = "unstable"  #: the equilibrium is not stable (a conjugate point, or the
+    #: platform's tangent stiffness not positive definite)
+    THROUGH_BASE = "through_base"  #: a rod passes through the base plate
+    THROUGH_PLATFORM = "through_platform"  #: a rod passes through the platform plate
+    ROD_CONTACT = "rod_contact"  #: two rods interpenetrate
+    DISTANT_BRANCH = "distant_branch"  #: not connected to the branch followed (the
+    #: reference configuration, or the guess), by continuation along the straight path
+
+    def __str__(self) -> str:
+        return self.value
+
+
+@dataclass(frozen=True, eq=False)
+class StabilityReport:
+    """stable: both conditions of the module doc hold. platform_eigenvalues: ascending,
+    of the symmetric part of the scaled platform stiffness (N m per unit of
+    [dp / l; dphi], l the mean leg length). conjugate_points: per leg, the arc lengths
+    (m, from the base) where the leg with its ends held is critical."""
+
+    stable: bool
+    platform_eigenvalues: np.ndarray
+    conjugate_points: list
+
+    @property
+    def message(self) -> str:
+        """"stable", or "unstable: " and which condition fails (which legs, how many
+        platform stiffness eigenvalues <= 0)."""
+        if self.stable:
+            return "stable"
+        why = []
+        bad = [i + 1 for i, c in enumerate(self.conjugate_points) if len(c)]
+        if bad:
+            why.append(f"leg(s) {', '.join(map(str, bad))} buckle with their ends held "
+                       f"(conjugate point)")
+        neg = int((self.platform_eigenvalues <= 0).sum())
+        if neg:
+            why.append(f"{neg} platform stiffness eigenvalue(s) <= 0")
+        return "unstable: " + "; ".join(why)
+
+
+@dataclass(frozen=True, eq=False)
+class Geometry:
+    """clearance: smallest rod-rod surface gap (m; negative: interpenetration; inf with
+    one leg). contact: the pair (leg numbers from 1) with that gap, or None.
+    base_depth: (n,) how far each rod reaches beyond its hole's plate plane (m, >= 0);
+    platform_depth: (n,) the same beyond its attachment's plate plane. flags: the
+    admissibility flags these give."""
+
+    clearance: float
+    contact: tuple | None
+    base_depth: np.ndarray
+    platform_depth: np.ndarray
+    flags: tuple
+
+    @property
+    def admissible(self) -> bool:
+        """No rod through a plate, no two rods interpenetrating."""
+        return not self.flags
+
+
+@dataclass(frozen=True, eq=False)
+class Assessment:
+    """The verdicts of one equilibrium: stability, geometry, and the scaled Jacobian
+    (rows: leg residuals, balance; columns: leg unknowns, lengths, pc, psi) they came
+    from, kept for the sensitivities."""
+
+    stability: StabilityReport
+    geometry: Geometry
+    jacobian: np.ndarray
+
+
+def compliance_from_jacobian(J: np.ndarray, n: int, held: np.ndarray, scales,
+                             R: np.ndarray) -> np.ndarray:
+    """Platform compliance C (6, 6), [dp; dphi] (m, rad; base frame) per [dF; dM] (N,
+    N m; base frame, at the platform origin), leg lengths held, loads dead, from the
+    scaled full Jacobian J (see :class:`Assessment`). Rows and columns of coordinates a
+    guide holds (``held``, (6,) bool) are zero."""
+    _, fs, ms = scales
+    ls = scales[0]
+    nx = J.shape[1] - n - 6
+    cols = np.r_[0:nx, nx + n:nx + n + 6]
+    Jx = J[:, cols]
+    dr = np.zeros((nx + 6, 6))
+    dr[nx:nx + 3, 0:3] = -np.eye(3) / fs
+    dr[nx + 3:nx + 6, 3:6] = -np.eye(3) / ms
+    dr[nx:nx + 6][held] = 0.0
+    dx = -np.linalg.solve(Jx, dr)
+    return np.vstack([dx[nx:nx + 3] * ls, R @ dx[nx + 3:nx + 6]])
+
+
+def platform_modes_from_jacobian(J, n, held, scales, R) -> tuple[np.ndarray, np.ndarray]:
+    """Eigenvalues (ascending) and unit eigenvectors (6, k; zero in held directions) of
+    the symmetric part of S K S, S = diag(l I, I), K the platform stiffness in the k
+    directions its guide leaves free. Vectors are [dp / l; dphi (rad)], base frame, each
+    signed so that its largest entry is positive."""
+    free = ~np.asarray(held, dtype=bool)
+    C = compliance_from_jacobian(J, n, held, scales, R)[np.ix_(free, free)]
+    ls = float(scales[0])
+    S = np.diag(np.array([ls, ls, ls, 1.0, 1.0, 1.0])[free])
+    Ks = S @ np.linalg.inv(C) @ S
+    w, V = np.linalg.eigh(0.5 * (Ks + Ks.T))
+    V = V * np.sign(V[np.argmax(np.abs(V), axis=0), np.arange(V.shape[1])])
+    full = np.zeros((6, V.shape[1]))
+    full[free] = V
+    return w, full
+
+
+def _axis(rotvec) -> np.ndarray:
+    """z axis of exp(hat(rotvec)): a hole's or an attachment's axis."""
+    return so3.exp(rotvec)[:, 2]
+
+
+def _refined_gap(design, lengths, X, steps, scheme, i, j) -> float:
+    """Surface gap of rods i and j on a grid CONTACT_REFINE times finer."""
+    P, F, _ = design.packed()
+    fine = steps * CONTACT_REFINE
+    c = np.array([kernels.rod_states(P[q], F[q], float(lengths[q]), X[q].copy(), fine,
+                                     scheme)[:, 1:4] for q in (i, j)])
+    radii = np.array([design.legs[q].rod.diameter / 2 for q in (i, j)])
+    gaps = np.zeros((2, 2))
+    kernels.rod_gaps(c, radii, gaps, np.zeros((2, 2, 2), dtype=np.int64))
+    return float(gaps[0, 1])
+
+
+def _geometry(design, lengths, X, pc, Rp, steps, scheme, centres, curvature) -> Geometry:
+    n = design.n_legs
+    radii = np.array([leg.rod.diameter / 2 for leg in design.legs])
+    tol = PLATE_TOLERANCE * radii
+    base_depth = np.zeros(n)
+    plat_depth = np.zeros(n)
+    for i, leg in enumerate(design.legs):
+        axis = _axis(leg.base_rotation)
+        base_depth[i] = max(0.0, -float(((centres[i] - leg.base) @ axis).min()))
+        tip = pc + Rp @ leg.platform
+        t = Rp @ _axis(leg.platform_rotation)
+        plat_depth[i] = max(0.0, float(((centres[i] - tip) @ t).max()))
+    flags = []
+    if np.any(base_depth > tol):
+        flags.append(Flag.THROUGH_BASE)
+    if np.any(plat_depth > tol):
+        flags.append(Flag.THROUGH_PLATFORM)
+    clearance, contact = float("inf"), None
+    if n > 1:
+        gaps = np.zeros((n, n))
+        kernels.rod_gaps(centres, radii, gaps, np.zeros((n, n, 2), dtype=np.int64))
+        # chord error of the polylines: a curve of curvature <= k deviates from its chord
+        # of length h by at most k h^2 / 8
+        sag = curvature * (lengths / steps) ** 2 / 8.0
+        for i in range(n):
+            for j in range(i + 1, n):
+                if abs(gaps[i, j]) <= sag[i] + sag[j]:
+                    gaps[i, j] = gaps[j, i] = _refined_gap(design, lengths, X, steps,
+                                                           scheme, i, j)
+        i, j = np.unravel_index(int(np.argmin(gaps)), gaps.shape)
+        clearance = float(gaps[i, j])
+        contact = (int(min(i, j)) + 1, int(max(i, j)) + 1)
+        if clearance < 0.0:
+            flags.append(Flag.ROD_CONTACT)
+    return Geometry(clearance, contact, base_depth, plat_depth, tuple(flags))
+
+
+def assess(design, lengths, X, pc, Rp, load, scales, steps: int, scheme: int) -> Assessment:
+    """Stability and geometry of the equilibrium (lengths m, kernel leg unknowns X,
+    platform origin pc m and rotation Rp, kernels' load array and scales, integration
+    steps and scheme code) of ``design``."""
+    P, F, _ = design.packed()
+    n = design.n_legs
+    nx = sum(kernels.leg_sizes(F[i])[0] for i in range(n))
+    J = np.zeros((nx + 6, nx + n + 6))
+    r = np.zeros(nx + 6)
+    cps = np.zeros((n, kernels.MAXCP))
+    ncp = np.zeros(n, dtype=np.int64)
+    centres = np.zeros((n, steps + 1, 3))
+    curvature = np.zeros(n)
+    kernels.verdict_scan(P, F, np.array(lengths, dtype=float), np.array(X, dtype=float),
+                         np.array(pc, dtype=float), np.array(Rp, dtype=float), load,
+                         np.asarray(scales, dtype=float), steps, scheme, J, r, cps, ncp,
+                         centres, curvature)
+    points = [[float(v) for v in cps[i, :min(int(ncp[i]), kernels.MAXCP)]] for i in range(n)]
+    eig, _ = platform_modes_from_jacobian(J, n, design.held_mask, scales, Rp)
+    stable = bool(eig.min() > 0 and not ncp.any())
+    geometry = _geometry(design, lengths, X, pc, Rp, steps, scheme, centres, curvature)
+    J.setflags(write=False)
+    return Assessment(StabilityReport(stable, eig, points), geometry, J)
