@@ -2445,37 +2445,46 @@ def verdict_scan(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, J, r, cps, 
 # ------------------------------------------------------------------ geometry of the rods
 
 @njit(cache=True)
-def _segment_distance(p0, p1, q0, q1):
-    """Shortest distance between the segments p0-p1 and q0-q1 (3-D)."""
-    d1 = p1 - p0
-    d2 = q1 - q0
-    r = p0 - q0
-    a = d1 @ d1
-    e = d2 @ d2
-    f = d2 @ r
-    if a <= 1e-300 and e <= 1e-300:
-        return np.sqrt(r @ r)
-    if a <= 1e-300:
+def _segment_distance(P, a, Q, b):
+    """Shortest distance between the segments P[a]-P[a+1] and Q[b]-Q[b+1] (3-D; P, Q are
+    (k, 3) polylines), in scalars (no temporaries)."""
+    d1x = P[a + 1, 0] - P[a, 0]
+    d1y = P[a + 1, 1] - P[a, 1]
+    d1z = P[a + 1, 2] - P[a, 2]
+    d2x = Q[b + 1, 0] - Q[b, 0]
+    d2y = Q[b + 1, 1] - Q[b, 1]
+    d2z = Q[b + 1, 2] - Q[b, 2]
+    rx = P[a, 0] - Q[b, 0]
+    ry = P[a, 1] - Q[b, 1]
+    rz = P[a, 2] - Q[b, 2]
+    aa = d1x * d1x + d1y * d1y + d1z * d1z
+    e = d2x * d2x + d2y * d2y + d2z * d2z
+    f = d2x * rx + d2y * ry + d2z * rz
+    if aa <= 1e-300 and e <= 1e-300:
+        return np.sqrt(rx * rx + ry * ry + rz * rz)
+    if aa <= 1e-300:
         s = 0.0
         t = min(max(f / e, 0.0), 1.0)
     else:
-        c = d1 @ r
+        c = d1x * rx + d1y * ry + d1z * rz
         if e <= 1e-300:
             t = 0.0
-            s = min(max(-c / a, 0.0), 1.0)
+            s = min(max(-c / aa, 0.0), 1.0)
         else:
-            b = d1 @ d2
-            den = a * e - b * b
-            s = min(max((b * f - c * e) / den, 0.0), 1.0) if den > 1e-300 * a * e else 0.0
-            t = (b * s + f) / e
+            bb = d1x * d2x + d1y * d2y + d1z * d2z
+            den = aa * e - bb * bb
+            s = min(max((bb * f - c * e) / den, 0.0), 1.0) if den > 1e-300 * aa * e else 0.0
+            t = (bb * s + f) / e
             if t < 0.0:
                 t = 0.0
-                s = min(max(-c / a, 0.0), 1.0)
+                s = min(max(-c / aa, 0.0), 1.0)
             elif t > 1.0:
                 t = 1.0
-                s = min(max((b - c) / a, 0.0), 1.0)
-    w = r + s * d1 - t * d2
-    return np.sqrt(w @ w)
+                s = min(max((bb - c) / aa, 0.0), 1.0)
+    wx = rx + s * d1x - t * d2x
+    wy = ry + s * d1y - t * d2y
+    wz = rz + s * d1z - t * d2z
+    return np.sqrt(wx * wx + wy * wy + wz * wz)
 
 
 @njit(cache=True)
@@ -2492,9 +2501,12 @@ def rod_gaps(centres, radii, gaps, where):
     rad = np.zeros((n, k - 1))
     for i in range(n):
         for a in range(k - 1):
-            mid[i, a] = 0.5 * (centres[i, a] + centres[i, a + 1])
-            d = centres[i, a + 1] - centres[i, a]
-            rad[i, a] = 0.5 * np.sqrt(d @ d)
+            d2 = 0.0
+            for c in range(3):
+                mid[i, a, c] = 0.5 * (centres[i, a, c] + centres[i, a + 1, c])
+                d = centres[i, a + 1, c] - centres[i, a, c]
+                d2 += d * d
+            rad[i, a] = 0.5 * np.sqrt(d2)
     for i in range(n):
         gaps[i, i] = np.inf
         for j in range(i + 1, n):
@@ -2503,11 +2515,12 @@ def rod_gaps(centres, radii, gaps, where):
             bj = 0
             for a in range(k - 1):
                 for b in range(k - 1):
-                    w = mid[i, a] - mid[j, b]
-                    if np.sqrt(w @ w) - rad[i, a] - rad[j, b] >= best:
+                    wx = mid[i, a, 0] - mid[j, b, 0]
+                    wy = mid[i, a, 1] - mid[j, b, 1]
+                    wz = mid[i, a, 2] - mid[j, b, 2]
+                    if np.sqrt(wx * wx + wy * wy + wz * wz) - rad[i, a] - rad[j, b] >= best:
                         continue
-                    d = _segment_distance(centres[i, a], centres[i, a + 1], centres[j, b],
-                                          centres[j, b + 1])
+                    d = _segment_distance(centres[i], a, centres[j], b)
                     if d < best:
                         best = d
                         bi = a

@@ -487,8 +487,22 @@ class _Raw:
         return self.code == kernels.CONVERGED
 
 
-def _newton(pb: _Problem, raw: _Raw) -> _Raw:
-    """One damped Newton solve of ``pb`` from ``raw`` (given values set from pb.g)."""
+def _coarse(steps: int) -> int:
+    """Steps per leg on which the cold plan follows paths to verify a branch: 2/5 of the
+    solve's (8 for the default 20 RK6 steps, whose errors are then ~1e-2 mm on the
+    prototype: the branches are the same, at a sixth of the cost per step)."""
+    return steps if steps <= 10 else max(4, steps * 2 // 5)
+
+
+#: Two states of a branch check are the same equilibrium when their scaled unknowns
+#: agree to this (the path's points are solved to kernels.FOLLOW_TOL; distinct
+#: equilibria differ by O(0.1 - 1)).
+SAME_STATE = 1e-4
+
+
+def _newton(pb: _Problem, raw: _Raw, theta_stop: float = np.inf) -> _Raw:
+    """One damped Newton solve of ``pb`` from ``raw`` (given values set from pb.g);
+    theta_stop: see kernels.newton."""
     n = pb.design.n_legs
     raw = raw.copy()
     g = pb.g
@@ -503,22 +517,25 @@ def _newton(pb: _Problem, raw: _Raw) -> _Raw:
     raw.code = int(kernels.newton(pb.P, pb.Fl, raw.L, pb.free, raw.pc, raw.Rp, raw.rv,
                                   pb.rot_chart, raw.X, pb.load, raw.scales, o["steps"],
                                   pb.scheme, o["tol"], o["max_iter"], raw.info, raw.r_all,
-                                  raw.bal))
+                                  raw.bal, theta_stop))
     if pb.rot_chart:
         raw.Rp = so3.exp(raw.rv)
     return raw
 
 
-def _follow(pb: _Problem, raw: _Raw, g0, load0, g1, load1) -> _Raw:
+def _follow(pb: _Problem, raw: _Raw, g0, load0, g1, load1, coarse: bool = False) -> _Raw:
     """Continue the equilibrium ``raw`` (at g0, load0) along the straight path to
     (g1, load1) (kernels.follow); ``converged`` on the returned state means it got
-    there, on the branch of ``raw``."""
+    there, on the branch of ``raw``. coarse: on the grid of :func:`_coarse`, its end
+    solved to kernels.FOLLOW_TOL only (a branch check, not an answer)."""
     out = raw.copy()
     o = pb.opts
     out.scales = _scales(pb.design, raw.L)
+    steps = _coarse(o["steps"]) if coarse else o["steps"]
+    tol = max(o["tol"], kernels.FOLLOW_TOL) if coarse else o["tol"]
     code = kernels.follow(pb.P, pb.Fl, pb.free, pb.rot_chart, np.asarray(g0, float),
                           np.asarray(g1, float), load0, load1, out.X, out.L, out.pc, out.Rp,
-                          out.rv, out.scales, o["steps"], pb.scheme, o["tol"], o["max_iter"],
+                          out.rv, out.scales, steps, pb.scheme, tol, o["max_iter"],
                           out.info, out.r_all, out.bal)
     out.code = int(code)
     out.steps = raw.steps + int(out.info[4])
@@ -564,15 +581,21 @@ def _reference_values(pb: _Problem) -> np.ndarray:
     """The given values of the reference configuration. Forward kinematics (all lengths
     given): the design's [nominal] lengths, else equal lengths (their mean). Inverse
     kinematics: the design's [nominal] pose, else a level platform centred over the base
-    at the target's height; lengths prescribed beside the pose (more than 6 legs) keep
-    their difference from the linear-beam estimate of the length at each pose, the slack
-    they were chosen with (a strut's length cannot stay put while the pose moves: the
-    axial force would change by EA times the strain)."""
+    at the target's height. With lengths prescribed beside the pose (more than 6 legs)
+    the pose stays the target's and those lengths start from their linear-beam estimate:
+    the path moves only the prescriptions, the self-stress they set (a pose path with the
+    prescriptions held would change a strut's axial force by EA times the strain)."""
     d, n, g = pb.design, pb.design.n_legs, pb.g
     ref = g.copy()
     given_L = ~pb.free[:n]
     if given_L.all():
         ref[:n] = d.nominal_lengths if d.nominal_lengths is not None else g[:n].mean()
+        return ref
+    if given_L.any():
+        P, Fl, _ = d.packed()
+        X, Lb = np.zeros((n, 6)), np.zeros(n)
+        kernels.beam_guess(P, Fl, np.array(g[n:], dtype=float), X, Lb)
+        ref[:n][given_L] = Lb[given_L]
         return ref
     if d.nominal_position is not None:
         ref[n:n + 3] = d.nominal_position
@@ -580,25 +603,16 @@ def _reference_values(pb: _Problem) -> np.ndarray:
     else:
         ref[n:n + 2] = d.base_points[:, :2].mean(0) - d.platform_points[:, :2].mean(0)
         ref[n + 3:] = 0.0
-    if given_L.any():
-        P, Fl, _ = d.packed()
-
-        def beam_lengths(pose):
-            X, Lb = np.zeros((n, 6)), np.zeros(n)
-            kernels.beam_guess(P, Fl, np.array(pose, dtype=float), X, Lb)
-            return Lb
-
-        shift = beam_lengths(ref[n:]) - beam_lengths(g[n:])
-        ref[:n][given_L] = g[:n][given_L] + shift[given_L]
     return ref
 
 
 def _reference(pb: _Problem):
     """(given values, converged state) of the reference configuration of pb, unloaded
-    (gravity stays): the root of the branch a cold solve follows. Solved once per design,
-    free set and options, and kept on the design; None if it cannot be solved."""
+    (gravity stays), on the coarse grid of :func:`_coarse`: the root of the branch a
+    cold solve follows. Solved once per design, free set and options, and kept on the
+    design; None if it cannot be solved."""
     gref = _reference_values(pb)
-    o = pb.opts
+    o = dict(pb.opts, steps=_coarse(pb.opts["steps"]))
     key = (pb.free.tobytes(), gref[~pb.free].tobytes(), o["steps"], o["scheme"], o["tol"],
            o["max_iter"], pb.start)
     cache = pb.design.__dict__.setdefault("_references", {})
@@ -620,36 +634,47 @@ def _other(method: str) -> str:
 
 
 def _same_state(pb: _Problem, a: _Raw, b: _Raw) -> bool:
-    """Whether two converged states are the same equilibrium: unknowns equal to 1e-6 in
-    the scaled units (both solves reach 1e-10; distinct equilibria differ by O(1))."""
+    """Whether two converged states are the same equilibrium: unknowns equal to
+    SAME_STATE in the scaled units."""
     sc = a.scales
     Fl = pb.Fl
     for i in range(pb.design.n_legs):
         for j in range(kernels.leg_sizes(Fl[i])[0]):
             u = kernels._unknown_scale(j, Fl[i, 0], sc)
-            if abs(a.X[i, j] - b.X[i, j]) > 1e-6 * u:
+            if abs(a.X[i, j] - b.X[i, j]) > SAME_STATE * u:
                 return False
     rot = np.linalg.norm(so3.log(a.Rp.T @ b.Rp))
-    return bool(np.abs(a.L - b.L).max() <= 1e-6 * sc[0]
-                and np.abs(a.pc - b.pc).max() <= 1e-6 * sc[0] and rot <= 1e-6)
+    return bool(np.abs(a.L - b.L).max() <= SAME_STATE * sc[0]
+                and np.abs(a.pc - b.pc).max() <= SAME_STATE * sc[0] and rot <= SAME_STATE)
 
 
 def _to_target(pb: _Problem, raw: _Raw, gref) -> _Raw:
-    """Follow the reference state to the target: first the actuation (given lengths or
-    pose) unloaded, then the load."""
-    out = _follow(pb, raw, gref, pb.load0, pb.g, pb.load0)
+    """Follow the (coarse) reference state to the target: first the actuation (given
+    lengths or pose) unloaded, then the load, on the coarse grid; then Newton on the
+    solve's grid, accepted in the Kantorovich regime (the same branch), else the last
+    stretch followed on that grid."""
+    out = _follow(pb, raw, gref, pb.load0, pb.g, pb.load0, coarse=True)
     if out.converged and (pb.F.any() or pb.M.any()):
-        out = _follow(pb, out, pb.g, pb.load0, pb.g, pb.load)
-    return out
+        out = _follow(pb, out, pb.g, pb.load0, pb.g, pb.load, coarse=True)
+    if not out.converged:
+        return out
+    fine = _newton(pb, out, theta_stop=kernels.THETA_MAX)
+    if fine.converged:
+        fine.steps = out.steps
+        return fine
+    return _follow(pb, out, pb.g, pb.load, pb.g, pb.load)
 
 
 def _from_target(pb: _Problem, raw: _Raw, gref) -> _Raw:
-    """The same path backwards: a target's equilibrium unloaded, then moved to gref."""
+    """The same path backwards, on the coarse grid: a target's equilibrium unloaded,
+    then moved to gref."""
     out = raw
     if pb.F.any() or pb.M.any():
-        out = _follow(pb, out, pb.g, pb.load, pb.g, pb.load0)
+        out = _follow(pb, out, pb.g, pb.load, pb.g, pb.load0, coarse=True)
+    else:
+        out = _follow(pb, out, pb.g, pb.load0, pb.g, pb.load0, coarse=True)  # to the grid
     if out.converged:
-        out = _follow(pb, out, pb.g, pb.load0, gref, pb.load0)
+        out = _follow(pb, out, pb.g, pb.load0, gref, pb.load0, coarse=True)
     return out
 
 
