@@ -41,6 +41,7 @@ from hypothesis import HealthCheck, Phase, given, settings  # noqa: E402
 from hypothesis import seed as hypothesis_seed  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
+from pcm import packing  # noqa: E402
 from pcm.design import Design, DesignError, design_from_dict, load_design  # noqa: E402
 
 PROTOTYPE = resources.files("pcm.designs").joinpath("prototype.toml").read_text()
@@ -345,7 +346,7 @@ def sane(design: Design) -> None:
         assert np.all(np.isfinite(a))
     for a in (design.nominal_position, design.nominal_lengths):
         assert a is None or np.all(np.isfinite(a))
-    P, F, W = design.packed()
+    P, F, W = packing.packed(design)
     assert np.all(np.isfinite(P)) and np.all(np.isfinite(W))
     for leg in design.legs:
         for k in (leg.rod.EA, leg.rod.GA, leg.rod.EI, leg.rod.GJ):

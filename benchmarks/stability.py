@@ -22,7 +22,7 @@ import time
 import numpy as np
 
 import pcm
-from pcm import kernels, statics
+from pcm import kernels, packing, statics
 from pcm.paper import TABLE_I_LENGTHS_MM
 from pcm.verdicts import assess
 
@@ -54,12 +54,12 @@ def main():
         g = np.concatenate([L, s.position, s.rotvec])
         pb = statics._Problem(robot, free, g, np.zeros(3), np.zeros(3), opts, "fk", "beam")
         t_newton += _time(lambda: statics._direct(pb, "beam"), args.runs)
-        load = robot.load_vector(s.force, s.moment)
-        scales = statics._scales(robot, s.lengths)
+        load = packing.load_vector(robot, s.force, s.moment)
+        scales = packing.scales(robot, s.lengths)
         scheme = kernels.SCHEME_NAMES.index(s.scheme)
 
         def verdict():
-            return assess(robot, s.lengths, s.unknowns, s.position, s.rotation, load, scales,
+            return assess(robot, s.lengths, s.unknowns, s.position, s.R, load, scales,
                           s.steps, scheme)
 
         t_verdict += _time(verdict, args.runs)

@@ -248,7 +248,7 @@ class DiscreteModel:
                 # undetermined (a round rod spun about its tangent is the same rod) and
                 # matches only the tip tangent; spin the frames to meet the clamp.
                 Ra = _exp(np.asarray(leg.platform_rotation, float))
-                E = states[i]["R"][-1].T @ np.asarray(sol.rotation) @ Ra
+                E = states[i]["R"][-1].T @ np.asarray(sol.R) @ Ra
                 delta = math.atan2(E[1, 0] - E[0, 1], E[0, 0] + E[1, 1])
                 states[i]["R"] = states[i]["R"] @ _exp(delta * E3)
         self.pcm_nodes = np.array([st["p"][::self.sub] for st in states])  # (nl, N+1, 3)
@@ -256,7 +256,7 @@ class DiscreteModel:
         X0 = self.pcm_nodes.copy()
         R0 = np.array([st["R"][::self.sub] for st in states])
         self.pc0 = np.array(sol.position, float)
-        self.Rp0 = np.array(sol.rotation, float)
+        self.Rp0 = np.array(sol.R, float)
         for i, leg in enumerate(legs):
             Rb = _exp(np.asarray(leg.base_rotation, float))
             X0[i, 0] = leg.base

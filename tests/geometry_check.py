@@ -34,8 +34,8 @@ def admissible_by_sampling(sol) -> tuple[bool, dict]:
         p = st["p"]
         axis = so3.exp(leg.base_rotation)[:, 2]
         depth = max(0.0, -float(((p - leg.base) @ axis).min()))
-        tip = sol.position + sol.rotation @ leg.platform
-        t = sol.rotation @ so3.exp(leg.platform_rotation)[:, 2]
+        tip = sol.position + sol.R @ leg.platform
+        t = sol.R @ so3.exp(leg.platform_rotation)[:, 2]
         above = max(0.0, float(((p - tip) @ t).max()))
         base_depth, plat_depth = max(base_depth, depth), max(plat_depth, above)
         ok &= depth <= PLATE_TOL * r and above <= PLATE_TOL * r

@@ -12,11 +12,12 @@ import pytest
 import pcm
 from pcm.cli import build_parser
 
-#: Compiled numba kernels: an implementation module with no public API of its own
-#: (like the private ``pcm._*`` modules, also left out).
-INTERNAL = {"pcm.kernels"}
-MODULES = sorted({m.name for m in pkgutil.walk_packages(pcm.__path__, "pcm.")
-                  if not m.name.rsplit(".", 1)[-1].startswith("_")} - INTERNAL)
+#: Compiled numba kernels: an implementation package with no public API of its own, called
+#: only by the solver layer (like the private ``pcm._*`` modules, also left out).
+INTERNAL = "pcm.kernels"
+MODULES = sorted(m.name for m in pkgutil.walk_packages(pcm.__path__, "pcm.")
+                 if not m.name.rsplit(".", 1)[-1].startswith("_")
+                 and not m.name.startswith(INTERNAL))
 
 
 @pytest.mark.parametrize("name", ["pcm"] + MODULES)

@@ -64,7 +64,7 @@ def test_example_fk_returns_the_ik_pose(name):
                         free=ik_free(design.n_legs)).check()
     fk = design.forward(ik.lengths).check()
     assert np.abs(fk.position - ik.position).max() * 1e3 < 1e-6
-    assert np.degrees(np.abs(so3.log(fk.rotation @ ik.rotation.T))).max() < 1e-6
+    assert np.degrees(np.abs(so3.log(fk.R @ ik.R.T))).max() < 1e-6
     assert np.abs(fk.tensions - ik.tensions).max() < 1e-6
 
 

@@ -49,7 +49,7 @@ def test_embedded_scene_matches_the_solution(fk):
     d = embedded(html_view.html_string(fk))
     states = fk.rod_states()
     assert d["units"] == "mm" and len(d["rods"]) == fk.design.n_legs == 6
-    R = fk.rotation
+    R = fk.R
     for i, (rod, st) in enumerate(zip(d["rods"], states)):
         pts = np.array(rod["points"])
         assert rod["leg"] == i + 1 and pts.shape == (fk.steps + 1, 3)

@@ -41,5 +41,5 @@ def test_agrees_with_independent_implementation(case):
         s = d.forward(np.array(case["lengths_mm"]) * 1e-3, force=F, moment=M).check()
         assert np.abs(s.position * 1e3 - case["position_mm"]).max() < 1e-3
         Rref = so3.exp(np.radians(case["rotation_deg"]))
-        assert np.degrees(np.abs(so3.log(s.rotation.T @ Rref)).max()) < 1e-3
+        assert np.degrees(np.abs(so3.log(s.R.T @ Rref)).max()) < 1e-3
     assert np.abs(s.tensions - case["tensions_N"]).max() < 1e-4

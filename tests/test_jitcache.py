@@ -240,7 +240,8 @@ def test_read_only_install_compiles_in_memory(tmp_path, fk_reference):
     out, err = _pcm_fk(_env(NUMBA_CACHE_DIR=str(blocker / "numba"),
                             XDG_CACHE_HOME=str(blocker / "xdg")), prefix)
     assert out == fk_reference
-    line = _one_line(err, "no writable numba cache folder", str(pkg / "__pycache__"),
+    line = _one_line(err, "no writable numba cache folder",
+                     str(pkg / "kernels" / "__pycache__"),
                      "compiling in memory", "NUMBA_CACHE_DIR")
     assert str(blocker / "numba") in line
 
@@ -257,24 +258,33 @@ def test_unwritable_numba_cache_dir_falls_back(tmp_path, fk_reference):
 
 
 def test_corrupt_kernel_cache_recompiles(tmp_path, fk_reference):
-    """`pcm fk` on a copy of this process's warm cache with a garbage index (leg_sizes)
+    """`pcm fk` on a copy of this process's warm cache with a garbage index (leg_size)
     and a data file with flipped bytes (beam_pose): it recompiles those two, prints the
     same bits, says so once; the next run finds the rewritten files and says nothing."""
+    import importlib
+    import pkgutil
     if kernels.newton.stats.cache_path is None:
         pytest.skip("this process has no on-disk numba cache to copy")
-    src = Path(kernels.newton.stats.cache_path)
     cache = tmp_path / "cache"
-    dst = cache / _CacheLocator.get_suitable_cache_subpath(kernels.__file__)
-    dst.mkdir(parents=True)
-    for f in vars(kernels).values():
-        if isinstance(f, CPUDispatcher):
-            base = f"kernels.{f.__name__}-{f.py_func.__code__.co_firstlineno}.{PY}."
-            for p in src.glob(base + "*"):
+    dirs = {}
+    for info in pkgutil.iter_modules(kernels.__path__):
+        mod = importlib.import_module(f"pcm.kernels.{info.name}")
+        for f in vars(mod).values():
+            if not isinstance(f, CPUDispatcher) or f.py_func.__module__ != mod.__name__:
+                continue
+            if f.stats.cache_path is None:
+                continue
+            dst = cache / _CacheLocator.get_suitable_cache_subpath(mod.__file__)
+            dst.mkdir(parents=True, exist_ok=True)
+            dirs[info.name] = dst
+            base = f"{info.name}.{f.__name__}-{f.py_func.__code__.co_firstlineno}.{PY}."
+            for p in Path(f.stats.cache_path).glob(base + "*"):
                 shutil.copy(p, dst)
-    (dst / f"kernels.leg_sizes-{kernels.leg_sizes.py_func.__code__.co_firstlineno}"
-           f".{PY}.nbi").write_bytes(random.Random(1).randbytes(200))
-    _flip(dst / f"kernels.beam_pose-{kernels.beam_pose.py_func.__code__.co_firstlineno}"
-                f".{PY}.1.nbc")
+    from pcm.kernels import layout, starts
+    (dirs["layout"] / f"layout.leg_size-{layout.leg_size.py_func.__code__.co_firstlineno}"
+                      f".{PY}.nbi").write_bytes(random.Random(1).randbytes(200))
+    _flip(dirs["starts"] / f"starts.beam_pose-"
+                           f"{starts.beam_pose.py_func.__code__.co_firstlineno}.{PY}.1.nbc")
     env = _env(NUMBA_CACHE_DIR=str(cache))
     out, err = _pcm_fk(env)
     assert out == fk_reference

@@ -58,7 +58,7 @@ import numpy as np
 from hypothesis import assume, event, given, note, settings
 from hypothesis import strategies as st
 
-from pcm import kernels, so3
+from pcm import kernels, packing, so3
 from pcm.design import Design, Leg
 from pcm.rod import Rod
 
@@ -185,7 +185,7 @@ def _prescribed_lengths(design, position, rotvec, target, delta=1e-6):
     solves. If a solve fails, the last lengths are kept (the property will see it)."""
     n = design.n_legs
     X, Lb = np.zeros((n, 6)), np.zeros(n)
-    P, F, _ = design.packed()
+    P, F, _ = packing.packed(design)
     kernels.beam_guess(P, F, np.concatenate([position, rotvec]), X, Lb)
     L = Lb[:2].copy()
 
@@ -306,13 +306,13 @@ def _fk_inverts_ik(case):
     fk = case.design.forward(ik.lengths)
     assume(converged("fk_ik", fk))
     dp = np.abs(fk.position - ik.position).max() * 1e3
-    dr = rot_err_deg(fk.rotation, ik.rotation)
+    dr = rot_err_deg(fk.R, ik.R)
     if dp > 1e-6 or dr > 1e-6:
         # Cold FK found an equilibrium other than the IK pose: acceptable only if both
         # are equilibria for these lengths (warm FK from the IK solution stays there).
         warm = case.design.forward(ik.lengths, guess=ik).check()
         assert np.abs(warm.position - ik.position).max() * 1e3 < 1e-6
-        assert rot_err_deg(warm.rotation, ik.rotation) < 1e-6
+        assert rot_err_deg(warm.R, ik.R) < 1e-6
         OTHER_EQUILIBRIA.append((case, dp, dr, ik.strategy, fk.strategy))
         event("cold FK found another equilibrium")
         return
@@ -336,7 +336,7 @@ def _platform_balance(data, case):
     assume(converged("balance", ik))
     d = case.design
     W = d.platform_mass * d.gravity
-    arm = ik.rotation @ d.platform_com
+    arm = ik.R @ d.platform_com
     states = ik.rod_states()
     tip_p = np.array([s["p"][-1] for s in states])
     n_tip = ik.tip_force
@@ -372,7 +372,7 @@ def _rotation_about_z(case, angle):
     assert np.abs(rot.tensions - ik.tensions).max() < 1e-7
     # and the free pose coordinates (n < 6) rotate with the design
     assert np.abs(rot.position - Q @ ik.position).max() * 1e3 < 1e-6
-    assert rot_err_deg(rot.rotation, Q @ ik.rotation @ Q.T) < 1e-6
+    assert rot_err_deg(rot.R, Q @ ik.R @ Q.T) < 1e-6
 
 
 def test_rotation_about_z():
@@ -421,7 +421,7 @@ def _leg_order(data, case):
     assert np.abs(ik2.lengths - ik.lengths[perm]).max() * 1e3 < 1e-7
     assert np.abs(ik2.tensions - ik.tensions[perm]).max() < 1e-7
     assert np.abs(ik2.position - ik.position).max() * 1e3 < 1e-6
-    assert rot_err_deg(ik2.rotation, ik.rotation) < 1e-6
+    assert rot_err_deg(ik2.R, ik.R) < 1e-6
 
 
 def test_leg_order():

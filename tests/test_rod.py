@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from pcm import kernels, so3
+from pcm import kernels, packing, so3
 from pcm.rod import Rod
 
 from .conftest import column_design
@@ -31,7 +31,7 @@ def test_pure_end_moment_bends_a_circle():
     tolerance 1e-6 at the default step count (20 RK6 steps)."""
     rod = Rod(diameter=1.3e-3, youngs_modulus=207e9, poisson_ratio=0.305)
     d = column_design(3, base_joint="clamped", platform_joint="clamped")
-    P, F, _ = d.packed()
+    P, F, _ = packing.packed(d)
     M = 0.1  # N m: kappa L = 1.4 rad
     L = 0.4
     x = np.array([0, 0, 0, 0, M, 0.0])
@@ -56,7 +56,7 @@ def test_empirical_order_of_the_integrators(scheme, order, Ns):
     rod = Rod(diameter=1.3e-3, youngs_modulus=207e9, poisson_ratio=0.305, density=7800.0,
               distributed_moment=(0.001, -0.002, 0.0005))
     d = column_design(3, base_joint="clamped", platform_joint="clamped")
-    P, F, _ = d.packed()
+    P, F, _ = packing.packed(d)
     P = P[0].copy()
     P[36:39] = rod.line_force([0.0, -9.81 * 20, -9.81 * 50])  # strong "gravity" bends it
     P[39:42] = rod.distributed_moment

@@ -30,8 +30,8 @@ def test_body_jacobian_equals_finite_differences_of_fk(prototype):
         e[i] = h
         a = prototype.forward(NEUTRAL + e, guess=s).check()
         b = prototype.forward(NEUTRAL - e, guess=s).check()
-        v = s.rotation.T @ (a.position - b.position) / (2 * h)
-        w = so3.log(b.rotation.T @ a.rotation) / (2 * h)  # body frame
+        v = s.R.T @ (a.position - b.position) / (2 * h)
+        w = so3.log(b.R.T @ a.R) / (2 * h)  # body frame
         fd[:, i] = np.r_[v, np.degrees(w) / 1000.0]
     assert np.abs(Jb - fd).max() < 1e-4
 
@@ -59,7 +59,7 @@ def test_compliance_equals_fk_under_small_loads(prototype, lengths):
         a = prototype.forward(lengths, force=w[:3], moment=w[3:], guess=s).check()
         b = prototype.forward(lengths, force=-w[:3], moment=-w[3:], guess=s).check()
         dp = (a.position - b.position) / 2
-        dphi = so3.log(a.rotation @ b.rotation.T) / 2
+        dphi = so3.log(a.R @ b.R.T) / 2
         pred = C @ w
         got = np.r_[dp, dphi]
         assert np.abs(got - pred).max() <= 5e-3 * np.abs(pred).max()

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import pcm
-from pcm import kernels, paper, so3, statics
+from pcm import kernels, packing, paper, so3
 
 from .conftest import column_design
 
@@ -42,7 +42,7 @@ def test_ik_then_cold_fk_returns_the_pose(prototype, p, r):
     ik = prototype.inverse(p, r).check()
     fk = prototype.forward(ik.lengths).check()
     assert np.abs(fk.position - p).max() * 1e3 < 1e-6
-    assert np.degrees(np.abs(so3.log(fk.rotation.T @ so3.exp(r))).max()) < 1e-6
+    assert np.degrees(np.abs(so3.log(fk.R.T @ so3.exp(r))).max()) < 1e-6
     assert fk.tensions == pytest.approx(ik.tensions, abs=1e-7)
 
 
@@ -57,7 +57,7 @@ def _fd_jacobian(P, F, L, X, pc, Rp, load, scales, steps, ks):
     cols = []
     for leg, k in enumerate(ks):
         for j in range(k):
-            sc = kernels._unknown_scale(j, F[leg, 0], np.asarray(scales, dtype=float))
+            sc = kernels.unknown_scale(j, F[leg, 0], np.asarray(scales, dtype=float))
             Xp, Xm = X.copy(), X.copy()
             Xp[leg, j] += eps * sc
             Xm[leg, j] -= eps * sc
@@ -140,10 +140,10 @@ def test_structured_jacobian_equals_finite_differences(prototype, which):
     its origin."""
     from .conftest import design_from_toml
     d = prototype if which == "prototype" else design_from_toml(MIXED)
-    P, F, W = d.packed()
+    P, F, W = packing.packed(d)
     n = d.n_legs
     rng = np.random.default_rng(3)
-    ks = [kernels.leg_sizes(F[i])[0] for i in range(n)]
+    ks = [kernels.leg_size(F[i]) for i in range(n)]
     X = rng.normal(size=(n, 6)) * np.array([0.3, 0.3, 1.0, 0.03, 0.03, 0.01])
     for i in range(n):
         if ks[i] == 6 and not F[i, 0]:
@@ -151,8 +151,8 @@ def test_structured_jacobian_equals_finite_differences(prototype, which):
     L = rng.uniform(0.38, 0.42, n)
     pc = np.array([0.01, -0.02, 0.39])
     Rp = so3.exp([0.05, -0.1, 0.2])
-    load = d.load_vector([0.3, -0.2, -1.0], [0.01, 0.02, -0.03])
-    scales = statics._scales(d, L)
+    load = packing.load_vector(d, [0.3, -0.2, -1.0], [0.01, 0.02, -0.03])
+    scales = packing.scales(d, L)
     r, J = kernels.jacobian_dense(P, F, L, X, pc, Rp, load, scales, 20, kernels.RK6)
     Jfd = _fd_jacobian(P, F, L, X, pc, Rp, load, scales, 20, ks)
     assert np.abs(J - Jfd).max() <= 1e-6 * np.abs(J).max()
@@ -191,7 +191,7 @@ def test_base_forces_balance_weight_and_load(prototype):
     moment = sum(np.cross(leg.base, f) + m for leg, f, m in
                  zip(d.legs, s.base_force, s.base_moment))
     applied = np.cross(s.position, F) + M
-    applied += np.cross(s.position + s.rotation @ d.platform_com, d.platform_mass * g)
+    applied += np.cross(s.position + s.R @ d.platform_com, d.platform_mass * g)
     for leg, st in zip(d.legs, s.rod_states()):
         w = leg.rod.density * leg.rod.area * g
         ds = np.diff(st["s"])
@@ -281,7 +281,7 @@ def test_other_joint_types_fk_ik_roundtrip(joints):
     ik = d.inverse(p, r).check()
     fk = d.forward(ik.lengths).check()
     assert np.abs(fk.position - p).max() < 1e-9
-    assert np.abs(so3.log(fk.rotation.T @ so3.exp(r))).max() < 1e-9
+    assert np.abs(so3.log(fk.R.T @ so3.exp(r))).max() < 1e-9
 
 
 @pytest.mark.parametrize("leg_rod", [
@@ -299,7 +299,7 @@ def test_precurved_and_tube_legs_fk_ik_roundtrip(leg_rod, base_joint):
     ik = d.inverse(p, r).check()
     fk = d.forward(ik.lengths).check()
     assert np.abs(fk.position - p).max() < 1e-9
-    assert np.abs(so3.log(fk.rotation.T @ so3.exp(r))).max() < 1e-9
+    assert np.abs(so3.log(fk.R.T @ so3.exp(r))).max() < 1e-9
 
 
 def test_unloaded_precurved_rod_is_its_stress_free_arc():
@@ -309,7 +309,7 @@ def test_unloaded_precurved_rod_is_its_stress_free_arc():
     k = 2.0
     d = column_design(3, base_joint="clamped", platform_joint="clamped",
                       leg_extra=f"[leg.rod]\nprecurvature_per_m = [{k}, 0.0, 0.0]")
-    P, F, _ = d.packed()
+    P, F, _ = packing.packed(d)
     a = kernels.rod_states(P[0], F[0], 0.5, np.zeros(6), 200, kernels.RK4)
     s = a[:, 0]
     p = a[:, 1:4] - P[0, 0:3]
@@ -324,7 +324,7 @@ def test_unloaded_precurved_rod_is_its_stress_free_arc():
     (lambda d: d.forward([0.4] * 6, force=[0.0, 0.0, -1e12]), "force"),
     (lambda d: d.forward([0.4] * 6, moment=[1e10, 0.0, 0.0]), "moment"),
     (lambda d: d.inverse([0.0, 0.0, 1e300]), "position"),
-    (lambda d: d.inverse([0.0, 0.0, 0.4], [1e7, 0.0, 0.0]), "rotation"),
+    (lambda d: d.inverse([0.0, 0.0, 0.4], [1e7, 0.0, 0.0]), "rotvec"),
 ])
 def test_absurd_magnitudes_are_refused_by_name(prototype, call, name):
     """Magnitudes whose arithmetic would over- or underflow (statics.LIMITS) are refused

@@ -32,7 +32,7 @@ def test_tracked_fk_with_load_equals_fresh_solves(prototype):
         p, R = tr.forward(L)
         ref = prototype.forward(L, force=F, tol=1e-13).check()
         assert np.abs(p - ref.position).max() * 1e3 < 1e-6
-        assert np.abs(R - ref.rotation).max() < 1e-8
+        assert np.abs(R - ref.R).max() < 1e-8
 
 
 def test_failed_target_raises_and_keeps_state(prototype):
@@ -40,6 +40,6 @@ def test_failed_target_raises_and_keeps_state(prototype):
     before = tr.inverse([0, 0, 0.401])
     with pytest.raises(pcm.ConvergenceError):
         tr.inverse([0.5, 0.5, -0.2], [2.0, 2.0, 2.0])  # far and twisted: no equilibrium near
-    assert np.allclose(tr.L, before)
+    assert np.allclose(tr.solution(verdicts=False).lengths, before)
     again = tr.inverse([0, 0, 0.402])  # still usable
     assert np.abs(again - prototype.inverse([0, 0, 0.402]).lengths).max() < 1e-9

@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 
 import pcm
-from pcm import kernels, paper, so3, statics
+from pcm import kernels, packing, paper, so3
 from pcm.analysis.continuation import continuation
 from pcm.analysis.loading import critical_load, load_sweep
 from pcm.cli import main
-from pcm.statics import State, Status
+from pcm.results import State, Status
 from pcm.verdicts import Flag
 
 from .conftest import design_from_toml
@@ -75,7 +75,7 @@ def test_half_turn_root_of_the_tip_tangents_is_rejected():
     assert s.status is Status.FLIPPED and not s.converged
     assert s.residual <= 10 * s.tol  # a root of the residual equations ...
     for leg, st in zip(d.legs, s.rod_states()):  # ... with the tips upside down
-        tip_axis = s.rotation @ so3.exp(leg.platform_rotation)[:, 2]
+        tip_axis = s.R @ so3.exp(leg.platform_rotation)[:, 2]
         assert st["R"][-1][:, 2] @ tip_axis == pytest.approx(-1.0, abs=1e-3)
     with pytest.raises(pcm.ConvergenceError, match="half turn"):
         s.check()
@@ -102,19 +102,19 @@ def test_half_turn_root_of_a_clamped_tip_frame_is_rejected():
     FLIPPED, and a solve from it returns the upright platform (the real equilibrium)."""
     d = design_from_toml(SINGLE)
     L = 0.3
-    flipped = State(design=d, lengths=[L], position=[0, 0, L], rotation=so3.exp([np.pi, 0, 0]),
+    flipped = State(design=d, lengths=[L], position=[0, 0, L], R=so3.exp([np.pi, 0, 0]),
                     unknowns=np.zeros((1, 6)))
-    P, F, _ = d.packed()
+    P, F, _ = packing.packed(d)
     free = np.array([False, True, True, True, True, True, True])
     info, r, b = np.zeros(kernels.INFO), np.zeros((1, kernels.RW)), np.zeros(6)
     code = kernels.newton(P, F, np.array([L]), free, np.array([0, 0, L]),
                           so3.exp([np.pi, 0, 0]), np.zeros(3), False, np.zeros((1, 6)),
-                          d.load_vector(), statics._scales(d, np.array([L])), 20, 1, 1e-10,
+                          packing.load_vector(d), packing.scales(d, np.array([L])), 20, 1, 1e-10,
                           60, info, r, b)
     assert code == kernels.FLIPPED and info[0] == 0 and info[1] < 1e-14
     s = d.forward([L], guess=flipped)
     assert s.converged and not s.flags
-    assert np.abs(s.rotation - np.eye(3)).max() < 1e-9
+    assert np.abs(s.R - np.eye(3)).max() < 1e-9
 
 
 def test_load_sweep_past_the_fold(capsys):

@@ -10,7 +10,8 @@ Library units are SI (m, rad, N, N m); see README.md for frames and conventions.
 
 from .design import Design, DesignError, Leg, load_design
 from .rod import Rod
-from .statics import ConvergenceError, Solution, State, Status, forward, inverse, solve
+from .results import ConvergenceError, Solution, State, Status
+from .statics import forward, inverse, solve
 from .sweep import SweepResult, sweep
 from .tracking import Tracker
 from .verdicts import Flag

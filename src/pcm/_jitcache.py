@@ -1,6 +1,6 @@
 """numba's on-disk cache for pcm's kernels, made safe: ``njit`` here replaces numba's.
 
-``kernels.py`` imports :func:`njit` from this module instead of from numba. With
+The kernels (``pcm.kernels``) import :func:`njit` from this module instead of from numba. With
 ``cache=True`` it compiles exactly as numba does and uses numba's cache files and
 locations (``NUMBA_CACHE_DIR`` if writable, else the package's ``__pycache__``, else the
 user cache folder ``~/.cache/numba``), but survives the cases where plain numba 0.68
@@ -39,7 +39,7 @@ Configure or silence it with ``logging.getLogger("pcm")``.
 
 Integrity check: every data file written here starts with :data:`MAGIC` and the SHA-256
 of its file name and pickled payload, and the payload holds the name of the index it
-belongs to, the source stamp (a hash of ``kernels.py``) and the index key it was saved
+belongs to, the source stamp (a hash of the kernel module's source) and the index key it was saved
 under (numba's index key alone does not tell apart two functions whose bytecode differs
 only in constants). A file that fails any check is a cache miss, rewritten by the next
 save. An ``OSError`` while reading (other than a missing data file) is a miss logged at

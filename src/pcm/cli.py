@@ -18,7 +18,9 @@ import numpy as np
 
 from .design import DesignError, load_design
 from .progress import Progress
-from .statics import POSE_NAMES, ConvergenceError, Solution, forward, inverse
+from .poses import POSE_NAMES
+from .results import ConvergenceError, Solution
+from .statics import forward, inverse
 
 __all__ = ["EXIT_BAD_INPUT", "EXIT_FLAGGED", "EXIT_INTERNAL", "EXIT_NOT_CONVERGED", "EXIT_OK",
            "build_parser", "main",

@@ -18,17 +18,14 @@ from pathlib import Path
 
 import numpy as np
 
-from . import so3
-from .kernels import NP
+from .poses import POSE_NAMES, check_pose_names
 from .rod import Rod
 
 __all__ = ["Leg", "Design", "DesignError", "load_design", "design_from_dict",
            "BASE_JOINTS", "PLATFORM_JOINTS"]
 
-#: Base joints; the index is the kernel's code (kernels.TORSION_FREE, CLAMPED, SPHERICAL).
+#: Base joints (the kernels have a code for each: pcm.packing maps them).
 BASE_JOINTS = ("torsion-free", "clamped", "spherical")
-#: Platform pose coordinates: origin x, y, z (base frame) and rotation-vector components.
-POSE_NAMES = ("x", "y", "z", "rx", "ry", "rz")
 PLATFORM_JOINTS = ("clamped", "spherical")
 
 #: Two points closer than this (m) are "coincident".
@@ -98,6 +95,8 @@ class Design:
 
     name : label.
     legs : the legs, numbered from 1 in everything a user sees.
+    Solve with :meth:`forward` and :meth:`inverse` (:func:`pcm.statics.forward`,
+    :func:`pcm.statics.inverse`, attached by the solver layer when pcm is imported).
     platform_mass : kg; its weight acts at ``platform_com`` (m, platform frame).
     gravity : m/s^2, base frame (zero: no gravity).
     nominal_position, nominal_rotation, nominal_lengths : an optional reference
@@ -154,39 +153,6 @@ class Design:
         """Mean EI of the legs (N m^2): sets the force scale of the solver."""
         return float(np.mean([leg.rod.EI for leg in self.legs]))
 
-    def packed(self):
-        """Kernel arrays: (P (n, NP), flags (n, 3) int64, platform weight (3,) N).
-
-        Computed once per design (it is immutable); the arrays are read-only.
-        """
-        cached = self.__dict__.get("_packed")
-        if cached is None:
-            cached = self._pack()
-            for a in cached:
-                a.setflags(write=False)
-            self.__dict__["_packed"] = cached
-        return cached
-
-    def _pack(self):
-        n = self.n_legs
-        P = np.zeros((n, NP))
-        F = np.zeros((n, 3), dtype=np.int64)
-        for i, leg in enumerate(self.legs):
-            rod = leg.rod
-            P[i, 0:3] = leg.base
-            P[i, 3:12] = so3.exp(leg.base_rotation).ravel()
-            P[i, 12:15] = leg.platform
-            P[i, 15:24] = so3.exp(leg.platform_rotation).ravel()
-            P[i, 24:27] = 1.0 / rod.kse
-            P[i, 27:30] = 1.0 / rod.kbt
-            P[i, 30:33] = (0.0, 0.0, 1.0)
-            P[i, 33:36] = rod.precurvature
-            P[i, 36:39] = rod.line_force(self.gravity)
-            P[i, 39:42] = rod.distributed_moment
-            F[i] = (BASE_JOINTS.index(leg.base_joint), leg.platform_joint == "spherical",
-                    leg.spin_unknown)
-        return P, F, np.array(self.platform_mass * self.gravity)
-
     @property
     def held_mask(self) -> np.ndarray:
         """(6,) bool over POSE_NAMES: the coordinates the platform guide holds."""
@@ -197,41 +163,6 @@ class Design:
         """(6,) the pose the guide holds: nominal position (m) and rotation vector (rad)."""
         p = self.nominal_position if self.nominal_position is not None else np.zeros(3)
         return np.concatenate([p, self.nominal_rotation])
-
-    def load_vector(self, force=(0.0, 0.0, 0.0), moment=(0.0, 0.0, 0.0)) -> np.ndarray:
-        """The kernels' platform-load array (30,): applied force F (N) and moment M (N m)
-        at the platform-frame origin (base frame), the platform weight (N, base frame)
-        and its point of application (m, platform frame), then the guide: a held mask
-        over POSE_NAMES (6) and the pose it holds, the nominal position (3, m) and
-        rotation matrix (9, row-major)."""
-        return np.concatenate([np.asarray(force, float), np.asarray(moment, float),
-                               self.platform_mass * self.gravity, self.platform_com,
-                               self.held_mask.astype(float), self.held_pose[:3],
-                               so3.exp(self.nominal_rotation).ravel()])
-
-    # Thin conveniences over pcm.statics (imported late: statics depends on design).
-    def forward(self, lengths, **kwargs):
-        """Forward kinematics; see :func:`pcm.statics.forward`."""
-        from .statics import forward
-        return forward(self, lengths, **kwargs)
-
-    def inverse(self, position, rotation=(0.0, 0.0, 0.0), **kwargs):
-        """Inverse kinematics; see :func:`pcm.statics.inverse`."""
-        from .statics import inverse
-        return inverse(self, position, rotation, **kwargs)
-
-
-def check_pose_names(names, where: str, error=ValueError) -> tuple:
-    """``names`` as a tuple of distinct names from POSE_NAMES; otherwise ``error`` (an
-    exception class) with a message naming ``where``."""
-    names = tuple(names)
-    for name in names:
-        if name not in POSE_NAMES:
-            raise error(f"{where}: unknown pose coordinate {name!r}; expected names from "
-                        f"{', '.join(POSE_NAMES)}")
-    if len(set(names)) != len(names):
-        raise error(f"{where}: a coordinate is named twice in {list(names)}")
-    return names
 
 
 def _check_design(d: Design) -> None:

@@ -14,7 +14,7 @@ import numpy as np
 
 from . import so3
 from .design import Design
-from .statics import Solution
+from .results import Solution
 
 __all__ = ["summary", "nominal_solutions", "mismatch", "ik_free", "FREE_ORDER"]
 
@@ -149,6 +149,6 @@ def mismatch(design: Design, solutions: dict) -> dict:
     if fk is not None and fk.converged and design.nominal_position is not None:
         out["fk_position_minus_nominal_mm"] = float(
             np.abs(fk.position - design.nominal_position).max() * 1e3)
-        dR = fk.rotation @ so3.exp(design.nominal_rotation).T
+        dR = fk.R @ so3.exp(design.nominal_rotation).T
         out["fk_rotation_minus_nominal_deg"] = float(np.degrees(np.linalg.norm(so3.log(dR))))
     return out

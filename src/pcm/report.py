@@ -19,7 +19,7 @@ from .analysis import body_jacobian, stiffness
 from .analysis.workspace import workspace_slice
 from .design import Design, load_design
 from .progress import Progress
-from .statics import DEFAULT_SCHEME, DEFAULT_STEPS, Solution
+from .results import DEFAULT_SCHEME, DEFAULT_STEPS, Solution
 
 __all__ = ["build_report", "WORKSPACE_SLICES"]
 

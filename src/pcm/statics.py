@@ -21,346 +21,18 @@ frame (dead loads).
 
 from __future__ import annotations
 
-import enum
-from dataclasses import dataclass, field
-from types import MappingProxyType
 
 import numpy as np
 
-from . import kernels, so3
-from .design import POSE_NAMES, Design, check_pose_names
-from .verdicts import Flag, Geometry, StabilityReport, assess
+from . import kernels, packing, so3
+from .design import Design
+from .poses import POSE_NAMES, check_pose_names
+from .results import (DEFAULT_MAX_ITER, DEFAULT_SCHEME, DEFAULT_STEPS, DEFAULT_TOL,
+                      Solution, State, Status, _STATUS)
+from .verdicts import Assessment, assess
 
-__all__ = ["Status", "State", "Solution", "Flag", "forward", "inverse", "solve",
-           "equilibrium", "tensions", "base_tangents", "base_forces", "ConvergenceError",
-           "DEFAULT_STEPS", "DEFAULT_TOL", "POSE_NAMES"]
-
-#: Integration scheme: Butcher's sixth-order RK6 ("rk6") or classical RK4 ("rk4").
-#: At equal cost (20 RK6 steps = 140 right-hand sides, 40 RK4 steps = 160) RK6 is 4x more
-#: accurate on the prototype's most bent legs (2.5e-5 mm against 1.1e-4 mm); see
-#: tests/test_convergence.py.
-DEFAULT_SCHEME = "rk6"
-#: Steps per leg. Chosen from the convergence study in tests/test_convergence.py: with 20
-#: RK6 steps the prototype's IK lengths are within 5e-5 mm of the converged (h -> 0)
-#: values over the paper's workspace and the trajectory benchmark (legs 600 mm long and
-#: strongly bent); errors fall as h^6.
-DEFAULT_STEPS = 20
-#: Largest scaled residual accepted (lengths / mean leg length, forces / (EI / l^2),
-#: moments / (EI / l), angles in rad). On the prototype: 4e-8 mm, 2e-11 N, 7e-9 N mm.
-DEFAULT_TOL = 1e-10
-DEFAULT_MAX_ITER = 60
-
-
-
-class Status(enum.Enum):
-    """Outcome of a solve; the value is a message for people."""
-
-    CONVERGED = "converged"
-    MAX_ITER = "not converged: iteration limit reached"
-    STALLED = ("not converged: no damped Newton or Levenberg-Marquardt step reduced the "
-               "error (no solution nearby, or a fold)")
-    SINGULAR = ("not converged: singular Jacobian (a bifurcation or buckled leg, or an "
-                "ill-posed problem)")
-    NONFINITE = "not converged: the residual became non-finite (the rods blew up)"
-    FLIPPED = ("not converged: the residual vanished at a spurious root, a tip frame (or "
-               "the guide's rotation) turned by a half turn from the one it must match")
-    BRANCH_ENDED = ("not converged: the branch followed from the guess ends before the "
-                    "target (a fold), and no other start was tried (fallback=False)")
-
-
-_STATUS = {kernels.CONVERGED: Status.CONVERGED, kernels.MAX_ITER: Status.MAX_ITER,
-           kernels.STALLED: Status.STALLED, kernels.SINGULAR: Status.SINGULAR,
-           kernels.NONFINITE: Status.NONFINITE,
-           kernels.FLIPPED: Status.FLIPPED,
-           kernels.PATH_ENDED: Status.BRANCH_ENDED}
-
-
-class ConvergenceError(RuntimeError):
-    """A solve, or an analysis built on solves, that did not converge: raised by
-    ``Solution.check()`` and by analyses that cannot go on (the CLI's exit code 1).
-    ``solution`` is the last Solution tried (it may be a converged one an analysis could
-    not continue from); the message says what failed."""
-
-    def __init__(self, solution: "Solution", message: str | None = None):
-        super().__init__(solution.message if message is None else message)
-        self.solution = solution
-
-
-def _frozen(a, dtype=float) -> np.ndarray:
-    """A read-only float copy of a."""
-    out = np.array(a, dtype=dtype)
-    out.setflags(write=False)
-    return out
-
-
-@dataclass(frozen=True, eq=False, kw_only=True)
-class State:
-    """A configuration of the model, not necessarily an equilibrium (SI units, base
-    frame): a start for a solve (``guess=``), or the shape of a drawing.
-
-    lengths : (n,) leg lengths (m). position : (3,) platform-frame origin (m).
-    rotation : (3, 3) platform orientation, platform to base frame; rotvec its rotation
-    vector (rad). force, moment : (3,) the applied platform load (N, N m; base frame, at
-    the platform origin). unknowns : (n, 6) each leg's base values in the kernels'
-    layout (see :mod:`pcm.kernels`). steps, scheme : the integration grid of rod_states.
-    """
-
-    design: Design
-    lengths: np.ndarray
-    position: np.ndarray
-    rotation: np.ndarray
-    unknowns: np.ndarray
-    force: np.ndarray = field(default_factory=lambda: _frozen(np.zeros(3)))
-    moment: np.ndarray = field(default_factory=lambda: _frozen(np.zeros(3)))
-    steps: int = DEFAULT_STEPS
-    scheme: str = DEFAULT_SCHEME
-    _states: dict = field(default_factory=dict, repr=False, compare=False)
-
-    def __post_init__(self):
-        for name in ("lengths", "position", "rotation", "unknowns", "force", "moment"):
-            object.__setattr__(self, name, _frozen(getattr(self, name)))
-
-    @property
-    def rotvec(self) -> np.ndarray:
-        """(3,) rotation vector (rad) of ``rotation``: R = exp(hat(rotvec))."""
-        return so3.log(self.rotation)
-
-    def rod_states(self, steps: int | None = None) -> list[dict]:
-        """Each leg's state along its arc length, integrated with the solve's grid
-        (``steps`` equal steps of its scheme, or as many as given): a list of dicts with
-        ``s`` (m), ``p`` (k, 3) m, ``R`` (k, 3, 3), ``n`` (k, 3) N, ``m`` (k, 3) N m, all
-        in the base frame."""
-        steps = self.steps if steps is None else int(steps)
-        if steps not in self._states:
-            P, F, _ = self.design.packed()
-            out = []
-            for i in range(self.design.n_legs):
-                a = kernels.rod_states(P[i], F[i], float(self.lengths[i]),
-                                       self.unknowns[i].copy(), steps,
-                                       kernels.SCHEME_NAMES.index(self.scheme))
-                out.append({"s": a[:, 0], "p": a[:, 1:4], "R": a[:, 4:13].reshape(-1, 3, 3),
-                            "n": a[:, 13:16], "m": a[:, 16:19]})
-            self._states[steps] = out
-        return self._states[steps]
-
-
-@dataclass(frozen=True, eq=False, kw_only=True)
-class Solution(State):
-    """Result of a forward or inverse kinematics solve (SI units, base frame): immutable,
-    its residuals and verdicts computed when it was made.
-
-    lengths : (n,) leg lengths (m).
-    position : (3,) platform-frame origin (m). rotation : (3, 3) platform orientation,
-    mapping platform-frame vectors to the base frame; rotvec : its rotation vector (rad).
-    base_force, base_moment : (n, 3) internal force n(0) (N) and moment m(0) (N m) at each
-        leg's base; the rod exerts them on its base support.
-    tensions : (n,) axial force at each base, n(0) . tangent (N, positive = tension):
-        the actuator force.
-    tip_force, tip_moment : (n, 3) n(L), m(L): what each leg carries into the platform.
-    residuals : largest residual of each block in user units: ``position_mm``,
-        ``orientation_deg``, ``tip_moment_Nmm``, ``force_N``, ``moment_Nmm``.
-    residual : largest scaled residual (the convergence test is residual <= tol).
-
-    Verdicts (None where not computed: an unconverged solve, or a caller that skipped
-    them): ``stable``, ``admissible``, ``on_branch`` and ``flags`` (a tuple of
-    :class:`~pcm.verdicts.Flag`, empty when all is well), ``clearance`` (m), and the
-    reports behind them, ``stability`` and ``geometry`` (see :mod:`pcm.verdicts`).
-    """
-
-    kind: str
-    status: Status
-    iterations: int
-    residual: float
-    residuals: dict
-    tol: float
-    jacobian_evaluations: int = 0
-    strategy: str = ""
-    stability: StabilityReport | None = None
-    geometry: Geometry | None = None
-    on_branch: bool | None = None
-    _jacobian: np.ndarray | None = field(default=None, repr=False)
-
-    def __post_init__(self):
-        super().__post_init__()
-        object.__setattr__(self, "residuals", MappingProxyType(dict(self.residuals)))
-
-    @property
-    def converged(self) -> bool:
-        """True when the residual met the tolerance (``status`` is CONVERGED)."""
-        return self.status is Status.CONVERGED
-
-    @property
-    def stable(self) -> bool | None:
-        """Elastically stable (see :mod:`pcm.verdicts`); None if not tested."""
-        return None if self.stability is None else self.stability.stable
-
-    @property
-    def admissible(self) -> bool | None:
-        """No rod through the base or platform plate, no two rods interpenetrating;
-        None if not tested."""
-        return None if self.geometry is None else self.geometry.admissible
-
-    @property
-    def clearance(self) -> float | None:
-        """Smallest rod-rod surface gap (m; negative: interpenetration; inf with one
-        leg); None if not tested."""
-        return None if self.geometry is None else self.geometry.clearance
-
-    @property
-    def flags(self) -> tuple:
-        """The :class:`~pcm.verdicts.Flag` s of a converged solution, in the vocabulary's
-        order; empty when it is stable, admissible and on the branch followed (or when
-        those were not tested)."""
-        out = []
-        if self.stable is False:
-            out.append(Flag.UNSTABLE)
-        if self.geometry is not None:
-            out += list(self.geometry.flags)
-        if self.on_branch is False:
-            out.append(Flag.DISTANT_BRANCH)
-        return tuple(f for f in Flag if f in out)
-
-    @property
-    def verdict(self) -> str:
-        """One line for people: the verdicts, and what each flag means here."""
-        if not self.converged:
-            return "not converged"
-        parts = []
-        if self.stability is None:
-            parts.append("stability not tested")
-        else:
-            parts.append(self.stability.message)
-        g = self.geometry
-        if g is None:
-            parts.append("geometry not tested")
-        else:
-            gap = ""
-            if np.isfinite(g.clearance):
-                a, b = g.contact
-                gap = (f"legs {a} and {b} interpenetrate by {-g.clearance * 1e3:.3g} mm"
-                       if g.clearance < 0 else
-                       f"smallest rod gap {g.clearance * 1e3:.3g} mm, legs {a} and {b}")
-            if not g.flags:
-                parts.append(f"admissible ({gap})" if gap else "admissible")
-            else:
-                bits = []
-                if Flag.THROUGH_BASE in g.flags:
-                    i = int(np.argmax(g.base_depth))
-                    bits.append(f"leg {i + 1} passes {g.base_depth[i] * 1e3:.3g} mm through "
-                                f"the base plate")
-                if Flag.THROUGH_PLATFORM in g.flags:
-                    i = int(np.argmax(g.platform_depth))
-                    bits.append(f"leg {i + 1} passes {g.platform_depth[i] * 1e3:.3g} mm "
-                                f"through the platform plate")
-                if Flag.ROD_CONTACT in g.flags:
-                    bits.append(gap)
-                parts.append("inadmissible: " + "; ".join(bits))
-        if self.on_branch is None:
-            parts.append("branch not verified")
-        else:
-            parts.append("on the branch followed" if self.on_branch else
-                         "on a distant branch (not connected to the branch followed)")
-        flags = ", ".join(f.value for f in self.flags)
-        return ("flagged (" + flags + "): " if flags else "ok: ") + "; ".join(parts)
-
-    @property
-    def message(self) -> str:
-        """One line: how the solve ended, iterations, strategy and residual per block
-        (mm, deg, N, N mm); with a hint when it did not converge."""
-        r = self.residuals
-        how = f" ({self.strategy})" if self.strategy else ""
-        text = (f"{self.kind}: {self.status.value} after {self.iterations} iterations{how}; "
-                f"largest residuals: position {r['position_mm']:.3g} mm, orientation "
-                f"{r['orientation_deg']:.3g} deg, tip moment {r['tip_moment_Nmm']:.3g} N mm, "
-                f"platform force {r['force_N']:.3g} N, platform moment "
-                f"{r['moment_Nmm']:.3g} N mm (scaled {self.residual:.3g}, tolerance "
-                f"{self.tol:.3g})")
-        if not self.converged:
-            text += (". Hint: start from a nearby converged solution (guess=...), approach "
-                     "the target in smaller steps, or check that it is reachable.")
-        return text
-
-    def check(self) -> "Solution":
-        """Return self if converged, else raise :class:`ConvergenceError` with the residual."""
-        if not self.converged:
-            raise ConvergenceError(self)
-        return self
-
-    @property
-    def base_force(self) -> np.ndarray:
-        """(n, 3) internal force n(0) at each leg's base (N, base frame)."""
-        return base_forces(self.unknowns)
-
-    @property
-    def base_moment(self) -> np.ndarray:
-        """(n, 3) internal moment m(0) at each leg's base (N m, base frame); zero about the
-        tangent of a torsion-free base and zero for a spherical one."""
-        out = np.zeros((self.design.n_legs, 3))
-        for i, leg in enumerate(self.design.legs):
-            mu = self.unknowns[i, 3:6].copy()
-            if leg.base_joint == "spherical":
-                continue
-            if leg.base_joint != "clamped":
-                mu[2] = 0.0
-            out[i] = so3.exp(leg.base_rotation) @ mu
-        return out
-
-    @property
-    def base_tangents(self) -> np.ndarray:
-        """(n, 3) unit tangent of each rod at its base (base frame): the hole's axis, or
-        for a spherical base the tilted one."""
-        return base_tangents(self.design, self.unknowns)
-
-    @property
-    def tensions(self) -> np.ndarray:
-        """(n,) axial force at each base, n(0) . tangent (N, positive = tension): the
-        actuator force."""
-        return tensions(self.design, self.unknowns)
-
-    @property
-    def tip_force(self) -> np.ndarray:
-        """(n, 3) internal force n(L) at each leg's tip (N, base frame): what the leg
-        carries into the platform."""
-        return np.array([s["n"][-1] for s in self.rod_states()])
-
-    @property
-    def tip_moment(self) -> np.ndarray:
-        """(n, 3) internal moment m(L) at each leg's tip (N m, base frame)."""
-        return np.array([s["m"][-1] for s in self.rod_states()])
-
-
-def base_forces(unknowns: np.ndarray) -> np.ndarray:
-    """(..., n, 3) internal force n(0) at each leg's base (N, base frame), from leg
-    unknowns in the kernels' layout (..., n, 6)."""
-    return np.array(unknowns)[..., 0:3].copy()
-
-
-def base_tangents(design: Design, unknowns: np.ndarray) -> np.ndarray:
-    """(..., n, 3) unit tangent of each rod at its base (base frame) from leg unknowns
-    (..., n, 6): the hole's axis, or for a spherical base the tilted one."""
-    X = np.asarray(unknowns, dtype=float)
-    out = np.zeros(X.shape[:-1] + (3,))
-    for i, leg in enumerate(design.legs):
-        R0 = so3.exp(leg.base_rotation)
-        if leg.base_joint == "spherical":
-            for idx in np.ndindex(X.shape[:-2]):
-                a = X[idx + (i,)]
-                out[idx + (i,)] = (R0 @ so3.exp(np.array([a[3], a[4], 0.0])))[:, 2]
-        else:
-            out[..., i, :] = R0[:, 2]
-    return out
-
-
-def tensions(design: Design, unknowns: np.ndarray) -> np.ndarray:
-    """(..., n) axial force at each leg's base, n(0) . tangent (N, positive = tension),
-    from leg unknowns in the kernels' layout (..., n, 6): the one place it is computed."""
-    return np.einsum("...j,...j->...", base_forces(unknowns), base_tangents(design, unknowns))
-
-
-def _scales(design: Design, lengths: np.ndarray) -> np.ndarray:
-    ls = float(np.mean(lengths))
-    fs = design.bending_stiffness / ls**2
-    return np.array([ls, fs, fs * ls])
+__all__ = ["forward", "inverse", "solve", "equilibrium", "jacobian", "moved", "beam_state",
+           "assessment", "TrackState", "chain", "START_METHODS", "LIMITS"]
 
 
 #: Largest magnitudes accepted (SI: m, N, N m, rad) and the shortest leg (m). Beyond them
@@ -416,7 +88,7 @@ def _start(design: Design, L, pose, free, method):
     start for IK: a length change then alters only axial forces.)
     """
     n = design.n_legs
-    P, Fl, _ = design.packed()
+    P, Fl, _ = packing.packed(design)
     L = np.array(L, dtype=float)
     pose = np.array(pose, dtype=float)
     held = design.held_mask
@@ -445,9 +117,9 @@ class _Problem:
         n = design.n_legs
         self.design, self.free, self.g = design, free, g
         self.F, self.M, self.opts, self.kind, self.start = F, M, opts, kind, start
-        self.P, self.Fl, _ = design.packed()
-        self.load = design.load_vector(F, M)
-        self.load0 = design.load_vector(np.zeros(3), np.zeros(3))
+        self.P, self.Fl, _ = packing.packed(design)
+        self.load = packing.load_vector(design, F, M)
+        self.load0 = packing.load_vector(design)
         self.rot_chart = bool(free[n + 3:].any() and not free[n + 3:].all())
         self.scheme = kernels.SCHEME_NAMES.index(opts["scheme"])
 
@@ -473,7 +145,7 @@ class _Raw:
     @classmethod
     def of(cls, state: State) -> "_Raw":
         return cls(state.unknowns.copy(), state.lengths.copy(), state.position.copy(),
-                   state.rotation.copy(), state.rotvec.copy())
+                   state.R.copy(), state.rotvec.copy())
 
     def copy(self) -> "_Raw":
         out = _Raw(self.X.copy(), self.L.copy(), self.pc.copy(), self.Rp.copy(),
@@ -513,7 +185,7 @@ def _newton(pb: _Problem, raw: _Raw, theta_stop: float = np.inf) -> _Raw:
         if not pb.rot_chart:
             raw.Rp = so3.exp(raw.rv)
     o = pb.opts
-    raw.scales = _scales(pb.design, raw.L)  # from the start, as every solve's tolerance
+    raw.scales = packing.scales(pb.design, raw.L)  # from the start, as every solve's tolerance
     raw.code = int(kernels.newton(pb.P, pb.Fl, raw.L, pb.free, raw.pc, raw.Rp, raw.rv,
                                   pb.rot_chart, raw.X, pb.load, raw.scales, o["steps"],
                                   pb.scheme, o["tol"], o["max_iter"], raw.info, raw.r_all,
@@ -530,7 +202,7 @@ def _follow(pb: _Problem, raw: _Raw, g0, load0, g1, load1, coarse: bool = False)
     solved to kernels.FOLLOW_TOL only (a branch check, not an answer)."""
     out = raw.copy()
     o = pb.opts
-    out.scales = _scales(pb.design, raw.L)
+    out.scales = packing.scales(pb.design, raw.L)
     steps = _coarse(o["steps"]) if coarse else o["steps"]
     tol = max(o["tol"], kernels.FOLLOW_TOL) if coarse else o["tol"]
     code = kernels.follow(pb.P, pb.Fl, pb.free, pb.rot_chart, np.asarray(g0, float),
@@ -592,7 +264,7 @@ def _reference_values(pb: _Problem) -> np.ndarray:
         ref[:n] = d.nominal_lengths if d.nominal_lengths is not None else g[:n].mean()
         return ref
     if given_L.any():
-        P, Fl, _ = d.packed()
+        P, Fl, _ = packing.packed(d)
         X, Lb = np.zeros((n, 6)), np.zeros(n)
         kernels.beam_guess(P, Fl, np.array(g[n:], dtype=float), X, Lb)
         ref[:n][given_L] = Lb[given_L]
@@ -639,8 +311,8 @@ def _same_state(pb: _Problem, a: _Raw, b: _Raw) -> bool:
     sc = a.scales
     Fl = pb.Fl
     for i in range(pb.design.n_legs):
-        for j in range(kernels.leg_sizes(Fl[i])[0]):
-            u = kernels._unknown_scale(j, Fl[i, 0], sc)
+        for j in range(kernels.leg_size(Fl[i])):
+            u = kernels.unknown_scale(j, Fl[i, 0], sc)
             if abs(a.X[i, j] - b.X[i, j]) > SAME_STATE * u:
                 return False
     rot = np.linalg.norm(so3.log(a.Rp.T @ b.Rp))
@@ -731,7 +403,7 @@ def _warm(pb: _Problem, guess: State, fallback: bool) -> tuple[_Raw, bool | None
     False no cold plan is tried."""
     if isinstance(guess, Solution) and guess.converged and guess.design is pb.design:
         g0 = np.concatenate([guess.lengths, guess.position, guess.rotvec])
-        load0 = pb.design.load_vector(guess.force, guess.moment)
+        load0 = packing.load_vector(pb.design, guess.force, guess.moment)
         path = _follow(pb, _Raw.of(guess), g0, load0, pb.g, pb.load)
         if path.converged:
             how = ("warm start" if path.steps <= 1 else
@@ -770,7 +442,7 @@ def _finish(pb: _Problem, raw: _Raw, on_branch, strategy: str, verdicts: bool) -
                     iterations=int(raw.info[0]), residual=float(raw.info[1]),
                     residuals=_residual_blocks(pb.design, pb.Fl, raw.r_all, raw.bal,
                                                raw.scales),
-                    lengths=raw.L, position=raw.pc, rotation=raw.Rp, unknowns=raw.X,
+                    lengths=raw.L, position=raw.pc, R=raw.Rp, unknowns=raw.X,
                     force=pb.F, moment=pb.M, steps=o["steps"], tol=o["tol"],
                     jacobian_evaluations=int(raw.info[3]), strategy=strategy,
                     scheme=o["scheme"], stability=stab, geometry=geom,
@@ -778,13 +450,13 @@ def _finish(pb: _Problem, raw: _Raw, on_branch, strategy: str, verdicts: bool) -
                     _jacobian=J)
 
 
-def solve(design: Design, lengths, position, rotation, free_mask, *, force=None, moment=None,
+def solve(design: Design, lengths, position, rotvec, free_mask, *, force=None, moment=None,
           guess: State | None = None, start: str = "beam", steps: int | None = None,
           scheme: str | None = None, tol: float | None = None, max_iter: int | None = None,
           kind: str = "solve", verdicts: bool = True, fallback: bool = True) -> Solution:
     """General coupled solve. ``free_mask`` (n + 6 bools) marks which of
     [L_1..L_n, x, y, z, rx, ry, rz] are unknowns; exactly 6 must be. Given values are
-    taken from ``lengths`` (m) and ``position`` (m) / ``rotation`` (rotation vector, rad);
+    taken from ``lengths`` (m) and ``position`` (m) / ``rotvec`` (rotation vector, rad);
     the values given for unknowns seed the cold start.
 
     The branch followed: with ``guess`` a converged Solution of this design, its own
@@ -822,7 +494,7 @@ def solve(design: Design, lengths, position, rotation, free_mask, *, force=None,
     M = np.zeros(3) if moment is None else _as_vec(moment, 3, "moment", "moment")
     L = np.array(lengths, dtype=float)
     _check_lengths(design, np.where(free[:n], 1.0, L))
-    g = np.concatenate([L, np.asarray(position, dtype=float), np.asarray(rotation, float)])
+    g = np.concatenate([L, np.asarray(position, dtype=float), np.asarray(rotvec, float)])
     held = design.held_mask
     g[n:][held] = design.held_pose[held]
     pb = _Problem(design, free, g, F, M, opts, kind, start)
@@ -860,7 +532,7 @@ def _residual_blocks(design: Design, Fl, r_all, bal, scales) -> dict:
     ls, fs, ms = scales
     pos = ori = tipm = 0.0
     for i, leg in enumerate(design.legs):
-        k, _ = kernels.leg_sizes(Fl[i])
+        k = kernels.leg_size(Fl[i])
         pos = max(pos, np.abs(r_all[i, :3]).max() * ls)
         if leg.platform_joint == "clamped":
             ori = max(ori, np.abs(r_all[i, 3:k]).max())
@@ -907,15 +579,15 @@ def forward(design: Design, lengths, *, force=None, moment=None, guess: State | 
                  kind="forward kinematics", verdicts=verdicts, fallback=fallback)
 
 
-def inverse(design: Design, position, rotation=(0.0, 0.0, 0.0), *, force=None, moment=None,
+def inverse(design: Design, position, rotvec=(0.0, 0.0, 0.0), *, force=None, moment=None,
             free=(), lengths=None, guess: State | None = None, start: str = "beam",
             steps: int | None = None, scheme: str | None = None, tol: float | None = None,
             max_iter: int | None = None, verdicts: bool = True,
             fallback: bool = True) -> Solution:
     """Inverse kinematics: leg lengths and base wrenches that hold a given platform pose.
 
-    position : (3,) platform-frame origin (m, base frame); rotation : rotation vector (rad),
-        R = exp(hat(rotation)).
+    position : (3,) platform-frame origin (m, base frame); rotvec : rotation vector (rad),
+        R = exp(hat(rotvec)).
     force, moment : applied at the platform-frame origin, base frame (N, N m).
     free : for designs with fewer than 6 legs, the 6 - n pose coordinates (names from
         ``x, y, z, rx, ry, rz``) that are outputs rather than prescribed; the given values
@@ -937,7 +609,7 @@ def inverse(design: Design, position, rotation=(0.0, 0.0, 0.0), *, force=None, m
                          f"{', '.join(design.platform_held)} (platform.held), so the pose "
                          f"is not the actuators' to set; use forward kinematics")
     p = _as_vec(position, 3, "position", "length")
-    rv = _as_vec(rotation, 3, "rotation", "rotation")
+    rv = _as_vec(rotvec, 3, "rotvec", "rotation")
     free = check_pose_names(free, "free")
     lengths = {} if lengths is None else dict(lengths)
     need_free = max(0, 6 - n)
@@ -969,3 +641,203 @@ def inverse(design: Design, position, rotation=(0.0, 0.0, 0.0), *, force=None, m
     return solve(design, L, p, rv, mask, force=force, moment=moment, guess=guess, start=start,
                  steps=steps, scheme=scheme, tol=tol, max_iter=max_iter,
                  kind="inverse kinematics", verdicts=verdicts, fallback=fallback)
+
+
+# ----------------------------------------------------------- the boundary for analyses
+
+def jacobian(state: State) -> tuple[np.ndarray, np.ndarray]:
+    """Residual r (m,) and Jacobian J (m, nx + n + 6) of the coupled problem at a state,
+    both scaled by :func:`pcm.packing.scales` of its lengths: rows each leg's residuals
+    (:func:`pcm.packing.leg_sizes`), then the platform balance (6); columns each leg's
+    unknowns (nx in all), the n lengths, the platform position (3) and psi (3), a
+    body-frame rotation increment (R <- R exp(hat(psi))). At a converged solution the
+    Jacobian computed with its verdicts is returned (r then None)."""
+    J = getattr(state, "_jacobian", None)
+    if J is not None:
+        return None, J
+    d = state.design
+    P, F, _ = packing.packed(d)
+    return kernels.jacobian_dense(P, F, state.lengths.copy(), state.unknowns.copy(),
+                                  state.position.copy(), state.R.copy(),
+                                  packing.load_vector(d, state.force, state.moment),
+                                  packing.scales(d, state.lengths), state.steps,
+                                  kernels.SCHEME_NAMES.index(state.scheme))
+
+
+def moved(state: State, du, force=None, moment=None) -> State:
+    """The state moved by the scaled increment ``du`` over [leg unknowns (nx), platform
+    position (3), psi (3)] in the columns' order and scales of :func:`jacobian` (the
+    forward kinematics unknowns), with the load replaced by force, moment if given. A
+    State, not an equilibrium."""
+    d = state.design
+    du = np.asarray(du, dtype=float)
+    nx = sum(packing.leg_sizes(d))
+    X = state.unknowns.copy()
+    u = du[:nx] * packing.unknown_scales(d, state.lengths)
+    off = 0
+    for i, k in enumerate(packing.leg_sizes(d)):
+        X[i, :k] += u[off:off + k]
+        off += k
+    ls = packing.scales(d, state.lengths)[0]
+    return State(design=d, lengths=state.lengths, unknowns=X,
+                 position=state.position + du[nx:nx + 3] * ls,
+                 R=state.R @ so3.exp(du[nx + 3:nx + 6]),
+                 force=state.force if force is None else force,
+                 moment=state.moment if moment is None else moment,
+                 steps=state.steps, scheme=state.scheme)
+
+
+def beam_state(design: Design, lengths, position, rotvec, *, force=None, moment=None,
+               steps: int = DEFAULT_STEPS, scheme: str = DEFAULT_SCHEME) -> State:
+    """A start, not an equilibrium: the legs bent as linear (Euler-Bernoulli) beams to
+    reach the platform pose (position m, rotation vector rad; base frame), at the given
+    lengths (m) and load (N, N m)."""
+    n = design.n_legs
+    P, F, _ = packing.packed(design)
+    X = np.zeros((n, kernels.NX))
+    kernels.beam_guess(P, F, np.concatenate([position, rotvec]).astype(float), X,
+                       np.zeros(n))
+    return State(design=design, lengths=lengths, unknowns=X, position=position,
+                 R=so3.exp(rotvec), force=np.zeros(3) if force is None else force,
+                 moment=np.zeros(3) if moment is None else moment, steps=steps,
+                 scheme=scheme)
+
+
+class TrackState:
+    """The compiled state of a trajectory (solver layer; :class:`pcm.Tracker` is the
+    user's face): the last three solutions, an approximate inverse Jacobian kept between
+    calls, and one fast solve per target (:func:`kernels.track_step`). A step that the
+    fast path cannot make returns its status; the state is then the last solution."""
+
+    def __init__(self, start: Solution, inverse: bool, tol: float, max_iter: int):
+        d = start.design
+        n = d.n_legs
+        self.design, self.start, self.tol, self.max_iter = d, start, tol, max_iter
+        self.free = np.zeros(n + 6, dtype=bool)
+        if inverse:
+            self.free[:n] = True
+        else:
+            self.free[n:] = True
+        self.P, self.F, _ = packing.packed(d)
+        self.load = packing.load_vector(d, start.force, start.moment)
+        self.scales = packing.scales(d, start.lengths)
+        self.scheme = kernels.SCHEME_NAMES.index(start.scheme)
+        self.L = start.lengths.copy()
+        self.X = start.unknowns.copy()
+        self.pc = start.position.copy()
+        self.R = start.R.copy()
+        self.rotvec = np.zeros(3)
+        self.hist_X = np.zeros((3, n, kernels.NX))
+        self.hist_L = np.zeros((3, n))
+        self.hist_pc = np.zeros((3, 3))
+        self.hist_R = np.zeros((3, 3, 3))
+        self.nhist = np.array([0], dtype=np.int64)
+        self.push()
+        m = sum(packing.leg_sizes(d)) + 6
+        self.H = np.zeros((m, m))  # approximate inverse Jacobian (scaled)
+        self.H_state = np.zeros(1, dtype=np.int64)
+        self.info = np.zeros(kernels.INFO)
+
+    def push(self) -> None:
+        """Make the current state the latest in the history (after a solve of the
+        caller's, such as a fallback)."""
+        for h in range(2, 0, -1):
+            self.hist_X[h], self.hist_L[h] = self.hist_X[h - 1], self.hist_L[h - 1]
+            self.hist_pc[h], self.hist_R[h] = self.hist_pc[h - 1], self.hist_R[h - 1]
+        self.hist_X[0], self.hist_L[0] = self.X, self.L
+        self.hist_pc[0], self.hist_R[0] = self.pc, self.R
+        self.nhist[0] = min(self.nhist[0] + 1, 3)
+
+    def adopt(self, sol: Solution) -> None:
+        """Continue from ``sol`` (a solution of the caller's), as the latest."""
+        self.X[:], self.L[:] = sol.unknowns, sol.lengths
+        self.pc[:], self.R[:] = sol.position, sol.R
+        self.H_state[0] = 0
+        self.push()
+
+    def step(self, lengths=None, position=None, rotvec=None) -> Status:
+        """One solve at the new given values (lengths m for forward kinematics, or
+        position m and rotation vector rad for inverse kinematics)."""
+        if lengths is not None:
+            self.L[:] = lengths
+        if position is not None:
+            self.pc[:] = position
+            self.rotvec[:] = rotvec  # the kernel sets R = exp(hat(rotvec))
+        code = kernels.track_step(self.P, self.F, self.L, self.free, self.pc, self.R,
+                                  self.rotvec, self.X, self.load, self.scales,
+                                  self.start.steps, self.scheme, self.tol, self.max_iter,
+                                  self.hist_X, self.hist_L, self.hist_pc, self.hist_R,
+                                  self.nhist, self.H, self.H_state, self.info)
+        return _STATUS[int(code)]
+
+    @property
+    def jacobian_evaluations(self) -> int:
+        """Exact Jacobians of the last step."""
+        return int(self.info[kernels.I_JACOBIANS])
+
+    @property
+    def quasi_newton_iterations(self) -> int:
+        """Quasi-Newton (Broyden) iterations of the last step."""
+        return int(self.info[kernels.I_QN])
+
+    def state(self, latest: bool = True) -> State:
+        """The current state (``latest`` False: the last solution in the history)."""
+        if latest:
+            L, X, pc, R = self.L, self.X, self.pc, self.R
+        else:
+            L, X, pc, R = self.hist_L[0], self.hist_X[0], self.hist_pc[0], self.hist_R[0]
+        s = self.start
+        return State(design=self.design, lengths=L, unknowns=X, position=pc, R=R,
+                     force=s.force, moment=s.moment, steps=s.steps, scheme=s.scheme)
+
+
+def chain(first: Solution, given: np.ndarray, tol: float = DEFAULT_TOL,
+          max_iter: int = DEFAULT_MAX_ITER):
+    """Solve a sequence in compiled code, each point continued from the last converged
+    one (kernels.solve_chain, coarse-to-fine), from ``first``, a converged solution at
+    given[0]. given (N, n + 6): per point [L_1..L_n, x, y, z, rx, ry, rz] (m, rad), of
+    which the entries ``first``'s kind prescribes are used (lengths for forward, the pose
+    for inverse kinematics). Returns (states: N States, None where not converged;
+    statuses; residuals; iterations)."""
+    d = first.design
+    n = d.n_legs
+    free = np.zeros(n + 6, dtype=bool)
+    if first.kind.startswith("inverse"):
+        free[:n] = True
+    else:
+        free[n:] = True
+    P, F, _ = packing.packed(d)
+    k = given.shape[0]
+    oX, oL = np.zeros((k, n, kernels.NX)), np.zeros((k, n))
+    opc, oR = np.zeros((k, 3)), np.zeros((k, 3, 3))
+    code, res, its = np.zeros(k, dtype=np.int64), np.zeros(k), np.zeros(k, dtype=np.int64)
+    steps = first.steps
+    kernels.solve_chain(P, F, free, np.asarray(given, float),
+                        packing.load_vector(d, first.force, first.moment),
+                        packing.scales(d, first.lengths), steps, _coarse(steps),
+                        kernels.SCHEME_NAMES.index(first.scheme), tol, max_iter,
+                        first.unknowns.copy(), first.lengths.copy(), first.position.copy(),
+                        first.R.copy(), oX, oL, opc, oR, code, res, its)
+    states = [State(design=d, lengths=oL[j], unknowns=oX[j], position=opc[j], R=oR[j],
+                    force=first.force, moment=first.moment, steps=steps, scheme=first.scheme)
+              if code[j] == kernels.CONVERGED else None for j in range(k)]
+    return states, [_STATUS[int(c)] for c in code], res, its
+
+
+# Design's own forward() and inverse(): the solver layer attaches them (design.py does not
+# import the solver, so there is no import cycle).
+Design.forward = forward
+Design.inverse = inverse
+
+
+def assessment(state: State):
+    """The verdicts' reports of an equilibrium (:func:`pcm.verdicts.assess`): those the
+    Solution was made with, or computed now (a Solution made with ``verdicts=False``, or a
+    State the caller knows to be an equilibrium)."""
+    if getattr(state, "stability", None) is not None and state._jacobian is not None:
+        return Assessment(state.stability, state.geometry, state._jacobian)
+    d = state.design
+    return assess(d, state.lengths, state.unknowns, state.position, state.R,
+                  packing.load_vector(d, state.force, state.moment),
+                  packing.scales(d, state.lengths), state.steps,
+                  kernels.SCHEME_NAMES.index(state.scheme))

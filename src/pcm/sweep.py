@@ -21,10 +21,11 @@ from typing import Callable
 
 import numpy as np
 
-from . import kernels, statics
+from . import statics
 from .design import Design
 from .progress import as_callback
-from .statics import DEFAULT_MAX_ITER, DEFAULT_TOL, State, forward, inverse
+from .results import DEFAULT_TOL
+from .statics import forward, inverse
 
 __all__ = ["SweepResult", "sweep"]
 
@@ -43,7 +44,7 @@ class SweepResult:
     platform-frame origin (m, base frame); rotvec : (N, 3) platform rotation vector
     (rad). converged : (N,) bool. residual : (N,) largest scaled residual (converged
     when <= the solver's tolerance). iterations : (N,) Newton iterations.
-    Verdicts (see :class:`pcm.statics.Solution`), computed when ``verdicts`` is True:
+    Verdicts (see :class:`pcm.results.Solution`), computed when ``verdicts`` is True:
     stable, admissible, on_branch : (N,) bool (False where not converged, or not
     tested); clearance : (N,) smallest rod-rod gap (m, NaN where not tested); flags : N
     tuples of flag names. A chunk's first point is a cold solve; the others are continued
@@ -128,9 +129,9 @@ class SweepResult:
 
 
 def _solve_chunk(design: Design, kind: str, items: np.ndarray, opts: dict):
-    """Solve the points of one chunk in order, in compiled code (kernels.solve_chain):
-    each is continued from the last converged one and solved coarse-to-fine. The first
-    point, and any point the chain fails on, get a full solve with every fallback."""
+    """Solve the points of one chunk in order, in compiled code (pcm.statics.chain): each
+    is continued from the last converged one and solved coarse-to-fine. The first point,
+    and any point the chain fails on, get a full solve with every fallback."""
     n = design.n_legs
     k = items.shape[0]
     verdicts = opts["verdicts"]
@@ -172,34 +173,20 @@ def _solve_chunk(design: Design, kind: str, items: np.ndarray, opts: dict):
         for i in range(1, k):
             store(i, single(i))
         return out
-    gfree = np.zeros(n + 6, dtype=bool)
     given = np.zeros((k, n + 6))
     if kind == "inverse":
-        gfree[:n] = True
         given[:, n:] = items
     else:
-        gfree[n:] = True
         given[:, :n] = items
-    P, F, _ = design.packed()
-    load = design.load_vector(first.force, first.moment)
-    scales = statics._scales(design, first.lengths)
-    steps = first.steps
-    oX, oL, opose = np.zeros((k, n, 6)), np.zeros((k, n)), np.zeros((k, 3))
-    oR = np.zeros((k, 3, 3))
-    code, res, its = np.zeros(k, dtype=np.int64), np.zeros(k), np.zeros(k, dtype=np.int64)
-    kernels.solve_chain(P, F, gfree, given, load, scales, steps, max(4, steps * 2 // 5),
-                        kernels.SCHEME_NAMES.index(first.scheme), opts["tol"],
-                        DEFAULT_MAX_ITER, first.unknowns.copy(), first.lengths.copy(),
-                        first.position.copy(), first.rotation.copy(), oX, oL, opose, oR,
-                        code, res, its)
+    states, _, _, its = statics.chain(first, given, tol=opts["tol"])
+    free = np.zeros(n + 6, dtype=bool)
+    free[:n] = kind == "inverse"
+    free[n:] = kind != "inverse"
     for j in range(1, k):
-        if code[j] != kernels.CONVERGED:
+        if states[j] is None:
             store(j, single(j))
             continue
-        st = State(design=design, lengths=oL[j], position=opose[j], rotation=oR[j],
-                   unknowns=oX[j], force=first.force, moment=first.moment, steps=steps,
-                   scheme=first.scheme)
-        sol = statics.equilibrium(design, st, free=gfree, kind=first.kind,
+        sol = statics.equilibrium(design, states[j], free=free, kind=first.kind,
                                   strategy="sweep chain", on_branch=first.on_branch,
                                   tol=opts["tol"], verdicts=verdicts)
         store(j, sol, int(its[j]))
@@ -222,7 +209,7 @@ def sweep(design: Design, poses=None, lengths=None, *, executor: cf.Executor | N
     force, moment : platform load (N, N m) at the platform-frame origin, base frame, for
         every point.
     steps : integration steps per leg (default 20); tol : the solver's tolerance (scaled
-        residual, default :data:`pcm.statics.DEFAULT_TOL`), for single solves and chains.
+        residual, default :data:`pcm.results.DEFAULT_TOL`), for single solves and chains.
     verdicts : compute every point's stability and geometry (default); False skips them
         for speed (about half of a point's cost), and the result says so.
     progress : True draws a bar on stderr (points done, rate, time left) when stderr is

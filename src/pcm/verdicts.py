@@ -41,7 +41,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import kernels, so3
+from . import kernels, packing, so3
 
 __all__ = ["Flag", "StabilityReport", "Geometry", "Assessment", "assess",
            "compliance_from_jacobian", "platform_modes_from_jacobian", "PLATE_TOLERANCE"]
@@ -171,7 +171,7 @@ def _axis(rotvec) -> np.ndarray:
 
 def _refined_gap(design, lengths, X, steps, scheme, i, j) -> float:
     """Surface gap of rods i and j on a grid CONTACT_REFINE times finer."""
-    P, F, _ = design.packed()
+    P, F, _ = packing.packed(design)
     fine = steps * CONTACT_REFINE
     c = np.array([kernels.rod_states(P[q], F[q], float(lengths[q]), X[q].copy(), fine,
                                      scheme)[:, 1:4] for q in (i, j)])
@@ -222,9 +222,9 @@ def assess(design, lengths, X, pc, Rp, load, scales, steps: int, scheme: int) ->
     """Stability and geometry of the equilibrium (lengths m, kernel leg unknowns X,
     platform origin pc m and rotation Rp, kernels' load array and scales, integration
     steps and scheme code) of ``design``."""
-    P, F, _ = design.packed()
+    P, F, _ = packing.packed(design)
     n = design.n_legs
-    nx = sum(kernels.leg_sizes(F[i])[0] for i in range(n))
+    nx = sum(kernels.leg_size(F[i]) for i in range(n))
     J = np.zeros((nx + 6, nx + n + 6))
     r = np.zeros(nx + 6)
     cps = np.zeros((n, kernels.MAXCP))

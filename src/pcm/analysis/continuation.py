@@ -3,7 +3,7 @@
 The load F = lambda * direction (N, base frame, at the platform-frame origin; optionally
 with a moment lambda * moment_direction, N m) is an unknown beside the forward
 kinematics unknowns u (every leg's base values and the platform pose), and the path
-(u, lambda) is followed by arclength s in the scaled variables (the kernels' scaled
+(u, lambda) is followed by arclength s in the scaled variables (the solver's scaled
 unknowns and lambda / fs, fs the force scale): a predictor along the tangent t of the
 path, then Newton on
 
@@ -26,9 +26,10 @@ from typing import Callable
 
 import numpy as np
 
-from .. import kernels, so3, statics
+from .. import packing, statics
 from ..design import Design
-from ..statics import ConvergenceError, Solution, State, forward
+from ..results import ConvergenceError, Solution, State
+from ..statics import forward
 from .stability import stability
 
 __all__ = ["Branch", "continuation", "switch_branch", "unit_direction", "load_derivative"]
@@ -71,13 +72,12 @@ def unit_direction(v, name) -> np.ndarray:
 
 
 def load_derivative(sol: Solution, direction, mdir=None) -> np.ndarray:
-    """d r / d(lambda / fs) (scaled residual rows, as the solver's Jacobian) for the load
-    lambda * (direction, mdir) at ``sol`` (fs the force scale): the balance rows only,
-    zero where a guide holds the platform."""
+    """d r / d(lambda / fs) (scaled residual rows, as :func:`pcm.statics.jacobian`'s) for
+    the load lambda * (direction, mdir) at ``sol`` (fs the force scale): the balance rows
+    only, zero where a guide holds the platform."""
     d = sol.design
-    P, F, _ = d.packed()
-    nx = sum(kernels.leg_sizes(F[i])[0] for i in range(d.n_legs))
-    _, fs, ms = statics._scales(d, sol.lengths)
+    nx = sum(packing.leg_sizes(d))
+    _, fs, ms = packing.scales(d, sol.lengths)
     rl = np.zeros(nx + 6)
     rl[nx:nx + 3] = -np.asarray(direction, float)
     rl[nx + 3:] = -(np.zeros(3) if mdir is None else np.asarray(mdir, float)) * fs / ms
@@ -86,55 +86,49 @@ def load_derivative(sol: Solution, direction, mdir=None) -> np.ndarray:
 
 
 class _Path:
-    """The scaled residual, its Jacobian and updates of one design's FK state."""
+    """The scaled residual, its Jacobian and updates of one design's FK state, as
+    (X, pc, R, lambda): the kernels' leg unknowns (opaque here), the platform pose and
+    the load magnitude (N)."""
 
     def __init__(self, design: Design, lengths, direction, mdir, sol: Solution):
         self.d = design
-        self.P, self.F, _ = design.packed()
         self.L = np.asarray(lengths, dtype=float).copy()
         self.dir = direction
         self.mdir = np.zeros(3) if mdir is None else mdir
-        self.scales = statics._scales(design, self.L)
+        self.scales = packing.scales(design, self.L)
         self.steps = sol.steps
-        self.scheme = kernels.SCHEME_NAMES.index(sol.scheme)
+        self.scheme = sol.scheme
         n = design.n_legs
-        self.ks = [kernels.leg_sizes(self.F[i])[0] for i in range(n)]
-        self.nx = sum(self.ks)
+        self.nx = sum(packing.leg_sizes(design))
         self.cols = np.r_[0:self.nx, self.nx + n:self.nx + n + 6]
         self.r_lam = load_derivative(sol, self.dir, self.mdir)
 
+    def _state(self, X, pc, R, lam) -> State:
+        return State(design=self.d, lengths=self.L, unknowns=X, position=pc, R=R,
+                     force=lam * self.dir, moment=lam * self.mdir, steps=self.steps,
+                     scheme=self.scheme)
+
     def eval(self, X, pc, R, lam):
-        load = self.d.load_vector(lam * self.dir, lam * self.mdir)
-        r, J = kernels.jacobian_dense(self.P, self.F, self.L, X.copy(), pc.copy(), R.copy(),
-                                      load, self.scales, self.steps, self.scheme)
+        r, J = statics.jacobian(self._state(X, pc, R, lam))
         return r, np.column_stack([J[:, self.cols], self.r_lam])
 
     def step(self, X, pc, R, lam, du):
         """State moved by the scaled increment du (leg unknowns, pc, psi, lambda / fs)."""
-        X = X.copy()
-        off = 0
-        for leg, k in enumerate(self.ks):
-            for j in range(k):
-                X[leg, j] += du[off + j] * kernels._unknown_scale(j, self.F[leg, 0],
-                                                                  self.scales)
-            off += k
-        pc = pc + du[off:off + 3] * self.scales[0]
-        R = R @ so3.exp(du[off + 3:off + 6])
-        return X, pc, R, lam + du[-1] * self.scales[1]
+        s = statics.moved(self._state(X, pc, R, lam), du[:-1])
+        return (s.unknowns.copy(), s.position.copy(), s.R.copy(),
+                lam + du[-1] * self.scales[1])
 
     def state(self, sol: Solution):
         """(X, pc, R, lambda) of a solution: the path's state."""
-        return (sol.unknowns.copy(), sol.position.copy(), sol.rotation.copy(),
+        return (sol.unknowns.copy(), sol.position.copy(), sol.R.copy(),
                 float(sol.force @ self.dir))
 
     def solution(self, X, pc, R, lam) -> Solution:
         """The Solution (with its verdicts) of the corrected point (X, pc, R, lam), polished
         by Newton; a point of the traced path, whose branch is the path's own
         (``on_branch`` None)."""
-        st = State(design=self.d, lengths=self.L, unknowns=X, position=pc, rotation=R,
-                   force=lam * self.dir, moment=lam * self.mdir, steps=self.steps,
-                   scheme=kernels.SCHEME_NAMES[self.scheme])
-        return statics.equilibrium(self.d, st, strategy="continuation")
+        return statics.equilibrium(self.d, self._state(X, pc, R, lam),
+                                   strategy="continuation")
 
 
 def _tangent(A, prev):

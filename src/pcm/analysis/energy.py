@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.integrate import simpson
 
-from ..statics import Solution
+from ..results import Solution
 
 __all__ = ["strain_energy"]
 

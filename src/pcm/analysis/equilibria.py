@@ -21,9 +21,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import kernels, so3
+from .. import so3
 from ..design import Design
-from ..statics import ConvergenceError, Solution, State, forward
+from ..results import ConvergenceError, Solution
+from ..statics import beam_state, forward
 from .energy import strain_energy
 from ..verdicts import StabilityReport
 
@@ -50,16 +51,15 @@ def potential_energy(sol: Solution) -> float:
     minus the work of the platform force and moment and of the platform weight from the
     base frame's origin (rod self weight is not included)."""
     d = sol.design
-    com = sol.position + sol.rotation @ d.platform_com
+    com = sol.position + sol.R @ d.platform_com
     work = sol.force @ sol.position + d.platform_mass * d.gravity @ com
-    work += sol.moment @ so3.log(sol.rotation)  # exact for a fixed rotation axis
+    work += sol.moment @ so3.log(sol.R)  # exact for a fixed rotation axis
     return strain_energy(sol) - float(work)
 
 
 def _starts(design: Design, base: Solution):
     """Starts (States, not equilibria): the platform moved along each free coordinate,
     legs bent as linear beams to reach it."""
-    P, F, _ = design.packed()
     free = np.flatnonzero(~design.held_mask)
     lm = float(np.mean(base.lengths))
     pose0 = np.concatenate([base.position, base.rotvec])
@@ -69,12 +69,8 @@ def _starts(design: Design, base: Solution):
             for sign in (1.0, -1.0):
                 pose = pose0.copy()
                 pose[c] += sign * a
-                X = np.zeros((design.n_legs, 6))
-                kernels.beam_guess(P, F, pose, X, np.zeros(design.n_legs))
-                yield State(design=design, lengths=base.lengths, unknowns=X,
-                            position=pose[:3], rotation=so3.exp(pose[3:]),
-                            force=base.force, moment=base.moment, steps=base.steps,
-                            scheme=base.scheme)
+                yield beam_state(design, base.lengths, pose[:3], pose[3:], force=base.force,
+                                 moment=base.moment, steps=base.steps, scheme=base.scheme)
 
 
 def _distance_mm(a: Solution, b: Solution) -> float:

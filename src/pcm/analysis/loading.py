@@ -24,7 +24,8 @@ from typing import Callable
 import numpy as np
 
 from ..design import Design
-from ..statics import ConvergenceError, Solution, forward
+from ..results import ConvergenceError, Solution
+from ..statics import forward
 from ..verdicts import StabilityReport
 from .continuation import continuation, load_derivative, turns_back, unit_direction
 from .stability import linearise, platform_modes

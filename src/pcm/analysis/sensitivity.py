@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from .. import kernels, statics
+from .. import packing, statics
 from ..statics import Solution
 from ..verdicts import compliance_from_jacobian
 
@@ -28,7 +28,8 @@ __all__ = ["Linearisation", "linearise", "body_jacobian", "compliance", "stiffne
 
 @dataclass(frozen=True)
 class Linearisation:
-    """The FK residual's Jacobian at a solution, factorised (scaled units, see kernels)."""
+    """The FK residual's Jacobian at a solution, factorised (scaled units: see
+    :func:`pcm.statics.jacobian`)."""
 
     solution: Solution
     J: np.ndarray  # dr/dx, scaled: rows leg residuals then balance, columns x
@@ -36,7 +37,7 @@ class Linearisation:
     J_lengths: np.ndarray  # dr/dL, scaled
     n_unknowns: int  # leg unknowns; the pose (pc, psi) follows them
     scales: np.ndarray
-    full: np.ndarray  # dr/d[x, L], scaled, as kernels.jacobian_dense
+    full: np.ndarray  # dr/d[x, L, pose], scaled, as pcm.statics.jacobian
 
     def solve(self, rhs: np.ndarray) -> np.ndarray:
         """-(dr/dx)^-1 rhs: the unknowns' response to a residual perturbation."""
@@ -48,20 +49,13 @@ def linearise(sol: Solution) -> Linearisation:
     Jacobian computed with its verdicts, or computed now)."""
     sol.check()
     d = sol.design
-    scales = statics._scales(d, sol.lengths)
-    J = sol._jacobian
-    if J is None:
-        P, F, _ = d.packed()
-        load = d.load_vector(sol.force, sol.moment)
-        _, J = kernels.jacobian_dense(P, F, sol.lengths.copy(), sol.unknowns.copy(),
-                                      sol.position.copy(), sol.rotation.copy(), load, scales,
-                                      sol.steps, kernels.SCHEME_NAMES.index(sol.scheme))
+    _, J = statics.jacobian(sol)
     n = d.n_legs
     nx = J.shape[1] - n - 6
     cols = np.r_[0:nx, nx + n:nx + n + 6]
     Jx = J[:, cols]
-    return Linearisation(sol, Jx, scipy.linalg.lu_factor(Jx), J[:, nx:nx + n], nx, scales,
-                         J)
+    return Linearisation(sol, Jx, scipy.linalg.lu_factor(Jx), J[:, nx:nx + n], nx,
+                         packing.scales(d, sol.lengths), J)
 
 
 def _pose_rows(lin: Linearisation, dx: np.ndarray):
@@ -79,7 +73,7 @@ def body_jacobian(sol: Solution, lin: Linearisation | None = None) -> np.ndarray
     ls = lin.scales[0]
     dx = lin.solve(lin.J_lengths)  # per scaled length change (ls)
     dp, dpsi = _pose_rows(lin, dx)
-    R = sol.rotation
+    R = sol.R
     return np.vstack([R.T @ dp / ls, dpsi / ls])
 
 
@@ -90,7 +84,7 @@ def compliance(sol: Solution, lin: Linearisation | None = None) -> np.ndarray:
     those its guide holds (``design.platform_held``): their rows and columns are zero."""
     lin = linearise(sol) if lin is None else lin
     return compliance_from_jacobian(lin.full, sol.design.n_legs, sol.design.held_mask,
-                                    lin.scales, sol.rotation)
+                                    lin.scales, sol.R)
 
 
 def stiffness(sol: Solution, lin: Linearisation | None = None) -> dict:

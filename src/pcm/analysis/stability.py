@@ -13,9 +13,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import kernels, so3, statics
-from ..statics import Solution, State, forward
-from ..verdicts import StabilityReport, assess, platform_modes_from_jacobian
+from .. import packing, so3, statics
+from ..results import Solution, State
+from ..statics import forward
+from ..verdicts import StabilityReport, platform_modes_from_jacobian
 from .sensitivity import linearise
 
 __all__ = ["StabilityReport", "stability", "platform_modes", "platform_eigenvalues",
@@ -26,12 +27,7 @@ def _assessed(sol: Solution):
     """(stability report, scaled Jacobian) of a converged solution: those computed when
     it was made, or computed now for one made without verdicts."""
     sol.check()
-    if sol.stability is not None and sol._jacobian is not None:
-        return sol.stability, sol._jacobian
-    a = assess(sol.design, sol.lengths, sol.unknowns, sol.position, sol.rotation,
-               sol.design.load_vector(sol.force, sol.moment),
-               statics._scales(sol.design, sol.lengths), sol.steps,
-               kernels.SCHEME_NAMES.index(sol.scheme))
+    a = statics.assessment(sol)
     return a.stability, a.jacobian
 
 
@@ -45,7 +41,7 @@ def platform_modes(sol: Solution) -> tuple[np.ndarray, np.ndarray]:
     _, J = _assessed(sol)
     d = sol.design
     return platform_modes_from_jacobian(J, d.n_legs, d.held_mask,
-                                        statics._scales(d, sol.lengths), sol.rotation)
+                                        packing.scales(d, sol.lengths), sol.R)
 
 
 def platform_eigenvalues(sol: Solution) -> np.ndarray:
@@ -75,36 +71,42 @@ class Drawing(State):
 @dataclass(frozen=True, eq=False)
 class BucklingMode:
     """A buckling mode at a solution near a critical load, as a change of the
-    equilibrium unknowns, of one of two kinds (the two conditions of the module doc):
+    equilibrium unknowns, of one of two kinds (the two conditions of
+    :mod:`pcm.verdicts`):
 
     ``"platform"``: the platform moves along the lowest eigenvector of its stiffness
         (:func:`platform_modes`) and the rods follow, re-equilibrated with their ends
-        attached (dX = -A^-1 B dpose, from the exact Jacobian);
+        attached (from the exact Jacobian);
     ``"leg"``: one leg buckles with both ends held: the null vector of its own shooting
-        Jacobian A_i (nearly singular at its conjugate point); the platform stays.
+        Jacobian (nearly singular at its conjugate point); the platform stays.
 
-    unknowns : (n, 6) change of each leg's base unknowns (physical units, see kernels);
-    dp : (3,) m, platform-origin displacement; dpsi : (3,) rad, body-frame rotation
-    (R <- R exp(hat(dpsi))). Scaled so that the largest rod or platform displacement is
-    1 m per unit amplitude; the sign puts the largest entry positive.
+    du : the change of the forward kinematics unknowns in the solver's scaled vector
+    (:func:`pcm.statics.moved`), per unit amplitude, scaled so that the largest rod or
+    platform displacement is 1 m; vector : the same with unit norm. The sign puts the
+    largest entry positive. dp (3,) m and dpsi (3,) rad (body frame, R <- R
+    exp(hat(dpsi))): the platform's part.
     """
 
     solution: Solution
     kind: str
-    unknowns: np.ndarray
-    dp: np.ndarray
-    dpsi: np.ndarray
-    vector: np.ndarray | None = None  # the same, in the kernels' scaled unknowns, unit norm
+    du: np.ndarray
+    vector: np.ndarray
+
+    @property
+    def dp(self) -> np.ndarray:
+        """(3,) platform-origin displacement per unit amplitude (m, base frame)."""
+        nx = self.du.size - 6
+        return self.du[nx:nx + 3] * packing.scales(self.solution.design,
+                                                   self.solution.lengths)[0]
+
+    @property
+    def dpsi(self) -> np.ndarray:
+        """(3,) platform rotation per unit amplitude (rad, body frame)."""
+        return self.du[-3:].copy()
 
     def _moved(self, amplitude: float) -> State:
-        """The base unknowns and the pose moved along the mode (rods re-integrated): a
-        State, not an equilibrium."""
-        s = self.solution
-        return State(design=s.design, lengths=s.lengths, force=s.force, moment=s.moment,
-                     unknowns=s.unknowns + amplitude * self.unknowns,
-                     position=s.position + amplitude * self.dp,
-                     rotation=s.rotation @ so3.exp(amplitude * self.dpsi), steps=s.steps,
-                     scheme=s.scheme)
+        """The unknowns moved along the mode (rods re-integrated): not an equilibrium."""
+        return statics.moved(self.solution, amplitude * self.du)
 
     def rod_displacements(self) -> list:
         """Per leg, the linearised centreline displacement (k, 3) per unit amplitude
@@ -122,7 +124,7 @@ class BucklingMode:
                        for st, dp in zip(s.rod_states(), self.rod_displacements()))
         return Drawing(design=s.design, lengths=s.lengths, force=s.force, moment=s.moment,
                        unknowns=s.unknowns, position=s.position + amplitude * self.dp,
-                       rotation=s.rotation @ so3.exp(amplitude * self.dpsi), steps=s.steps,
+                       R=s.R @ so3.exp(amplitude * self.dpsi), steps=s.steps,
                        scheme=s.scheme, shapes=states)
 
 
@@ -131,16 +133,13 @@ def buckling_mode(sol: Solution, leg: int | None = None) -> BucklingMode:
     (a leg number from 1) that leg's own mode with its ends held."""
     lin = linearise(sol)
     d = sol.design
-    _, F, _ = d.packed()
-    scales = np.asarray(lin.scales, dtype=float)
-    ks = [kernels.leg_sizes(F[i])[0] for i in range(d.n_legs)]
+    ks = packing.leg_sizes(d)
     nx = sum(ks)
     u = np.zeros(nx + 6)
     if leg is None:
         vec = platform_modes(sol)[1][:, 0]
-        dp = vec[:3] * float(np.mean(sol.lengths))
-        u[nx:nx + 3] = dp / scales[0]
-        u[nx + 3:] = sol.rotation.T @ vec[3:]
+        u[nx:nx + 3] = vec[:3]  # dp / l: the scaled position
+        u[nx + 3:] = sol.R.T @ vec[3:]
         u[:nx] = np.linalg.solve(lin.J[:nx, :nx], -lin.J[:nx, nx:] @ u[nx:])
         kind = "platform"
     else:
@@ -157,18 +156,11 @@ def buckling_mode(sol: Solution, leg: int | None = None) -> BucklingMode:
         drop = np.linalg.norm(linearise(ref).J[blk] @ Vt.T, axis=0) / np.maximum(sv, 1e-300)
         u[off:off + k] = Vt[int(np.argmax(drop))]
         kind = "leg"
-    dX = np.zeros((d.n_legs, 6))
-    off = 0
-    for i, k in enumerate(ks):
-        for j in range(k):
-            dX[i, j] = u[off + j] * kernels._unknown_scale(j, F[i, 0], scales)
-        off += k
-    mode = BucklingMode(sol, kind, dX, u[nx:nx + 3] * scales[0], u[nx + 3:])
+    mode = BucklingMode(sol, kind, u, u / np.linalg.norm(u))
     big = max(max(np.abs(r).max() for r in mode.rod_displacements()), np.abs(mode.dp).max(),
               1e-300)
     sign = 1.0 if u[np.argmax(np.abs(u))] > 0 else -1.0
-    return BucklingMode(sol, kind, sign * dX / big, sign * mode.dp / big,
-                        sign * mode.dpsi / big, sign * u / np.linalg.norm(u))
+    return BucklingMode(sol, kind, sign * u / big, sign * u / np.linalg.norm(u))
 
 
 def stability(sol: Solution) -> StabilityReport:

@@ -16,7 +16,8 @@ from typing import Callable
 import numpy as np
 
 from ..design import Design
-from ..statics import POSE_NAMES, inverse
+from ..poses import POSE_NAMES
+from ..statics import inverse
 
 __all__ = ["WorkspaceSlice", "workspace_slice", "POSE_UNITS"]
 

@@ -1,0 +1,326 @@
+"""Chains of solves: one trajectory step warm-started by prediction and Broyden updates
+(track_step), and sequences of continued solves (solve_chain).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._jitcache import njit
+from .linalg import _dense_free, _lu_solve, _pack_residual, _unpack_step
+from .newton import THETA_MAX, _commit, _copy_state, _free_index, _trial, follow, newton
+from .residuals import _flipped, _max_residual, evaluate
+from .rod import WORK_SHAPE
+from .rotations import _rodrigues
+from .layout import CONVERGED, FLIPPED, INFO, I_ITER, I_JACOBIANS, I_QN, I_RESIDUAL, MAXDIR, MAX_ITER, RW, SINGULAR, ST
+
+
+#: Quasi-Newton iterations tried per tracked solve, and the residual reduction each must
+#: reach, before the tracker falls back to Newton with a fresh Jacobian.
+CHORD_MAX = 8
+CHORD_CONTRACTION = 0.5
+
+
+@njit(cache=True)
+def _refresh_inverse(Pm, Fm, L, gfree, gidx, X, pc, Rp, load, scales, nsteps, scheme, H,
+                     H_state, r_all, A_all, B_all, C_all, D_all, Y, W):
+    """H <- exact inverse Jacobian (scaled, dense) at the current state."""
+    n = Pm.shape[0]
+    want_L = False
+    for i in range(n):
+        if gfree[i]:
+            want_L = True
+    bal = evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, True, want_L,
+                   r_all, A_all, B_all, C_all, D_all, Y, W)
+    m = H.shape[0]
+    Jr = np.zeros((3, 3))
+    J = np.zeros((m, m))
+    r = np.zeros(m)
+    _dense_free(Fm, r_all, bal, A_all, B_all, C_all, D_all, gidx, False, Jr, J, r)
+    for i in range(m):
+        for j in range(m):
+            H[i, j] = 1.0 if i == j else 0.0
+    H_state[0] = 1 if _lu_solve(J, H, m, m) else 0
+
+
+@njit(cache=True)
+def _broyden(Pm, Fm, L, gfree, gidx, X, pc, Rp, rotvec, load, scales, nsteps, scheme, tol,
+             H, r, res, r_all, A_all, B_all, C_all, D_all, Y, W):
+    """Quasi-Newton iterations x <- x - H r with good-Broyden updates of H, from the
+    residual r (dense layout, max norm res) at the current state. Stops at the tolerance,
+    after CHORD_MAX iterations, at a step that does not reduce the residual (rejected),
+    or after one that reduces it by less than CHORD_CONTRACTION. Returns (iterations,
+    residual, status)."""
+    n = Pm.shape[0]
+    m = H.shape[0]
+    step = np.zeros(m)
+    r_new = np.zeros(m)
+    Hy = np.zeros(m)
+    sH = np.zeros(m)
+    dX = np.zeros((n, 6))
+    dy = np.zeros(6)
+    Xt = np.zeros((n, 6))
+    Lt = np.zeros(n)
+    pct = np.zeros(3)
+    Rpt = np.zeros((3, 3))
+    rvt = np.zeros(3)
+    k = 0
+    for _ in range(CHORD_MAX):
+        for i in range(m):
+            v = 0.0
+            for j in range(m):
+                v += H[i, j] * r[j]
+            step[i] = -v
+        _unpack_step(Fm, step, dX, dy)
+        if not _trial(1.0, Fm, X, L, pc, Rp, rotvec, False, dX, dy, gidx, scales,
+                      Xt, Lt, pct, Rpt, rvt):
+            break
+        balt = evaluate(Pm, Fm, Lt, Xt, pct, Rpt, load, scales, nsteps, scheme, False,
+                        False, r_all, A_all, B_all, C_all, D_all, Y, W)
+        new = _max_residual(Fm, r_all, balt)
+        k += 1
+        if not np.isfinite(new) or new >= res:
+            break
+        _commit(Fm, Xt, Lt, pct, Rpt, rvt, X, L, pc, Rp, rotvec)
+        _pack_residual(Fm, r_all, balt, r_new)
+        # good Broyden: H <- H + (s - H y) s^T H / (s^T H y), y = r_new - r
+        for i in range(m):
+            v = 0.0
+            for j in range(m):
+                v += H[i, j] * (r_new[j] - r[j])
+            Hy[i] = v
+        den = 0.0
+        for i in range(m):
+            den += step[i] * Hy[i]
+        if den != 0.0:
+            for j in range(m):
+                v = 0.0
+                for i in range(m):
+                    v += step[i] * H[i, j]
+                sH[j] = v
+            for i in range(m):
+                f = (step[i] - Hy[i]) / den
+                for j in range(m):
+                    H[i, j] += f * sH[j]
+        ok = new < CHORD_CONTRACTION * res
+        res = new
+        for i in range(m):
+            r[i] = r_new[i]
+        if res <= tol:
+            return k, res, CONVERGED
+        if not ok:
+            break
+    return k, res, MAX_ITER
+
+
+@njit(cache=True)
+def track_step(
+Pm, Fm, L, gfree, pc, Rp, rotvec, X, load, scales, nsteps, scheme, tol,
+               maxit, hist_X, hist_L, hist_pc, hist_R, nhist, H, H_state, info):
+    """One solve of a trajectory, warm-started from the previous ones, in place.
+
+    The given variables (lengths for FK, pose for IK: see gfree in newton) are already set
+    in L / pc, Rp to the new target; the unknowns hold the previous solution. Steps:
+    (1) predict the unknowns by extrapolating the last solutions along the change of the
+    given variables; (2) quasi-Newton iterations with H, an approximate inverse Jacobian
+    (scaled, dense) kept between calls and improved by Broyden's update after every
+    step (residual evaluations only, no sensitivities); if they contract poorly, H is
+    refreshed from the exact Jacobian at the current iterate and they continue. If that
+    fails, the state is restored to the last solution and the status returned: the
+    caller continues from there (statics' follow), so that no solve jumps branches.
+    The rotation must be entirely free or entirely given (no chart); when given, it is
+    passed as the rotation vector ``rotvec`` and Rp is set from it.
+
+    hist_* (3, ...) hold the last three solutions (slot 0 the latest) and nhist[0] how
+    many are valid; H (m, m) and H_state[0] = 1 when valid. info (5,): [quasi-Newton
+    iterations, final max |scaled residual|, -, Jacobian evaluations, quasi-Newton
+    iterations]. Returns a status code.
+    """
+    n = Pm.shape[0]
+    ng = n + 6
+    gidx = np.zeros(6, dtype=np.int64)
+    if _free_index(gfree, gidx) != 6:
+        return SINGULAR
+    rot_free = gfree[n + 3]
+    if not rot_free:
+        _rodrigues(rotvec, Rp)  # the given rotation arrives as a rotation vector
+    # (1) predictor: the change of the given variables as a multiple a of the last
+    # step, then extrapolation of the unknowns through the last two or three solutions
+    # (linear or quadratic in a, assuming steps of about equal length)
+    if nhist[0] >= 2:
+        num = 0.0
+        den = 0.0
+        for i in range(n):
+            if not gfree[i]:
+                dn = L[i] - hist_L[0, i]
+                dp = hist_L[0, i] - hist_L[1, i]
+                num += dn * dp
+                den += dp * dp
+        for i in range(3):
+            if not gfree[n + i]:
+                dn = pc[i] - hist_pc[0, i]
+                dp = hist_pc[0, i] - hist_pc[1, i]
+                num += dn * dp
+                den += dp * dp
+        if not rot_free:
+            for i in range(3):
+                for j in range(3):
+                    dn = Rp[i, j] - hist_R[0, i, j]
+                    dp = hist_R[0, i, j] - hist_R[1, i, j]
+                    num += dn * dp
+                    den += dp * dp
+        a = num / den if den > 0.0 else 0.0
+        if nhist[0] >= 3:
+            w0 = (a + 1.0) * (a + 2.0) / 2.0
+            w1 = -a * (a + 2.0)
+            w2 = a * (a + 1.0) / 2.0
+        else:
+            w0 = 1.0 + a
+            w1 = -a
+            w2 = 0.0
+        for leg in range(n):
+            for i in range(6):
+                X[leg, i] = (w0 * hist_X[0, leg, i] + w1 * hist_X[1, leg, i]
+                             + w2 * hist_X[2, leg, i])
+            if gfree[leg]:
+                L[leg] = w0 * hist_L[0, leg] + w1 * hist_L[1, leg] + w2 * hist_L[2, leg]
+        for i in range(3):
+            if gfree[n + i]:
+                pc[i] = w0 * hist_pc[0, i] + w1 * hist_pc[1, i] + w2 * hist_pc[2, i]
+    r_all = np.zeros((n, RW))
+    A_all = np.zeros((n, 6, 6))
+    B_all = np.zeros((n, 6, 7))
+    C_all = np.zeros((n, 6, 6))
+    D_all = np.zeros((6, ng))
+    Y = np.zeros((MAXDIR + 1, ST))
+    W = np.zeros(WORK_SHAPE)
+    m = H.shape[0]
+    r = np.zeros(m)
+    bal = evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, False, False,
+                   r_all, A_all, B_all, C_all, D_all, Y, W)
+    res = _max_residual(Fm, r_all, bal)
+    _pack_residual(Fm, r_all, bal, r)
+    qn = 0
+    njac = 0
+    status = MAX_ITER
+    if res <= tol:
+        status = CONVERGED
+    for attempt in range(2):
+        if status == CONVERGED:
+            break
+        if H_state[0] == 0 or attempt == 1:
+            # H from the exact Jacobian at the current iterate
+            _refresh_inverse(Pm, Fm, L, gfree, gidx, X, pc, Rp, load, scales, nsteps,
+                             scheme, H, H_state, r_all, A_all, B_all, C_all, D_all, Y, W)
+            njac += 1
+            if H_state[0] == 0:
+                break
+        # (2) quasi-Newton (Broyden) iterations
+        k, res, status = _broyden(Pm, Fm, L, gfree, gidx, X, pc, Rp, rotvec, load, scales,
+                                  nsteps, scheme, tol, H, r, res, r_all, A_all, B_all,
+                                  C_all, D_all, Y, W)
+        qn += k
+    if status == CONVERGED and _flipped(Fm, r_all, load, Rp):
+        status = FLIPPED
+    if status != CONVERGED:
+        # the caller falls back to continuation from the last solution (hist slot 0),
+        # restored here; H is refreshed at the next solve
+        for leg in range(n):
+            for i in range(6):
+                X[leg, i] = hist_X[0, leg, i]
+            L[leg] = hist_L[0, leg]
+        for i in range(3):
+            pc[i] = hist_pc[0, i]
+            for j in range(3):
+                Rp[i, j] = hist_R[0, i, j]
+        H_state[0] = 0
+    if status == CONVERGED:
+        for h in range(hist_X.shape[0] - 1, 0, -1):
+            for leg in range(n):
+                for i in range(6):
+                    hist_X[h, leg, i] = hist_X[h - 1, leg, i]
+                hist_L[h, leg] = hist_L[h - 1, leg]
+            for i in range(3):
+                hist_pc[h, i] = hist_pc[h - 1, i]
+                for j in range(3):
+                    hist_R[h, i, j] = hist_R[h - 1, i, j]
+        for leg in range(n):
+            for i in range(6):
+                hist_X[0, leg, i] = X[leg, i]
+            hist_L[0, leg] = L[leg]
+        for i in range(3):
+            hist_pc[0, i] = pc[i]
+            for j in range(3):
+                hist_R[0, i, j] = Rp[i, j]
+        nhist[0] = min(nhist[0] + 1, hist_X.shape[0])
+    info[I_ITER] = qn
+    info[I_RESIDUAL] = res
+    info[I_JACOBIANS] = njac
+    info[I_QN] = qn
+    return status
+
+
+@njit(cache=True)
+def solve_chain(Pm, Fm, gfree, given, load, scales, nsteps, coarse, scheme, tol, maxit,
+                X, L, pc, Rp, out_X, out_L, out_pose, out_R, status, residual, iters):
+    """Solve a sequence of problems in order, each continued from the last converged one.
+
+    given (N, n + 6): per point the values of [L_1..L_n, x, y, z, rx, ry, rz] (m, rad);
+    only the entries marked given (not gfree) are used; the rotation is either entirely
+    given (a rotation vector) or entirely free. X, L, pc, Rp hold the start (a converged
+    solution at ``given0``, the values of the point before the first; see below) and are
+    updated. Each point is reached by follow() from the last converged one (so it is on
+    its branch), with ``coarse`` steps per leg, then polished by Newton with ``nsteps``
+    (with coarse <= 0: follow() at nsteps alone). A point that fails keeps its status
+    and the next starts from the last converged one. given[0] must be the start's own
+    values: it is not solved (its outputs are the start). Outputs per point: unknowns,
+    lengths, platform position, rotation matrix, status code, residual, iterations.
+    """
+    n = Pm.shape[0]
+    N = given.shape[0]
+    info = np.zeros(INFO)
+    rout = np.zeros((n, RW))
+    bout = np.zeros(6)
+    rv = np.zeros(3)
+    X0 = np.zeros((n, 6))
+    L0 = np.zeros(n)
+    pc0 = np.zeros(3)
+    R0 = np.zeros((3, 3))
+    last = 0
+    for k in range(N):
+        if k > 0:
+            _copy_state(X, L, pc, Rp, X0, L0, pc0, R0)
+            for i in range(3):
+                rv[i] = given[last, n + 3 + i]
+            fine = nsteps if coarse <= 0 else coarse
+            code = follow(Pm, Fm, gfree, False, given[last], given[k], load, load, X, L, pc,
+                          Rp, rv, scales, fine, scheme, tol if coarse <= 0 else tol * 1e3,
+                          maxit, info, rout, bout)
+            its = int(info[I_ITER])
+            if code == CONVERGED and coarse > 0:
+                code = newton(Pm, Fm, L, gfree, pc, Rp, rv, False, X, load, scales, nsteps,
+                              scheme, tol, maxit, info, rout, bout, THETA_MAX)
+                its += int(info[I_ITER])
+            if code != CONVERGED:
+                status[k] = code
+                residual[k] = info[I_RESIDUAL]
+                iters[k] = its
+                # the next point starts from the last converged state
+                _copy_state(X0, L0, pc0, R0, X, L, pc, Rp)
+                continue
+            status[k] = CONVERGED
+            residual[k] = info[I_RESIDUAL]
+            iters[k] = its
+            last = k
+        else:
+            status[k] = CONVERGED
+            residual[k] = 0.0
+            iters[k] = 0
+        for leg in range(n):
+            out_L[k, leg] = L[leg]
+            for i in range(6):
+                out_X[k, leg, i] = X[leg, i]
+        for i in range(3):
+            out_pose[k, i] = pc[i]
+            for j in range(3):
+                out_R[k, i, j] = Rp[i, j]

@@ -1,0 +1,135 @@
+"""The compiled kernels' array layouts, named: the one place where slot numbers are
+written (SI units, base frame unless said otherwise).
+
+Leg parameter vector ``P`` (NP floats), one per leg:
+    P_BASE (3)      base point b
+    P_RB (9)        base frame Rb, row-major: the rod leaves the base along Rb e3
+    P_TIP (3)       platform attachment point r, platform frame
+    P_RA (9)        tip frame in the platform frame Ra, row-major; clamped tip: R(L) = Rp Ra
+    P_KSE_INV (3)   diag(Kse)^-1 = 1/(G A), 1/(G A), 1/(E A)
+    P_KBT_INV (3)   diag(Kbt)^-1 = 1/(E I), 1/(E I), 1/(G J)
+    P_VSTAR (3)     v*, rod frame
+    P_USTAR (3)     u*, rod frame (1/m)
+    P_FORCE (3)     distributed force f (N/m), global
+    P_MOMENT (3)    distributed moment l (N m / m), global
+
+Leg flags (NFLAGS int64): FL_BASE the base joint code (TORSION_FREE, CLAMPED or
+SPHERICAL), FL_TIP 1 for a spherical tip, FL_SPIN 1 when the spin about the tangent is an
+unknown.
+
+Leg unknowns ``x`` (NX floats, physical units): X_N (3) n(0) (N, global), then
+    clamped base: m(0) = Rb mu with mu = x[X_MU:X_MU + 3] (N m, hole frame), R(0) = Rb;
+    torsion-free base: mu = (x[X_MU], x[X_MU + 1], 0), R(0) = Rb Rz(theta);
+    spherical base: m(0) = 0 and the base tilt a = (x[X_TILT], x[X_TILT + 1], 0) (rad, a
+        rotation vector in the hole frame), R(0) = Rb exp(hat(a)) Rz(theta);
+with theta = x[X_SPIN] an unknown only when FL_SPIN is set (and the base not clamped).
+
+Platform load array (NLOAD floats): LD_FORCE (3) F and LD_MOMENT (3) M at the
+platform-frame origin (N, N m, base frame), LD_WEIGHT (3) the platform's weight (N) and
+LD_COM (3) its point of application (m, platform frame); the guide: LD_HELD (6) a mask over
+[x, y, z, rx, ry, rz] (1 = held), LD_HELD_POS (3) the position and LD_HELD_R (9, row-major)
+the rotation it holds.
+
+Per-leg residual rows (RW floats): the leg residual (k <= 6), its balance contribution
+(6), and ALIGN: the cosine of the angle between the rod's tip frame (or tangent) and the
+one the platform holds (1 for a spherical tip). The orientation residual vanishes at a
+half turn too (sin = 0): ALIGN <= 0 marks that spurious root.
+
+newton()'s info array (INFO floats): I_ITER iterations, I_RESIDUAL the largest |scaled
+residual|, I_STEP the last step length (scaled), I_JACOBIANS Jacobian evaluations, I_LM
+Levenberg-Marquardt steps, I_THETA the largest contraction |simplified correction| /
+|correction| of the Newton steps (0 when the start met the tolerance, or each step met
+it at once; inf when a step had to be damped or was Levenberg-Marquardt): Deuflhard's
+convergence monitor, an estimate of half the Newton-Kantorovich quantity along the
+iteration. follow() reuses the slots: I_ITER, I_RESIDUAL, I_T the fraction of the path
+reached, I_JACOBIANS, I_ACCEPTED steps, I_THETA the largest accepted contraction;
+track_step() puts its quasi-Newton iterations in I_QN.
+"""
+
+from __future__ import annotations
+
+from .._jitcache import njit
+
+NP = 42
+P_BASE = 0
+P_RB = 3
+P_TIP = 12
+P_RA = 15
+P_KSE_INV = 24
+P_KBT_INV = 27
+P_VSTAR = 30
+P_USTAR = 33
+P_FORCE = 36
+P_MOMENT = 39
+
+NFLAGS = 3
+FL_BASE = 0
+FL_TIP = 1
+FL_SPIN = 2
+
+NX = 6
+X_N = 0
+X_MU = 3
+X_TILT = 3
+X_SPIN = 5
+
+NLOAD = 30
+LD_FORCE = 0
+LD_MOMENT = 3
+LD_WEIGHT = 6
+LD_COM = 9
+LD_HELD = 12
+LD_HELD_POS = 18
+LD_HELD_R = 21
+
+RW = 13
+ALIGN = 12
+
+INFO = 6
+I_ITER = 0
+I_RESIDUAL = 1
+I_STEP = 2
+I_T = 2
+I_JACOBIANS = 3
+I_LM = 4
+I_ACCEPTED = 4
+I_QN = 4  # track_step(): quasi-Newton iterations
+I_THETA = 5
+
+MAXDIR = 7  # NX base unknowns + the length: tangent rows integrated beside the state
+ST = 15  # integrated state: p (3), R (9, row-major), m (3)
+
+# Base joint codes (flag FL_BASE).
+TORSION_FREE = 0
+CLAMPED = 1
+SPHERICAL = 2
+
+# Status codes of newton() and follow(); statics.Status gives them words.
+CONVERGED = 0
+MAX_ITER = 1
+STALLED = 2
+SINGULAR = 3
+NONFINITE = 4
+FLIPPED = 5  # the residual vanished at a tip frame (or the guide) turned by a half turn
+PATH_ENDED = 6  # follow(): the path could not be followed to its end
+
+
+@njit(cache=True)
+def leg_size(flags):
+    """Number of base unknowns of one leg, equal to its number of residuals: n(0) (3),
+    then the base moment (3 clamped, 2 torsion-free) or a spherical base's tilt (2), and
+    the spin when it is an unknown (FL_SPIN, not clamped)."""
+    clamped = flags[FL_BASE] == CLAMPED
+    spin = flags[FL_SPIN] != 0
+    return 3 + (3 if clamped else 2) + (1 if (spin and not clamped) else 0)
+
+
+@njit(cache=True)
+def unknown_scale(i, base, scales):
+    """Scale of leg unknown slot i of a leg with base joint code ``base``: force (n(0)),
+    moment (mu) or angle (the spherical base's tilt, the spin theta)."""
+    if i < X_MU:
+        return scales[1]
+    if base == CLAMPED or (i < X_SPIN and base == TORSION_FREE):
+        return scales[2]
+    return 1.0

@@ -1,0 +1,137 @@
+"""A design and a state in the compiled kernels' arrays, and back (solver layer).
+
+The one place on the Python side that knows the kernels' layouts (named in
+:mod:`pcm.kernels.layout`): the per-leg parameter vectors and flags of a design, the
+platform load array, the solver's scales, and the physical quantities held in the leg
+unknowns (base force and moment, the base tangent, the tension). SI units, base frame.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import so3
+from .design import BASE_JOINTS, Design
+from .kernels import layout as K
+
+__all__ = ["packed", "load_vector", "scales", "leg_sizes", "unknown_scales", "base_forces",
+           "base_moments", "base_tangents", "tensions"]
+
+
+def packed(design: Design):
+    """Kernel arrays of a design: (P (n, NP) leg parameters, flags (n, NFLAGS) int64,
+    platform weight (3,) N). Computed once per design (it is immutable) and read-only."""
+    cached = design.__dict__.get("_packed")
+    if cached is None:
+        cached = _pack(design)
+        for a in cached:
+            a.setflags(write=False)
+        design.__dict__["_packed"] = cached
+    return cached
+
+
+def _pack(design: Design):
+    n = design.n_legs
+    P = np.zeros((n, K.NP))
+    F = np.zeros((n, K.NFLAGS), dtype=np.int64)
+    for i, leg in enumerate(design.legs):
+        rod = leg.rod
+        P[i, K.P_BASE:K.P_BASE + 3] = leg.base
+        P[i, K.P_RB:K.P_RB + 9] = so3.exp(leg.base_rotation).ravel()
+        P[i, K.P_TIP:K.P_TIP + 3] = leg.platform
+        P[i, K.P_RA:K.P_RA + 9] = so3.exp(leg.platform_rotation).ravel()
+        P[i, K.P_KSE_INV:K.P_KSE_INV + 3] = 1.0 / rod.kse
+        P[i, K.P_KBT_INV:K.P_KBT_INV + 3] = 1.0 / rod.kbt
+        P[i, K.P_VSTAR:K.P_VSTAR + 3] = (0.0, 0.0, 1.0)
+        P[i, K.P_USTAR:K.P_USTAR + 3] = rod.precurvature
+        P[i, K.P_FORCE:K.P_FORCE + 3] = rod.line_force(design.gravity)
+        P[i, K.P_MOMENT:K.P_MOMENT + 3] = rod.distributed_moment
+        F[i, K.FL_BASE] = (K.TORSION_FREE, K.CLAMPED, K.SPHERICAL)[
+            BASE_JOINTS.index(leg.base_joint)]
+        F[i, K.FL_TIP] = leg.platform_joint == "spherical"
+        F[i, K.FL_SPIN] = leg.spin_unknown
+    return P, F, np.array(design.platform_mass * design.gravity)
+
+
+def load_vector(design: Design, force=(0.0, 0.0, 0.0), moment=(0.0, 0.0, 0.0)) -> np.ndarray:
+    """The kernels' platform-load array (NLOAD,): applied force F (N) and moment M (N m)
+    at the platform-frame origin (base frame), the platform weight (N, base frame) and
+    its point of application (m, platform frame), then the guide: a held mask over the
+    pose coordinates and the pose it holds (nominal position, rotation matrix)."""
+    a = np.zeros(K.NLOAD)
+    a[K.LD_FORCE:K.LD_FORCE + 3] = force
+    a[K.LD_MOMENT:K.LD_MOMENT + 3] = moment
+    a[K.LD_WEIGHT:K.LD_WEIGHT + 3] = design.platform_mass * design.gravity
+    a[K.LD_COM:K.LD_COM + 3] = design.platform_com
+    a[K.LD_HELD:K.LD_HELD + 6] = design.held_mask
+    a[K.LD_HELD_POS:K.LD_HELD_POS + 3] = design.held_pose[:3]
+    a[K.LD_HELD_R:K.LD_HELD_R + 9] = so3.exp(design.held_pose[3:]).ravel()
+    return a
+
+
+def scales(design: Design, lengths) -> np.ndarray:
+    """The solver's scales [ls, fs, ms]: length (the mean leg length, m), force
+    (mean EI / ls^2, N) and moment (fs ls, N m). Residuals and unknowns are divided by
+    them, so that every block is O(1); tolerances refer to them."""
+    ls = float(np.mean(lengths))
+    fs = design.bending_stiffness / ls**2
+    return np.array([ls, fs, fs * ls])
+
+
+def leg_sizes(design: Design) -> list[int]:
+    """Number of base unknowns of each leg (equal to its number of residuals)."""
+    _, F, _ = packed(design)
+    return [int(K.leg_size(F[i])) for i in range(design.n_legs)]
+
+
+def unknown_scales(design: Design, lengths) -> np.ndarray:
+    """(nx,) scale of each leg unknown in the solver's scaled vector (legs in order, each
+    its leg_sizes() slots): force, moment or angle units of :func:`scales`."""
+    _, F, _ = packed(design)
+    sc = scales(design, lengths)
+    return np.array([K.unknown_scale(j, F[i, K.FL_BASE], sc)
+                     for i, k in enumerate(leg_sizes(design)) for j in range(k)])
+
+
+def base_forces(unknowns) -> np.ndarray:
+    """(..., n, 3) internal force n(0) at each leg's base (N, base frame), from leg
+    unknowns in the kernels' layout (..., n, NX)."""
+    return np.array(unknowns)[..., K.X_N:K.X_N + 3].copy()
+
+
+def base_moments(design: Design, unknowns) -> np.ndarray:
+    """(n, 3) internal moment m(0) at each leg's base (N m, base frame); zero about the
+    tangent of a torsion-free base and zero for a spherical one."""
+    X = np.asarray(unknowns, dtype=float)
+    out = np.zeros((design.n_legs, 3))
+    for i, leg in enumerate(design.legs):
+        if leg.base_joint == "spherical":
+            continue
+        mu = X[i, K.X_MU:K.X_MU + 3].copy()
+        if leg.base_joint != "clamped":
+            mu[2] = 0.0
+        out[i] = so3.exp(leg.base_rotation) @ mu
+    return out
+
+
+def base_tangents(design: Design, unknowns) -> np.ndarray:
+    """(..., n, 3) unit tangent of each rod at its base (base frame) from leg unknowns
+    (..., n, NX): the hole's axis, or for a spherical base the tilted one."""
+    X = np.asarray(unknowns, dtype=float)
+    out = np.zeros(X.shape[:-1] + (3,))
+    for i, leg in enumerate(design.legs):
+        R0 = so3.exp(leg.base_rotation)
+        if leg.base_joint == "spherical":
+            for idx in np.ndindex(X.shape[:-2]):
+                a = X[idx + (i,)]
+                tilt = np.array([a[K.X_TILT], a[K.X_TILT + 1], 0.0])
+                out[idx + (i,)] = (R0 @ so3.exp(tilt))[:, 2]
+        else:
+            out[..., i, :] = R0[:, 2]
+    return out
+
+
+def tensions(design: Design, unknowns) -> np.ndarray:
+    """(..., n) axial force at each leg's base, n(0) . tangent (N, positive = tension),
+    from leg unknowns in the kernels' layout (..., n, NX): the one place it is computed."""
+    return np.einsum("...j,...j->...", base_forces(unknowns), base_tangents(design, unknowns))
