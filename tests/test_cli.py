@@ -43,7 +43,7 @@ def test_table_output(capsys):
 
 @pytest.mark.parametrize("argv, text", [
     (["fk", "--lengths", "406", "406"], "6 legs, got 2 lengths"),
-    (["fk", "--lengths", "406", "406", "406", "406", "406", "-1"], "> 0 mm"),
+    (["fk", "--lengths", "406", "406", "406", "406", "406", "-1"], "leg 6 length must be > 0"),
     (["fk", "--lengths", "406", "406", "406", "406", "406", "nan"], "finite"),
     (["ik", "--position", "0", "0"], "expected 3 argument"),
     (["ik", "--position", "0", "0", "400", "--design", "/no/such.toml"], "cannot read"),
@@ -94,7 +94,7 @@ def test_jacobian_json(capsys):
     from .test_sensitivity import PAPER_JB
     code, d = run_json(capsys, ["jacobian", "--lengths", *["406"] * 6])
     assert code == 0
-    Jb = np.array(d["jacobian_body"])
+    Jb = np.array(d["J_body"])
     assert Jb.shape == (6, 6) and np.abs(Jb - PAPER_JB).max() < 0.025
 
 
@@ -105,15 +105,15 @@ def test_stiffness_json(capsys):
     code, d = run_json(capsys, ["stiffness", "--lengths", *["406"] * 6])
     assert code == 0
     K = stiffness(pcm.load_design().forward(np.full(6, 0.406)))
-    assert np.array(d["stiffness_N_per_mm"]) == pytest.approx(K["K3"] / 1000, rel=1e-9)
-    assert np.array(d["stiffness6"]).shape == (6, 6) and "N/mm" in d["stiffness6_units"]
+    assert np.array(d["K3_N_per_mm"]) == pytest.approx(K["K3"] / 1000, rel=1e-9)
+    assert np.array(d["K6"]).shape == (6, 6) and "N/mm" in d["K6_units"]
 
 
 def test_subprocess_jacobian():
     r = subprocess.run([sys.executable, "-m", "pcm.cli", "jacobian", "--lengths",
                         *["406"] * 6, "--json"], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
-    assert len(json.loads(r.stdout)["jacobian_body"]) == 6
+    assert len(json.loads(r.stdout)["J_body"]) == 6
 
 
 def test_render_png_in_process_and_subprocess(capsys, tmp_path):
@@ -139,14 +139,14 @@ def test_render_png_in_process_and_subprocess(capsys, tmp_path):
 SUBPROCESS_CASES = [
     (["ik", "--position", "0", "0", "400", "--json"], "lengths_mm"),
     (["fk", "--lengths", *["406"] * 6, "--json"], "position_mm"),
-    (["jacobian", "--lengths", *["406"] * 6, "--json"], "jacobian_body"),
-    (["stiffness", "--lengths", *["406"] * 6, "--json"], "stiffness_N_per_mm"),
+    (["jacobian", "--lengths", *["406"] * 6, "--json"], "J_body"),
+    (["stiffness", "--lengths", *["406"] * 6, "--json"], "K3_N_per_mm"),
     (["workspace", "--vary", "x", "y", "--range", "-10", "10", "-10", "10", "--grid", "2",
       "--json"], "lengths_mm"),
     (["load", "--lengths", *["406"] * 6, "--direction", "0", "0", "-1", "--max", "2",
-      "--steps", "2", "--json"], "steps"),
+      "--load-steps", "2", "--json"], "steps"),
     (["buckle", "--lengths", *["406"] * 6, "--direction", "0", "0", "-1", "--max", "2",
-      "--steps", "2", "--json"], "critical_load_N"),
+      "--load-steps", "2", "--json"], "critical_load_N"),
     (["design", "check", "examples/designs/tripod.toml", "--json"], None),
 ]
 
@@ -223,10 +223,10 @@ def test_jacobian_csv_equals_the_json(capsys, tmp_path):
     assert code == 0
     head, *rows = _read_csv(out)
     assert head == ["matrix", "row"] + [f"L{i}_mm" for i in range(1, 7)]
-    assert [r[:2] for r in rows] == [["Jb", x] for x in ("vx_mm", "vy_mm", "vz_mm",
+    assert [r[:2] for r in rows] == [["J_body", x] for x in ("vx_mm", "vy_mm", "vz_mm",
                                                            "wx_deg", "wy_deg", "wz_deg")]
     Jb = np.array([[float(x) for x in r[2:]] for r in rows])
-    assert Jb == pytest.approx(np.array(d["jacobian_body"]), rel=1e-8, abs=1e-12)
+    assert Jb == pytest.approx(np.array(d["J_body"]), rel=1e-8, abs=1e-12)
 
 
 def test_stiffness_csv_as_a_subprocess_equals_the_json(tmp_path):
@@ -242,17 +242,17 @@ def test_stiffness_csv_as_a_subprocess_equals_the_json(tmp_path):
     assert head == ["matrix", "row"] + POSE_COLUMNS
     forces = ["Fx_N", "Fy_N", "Fz_N"]
     wrench = forces + ["Mx_Nmm", "My_Nmm", "Mz_Nmm"]
-    assert [r[:2] for r in rows] == ([["K", x] for x in forces]
-                                     + [["K_rotation_held", x] for x in forces]
+    assert [r[:2] for r in rows] == ([["K3", x] for x in forces]
+                                     + [["K3_rotation_held", x] for x in forces]
                                      + [["K6", x] for x in wrench])
     assert all(r[5:] == ["", "", ""] for r in rows[:6])
 
     def num(rs, k):
         return np.array([[float(x) for x in r[2:2 + k]] for r in rs])
 
-    for got, key in ((num(rows[:3], 3), "stiffness_N_per_mm"),
-                     (num(rows[3:6], 3), "stiffness_rotation_fixed_N_per_mm"),
-                     (num(rows[6:], 6), "stiffness6")):
+    for got, key in ((num(rows[:3], 3), "K3_N_per_mm"),
+                     (num(rows[3:6], 3), "K3_rotation_held_N_per_mm"),
+                     (num(rows[6:], 6), "K6")):
         assert got == pytest.approx(np.array(d[key]), rel=1e-8, abs=1e-9)
 
 

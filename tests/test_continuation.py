@@ -203,9 +203,9 @@ def test_cli_buckle_branch_json(capsys, tmp_path):
                  "--json"])
     out = json.loads(capsys.readouterr().out)
     assert code == 0 and out["kind"] == "bifurcation"
-    b = out["branch"]
-    assert out["critical_load_N"] < b["loads_N"][0] < 1.05 * out["critical_load_N"]
-    assert all(b["stable"]) and abs(b["position_mm"][0][1]) > 1.0
+    b = out["branch"]["points"]
+    assert out["critical_load_N"] < b[0]["load_N"] < 1.05 * out["critical_load_N"]
+    assert all(p["stable"] for p in b) and abs(b[0]["position_mm"][1]) > 1.0
     assert png.stat().st_size > 10_000
 
 
@@ -216,7 +216,7 @@ def test_cli_loading_unwritable_outputs_exit_2_at_once(capsys, extra):
     one line naming the flag."""
     cmd = "buckle" if extra[0] == "--branch" else "load"
     code = main([cmd, "--lengths"] + ["406"] * 6 + ["--direction", "0", "0", "-1",
-                                                   "--max", "5", "--steps", "2"] + extra)
+                                                   "--max", "5", "--load-steps", "2"] + extra)
     err = capsys.readouterr().err
     assert code == 2
     assert err.count("\n") == 1 and extra[0] in err

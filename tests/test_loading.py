@@ -37,13 +37,13 @@ def test_sweep_and_buckle_agree_on_table_I_config_4(prototype):
 
 def test_cli_buckle_and_load(capsys, tmp_path):
     code = main(["buckle", "--lengths", *["300"] * 3, "--direction", "0", "0", "-1",
-                 "--max", "15", "--steps", "10", "--json",
+                 "--max", "15", "--load-steps", "10", "--json",
                  "--design", str(_columns_file(tmp_path))])
     d = json.loads(capsys.readouterr().out)
     assert code == 0 and d["kind"] == "bifurcation" and d["critical_load_N"] > 0
     out = tmp_path / "sweep.png"
     code = main(["load", "--lengths", *["300"] * 3, "--direction", "0", "0", "-1", "--max",
-                 "1", "--steps", "4", "--out", str(out), "--csv", str(tmp_path / "s.csv"),
+                 "1", "--load-steps", "4", "--out", str(out), "--csv", str(tmp_path / "s.csv"),
                  "--json", "--design", str(_columns_file(tmp_path))])
     d = json.loads(capsys.readouterr().out)
     assert code == 0 and len(d["steps"]) == 5 and all(s["stable"] for s in d["steps"])

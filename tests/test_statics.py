@@ -335,3 +335,14 @@ def test_absurd_magnitudes_are_refused_by_name(prototype, call, name):
         warnings.simplefilter("error")
         with pytest.raises(ValueError, match=name):
             call(prototype)
+
+
+def test_inverse_of_a_solutions_own_pose_round_trips(prototype):
+    """robot.inverse(s.position, s.rotvec) takes a Solution's pose as it gives it (a
+    position and a rotation vector; R is the matrix): the lengths come back (1e-9 mm,
+    both solves converged to 1e-12 scaled)."""
+    ik = prototype.inverse([0.01, -0.005, 0.41], np.radians([3.0, -2.0, 8.0]), tol=1e-12)
+    fk = prototype.forward(ik.lengths, tol=1e-12).check()
+    back = prototype.inverse(fk.position, fk.rotvec, tol=1e-12).check()
+    assert np.abs(back.lengths - ik.lengths).max() * 1e3 < 1e-9
+    assert np.allclose(fk.R, so3.exp(fk.rotvec), atol=1e-14)

@@ -19,7 +19,7 @@ def test_tracked_ik_equals_fresh_solves(prototype):
         assert np.abs(L - ref.lengths).max() * 1e3 < 1e-6
     assert tr.jacobian_evaluations < len(poses)  # most solves need no Jacobian
     s = tr.solution()
-    assert s.converged and s.residuals["position_mm"] < 1e-6
+    assert s.converged and s.residual_blocks["position_mm"] < 1e-6
 
 
 def test_tracked_fk_with_load_equals_fresh_solves(prototype):

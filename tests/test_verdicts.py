@@ -123,7 +123,7 @@ def test_load_sweep_past_the_fold(capsys):
     not the first unstable step; every step beyond it is marked (not converged, a jump
     to another branch, or flagged), and exit 1 since some did not converge."""
     code, out = _cli(capsys, "load", "--lengths", *map(str, CONFIG_4), "--direction", "0",
-                     "0", "-1", "--max", "20", "--steps", "40")
+                     "0", "-1", "--max", "20", "--load-steps", "40")
     br = continuation(pcm.load_design(), np.array(CONFIG_4) * 1e-3, [0, 0, -1], 20.0,
                       max_points=60)
     fold = br.limit_points[0]
@@ -191,7 +191,7 @@ def test_solutions_are_immutable(prototype):
     with pytest.raises(ValueError):
         s.unknowns[0, 0] = 1.0
     with pytest.raises(TypeError):
-        s.residuals["force_N"] = 0.0
+        s.residual_blocks["force_N"] = 0.0
     with pytest.raises(AttributeError):
         s.status = Status.MAX_ITER
 

@@ -16,7 +16,8 @@ from . import so3
 from .design import Design
 from .results import Solution
 
-__all__ = ["summary", "nominal_solutions", "mismatch", "ik_free", "FREE_ORDER"]
+__all__ = ["summary", "nominal_solutions", "mismatch", "check", "check_text", "ik_free",
+           "FREE_ORDER"]
 
 #: Pose coordinates left free by :func:`nominal_solutions` for designs with fewer than
 #: six legs (6 - n of them, in this order).
@@ -152,3 +153,75 @@ def mismatch(design: Design, solutions: dict) -> dict:
         dR = fk.R @ so3.exp(design.nominal_rotation).T
         out["fk_rotation_minus_nominal_deg"] = float(np.degrees(np.linalg.norm(so3.log(dR))))
     return out
+
+
+def check(design: Design) -> tuple[dict, dict]:
+    """What ``pcm design check`` reports: (info, solutions). info is :func:`summary`'s
+    dict with the nominal solves (``ik``, ``fk``: their ``to_dict()``, or None),
+    :func:`mismatch`'s differences and ``converged`` (every solve did); solutions are
+    :func:`nominal_solutions`."""
+    info = summary(design)
+    sols = nominal_solutions(design)
+    info["ik"] = None if sols["ik"] is None else sols["ik"].to_dict()
+    info["fk"] = None if sols["fk"] is None else sols["fk"].to_dict()
+    info.update(mismatch(design, sols))
+    info["converged"] = all(s.converged for s in sols.values() if s is not None)
+    return info, sols
+
+
+def _opt(x, fmt) -> str:
+    return "-" if x is None else format(x, fmt)
+
+
+def _fmt(v) -> str:
+    return "[" + ", ".join(f"{x:.6f}" for x in v) + "]"
+
+
+def check_text(info: dict) -> str:
+    """The text of ``pcm design check``: :func:`check`'s dict for people."""
+    rows = [f"{info['design']}: {info['n_legs']} legs ({info['source']})"]
+    if info["description"]:
+        rows.append(f"  {info['description']}")
+    rows += [f"joints: base {', '.join(info['base_joints'])}; platform "
+             f"{', '.join(info['platform_joints'])}",
+             f"platform: mass {info['platform_mass_kg']:g} kg, weight "
+             f"{info['platform_weight_N']:.6g} N; gravity "
+             f"[{', '.join(f'{g:g}' for g in info['gravity_m_s2'])}] m/s^2"]
+    if info["ik_free"]:
+        rows.append(f"inverse kinematics leaves {', '.join(info['ik_free'])} free")
+    rows += ["", " leg  base / platform joint    d (mm)      EA (N)      GA (N)  EI (N*mm^2)"
+                 "  GJ (N*mm^2)  r_g (mm)    L (mm)  L/r_g"]
+    for g in info["legs"]:
+        d = f"{g['diameter_mm']:g}" + (f"/{g['inner_diameter_mm']:g}"
+                                        if g["inner_diameter_mm"] else "")
+        rows.append(f"{g['leg']:4d}  {g['base_joint'] + ' / ' + g['platform_joint']:24s}"
+                    f"{d:>7s} {g['EA_N']:11.5g} {g['GA_N']:11.5g} {g['EI_Nmm2']:12.5g} "
+                    f"{g['GJ_Nmm2']:12.5g} {g['radius_of_gyration_mm']:9.4g} "
+                    f"{_opt(g['length_mm'], '9.3f')} {_opt(g['slenderness'], '6.0f')}")
+    nom = info["nominal"]
+    if nom is None:
+        rows += ["", "no [nominal] section: neutral pose not solved"]
+        return "\n".join(rows)
+    if nom["position_mm"] is not None:
+        rows += ["", f"nominal pose: position {_fmt(nom['position_mm'])} mm, rotation "
+                 f"{_fmt(nom['rotation_deg'])} deg"]
+    for key, what in (("ik", "inverse kinematics at the nominal pose"),
+                      ("fk", "forward kinematics at the nominal lengths")):
+        sol = info[key]
+        if sol is None:
+            continue
+        state = "converged" if sol["converged"] else "NOT CONVERGED"
+        rows += ["", f"{what}: {state} ({sol['iterations']} iterations, {sol['strategy']})",
+                 f"  verdict: {sol['verdict']}",
+                 f"  position (mm) {_fmt(sol['position_mm'])}, rotation (deg) "
+                 f"{_fmt(sol['rotation_deg'])}",
+                 "  leg   length (mm)   tension (N)"]
+        rows += [f"  {i + 1:3d} {L:13.6f} {T:13.6f}"
+                 for i, (L, T) in enumerate(zip(sol["lengths_mm"], sol["tensions_N"]))]
+    diffs = [(info["ik_lengths_minus_nominal_mm"], "IK lengths - nominal lengths", "mm"),
+             (info["fk_position_minus_nominal_mm"], "FK position - nominal position", "mm"),
+             (info["fk_rotation_minus_nominal_deg"], "FK rotation - nominal rotation", "deg")]
+    shown = [f"  {label}: {v:.3g} {unit}" for v, label, unit in diffs if v is not None]
+    if shown:
+        rows += ["", "nominal section against the model (largest difference):"] + shown
+    return "\n".join(rows)

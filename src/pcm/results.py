@@ -14,7 +14,7 @@ from types import MappingProxyType
 
 import numpy as np
 
-from . import kernels, packing, so3
+from . import io, kernels, packing, so3
 from .design import Design
 from .verdicts import Flag, Geometry, StabilityReport
 
@@ -143,9 +143,9 @@ class Solution(State):
     tensions : (n,) axial force at each base, n(0) . tangent (N, positive = tension):
         the actuator force.
     tip_force, tip_moment : (n, 3) n(L), m(L): what each leg carries into the platform.
-    residuals : largest residual of each block in user units: ``position_mm``,
-        ``orientation_deg``, ``tip_moment_Nmm``, ``force_N``, ``moment_Nmm``.
     residual : largest scaled residual (the convergence test is residual <= tol).
+    residual_blocks : largest residual of each block in user units: ``position_mm``,
+        ``orientation_deg``, ``tip_moment_Nmm``, ``force_N``, ``moment_Nmm``.
 
     Verdicts (None where not computed: an unconverged solve, or a caller that skipped
     them): ``stable``, ``admissible``, ``on_branch`` and ``flags`` (a tuple of
@@ -157,7 +157,7 @@ class Solution(State):
     status: Status
     iterations: int
     residual: float
-    residuals: dict
+    residual_blocks: dict
     tol: float
     jacobian_evaluations: int = 0
     strategy: str = ""
@@ -168,7 +168,8 @@ class Solution(State):
 
     def __post_init__(self):
         super().__post_init__()
-        object.__setattr__(self, "residuals", MappingProxyType(dict(self.residuals)))
+        object.__setattr__(self, "residual_blocks",
+                           MappingProxyType(dict(self.residual_blocks)))
 
     @property
     def converged(self) -> bool:
@@ -253,7 +254,7 @@ class Solution(State):
     def message(self) -> str:
         """One line: how the solve ended, iterations, strategy and residual per block
         (mm, deg, N, N mm); with a hint when it did not converge."""
-        r = self.residuals
+        r = self.residual_blocks
         how = f" ({self.strategy})" if self.strategy else ""
         text = (f"{self.kind}: {self.status.value} after {self.iterations} iterations{how}; "
                 f"largest residuals: position {r['position_mm']:.3g} mm, orientation "
@@ -271,6 +272,59 @@ class Solution(State):
         if not self.converged:
             raise ConvergenceError(self)
         return self
+
+    def to_dict(self) -> dict:
+        """JSON-ready summary in user units (mm, degrees, N, N mm): the keys of the CLI's
+        --json (see README.md, "Verdicts and exit codes")."""
+        return {
+            "converged": self.converged,
+            "status": self.status.name.lower(),
+            "message": self.message,
+            "design": self.design.name,
+            "lengths_mm": io.to_list(self.lengths * io.MM),
+            "tensions_N": io.to_list(self.tensions),
+            "position_mm": io.to_list(self.position * io.MM),
+            "rotation_deg": io.to_list(self.rotvec * io.DEG),
+            "base_force_N": io.to_list(self.base_force),
+            "base_moment_Nmm": io.to_list(self.base_moment * io.NMM),
+            "residual": self.residual,
+            "residual_blocks": dict(self.residual_blocks),
+            "iterations": self.iterations,
+            "strategy": self.strategy,
+            "steps_per_leg": self.steps,
+            "stable": self.stable,
+            "admissible": self.admissible,
+            "on_branch": self.on_branch,
+            "flags": [f.value for f in self.flags],
+            "clearance_mm": (None if self.clearance is None
+                             else io.to_list(self.clearance * io.MM)),
+            "verdict": self.verdict,
+        }
+
+    CSV_HEADER = (["leg", "length_mm", "tension_N", "base_fx_N", "base_fy_N", "base_fz_N",
+                   "base_mx_Nmm", "base_my_Nmm", "base_mz_Nmm"] + io.POSE_COLUMNS)
+
+    def to_csv(self, path) -> None:
+        """One row per leg (columns CSV_HEADER: the leg from 1, its length (mm), tension
+        (N), base force (N) and moment (N mm), base frame, then the platform pose, the
+        same on every row). Raises OSError if the path cannot be written."""
+        pose = io.pose_user(self.position, self.rotvec)
+        rows = [[i + 1, self.lengths[i] * io.MM, self.tensions[i], *self.base_force[i],
+                 *(self.base_moment[i] * io.NMM), *pose] for i in range(self.design.n_legs)]
+        io.write_csv(path, self.CSV_HEADER, rows)
+
+    def table(self) -> str:
+        """The solution for people: message, verdict, pose and one line per leg."""
+        def fmt(v):
+            return "[" + ", ".join(f"{x:.6f}" for x in v) + "]"
+        rows = [f"{self.design.name}: {self.message}", f"verdict: {self.verdict}", "",
+                f"platform position (mm):        {fmt(self.position * io.MM)}",
+                f"platform rotation vector (deg): {fmt(self.rotvec * io.DEG)}", "",
+                " leg   length (mm)   tension (N)   base force (N)"]
+        for i in range(self.design.n_legs):
+            rows.append(f"{i + 1:4d} {self.lengths[i] * io.MM:13.6f} "
+                        f"{self.tensions[i]:13.6f}   {fmt(self.base_force[i])}")
+        return "\n".join(rows)
 
     @property
     def base_force(self) -> np.ndarray:

@@ -440,7 +440,7 @@ def _finish(pb: _Problem, raw: _Raw, on_branch, strategy: str, verdicts: bool) -
         stab, geom, J = a.stability, a.geometry, a.jacobian
     return Solution(design=pb.design, kind=pb.kind, status=status,
                     iterations=int(raw.info[0]), residual=float(raw.info[1]),
-                    residuals=_residual_blocks(pb.design, pb.Fl, raw.r_all, raw.bal,
+                    residual_blocks=_residual_blocks(pb.design, pb.Fl, raw.r_all, raw.bal,
                                                raw.scales),
                     lengths=raw.L, position=raw.pc, R=raw.Rp, unknowns=raw.X,
                     force=pb.F, moment=pb.M, steps=o["steps"], tol=o["tol"],

@@ -1,5 +1,7 @@
-"""Analyses built on converged solutions: sensitivities (manipulator Jacobian, platform
-compliance and stiffness), and more to come (workspace, load sweeps, stability)."""
+"""Analyses built on converged solutions and on the solver layer: sensitivities
+(manipulator Jacobian, platform compliance and stiffness; exported here), stability and
+buckling modes, load sweeps and critical loads, continuation, several equilibria, the
+energy, workspace slices (each in its module)."""
 
 from .sensitivity import Linearisation, body_jacobian, compliance, linearise, stiffness
 

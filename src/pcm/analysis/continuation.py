@@ -1,4 +1,4 @@
-"""Pseudo-arclength continuation of equilibria in the load (issue 4).
+"""Pseudo-arclength continuation of equilibria in the load.
 
 The load F = lambda * direction (N, base frame, at the platform-frame origin; optionally
 with a moment lambda * moment_direction, N m) is an unknown beside the forward
@@ -26,13 +26,14 @@ from typing import Callable
 
 import numpy as np
 
-from .. import packing, statics
+from .. import io, packing, statics
 from ..design import Design
 from ..results import ConvergenceError, Solution, State
 from ..statics import forward
 from .stability import stability
 
-__all__ = ["Branch", "continuation", "switch_branch", "unit_direction", "load_derivative"]
+__all__ = ["Branch", "continuation", "switch_branch", "unit_direction", "load_derivative",
+           "path_rows", "write_path_csv", "jump_dict", "PATH_CSV_HEADER"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -61,6 +62,69 @@ class Branch:
     stability_changes: list
     jump: Solution | None
     message: str
+
+    def rows(self) -> list[dict]:
+        """The path's points as :func:`path_rows` (displacements from its first point)."""
+        k = self.loads.size
+        return path_rows(self.loads, np.ones(k, bool), self.stable, self.position,
+                         self.position - self.position[0], self.rotvec, self.tensions,
+                         [[f.value for f in s.flags] for s in self.solutions],
+                         np.zeros(k, bool))
+
+    def to_dict(self) -> dict:
+        """JSON-ready, user units: direction, points (:meth:`rows`), limit_points_N,
+        stability_changes (load_N, stability), jump (the snap-through target) and
+        stopped (why the trace ended)."""
+        return {"direction": io.to_list(self.direction), "points": self.rows(),
+                "limit_points_N": [float(x) for x in self.limit_points],
+                "stability_changes": [{"load_N": float(lam), "stability": what}
+                                      for lam, what, _ in self.stability_changes],
+                "jump": jump_dict(self.jump, self.direction, self.position[0]),
+                "stopped": self.message}
+
+    def to_csv(self, path) -> None:
+        """One row per point (see :func:`write_path_csv`). Raises OSError."""
+        write_path_csv(self.rows(), path)
+
+
+PATH_CSV_HEADER = ["load_N", "converged", "stable", "jump", "flags", "x_mm", "y_mm", "z_mm",
+                   "dx_mm", "dy_mm", "dz_mm"]
+
+
+def path_rows(loads, converged, stable, position, displacement, rotvec, tensions, flags,
+              jump) -> list[dict]:
+    """One dict per load step or path point in user units (mm, degrees, N), with its
+    verdicts: stable (None where not converged), flags (names) and jump (not connected to
+    the branch followed up to the step before)."""
+    return [{"load_N": float(loads[i]), "converged": bool(converged[i]),
+             "stable": bool(stable[i]) if converged[i] else None, "flags": list(flags[i]),
+             "jump": bool(jump[i]), "position_mm": io.to_list(position[i] * io.MM),
+             "displacement_mm": io.to_list(displacement[i] * io.MM),
+             "rotation_deg": io.to_list(rotvec[i] * io.DEG),
+             "tensions_N": io.to_list(tensions[i])} for i in range(len(loads))]
+
+
+def write_path_csv(rows: list[dict], path) -> None:
+    """The rows of :func:`path_rows` as CSV (PATH_CSV_HEADER, then T1_N .. Tn_N; flags
+    joined by '+'). Raises OSError."""
+    n = len(rows[0]["tensions_N"]) if rows else 0
+    io.write_csv(path, PATH_CSV_HEADER + [f"T{i + 1}_N" for i in range(n)],
+                 [[r["load_N"], r["converged"], bool(r["stable"]), r["jump"],
+                   "+".join(r["flags"]), *r["position_mm"], *r["displacement_mm"],
+                   *r["tensions_N"]] for r in rows])
+
+
+def jump_dict(jump: Solution | None, direction, p0) -> dict | None:
+    """A snap-through target in user units (load N along ``direction``, pose, tensions,
+    verdicts), its displacement from p0 (m); None for none."""
+    if jump is None:
+        return None
+    return {"load_N": float(jump.force @ direction),
+            "position_mm": io.to_list(jump.position * io.MM),
+            "displacement_mm": io.to_list((jump.position - p0) * io.MM),
+            "rotation_deg": io.to_list(jump.rotvec * io.DEG),
+            "tensions_N": io.to_list(jump.tensions), "stable": jump.stable,
+            "admissible": jump.admissible, "flags": [f.value for f in jump.flags]}
 
 
 def unit_direction(v, name) -> np.ndarray:

@@ -16,8 +16,8 @@ __all__ = ["strain_energy"]
 
 
 def strain_energy(sol: Solution) -> float:
-    """Total elastic energy of all legs (J), integrated on the solve's own RK4 grid with
-    Simpson's rule (composite, fourth order like the integrator)."""
+    """Total elastic energy of all legs (J), integrated on the solve's own grid (its
+    steps of RK6 or RK4) with Simpson's rule (composite, fourth order)."""
     total = 0.0
     for leg, st in zip(sol.design.legs, sol.rod_states()):
         Rt = np.transpose(st["R"], (0, 2, 1))

@@ -1,4 +1,4 @@
-"""Several equilibria of one actuation and load (issue 4).
+"""Several equilibria of one actuation and load.
 
 Rods coupled through a platform can balance the same leg lengths and load in more than
 one shape (an arch pressed between its limit points: up, flat-ish and inverted). Newton
@@ -44,6 +44,10 @@ class Equilibrium:
     solution: Solution
     report: StabilityReport
     energy: float
+
+    def to_dict(self) -> dict:
+        """The solution's :meth:`~pcm.results.Solution.to_dict` and potential_energy_J."""
+        return dict(self.solution.to_dict(), potential_energy_J=float(self.energy))
 
 
 def potential_energy(sol: Solution) -> float:

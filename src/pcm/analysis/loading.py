@@ -27,7 +27,9 @@ from ..design import Design
 from ..results import ConvergenceError, Solution
 from ..statics import forward
 from ..verdicts import StabilityReport
-from .continuation import continuation, load_derivative, turns_back, unit_direction
+from .. import io
+from .continuation import (jump_dict, continuation, load_derivative, path_rows,
+                           turns_back, unit_direction, write_path_csv)
 from .stability import linearise, platform_modes
 
 __all__ = ["LoadSweep", "load_sweep", "CriticalLoad", "critical_load"]
@@ -40,9 +42,8 @@ class LoadSweep:
     jump (k,) bool: the step is not connected to the branch followed up to the step
     before (the robot would snap); flags: k tuples of flag names (empty where not
     converged); min_eigenvalue (k,) of the scaled platform stiffness; solutions: the k
-    Solutions. NaN where not converged. critical_load: the refined stability boundary of
-    the branch followed from zero load (N), inf if it stays stable up to the last load,
-    None if not computed (see :func:`critical_load`)."""
+    Solutions. NaN where not converged. Its critical load: :func:`critical_load` with
+    ``sweep=``."""
 
     direction: np.ndarray
     loads: np.ndarray
@@ -56,6 +57,20 @@ class LoadSweep:
     flags: list
     min_eigenvalue: np.ndarray
     solutions: list
+
+    def rows(self) -> list[dict]:
+        """The steps as :func:`pcm.analysis.continuation.path_rows` (user units)."""
+        return path_rows(self.loads, self.converged, self.stable, self.position,
+                         self.displacement, self.rotvec, self.tensions, self.flags, self.jump)
+
+    def to_dict(self) -> dict:
+        """JSON-ready, user units: direction and steps (:meth:`rows`)."""
+        return {"direction": io.to_list(self.direction), "steps": self.rows()}
+
+    def to_csv(self, path) -> None:
+        """One row per step (see :func:`pcm.analysis.continuation.write_path_csv`).
+        Raises OSError."""
+        write_path_csv(self.rows(), path)
 
 
 def _solve(design, lengths, lam, direction, mdir, guess, fallback=True):
@@ -136,6 +151,21 @@ class CriticalLoad:
     legs_buckled: list
     jump: Solution | None = None
     sweep: LoadSweep | None = None
+
+    MODE_UNITS = "[dp / mean leg length; dphi (rad)], unit norm, base frame"
+
+    def to_dict(self) -> dict:
+        """JSON-ready, user units: critical_load_N (null when stable throughout), kind,
+        mode_scaled (MODE_UNITS), legs_buckled (numbered from 1), jump (the snap-through
+        target: load_N, position_mm, rotation_deg, tensions_N and its verdicts)."""
+        d = self.sweep.direction if self.sweep is not None else np.zeros(3)
+        p0 = self.sweep.position[0] if self.sweep is not None else np.zeros(3)
+        return {"critical_load_N": (float(self.critical_load)
+                                    if np.isfinite(self.critical_load) else None),
+                "kind": self.kind,
+                "mode_scaled": None if self.mode is None else io.to_list(self.mode),
+                "mode_units": self.MODE_UNITS, "legs_buckled": list(self.legs_buckled),
+                "jump": jump_dict(self.jump, d, p0)}
 
 
 def _bracket(sw: LoadSweep):

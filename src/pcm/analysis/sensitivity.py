@@ -19,11 +19,12 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from .. import packing, statics
+from .. import io, packing, statics
 from ..statics import Solution
 from ..verdicts import compliance_from_jacobian
 
-__all__ = ["Linearisation", "linearise", "body_jacobian", "compliance", "stiffness"]
+__all__ = ["Linearisation", "linearise", "body_jacobian", "compliance", "stiffness",
+           "Stiffness", "ManipulatorJacobian", "manipulator_jacobian"]
 
 
 @dataclass(frozen=True)
@@ -87,19 +88,99 @@ def compliance(sol: Solution, lin: Linearisation | None = None) -> np.ndarray:
                                     lin.scales, sol.R)
 
 
-def stiffness(sol: Solution, lin: Linearisation | None = None) -> dict:
-    """Output stiffness of the platform at a solution (SI units, base frame).
+@dataclass(frozen=True, eq=False)
+class Stiffness:
+    """Output stiffness of the platform at a solution (SI units, base frame, at the
+    platform origin).
 
-    Returns a dict with
-    ``K3``: (3, 3) N/m, dF = K3 dp for a force at the platform origin with the platform
-        free to rotate (no added moment) - the paper's K;
-    ``K3_rotation_fixed``: (3, 3) N/m, the same with the platform's rotation held;
-    ``K6``: (6, 6), [dF; dM] = K6 [dp; dphi], ordering [translation; rotation], units
-        N/m, N/rad, N m/m, N m/rad (the inverse of :func:`compliance`).
+    K3 : (3, 3) N/m, dF = K3 dp for a force with the platform free to rotate (no added
+        moment): the paper's K.
+    K3_rotation_held : (3, 3) N/m, the same with the platform's rotation held.
+    K6 : (6, 6), [dF; dM] = K6 [dp; dphi], [translation; rotation], blocks N/m, N/rad,
+        N m/m, N m/rad (the inverse of :func:`compliance`; dphi a base-frame rotation).
+    ``K["K3"]`` reads a field by name, as the dict this once was.
     """
+
+    K3: np.ndarray
+    K3_rotation_held: np.ndarray
+    K6: np.ndarray
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return getattr(self, name)
+
+    @property
+    def K6_user(self) -> np.ndarray:
+        """K6 in user units: blocks N/mm, N/deg, N mm/mm, N mm/deg."""
+        K = self.K6.copy()
+        K[:3, :3] /= io.MM
+        K[:3, 3:] /= io.DEG
+        K[3:, 3:] *= io.NMM / io.DEG
+        return K
+
+    K6_UNITS = ("[dF (N); dM (N*mm)] = K6 [dp (mm); dphi (deg)], base frame, at the platform "
+                "origin; blocks N/mm, N/deg, N*mm/mm, N*mm/deg")
+
+    def to_dict(self) -> dict:
+        """JSON-ready: K3_N_per_mm, K3_rotation_held_N_per_mm, K6 (user units) and
+        K6_units; the names of the fields and of the CSV's matrices."""
+        return {"K3_N_per_mm": io.to_list(self.K3 / io.MM),
+                "K3_rotation_held_N_per_mm": io.to_list(self.K3_rotation_held / io.MM),
+                "K6": io.to_list(self.K6_user), "K6_units": self.K6_UNITS}
+
+    def to_csv(self, path) -> None:
+        """One table: header matrix, row, x_mm .. rz_deg; rows Fx_N .. Fz_N of K3 and
+        K3_rotation_held (rotation columns empty), then Fx_N .. Mz_Nmm of K6; each entry
+        d(row)/d(column): N/mm, N/deg, N mm/mm, N mm/deg. Raises OSError."""
+        rows = [["K3", r, *v, "", "", ""] for r, v in zip(io.WRENCH_ROWS, self.K3 / io.MM)]
+        rows += [["K3_rotation_held", r, *v, "", "", ""]
+                 for r, v in zip(io.WRENCH_ROWS, self.K3_rotation_held / io.MM)]
+        rows += [["K6", r, *v] for r, v in zip(io.WRENCH_ROWS, self.K6_user)]
+        io.write_csv(path, ["matrix", "row"] + io.POSE_COLUMNS, rows)
+
+
+def stiffness(sol: Solution, lin: Linearisation | None = None) -> Stiffness:
+    """Output stiffness of the platform at a solution (:class:`Stiffness`, SI units, base
+    frame). Refused (ValueError) for a design whose guide holds coordinates (infinitely
+    stiff there: use :func:`compliance`)."""
     if sol.design.platform_held:
         raise ValueError(f"stiffness: the platform guide holds {', '.join(sol.design.platform_held)}"
                          f" (infinitely stiff there); use compliance() for the free directions")
     C = compliance(sol, lin)
     K6 = np.linalg.inv(C)
-    return {"K3": np.linalg.inv(C[:3, :3]), "K3_rotation_fixed": K6[:3, :3], "K6": K6}
+    return Stiffness(np.linalg.inv(C[:3, :3]), K6[:3, :3], K6)
+
+
+@dataclass(frozen=True, eq=False)
+class ManipulatorJacobian:
+    """The body Jacobian J^b of a solution (Murray, Li and Sastry: the platform's body
+    twist [v; w] = g^-1 g_dot, platform frame, per unit change of each leg length).
+
+    J_body : (6, n), rows v (m/m) then w (rad/m), one column per leg.
+    """
+
+    J_body: np.ndarray
+
+    @property
+    def J_body_user(self) -> np.ndarray:
+        """J_body in the paper's units: v in mm/mm, w in deg/mm."""
+        J = self.J_body.copy()
+        J[3:] *= io.DEG / io.MM
+        return J
+
+    def to_dict(self) -> dict:
+        """JSON-ready: J_body (mm/mm, deg/mm), J_body_rows (names with units)."""
+        return {"J_body": io.to_list(self.J_body_user), "J_body_rows": io.TWIST_ROWS,
+                "J_body_units": "rows vx, vy, vz in mm/mm and wx, wy, wz in deg/mm "
+                                "(platform frame), one column per leg"}
+
+    def to_csv(self, path) -> None:
+        """One table: header matrix, row, L1_mm .. Ln_mm; rows vx_mm .. wz_deg; each
+        entry d(row)/d(column): mm/mm, deg/mm. Raises OSError."""
+        n = self.J_body.shape[1]
+        io.write_csv(path, ["matrix", "row"] + [f"L{i + 1}_mm" for i in range(n)],
+                     [["J_body", r, *v] for r, v in zip(io.TWIST_ROWS, self.J_body_user)])
+
+
+def manipulator_jacobian(sol: Solution, lin: Linearisation | None = None) -> ManipulatorJacobian:
+    """:func:`body_jacobian` as a :class:`ManipulatorJacobian` result."""
+    return ManipulatorJacobian(body_jacobian(sol, lin))

@@ -16,15 +16,13 @@ from typing import Callable
 import numpy as np
 
 from ..design import Design
+from .. import io
+from ..io import POSE_UNITS
 from ..poses import POSE_NAMES
 from ..statics import inverse
 
 __all__ = ["WorkspaceSlice", "workspace_slice", "POSE_UNITS"]
 
-#: Unit of each pose coordinate as users see it, and the factor from SI to it.
-POSE_UNITS = {"x": ("mm", 1e3), "y": ("mm", 1e3), "z": ("mm", 1e3),
-              "rx": ("deg", 180 / np.pi), "ry": ("deg", 180 / np.pi),
-              "rz": ("deg", 180 / np.pi)}
 
 
 @dataclass(frozen=True, eq=False)
@@ -75,6 +73,43 @@ class WorkspaceSlice:
     def n_failed(self) -> int:
         """Number of grid points that did not converge."""
         return int((~self.converged).sum())
+
+    @property
+    def n_flagged(self) -> int:
+        """Number of converged grid points with a flag (unstable, inadmissible, distant)."""
+        return sum(1 for row in self.flags for f in row if f) if self.flags else 0
+
+    def _columns(self):
+        (ua, _), (ub, _) = (POSE_UNITS[v] for v in self.vary)
+        return f"{self.vary[0]}_{ua}", f"{self.vary[1]}_{ub}"
+
+    def to_dict(self) -> dict:
+        """JSON-ready, user units: vary, the grid values (a_values_<unit>,
+        b_values_<unit>), lengths_mm and tensions_N (grid, grid, n; null where not
+        converged), converged, residual, stable, admissible, flags, and the counts
+        points, failed, flagged."""
+        a, b = self._columns()
+        return {"vary": list(self.vary), f"a_values_{a.split('_')[1]}": io.to_list(self.a_values),
+                f"b_values_{b.split('_')[1]}": io.to_list(self.b_values),
+                "lengths_mm": io.to_list(self.lengths_mm), "tensions_N": io.to_list(self.tensions_N),
+                "converged": self.converged.tolist(), "residual": io.to_list(self.residual),
+                "stable": self.stable.tolist(), "admissible": self.admissible.tolist(),
+                "flags": self.flags, "points": int(self.converged.size),
+                "failed": self.n_failed, "flagged": self.n_flagged}
+
+    def to_csv(self, path) -> None:
+        """One row per grid point: the two coordinates (their units in the names),
+        converged, residual, L1_mm .. Ln_mm, T1_N .. Tn_N, stable, admissible, flags
+        (names joined by '+'). Raises OSError."""
+        n = self.lengths.shape[2]
+        head = (list(self._columns()) + ["converged", "residual"]
+                + [f"L{i + 1}_mm" for i in range(n)] + [f"T{i + 1}_N" for i in range(n)]
+                + ["stable", "admissible", "flags"])
+        rows = [[a, b, bool(self.converged[i, j]), self.residual[i, j],
+                 *self.lengths_mm[i, j], *self.tensions_N[i, j], bool(self.stable[i, j]),
+                 bool(self.admissible[i, j]), "+".join(self.flags[i][j])]
+                for i, a in enumerate(self.a_values) for j, b in enumerate(self.b_values)]
+        io.write_csv(path, head, rows)
 
 
 def workspace_slice(design: Design, vary: tuple[str, str], a_range, b_range, grid: int = 9,
