@@ -57,155 +57,203 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(EXIT_BAD_INPUT)
 
 
-def _solution_csv_arg(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--csv", metavar="FILE.csv", help="write one row per leg: leg, "
-                   "length_mm, tension_N, base_fx_N, base_fy_N, base_fz_N (internal force "
-                   "at the leg's base, base frame), base_mx_Nmm, base_my_Nmm, base_mz_Nmm "
-                   "(moment), then the platform pose x_mm, y_mm, z_mm, rx_deg, ry_deg, "
-                   "rz_deg (the same on every row); written only if the solve converges")
+#: Options several commands share: flags and argparse keywords (help texts carry units).
+OPTIONS = {
+    "lengths": (("--lengths",), dict(nargs="+", type=float, metavar="L", required=True,
+                help="leg lengths between base holes and platform, legs 1..n (mm)")),
+    "position": (("--position",), dict(nargs=3, type=float, required=True,
+                 metavar=("X", "Y", "Z"), help="platform-frame origin, base frame (mm)")),
+    "rotation": (("--rotation",), dict(nargs=3, type=float, default=[0.0, 0.0, 0.0],
+                 metavar=("RX", "RY", "RZ"), help="rotation vector (degrees), "
+                 "R = exp(hat(theta)); default 0")),
+    "free": (("--free",), dict(nargs="+", choices=POSE_NAMES, default=[], metavar="COORD",
+             help="for designs with fewer than 6 legs: the pose coordinates left free "
+             "(x y z rx ry rz); their given values seed the solve")),
+    "design": (("--design",), dict(metavar="FILE", help="design file (TOML); default: the "
+               "built-in prototype of the paper")),
+    "force": (("--force",), dict(nargs=3, type=float, metavar=("FX", "FY", "FZ"),
+              help="force on the platform at its frame origin, base frame (N)")),
+    "moment": (("--moment",), dict(nargs=3, type=float, metavar=("MX", "MY", "MZ"),
+               help="moment on the platform, base frame (N*mm)")),
+    "steps": (("--steps",), dict(type=int, help="integration steps per leg (default 20, "
+              "at most 1000)")),
+    "scheme": (("--scheme",), dict(choices=("rk6", "rk4"), default="rk6",
+               help="integration scheme (default rk6, Butcher's sixth order)")),
+    "start": (("--start",), dict(choices=("beam", "straight"), default="beam",
+              help="cold start: legs bent as linear beams (default) or straight unloaded "
+              "legs (the paper's zero guess)")),
+    "json": (("--json",), dict(action="store_true", help="print one JSON object")),
+    "out": (("--out",), dict(metavar="FIG.png", help="write a PNG figure to this file")),
+    "html": (("--html",), dict(metavar="FILE.html", help="write a self-contained "
+             "interactive 3-D view (mm; drag rotates, wheel zooms) to this HTML file")),
+    "csv": (("--csv",), dict(metavar="FILE.csv", help="write the table (units in the "
+            "column names; see README.md)")),
+    "direction": (("--direction",), dict(nargs=3, type=float, required=True,
+                  metavar=("FX", "FY", "FZ"), help="force direction (normalised)")),
+    "moment_direction": (("--moment-direction",), dict(
+        nargs=3, type=float, dest="moment_direction", metavar=("MX", "MY", "MZ"),
+        help="moment added per newton of force (N*mm / N)")),
+    "max": (("--max",), dict(type=float, required=True, dest="max_load",
+            help="largest load (N)")),
+    "load_steps": (("--load-steps",), dict(type=int, default=40, dest="load_steps",
+                   help="load steps from 0 to --max (default 40, at most 10000)")),
+}
+SOLVE = ["design", "force", "moment", "steps", "scheme", "start", "json"]
+LOADING = ["lengths", "direction", "moment_direction", "max", "load_steps", "design", "out",
+           "csv", "json"]
+
+#: The commands: name, help, description, epilog, options and extra arguments.
+COMMANDS = [
+    ("fk", "forward kinematics: leg lengths -> platform pose and leg tensions",
+     "Forward kinematics: the equilibrium platform pose for given leg lengths (mm) and an "
+     "optional platform load. --csv: one row per leg (length, tension, base force and "
+     "moment, then the pose).",
+     "examples:\n  pcm fk --lengths 406 406 426 406 406 426 --force 0 0 -1\n  pcm fk "
+     "--design examples/buckling/snap_arch.toml --lengths 100.124922 100.124922 --force 0 "
+     "0 -20 --all", ["lengths", "csv"] + SOLVE,
+     [(("--all",), dict(action="store_true", help="search for every equilibrium of these "
+       "lengths and load (many starts) and print each with its verdicts and potential "
+       "energy (J), lowest energy first"))]),
+    ("ik", "inverse kinematics: platform pose -> leg lengths and tensions",
+     "Inverse kinematics: the leg lengths (mm) and base wrenches that hold the platform at "
+     "a pose. The rotation is a rotation vector in degrees, R = exp(hat(theta)). --csv: "
+     "one row per leg.", "example: pcm ik --position 0 0 400 --rotation 10 0 0",
+     ["position", "rotation", "free", "csv"] + SOLVE, []),
+    ("jacobian", "manipulator Jacobian J^b at the FK equilibrium of given lengths",
+     "Body-frame manipulator Jacobian J^b (Murray, Li and Sastry: twist = g^-1 g_dot): rows "
+     "vx, vy, vz (mm/mm, platform frame) and wx, wy, wz (deg/mm), one column per leg, from "
+     "the model's implicit-function sensitivities. --csv: matrix J_body, rows vx_mm .. "
+     "wz_deg, columns L1_mm .. Ln_mm.",
+     "example: pcm jacobian --lengths 406 406 406 406 406 406", ["lengths", "csv"] + SOLVE, []),
+    ("stiffness", "platform output stiffness at the FK equilibrium of given lengths",
+     "Output stiffness of the platform, base frame: K3 (N/mm) with dF = K3 dp for a force "
+     "at the platform origin, the platform free to rotate (the paper's K); K3_rotation_held "
+     "with the rotation held; and the 6x6 K6 with [dF (N); dM (N*mm)] = K6 [dp (mm); dphi "
+     "(deg)]. --csv: the three matrices in one table, columns x_mm .. rz_deg.",
+     "example: pcm stiffness --lengths 386 386 406 426 426 406", ["lengths", "csv"] + SOLVE,
+     []),
+    ("workspace", "leg lengths and tensions over a 2-D slice of poses (IK grid)",
+     "Inverse kinematics over a grid of poses varying two coordinates (x, y, z in mm; rx, "
+     "ry, rz rotation-vector components in degrees), the others at the design's nominal "
+     "pose (the prototype: x = y = rx = ry = rz = 0, z = 400 mm). Every point's "
+     "convergence and verdicts are reported; --out marks flagged points.",
+     "example: pcm workspace --vary x y --range -60 60 -60 60 --out xy.png",
+     ["design", "steps", "out", "csv", "json"],
+     [(("--vary",), dict(nargs=2, choices=POSE_NAMES, required=True, metavar=("A", "B"),
+                         help="the two pose coordinates to vary")),
+      (("--range",), dict(nargs=4, type=float, required=True, dest="ranges",
+                          metavar=("A_MIN", "A_MAX", "B_MIN", "B_MAX"),
+                          help="ranges of A and B (mm or degrees)")),
+      (("--grid",), dict(type=int, default=9, help="points per coordinate (default 9)"))]),
+    ("report", "recompute the paper's results and write DIR/report.md with figures",
+     "Recompute the paper's Sections IV and V (Table I, Fig. 4, J^b, output stiffness, "
+     "Fig. 5 workspace slices, Fig. 7 load sweeps) and write DIR/report.md beside PNG "
+     "figures, with the paper's printed values, the differences and a discussion of each.",
+     "example: pcm report --out report", ["design"],
+     [(("--out",), dict(metavar="DIR", required=True, help="output folder"))]),
+    ("load", "quasistatic load sweep at fixed leg lengths, with verdicts per step",
+     "Grow a platform force F = lambda * direction (N, base frame, at the platform "
+     "origin; optionally a moment lambda * MOMENT_DIRECTION, N*mm per N) from 0 to --max "
+     "in --load-steps steps, the leg lengths held; each step is continued from the last "
+     "(a step that cannot be is solved cold and marked a jump) and tested for elastic "
+     "stability (conjugate points of each leg, platform stiffness eigenvalues); the "
+     "critical load is the refined stability boundary. Prints load (N), displacement "
+     "(mm), converged, stable and flags per step. With --continuation the path of "
+     "equilibria is traced by pseudo-arclength continuation instead, round limit points "
+     "(folds) where load stepping stops, and a snap-through's target is found.",
+     "examples:\n  pcm load --lengths 406 406 426 406 406 426 --direction 0 0 -1 --max 20 "
+     "--load-steps 40 --out sweep.png\n  pcm load --design examples/buckling/snap_arch.toml "
+     "--lengths 100.124922 100.124922 --direction 0 0 -1 --max 60 --continuation --out "
+     "snap.png", LOADING,
+     [(("--continuation",), dict(action="store_true", help="trace the path by "
+       "pseudo-arclength continuation (loads may fall after a fold and go down to -MAX)")),
+      (("--max-points",), dict(type=int, default=400, dest="max_points", help="with "
+       "--continuation: most points on the path (default 400)"))]),
+    ("buckle", "critical load along a direction: the smallest load where the equilibrium "
+     "stops being stable",
+     "Critical load (N) of the platform force along DIRECTION at fixed leg lengths: a load "
+     "sweep brackets it, bisection refines it (1e-4 relative); reports whether it is a "
+     "bifurcation or a limit point (fold), the buckling mode (platform displacement "
+     "direction, mm and deg) and the legs that buckle with their ends held; at a limit "
+     "point, the equilibrium the robot snaps to. --out draws the buckling mode over the "
+     "robot.", "example: pcm buckle --lengths 406 406 426 406 406 426 --direction 0 0 -1 "
+     "--max 40 --out mode.png", LOADING,
+     [(("--branch",), dict(metavar="FIG.png", help="at a bifurcation, trace the branch that "
+       "leaves it along the buckling mode up to --max and draw it (centroid displacement, "
+       "mm, against load, N); JSON key branch"))]),
+    ("render", "draw the robot at given lengths (FK) or a given pose (IK) to a PNG or an "
+     "interactive HTML page",
+     "A 3-D view (mm) of the rods, base and platform plates and leg numbers at the forward "
+     "kinematics equilibrium of --lengths (mm) or the inverse kinematics solution at "
+     "--position (mm) / --rotation (rotation vector, degrees); rods can be coloured by "
+     "axial force (N) or bending moment (N*mm). --out writes a PNG, --html a self-contained "
+     "page (no network) that rotates in a browser; give one or both.",
+     "examples:\n  pcm render --lengths 386 386 406 426 426 406 --out bend.png --color-by "
+     "axial\n  pcm render --position 0 0 400 --rotation 10 0 0 --out tilt.png\n  pcm render "
+     "--position 0 0 400 --rotation 10 0 0 --html tilt.html --color-by moment",
+     ["rotation", "free", "out", "html"] + SOLVE,
+     [(("--color-by",), dict(choices=("axial", "moment"), dest="color_by",
+       help="colour the rods by axial force (N) or bending moment (N*mm)"))]),
+]
 
 
-def _common(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--design", metavar="FILE", help="design file (TOML); default: the "
-                   "built-in prototype of the paper")
-    p.add_argument("--force", nargs=3, type=float, metavar=("FX", "FY", "FZ"),
-                   help="force on the platform at its frame origin, base frame (N)")
-    p.add_argument("--moment", nargs=3, type=float, metavar=("MX", "MY", "MZ"),
-                   help="moment on the platform, base frame (N*mm)")
-    p.add_argument("--steps", type=int, help="integration steps per leg (default 20, "
-                   "at most 1000)")
-    p.add_argument("--scheme", choices=("rk6", "rk4"), default="rk6",
-                   help="integration scheme (default rk6, Butcher's sixth order)")
-    p.add_argument("--start", choices=("beam", "straight"), default="beam",
-                   help="cold start: legs bent as linear beams (default) or straight "
-                   "unloaded legs (the paper's zero guess)")
-    p.add_argument("--json", action="store_true", help="print one JSON object instead of "
-                   "a table")
+def _add(p: argparse.ArgumentParser, names: list, extra: list) -> None:
+    for name in names:
+        flags, kw = OPTIONS[name]
+        p.add_argument(*flags, **kw)
+    for flags, kw in extra:
+        p.add_argument(*flags, **kw)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of every sub-command (its --help texts carry the units)."""
+    """The argument parser of every sub-command (its --help texts carry the units, an
+    example, the verdicts and the exit codes)."""
     parser = _Parser(prog="pcm", description="Statics of parallel continuum manipulators "
                      "(Cosserat-rod legs, shooting). Units: mm, degrees, N, N*mm.")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    fk = sub.add_parser(
-        "fk", help="forward kinematics: leg lengths -> platform pose and leg tensions",
-        description="Forward kinematics: the equilibrium platform pose for given leg "
-        "lengths (mm) and an optional platform load.",
-        epilog="examples:\n  pcm fk --lengths 406 406 426 406 406 426 --force 0 0 -1\n"
-        "  pcm fk --design examples/buckling/snap_arch.toml --lengths 100.124922 "
-        "100.124922 --force 0 0 -20 --all",
-        formatter_class=argparse.RawDescriptionHelpFormatter)
-    fk.add_argument("--lengths", nargs="+", type=float, required=True, metavar="L",
-                    help="leg lengths between base holes and platform, legs 1..n (mm)")
-    fk.add_argument("--all", action="store_true", help="search for every equilibrium of "
-                    "these lengths and load (many starts) and print each with its "
-                    "stability and potential energy (J), lowest energy first")
-    _solution_csv_arg(fk)
-    _common(fk)
-    ik = sub.add_parser(
-        "ik", help="inverse kinematics: platform pose -> leg lengths and tensions",
-        description="Inverse kinematics: the leg lengths (mm) and base wrenches that hold "
-        "the platform at a pose. The rotation is a rotation vector in degrees, "
-        "R = exp(hat(theta)).",
-        epilog="example: pcm ik --position 0 0 400 --rotation 10 0 0",
-        formatter_class=argparse.RawDescriptionHelpFormatter)
-    ik.add_argument("--position", nargs=3, type=float, required=True,
-                    metavar=("X", "Y", "Z"), help="platform-frame origin, base frame (mm)")
-    ik.add_argument("--rotation", nargs=3, type=float, default=[0.0, 0.0, 0.0],
-                    metavar=("RX", "RY", "RZ"), help="rotation vector (degrees); default 0")
-    ik.add_argument("--free", nargs="+", choices=POSE_NAMES, default=[], metavar="COORD",
-                    help="for designs with fewer than 6 legs: the pose coordinates left "
-                    "free (x y z rx ry rz); their given values seed the solve")
-    _solution_csv_arg(ik)
-    _common(ik)
-    jac = sub.add_parser(
-        "jacobian", help="manipulator Jacobian J^b at the FK equilibrium of given lengths",
-        description="Body-frame manipulator Jacobian J^b (Murray, Li and Sastry: twist = "
-        "g^-1 g_dot): rows vx, vy, vz (mm/mm, platform frame) and wx, wy, wz (deg/mm), one "
-        "column per leg, from the model's implicit-function sensitivities.",
-        epilog="example: pcm jacobian --lengths 406 406 406 406 406 406",
-        formatter_class=argparse.RawDescriptionHelpFormatter)
-    stf = sub.add_parser(
-        "stiffness", help="platform output stiffness at the FK equilibrium of given lengths",
-        description="Output stiffness of the platform, base frame: K (N/mm) with dF = K dp "
-        "for a force at the platform origin, the platform free to rotate (the paper's K); "
-        "the same with rotation held; and the 6x6 K6 with [dF (N); dM (N*mm)] = "
-        "K6 [dp (mm); dphi (deg)].",
-        epilog="example: pcm stiffness --lengths 386 386 406 426 426 406",
-        formatter_class=argparse.RawDescriptionHelpFormatter)
-    jac_csv = ("write J^b as a table: header matrix, row, L1_mm .. Ln_mm; rows vx_mm, vy_mm, "
-               "vz_mm, wx_deg, wy_deg, wz_deg (platform frame); each entry is "
-               "d(row)/d(column): mm/mm, deg/mm")
-    stf_csv = ("write the matrices as one table: header matrix, row, x_mm, y_mm, z_mm, "
-               "rx_deg, ry_deg, rz_deg; rows Fx_N .. Fz_N of K and K_rotation_held (rotation "
-               "columns empty), then Fx_N .. Mz_Nmm of K6 (base frame); each entry is "
-               "d(row)/d(column): N/mm, N/deg, N*mm/mm, N*mm/deg")
-    for p, csv_help in ((jac, jac_csv), (stf, stf_csv)):
-        p.add_argument("--lengths", nargs="+", type=float, required=True, metavar="L",
-                       help="leg lengths, legs 1..n (mm)")
-        p.add_argument("--csv", metavar="FILE.csv", help=csv_help)
-        _common(p)
-    ws = sub.add_parser(
-        "workspace", help="leg lengths and tensions over a 2-D slice of poses (IK grid)",
-        description="Inverse kinematics over a grid of poses varying two coordinates "
-        "(x, y, z in mm; rx, ry, rz rotation-vector components in degrees), the others at "
-        "the design's nominal pose (the prototype: x = y = rx = ry = rz = 0, z = 400 mm). "
-        "Every point's convergence is reported.",
-        epilog="example: pcm workspace --vary x y --range -60 60 -60 60 --out xy.png",
-        formatter_class=argparse.RawDescriptionHelpFormatter)
-    ws.add_argument("--vary", nargs=2, choices=POSE_NAMES, required=True, metavar=("A", "B"),
-                    help="the two pose coordinates to vary")
-    ws.add_argument("--range", nargs=4, type=float, required=True, dest="ranges",
-                    metavar=("A_MIN", "A_MAX", "B_MIN", "B_MAX"),
-                    help="ranges of A and B (mm or degrees)")
-    ws.add_argument("--grid", type=int, default=9, help="points per coordinate (default 9)")
-    ws.add_argument("--out", metavar="FILE.png", help="write the figure (lengths and "
-                    "tensions against A and B) to this PNG file")
-    ws.add_argument("--csv", metavar="FILE.csv", help="write one row per grid point")
-    ws.add_argument("--design", metavar="FILE", help="design file (default: the prototype)")
-    ws.add_argument("--steps", type=int, help="integration steps per leg (default 20, "
-                    "at most 1000)")
-    ws.add_argument("--json", action="store_true", help="print one JSON object")
-    rep = sub.add_parser(
-        "report", help="recompute the paper's results and write DIR/report.md with figures",
-        description="Recompute the paper's Sections IV and V (Table I, Fig. 4, J^b, output "
-        "stiffness, Fig. 5 workspace slices) and write DIR/report.md beside PNG figures, "
-        "with the paper's printed values, the differences and a discussion of each.",
-        epilog="example: pcm report --out report",
-        formatter_class=argparse.RawDescriptionHelpFormatter)
-    rep.add_argument("--out", metavar="DIR", required=True, help="output folder")
-    rep.add_argument("--design", metavar="FILE", help="design file (default: the prototype)")
-    _design_parser(sub)
-    _load_parsers(sub)
-    ren = sub.add_parser(
-        "render", help="draw the robot at given lengths (FK) or a given pose (IK) to a PNG "
-        "or an interactive HTML page",
-        description="A 3-D view (mm) of the rods, base and platform plates and leg numbers "
-        "at the forward kinematics equilibrium of --lengths (mm) or the inverse kinematics "
-        "solution at --position (mm) / --rotation (rotation vector, degrees); rods can be "
-        "coloured by axial force (N) or bending moment (N*mm). --out writes a PNG, --html a "
-        "self-contained page (no network) that rotates in a browser; give one or both.",
-        epilog="examples:\n  pcm render --lengths 386 386 406 426 426 406 --out bend.png "
-        "--color-by axial\n  pcm render --position 0 0 400 --rotation 10 0 0 --out tilt.png"
-        "\n  pcm render --position 0 0 400 --rotation 10 0 0 --html tilt.html "
-        "--color-by moment",
-        formatter_class=argparse.RawDescriptionHelpFormatter)
-    where = ren.add_mutually_exclusive_group(required=True)
-    where.add_argument("--lengths", nargs="+", type=float, metavar="L",
-                       help="leg lengths, legs 1..n (mm)")
-    where.add_argument("--position", nargs=3, type=float, metavar=("X", "Y", "Z"),
-                       help="platform-frame origin, base frame (mm)")
-    ren.add_argument("--rotation", nargs=3, type=float, default=[0.0, 0.0, 0.0],
-                     metavar=("RX", "RY", "RZ"), help="rotation vector (degrees); with "
-                     "--position")
-    ren.add_argument("--free", nargs="+", choices=POSE_NAMES, default=[], metavar="COORD",
-                     help="with --position, for designs with fewer than 6 legs: the pose "
-                     "coordinates left free")
-    _view_outputs(ren)
-    ren.add_argument("--color-by", choices=("axial", "moment"), dest="color_by",
-                     help="colour the rods by axial force (N) or bending moment (N*mm)")
-    _common(ren)
+    raw = argparse.RawDescriptionHelpFormatter
+    for name, help_, description, epilog, names, extra in COMMANDS:
+        p = sub.add_parser(name, help=help_, description=description, epilog=epilog,
+                           formatter_class=raw)
+        if name == "render":  # --lengths or --position
+            where = p.add_mutually_exclusive_group(required=True)
+            where.add_argument("--lengths", **dict(OPTIONS["lengths"][1], required=False))
+            where.add_argument("--position", **dict(OPTIONS["position"][1], required=False))
+        _add(p, names, extra)
+    dsg = sub.add_parser(
+        "design", help="check a design file (derived quantities, neutral pose) or draw it",
+        description="Work on a design file (TOML, see README.md): 'check' validates it and "
+        "prints derived quantities and the neutral pose, 'show' draws it.",
+        epilog="examples:\n  pcm design check examples/designs/tripod.toml\n"
+        "  pcm design show examples/designs/tripod.toml --out tripod.png", formatter_class=raw)
+    act = dsg.add_subparsers(dest="action", required=True, parser_class=_Parser,
+                             metavar="ACTION")
+    chk = act.add_parser(
+        "check", help="validate FILE; print derived quantities and the neutral pose",
+        description="Load and validate a design file, then print per leg EA and GA (N), EI "
+        "and GJ (N*mm^2), the radius of gyration (mm) and slenderness (nominal length / "
+        "radius of gyration), the platform mass (kg), weight (N) and gravity (m/s^2); with a "
+        "[nominal] section, inverse kinematics at the nominal pose and forward kinematics at "
+        "the nominal lengths: lengths (mm), tensions (N), pose (mm, degrees), verdicts. "
+        "Designs with n < 6 legs leave the first 6 - n of x, y, rz free.",
+        epilog="example: pcm design check examples/designs/tripod.toml --json",
+        formatter_class=raw)
+    shw = act.add_parser(
+        "show", help="draw the FK equilibrium of FILE at given lengths to a PNG or an "
+        "interactive HTML page",
+        description="Forward kinematics at the given leg lengths (mm; default: the "
+        "design's [nominal] lengths_mm) and a 3-D view of the rods and plates (mm) written "
+        "to a PNG file (--out) and/or a self-contained HTML page that rotates in a browser "
+        "(--html).",
+        epilog="examples:\n  pcm design show examples/designs/miniature.toml --out mini.png "
+        "--lengths 25 25 25.5 25.5 25 25\n"
+        "  pcm design show examples/designs/tripod.toml --html tripod.html", formatter_class=raw)
+    for p in (chk, shw):
+        p.add_argument("file", metavar="FILE", help="design file (TOML; mm, degrees, GPa)")
+    _add(chk, ["json"], [])
+    _add(shw, ["out", "html", "json"], [(("--lengths",), dict(
+        OPTIONS["lengths"][1], required=False,
+        help="leg lengths, legs 1..n (mm); default: [nominal] lengths_mm"))])
     _add_verdicts_help(sub)
     return parser
 
@@ -217,115 +265,6 @@ def _add_verdicts_help(sub) -> None:
         if nested:
             _add_verdicts_help(nested[0])
         p.epilog = (p.epilog or "") + VERDICTS_HELP
-
-
-def _design_parser(sub) -> None:
-    dsg = sub.add_parser(
-        "design", help="check a design file (derived quantities, neutral pose) or draw it",
-        description="Work on a design file (TOML, see README.md): 'check' validates it and "
-        "prints derived quantities and the neutral pose, 'show' draws it.",
-        epilog="examples:\n  pcm design check examples/designs/tripod.toml\n"
-        "  pcm design show examples/designs/tripod.toml --out tripod.png",
-        formatter_class=argparse.RawDescriptionHelpFormatter)
-    act = dsg.add_subparsers(dest="action", required=True, parser_class=_Parser,
-                             metavar="ACTION")
-    chk = act.add_parser(
-        "check", help="validate FILE; print derived quantities and the neutral pose",
-        description="Load and validate a design file, then print per leg EA and GA (N), EI "
-        "and GJ (N*mm^2), the radius of gyration (mm) and slenderness (nominal length / "
-        "radius of gyration), the platform mass (kg), weight (N) and gravity (m/s^2); with a "
-        "[nominal] section, inverse kinematics at the nominal pose and forward kinematics at "
-        "the nominal lengths: lengths (mm), tensions (N), pose (mm, degrees). Designs with "
-        "n < 6 legs leave the first 6 - n of x, y, rz free. Exit codes: 0 valid and "
-        "converged, 1 a solve did not converge, 2 bad file.",
-        epilog="example: pcm design check examples/designs/tripod.toml --json",
-        formatter_class=argparse.RawDescriptionHelpFormatter)
-    chk.add_argument("file", metavar="FILE", help="design file (TOML; mm, degrees, GPa)")
-    chk.add_argument("--json", action="store_true", help="print one JSON object (keys "
-                     "carry their units: EA_N, EI_Nmm2, lengths_mm, ...)")
-    shw = act.add_parser(
-        "show", help="draw the FK equilibrium of FILE at given lengths to a PNG or an "
-        "interactive HTML page",
-        description="Forward kinematics at the given leg lengths (mm; default: the "
-        "design's [nominal] lengths_mm) and a 3-D view of the rods and plates (mm) written "
-        "to a PNG file (--out) and/or a self-contained HTML page that rotates in a browser "
-        "(--html).",
-        epilog="examples:\n  pcm design show examples/designs/miniature.toml --out mini.png "
-        "--lengths 25 25 25.5 25.5 25 25\n"
-        "  pcm design show examples/designs/tripod.toml --html tripod.html",
-        formatter_class=argparse.RawDescriptionHelpFormatter)
-    shw.add_argument("file", metavar="FILE", help="design file (TOML; mm, degrees, GPa)")
-    _view_outputs(shw)
-    shw.add_argument("--lengths", nargs="+", type=float, metavar="L",
-                     help="leg lengths, legs 1..n (mm); default: [nominal] lengths_mm")
-    shw.add_argument("--json", action="store_true", help="print the FK solution as one "
-                     "JSON object")
-
-
-def _view_outputs(p: argparse.ArgumentParser) -> None:
-    """--out and --html of the commands that draw the robot (at least one is required,
-    checked by :func:`_check_view_outputs`)."""
-    p.add_argument("--out", metavar="FIG.png", help="write a PNG figure to this file")
-    p.add_argument("--html", metavar="FILE.html", help="write a self-contained interactive "
-                   "3-D view (mm; drag rotates, wheel zooms) to this HTML file")
-
-
-def _load_parsers(sub) -> None:
-    ld = sub.add_parser(
-        "load", help="quasistatic load sweep at fixed leg lengths, with stability per step",
-        description="Grow a platform force F = lambda * direction (N, base frame, at the "
-        "platform origin; optionally a moment lambda * MOMENT_DIRECTION, N*mm per N) from 0 "
-        "to --max in --load-steps steps, the leg lengths held; each step is continued from "
-        "the last (a step that cannot be is solved cold and marked a jump) and tested for "
-        "elastic stability (conjugate points of each leg, platform stiffness eigenvalues); "
-        "the critical load is the refined stability boundary. Prints load (N), centroid position and displacement (mm), "
-        "rotation (deg), tensions (N), converged and stable per step. With --continuation "
-        "the path of equilibria is traced by pseudo-arclength continuation instead, round "
-        "limit points (folds) where load stepping stops, and a snap-through's target is "
-        "found.",
-        epilog="examples:\n  pcm load --lengths 406 406 426 406 406 426 --direction 0 0 -1 "
-        "--max 20 --load-steps 40 --out sweep.png\n  pcm load --design examples/buckling/"
-        "snap_arch.toml --lengths 100.124922 100.124922 --direction 0 0 -1 --max 60 "
-        "--continuation --out snap.png",
-        formatter_class=argparse.RawDescriptionHelpFormatter)
-    bk = sub.add_parser(
-        "buckle", help="critical load along a direction: the smallest load where the "
-        "equilibrium stops being stable",
-        description="Critical load (N) of the platform force along DIRECTION at fixed leg "
-        "lengths: a load sweep brackets it, bisection refines it (1e-4 relative); reports "
-        "whether it is a bifurcation or a limit point (fold), the buckling mode (platform "
-        "displacement direction, mm and deg) and the legs that buckle with their ends held; "
-        "at a limit point, the equilibrium the robot snaps to. --out draws the buckling "
-        "mode (the null vector of the equilibrium equations' Jacobian) over the robot.",
-        epilog="example: pcm buckle --lengths 406 406 426 406 406 426 --direction 0 0 -1 "
-        "--max 40 --out mode.png",
-        formatter_class=argparse.RawDescriptionHelpFormatter)
-    for p in (ld, bk):
-        p.add_argument("--lengths", nargs="+", type=float, required=True, metavar="L",
-                       help="leg lengths, legs 1..n (mm)")
-        p.add_argument("--direction", nargs=3, type=float, required=True,
-                       metavar=("FX", "FY", "FZ"), help="force direction (normalised)")
-        p.add_argument("--moment-direction", nargs=3, type=float, dest="moment_direction",
-                       metavar=("MX", "MY", "MZ"), help="moment added per newton of "
-                       "force (N*mm / N)")
-        p.add_argument("--max", type=float, required=True, dest="max_load",
-                       help="largest load (N)")
-        p.add_argument("--load-steps", type=int, default=40, dest="load_steps",
-                       help="load steps from 0 to --max (default 40, at most 10000)")
-        p.add_argument("--design", metavar="FILE", help="design file (default: the "
-                       "prototype)")
-        p.add_argument("--out", metavar="FIG.png", help="figure: displacement against "
-                       "load (load) or the robot at the critical load (buckle)")
-        p.add_argument("--csv", metavar="FILE.csv", help="one row per load step (load)")
-        p.add_argument("--json", action="store_true", help="print one JSON object")
-    ld.add_argument("--continuation", action="store_true", help="trace the path by "
-                    "pseudo-arclength continuation (loads may fall after a fold and go "
-                    "down to -MAX)")
-    ld.add_argument("--max-points", type=int, default=400, dest="max_points",
-                    help="with --continuation: most points on the path (default 400)")
-    bk.add_argument("--branch", metavar="FIG.png", help="at a bifurcation, trace the "
-                    "branch that leaves it along the buckling mode up to --max and draw "
-                    "it (centroid displacement, mm, against load, N); JSON key branch")
 
 
 def _check_view_outputs(args) -> None:
@@ -430,22 +369,12 @@ def _solution(args, design) -> int:
         print(f"pcm: {sol.message}", file=sys.stderr)
         return EXIT_NOT_CONVERGED
     result = None
-    if args.command == "jacobian":
-        from .analysis.sensitivity import manipulator_jacobian
-        result = manipulator_jacobian(sol)
-        text += "\n\nbody Jacobian J^b (columns: legs 1..n)\n" + _matrix(
-            result.J_body_user, result.to_dict()["J_body_rows"])
-    elif args.command == "stiffness":
-        from .analysis.sensitivity import stiffness
-        result = stiffness(sol)
-        text += ("\n\nstiffness K3 (N/mm), platform free to rotate\n"
-                 + _matrix(result.K3 / 1e3, ["Fx", "Fy", "Fz"])
-                 + "\n\nstiffness K3_rotation_held (N/mm), platform rotation held\n"
-                 + _matrix(result.K3_rotation_held / 1e3, ["Fx", "Fy", "Fz"])
-                 + f"\n\nK6 ({result.K6_UNITS})\n"
-                 + _matrix(result.K6_user, ["Fx", "Fy", "Fz", "Mx", "My", "Mz"]))
-    if result is not None:
+    if args.command in ("jacobian", "stiffness"):
+        from .analysis import sensitivity
+        result = (sensitivity.manipulator_jacobian if args.command == "jacobian"
+                  else sensitivity.stiffness)(sol)
         out.update(result.to_dict())
+        text += "\n\n" + result.text()
     if args.command == "render":
         written = _views(args, sol, f"{design.name}: {sol.kind}", color_by=args.color_by)
     if getattr(args, "csv", None) is not None:
@@ -454,83 +383,71 @@ def _solution(args, design) -> int:
     return _exit_code(sol)
 
 
-def _matrix(A, labels) -> str:
-    return "\n".join(f"{lab:>12} " + " ".join(f"{x:10.4f}" for x in row)
-                     for lab, row in zip(labels, A))
-
-
 def _all_equilibria(args, design) -> int:
-    """``pcm fk --all``: the equilibria :func:`pcm.analysis.equilibria.equilibria` finds."""
-    from .analysis.equilibria import equilibria
-    if args.start != "beam" or args.scheme != "rk6" or getattr(args, "csv", None):
+    """``pcm fk --all``: the equilibria :func:`pcm.analysis.equilibria.equilibria` finds;
+    exit 0 when one of them is stable, admissible and on the reference's branch."""
+    from .analysis.equilibria import equilibria, equilibria_text
+    if args.start != "beam" or args.scheme != "rk6" or args.csv:
         raise BadInput("--all: takes the default --start and --scheme, and no --csv")
     _check_steps(args.steps)
-    moment = None if args.moment is None else np.array(args.moment) * 1e-3
     eqs = equilibria(design, _lengths_m(args.lengths, design), force=args.force,
-                     moment=moment, steps=args.steps)
-    rows = [e.to_dict() for e in eqs]
-    # the set is a result when one of its equilibria is stable, admissible and on the
-    # branch of the reference configuration
-    code = EXIT_OK if any(not e.solution.flags for e in eqs) else EXIT_FLAGGED
-    lines = [f"{design.name}: {len(rows)} equilibria found (lowest potential energy first)",
-             "   #  stable  energy (J)   position (mm)                    rotation (deg)"
-             "                   flags"]
-    lines += [f"  {i + 1:2d}  {str(r['stable']):>6}  {r['potential_energy_J']:10.5g}   "
-              f"{np.round(r['position_mm'], 3).tolist()!s:32} "
-              f"{np.round(r['rotation_deg'], 3).tolist()!s:24} {', '.join(r['flags']) or '-'}"
-              for i, r in enumerate(rows)]
-    _print(args, {"equilibria": rows}, "\n".join(lines), {})
-    return code
-
-
-def _path_table(rows) -> str:
-    lines = ["  load (N)  converged  stable   dx (mm)   dy (mm)   dz (mm)  flags"]
-    for r in rows:
-        marks = r["flags"] + (["jump"] if r["jump"] else [])
-        lines.append(f"{r['load_N']:10.4f}  {str(r['converged']):>9}  {str(r['stable']):>6}"
-                     + "".join(f"{(v if v is not None else float('nan')):10.4f}"
-                               for v in r["displacement_mm"])
-                     + f"  {', '.join(marks) or '-'}")
-    return "\n".join(lines)
+                     moment=None if args.moment is None else np.array(args.moment) * 1e-3,
+                     steps=args.steps)
+    _print(args, {"equilibria": [e.to_dict() for e in eqs]},
+           equilibria_text(eqs, design.name), {})
+    return EXIT_OK if any(not e.solution.flags for e in eqs) else EXIT_FLAGGED
 
 
 def _loading(args, design) -> int:
-    from .analysis.continuation import unit_direction
+    """load (a sweep and its critical load, or --continuation) and buckle."""
+    from .analysis.continuation import continuation, unit_direction
+    from .analysis.loading import critical_load, load_sweep
     _output_folders_exist(args, ("--out", "--csv", "--branch"))
     L = _lengths_m(args.lengths, design)
     if not 1 <= args.load_steps <= 10_000:
         raise BadInput(f"--load-steps: expected 1..10000, got {args.load_steps}")
     d = unit_direction(args.direction, "--direction")
     mdir = None if args.moment_direction is None else np.array(args.moment_direction) * 1e-3
+    title = f"{design.name}: load along {np.round(d, 3).tolist()}"
+    written = {}
     if args.command == "buckle":
         return _buckle(args, design, L, d, mdir)
+    from . import plot
     if args.continuation:
-        return _continuation(args, design, L, d, mdir)
-    from .analysis.loading import critical_load, load_sweep
-    bar = Progress(not args.json)
-    sw = load_sweep(design, L, d, args.max_load, args.load_steps, mdir,
-                    progress=lambda i, k: bar.count(i, k, "load: steps"))
-    c = critical_load(design, L, d, args.max_load, moment_direction=mdir, sweep=sw)
-    crit = c.to_dict()["critical_load_N"]
-    written = {}
-    if args.out:
-        from . import plot
-        written |= _figure("--out", args.out, plot.figure_load_sweep(
-            sw.loads, sw.displacement * 1e3, sw.converged, stable=sw.stable, jump=sw.jump,
-            critical_N=crit, title=f"{design.name}: load along {np.round(d, 3).tolist()}",
-            inadmissible=[s.admissible is False for s in sw.solutions]))
+        if not 2 <= args.max_points <= 100_000:
+            raise BadInput(f"--max-points: expected 2..100000, got {args.max_points}")
+        bar = Progress(not args.json)
+        br = continuation(design, L, d, args.max_load, moment_direction=mdir,
+                          max_points=args.max_points,
+                          progress=lambda i, k: bar.count(i, k, "load: path points"))
+        bar.count(br.loads.size, br.loads.size, "load: path points")
+        out, result = br.to_dict(), br
+        if args.out:
+            written |= _figure("--out", args.out, plot.figure_branch(br, title=title))
+        text = br.text(f"{design.name}: path of equilibria")
+        flagged, failed = any(p["flags"] for p in out["points"]), False
+    else:
+        bar = Progress(not args.json)
+        sw = load_sweep(design, L, d, args.max_load, args.load_steps, mdir,
+                        progress=lambda i, k: bar.count(i, k, "load: steps"))
+        c = critical_load(design, L, d, args.max_load, moment_direction=mdir, sweep=sw)
+        crit = c.to_dict()["critical_load_N"]
+        out, result = dict(sw.to_dict(), critical_load_N=crit, critical_kind=c.kind), sw
+        if args.out:
+            written |= _figure("--out", args.out, plot.figure_load_sweep(
+                sw.loads, sw.displacement * 1e3, sw.converged, stable=sw.stable, jump=sw.jump,
+                critical_N=crit, title=title,
+                inadmissible=[s.admissible is False for s in sw.solutions]))
+        text = sw.text(f"{design.name}: load sweep") + (
+            f"\nstable up to {args.max_load:g} N" if crit is None else
+            f"\ncritical load {crit:.4f} N ({c.kind}): the stability boundary of the branch "
+            f"followed from zero load")
+        flagged = any(r["flags"] or r["jump"] for r in out["steps"])
+        failed = not sw.converged.all()
     if args.csv:
-        written |= _writing("--csv", args.csv, sw.to_csv)
-    out = dict(sw.to_dict(), critical_load_N=crit, critical_kind=c.kind)
-    rows = out["steps"]
-    text = (f"{design.name}: load sweep along {np.round(d, 4).tolist()}\n" + _path_table(rows)
-            + (f"\nstable up to {args.max_load:g} N" if crit is None else
-               f"\ncritical load {crit:.4f} N ({c.kind}): the stability boundary of the "
-               f"branch followed from zero load"))
+        written |= _writing("--csv", args.csv, result.to_csv)
     _print(args, out, text, written)
-    if not sw.converged.all():
-        return EXIT_NOT_CONVERGED
-    return EXIT_FLAGGED if any(r["flags"] or r["jump"] for r in rows) else EXIT_OK
+    return EXIT_NOT_CONVERGED if failed else (EXIT_FLAGGED if flagged else EXIT_OK)
 
 
 def _buckle(args, design, L, d, mdir) -> int:
@@ -538,7 +455,7 @@ def _buckle(args, design, L, d, mdir) -> int:
     c = critical_load(design, L, d, args.max_load, args.load_steps, moment_direction=mdir,
                       progress=Progress(not args.json, label="buckle: steps"))
     out = dict(c.to_dict(), branch=None, max_load_N=args.max_load)
-    written = {}
+    text, written = c.text(f"{design.name}: "), {}
     if args.out and c.solution is not None:
         from . import plot
         from .analysis.stability import buckling_mode
@@ -556,66 +473,18 @@ def _buckle(args, design, L, d, mdir) -> int:
             br, title=f"{design.name}: the branch leaving the bifurcation at "
                       f"{c.critical_load:.4g} N"))
         out["branch"] = br.to_dict()
+        text += "\n" + br.text("  bifurcating branch")
     elif args.branch:
         print(f"pcm: --branch: the critical point is a {c.kind}, not a bifurcation; no "
               f"branch drawn", file=sys.stderr)
-    if c.kind == "none":
-        text = f"{design.name}: stable up to {args.max_load} N along {np.round(d, 4).tolist()}"
-    else:
-        text = (f"{design.name}: critical load {c.critical_load:.4f} N ({c.kind})\n"
-                f"  mode [dx, dy, dz] / leg length, [drx, dry, drz] (rad), unit norm: "
-                f"{np.round(c.mode, 4).tolist()}")
-        if c.legs_buckled:
-            text += f"\n  legs buckling with ends held just past it: {c.legs_buckled}"
-        if out["jump"] is not None:
-            text += (f"\n  snaps to: position {np.round(out['jump']['position_mm'], 3).tolist()}"
-                     f" mm, rotation {np.round(out['jump']['rotation_deg'], 3).tolist()} deg")
-        if out["branch"] is not None:
-            b = out["branch"]["points"]
-            text += (f"\n  bifurcating branch: {len(b)} points, loads {b[0]['load_N']:.4f} to "
-                     f"{b[-1]['load_N']:.4f} N, "
-                     f"{'stable' if all(p['stable'] for p in b) else 'partly unstable'}")
     _print(args, out, text, written)
     return EXIT_OK
-
-
-def _continuation(args, design, L, d, mdir) -> int:
-    from .analysis.continuation import continuation
-    if not 2 <= args.max_points <= 100_000:
-        raise BadInput(f"--max-points: expected 2..100000, got {args.max_points}")
-    bar = Progress(not args.json)
-    br = continuation(design, L, d, args.max_load, moment_direction=mdir,
-                      max_points=args.max_points,
-                      progress=lambda i, k: bar.count(i, k, "load: path points"))
-    bar.count(br.loads.size, br.loads.size, "load: path points")
-    out = br.to_dict()
-    written = {}
-    if args.out:
-        from . import plot
-        written |= _figure("--out", args.out, plot.figure_branch(
-            br, title=f"{design.name}: path of equilibria along {np.round(d, 3).tolist()}"))
-    if args.csv:
-        written |= _writing("--csv", args.csv, br.to_csv)
-    lines = [f"{design.name}: path of equilibria along {np.round(d, 4).tolist()} "
-             f"({br.loads.size} points; {br.message})", _path_table(out["points"])]
-    lines += [f"limit point (the load turns back) at {lam:.4f} N" for lam in br.limit_points]
-    lines += [f"stability {c['stability']} at {c['load_N']:.4f} N"
-              for c in out["stability_changes"]]
-    if out["jump"] is not None:
-        lines.append(f"snap-through at {out['jump']['load_N']:.4f} N to position "
-                     f"{np.round(out['jump']['position_mm'], 3).tolist()} mm")
-    _print(args, out, "\n".join(lines), written)
-    return EXIT_FLAGGED if any(p["flags"] for p in out["points"]) else EXIT_OK
 
 
 def _workspace(args, design) -> int:
     from .analysis.workspace import workspace_slice
     from .io import POSE_UNITS
     a0, a1, b0, b1 = args.ranges
-    if args.vary[0] == args.vary[1]:
-        raise BadInput("--vary: the two coordinates must differ")
-    if not np.all(np.isfinite(args.ranges)) or not (a0 < a1 and b0 < b1):
-        raise BadInput(f"--range: expected A_MIN < A_MAX and B_MIN < B_MAX, got {args.ranges}")
     if args.grid < 2 or args.grid > 201:
         raise BadInput(f"--grid: expected 2..201 points, got {args.grid}")
     _check_steps(args.steps)
@@ -629,14 +498,7 @@ def _workspace(args, design) -> int:
         written |= _figure("--out", args.out, plot.figure_workspace(ws))
     if args.csv is not None:
         written |= _writing("--csv", args.csv, ws.to_csv)
-    ua, ub = (POSE_UNITS[v][0] for v in args.vary)
-    text = (f"{design.name}: workspace slice {ws.vary[0]} ({ua}) x {ws.vary[1]} ({ub}), "
-            f"{args.grid} x {args.grid} points: {ws.converged.size - ws.n_failed} converged, "
-            f"{ws.n_failed} failed, {ws.n_flagged} flagged (unstable, inadmissible or on a "
-            f"distant branch)\nleg lengths {np.nanmin(ws.lengths_mm):.3f} to "
-            f"{np.nanmax(ws.lengths_mm):.3f} mm; tensions {np.nanmin(ws.tensions_N):.3f} to "
-            f"{np.nanmax(ws.tensions_N):.3f} N")
-    _print(args, ws.to_dict(), text, written)
+    _print(args, ws.to_dict(), ws.text(), written)
     if ws.n_failed:
         print(f"pcm: {ws.n_failed} of {ws.converged.size} points did not converge "
               f"(marked in the output)", file=sys.stderr)

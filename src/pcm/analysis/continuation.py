@@ -33,7 +33,7 @@ from ..statics import forward
 from .stability import stability
 
 __all__ = ["Branch", "continuation", "switch_branch", "unit_direction", "load_derivative",
-           "path_rows", "write_path_csv", "jump_dict", "PATH_CSV_HEADER"]
+           "path_rows", "path_table", "write_path_csv", "jump_dict", "PATH_CSV_HEADER"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -86,6 +86,21 @@ class Branch:
         """One row per point (see :func:`write_path_csv`). Raises OSError."""
         write_path_csv(self.rows(), path)
 
+    def text(self, title: str = "path of equilibria") -> str:
+        """The path for people: its points, limit points, stability changes, the
+        snap-through."""
+        d = self.to_dict()
+        lines = [f"{title} along {np.round(self.direction, 4).tolist()} "
+                 f"({self.loads.size} points; {self.message})", path_table(d["points"])]
+        lines += [f"limit point (the load turns back) at {lam:.4f} N"
+                  for lam in self.limit_points]
+        lines += [f"stability {c['stability']} at {c['load_N']:.4f} N"
+                  for c in d["stability_changes"]]
+        if d["jump"] is not None:
+            lines.append(f"snap-through at {d['jump']['load_N']:.4f} N to position "
+                         f"{np.round(d['jump']['position_mm'], 3).tolist()} mm")
+        return "\n".join(lines)
+
 
 PATH_CSV_HEADER = ["load_N", "converged", "stable", "jump", "flags", "x_mm", "y_mm", "z_mm",
                    "dx_mm", "dy_mm", "dz_mm"]
@@ -102,6 +117,19 @@ def path_rows(loads, converged, stable, position, displacement, rotvec, tensions
              "displacement_mm": io.to_list(displacement[i] * io.MM),
              "rotation_deg": io.to_list(rotvec[i] * io.DEG),
              "tensions_N": io.to_list(tensions[i])} for i in range(len(loads))]
+
+
+def path_table(rows: list[dict]) -> str:
+    """The rows of :func:`path_rows` for people: load, converged, stable, displacement
+    (mm) and the flags (a jump among them)."""
+    lines = ["  load (N)  converged  stable   dx (mm)   dy (mm)   dz (mm)  flags"]
+    for r in rows:
+        marks = r["flags"] + (["jump"] if r["jump"] else [])
+        lines.append(f"{r['load_N']:10.4f}  {str(r['converged']):>9}  {str(r['stable']):>6}"
+                     + "".join(f"{(v if v is not None else float('nan')):10.4f}"
+                               for v in r["displacement_mm"])
+                     + f"  {', '.join(marks) or '-'}")
+    return "\n".join(lines)
 
 
 def write_path_csv(rows: list[dict], path) -> None:

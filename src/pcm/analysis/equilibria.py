@@ -28,7 +28,7 @@ from ..statics import beam_state, forward
 from .energy import strain_energy
 from ..verdicts import StabilityReport
 
-__all__ = ["Equilibrium", "equilibria", "potential_energy"]
+__all__ = ["Equilibrium", "equilibria", "equilibria_text", "potential_energy"]
 
 #: Displacements of the platform tried along each free coordinate: translations as
 #: fractions of the mean leg length, rotations in degrees (both signs).
@@ -48,6 +48,21 @@ class Equilibrium:
     def to_dict(self) -> dict:
         """The solution's :meth:`~pcm.results.Solution.to_dict` and potential_energy_J."""
         return dict(self.solution.to_dict(), potential_energy_J=float(self.energy))
+
+
+def equilibria_text(eqs: list[Equilibrium], name: str = "") -> str:
+    """A list of equilibria for people: one line each (stable, energy J, pose mm and
+    degrees, flags), lowest energy first."""
+    lines = [f"{name}: {len(eqs)} equilibria found (lowest potential energy first)",
+             "   #  stable  energy (J)   position (mm)                    rotation (deg)"
+             "                   flags"]
+    for i, e in enumerate(eqs):
+        r = e.to_dict()
+        lines.append(f"  {i + 1:2d}  {str(r['stable']):>6}  {r['potential_energy_J']:10.5g}   "
+                     f"{np.round(r['position_mm'], 3).tolist()!s:32} "
+                     f"{np.round(r['rotation_deg'], 3).tolist()!s:24} "
+                     f"{', '.join(r['flags']) or '-'}")
+    return "\n".join(lines)
 
 
 def potential_energy(sol: Solution) -> float:

@@ -28,7 +28,7 @@ from ..results import ConvergenceError, Solution
 from ..statics import forward
 from ..verdicts import StabilityReport
 from .. import io
-from .continuation import (jump_dict, continuation, load_derivative, path_rows,
+from .continuation import (continuation, jump_dict, load_derivative, path_rows, path_table,
                            turns_back, unit_direction, write_path_csv)
 from .stability import linearise, platform_modes
 
@@ -71,6 +71,11 @@ class LoadSweep:
         """One row per step (see :func:`pcm.analysis.continuation.write_path_csv`).
         Raises OSError."""
         write_path_csv(self.rows(), path)
+
+    def text(self, title: str = "load sweep") -> str:
+        """The steps for people (:func:`pcm.analysis.continuation.path_table`)."""
+        return (f"{title} along {np.round(self.direction, 4).tolist()}\n"
+                + path_table(self.rows()))
 
 
 def _solve(design, lengths, lam, direction, mdir, guess, fallback=True):
@@ -166,6 +171,22 @@ class CriticalLoad:
                 "mode_scaled": None if self.mode is None else io.to_list(self.mode),
                 "mode_units": self.MODE_UNITS, "legs_buckled": list(self.legs_buckled),
                 "jump": jump_dict(self.jump, d, p0)}
+
+    def text(self, title: str = "") -> str:
+        """The critical load for people: value and kind, the mode, the legs that
+        buckle, the state the robot snaps to."""
+        if self.kind == "none":
+            return f"{title}stable up to the largest load"
+        d = self.to_dict()
+        lines = [f"{title}critical load {self.critical_load:.4f} N ({self.kind})",
+                 f"  mode [dx, dy, dz] / leg length, [drx, dry, drz] (rad), unit norm: "
+                 f"{np.round(self.mode, 4).tolist()}"]
+        if self.legs_buckled:
+            lines.append(f"  legs buckling with ends held just past it: {self.legs_buckled}")
+        if d["jump"] is not None:
+            lines.append(f"  snaps to: position {np.round(d['jump']['position_mm'], 3).tolist()}"
+                         f" mm, rotation {np.round(d['jump']['rotation_deg'], 3).tolist()} deg")
+        return "\n".join(lines)
 
 
 def _bracket(sw: LoadSweep):

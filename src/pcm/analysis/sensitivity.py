@@ -88,6 +88,11 @@ def compliance(sol: Solution, lin: Linearisation | None = None) -> np.ndarray:
                                     lin.scales, sol.R)
 
 
+def _matrix(A, labels) -> str:
+    return "\n".join(f"{lab:>12} " + " ".join(f"{x:10.4f}" for x in row)
+                     for lab, row in zip(labels, A))
+
+
 @dataclass(frozen=True, eq=False)
 class Stiffness:
     """Output stiffness of the platform at a solution (SI units, base frame, at the
@@ -126,6 +131,14 @@ class Stiffness:
         return {"K3_N_per_mm": io.to_list(self.K3 / io.MM),
                 "K3_rotation_held_N_per_mm": io.to_list(self.K3_rotation_held / io.MM),
                 "K6": io.to_list(self.K6_user), "K6_units": self.K6_UNITS}
+
+    def text(self) -> str:
+        """The three matrices for people (user units)."""
+        rows = ["Fx", "Fy", "Fz", "Mx", "My", "Mz"]
+        return ("stiffness K3 (N/mm), platform free to rotate\n" + _matrix(self.K3 / io.MM, rows)
+                + "\n\nstiffness K3_rotation_held (N/mm), platform rotation held\n"
+                + _matrix(self.K3_rotation_held / io.MM, rows)
+                + f"\n\nK6 ({self.K6_UNITS})\n" + _matrix(self.K6_user, rows))
 
     def to_csv(self, path) -> None:
         """One table: header matrix, row, x_mm .. rz_deg; rows Fx_N .. Fz_N of K3 and
@@ -172,6 +185,12 @@ class ManipulatorJacobian:
         return {"J_body": io.to_list(self.J_body_user), "J_body_rows": io.TWIST_ROWS,
                 "J_body_units": "rows vx, vy, vz in mm/mm and wx, wy, wz in deg/mm "
                                 "(platform frame), one column per leg"}
+
+    def text(self) -> str:
+        """J^b for people (mm/mm, deg/mm; columns: legs 1..n)."""
+        rows = ["vx (mm/mm)", "vy (mm/mm)", "vz (mm/mm)", "wx (deg/mm)", "wy (deg/mm)",
+                "wz (deg/mm)"]
+        return "body Jacobian J^b (columns: legs 1..n)\n" + _matrix(self.J_body_user, rows)
 
     def to_csv(self, path) -> None:
         """One table: header matrix, row, L1_mm .. Ln_mm; rows vx_mm .. wz_deg; each

@@ -97,6 +97,18 @@ class WorkspaceSlice:
                 "flags": self.flags, "points": int(self.converged.size),
                 "failed": self.n_failed, "flagged": self.n_flagged}
 
+    def text(self) -> str:
+        """The slice for people: counts and the ranges of lengths and tensions."""
+        (ua, _), (ub, _) = (POSE_UNITS[v] for v in self.vary)
+        g = self.a.size
+        return (f"{self.design_name}: workspace slice {self.vary[0]} ({ua}) x "
+                f"{self.vary[1]} ({ub}), {g} x {self.b.size} points: "
+                f"{self.converged.size - self.n_failed} converged, {self.n_failed} failed, "
+                f"{self.n_flagged} flagged (unstable, inadmissible or on a distant branch)\n"
+                f"leg lengths {np.nanmin(self.lengths_mm):.3f} to "
+                f"{np.nanmax(self.lengths_mm):.3f} mm; tensions "
+                f"{np.nanmin(self.tensions_N):.3f} to {np.nanmax(self.tensions_N):.3f} N")
+
     def to_csv(self, path) -> None:
         """One row per grid point: the two coordinates (their units in the names),
         converged, residual, L1_mm .. Ln_mm, T1_N .. Tn_N, stable, admissible, flags
