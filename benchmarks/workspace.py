@@ -3,8 +3,9 @@
 Random poses: x, y in [-30, 30] mm, z in [370, 450] mm, rx, ry in [-10, 10] deg,
 rz in [-20, 20] deg (seed 1), ordered greedily along a nearest-neighbour chain so that
 each chunk's points warm-start well, then solved with pcm.sweep serially (one process)
-and on all cores. Reports the slice time and poses per second (medians over --runs
-runs). Checks its own accuracy: every point
+and on all cores, with every point's verdicts (the default), and serially without them
+(``verdicts=False``: what a map that needs no stability or geometry costs). Reports the
+slice time and poses per second (medians over --runs runs). Checks its own accuracy: every point
 converged, and 20 sampled map points equal fresh single solves within 1e-6 mm.
 
     python benchmarks/workspace.py [--json] [--runs 5] [--poses 10000]
@@ -64,11 +65,15 @@ def main():
         ws = workspace_slice(robot, ("x", "y"), (-0.06, 0.06), (-0.06, 0.06), 9)
         slice_times.append(time.perf_counter() - t)
     poses = random_poses(args.poses)
-    rates_s, rates_p = [], []
+    rates_s, rates_p, rates_nv = [], [], []
     for _ in range(args.runs):
         t = time.perf_counter()
         serial = pcm.sweep(robot, poses=poses, executor=_Serial(), chunk_size=250)
         rates_s.append(args.poses / (time.perf_counter() - t))
+        t = time.perf_counter()
+        bare = pcm.sweep(robot, poses=poses, executor=_Serial(), chunk_size=250,
+                         verdicts=False)
+        rates_nv.append(args.poses / (time.perf_counter() - t))
         t = time.perf_counter()
         par = pcm.sweep(robot, poses=poses, chunk_size=250)
         rates_p.append(args.poses / (time.perf_counter() - t))
@@ -79,9 +84,12 @@ def main():
             ref = robot.inverse(poses[i, :3], poses[i, 3:], tol=1e-13)
             err = max(err, np.abs(serial.lengths[i] - ref.lengths).max() * 1e3,
                       np.abs(par.lengths[i] - ref.lengths).max() * 1e3)
-    ok = ws.n_failed == 0 and serial.n_failed == 0 and par.n_failed == 0 and err < 1e-6
+    ok = (ws.n_failed == 0 and serial.n_failed == 0 and par.n_failed == 0
+          and bare.n_failed == 0 and err < 1e-6
+          and np.array_equal(bare.lengths, serial.lengths))
     res = {"slice_s": median(slice_times), "poses_per_second_serial": median(rates_s),
            "poses_per_second_parallel": median(rates_p), "workers": os.cpu_count(),
+           "poses_per_second_serial_no_verdicts": median(rates_nv),
            "poses_per_second_serial_runs": rates_s, "poses_per_second_parallel_runs": rates_p,
            "failed_serial": serial.n_failed, "failed_parallel": par.n_failed,
            "max_length_error_mm": err}
@@ -89,6 +97,8 @@ def main():
              f"converged)",
              f"{args.poses} random poses, serial: median {res['poses_per_second_serial']:,.0f} "
              f"poses/s over {args.runs} runs ({serial.n_failed} failed)",
+             f"{args.poses} random poses, serial without verdicts: median "
+             f"{res['poses_per_second_serial_no_verdicts']:,.0f} poses/s",
              f"{args.poses} random poses, {os.cpu_count()} processes: median "
              f"{res['poses_per_second_parallel']:,.0f} poses/s ({par.n_failed} failed)",
              f"largest error of 20 sampled points against fresh solves: {err:.1e} mm"]
