@@ -107,10 +107,10 @@ def test_half_turn_root_of_a_clamped_tip_frame_is_rejected():
     P, F, _ = packing.packed(d)
     free = np.array([False, True, True, True, True, True, True])
     info, r, b = np.zeros(kernels.INFO), np.zeros((1, kernels.RW)), np.zeros(6)
-    code = kernels.newton(P, F, np.array([L]), free, np.array([0, 0, L]),
-                          so3.exp([np.pi, 0, 0]), np.zeros(3), False, np.zeros((1, 6)),
-                          packing.load_vector(d), packing.scales(d, np.array([L])), 20, 1, 1e-10,
-                          60, info, r, b)
+    model = (P, F, packing.load_vector(d), packing.scales(d, np.array([L])), 20, 1)
+    state = (np.zeros((1, 6)), np.array([L]), np.array([0, 0, L]), so3.exp([np.pi, 0, 0]),
+             np.zeros(3))
+    code = kernels.newton(model, (free, False), state, (1e-10, 60, np.inf), (info, r, b))
     assert code == kernels.FLIPPED and info[0] == 0 and info[1] < 1e-14
     s = d.forward([L], guess=flipped)
     assert s.converged and not s.flags

@@ -186,10 +186,10 @@ def _newton(pb: _Problem, raw: _Raw, theta_stop: float = np.inf) -> _Raw:
             raw.Rp = so3.exp(raw.rv)
     o = pb.opts
     raw.scales = packing.scales(pb.design, raw.L)  # from the start, as every solve's tolerance
-    raw.code = int(kernels.newton(pb.P, pb.Fl, raw.L, pb.free, raw.pc, raw.Rp, raw.rv,
-                                  pb.rot_chart, raw.X, pb.load, raw.scales, o["steps"],
-                                  pb.scheme, o["tol"], o["max_iter"], raw.info, raw.r_all,
-                                  raw.bal, theta_stop))
+    raw.code = int(kernels.newton(
+        (pb.P, pb.Fl, pb.load, raw.scales, o["steps"], pb.scheme), (pb.free, pb.rot_chart),
+        (raw.X, raw.L, raw.pc, raw.Rp, raw.rv), (o["tol"], o["max_iter"], float(theta_stop)),
+        (raw.info, raw.r_all, raw.bal)))
     if pb.rot_chart:
         raw.Rp = so3.exp(raw.rv)
     return raw
@@ -205,10 +205,10 @@ def _follow(pb: _Problem, raw: _Raw, g0, load0, g1, load1, coarse: bool = False)
     out.scales = packing.scales(pb.design, raw.L)
     steps = _coarse(o["steps"]) if coarse else o["steps"]
     tol = max(o["tol"], kernels.FOLLOW_TOL) if coarse else o["tol"]
-    code = kernels.follow(pb.P, pb.Fl, pb.free, pb.rot_chart, np.asarray(g0, float),
-                          np.asarray(g1, float), load0, load1, out.X, out.L, out.pc, out.Rp,
-                          out.rv, out.scales, steps, pb.scheme, tol, o["max_iter"],
-                          out.info, out.r_all, out.bal)
+    code = kernels.follow((pb.P, pb.Fl, load0, out.scales, steps, pb.scheme),
+                          (pb.free, pb.rot_chart), (out.X, out.L, out.pc, out.Rp, out.rv),
+                          (np.asarray(g0, float), np.asarray(g1, float), load0, load1),
+                          (tol, o["max_iter"]), (out.info, out.r_all, out.bal))
     out.code = int(code)
     out.steps = raw.steps + int(out.info[4])
     out.t = float(out.info[2])
@@ -718,10 +718,10 @@ class TrackState:
             self.free[:n] = True
         else:
             self.free[n:] = True
-        self.P, self.F, _ = packing.packed(d)
-        self.load = packing.load_vector(d, start.force, start.moment)
-        self.scales = packing.scales(d, start.lengths)
-        self.scheme = kernels.SCHEME_NAMES.index(start.scheme)
+        P, F, _ = packing.packed(d)
+        self.model = (P, F, packing.load_vector(d, start.force, start.moment),
+                      packing.scales(d, start.lengths), start.steps,
+                      kernels.SCHEME_NAMES.index(start.scheme))
         self.L = start.lengths.copy()
         self.X = start.unknowns.copy()
         self.pc = start.position.copy()
@@ -763,11 +763,10 @@ class TrackState:
         if position is not None:
             self.pc[:] = position
             self.rotvec[:] = rotvec  # the kernel sets R = exp(hat(rotvec))
-        code = kernels.track_step(self.P, self.F, self.L, self.free, self.pc, self.R,
-                                  self.rotvec, self.X, self.load, self.scales,
-                                  self.start.steps, self.scheme, self.tol, self.max_iter,
-                                  self.hist_X, self.hist_L, self.hist_pc, self.hist_R,
-                                  self.nhist, self.H, self.H_state, self.info)
+        code = kernels.track_step(self.model, self.free,
+                                  (self.X, self.L, self.pc, self.R, self.rotvec), self.tol,
+                                  (self.hist_X, self.hist_L, self.hist_pc, self.hist_R,
+                                   self.nhist), (self.H, self.H_state), self.info)
         return _STATUS[int(code)]
 
     @property
@@ -812,12 +811,12 @@ def chain(first: Solution, given: np.ndarray, tol: float = DEFAULT_TOL,
     opc, oR = np.zeros((k, 3)), np.zeros((k, 3, 3))
     code, res, its = np.zeros(k, dtype=np.int64), np.zeros(k), np.zeros(k, dtype=np.int64)
     steps = first.steps
-    kernels.solve_chain(P, F, free, np.asarray(given, float),
-                        packing.load_vector(d, first.force, first.moment),
-                        packing.scales(d, first.lengths), steps, _coarse(steps),
-                        kernels.SCHEME_NAMES.index(first.scheme), tol, max_iter,
-                        first.unknowns.copy(), first.lengths.copy(), first.position.copy(),
-                        first.R.copy(), oX, oL, opc, oR, code, res, its)
+    model = (P, F, packing.load_vector(d, first.force, first.moment),
+             packing.scales(d, first.lengths), steps, kernels.SCHEME_NAMES.index(first.scheme))
+    kernels.solve_chain(model, free, np.asarray(given, float), _coarse(steps),
+                        (tol, max_iter), (first.unknowns.copy(), first.lengths.copy(),
+                                          first.position.copy(), first.R.copy()),
+                        (oX, oL, opc, oR, code, res, its))
     states = [State(design=d, lengths=oL[j], unknowns=oX[j], position=opc[j], R=oR[j],
                     force=first.force, moment=first.moment, steps=steps, scheme=first.scheme)
               if code[j] == kernels.CONVERGED else None for j in range(k)]

@@ -22,9 +22,13 @@ CHORD_CONTRACTION = 0.5
 
 
 @njit(cache=True)
-def _refresh_inverse(Pm, Fm, L, gfree, gidx, X, pc, Rp, load, scales, nsteps, scheme, H,
-                     H_state, r_all, A_all, B_all, C_all, D_all, Y, W):
-    """H <- exact inverse Jacobian (scaled, dense) at the current state."""
+def _refresh_inverse(model, gfree, gidx, state, inverse, work):
+    """H <- exact inverse Jacobian (scaled, dense) at the current state; inverse =
+    (H, H_state), work = (r_all, A_all, B_all, C_all, D_all, Y, W) (see evaluate)."""
+    Pm, Fm, load, scales, nsteps, scheme = model
+    X, L, pc, Rp, _ = state
+    H, H_state = inverse
+    r_all, A_all, B_all, C_all, D_all, Y, W = work
     n = Pm.shape[0]
     want_L = False
     for i in range(n):
@@ -44,13 +48,15 @@ def _refresh_inverse(Pm, Fm, L, gfree, gidx, X, pc, Rp, load, scales, nsteps, sc
 
 
 @njit(cache=True)
-def _broyden(Pm, Fm, L, gfree, gidx, X, pc, Rp, rotvec, load, scales, nsteps, scheme, tol,
-             H, r, res, r_all, A_all, B_all, C_all, D_all, Y, W):
+def _broyden(model, gidx, state, tol, H, r, res, work):
     """Quasi-Newton iterations x <- x - H r with good-Broyden updates of H, from the
-    residual r (dense layout, max norm res) at the current state. Stops at the tolerance,
-    after CHORD_MAX iterations, at a step that does not reduce the residual (rejected),
-    or after one that reduces it by less than CHORD_CONTRACTION. Returns (iterations,
-    residual, status)."""
+    residual r (dense layout, max norm res) at the current state (model, state, work:
+    see _refresh_inverse). Stops at the tolerance, after CHORD_MAX iterations, at a step
+    that does not reduce the residual (rejected), or after one that reduces it by less
+    than CHORD_CONTRACTION. Returns (iterations, residual, status)."""
+    Pm, Fm, load, scales, nsteps, scheme = model
+    X, L, pc, Rp, rotvec = state
+    r_all, A_all, B_all, C_all, D_all, Y, W = work
     n = Pm.shape[0]
     m = H.shape[0]
     step = np.zeros(m)
@@ -114,10 +120,11 @@ def _broyden(Pm, Fm, L, gfree, gidx, X, pc, Rp, rotvec, load, scales, nsteps, sc
 
 
 @njit(cache=True)
-def track_step(
-Pm, Fm, L, gfree, pc, Rp, rotvec, X, load, scales, nsteps, scheme, tol,
-               maxit, hist_X, hist_L, hist_pc, hist_R, nhist, H, H_state, info):
+def track_step(model, gfree, state, tol, history, inverse, info):
     """One solve of a trajectory, warm-started from the previous ones, in place.
+
+    Bundles (:mod:`pcm.kernels.layout`): model, state; history = (hist_X, hist_L,
+    hist_pc, hist_R, nhist); inverse = (H, H_state).
 
     The given variables (lengths for FK, pose for IK: see gfree in newton) are already set
     in L / pc, Rp to the new target; the unknowns hold the previous solution. Steps:
@@ -136,6 +143,10 @@ Pm, Fm, L, gfree, pc, Rp, rotvec, X, load, scales, nsteps, scheme, tol,
     iterations, final max |scaled residual|, -, Jacobian evaluations, quasi-Newton
     iterations]. Returns a status code.
     """
+    Pm, Fm, load, scales, nsteps, scheme = model
+    X, L, pc, Rp, rotvec = state
+    hist_X, hist_L, hist_pc, hist_R, nhist = history
+    H, H_state = inverse
     n = Pm.shape[0]
     ng = n + 6
     gidx = np.zeros(6, dtype=np.int64)
@@ -196,6 +207,7 @@ Pm, Fm, L, gfree, pc, Rp, rotvec, X, load, scales, nsteps, scheme, tol,
     W = np.zeros(WORK_SHAPE)
     m = H.shape[0]
     r = np.zeros(m)
+    work = (r_all, A_all, B_all, C_all, D_all, Y, W)
     bal = evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, False, False,
                    r_all, A_all, B_all, C_all, D_all, Y, W)
     res = _max_residual(Fm, r_all, bal)
@@ -210,15 +222,12 @@ Pm, Fm, L, gfree, pc, Rp, rotvec, X, load, scales, nsteps, scheme, tol,
             break
         if H_state[0] == 0 or attempt == 1:
             # H from the exact Jacobian at the current iterate
-            _refresh_inverse(Pm, Fm, L, gfree, gidx, X, pc, Rp, load, scales, nsteps,
-                             scheme, H, H_state, r_all, A_all, B_all, C_all, D_all, Y, W)
+            _refresh_inverse(model, gfree, gidx, state, inverse, work)
             njac += 1
             if H_state[0] == 0:
                 break
         # (2) quasi-Newton (Broyden) iterations
-        k, res, status = _broyden(Pm, Fm, L, gfree, gidx, X, pc, Rp, rotvec, load, scales,
-                                  nsteps, scheme, tol, H, r, res, r_all, A_all, B_all,
-                                  C_all, D_all, Y, W)
+        k, res, status = _broyden(model, gidx, state, tol, H, r, res, work)
         qn += k
     if status == CONVERGED and _flipped(Fm, r_all, load, Rp):
         status = FLIPPED
@@ -261,9 +270,11 @@ Pm, Fm, L, gfree, pc, Rp, rotvec, X, load, scales, nsteps, scheme, tol,
 
 
 @njit(cache=True)
-def solve_chain(Pm, Fm, gfree, given, load, scales, nsteps, coarse, scheme, tol, maxit,
-                X, L, pc, Rp, out_X, out_L, out_pose, out_R, status, residual, iters):
+def solve_chain(model, gfree, given, coarse, opts, state, outputs):
     """Solve a sequence of problems in order, each continued from the last converged one.
+
+    Bundles (:mod:`pcm.kernels.layout`): model, state = (X, L, pc, Rp) (the start), opts =
+    (tol, maxit), outputs = (out_X, out_L, out_pose, out_R, status, residual, iters).
 
     given (N, n + 6): per point the values of [L_1..L_n, x, y, z, rx, ry, rz] (m, rad);
     only the entries marked given (not gfree) are used; the rotation is either entirely
@@ -276,6 +287,10 @@ def solve_chain(Pm, Fm, gfree, given, load, scales, nsteps, coarse, scheme, tol,
     values: it is not solved (its outputs are the start). Outputs per point: unknowns,
     lengths, platform position, rotation matrix, status code, residual, iterations.
     """
+    Pm, Fm, load, scales, nsteps, scheme = model
+    X, L, pc, Rp = state
+    tol, maxit = opts
+    out_X, out_L, out_pose, out_R, status, residual, iters = outputs
     n = Pm.shape[0]
     N = given.shape[0]
     info = np.zeros(INFO)
@@ -293,13 +308,13 @@ def solve_chain(Pm, Fm, gfree, given, load, scales, nsteps, coarse, scheme, tol,
             for i in range(3):
                 rv[i] = given[last, n + 3 + i]
             fine = nsteps if coarse <= 0 else coarse
-            code = follow(Pm, Fm, gfree, False, given[last], given[k], load, load, X, L, pc,
-                          Rp, rv, scales, fine, scheme, tol if coarse <= 0 else tol * 1e3,
-                          maxit, info, rout, bout)
+            code = follow((Pm, Fm, load, scales, fine, scheme), (gfree, False),
+                          (X, L, pc, Rp, rv), (given[last], given[k], load, load),
+                          (tol if coarse <= 0 else tol * 1e3, maxit), (info, rout, bout))
             its = int(info[I_ITER])
             if code == CONVERGED and coarse > 0:
-                code = newton(Pm, Fm, L, gfree, pc, Rp, rv, False, X, load, scales, nsteps,
-                              scheme, tol, maxit, info, rout, bout, THETA_MAX)
+                code = newton(model, (gfree, False), (X, L, pc, Rp, rv),
+                              (tol, maxit, THETA_MAX), (info, rout, bout))
                 its += int(info[I_ITER])
             if code != CONVERGED:
                 status[k] = code

@@ -1,5 +1,16 @@
 """The compiled kernels' array layouts, named: the one place where slot numbers are
-written (SI units, base frame unless said otherwise).
+written (SI units, base frame unless said otherwise), and the bundles the entry points
+take (tuples of what travels together):
+
+    model = (Pm, Fm, load, scales, nsteps, scheme): the design's parameter vectors and
+        flags (n, NP) and (n, NFLAGS), the platform load (NLOAD), the scales [ls, fs, ms],
+        the steps per leg and the scheme code;
+    free = (gfree, rot_chart): which of [L_1..L_n, pc, rotation] are unknowns (n + 6
+        bools), and whether the rotation unknowns are rotation-vector components;
+    state = (X, L, pc, Rp, rotvec): leg unknowns (n, NX), lengths, platform position and
+        rotation (matrix, and its rotation vector where given or charted), updated in
+        place;
+    opts = (tol, maxit[, theta_stop]); out = (info, r_out, bal_out).
 
 Leg parameter vector ``P`` (NP floats), one per leg:
     P_BASE (3)      base point b

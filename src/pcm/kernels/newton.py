@@ -105,9 +105,12 @@ def _commit(Fm, Xt, Lt, pct, Rpt, rvt, X, L, pc, Rp, rotvec):
 
 
 @njit(cache=True)
-def newton(Pm, Fm, L, gfree, pc, Rp, rotvec, rot_chart, X, load, scales, nsteps, scheme, tol,
-           maxit, info, r_out, bal_out, theta_stop=np.inf):
+def newton(model, free, state, opts, out):
     """Solve the coupled boundary-value problem in place.
+
+    The arguments are the bundles of :mod:`pcm.kernels.layout`: model = (Pm, Fm, load,
+    scales, nsteps, scheme), free = (gfree, rot_chart), state = (X, L, pc, Rp, rotvec),
+    opts = (tol, maxit, theta_stop), out = (info, r_out, bal_out).
 
     Damped Newton on the exact structured Jacobian with error-oriented damping
     (Deuflhard's natural monotonicity test: a step lambda * dx is accepted when the
@@ -129,8 +132,14 @@ def newton(Pm, Fm, L, gfree, pc, Rp, rotvec, rot_chart, X, load, scales, nsteps,
     status code (CONVERGED, MAX_ITER, STALLED, SINGULAR, NONFINITE, or FLIPPED when the
     residual vanished at a half-turn root of a tip condition: rejected, not converged).
     theta_stop: give up (STALLED) as soon as the contraction monitor THETA exceeds it
-    (a damped step counts as inf); for continuation steps, which are then halved.
+    (a damped step counts as inf; np.inf: never); for continuation steps, which are then
+    halved.
     """
+    Pm, Fm, load, scales, nsteps, scheme = model
+    gfree, rot_chart = free
+    X, L, pc, Rp, rotvec = state
+    tol, maxit, theta_stop = opts
+    info, r_out, bal_out = out
     n = Pm.shape[0]
     ng = n + 6
     want_L = False
@@ -381,10 +390,11 @@ def _state_gap(Fm, gfree, rot_chart, scales, X1, L1, pc1, Rp1, rv1, X2, L2, pc2,
 
 
 @njit(cache=True)
-def follow(Pm, Fm, gfree, rot_chart, g0, g1, load0, load1, X, L, pc, Rp, rotvec, scales,
-           nsteps, scheme, tol, maxit, info, r_out, bal_out):
+def follow(model, free, state, path, opts, out):
     """Natural-parameter continuation along the straight path from (g0, load0) to
     (g1, load1), in place, from the converged state (X, L, pc, Rp, rotvec) at its start.
+    Bundles (:mod:`pcm.kernels.layout`): model (its load is not used), free, state,
+    path = (g0, g1, load0, load1), opts = (tol, maxit), out = (info, r_out, bal_out).
 
     g0, g1 (n + 6): values of [L_1..L_n, pc, rotation vector] (only the given entries,
     not gfree, are used); load0, load1: load arrays (see Design.load_vector), linearly
@@ -400,9 +410,16 @@ def follow(Pm, Fm, gfree, rot_chart, g0, g1, load0, load1, X, L, pc, Rp, rotvec,
     equilibrium), else PATH_ENDED (the state is the last equilibrium reached, at t =
     info[2]).
     """
+    Pm, Fm, _, scales, nsteps, scheme = model
+    gfree, rot_chart = free
+    X, L, pc, Rp, rotvec = state
+    g0, g1, load0, load1 = path
+    tol, maxit = opts
+    info, r_out, bal_out = out
     n = Pm.shape[0]
     sub = np.zeros(INFO)
     load = load0.copy()
+    step_model = (Pm, Fm, load, scales, nsteps, scheme)  # load: interpolated in place
     # the last accepted equilibrium (s) and the one before it (q), at t and t_q
     Xs = X.copy()
     Ls = L.copy()
@@ -469,9 +486,9 @@ def follow(Pm, Fm, gfree, rot_chart, g0, g1, load0, load1, X, L, pc, Rp, rotvec,
         for i in range(3):
             rvp[i] = rotvec[i]
         # points on the way need not be polished: FOLLOW_TOL, and tol only at the end
-        code = newton(Pm, Fm, L, gfree, pc, Rp, rotvec, rot_chart, X, load, scales, nsteps,
-                      scheme, tol if tt >= 1.0 else max(tol, FOLLOW_TOL), maxit, sub, r_out,
-                      bal_out, THETA_MAX)
+        code = newton(step_model, free, state,
+                      (tol if tt >= 1.0 else max(tol, FOLLOW_TOL), maxit, THETA_MAX),
+                      (sub, r_out, bal_out))
         its += int(sub[I_ITER])
         njac += int(sub[I_JACOBIANS])
         ok = code == CONVERGED and sub[I_THETA] <= THETA_MAX
@@ -506,8 +523,7 @@ def follow(Pm, Fm, gfree, rot_chart, g0, g1, load0, load1, X, L, pc, Rp, rotvec,
         # leave the residuals of the last equilibrium reached in r_out, bal_out
         for i in range(load.shape[0]):
             load[i] = load0[i] + t * (load1[i] - load0[i])
-        newton(Pm, Fm, L, gfree, pc, Rp, rotvec, rot_chart, X, load, scales, nsteps,
-               scheme, tol, maxit, sub, r_out, bal_out)
+        newton(step_model, free, state, (tol, maxit, np.inf), (sub, r_out, bal_out))
         res = sub[I_RESIDUAL]
     info[I_ITER] = its
     info[I_RESIDUAL] = res
