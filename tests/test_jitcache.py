@@ -307,3 +307,20 @@ def test_njit_forms_compile_like_numba():
 
     assert (bare(1.0), called(1.0)) == (2.0, 4.0)
     assert bare.stats.cache_path is None and called.stats.cache_path is None
+
+
+def test_other_numba_versions_get_numba_s_own_cache(monkeypatch):
+    """The checks subclass numba 0.68's private cache classes, so they are used with that
+    numba only: with another version, njit(cache=True) is numba's own cached dispatcher
+    (no pcm cache object), which compiles and runs the same code."""
+    from numba.core.caching import FunctionCache
+
+    from pcm import _jitcache
+    monkeypatch.setattr(_jitcache, "PROTECTED", False)
+
+    @_jitcache.njit(cache=True)
+    def twice(x):
+        return 2.0 * x
+
+    assert twice(1.5) == 3.0
+    assert type(twice._cache) is FunctionCache  # numba's own, not pcm's subclass

@@ -1,5 +1,12 @@
 """numba's on-disk cache for pcm's kernels, made safe: ``njit`` here replaces numba's.
 
+The checks subclass numba 0.68's cache classes (private API): they are used with that
+numba minor only (CHECKED_NUMBA), the one they were written and tested against. With
+another numba, pcm uses numba's own cache as it is, and the cases in the table below
+behave as "plain numba" says, except a folder that cannot be written at all, which still
+compiles in memory (numba's RuntimeError is public behaviour); ``pip install
+"numba==0.68.*"`` brings the checks back.
+
 The kernels (``pcm.kernels``) import :func:`njit` from this module instead of from numba. With
 ``cache=True`` it compiles exactly as numba does and uses numba's cache files and
 locations (``NUMBA_CACHE_DIR`` if writable, else the package's ``__pycache__``, else the
@@ -56,9 +63,8 @@ import os
 import pickle
 
 import numba
-from numba.core import caching, config
 
-__all__ = ["FORMAT", "MAGIC", "njit"]
+__all__ = ["FORMAT", "MAGIC", "CHECKED_NUMBA", "PROTECTED", "njit"]
 
 log = logging.getLogger("pcm")
 
@@ -66,6 +72,13 @@ log = logging.getLogger("pcm")
 FORMAT = "+pcm2"
 #: First bytes of each data file written here; a SHA-256 digest (32 bytes) follows.
 MAGIC = b"pcm-nbc1"
+
+#: The numba minor release whose cache internals the checks below subclass, and were
+#: tested against (tests/test_jitcache.py). With any other numba, ``njit`` is numba's own
+#: (cache=True as numba does it; only a folder that cannot be written at all is still
+#: handled, through numba's public behaviour), so pcm depends on no private API there.
+CHECKED_NUMBA = "0.68."
+PROTECTED = numba.__version__.startswith(CHECKED_NUMBA)
 
 #: Kinds of problem already reported in this process (each is reported once).
 _reported: set[str] = set()
@@ -87,73 +100,6 @@ class _CorruptEntry(Exception):
     """A cache file whose content fails a check: checksum, owner or foreign entries."""
 
 
-class _CheckedCacheFile(caching.IndexDataCacheFile):
-    """numba's index + data files, with the integrity checks in the module docstring."""
-
-    def __init__(self, cache_path, filename_base, source_stamp):
-        super().__init__(cache_path, filename_base, source_stamp)
-        self._version = numba.__version__ + FORMAT
-
-    def _load_index(self):
-        try:
-            overloads = super()._load_index()  # {} if missing or stale
-        except OSError as e:  # the folder is unusable, and the save that follows says so
-            log.debug("pcm: cannot read %s (%s)", self._index_path, e)
-            return {}
-        except Exception as e:  # unreadable content: a miss, and the next save rewrites it
-            _report("corrupt", _corrupt_message(self._index_path, e))
-            return {}
-        # Only this function's data files: numba's save() reuses the name an entry gives,
-        # so an index copied from another function would overwrite that one's code.
-        mine = self._index_name[:-len("nbi")]
-        own = {k: v for k, v in overloads.items() if isinstance(v, str) and v.startswith(mine)}
-        if len(own) < len(overloads):
-            _report("corrupt", _corrupt_message(self._index_path, _CorruptEntry(
-                "it names data files of another function")))
-        return own
-
-    def _owner(self):
-        """What a data file must hold besides the code: whose and which version it is."""
-        return self._index_name, self._source_stamp
-
-    def save(self, key, data):
-        super().save(key, (self._owner(), key, data))
-
-    def load(self, key):
-        name = self._load_index().get(key)
-        if name is None:
-            return None
-        path = self._data_path(name)
-        try:
-            owner, stored_key, data = self._load_data(name)
-            if owner != self._owner() or stored_key != key:
-                raise _CorruptEntry("it holds the code of another function or source")
-        except FileNotFoundError as e:  # the index names a data file that is not there
-            _report("corrupt", _corrupt_message(path, e))
-            return None
-        except OSError as e:  # the folder is unusable, and the save that follows says so
-            log.debug("pcm: cannot read %s (%s)", path, e)
-            return None
-        except Exception as e:  # a miss: numba compiles, and save_overload rewrites it
-            _report("corrupt", _corrupt_message(path, e))
-            return None
-        return data
-
-    def _save_data(self, name, data):
-        raw = self._dump(data)
-        with self._open_for_write(self._data_path(name)) as f:
-            f.write(MAGIC + _digest(name, raw) + raw)
-
-    def _load_data(self, name):
-        with open(self._data_path(name), "rb") as f:
-            blob = f.read()
-        n = len(MAGIC)
-        raw = blob[n + 32:]
-        if blob[:n] != MAGIC or blob[n:n + 32] != _digest(name, raw):
-            raise _CorruptEntry("its checksum does not match (truncated or overwritten)")
-        return pickle.loads(raw)
-
-
 def _digest(name: str, raw: bytes) -> bytes:
     return hashlib.sha256(name.encode() + b"\0" + raw).digest()
 
@@ -164,62 +110,142 @@ def _corrupt_message(path: str, e: Exception) -> str:
             "held (a slower first solve) and rewriting it.")
 
 
-class _CheckedCache(caching.FunctionCache):
-    """numba's per-function cache with checked files and a save that cannot fail a call."""
+if PROTECTED:  # numba 0.68's cache internals, subclassed (see the module doc)
+    from numba.core import caching, config
 
-    def __init__(self, py_func):
-        super().__init__(py_func)
-        self._cache_file = _CheckedCacheFile(self._cache_path, self._impl.filename_base,
-                                             self._impl.locator.get_source_stamp())
+    class _CheckedCacheFile(caching.IndexDataCacheFile):
+        """numba's index + data files, with the integrity checks in the module docstring."""
 
-    def save_overload(self, sig, data):
+        def __init__(self, cache_path, filename_base, source_stamp):
+            super().__init__(cache_path, filename_base, source_stamp)
+            self._version = numba.__version__ + FORMAT
+
+        def _load_index(self):
+            try:
+                overloads = super()._load_index()  # {} if missing or stale
+            except OSError as e:  # the folder is unusable, and the save that follows says so
+                log.debug("pcm: cannot read %s (%s)", self._index_path, e)
+                return {}
+            except Exception as e:  # unreadable content: a miss, and the next save rewrites it
+                _report("corrupt", _corrupt_message(self._index_path, e))
+                return {}
+            # Only this function's data files: numba's save() reuses the name an entry gives,
+            # so an index copied from another function would overwrite that one's code.
+            mine = self._index_name[:-len("nbi")]
+            own = {k: v for k, v in overloads.items() if isinstance(v, str) and v.startswith(mine)}
+            if len(own) < len(overloads):
+                _report("corrupt", _corrupt_message(self._index_path, _CorruptEntry(
+                    "it names data files of another function")))
+            return own
+
+        def _owner(self):
+            """What a data file must hold besides the code: whose and which version it is."""
+            return self._index_name, self._source_stamp
+
+        def save(self, key, data):
+            super().save(key, (self._owner(), key, data))
+
+        def load(self, key):
+            name = self._load_index().get(key)
+            if name is None:
+                return None
+            path = self._data_path(name)
+            try:
+                owner, stored_key, data = self._load_data(name)
+                if owner != self._owner() or stored_key != key:
+                    raise _CorruptEntry("it holds the code of another function or source")
+            except FileNotFoundError as e:  # the index names a data file that is not there
+                _report("corrupt", _corrupt_message(path, e))
+                return None
+            except OSError as e:  # the folder is unusable, and the save that follows says so
+                log.debug("pcm: cannot read %s (%s)", path, e)
+                return None
+            except Exception as e:  # a miss: numba compiles, and save_overload rewrites it
+                _report("corrupt", _corrupt_message(path, e))
+                return None
+            return data
+
+        def _save_data(self, name, data):
+            raw = self._dump(data)
+            with self._open_for_write(self._data_path(name)) as f:
+                f.write(MAGIC + _digest(name, raw) + raw)
+
+        def _load_data(self, name):
+            with open(self._data_path(name), "rb") as f:
+                blob = f.read()
+            n = len(MAGIC)
+            raw = blob[n + 32:]
+            if blob[:n] != MAGIC or blob[n:n + 32] != _digest(name, raw):
+                raise _CorruptEntry("its checksum does not match (truncated or overwritten)")
+            return pickle.loads(raw)
+
+
+    class _CheckedCache(caching.FunctionCache):
+        """numba's per-function cache with checked files and a save that cannot fail a call."""
+
+        def __init__(self, py_func):
+            super().__init__(py_func)
+            self._cache_file = _CheckedCacheFile(self._cache_path, self._impl.filename_base,
+                                                 self._impl.locator.get_source_stamp())
+
+        def save_overload(self, sig, data):
+            try:
+                super().save_overload(sig, data)
+            except OSError as e:  # e.g. the folder became read-only or the disk is full
+                _report("save", f"pcm: cannot write the numba cache at {self._cache_path} "
+                                f"({e}); compiled code is kept in memory only, {COST}. "
+                                "Set NUMBA_CACHE_DIR to a writable folder to keep it.")
+
+
+    def _candidate_dirs(py_func) -> list[str]:
+        """The cache folders numba tries for ``py_func``, in its order."""
+        path = os.path.abspath(py_func.__code__.co_filename)
+        classes = [caching.InTreeCacheLocator, caching.UserWideCacheLocator]
+        if config.CACHE_DIR:
+            classes.insert(0, caching.UserProvidedCacheLocator)
+        return [cls(py_func, path).get_cache_path() for cls in classes]
+
+
+    def _enable_cache(dispatcher) -> None:
+        """Give ``dispatcher`` a :class:`_CheckedCache`, or none if no folder is writable."""
+        py_func = dispatcher.py_func
         try:
-            super().save_overload(sig, data)
-        except OSError as e:  # e.g. the folder became read-only or the disk is full
-            _report("save", f"pcm: cannot write the numba cache at {self._cache_path} "
-                            f"({e}); compiled code is kept in memory only, {COST}. "
-                            "Set NUMBA_CACHE_DIR to a writable folder to keep it.")
-
-
-def _candidate_dirs(py_func) -> list[str]:
-    """The cache folders numba tries for ``py_func``, in its order."""
-    path = os.path.abspath(py_func.__code__.co_filename)
-    classes = [caching.InTreeCacheLocator, caching.UserWideCacheLocator]
-    if config.CACHE_DIR:
-        classes.insert(0, caching.UserProvidedCacheLocator)
-    return [cls(py_func, path).get_cache_path() for cls in classes]
-
-
-def _enable_cache(dispatcher) -> None:
-    """Give ``dispatcher`` a :class:`_CheckedCache`, or none if no folder is writable."""
-    py_func = dispatcher.py_func
-    try:
-        cache = _CheckedCache(py_func)
-    except RuntimeError as e:  # numba: "cannot cache function ...: no locator available"
-        log.debug("numba: %s", e)
-        _report("unwritable", f"pcm: no writable numba cache folder (tried "
-                              f"{', '.join(_candidate_dirs(py_func))}); compiling in memory, "
-                              f"{COST}. Set NUMBA_CACHE_DIR to a writable folder to keep "
-                              "compiled code.")
-        return
-    if config.CACHE_DIR:
-        wanted = _candidate_dirs(py_func)[0]
-        if os.path.abspath(cache.cache_path) != os.path.abspath(wanted):
-            _report("fallback", f"pcm: NUMBA_CACHE_DIR={config.CACHE_DIR} is not writable; "
-                                f"numba caches compiled code in {cache.cache_path} instead.")
-    dispatcher._cache = cache  # what numba's Dispatcher.enable_caching() sets
+            cache = _CheckedCache(py_func)
+        except RuntimeError as e:  # numba: "cannot cache function ...: no locator available"
+            log.debug("numba: %s", e)
+            _report("unwritable", f"pcm: no writable numba cache folder (tried "
+                                  f"{', '.join(_candidate_dirs(py_func))}); compiling in memory, "
+                                  f"{COST}. Set NUMBA_CACHE_DIR to a writable folder to keep "
+                                  "compiled code.")
+            return
+        if config.CACHE_DIR:
+            wanted = _candidate_dirs(py_func)[0]
+            if os.path.abspath(cache.cache_path) != os.path.abspath(wanted):
+                _report("fallback", f"pcm: NUMBA_CACHE_DIR={config.CACHE_DIR} is not writable; "
+                                    f"numba caches compiled code in {cache.cache_path} instead.")
+        dispatcher._cache = cache  # what numba's Dispatcher.enable_caching() sets
 
 
 def njit(func=None, *, cache: bool = False, **options):
-    """``numba.njit`` (``@njit(...)`` or ``@njit``); ``cache=True`` uses the checked cache.
+    """``numba.njit`` (``@njit(...)`` or ``@njit``); ``cache=True`` uses the checked cache
+    on numba CHECKED_NUMBA, numba's own cache on any other numba.
 
     Takes numba's keyword options. Compiled code and results are identical to numba's:
     only where the machine code is stored and read back differs.
     """
     def decorate(f):
-        dispatcher = numba.njit(**options)(f)
-        if cache:
+        if cache and PROTECTED:
+            dispatcher = numba.njit(**options)(f)
             _enable_cache(dispatcher)
-        return dispatcher
+            return dispatcher
+        if cache:
+            try:
+                return numba.njit(cache=True, **options)(f)
+            except RuntimeError as e:  # numba: "cannot cache function ...: no locator"
+                log.debug("numba: %s", e)
+                _report("unwritable", f"pcm: no writable numba cache folder; compiling in "
+                                      f"memory, {COST}. Set NUMBA_CACHE_DIR to a writable "
+                                      "folder to keep compiled code.")
+        return numba.njit(**options)(f)
 
     return decorate if func is None else decorate(func)

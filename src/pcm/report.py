@@ -170,7 +170,9 @@ def _table_i(r: _Report) -> None:
               f"{' '.join(f'{t:.2f}' for t in s.tensions)} | {s.iterations} / "
               f"{z.iterations} | {same:.1e} | {paper.TABLE_I_ERROR_MM[k]} |")
         w("")
-        w(f"![Table I configurations]({fig(plot.figure_configurations(table, [f'Table I #{k + 1}' for k in range(14)]), 'table1_configurations.png')})\n")
+        titles = [f"Table I #{k + 1}" for k in range(14)]
+        name = fig(plot.figure_configurations(table, titles), "table1_configurations.png")
+        w(f"![Table I configurations]({name})\n")
     else:
         w("Table I is the prototype's; not applicable to this design.\n")
 
@@ -336,8 +338,10 @@ def _stiffness(r: _Report) -> None:
                           "stiffness (N/mm)", "Output stiffness along the bending motion",
                           logy=True)
     w(f"![stiffness along bending]({fig(f, 'stiffness_bending_path.png')})\n")
-    w(f"![bending, axial force]({fig(plot.figure_robot(sb, 'bending: axial force', color_by='axial'), 'bending_axial_force.png')})\n")
-    w(f"![bending, bending moment]({fig(plot.figure_robot(sb, 'bending: moment', color_by='moment'), 'bending_moment.png')})\n")
+    for label, by in (("axial force", "axial"), ("bending moment", "moment")):
+        name = fig(plot.figure_robot(sb, f"bending: {label}", color_by=by),
+                   f"bending_{by if by == 'moment' else 'axial_force'}.png")
+        w(f"![bending, {label}]({name})\n")
 
 
 def _workspace(r: _Report) -> None:

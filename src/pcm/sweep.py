@@ -2,11 +2,12 @@
 
 ``sweep(design, poses=...)`` solves inverse kinematics at many poses, ``sweep(design,
 lengths=...)`` forward kinematics for many actuations. The work is cut into chunks; each
-chunk runs in one task, its points solved in order in compiled code, each started from
+chunk runs in one task, its points solved in order in compiled code, each continued from
 the previous converged one and solved coarse-to-fine (fewer integration steps first),
 with a full cold solve where that fails; so order the points along paths, grids or a
-nearest-neighbour chain to get the benefit. The default executor is a local process pool; for a cluster pass a Dask
-client's executor (``distributed.Client(...).get_executor()``, extra ``pcm[dask]``).
+nearest-neighbour chain to get the benefit. The default executor is a local process
+pool; for a cluster pass a Dask client's executor
+(``distributed.Client(...).get_executor()``, extra ``pcm[dask]``).
 A point that does not converge never stops the sweep: it is marked and counted.
 
 Units are SI: poses are rows [x, y, z, rx, ry, rz] (m; rotation vector in rad).

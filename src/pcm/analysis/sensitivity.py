@@ -156,7 +156,8 @@ def stiffness(sol: Solution, lin: Linearisation | None = None) -> Stiffness:
     frame). Refused (ValueError) for a design whose guide holds coordinates (infinitely
     stiff there: use :func:`compliance`)."""
     if sol.design.platform_held:
-        raise ValueError(f"stiffness: the platform guide holds {', '.join(sol.design.platform_held)}"
+        held = ", ".join(sol.design.platform_held)
+        raise ValueError(f"stiffness: the platform guide holds {held}"
                          f" (infinitely stiff there); use compliance() for the free directions")
     C = compliance(sol, lin)
     K6 = np.linalg.inv(C)

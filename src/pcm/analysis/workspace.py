@@ -91,7 +91,8 @@ class WorkspaceSlice:
         a, b = self._columns()
         return {"vary": list(self.vary), f"a_values_{a.split('_')[1]}": io.to_list(self.a_values),
                 f"b_values_{b.split('_')[1]}": io.to_list(self.b_values),
-                "lengths_mm": io.to_list(self.lengths_mm), "tensions_N": io.to_list(self.tensions_N),
+                "lengths_mm": io.to_list(self.lengths_mm),
+                "tensions_N": io.to_list(self.tensions_N),
                 "converged": self.converged.tolist(), "residual": io.to_list(self.residual),
                 "stable": self.stable.tolist(), "admissible": self.admissible.tolist(),
                 "flags": self.flags, "points": int(self.converged.size),

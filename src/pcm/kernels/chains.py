@@ -12,7 +12,9 @@ from .newton import THETA_MAX, _commit, _copy_state, _free_index, _trial, follow
 from .residuals import _flipped, _max_residual, evaluate
 from .rod import WORK_SHAPE
 from .rotations import _rodrigues
-from .layout import CONVERGED, FLIPPED, INFO, I_ITER, I_JACOBIANS, I_QN, I_RESIDUAL, MAXDIR, MAX_ITER, RW, SINGULAR, ST
+from .layout import (
+    CONVERGED, FLIPPED, INFO, I_ITER, I_JACOBIANS, I_QN, I_RESIDUAL, MAXDIR, MAX_ITER,
+    RW, SINGULAR, ST)
 
 
 #: Quasi-Newton iterations tried per tracked solve, and the residual reduction each must

@@ -11,7 +11,10 @@ from .linalg import _dense_free, _lm_step, _schur_apply, _schur_factor
 from .residuals import _flipped, _max_residual, _merit, evaluate
 from .rod import WORK_SHAPE
 from .rotations import _log_so3, _right_jacobian, _rodrigues
-from .layout import CONVERGED, FLIPPED, FL_BASE, INFO, I_ACCEPTED, I_ITER, I_JACOBIANS, I_LM, I_RESIDUAL, I_STEP, I_T, I_THETA, MAXDIR, MAX_ITER, NONFINITE, PATH_ENDED, RW, SINGULAR, ST, STALLED, leg_size, unknown_scale
+from .layout import (
+    CONVERGED, FLIPPED, FL_BASE, INFO, I_ACCEPTED, I_ITER, I_JACOBIANS, I_LM,
+    I_RESIDUAL, I_STEP, I_T, I_THETA, MAXDIR, MAX_ITER, NONFINITE, PATH_ENDED, RW,
+    SINGULAR, ST, STALLED, leg_size, unknown_scale)
 
 
 @njit(cache=True)

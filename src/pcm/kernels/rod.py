@@ -21,7 +21,9 @@ import numpy as np
 
 from .._jitcache import njit
 from .rotations import _mul33, _right_jacobian, _rodrigues
-from .layout import CLAMPED, FL_BASE, FL_SPIN, MAXDIR, P_BASE, P_FORCE, P_KBT_INV, P_KSE_INV, P_MOMENT, P_RB, P_USTAR, P_VSTAR, SPHERICAL, ST, X_MU, X_N, X_SPIN, X_TILT, leg_size
+from .layout import (
+    CLAMPED, FL_BASE, FL_SPIN, MAXDIR, P_BASE, P_FORCE, P_KBT_INV, P_KSE_INV, P_MOMENT,
+    P_RB, P_USTAR, P_VSTAR, SPHERICAL, ST, X_MU, X_N, X_SPIN, X_TILT, leg_size)
 
 
 @njit(cache=True)

@@ -10,7 +10,8 @@ from .._jitcache import njit
 from .linalg import _det
 from .residuals import _eval_leg, _hold, _platform_terms
 from .rod import WORK_SHAPE, integrate
-from .layout import FL_BASE, FL_TIP, MAXDIR, P_KBT_INV, P_USTAR, RW, ST, leg_size, unknown_scale
+from .layout import (
+    FL_BASE, FL_TIP, MAXDIR, P_KBT_INV, P_USTAR, RW, ST, leg_size, unknown_scale)
 
 
 #: Conjugate points stored per leg by verdict_scan (more are counted, not stored).

@@ -8,7 +8,8 @@ import numpy as np
 
 from .._jitcache import njit
 from .rotations import _rodrigues
-from .layout import FL_BASE, FL_TIP, P_KBT_INV, P_RA, P_RB, P_TIP, SPHERICAL, X_MU, X_N, X_SPIN
+from .layout import (
+    FL_BASE, FL_TIP, P_KBT_INV, P_RA, P_RB, P_TIP, SPHERICAL, X_MU, X_N, X_SPIN)
 
 
 _GL_X = np.array([-0.8611363115940526, -0.3399810435848563, 0.3399810435848563,
