@@ -106,7 +106,8 @@ def summary(design: Design) -> dict:
     }
 
 
-def nominal_solutions(design: Design, **kwargs) -> dict[str, Solution | None]:
+def nominal_solutions(design: Design, *, steps: int | None = None,
+                      scheme: str | None = None) -> dict[str, Solution | None]:
     """Solve the nominal configuration: ``{"ik": ..., "fk": ...}``.
 
     ``"ik"``: inverse kinematics at ``[nominal] position_mm, rotation_deg`` (None without
@@ -115,8 +116,10 @@ def nominal_solutions(design: Design, **kwargs) -> dict[str, Solution | None]:
     n - 6 legs at their nominal lengths (or their straight lengths without them).
     ``"fk"``: forward kinematics at ``[nominal] lengths_mm`` (None without them).
     A design whose platform guide holds coordinates (``platform.held``) gets no IK.
-    Keyword arguments (``steps``, ``scheme``, ...) go to both solves.
+    steps, scheme : integration steps per leg and scheme of both solves (defaults:
+    the solver's).
     """
+    kwargs = dict(steps=steps, scheme=scheme)
     out: dict[str, Solution | None] = {"ik": None, "fk": None}
     n = design.n_legs
     if design.nominal_position is not None and not design.platform_held:
