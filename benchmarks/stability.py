@@ -59,7 +59,7 @@ def main():
         scheme = kernels.SCHEME_NAMES.index(s.scheme)
 
         def verdict():
-            return assess(robot, s.lengths, s.unknowns, s.position, s.R, load, scales,
+            return assess(robot, s.lengths, s._x, s.position, s.R, load, scales,
                           s.steps, scheme)
 
         t_verdict += _time(verdict, args.runs)

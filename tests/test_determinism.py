@@ -40,7 +40,7 @@ def sweep_poses(n: int = 24) -> np.ndarray:
 def _solution_arrays(tag: str, s) -> dict[str, np.ndarray]:
     assert s.converged, s.message
     out = {f"{tag}.{k}": np.asarray(getattr(s, k)) for k in
-           ("position", "R", "lengths", "tensions", "unknowns")}
+           ("position", "R", "lengths", "tensions", "base_force", "base_moment")}
     for i, st in enumerate(s.rod_states()):
         for k in ("s", "p", "R", "n", "m"):
             out[f"{tag}.rod{i}.{k}"] = st[k]

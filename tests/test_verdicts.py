@@ -103,7 +103,7 @@ def test_half_turn_root_of_a_clamped_tip_frame_is_rejected():
     d = design_from_toml(SINGLE)
     L = 0.3
     flipped = State(design=d, lengths=[L], position=[0, 0, L], R=so3.exp([np.pi, 0, 0]),
-                    unknowns=np.zeros((1, 6)))
+                    _x=np.zeros((1, 6)))
     P, F, _ = packing.packed(d)
     free = np.array([False, True, True, True, True, True, True])
     info, r, b = np.zeros(kernels.INFO), np.zeros((1, kernels.RW)), np.zeros(6)
@@ -189,7 +189,7 @@ def test_solutions_are_immutable(prototype):
     with pytest.raises(ValueError):
         s.lengths[0] = 1.0
     with pytest.raises(ValueError):
-        s.unknowns[0, 0] = 1.0
+        s._x[0, 0] = 1.0
     with pytest.raises(TypeError):
         s.residual_blocks["force_N"] = 0.0
     with pytest.raises(AttributeError):

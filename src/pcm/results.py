@@ -95,7 +95,7 @@ class State:
     lengths: np.ndarray
     position: np.ndarray
     R: np.ndarray
-    unknowns: np.ndarray
+    _x: np.ndarray = field(repr=False)
     force: np.ndarray = field(default_factory=lambda: _frozen(np.zeros(3)))
     moment: np.ndarray = field(default_factory=lambda: _frozen(np.zeros(3)))
     steps: int = DEFAULT_STEPS
@@ -103,7 +103,7 @@ class State:
     _states: dict = field(default_factory=dict, repr=False, compare=False)
 
     def __post_init__(self):
-        for name in ("lengths", "position", "R", "unknowns", "force", "moment"):
+        for name in ("lengths", "position", "R", "_x", "force", "moment"):
             object.__setattr__(self, name, _frozen(getattr(self, name)))
 
     @property
@@ -122,7 +122,7 @@ class State:
             out = []
             for i in range(self.design.n_legs):
                 a = kernels.rod_states(P[i], F[i], float(self.lengths[i]),
-                                       self.unknowns[i].copy(), steps,
+                                       self._x[i].copy(), steps,
                                        kernels.SCHEME_NAMES.index(self.scheme))
                 out.append({"s": a[:, 0], "p": a[:, 1:4], "R": a[:, 4:13].reshape(-1, 3, 3),
                             "n": a[:, 13:16], "m": a[:, 16:19]})
@@ -329,25 +329,25 @@ class Solution(State):
     @property
     def base_force(self) -> np.ndarray:
         """(n, 3) internal force n(0) at each leg's base (N, base frame)."""
-        return packing.base_forces(self.unknowns)
+        return packing.base_forces(self._x)
 
     @property
     def base_moment(self) -> np.ndarray:
         """(n, 3) internal moment m(0) at each leg's base (N m, base frame); zero about the
         tangent of a torsion-free base and zero for a spherical one."""
-        return packing.base_moments(self.design, self.unknowns)
+        return packing.base_moments(self.design, self._x)
 
     @property
     def base_tangents(self) -> np.ndarray:
         """(n, 3) unit tangent of each rod at its base (base frame): the hole's axis, or
         for a spherical base the tilted one."""
-        return packing.base_tangents(self.design, self.unknowns)
+        return packing.base_tangents(self.design, self._x)
 
     @property
     def tensions(self) -> np.ndarray:
         """(n,) axial force at each base, n(0) . tangent (N, positive = tension): the
         actuator force."""
-        return packing.tensions(self.design, self.unknowns)
+        return packing.tensions(self.design, self._x)
 
     @property
     def tip_force(self) -> np.ndarray:

@@ -144,7 +144,7 @@ class _Raw:
 
     @classmethod
     def of(cls, state: State) -> "_Raw":
-        return cls(state.unknowns.copy(), state.lengths.copy(), state.position.copy(),
+        return cls(state._x.copy(), state.lengths.copy(), state.position.copy(),
                    state.R.copy(), state.rotvec.copy())
 
     def copy(self) -> "_Raw":
@@ -442,7 +442,7 @@ def _finish(pb: _Problem, raw: _Raw, on_branch, strategy: str, verdicts: bool) -
                     iterations=int(raw.info[0]), residual=float(raw.info[1]),
                     residual_blocks=_residual_blocks(pb.design, pb.Fl, raw.r_all, raw.bal,
                                                raw.scales),
-                    lengths=raw.L, position=raw.pc, R=raw.Rp, unknowns=raw.X,
+                    lengths=raw.L, position=raw.pc, R=raw.Rp, _x=raw.X,
                     force=pb.F, moment=pb.M, steps=o["steps"], tol=o["tol"],
                     jacobian_evaluations=int(raw.info[3]), strategy=strategy,
                     scheme=o["scheme"], stability=stab, geometry=geom,
@@ -657,7 +657,7 @@ def jacobian(state: State) -> tuple[np.ndarray, np.ndarray]:
         return None, J
     d = state.design
     P, F, _ = packing.packed(d)
-    return kernels.jacobian_dense(P, F, state.lengths.copy(), state.unknowns.copy(),
+    return kernels.jacobian_dense(P, F, state.lengths.copy(), state._x.copy(),
                                   state.position.copy(), state.R.copy(),
                                   packing.load_vector(d, state.force, state.moment),
                                   packing.scales(d, state.lengths), state.steps,
@@ -672,14 +672,14 @@ def moved(state: State, du, force=None, moment=None) -> State:
     d = state.design
     du = np.asarray(du, dtype=float)
     nx = sum(packing.leg_sizes(d))
-    X = state.unknowns.copy()
+    X = state._x.copy()
     u = du[:nx] * packing.unknown_scales(d, state.lengths)
     off = 0
     for i, k in enumerate(packing.leg_sizes(d)):
         X[i, :k] += u[off:off + k]
         off += k
     ls = packing.scales(d, state.lengths)[0]
-    return State(design=d, lengths=state.lengths, unknowns=X,
+    return State(design=d, lengths=state.lengths, _x=X,
                  position=state.position + du[nx:nx + 3] * ls,
                  R=state.R @ so3.exp(du[nx + 3:nx + 6]),
                  force=state.force if force is None else force,
@@ -697,7 +697,7 @@ def beam_state(design: Design, lengths, position, rotvec, *, force=None, moment=
     X = np.zeros((n, kernels.NX))
     kernels.beam_guess(P, F, np.concatenate([position, rotvec]).astype(float), X,
                        np.zeros(n))
-    return State(design=design, lengths=lengths, unknowns=X, position=position,
+    return State(design=design, lengths=lengths, _x=X, position=position,
                  R=so3.exp(rotvec), force=np.zeros(3) if force is None else force,
                  moment=np.zeros(3) if moment is None else moment, steps=steps,
                  scheme=scheme)
@@ -723,7 +723,7 @@ class TrackState:
                       packing.scales(d, start.lengths), start.steps,
                       kernels.SCHEME_NAMES.index(start.scheme))
         self.L = start.lengths.copy()
-        self.X = start.unknowns.copy()
+        self.X = start._x.copy()
         self.pc = start.position.copy()
         self.R = start.R.copy()
         self.rotvec = np.zeros(3)
@@ -750,7 +750,7 @@ class TrackState:
 
     def adopt(self, sol: Solution) -> None:
         """Continue from ``sol`` (a solution of the caller's), as the latest."""
-        self.X[:], self.L[:] = sol.unknowns, sol.lengths
+        self.X[:], self.L[:] = sol._x, sol.lengths
         self.pc[:], self.R[:] = sol.position, sol.R
         self.H_state[0] = 0
         self.push()
@@ -786,7 +786,7 @@ class TrackState:
         else:
             L, X, pc, R = self.hist_L[0], self.hist_X[0], self.hist_pc[0], self.hist_R[0]
         s = self.start
-        return State(design=self.design, lengths=L, unknowns=X, position=pc, R=R,
+        return State(design=self.design, lengths=L, _x=X, position=pc, R=R,
                      force=s.force, moment=s.moment, steps=s.steps, scheme=s.scheme)
 
 
@@ -814,10 +814,10 @@ def chain(first: Solution, given: np.ndarray, tol: float = DEFAULT_TOL,
     model = (P, F, packing.load_vector(d, first.force, first.moment),
              packing.scales(d, first.lengths), steps, kernels.SCHEME_NAMES.index(first.scheme))
     kernels.solve_chain(model, free, np.asarray(given, float), _coarse(steps),
-                        (tol, max_iter), (first.unknowns.copy(), first.lengths.copy(),
+                        (tol, max_iter), (first._x.copy(), first.lengths.copy(),
                                           first.position.copy(), first.R.copy()),
                         (oX, oL, opc, oR, code, res, its))
-    states = [State(design=d, lengths=oL[j], unknowns=oX[j], position=opc[j], R=oR[j],
+    states = [State(design=d, lengths=oL[j], _x=oX[j], position=opc[j], R=oR[j],
                     force=first.force, moment=first.moment, steps=steps, scheme=first.scheme)
               if code[j] == kernels.CONVERGED else None for j in range(k)]
     return states, [_STATUS[int(c)] for c in code], res, its
@@ -836,7 +836,7 @@ def assessment(state: State):
     if getattr(state, "stability", None) is not None and state._jacobian is not None:
         return Assessment(state.stability, state.geometry, state._jacobian)
     d = state.design
-    return assess(d, state.lengths, state.unknowns, state.position, state.R,
+    return assess(d, state.lengths, state._x, state.position, state.R,
                   packing.load_vector(d, state.force, state.moment),
                   packing.scales(d, state.lengths), state.steps,
                   kernels.SCHEME_NAMES.index(state.scheme))

@@ -196,7 +196,7 @@ class _Path:
         self.r_lam = load_derivative(sol, self.dir, self.mdir)
 
     def _state(self, X, pc, R, lam) -> State:
-        return State(design=self.d, lengths=self.L, unknowns=X, position=pc, R=R,
+        return State(design=self.d, lengths=self.L, _x=X, position=pc, R=R,
                      force=lam * self.dir, moment=lam * self.mdir, steps=self.steps,
                      scheme=self.scheme)
 
@@ -207,12 +207,12 @@ class _Path:
     def step(self, X, pc, R, lam, du):
         """State moved by the scaled increment du (leg unknowns, pc, psi, lambda / fs)."""
         s = statics.moved(self._state(X, pc, R, lam), du[:-1])
-        return (s.unknowns.copy(), s.position.copy(), s.R.copy(),
+        return (s._x.copy(), s.position.copy(), s.R.copy(),
                 lam + du[-1] * self.scales[1])
 
     def state(self, sol: Solution):
         """(X, pc, R, lambda) of a solution: the path's state."""
-        return (sol.unknowns.copy(), sol.position.copy(), sol.R.copy(),
+        return (sol._x.copy(), sol.position.copy(), sol.R.copy(),
                 float(sol.force @ self.dir))
 
     def solution(self, X, pc, R, lam) -> Solution:

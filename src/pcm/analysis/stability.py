@@ -123,7 +123,7 @@ class BucklingMode:
         states = tuple(dict(st, p=st["p"] + amplitude * dp)
                        for st, dp in zip(s.rod_states(), self.rod_displacements()))
         return Drawing(design=s.design, lengths=s.lengths, force=s.force, moment=s.moment,
-                       unknowns=s.unknowns, position=s.position + amplitude * self.dp,
+                       _x=s._x, position=s.position + amplitude * self.dp,
                        R=s.R @ so3.exp(amplitude * self.dpsi), steps=s.steps,
                        scheme=s.scheme, shapes=states)
 
