@@ -22,7 +22,7 @@ from typing import Callable
 
 import numpy as np
 
-from . import statics
+from . import io, statics
 from .design import Design
 from .progress import as_callback
 from .results import DEFAULT_TOL
@@ -89,6 +89,21 @@ class SweepResult:
             text += " (verdicts not computed)"
         return text
 
+    def to_dict(self) -> dict:
+        """JSON-ready, user units: kind, per point the pose (mm, deg), lengths_mm,
+        tensions_N, converged, residual, and with verdicts stable, admissible,
+        clearance_mm and flags (null where not converged)."""
+        out = {"kind": self.kind, "position_mm": io.to_list(self.position * io.MM),
+               "rotation_deg": io.to_list(self.rotvec * io.DEG),
+               "lengths_mm": io.to_list(self.lengths * io.MM),
+               "tensions_N": io.to_list(self.tensions), "converged": self.converged.tolist(),
+               "residual": io.to_list(self.residual), "verdicts": self.verdicts}
+        if self.verdicts:
+            out.update(stable=self.stable.tolist(), admissible=self.admissible.tolist(),
+                       clearance_mm=io.to_list(self.clearance * io.MM),
+                       flags=[list(f) for f in self.flags])
+        return out
+
     def to_npz(self, path) -> None:
         """Write every array to a NumPy .npz file (SI units; flags as strings joined by
         '+')."""
@@ -108,25 +123,19 @@ class SweepResult:
         T1_N .. Tn_N, then (with verdicts) stable, admissible, clearance_mm and flags
         (names joined by '+'); failed points hold nan."""
         n = self.lengths.shape[1]
-        head = (["x_mm", "y_mm", "z_mm", "rx_deg", "ry_deg", "rz_deg", "converged",
-                 "residual"] + [f"L{i + 1}_mm" for i in range(n)]
+        head = (io.POSE_COLUMNS + ["converged", "residual"] + [f"L{i + 1}_mm" for i in range(n)]
                 + [f"T{i + 1}_N" for i in range(n)])
         if self.verdicts:
             head += ["stable", "admissible", "clearance_mm", "flags"]
-        rows = [",".join(head)]
+        rows = []
         for i in range(self.converged.size):
-            vals = np.r_[self.position[i] * 1e3, np.degrees(self.rotvec[i])]
-            cells = [f"{v:.9g}" for v in vals] + [str(bool(self.converged[i])).lower(),
-                                                  f"{self.residual[i]:.3g}"]
-            cells += [f"{v:.9g}" for v in self.lengths[i] * 1e3]
-            cells += [f"{v:.9g}" for v in self.tensions[i]]
+            row = [*io.pose_user(self.position[i], self.rotvec[i]), bool(self.converged[i]),
+                   self.residual[i], *(self.lengths[i] * io.MM), *self.tensions[i]]
             if self.verdicts:
-                cells += [str(bool(self.stable[i])).lower(),
-                          str(bool(self.admissible[i])).lower(),
-                          f"{self.clearance[i] * 1e3:.9g}", "+".join(self.flags[i])]
-            rows.append(",".join(cells))
-        with open(path, "w") as f:
-            f.write("\n".join(rows) + "\n")
+                row += [bool(self.stable[i]), bool(self.admissible[i]),
+                        self.clearance[i] * io.MM, "+".join(self.flags[i])]
+            rows.append(row)
+        io.write_csv(path, head, rows)
 
 
 def _solve_chunk(design: Design, kind: str, items: np.ndarray, opts: dict):
