@@ -19,7 +19,7 @@ from pcm.cli import main
 from pcm.designinfo import ik_free
 
 EXAMPLES = Path(__file__).parents[1] / "examples" / "designs"
-NAMES = ["prototype", "tripod", "spherical", "precurved", "tube", "miniature"]
+NAMES = ["prototype", "tripod", "spherical", "precurved", "tube", "miniature", "quad", "octo"]
 
 
 def check_json(capsys, path):
@@ -60,8 +60,9 @@ def test_example_check_reports_it(capsys, name):
 @pytest.mark.parametrize("name", NAMES)
 def test_example_fk_returns_the_ik_pose(name):
     design = pcm.load_design(EXAMPLES / f"{name}.toml")
+    fixed = {leg: design.nominal_lengths[leg - 1] for leg in range(7, design.n_legs + 1)}
     ik = design.inverse(design.nominal_position, design.nominal_rotation,
-                        free=ik_free(design.n_legs)).check()
+                        free=ik_free(design), lengths=fixed or None).check()
     fk = design.forward(ik.lengths).check()
     assert np.abs(fk.position - ik.position).max() * 1e3 < 1e-6
     assert np.degrees(np.abs(so3.log(fk.R @ ik.R.T))).max() < 1e-6

@@ -248,7 +248,8 @@ def test_render_html_in_process(capsys, tmp_path):
     assert code == 0 and d["html"] == str(out) and "figure" not in d
     scene = embedded(out.read_text())
     assert len(scene["rods"]) == 6 and scene["colorbar"]["label"].endswith("(N)")
-    assert scene["pose"]["position_mm"] == pytest.approx(d["position_mm"], abs=1e-9)
+    # the JSON's 10 significant digits (pcm.io.SIGNIFICANT): 1e-7 mm at 400 mm
+    assert scene["pose"]["position_mm"] == pytest.approx(d["position_mm"], rel=1e-9)
     assert scene["title"] == "prototype: forward kinematics"
 
 

@@ -12,11 +12,11 @@ from .design import Design, DesignError, Leg, load_design
 from .rod import Rod
 from .results import ConvergenceError, Solution, State, Status
 from .statics import forward, inverse, solve
-from .sweep import SweepResult, sweep
+from .sweep import SweepResult, solve_path, sweep
 from .tracking import Tracker
 from .verdicts import Flag
 
 __all__ = ["Design", "DesignError", "Leg", "Rod", "load_design", "forward", "inverse", "solve",
-           "Solution", "State", "Status", "Flag", "ConvergenceError", "sweep", "SweepResult",
+           "Solution", "State", "Status", "Flag", "ConvergenceError", "sweep", "solve_path", "SweepResult",
            "Tracker"]
 __version__ = "0.1.0"

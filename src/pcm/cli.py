@@ -11,12 +11,14 @@ message texts.
 from __future__ import annotations
 
 import argparse
-import json
+import re
 import sys
 
 import numpy as np
 
+from . import __version__
 from .design import DesignError, load_design
+from .io import json_text
 from .progress import Progress
 from .poses import POSE_NAMES
 from .results import ConvergenceError, Solution
@@ -51,6 +53,12 @@ def _one_line(message) -> str:
 
 
 class _Parser(argparse.ArgumentParser):
+    def __init__(self, *args, **kw):
+        super().__init__(*args, **kw)
+        # negative numbers in exponent notation (--force 0 0 -1e3) are numbers, not options
+        self._negative_number_matcher = re.compile(
+            r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
+
     def error(self, message):
         self.print_usage(sys.stderr)
         print(f"pcm: error: {_one_line(message)}", file=sys.stderr)
@@ -67,8 +75,20 @@ OPTIONS = {
                  metavar=("RX", "RY", "RZ"), help="rotation vector (degrees), "
                  "R = exp(hat(theta)); default 0")),
     "free": (("--free",), dict(nargs="+", choices=POSE_NAMES, default=[], metavar="COORD",
-             help="for designs with fewer than 6 legs: the pose coordinates left free "
-             "(x y z rx ry rz); their given values seed the solve")),
+             help="for designs with n < 6 legs: the 6 - n pose coordinates left free (of "
+             "x y z rx ry rz), found by the solve from their given values; default: the "
+             "set 'pcm design check' names")),
+    "fixed_length": (("--fixed-length",), dict(
+        nargs=2, type=float, action="append", dest="fixed_length", metavar=("LEG", "MM"),
+        help="for designs with n > 6 legs: prescribe leg LEG's length (mm, legs numbered "
+        "from 1); give it n - 6 times, and the other six lengths are found")),
+    "poses": (("--poses",), dict(metavar="FILE.csv", help="solve a path: one pose a row, "
+              "header x_mm,y_mm,z_mm,rx_deg,ry_deg,rz_deg (other columns ignored), solved "
+              "in order, each from the last good one; one output row per input row")),
+    "lengths_file": (("--lengths-file",), dict(metavar="FILE.csv", dest="lengths_file",
+                     help="solve a path: one actuation a row, header L1_mm,...,Ln_mm "
+                     "(other columns ignored), solved in order, each from the last good "
+                     "one; one output row per input row")),
     "design": (("--design",), dict(metavar="FILE", help="design file (TOML); default: the "
                "built-in prototype of the paper")),
     "force": (("--force",), dict(nargs=3, type=float, metavar=("FX", "FY", "FZ"),
@@ -89,10 +109,12 @@ OPTIONS = {
     "csv": (("--csv",), dict(metavar="FILE.csv", help="write the table (units in the "
             "column names; see README.md)")),
     "direction": (("--direction",), dict(nargs=3, type=float, required=True,
-                  metavar=("FX", "FY", "FZ"), help="force direction (normalised)")),
+                  metavar=("FX", "FY", "FZ"), help="force direction (normalised; may be 0 "
+                  "0 0 with --moment-direction)")),
     "moment_direction": (("--moment-direction",), dict(
         nargs=3, type=float, dest="moment_direction", metavar=("MX", "MY", "MZ"),
-        help="moment added per newton of force (N*mm / N)")),
+        help="moment added per unit of load (N*mm / N); with --direction 0 0 0 the load "
+        "is this moment alone (torsion: --direction 0 0 0 --moment-direction 0 0 50)")),
     "max": (("--max",), dict(type=float, required=True, dest="max_load",
             help="largest load (N)")),
     "load_steps": (("--load-steps",), dict(type=int, default=40, dest="load_steps",
@@ -100,25 +122,31 @@ OPTIONS = {
 }
 SOLVE = ["design", "force", "moment", "steps", "scheme", "start", "json"]
 LOADING = ["lengths", "direction", "moment_direction", "max", "load_steps", "design", "out",
-           "csv", "json"]
+           "json"]
 
 #: The commands: name, help, description, epilog, options and extra arguments.
 COMMANDS = [
     ("fk", "forward kinematics: leg lengths -> platform pose and leg tensions",
      "Forward kinematics: the equilibrium platform pose for given leg lengths (mm) and an "
      "optional platform load. --csv: one row per leg (length, tension, base force and "
-     "moment, then the pose).",
+     "moment, then the pose); with --lengths-file, one row per actuation (pose, "
+     "converged, lengths, tensions, verdicts).",
      "examples:\n  pcm fk --lengths 406 406 426 406 406 426 --force 0 0 -1\n  pcm fk "
      "--design examples/buckling/snap_arch.toml --lengths 100.124922 100.124922 --force 0 "
-     "0 -20 --all", ["lengths", "csv"] + SOLVE,
+     "0 -20 --all\n  pcm fk --lengths-file lengths.csv --csv path.csv", ["csv"] + SOLVE,
      [(("--all",), dict(action="store_true", help="search for every equilibrium of these "
        "lengths and load (many starts) and print each with its verdicts and potential "
        "energy (J), lowest energy first"))]),
     ("ik", "inverse kinematics: platform pose -> leg lengths and tensions",
      "Inverse kinematics: the leg lengths (mm) and base wrenches that hold the platform at "
      "a pose. The rotation is a rotation vector in degrees, R = exp(hat(theta)). --csv: "
-     "one row per leg.", "example: pcm ik --position 0 0 400 --rotation 10 0 0",
-     ["position", "rotation", "free", "csv"] + SOLVE, []),
+     "one row per leg; with --poses, one row per pose (pose, converged, lengths, tensions, "
+     "verdicts).",
+     "examples:\n  pcm ik --position 0 0 400 --rotation 10 0 0\n  pcm ik --poses poses.csv "
+     "--csv path.csv\n  pcm ik --design examples/designs/quad.toml --position 5 3 250 "
+     "--free x y\n  pcm ik --design examples/designs/octo.toml --position 0 0 300 "
+     "--fixed-length 7 300 --fixed-length 8 300",
+     ["rotation", "free", "fixed_length", "csv"] + SOLVE, []),
     ("jacobian", "manipulator Jacobian J^b at the FK equilibrium of given lengths",
      "Body-frame manipulator Jacobian J^b (Murray, Li and Sastry: twist = g^-1 g_dot): rows "
      "vx, vy, vz (mm/mm, platform frame) and wx, wy, wz (deg/mm), one column per leg, from "
@@ -138,7 +166,7 @@ COMMANDS = [
      "pose (the prototype: x = y = rx = ry = rz = 0, z = 400 mm). Every point's "
      "convergence and verdicts are reported; --out marks flagged points.",
      "example: pcm workspace --vary x y --range -60 60 -60 60 --out xy.png",
-     ["design", "steps", "out", "csv", "json"],
+     ["design", "free", "fixed_length", "steps", "out", "csv", "json"],
      [(("--vary",), dict(nargs=2, choices=POSE_NAMES, required=True, metavar=("A", "B"),
                          help="the two pose coordinates to vary")),
       (("--range",), dict(nargs=4, type=float, required=True, dest="ranges",
@@ -164,7 +192,7 @@ COMMANDS = [
      "examples:\n  pcm load --lengths 406 406 426 406 406 426 --direction 0 0 -1 --max 20 "
      "--load-steps 40 --out sweep.png\n  pcm load --design examples/buckling/snap_arch.toml "
      "--lengths 100.124922 100.124922 --direction 0 0 -1 --max 60 --continuation --out "
-     "snap.png", LOADING,
+     "snap.png", LOADING + ["csv"],
      [(("--continuation",), dict(action="store_true", help="trace the path by "
        "pseudo-arclength continuation (loads may fall after a fold and go down to -MAX)")),
       (("--max-points",), dict(type=int, default=400, dest="max_points", help="with "
@@ -191,10 +219,15 @@ COMMANDS = [
      "examples:\n  pcm render --lengths 386 386 406 426 426 406 --out bend.png --color-by "
      "axial\n  pcm render --position 0 0 400 --rotation 10 0 0 --out tilt.png\n  pcm render "
      "--position 0 0 400 --rotation 10 0 0 --html tilt.html --color-by moment",
-     ["rotation", "free", "out", "html"] + SOLVE,
+     ["rotation", "free", "fixed_length", "out", "html"] + SOLVE,
      [(("--color-by",), dict(choices=("axial", "moment"), dest="color_by",
        help="colour the rods by axial force (N) or bending moment (N*mm)"))]),
 ]
+
+
+#: Commands that take exactly one of two inputs (their COMMANDS entry lists neither).
+EITHER = {"render": ("lengths", "position"), "fk": ("lengths", "lengths_file"),
+          "ik": ("position", "poses")}
 
 
 def _add(p: argparse.ArgumentParser, names: list, extra: list) -> None:
@@ -210,15 +243,17 @@ def build_parser() -> argparse.ArgumentParser:
     example, the verdicts and the exit codes)."""
     parser = _Parser(prog="pcm", description="Statics of parallel continuum manipulators "
                      "(Cosserat-rod legs, shooting). Units: mm, degrees, N, N*mm.")
+    parser.add_argument("--version", action="version", version=f"pcm {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     raw = argparse.RawDescriptionHelpFormatter
     for name, help_, description, epilog, names, extra in COMMANDS:
         p = sub.add_parser(name, help=help_, description=description, epilog=epilog,
                            formatter_class=raw)
-        if name == "render":  # --lengths or --position
+        if name in EITHER:  # one of two inputs
             where = p.add_mutually_exclusive_group(required=True)
-            where.add_argument("--lengths", **dict(OPTIONS["lengths"][1], required=False))
-            where.add_argument("--position", **dict(OPTIONS["position"][1], required=False))
+            for option in EITHER[name]:
+                flags, kw = OPTIONS[option]
+                where.add_argument(*flags, **dict(kw, required=False))
         _add(p, names, extra)
     dsg = sub.add_parser(
         "design", help="check a design file (derived quantities, neutral pose) or draw it",
@@ -235,7 +270,9 @@ def build_parser() -> argparse.ArgumentParser:
         "radius of gyration), the platform mass (kg), weight (N) and gravity (m/s^2); with a "
         "[nominal] section, inverse kinematics at the nominal pose and forward kinematics at "
         "the nominal lengths: lengths (mm), tensions (N), pose (mm, degrees), verdicts. "
-        "Designs with n < 6 legs leave the first 6 - n of x, y, rz free.",
+        "For designs with n < 6 legs: the sets of 6 - n pose coordinates inverse kinematics "
+        "can leave free (the prescribed ones well controlled by the lengths at the nominal "
+        "configuration, condition number below 1e4), and the one 'pcm ik' uses by default.",
         epilog="example: pcm design check examples/designs/tripod.toml --json",
         formatter_class=raw)
     shw = act.add_parser(
@@ -326,7 +363,7 @@ def _exit_code(sol: Solution) -> int:
 def _print(args, out: dict, text: str, written: dict) -> None:
     """The command's JSON (with the files written) or its text."""
     if args.json:
-        print(json.dumps(dict(out, **written), indent=1))
+        print(json_text(dict(out, **written)))
     else:
         print(text + "".join(f"\n{key}: {path}" for key, path in written.items()))
 
@@ -336,7 +373,21 @@ def _lengths_m(lengths, design) -> np.ndarray:
     if len(lengths) != design.n_legs:
         raise BadInput(f"--lengths: the design {design.name!r} has {design.n_legs} legs, "
                        f"got {len(lengths)} lengths")
+    _metres_hint("--lengths", lengths, design)
     return np.array(lengths, dtype=float) * 1e-3
+
+
+def _metres_hint(flag: str, values_mm, design) -> None:
+    """A hint on stderr when values given in mm look like metres: all below 1 mm while
+    1000 times them is at least a tenth of the design's plate radius (which is over 1 mm)."""
+    size_mm = 1e3 * max(np.linalg.norm(design.base_points, axis=1).max(),
+                        np.linalg.norm(design.platform_points, axis=1).max())
+    big = float(np.max(np.abs(values_mm)))
+    if size_mm > 1.0 and 0.0 < big < 1.0 and 1e3 * big >= 0.1 * size_mm:
+        shown = " ".join(f"{v * 1e3:g}" for v in values_mm)
+        print(f"pcm: hint: {flag} is in mm, and these values look like metres for a design "
+              f"of {size_mm:.3g} mm plate radius: did you mean {flag} {shown}?",
+              file=sys.stderr)
 
 
 def _check_steps(steps) -> None:
@@ -352,12 +403,105 @@ def _solve(args, design) -> Solution:
               scheme=args.scheme)
     if getattr(args, "lengths", None) is not None:
         return forward(design, _lengths_m(args.lengths, design), **kw)
+    _metres_hint("--position", args.position, design)
     return inverse(design, np.array(args.position) * 1e-3, np.radians(args.rotation),
-                   free=tuple(args.free), **kw)
+                   free=_ik_free(args, design), lengths=_fixed_lengths(args, design), **kw)
+
+
+def _ik_free(args, design) -> tuple[str, ...]:
+    """--free, checked against the design (default: designinfo.ik_free); a set that the
+    lengths control poorly at the nominal configuration is warned about."""
+    from . import designinfo
+    n, free = design.n_legs, tuple(args.free)
+    if n >= 6:
+        if free:
+            raise BadInput(f"--free: the design {design.name!r} has {n} legs, so inverse "
+                           f"kinematics prescribes all six pose coordinates; --free is for "
+                           f"designs with fewer than 6 legs")
+        return ()
+    if not free:
+        return designinfo.ik_free(design)
+    sets = designinfo.free_sets(design)
+    valid = "; ".join(" ".join(f["free"]) for f in sets if f["valid"]) or "none found"
+    if len(set(free)) != 6 - n:
+        raise BadInput(f"--free: the {n}-leg design {design.name!r} leaves exactly {6 - n} "
+                       f"pose coordinates free, got {' '.join(free)} (sets the lengths "
+                       f"control: {valid})")
+    for f in sets:
+        if set(f["free"]) == set(free) and not f["valid"]:
+            print(f"pcm: warning: --free {' '.join(free)}: the lengths control the other "
+                  f"pose coordinates poorly at the nominal configuration (condition number "
+                  f"{f['condition']:.2g}); the answer may lie far from the pose asked; sets "
+                  f"the lengths control: {valid}", file=sys.stderr)
+    return free
+
+
+def _fixed_lengths(args, design) -> dict | None:
+    """--fixed-length LEG MM, checked against the design: {leg: length (m)}."""
+    n, given = design.n_legs, args.fixed_length or []
+    if n <= 6:
+        if given:
+            raise BadInput(f"--fixed-length: the design {design.name!r} has {n} legs, so "
+                           f"inverse kinematics finds every length; --fixed-length is for "
+                           f"designs with more than 6 legs")
+        return None
+    out = {}
+    for leg, mm in given:
+        if leg != int(leg) or not 1 <= leg <= n:
+            raise BadInput(f"--fixed-length: legs are numbered 1..{n}, got {leg:g}")
+        if int(leg) in out:
+            raise BadInput(f"--fixed-length: leg {int(leg)} given twice")
+        if not (np.isfinite(mm) and mm > 0):
+            raise BadInput(f"--fixed-length: leg {int(leg)} length must be > 0 mm, got {mm:g}")
+        out[int(leg)] = mm * 1e-3
+    if len(out) != n - 6:
+        raise BadInput(f"--fixed-length: the {n}-leg design {design.name!r} is redundantly "
+                       f"actuated: give {n - 6} --fixed-length LEG MM (legs numbered 1..{n}; "
+                       f"the others are found), got {len(out)}")
+    return out
+
+
+def _path(args, design) -> int:
+    """fk --lengths-file, ik --poses: a path solved in order (pcm.sweep.solve_path)."""
+    from .io import POSE_COLUMNS, read_csv
+    from .sweep import solve_path
+    _check_steps(args.steps)
+    if args.start != "beam" or args.scheme != "rk6":
+        raise BadInput(f"{'--poses' if args.command == 'ik' else '--lengths-file'}: a path "
+                       f"takes the default --start and --scheme")
+    _output_folders_exist(args, ("--csv",))
+    kw = dict(force=args.force, moment=None if args.moment is None
+              else np.array(args.moment) * 1e-3, steps=args.steps,
+              progress=Progress(not args.json, label=f"{args.command}: path points"))
+    try:
+        if args.command == "ik":
+            rows = read_csv(args.poses, POSE_COLUMNS)
+            _metres_hint("--poses", rows[:, :3].ravel(), design)
+            poses = np.c_[rows[:, :3] * 1e-3, np.radians(rows[:, 3:])]
+            res = solve_path(design, poses=poses, free=_ik_free(args, design),
+                             fixed_lengths=_fixed_lengths(args, design), **kw)
+        else:
+            rows = read_csv(args.lengths_file, [f"L{i + 1}_mm" for i in range(design.n_legs)])
+            _metres_hint("--lengths-file", rows.ravel(), design)
+            res = solve_path(design, lengths=rows * 1e-3, **kw)
+    except OSError as e:
+        flag = "--poses" if args.command == "ik" else "--lengths-file"
+        raise BadInput(f"{flag}: cannot read {e.filename} ({e.strerror or e})") from None
+    written = _writing("--csv", args.csv, res.to_csv) if args.csv else {}
+    _print(args, res.to_dict(), res.text(f"{design.name}: {args.command} path"), written)
+    if res.n_failed:
+        bad = ", ".join(str(i + 1) for i in np.flatnonzero(~res.converged)[:20])
+        print(f"pcm: {res.n_failed} of {res.converged.size} rows did not converge (rows "
+              f"{bad}{', ...' if res.n_failed > 20 else ''}; marked in the output, the path "
+              f"went on from the last good row)", file=sys.stderr)
+        return EXIT_NOT_CONVERGED
+    return EXIT_FLAGGED if res.n_flagged else EXIT_OK
 
 
 def _solution(args, design) -> int:
     """fk, ik, jacobian, stiffness, render: a solve, and what the command adds to it."""
+    if getattr(args, "poses", None) or getattr(args, "lengths_file", None):
+        return _path(args, design)
     if args.command == "render":
         _check_view_outputs(args)
     if args.command == "fk" and args.all:
@@ -400,14 +544,15 @@ def _all_equilibria(args, design) -> int:
 
 def _loading(args, design) -> int:
     """load (a sweep and its critical load, or --continuation) and buckle."""
-    from .analysis.continuation import continuation, unit_direction
+    from .analysis.continuation import continuation, load_directions
     from .analysis.loading import critical_load, load_sweep
-    _output_folders_exist(args, ("--out", "--csv", "--branch"))
+    _output_folders_exist(args, [f for f in ("--out", "--csv", "--branch")
+                                 if hasattr(args, f[2:])])
     L = _lengths_m(args.lengths, design)
     if not 1 <= args.load_steps <= 10_000:
         raise BadInput(f"--load-steps: expected 1..10000, got {args.load_steps}")
-    d = unit_direction(args.direction, "--direction")
-    mdir = None if args.moment_direction is None else np.array(args.moment_direction) * 1e-3
+    d, mdir = load_directions(args.direction, None if args.moment_direction is None
+                              else np.array(args.moment_direction) * 1e-3, "--direction")
     title = f"{design.name}: load along {np.round(d, 3).tolist()}"
     written = {}
     if args.command == "buckle":
@@ -489,8 +634,14 @@ def _workspace(args, design) -> int:
         raise BadInput(f"--grid: expected 2..201 points, got {args.grid}")
     _check_steps(args.steps)
     fa, fb = (POSE_UNITS[v][1] for v in args.vary)
+    free = _ik_free(args, design)
+    if set(free) & set(args.vary):
+        raise BadInput(f"--vary: {' '.join(args.vary)}: inverse kinematics of the "
+                       f"{design.n_legs}-leg design leaves {' '.join(free)} free; vary "
+                       f"prescribed coordinates (or choose another --free set)")
     ws = workspace_slice(design, tuple(args.vary), (a0 / fa, a1 / fa), (b0 / fb, b1 / fb),
-                         args.grid, steps=args.steps,
+                         args.grid, steps=args.steps, free=free,
+                         fixed_lengths=_fixed_lengths(args, design),
                          progress=Progress(not args.json, label="workspace: points"))
     written = {}
     if args.out:

@@ -9,25 +9,67 @@ forward kinematics at its nominal lengths (SI :class:`~pcm.statics.Solution` obj
 from __future__ import annotations
 
 import math
+from itertools import combinations
 
 import numpy as np
 
-from . import so3
+from . import io, so3
+from .analysis.sensitivity import body_jacobian
 from .design import Design
+from .poses import POSE_NAMES
 from .results import Solution
 
 __all__ = ["summary", "nominal_solutions", "mismatch", "check", "check_text", "ik_free",
-           "FREE_ORDER"]
+           "free_sets", "FREE_ORDER", "FREE_CONDITION_MAX"]
 
-#: Pose coordinates left free by :func:`nominal_solutions` for designs with fewer than
-#: six legs (6 - n of them, in this order).
+#: Pose coordinates in the order of preference for leaving them free (a tie in the
+#: conditioning below goes to the earlier set).
 FREE_ORDER = ("x", "y", "rz", "z", "rx", "ry")
+#: A set of free coordinates is valid when the remaining n pose coordinates are
+#: controlled by the n lengths with a condition number below this (the n x n block of
+#: the rate map, lengths and rotations made dimensionless by the mean leg length).
+FREE_CONDITION_MAX = 1e4
 
 
-def ik_free(n_legs: int) -> tuple[str, ...]:
-    """The pose coordinates inverse kinematics leaves free for an ``n_legs`` design: the
-    first 6 - n of :data:`FREE_ORDER` (none for six or more legs)."""
-    return FREE_ORDER[:max(0, 6 - n_legs)]
+def free_sets(design: Design) -> list[dict]:
+    """Which 6 - n pose coordinates inverse kinematics of a design with n < 6 legs can
+    leave free: every set, in the order of preference of FREE_ORDER, with the condition
+    number of the n x n map from the n length rates to the prescribed coordinates' rates
+    at the nominal configuration (FK at the [nominal] lengths, or at the straight lengths
+    of the nominal pose); those below FREE_CONDITION_MAX are valid. Empty for 6 legs or more, or when the design has
+    no nominal configuration or its FK does not converge."""
+    n = design.n_legs
+    L = design.nominal_lengths if design.nominal_lengths is not None else _straight_lengths(design)
+    if n >= 6 or L is None:
+        return []
+    fk = design.forward(L, verdicts=False)
+    if not fk.converged:
+        return []
+    Jb = body_jacobian(fk)
+    ls = float(np.mean(fk.lengths))
+    # coordinate rates per unit length rate: dp = R v, d(rotvec) = Jr(rotvec)^-1 w
+    G = np.vstack([fk.R @ Jb[:3], ls * np.linalg.solve(so3.right_jacobian(fk.rotvec), Jb[3:])])
+    out = []
+    order = sorted(POSE_NAMES, key=FREE_ORDER.index)
+    for free in combinations(order, 6 - n):
+        rows = [POSE_NAMES.index(c) for c in POSE_NAMES if c not in free]
+        sv = np.linalg.svd(G[rows], compute_uv=False)
+        cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf")
+        out.append({"free": list(free), "condition": cond,
+                    "valid": bool(cond < FREE_CONDITION_MAX)})
+    return out
+
+
+def ik_free(design: Design) -> tuple[str, ...]:
+    """The pose coordinates inverse kinematics leaves free by default for ``design``: for
+    fewer than six legs, the first valid set of :func:`free_sets` (the first 6 - n of
+    :data:`FREE_ORDER` when none can be computed); none for six or more legs. ``pcm ik``
+    and ``pcm design check`` both use it."""
+    n = design.n_legs
+    if n >= 6:
+        return ()
+    sets = [f for f in free_sets(design) if f["valid"]]
+    return tuple(sets[0]["free"]) if sets else FREE_ORDER[:6 - n]
 
 
 def _straight_lengths(design: Design) -> np.ndarray | None:
@@ -95,7 +137,8 @@ def summary(design: Design) -> dict:
         "n_legs": design.n_legs,
         "base_joints": sorted({leg.base_joint for leg in design.legs}),
         "platform_joints": sorted({leg.platform_joint for leg in design.legs}),
-        "ik_free": list(ik_free(design.n_legs)),
+        "ik_free": list(ik_free(design)),
+        "ik_free_sets": free_sets(design),
         "legs": legs,
         "slenderness_length": length_source,
         "platform_mass_kg": design.platform_mass,
@@ -129,7 +172,7 @@ def nominal_solutions(design: Design, *, steps: int | None = None,
             if ref is None:
                 ref = _straight_lengths(design)
             prescribed = {leg: float(ref[leg - 1]) for leg in range(7, n + 1)}
-        free = ik_free(n)
+        free = ik_free(design)
         out["ik"] = design.inverse(design.nominal_position, design.nominal_rotation,
                                    free=free, lengths=prescribed, **kwargs)
     if design.nominal_lengths is not None:
@@ -176,10 +219,6 @@ def _opt(x, fmt) -> str:
     return "-" if x is None else format(x, fmt)
 
 
-def _fmt(v) -> str:
-    return "[" + ", ".join(f"{x:.6f}" for x in v) + "]"
-
-
 def check_text(info: dict) -> str:
     """The text of ``pcm design check``: :func:`check`'s dict for people."""
     rows = [f"{info['design']}: {info['n_legs']} legs ({info['source']})"]
@@ -191,7 +230,9 @@ def check_text(info: dict) -> str:
              f"{info['platform_weight_N']:.6g} N; gravity "
              f"[{', '.join(f'{g:g}' for g in info['gravity_m_s2'])}] m/s^2"]
     if info["ik_free"]:
-        rows.append(f"inverse kinematics leaves {', '.join(info['ik_free'])} free")
+        valid = [" ".join(f["free"]) for f in info["ik_free_sets"] if f["valid"]]
+        rows.append(f"inverse kinematics leaves {', '.join(info['ik_free'])} free by default "
+                    f"(valid --free sets: {'; '.join(valid) or 'none found'})")
     rows += ["", " leg  base / platform joint    d (mm)      EA (N)      GA (N)  EI (N*mm^2)"
                  "  GJ (N*mm^2)  r_g (mm)    L (mm)  L/r_g"]
     for g in info["legs"]:
@@ -206,8 +247,8 @@ def check_text(info: dict) -> str:
         rows += ["", "no [nominal] section: neutral pose not solved"]
         return "\n".join(rows)
     if nom["position_mm"] is not None:
-        rows += ["", f"nominal pose: position {_fmt(nom['position_mm'])} mm, rotation "
-                 f"{_fmt(nom['rotation_deg'])} deg"]
+        rows += ["", f"nominal pose: position {io.vector(nom['position_mm'])} mm, rotation "
+                 f"{io.vector(nom['rotation_deg'])} deg"]
     for key, what in (("ik", "inverse kinematics at the nominal pose"),
                       ("fk", "forward kinematics at the nominal lengths")):
         sol = info[key]
@@ -216,10 +257,10 @@ def check_text(info: dict) -> str:
         state = "converged" if sol["converged"] else "NOT CONVERGED"
         rows += ["", f"{what}: {state} ({sol['iterations']} iterations, {sol['strategy']})",
                  f"  verdict: {sol['verdict']}",
-                 f"  position (mm) {_fmt(sol['position_mm'])}, rotation (deg) "
-                 f"{_fmt(sol['rotation_deg'])}",
+                 f"  position (mm) {io.vector(sol['position_mm'])}, rotation (deg) "
+                 f"{io.vector(sol['rotation_deg'])}",
                  "  leg   length (mm)   tension (N)"]
-        rows += [f"  {i + 1:3d} {L:13.6f} {T:13.6f}"
+        rows += [f"  {i + 1:3d} {io.fixed(L, 6, 13)} {io.fixed(T, 6, 13)}"
                  for i, (L, T) in enumerate(zip(sol["lengths_mm"], sol["tensions_N"]))]
     diffs = [(info["ik_lengths_minus_nominal_mm"], "IK lengths - nominal lengths", "mm"),
              (info["fk_position_minus_nominal_mm"], "FK position - nominal position", "mm"),

@@ -1,6 +1,8 @@
 """User units and file formats: the one place where SI values become mm, degrees, N and
 N mm, where JSON gets its null for NaN, and where CSV tables are written (one header
-row, units in the column names, floats to 9 significant digits).
+row, units in the column names), and where numbers are rounded for people: JSON and CSV
+floats to SIGNIFICANT digits, text to fixed decimals without a sign on zero, and values
+below a solver's resolution (:func:`zero_noise`) as 0.
 
 Every result type's ``to_dict()`` (JSON-ready, user units) and ``to_csv(path)`` use
 these; the CLI, the report and the benchmarks print what they give.
@@ -9,12 +11,14 @@ these; the CLI, the report and the benchmarks print what they give.
 from __future__ import annotations
 
 import csv
+import json
 import math
 
 import numpy as np
 
 __all__ = ["MM", "DEG", "NMM", "POSE_COLUMNS", "TWIST_ROWS", "WRENCH_ROWS", "POSE_UNITS",
-           "pose_user", "to_list", "write_csv", "cell"]
+           "SIGNIFICANT", "pose_user", "to_list", "json_text", "read_csv", "write_csv", "cell", "fixed", "vector",
+           "zero_noise"]
 
 #: SI -> user units: m -> mm, rad -> deg, N m -> N mm.
 MM = 1e3
@@ -28,6 +32,9 @@ TWIST_ROWS = ["vx_mm", "vy_mm", "vz_mm", "wx_deg", "wy_deg", "wz_deg"]
 #: Wrench rows of a stiffness (N, N mm).
 WRENCH_ROWS = ["Fx_N", "Fy_N", "Fz_N", "Mx_Nmm", "My_Nmm", "Mz_Nmm"]
 #: Unit of each pose coordinate as users see it, and the factor from SI to it.
+#: Significant digits of floats in JSON and CSV: the solvers' default tolerance is 1e-10
+#: of their scales, so digits past the tenth are noise (1.3000000000000003 mm -> 1.3).
+SIGNIFICANT = 10
 POSE_UNITS = {"x": ("mm", MM), "y": ("mm", MM), "z": ("mm", MM),
               "rx": ("deg", DEG), "ry": ("deg", DEG), "rz": ("deg", DEG)}
 
@@ -37,25 +44,105 @@ def pose_user(position, rotvec) -> list:
     return to_list(np.r_[np.asarray(position, float) * MM, np.asarray(rotvec, float) * DEG])
 
 
+def _round(v: float) -> float:
+    return float(f"{v:.{SIGNIFICANT}g}") + 0.0  # + 0.0: no -0.0
+
+
 def to_list(a):
-    """A JSON-ready nested list of an array (or a float), NaN and inf as None."""
+    """A JSON-ready nested list of an array (or a float) rounded to SIGNIFICANT digits,
+    NaN and inf as None."""
     a = np.asarray(a, dtype=float)
     if a.ndim == 0:
         v = float(a)
-        return v if math.isfinite(v) else None
+        return _round(v) if math.isfinite(v) else None
     return [to_list(x) for x in a]
 
 
+def json_text(obj, indent: int | None = 1) -> str:
+    """``obj`` as JSON text, every float in it rounded to SIGNIFICANT digits (NaN and inf
+    as null, numpy scalars and arrays as numbers and lists)."""
+    def clean(x):
+        if isinstance(x, dict):
+            return {k: clean(v) for k, v in x.items()}
+        if isinstance(x, (list, tuple, np.ndarray)):
+            return [clean(v) for v in x]
+        if isinstance(x, (bool, np.bool_)):
+            return bool(x)
+        if isinstance(x, (int, np.integer)):
+            return int(x)
+        if isinstance(x, (float, np.floating)):
+            return _round(float(x)) if math.isfinite(x) else None
+        return x
+    return json.dumps(clean(obj), indent=indent, allow_nan=False)
+
+
+def zero_noise(a, floor: float) -> np.ndarray:
+    """``a`` with the values of magnitude at most ``floor`` (a solver's resolution in
+    their unit, e.g. its tolerance times the force scale) set to exactly 0."""
+    a = np.asarray(a, dtype=float)
+    return np.where(np.abs(a) <= floor, 0.0, a)
+
+
+def fixed(x: float, decimals: int = 6, width: int = 0) -> str:
+    """``x`` to ``decimals`` places, right-aligned in ``width``; a value that rounds to
+    zero prints as 0 without a sign (never -0.000000)."""
+    x = float("nan") if x is None else float(x)
+    if not math.isfinite(x):
+        return f"{x:{width}}"
+    if round(x, decimals) == 0.0:
+        x = 0.0
+    return f"{x:{width}.{decimals}f}"
+
+
+def vector(v, decimals: int = 6) -> str:
+    """``[a, b, c]`` of :func:`fixed` values."""
+    return "[" + ", ".join(fixed(x, decimals) for x in v) + "]"
+
+
 def cell(x) -> str:
-    """One CSV cell: floats to 9 significant digits (nan for None or NaN), booleans as
+    """One CSV cell: floats to SIGNIFICANT digits (nan for None or NaN), booleans as
     true/false, the rest as text."""
     if x is None:
         return "nan"
     if isinstance(x, (bool, np.bool_)):
         return "true" if x else "false"
     if isinstance(x, (float, np.floating)):
-        return f"{float(x):.9g}"
+        return f"{_round(float(x)):.{SIGNIFICANT}g}"
     return str(x)
+
+
+def read_csv(path, columns: list[str]) -> np.ndarray:
+    """The named columns of a CSV file with one header row, as an (N, len(columns)) float
+    array in the file's row order (other columns are ignored, so a pcm output table can
+    be read back). Raises ValueError naming the file and line on a missing column, a
+    cell that is not a finite number, or no data rows; OSError when it cannot be read."""
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    while rows and not any(c.strip() for c in rows[-1]):
+        rows.pop()
+    if not rows:
+        raise ValueError(f"{path}: empty file; expected a header row {','.join(columns)}")
+    head = [c.strip() for c in rows[0]]
+    missing = [c for c in columns if c not in head]
+    if missing:
+        raise ValueError(f"{path}: line 1: missing column(s) {', '.join(missing)}; the header "
+                         f"needs {','.join(columns)} (got {','.join(head)})")
+    idx = [head.index(c) for c in columns]
+    out = np.empty((len(rows) - 1, len(columns)))
+    for r, row in enumerate(rows[1:]):
+        for j, k in enumerate(idx):
+            cell_text = row[k].strip() if k < len(row) else ""
+            try:
+                v = float(cell_text)
+            except ValueError:
+                v = float("nan")
+            if not math.isfinite(v):
+                raise ValueError(f"{path}: line {r + 2}: column {columns[j]}: expected a "
+                                 f"finite number, got {cell_text!r}")
+            out[r, j] = v
+    if out.shape[0] == 0:
+        raise ValueError(f"{path}: no data rows after the header")
+    return out
 
 
 def write_csv(path, header: list, rows: list) -> None:

@@ -31,6 +31,9 @@ DEFAULT_SCHEME = "rk6"
 #: values over the paper's workspace and the trajectory benchmark (legs 600 mm long and
 #: strongly bent); errors fall as h^6.
 DEFAULT_STEPS = 20
+#: Values shown to users (to_dict, table, to_csv) whose magnitude is below this many
+#: tolerances times their scale are the solve's noise, shown as 0 (a tension of 2.7e-16 N).
+NOISE_TOLS = 10.0
 #: Largest scaled residual accepted (lengths / mean leg length, forces / (EI / l^2),
 #: moments / (EI / l), angles in rad). On the prototype: 4e-8 mm, 2e-11 N, 7e-9 N mm.
 DEFAULT_TOL = 1e-10
@@ -273,20 +276,33 @@ class Solution(State):
             raise ConvergenceError(self)
         return self
 
+    def shown_values(self) -> dict:
+        """Pose, tensions and base wrenches in user units, the values below the solve's
+        resolution (NOISE_TOLS x its tolerance times the length, force and moment scales
+        of :func:`pcm.packing.scales`; radians for the rotation) set to 0."""
+        ls, fs, ms = packing.scales(self.design, self.lengths) * (NOISE_TOLS * self.tol)
+        z = io.zero_noise
+        return {"position_mm": z(self.position, ls) * io.MM,
+                "rotation_deg": z(self.rotvec, NOISE_TOLS * self.tol) * io.DEG,
+                "tensions_N": z(self.tensions, fs), "base_force_N": z(self.base_force, fs),
+                "base_moment_Nmm": z(self.base_moment, ms) * io.NMM}
+
     def to_dict(self) -> dict:
         """JSON-ready summary in user units (mm, degrees, N, N mm): the keys of the CLI's
-        --json (see README.md, "Verdicts and exit codes")."""
+        --json (see README.md, "Verdicts and exit codes"). Values below the solve's
+        resolution are 0 (see shown_values)."""
+        shown = self.shown_values()
         return {
             "converged": self.converged,
             "status": self.status.name.lower(),
             "message": self.message,
             "design": self.design.name,
             "lengths_mm": io.to_list(self.lengths * io.MM),
-            "tensions_N": io.to_list(self.tensions),
-            "position_mm": io.to_list(self.position * io.MM),
-            "rotation_deg": io.to_list(self.rotvec * io.DEG),
-            "base_force_N": io.to_list(self.base_force),
-            "base_moment_Nmm": io.to_list(self.base_moment * io.NMM),
+            "tensions_N": io.to_list(shown["tensions_N"]),
+            "position_mm": io.to_list(shown["position_mm"]),
+            "rotation_deg": io.to_list(shown["rotation_deg"]),
+            "base_force_N": io.to_list(shown["base_force_N"]),
+            "base_moment_Nmm": io.to_list(shown["base_moment_Nmm"]),
             "residual": self.residual,
             "residual_blocks": dict(self.residual_blocks),
             "iterations": self.iterations,
@@ -308,22 +324,23 @@ class Solution(State):
         """One row per leg (columns CSV_HEADER: the leg from 1, its length (mm), tension
         (N), base force (N) and moment (N mm), base frame, then the platform pose, the
         same on every row). Raises OSError if the path cannot be written."""
-        pose = io.pose_user(self.position, self.rotvec)
-        rows = [[i + 1, self.lengths[i] * io.MM, self.tensions[i], *self.base_force[i],
-                 *(self.base_moment[i] * io.NMM), *pose] for i in range(self.design.n_legs)]
+        v = self.shown_values()
+        pose = [*v["position_mm"], *v["rotation_deg"]]
+        rows = [[i + 1, self.lengths[i] * io.MM, v["tensions_N"][i], *v["base_force_N"][i],
+                 *v["base_moment_Nmm"][i], *pose] for i in range(self.design.n_legs)]
         io.write_csv(path, self.CSV_HEADER, rows)
 
     def table(self) -> str:
         """The solution for people: message, verdict, pose and one line per leg."""
-        def fmt(v):
-            return "[" + ", ".join(f"{x:.6f}" for x in v) + "]"
+        v = self.shown_values()
         rows = [f"{self.design.name}: {self.message}", f"verdict: {self.verdict}", "",
-                f"platform position (mm):        {fmt(self.position * io.MM)}",
-                f"platform rotation vector (deg): {fmt(self.rotvec * io.DEG)}", "",
+                f"platform position (mm):        {io.vector(v['position_mm'])}",
+                f"platform rotation vector (deg): {io.vector(v['rotation_deg'])}", "",
                 " leg   length (mm)   tension (N)   base force (N)"]
         for i in range(self.design.n_legs):
-            rows.append(f"{i + 1:4d} {self.lengths[i] * io.MM:13.6f} "
-                        f"{self.tensions[i]:13.6f}   {fmt(self.base_force[i])}")
+            rows.append(f"{i + 1:4d} {io.fixed(self.lengths[i] * io.MM, 6, 13)} "
+                        f"{io.fixed(v['tensions_N'][i], 6, 13)}   "
+                        f"{io.vector(v['base_force_N'][i])}")
         return "\n".join(rows)
 
     @property

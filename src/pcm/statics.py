@@ -170,6 +170,11 @@ def _coarse(steps: int) -> int:
 #: agree to this (the path's points are solved to kernels.FOLLOW_TOL; distinct
 #: equilibria differ by O(0.1 - 1)).
 SAME_STATE = 1e-4
+#: ... and their base forces (N) to SAME_STATE * fs plus this times tol * EA: a residual
+#: of tol on a leg's length fixes its axial force only to about tol * EA, which in a
+#: redundantly actuated design (a self-stress) is 1e-4 of the force scale and more (the
+#: octo example: 4e-4 at tol 1e-10; distinct equilibria differ by 0.1 fs and more).
+SAME_FORCE_SLACK = 100.0
 
 
 def _newton(pb: _Problem, raw: _Raw, theta_stop: float = np.inf) -> _Raw:
@@ -307,13 +312,15 @@ def _other(method: str) -> str:
 
 def _same_state(pb: _Problem, a: _Raw, b: _Raw) -> bool:
     """Whether two converged states are the same equilibrium: unknowns equal to
-    SAME_STATE in the scaled units."""
+    SAME_STATE in the scaled units (base forces with SAME_FORCE_SLACK)."""
     sc = a.scales
     Fl = pb.Fl
-    for i in range(pb.design.n_legs):
+    for i, leg in enumerate(pb.design.legs):
+        force_slack = SAME_FORCE_SLACK * pb.opts["tol"] * leg.rod.EA
         for j in range(kernels.leg_size(Fl[i])):
             u = kernels.unknown_scale(j, Fl[i, 0], sc)
-            if abs(a.X[i, j] - b.X[i, j]) > SAME_STATE * u:
+            slack = force_slack if j < kernels.layout.X_MU else 0.0  # n(0) slots
+            if abs(a.X[i, j] - b.X[i, j]) > SAME_STATE * u + slack:
                 return False
     rot = np.linalg.norm(so3.log(a.Rp.T @ b.Rp))
     return bool(np.abs(a.L - b.L).max() <= SAME_STATE * sc[0]

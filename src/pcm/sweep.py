@@ -10,6 +10,9 @@ pool; for a cluster pass a Dask client's executor
 (``distributed.Client(...).get_executor()``, extra ``pcm[dask]``).
 A point that does not converge never stops the sweep: it is marked and counted.
 
+``solve_path`` solves a path in order instead, one point after the other, each continued
+from the last good one, with its verdicts: the path a robot would follow (any design).
+
 Units are SI: poses are rows [x, y, z, rx, ry, rz] (m; rotation vector in rad).
 """
 
@@ -28,7 +31,7 @@ from .progress import as_callback
 from .results import DEFAULT_TOL
 from .statics import forward, inverse
 
-__all__ = ["SweepResult", "sweep"]
+__all__ = ["SweepResult", "solve_path", "sweep"]
 
 #: Tasks a large sweep is cut into by default (about 4 per worker on 8 cores). Not tied to
 #: the core count: the results depend on the chunking (see ``sweep``).
@@ -49,7 +52,8 @@ class SweepResult:
     stable, admissible, on_branch : (N,) bool (False where not converged, or not
     tested); clearance : (N,) smallest rod-rod gap (m, NaN where not tested); flags : N
     tuples of flag names. A chunk's first point is a cold solve; the others are continued
-    from it, so their on_branch is the first point's.
+    from it, so their on_branch is the first point's. path : True for
+    :func:`solve_path`'s results (each point's on_branch: on the path's branch).
     """
 
     kind: str
@@ -62,6 +66,7 @@ class SweepResult:
     residual: np.ndarray
     iterations: np.ndarray
     verdicts: bool = False
+    path: bool = False
     stable: np.ndarray | None = None
     admissible: np.ndarray | None = None
     on_branch: np.ndarray | None = None
@@ -81,13 +86,30 @@ class SweepResult:
     def summary(self) -> str:
         """One line: how many points converged, failed and were flagged."""
         n = self.converged.size
-        text = (f"{self.kind} sweep: {n - self.n_failed} of {n} points converged, "
+        text = (f"{self.kind} {'path' if self.path else 'sweep'}: {n - self.n_failed} of {n} "
+                f"points converged, "
                 f"{self.n_failed} failed")
         if self.verdicts:
             text += f", {self.n_flagged} flagged"
         else:
             text += " (verdicts not computed)"
         return text
+
+    def text(self, title: str) -> str:
+        """The summary and one line per point: converged, flags, pose (mm, deg) and the
+        lengths (mm)."""
+        n = self.lengths.shape[1]
+        rows = [f"{title}: {self.summary()}",
+                "  row  converged  flags" + " " * 18 + "".join(f"{c:>10s}" for c in
+                                                               io.POSE_COLUMNS)
+                + "".join(f"{f'L{i + 1}_mm':>12s}" for i in range(n))]
+        for i in range(self.converged.size):
+            flags = "-" if self.flags is None else ("+".join(self.flags[i]) or "ok")
+            rows.append(f"{i + 1:5d}  {str(bool(self.converged[i])):>9s}  {flags:23.23s}"
+                        + "".join(io.fixed(v, 3, 10) for v in
+                                  io.pose_user(self.position[i], self.rotvec[i]))
+                        + "".join(io.fixed(v, 6, 12) for v in self.lengths[i] * io.MM))
+        return "\n".join(rows)
 
     def to_dict(self) -> dict:
         """JSON-ready, user units: kind, per point the pose (mm, deg), lengths_mm,
@@ -100,6 +122,7 @@ class SweepResult:
                "residual": io.to_list(self.residual), "verdicts": self.verdicts}
         if self.verdicts:
             out.update(stable=self.stable.tolist(), admissible=self.admissible.tolist(),
+                       on_branch=self.on_branch.tolist(),
                        clearance_mm=io.to_list(self.clearance * io.MM),
                        flags=[list(f) for f in self.flags])
         return out
@@ -121,21 +144,53 @@ class SweepResult:
         """Write one row per point in user units: the pose x_mm .. rz_deg (mm, rotation
         vector in deg), converged, residual, the lengths L1_mm .. Ln_mm and the tensions
         T1_N .. Tn_N, then (with verdicts) stable, admissible, clearance_mm and flags
-        (names joined by '+'); failed points hold nan."""
+        (names joined by '+'), on_branch; failed points hold nan. The pose and length
+        columns have the names of the CLI's path inputs (pcm ik --poses, pcm fk
+        --lengths-file), so a path's output is the next one's input."""
         n = self.lengths.shape[1]
         head = (io.POSE_COLUMNS + ["converged", "residual"] + [f"L{i + 1}_mm" for i in range(n)]
                 + [f"T{i + 1}_N" for i in range(n)])
         if self.verdicts:
-            head += ["stable", "admissible", "clearance_mm", "flags"]
+            head += ["stable", "admissible", "clearance_mm", "flags", "on_branch"]
         rows = []
         for i in range(self.converged.size):
             row = [*io.pose_user(self.position[i], self.rotvec[i]), bool(self.converged[i]),
                    self.residual[i], *(self.lengths[i] * io.MM), *self.tensions[i]]
             if self.verdicts:
                 row += [bool(self.stable[i]), bool(self.admissible[i]),
-                        self.clearance[i] * io.MM, "+".join(self.flags[i])]
+                        self.clearance[i] * io.MM, "+".join(self.flags[i]),
+                        bool(self.on_branch[i])]
             rows.append(row)
         io.write_csv(path, head, rows)
+
+
+def _empty(k: int, n: int) -> dict:
+    """Per-point arrays of k points of an n-leg design, every point failed (NaN)."""
+    return {"lengths": np.full((k, n), np.nan), "tensions": np.full((k, n), np.nan),
+            "position": np.full((k, 3), np.nan), "rotvec": np.full((k, 3), np.nan),
+            "converged": np.zeros(k, dtype=bool), "residual": np.full(k, np.nan),
+            "iterations": np.zeros(k, dtype=int), "stable": np.zeros(k, dtype=bool),
+            "admissible": np.zeros(k, dtype=bool), "on_branch": np.zeros(k, dtype=bool),
+            "clearance": np.full(k, np.nan), "flags": [()] * k}
+
+
+def _store(out: dict, i: int, s, verdicts: bool, iterations=None) -> None:
+    """Point i of ``out`` from the Solution s (left failed when s did not converge)."""
+    out["converged"][i] = s.converged
+    out["residual"][i] = s.residual
+    out["iterations"][i] = s.iterations if iterations is None else iterations
+    if s.converged:
+        shown = s.shown_values()  # noise below the solve's resolution as 0
+        out["lengths"][i] = s.lengths
+        out["tensions"][i] = shown["tensions_N"]
+        out["position"][i] = shown["position_mm"] / io.MM
+        out["rotvec"][i] = shown["rotation_deg"] / io.DEG
+        out["on_branch"][i] = bool(s.on_branch)
+        if verdicts:
+            out["stable"][i] = bool(s.stable)
+            out["admissible"][i] = bool(s.admissible)
+            out["clearance"][i] = s.clearance
+            out["flags"][i] = tuple(f.value for f in s.flags)
 
 
 def _solve_chunk(design: Design, kind: str, items: np.ndarray, opts: dict):
@@ -145,12 +200,7 @@ def _solve_chunk(design: Design, kind: str, items: np.ndarray, opts: dict):
     n = design.n_legs
     k = items.shape[0]
     verdicts = opts["verdicts"]
-    out = {"lengths": np.full((k, n), np.nan), "tensions": np.full((k, n), np.nan),
-           "position": np.full((k, 3), np.nan), "rotvec": np.full((k, 3), np.nan),
-           "converged": np.zeros(k, dtype=bool), "residual": np.full(k, np.nan),
-           "iterations": np.zeros(k, dtype=int), "stable": np.zeros(k, dtype=bool),
-           "admissible": np.zeros(k, dtype=bool), "on_branch": np.zeros(k, dtype=bool),
-           "clearance": np.full(k, np.nan), "flags": [()] * k}
+    out = _empty(k, n)
     solve_opts = {key: opts[key] for key in ("force", "moment", "steps", "verdicts", "tol")}
 
     def single(i):
@@ -160,20 +210,7 @@ def _solve_chunk(design: Design, kind: str, items: np.ndarray, opts: dict):
         return forward(design, item, **solve_opts)
 
     def store(i, s, iterations=None):
-        out["converged"][i] = s.converged
-        out["residual"][i] = s.residual
-        out["iterations"][i] = s.iterations if iterations is None else iterations
-        if s.converged:
-            out["lengths"][i] = s.lengths
-            out["tensions"][i] = s.tensions
-            out["position"][i] = s.position
-            out["rotvec"][i] = s.rotvec
-            out["on_branch"][i] = bool(s.on_branch)
-            if verdicts:
-                out["stable"][i] = bool(s.stable)
-                out["admissible"][i] = bool(s.admissible)
-                out["clearance"][i] = s.clearance
-                out["flags"][i] = tuple(f.value for f in s.flags)
+        _store(out, i, s, verdicts, iterations)
 
     first = single(0)
     store(0, first)
@@ -203,6 +240,60 @@ def _solve_chunk(design: Design, kind: str, items: np.ndarray, opts: dict):
     return out
 
 
+def _items(design: Design, poses, lengths) -> tuple[str, np.ndarray]:
+    """(kind, (N, 6) poses or (N, n) lengths) of a sweep's or path's input, checked."""
+    if (poses is None) == (lengths is None):
+        raise ValueError("give exactly one of poses= (inverse kinematics) or lengths= "
+                         "(forward kinematics)")
+    kind = "inverse" if poses is not None else "forward"
+    items = np.asarray(poses if poses is not None else lengths, dtype=float)
+    width = 6 if kind == "inverse" else design.n_legs
+    if items.ndim != 2 or items.shape[1] != width or items.shape[0] == 0:
+        raise ValueError(f"{'poses' if kind == 'inverse' else 'lengths'}: expected an "
+                         f"(N, {width}) array with N >= 1, got shape {items.shape}")
+    if not np.all(np.isfinite(items)):
+        raise ValueError(f"{'poses' if kind == 'inverse' else 'lengths'}: must be finite")
+    return kind, items
+
+
+def solve_path(design: Design, poses=None, lengths=None, *, free=(), fixed_lengths=None,
+         force=None, moment=None, steps: int | None = None, tol: float | None = None,
+         progress: bool | Callable[[int, int], None] | None = None) -> SweepResult:
+    """Solve a path of points in order, each continued from the last good point (a
+    warm start: :func:`pcm.statics.inverse` / :func:`~pcm.statics.forward` with
+    ``guess=``), with every point's verdicts; any design (n < 6 legs: ``free``; n > 6:
+    ``fixed_lengths``, as for inverse kinematics, the same at every point).
+
+    poses : (N, 6) [x, y, z, rx, ry, rz] (m, rad) for inverse kinematics, or lengths :
+    (N, n) leg lengths (m) for forward kinematics (give exactly one). The first point is
+    a cold solve (on_branch: on the reference configuration's branch). A later point is
+    continued from the last good one; where that path ends (a fold) or the point is out
+    of reach, the point is solved cold: on_branch False if that converges (a jump, kept
+    out of the path), not converged (NaN) if not; either way the path goes on from the
+    last good point. Good: converged, and on the branch (for the first, any converged).
+    force, moment (N, N m, base frame, at the platform origin), steps, tol: as for a
+    single solve. progress: as for :func:`sweep`, called after every point.
+    """
+    kind, items = _items(design, poses, lengths)
+    N = items.shape[0]
+    progress = as_callback(progress, f"{kind} path: points")
+    opts = dict(force=force, moment=moment, steps=steps, tol=tol)
+    out = _empty(N, design.n_legs)
+    last = None
+    for i, item in enumerate(items):
+        if kind == "inverse":
+            s = inverse(design, item[:3], item[3:], free=free, lengths=fixed_lengths,
+                        guess=last, **opts)
+        else:
+            s = forward(design, item, guess=last, **opts)
+        _store(out, i, s, True)
+        if s.converged and (last is None or s.on_branch):
+            last = s
+        if progress is not None:
+            progress(i + 1, N)
+    return SweepResult(kind=kind, inputs=items, verdicts=True, path=True, **out)
+
+
 def sweep(design: Design, poses=None, lengths=None, *, executor: cf.Executor | None = None,
           chunk_size: int | None = None, force=None, moment=None, steps: int | None = None,
           tol: float | None = None, verdicts: bool = True,
@@ -226,17 +317,7 @@ def sweep(design: Design, poses=None, lengths=None, *, executor: cf.Executor | N
         a terminal; a callable is called as progress(points done, total) when a chunk
         finishes.
     """
-    if (poses is None) == (lengths is None):
-        raise ValueError("give exactly one of poses= (inverse kinematics) or lengths= "
-                         "(forward kinematics)")
-    kind = "inverse" if poses is not None else "forward"
-    items = np.asarray(poses if poses is not None else lengths, dtype=float)
-    width = 6 if kind == "inverse" else design.n_legs
-    if items.ndim != 2 or items.shape[1] != width:
-        raise ValueError(f"{'poses' if kind == 'inverse' else 'lengths'}: expected an "
-                         f"(N, {width}) array, got shape {items.shape}")
-    if not np.all(np.isfinite(items)):
-        raise ValueError("sweep inputs must be finite")
+    kind, items = _items(design, poses, lengths)
     N = items.shape[0]
     progress = as_callback(progress, f"{kind} sweep: points")
     opts = {"force": force, "moment": moment, "steps": steps, "verdicts": bool(verdicts),

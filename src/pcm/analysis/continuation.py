@@ -32,7 +32,8 @@ from ..results import ConvergenceError, Solution, State
 from ..statics import forward
 from .stability import stability
 
-__all__ = ["Branch", "continuation", "switch_branch", "unit_direction", "load_derivative",
+__all__ = ["Branch", "continuation", "switch_branch", "unit_direction", "load_directions",
+           "load_derivative",
            "path_rows", "path_table", "write_path_csv", "jump_dict", "PATH_CSV_HEADER"]
 
 
@@ -155,12 +156,29 @@ def jump_dict(jump: Solution | None, direction, p0) -> dict | None:
             "admissible": jump.admissible, "flags": [f.value for f in jump.flags]}
 
 
-def unit_direction(v, name) -> np.ndarray:
-    """v (3,) normalised; ValueError naming ``name`` unless finite and non-zero."""
+def unit_direction(v, name, allow_zero: bool = False) -> np.ndarray:
+    """v (3,) normalised; ValueError naming ``name`` unless finite and non-zero (zero is
+    returned as zero with ``allow_zero``)."""
     v = np.asarray(v, dtype=float)
-    if v.shape != (3,) or not np.all(np.isfinite(v)) or not np.linalg.norm(v) > 0:
+    if v.shape != (3,) or not np.all(np.isfinite(v)):
+        raise ValueError(f"{name}: expected a finite 3-vector, got {v.tolist()}")
+    norm = np.linalg.norm(v)
+    if not norm > 0:
+        if allow_zero:
+            return np.zeros(3)
         raise ValueError(f"{name}: expected a finite non-zero 3-vector, got {v.tolist()}")
-    return v / np.linalg.norm(v)
+    return v / norm
+
+
+def load_directions(direction, moment_direction=None, name: str = "direction"):
+    """(unit force direction (3,), moment per unit load (3,) N m per N, or None) of a
+    load path. The force direction may be zero when a non-zero moment direction is
+    given: a pure moment (torsion about z: direction 0, moment_direction (0, 0, r))."""
+    mdir = None if moment_direction is None else np.asarray(moment_direction, float)
+    if mdir is not None and (mdir.shape != (3,) or not np.all(np.isfinite(mdir))):
+        raise ValueError(f"moment direction: expected a finite 3-vector, got {mdir.tolist()}")
+    pure_moment = mdir is not None and bool(np.any(mdir))
+    return unit_direction(direction, name, allow_zero=pure_moment), mdir
 
 
 def load_derivative(sol: Solution, direction, mdir=None) -> np.ndarray:
@@ -266,8 +284,7 @@ def continuation(design: Design, lengths, direction, max_load: float, *,
     :attr:`BucklingMode.vector`) the path should start along; default: larger loads."""
     if not (np.isfinite(max_load) and max_load > 0):
         raise ValueError(f"max_load: must be finite and > 0, got {max_load!r}")
-    direction = unit_direction(direction, "direction")
-    mdir = None if moment_direction is None else np.asarray(moment_direction, float)
+    direction, mdir = load_directions(direction, moment_direction)
     if start is None:
         start = forward(design, lengths, moment=None)
     sol = start.check()
@@ -326,8 +343,7 @@ def switch_branch(design: Design, lengths, direction, near: Solution, max_load: 
     |step| = ds, the load free - at a pitchfork the branch leaves in that direction. From
     there :func:`continuation` goes on, away from the bifurcation."""
     from .stability import buckling_mode
-    direction = unit_direction(direction, "direction")
-    mdir = None if moment_direction is None else np.asarray(moment_direction, float)
+    direction, mdir = load_directions(direction, moment_direction)
     sol = near.check()
     phi = sign * buckling_mode(sol, leg).vector
     path = _Path(design, lengths, direction, mdir, sol)

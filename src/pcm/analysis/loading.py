@@ -29,7 +29,7 @@ from ..statics import forward
 from ..verdicts import StabilityReport
 from .. import io
 from .continuation import (continuation, jump_dict, load_derivative, path_rows, path_table,
-                           turns_back, unit_direction, write_path_csv)
+                           turns_back, load_directions, write_path_csv)
 from .stability import linearise, platform_modes
 
 __all__ = ["LoadSweep", "load_sweep", "CriticalLoad", "critical_load"]
@@ -97,8 +97,7 @@ def load_sweep(design: Design, lengths, direction, max_load: float, steps: int =
         raise ValueError(f"max_load: must be finite and > 0, got {max_load!r}")
     if steps < 1:
         raise ValueError(f"steps: must be >= 1, got {steps}")
-    direction = unit_direction(direction, "direction")
-    mdir = None if moment_direction is None else np.asarray(moment_direction, float)
+    direction, mdir = load_directions(direction, moment_direction)
     lengths = np.asarray(lengths, dtype=float)
     n = design.n_legs
     loads = np.linspace(0.0, max_load, steps + 1)

@@ -126,7 +126,7 @@ class WorkspaceSlice:
 
 
 def workspace_slice(design: Design, vary: tuple[str, str], a_range, b_range, grid: int = 9,
-                    nominal=None, steps: int | None = None,
+                    nominal=None, steps: int | None = None, free=(), fixed_lengths=None,
                     progress: Callable[[int, int], None] | None = None) -> WorkspaceSlice:
     """Inverse kinematics over a grid x grid slice of the workspace.
 
@@ -135,15 +135,19 @@ def workspace_slice(design: Design, vary: tuple[str, str], a_range, b_range, gri
         rotation-vector components).
     nominal : the 6 pose coordinates [x, y, z, rx, ry, rz] (m, rad) held by the others;
         default the design's nominal pose (a design without one needs ``nominal``).
-    The design must have 6 legs (the pose is prescribed in full).
+    free : for designs with n < 6 legs, the 6 - n pose coordinates inverse kinematics
+        leaves free (as in :func:`pcm.statics.inverse`; ``vary`` must be prescribed ones,
+        and the free ones' nominal values only seed the solves); fixed_lengths : for
+        n > 6, {leg: length (m)} held at every point.
     progress : called as progress(done, total) after each point.
     """
     if len(vary) != 2 or vary[0] == vary[1] or any(v not in POSE_NAMES for v in vary):
         raise ValueError(f"vary: two distinct names from {', '.join(POSE_NAMES)}, got {vary}")
     if grid < 2:
         raise ValueError(f"grid must be >= 2, got {grid}")
-    if design.n_legs != 6:
-        raise ValueError("workspace slices prescribe the full pose: they need a 6-leg design")
+    if set(vary) & set(free):
+        raise ValueError(f"vary: {', '.join(sorted(set(vary) & set(free)))} is left free "
+                         f"(free=...): a slice varies prescribed coordinates")
     if nominal is None:
         if design.nominal_position is None:
             raise ValueError("nominal: the design has no [nominal] position; give one")
@@ -167,17 +171,18 @@ def workspace_slice(design: Design, vary: tuple[str, str], a_range, b_range, gri
     strategies: dict = {}
     prev = None
     done = 0
+    kw = dict(steps=steps, free=free, lengths=fixed_lengths)
     for i in range(grid):
         cols = range(grid) if i % 2 == 0 else range(grid - 1, -1, -1)
         for j in cols:
             pose = nominal.copy()
             pose[ia] = a[i]
             pose[ib] = b[j]
-            s = inverse(design, pose[:3], pose[3:], guess=prev, steps=steps, fallback=False)
+            s = inverse(design, pose[:3], pose[3:], guess=prev, fallback=False, **kw)
             if prev is not None and not (s.converged and prev.on_branch):
                 # the neighbour's branch ends here, or the neighbour was not on the
                 # reference's: a cold solve, judged against the reference
-                s = inverse(design, pose[:3], pose[3:], steps=steps)
+                s = inverse(design, pose[:3], pose[3:], **kw)
             elif prev is not None:
                 s = _with_branch(s, prev.on_branch)
             converged[i, j] = s.converged
