@@ -138,14 +138,39 @@ def test_figure_workspace_masks_unconverged_points(tmp_path):
     ws.tensions_N[2, 2] = -1e5
     fig = plot.figure_workspace(ws)
     assert "1 of 9 did not converge" in fig.get_suptitle()
-    lengths_ax, tensions_ax = fig.axes
-    assert lengths_ax.get_zlim()[1] < 500 and tensions_ax.get_zlim()[0] > -100   # masked
-    assert (lengths_ax.get_xlabel(), lengths_ax.get_ylabel()) == ("x (mm)", "rz (deg)")
-    assert lengths_ax.get_zlabel() == "leg length (mm)" and tensions_ax.get_zlabel() == "tension (N)"
-    labels = [t.get_text() for t in fig.legends[0].get_texts()]
-    assert labels == [f"leg {i}" for i in range(1, 7)]
+    maps = [ax for ax in fig.axes if ax.get_title()]
+    bars = [ax for ax in fig.axes if not ax.get_title()]
+    assert [ax.get_title() for ax in maps] == [f"leg {i}" for i in range(1, 7)] * 2
+    assert [ax.get_ylabel() for ax in bars] == ["leg length (mm)", "tension (N)"]
+    assert bars[0].get_ylim()[1] < 500 and bars[1].get_ylim()[0] > -100   # masked out
+    assert (maps[0].get_xlabel(), maps[0].get_ylabel()) == ("x (mm)", "rz (deg)")
+    assert [t.get_text() for t in fig.legends[0].get_texts()] == ["not converged"]
     plot.save(fig, tmp_path / "ws.png")
     assert_picture(tmp_path / "ws.png")
+
+
+def test_figure_workspace_hatches_flagged_regions(tmp_path):
+    ok = np.ones((3, 3), bool)
+    ws = workspace(ok)
+    ws.flags = [[[] for _ in range(3)] for _ in range(3)]
+    ws.flags[0][0] = ["unstable"]
+    ws.flags[1][2] = ["through_base"]
+    fig = plot.figure_workspace(ws)
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert labels == ["unstable", "inadmissible (through a plate, rods in contact)"]
+    hatches = {h for ax in fig.axes for c in ax.collections
+               for h in getattr(c, "hatches", [None]) if h}
+    assert hatches == {"////", "xx"}
+
+
+@pytest.mark.parametrize("n_legs, columns", [(3, 3), (4, 4), (6, 3), (8, 4)])
+def test_figure_workspace_fills_its_rows(n_legs, columns):
+    ws = workspace(np.ones((3, 3), bool))
+    ws.lengths_mm = ws.lengths_mm[..., [i % 6 for i in range(n_legs)]]
+    ws.tensions_N = ws.tensions_N[..., [i % 6 for i in range(n_legs)]]
+    maps = [ax for ax in plot.figure_workspace(ws).axes if ax.get_title()]
+    assert len(maps) == 2 * n_legs
+    assert len({ax.get_position().x0.round(3) for ax in maps}) == columns
 
 
 def test_figure_load_sweep(tmp_path):
@@ -167,3 +192,99 @@ def test_figure_load_sweep(tmp_path):
     # without stability or critical load: three solid curves only
     fig = plot.figure_load_sweep(loads, disp, np.ones(31, bool))
     assert [line.get_linestyle() for line in fig.axes[0].get_lines()] == ["-"] * 3
+
+
+def drawn_tick_labels(axis, limits):
+    """The major tick labels of ``axis`` that are drawn: those inside its view ``limits``
+    (matplotlib keeps labels for locator ticks beyond the limits, undrawn)."""
+    lo, hi = sorted(limits)
+    span = 1e-9 * (hi - lo)
+    return [label for loc, label in zip(axis.get_majorticklocs(), axis.get_majorticklabels())
+            if lo - span <= loc <= hi + span]
+
+
+def text_boxes(fig):
+    """Window extents of every visible, non-empty text of ``fig`` a reader must read:
+    the suptitle, each axes' title, axis labels and tick labels (3-D axes: their title
+    only, since matplotlib places their projected labels itself) and legend entries."""
+    FigureCanvasAgg(fig).draw()
+    renderer = fig.canvas.get_renderer()
+    texts = [fig._suptitle] if fig._suptitle else []
+    for ax in fig.axes:
+        texts += [ax.title] + list(ax.texts)          # ax.texts: e.g. the leg numbers
+        if ax.name != "3d":
+            texts += [ax.xaxis.label, ax.yaxis.label]
+            texts += drawn_tick_labels(ax.xaxis, ax.get_xlim())
+            texts += drawn_tick_labels(ax.yaxis, ax.get_ylim())
+        legend = ax.get_legend()
+        texts += legend.get_texts() if legend else []
+    for legend in fig.legends:
+        texts += legend.get_texts()
+    return [(t.get_text(), t.get_window_extent(renderer)) for t in texts
+            if t.get_visible() and t.get_text().strip()]
+
+
+def assert_no_text_overlap(fig):
+    boxes = text_boxes(fig)
+    for i, (a, box_a) in enumerate(boxes):
+        for b, box_b in boxes[i + 1:]:
+            shrunk = box_b.expanded(0.98, 0.98)        # touching edges are not overlaps
+            assert not box_a.overlaps(shrunk), f"{a!r} overlaps {b!r}"
+
+
+def test_no_text_overlaps_in_any_figure(fk, ik):
+    loads = np.linspace(0.0, 3.0, 31)
+    disp = np.c_[0.1 * loads, 0.0 * loads, -2.0 * loads**2]
+    figures = [plot.figure_robot(fk, title="configuration 4"),
+               plot.figure_configurations([fk, ik, fk, ik], ["a", "b", "c", "d"]),
+               plot.figure_workspace(workspace(np.ones((3, 3), bool))),
+               plot.figure_load_sweep(loads, disp, np.ones(31, bool), critical_N=2.2,
+                                      title="sweep"),
+               plot.figure_lines(loads, {"a (mm)": loads, "b (mm)": loads ** 2},
+                                 "load (N)", "length (mm)", title="lines")]
+    ws = workspace(np.ones((3, 3), bool))
+    ws.lengths_mm = ws.lengths_mm[..., [0, 1, 2, 3, 4, 5, 0, 1]]
+    ws.tensions_N = ws.tensions_N[..., [0, 1, 2, 3, 4, 5, 0, 1]]
+    figures.append(plot.figure_workspace(ws))
+    for fig in figures:
+        assert len(text_boxes(fig)) >= 7
+        assert_no_text_overlap(fig)
+
+
+def test_overlap_check_sees_crowded_ticks():
+    from matplotlib.figure import Figure
+    fig = Figure(figsize=(1.5, 1.5))
+    ax = fig.add_subplot()
+    ax.plot([0, 1000], [0, 1])
+    ax.set_xticks(np.linspace(0, 1000, 21))            # 21 labels in an inch: they collide
+    with pytest.raises(AssertionError, match="overlaps"):
+        assert_no_text_overlap(fig)
+
+
+def fake_branch(admissible):
+    """A folding path: load up to 2 N and back while the centroid sinks, in metres, and
+    per point an admissibility verdict."""
+    s = np.linspace(0.0, 1.0, len(admissible))
+    loads = 2.0 * np.sin(np.pi * s * 0.8)
+    position = np.c_[0 * s, 0 * s, 0.4 - 0.05 * s - 0.6 * s ** 8]
+    return types.SimpleNamespace(
+        loads=loads, position=position, stable=s < 0.4, limit_points=[2.0], jump=None,
+        direction=np.array([0, 0, -1.0]),
+        solutions=[types.SimpleNamespace(admissible=bool(a)) for a in admissible])
+
+
+def test_figure_branch_scales_to_the_admissible_states(tmp_path):
+    ok = np.arange(40) < 25                         # the last 15 states through the base
+    fig = plot.figure_branch(fake_branch(ok), title="branch")
+    ax = fig.axes[0]
+    disp_mm = (fake_branch(ok).position[:, 2] - 0.4) * 1e3
+    lo, hi = ax.get_ylim()
+    assert lo > disp_mm.min() / 2 and lo < disp_mm[ok].min() and hi > disp_mm[ok].max()
+    assert "runs on over -650 to 0 mm" in ax.get_legend().get_title().get_text()
+    assert_no_text_overlap(fig)
+    plot.save(fig, tmp_path / "branch.png")
+    assert_picture(tmp_path / "branch.png", most=0.95)
+    # every state admissible: the axis holds the whole path
+    fig = plot.figure_branch(fake_branch(np.ones(40, bool)))
+    assert fig.axes[0].get_ylim()[0] <= disp_mm.min()
+    assert not fig.axes[0].get_legend().get_title().get_text()

@@ -27,8 +27,9 @@ __all__ = ["draw_robot", "figure_robot", "figure_configurations", "figure_worksp
 
 MM = 1e3                 # m -> mm
 ROD_WIDTH = 2.5          # points
-BASE_MARGIN_MM = 20.0    # base plate drawn this far beyond the base points
-TIP_MARGIN_MM = 8.0      # platform plate drawn this far beyond the rod tips
+BASE_MARGIN = 0.23       # base plate drawn beyond the base points by this x its radius
+TIP_MARGIN = 0.09        # platform plate beyond the rod tips by this x its radius
+# (the prototype's 20 mm and 8 mm on 87 mm circles; scaled so a 5 mm robot looks the same)
 VIEW = dict(elev=20.0, azim=-60.0)   # default view of draw_robot (degrees)
 AXIS_TICKS = 4           # at most this many ticks per axis of a 3-D view
 PLATE_GREYS = ("0.55", "0.35")       # base, platform plate (matplotlib grey levels)
@@ -58,10 +59,18 @@ def _coord_label(name: str) -> str:
     raise ValueError(f"unknown pose coordinate {name!r}: expected x, y, z, rx, ry or rz")
 
 
-def _plate_polygon(points_mm: np.ndarray, margin_mm: float) -> np.ndarray:
+def _radius(points_mm: np.ndarray) -> float:
+    """Largest distance (mm) of the points from their centroid (1 mm if they coincide)."""
+    r = float(np.linalg.norm(points_mm - points_mm.mean(axis=0), axis=1).max())
+    return r if r > 0 else 1.0
+
+
+def _plate_polygon(points_mm: np.ndarray, margin: float) -> np.ndarray:
     """Vertices (n, 3) mm of a plate through ``points_mm`` (n, 3): ordered by angle in
-    the points' best-fit plane and pushed ``margin_mm`` outward from their centroid."""
+    the points' best-fit plane and pushed outward from their centroid by ``margin``
+    times their radius."""
     c = points_mm.mean(axis=0)
+    margin_mm = margin * _radius(points_mm)
     d = points_mm - c
     e1, e2 = np.linalg.svd(d)[2][:2]          # in-plane basis of the best-fit plane
     order = np.argsort(np.arctan2(d @ e2, d @ e1))
@@ -72,13 +81,13 @@ def _plate_polygon(points_mm: np.ndarray, margin_mm: float) -> np.ndarray:
 
 def robot_geometry(solution):
     """Rod centrelines (list of (k, 3) mm, base frame, base end first), the base plate
-    polygon (z = 0, through the base points plus ``BASE_MARGIN_MM``) and the platform
-    plate polygon (through the rod tips plus ``TIP_MARGIN_MM``), each (n, 3) mm."""
+    polygon (z = 0, through the base points plus ``BASE_MARGIN`` of their radius) and the
+    platform plate polygon (through the rod tips plus ``TIP_MARGIN``), each (n, 3) mm."""
     rods = [st["p"] * MM for st in solution.rod_states()]
-    base = _plate_polygon(solution.design.base_points * MM, BASE_MARGIN_MM)
+    base = _plate_polygon(solution.design.base_points * MM, BASE_MARGIN)
     base[:, 2] = 0.0                          # the base plate lies in z = 0
     tips = np.array([p[-1] for p in rods])
-    return rods, base, _plate_polygon(tips, TIP_MARGIN_MM)
+    return rods, base, _plate_polygon(tips, TIP_MARGIN)
 
 
 def robot_bounds(solution):
@@ -104,12 +113,13 @@ def _set_limits(ax, lo, hi):
 
 def leg_label_points(solution) -> np.ndarray:
     """(n, 3) mm, base frame: where leg number i + 1 is written, on the base plane z = 0
-    beside base point i, 0.6 ``BASE_MARGIN_MM`` outward from the base points' centroid."""
+    beside base point i, 0.6 ``BASE_MARGIN`` of the base radius outward from the base
+    points' centroid."""
     b = solution.design.base_points * MM
     d = b - b.mean(axis=0)
     d[:, 2] = 0.0
-    at = b + 0.6 * BASE_MARGIN_MM * d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True),
-                                                   1e-12)
+    at = b + 0.6 * BASE_MARGIN * _radius(b) * d / np.maximum(
+        np.linalg.norm(d, axis=1, keepdims=True), 1e-12)
     at[:, 2] = 0.0
     return at
 
@@ -240,40 +250,58 @@ def _convergence_note(converged) -> str:
 
 def figure_workspace(ws) -> Figure:
     """Leg lengths (mm) and base axial tensions (N) over a 2-D workspace slice (the
-    paper's Fig. 5): two 3-D surface plots, one surface per leg in its colour.
+    paper's Fig. 5) as 2-D contour maps: one column per leg, lengths on the top row and
+    tensions below, each row on one colour scale; the regions where the solve did not
+    converge are grey, and hatching marks the unstable, inadmissible (through a plate,
+    rods in contact) and distant-branch points' regions.
 
     ``ws`` has ``vary`` (two names of x, y, z, rx, ry, rz), ``a_values``, ``b_values``
     (1-D; mm for x, y, z, degrees for rx, ry, rz), ``lengths_mm`` and ``tensions_N``
-    (na, nb, n_legs) and ``converged`` (na, nb) bool; unconverged points are left out
-    (NaN) and counted in the title.
+    (na, nb, n_legs), ``converged`` (na, nb) bool and optionally ``flags`` (nested lists
+    of flag names); unconverged points are left out and counted in the title.
     """
     a_name, b_name = ws.vary
     A, B = np.meshgrid(np.asarray(ws.a_values, float), np.asarray(ws.b_values, float),
                        indexing="ij")
     ok = np.asarray(ws.converged, bool)
-    fig = Figure(figsize=(12, 5.5))
-    panels = (("leg lengths", "leg length (mm)", ws.lengths_mm),
-              ("base axial tensions", "tension (N)", ws.tensions_N))
     n_legs = np.shape(ws.lengths_mm)[2]
-    for k, (title, zlabel, data) in enumerate(panels):
-        ax = fig.add_subplot(1, 2, k + 1, projection="3d")
+    cols = math.ceil(n_legs / math.ceil(n_legs / 4))   # at most 4 columns, rows filled evenly
+    rows = 2 * math.ceil(n_legs / cols)
+    fig = Figure(figsize=(3.1 * cols + 1.2, 2.7 * rows + 0.9), layout="constrained")
+    grid = fig.add_gridspec(rows, cols)
+    marks = _flag_marks(ws, ok)
+    for r, (label, data) in enumerate((("leg length (mm)", ws.lengths_mm),
+                                       ("tension (N)", ws.tensions_N))):
         data = np.where(ok[:, :, None], np.asarray(data, float), np.nan)
+        lo, hi = (float(np.nanmin(data)), float(np.nanmax(data))) if ok.any() else (0, 1)
+        if hi - lo <= 1e-9 * max(abs(lo), abs(hi), 1.0):  # a flat map: a unit range
+            lo, hi = lo - 0.5, lo + 0.5
+        levels = MaxNLocator(12).tick_values(lo, hi)      # round contour levels
+        axes = []
         for i in range(n_legs):
-            ax.plot_surface(A, B, data[:, :, i], color=leg_color(i), alpha=0.7,
-                            lw=0.3, edgecolor=to_rgba(leg_color(i), 0.9), shade=False)
-        for mask, marker, color in _flag_marks(ws, ok):
-            lo = np.nanmin(data, axis=2)
-            ax.scatter(A[mask], B[mask], lo[mask], marker=marker, color=color, s=30,
-                       depthshade=False)
-        ax.set_xlabel(_coord_label(a_name))
-        ax.set_ylabel(_coord_label(b_name))
-        ax.set_zlabel(zlabel)
-        ax.set_title(title)
-    handles = [Patch(color=leg_color(i), label=f"leg {i + 1}") for i in range(n_legs)]
-    handles += [Line2D([], [], ls="", marker=m, color=c, label=lab)
-                for (mask, m, c), lab in zip(_flag_marks(ws, ok), _FLAG_LABELS) if mask.any()]
-    fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 9),
-               frameon=False)
+            ax = fig.add_subplot(grid[r * (rows // 2) + i // cols, i % cols])
+            axes.append(ax)
+            filled = ax.contourf(A, B, np.ma.masked_invalid(data[:, :, i]), levels=levels,
+                                 cmap="viridis" if r == 0 else "coolwarm")
+            if (~ok).any():
+                ax.contourf(A, B, (~ok).astype(float), levels=[0.5, 1.5], colors=["0.75"])
+            for (mask, hatch, _), _label in zip(marks, _FLAG_LABELS):
+                if mask.any():
+                    ax.contourf(A, B, mask.astype(float), levels=[0.5, 1.5], colors="none",
+                                hatches=[hatch])
+            ax.set_title(f"leg {i + 1}", fontsize=9)
+            ax.set_xlabel(_coord_label(a_name), fontsize=8)
+            ax.set_ylabel(_coord_label(b_name), fontsize=8)
+            ax.tick_params(labelsize=7)
+            ax.xaxis.set_major_locator(MaxNLocator(4))
+            ax.yaxis.set_major_locator(MaxNLocator(4))
+        fig.colorbar(filled, ax=axes, label=label, shrink=0.9)
+    handles = [Patch(facecolor="0.75", label="not converged")] if (~ok).any() else []
+    handles += [Patch(facecolor="none", edgecolor="k", hatch=h, label=lab)
+                for (mask, h, _), lab in zip(marks, _FLAG_LABELS) if mask.any()]
+    if handles:
+        fig.legend(handles=handles, loc="outside lower center", ncol=len(handles),
+                   frameon=False, fontsize=8)
     fig.suptitle(f"workspace over {a_name}, {b_name}: {_convergence_note(ok)}")
     return fig
 
@@ -283,7 +311,7 @@ _FLAG_LABELS = ("unstable", "inadmissible (through a plate, rods in contact)",
 
 
 def _flag_marks(ws, ok):
-    """(mask, marker, colour) per kind of flagged grid point (see _FLAG_LABELS); none
+    """(mask, hatch, colour) per kind of flagged grid point (see _FLAG_LABELS); none
     when the slice carries no verdicts."""
     flags = getattr(ws, "flags", None)
     if flags is None:
@@ -293,9 +321,9 @@ def _flag_marks(ws, ok):
     def mask(names):
         return np.array([[bool(f & names) for f in row] for row in F]) & ok
 
-    return [(mask({"unstable"}), "v", "k"),
-            (mask({"through_base", "through_platform", "rod_contact"}), "X", "C3"),
-            (mask({"distant_branch"}), "D", "C4")]
+    return [(mask({"unstable"}), "////", "k"),
+            (mask({"through_base", "through_platform", "rod_contact"}), "xx", "C3"),
+            (mask({"distant_branch"}), "..", "C4")]
 
 
 def figure_load_sweep(loads_N, displacement_mm, converged, stable=None, critical_N=None,
@@ -366,11 +394,12 @@ def _displacement_curves(loads, disp, stable, jumped=None):
     return fig, ax
 
 
-def _finish_load_axes(fig, ax, title):
+def _finish_load_axes(fig, ax, title, note=None):
+    """Labels, grid, legend (titled by ``note`` if given) and title of a load figure."""
     ax.set_xlabel("load (N)")
     ax.set_ylabel("centroid displacement (mm)")
     ax.grid(alpha=0.3)
-    ax.legend(loc="best")
+    ax.legend(loc="best", title=note, title_fontsize=7)
     if title:
         ax.set_title(title)
     return fig
@@ -385,7 +414,8 @@ def figure_branch(branch, title=None) -> Figure:
     loads = np.asarray(branch.loads, float)
     disp = (branch.position - branch.position[0]) * MM
     fig, ax = _displacement_curves(loads, disp, np.asarray(branch.stable, bool))
-    _mark_inadmissible(ax, loads, disp, [s.admissible is False for s in branch.solutions])
+    inadmissible = [s.admissible is False for s in branch.solutions]
+    _mark_inadmissible(ax, loads, disp, inadmissible)
     for k, lam in enumerate(branch.limit_points):
         ax.axvline(lam, ls=":", color="C3", lw=1.0,
                    label="limit point" if k == 0 else None)
@@ -400,7 +430,25 @@ def figure_branch(branch, title=None) -> Figure:
             ax.annotate("", xy=(lam, to[c]), xytext=(loads[j], disp[j, c]),
                         arrowprops=dict(arrowstyle="->", ls=":", color=f"C{c}"))
         ax.plot([], [], ":", color="0.3", label="snap-through")
-    return _finish_load_axes(fig, ax, title)
+    note = _clip_to_admissible(ax, disp, inadmissible)
+    return _finish_load_axes(fig, ax, title, note)
+
+
+def _clip_to_admissible(ax, disp, inadmissible) -> str | None:
+    """Scale the displacement axis to the admissible states of a path, when some states
+    are not (a continuation can run on through the base plate to hundreds of mm, which
+    would flatten the physical response to a line); returns the note that says so."""
+    bad = np.asarray(inadmissible, bool)
+    if not bad.any() or bad.all():
+        return None
+    shown = disp[~bad]
+    lo, hi = float(np.nanmin(shown)), float(np.nanmax(shown))
+    pad = 0.08 * max(hi - lo, 1e-3)
+    if np.nanmin(disp) >= lo - pad and np.nanmax(disp) <= hi + pad:
+        return None
+    ax.set_ylim(lo - pad, hi + pad)
+    return (f"axis scaled to the admissible states;\nthe path runs on over "
+            f"{np.nanmin(disp):.0f} to {np.nanmax(disp):.0f} mm")
 
 
 def figure_lines(x, series: dict, xlabel: str, ylabel: str, title=None, logy=False,
