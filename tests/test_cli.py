@@ -164,9 +164,9 @@ def test_every_command_as_a_subprocess(argv, key):
 
 
 def test_report_in_process(tmp_path, capsys, monkeypatch):
-    """pcm report in-process on a 3-leg design (the prototype's report runs as a
-    subprocess in test_report.py): the sections that need the prototype say so. On a
-    terminal it prints a line per stage; elsewhere nothing."""
+    """pcm report --design in-process on a 3-leg design (the paper's report runs as a
+    subprocess in test_report.py): the design report's sections, none of the paper's. On
+    a terminal it prints a line per stage; elsewhere nothing."""
     from pathlib import Path
 
     from .test_progress import FakeTTY
@@ -174,15 +174,27 @@ def test_report_in_process(tmp_path, capsys, monkeypatch):
     tty = FakeTTY()
     monkeypatch.setattr(sys, "stderr", tty)
     code = main(["report", "--out", str(tmp_path), "--design",
-                 str(root / "examples" / "designs" / "tripod.toml")])
+                 str(root / "examples" / "designs" / "tripod.toml"), "--grid", "3",
+                 "--load-steps", "8"])
     assert code == 0
     md = (tmp_path / "report.md").read_text()
-    assert "Table I is the prototype's" in md and "Computed for the prototype only" in md
-    stages = tty.getvalue().split("\n")
-    assert stages[0].startswith("pcm: [0.") and stages[0].endswith("] neutral inverse "
-                                                                   "kinematics ...")
-    assert len(stages) >= 3 and all(x.startswith("pcm: [") for x in stages[:-1])
-    assert stages[-1] == ""
+    assert md.startswith("# pcm design report: tripod") and "Table I" not in md
+    assert "## 1. Design parameters" in md and "## 6. Design summary" in md
+    lines = tty.getvalue().split("\n")
+    stages = [x for x in lines if x.startswith("pcm: [")]
+    bars = [x for x in lines if x.startswith("\r")]     # a bar redrawn in place
+    assert stages[0].startswith("pcm: [0.") and stages[0].endswith("] Design parameters ...")
+    for title in ("Nominal equilibrium", "Workspace maps", "Critical loads", "Design summary"):
+        assert any(x.endswith(f"] {title} ...") for x in stages), title
+    assert set(lines[:-1]) == set(stages) | set(bars) and lines[-1] == ""
+    assert any("grid points [" in x for x in bars) and any("load steps [" in x for x in bars)
+
+
+def test_report_bad_options(tmp_path, capsys):
+    assert main(["report", "--out", str(tmp_path), "--grid", "1"]) == 2
+    assert "--grid: expected at least 2" in capsys.readouterr().err
+    assert main(["report", "--out", str(tmp_path), "--load-steps", "0"]) == 2
+    assert "--load-steps: expected 1..10000" in capsys.readouterr().err
 
 
 def _read_csv(path):

@@ -86,3 +86,19 @@ def test_readme_console_examples_print_what_the_readme_shows(capsys):
                 assert g.startswith(e[:-3]), (g, e)
             else:
                 assert g == e
+
+
+def test_readme_cli_tour_lists_every_option():
+    """Every option of every command appears in README.md's "Command line" section, on
+    a line of that command's synopsis or in its prose."""
+    from pathlib import Path
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    tour = text.split("## Command line", 1)[1].split("\n## ", 1)[0]
+    missing = []
+    for sub in _subparsers(build_parser()):
+        for action in sub._actions:
+            for option in action.option_strings:
+                if option.startswith("--") and option != "--help" and option not in tour:
+                    missing.append(f"{sub.prog} {option}")
+    assert not missing, missing
+    assert "pcm --version" in tour

@@ -7,6 +7,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from pcm.cli import main
 
@@ -25,8 +26,25 @@ def test_report_has_figures_tables_and_discussion(tmp_path):
     assert len(rows) == 14 and "NOT CONVERGED" not in md
     for text in ("**pcm**", "**paper**", "**pcm - paper**", "Investigation", "radius",
                  "Summary of differences", "17.0", "122.0", "405.2824",
-                 "critical load, buckle (N)", "continuation (N)", "limit point"):
+                 "critical load, buckle (N)", "continuation (N)", "limit point",
+                 "# Design report: prototype", "## 13. Critical loads"):
         assert text in md, text
+    assert "Not computed" not in md
+    tensions = re.search(r"axial tensions ([^N]*) N", md).group(1)   # noise shown as 0
+    assert tensions == ", ".join(["0.000000"] * 6)
+    # Table I shows all six pose coordinates: configuration 2 (legs 1, 3, 5 shortened)
+    # twists about z and, by its 120 degree symmetry, does nothing else (x, y, rx, ry 0)
+    row2 = next(line for line in md.splitlines() if line.startswith("| 2 | 386 406"))
+    x, y, z, rx, ry, rz = map(float, row2.split("|")[3:9])
+    assert (x, y, rx, ry) == (0.0, 0.0, 0.0, 0.0) and abs(rz) > 10
+    r = subprocess.run([sys.executable, "-m", "pcm.cli", "fk", "--lengths", "386", "406",
+                        "386", "406", "386", "406", "--json"], capture_output=True, text=True)
+    fk = json.loads(r.stdout)
+    assert abs(fk["rotation_deg"][2] - rz) <= 0.005 and abs(fk["position_mm"][2] - z) <= 0.005
+    # the summary's numbers are the sections' own
+    jb = re.search(r"fits equal legs of ([0-9.]+) mm best, ([0-9.]+) mm shorter", md)
+    assert jb and float(jb.group(2)) == pytest.approx(406 - float(jb.group(1)), abs=0.051)
+    assert re.search(r"printed matrix fits best at " + re.escape(jb.group(1)) + " mm", md)
 
 
 def test_workspace_json_and_csv(capsys, tmp_path):

@@ -173,12 +173,23 @@ COMMANDS = [
                           metavar=("A_MIN", "A_MAX", "B_MIN", "B_MAX"),
                           help="ranges of A and B (mm or degrees)")),
       (("--grid",), dict(type=int, default=9, help="points per coordinate (default 9)"))]),
-    ("report", "recompute the paper's results and write DIR/report.md with figures",
-     "Recompute the paper's Sections IV and V (Table I, Fig. 4, J^b, output stiffness, "
-     "Fig. 5 workspace slices, Fig. 7 load sweeps) and write DIR/report.md beside PNG "
-     "figures, with the paper's printed values, the differences and a discussion of each.",
-     "example: pcm report --out report", ["design"],
-     [(("--out",), dict(metavar="DIR", required=True, help="output folder"))]),
+    ("report", "the paper recomputed, or a design report for your own design",
+     "Without --design: recompute the paper's Sections IV and V on the built-in prototype "
+     "(Table I, Fig. 4, J^b, output stiffness, Fig. 5 workspace slices, Fig. 7 load "
+     "sweeps) beside the paper's printed values, with the differences and a discussion, "
+     "followed by the prototype's design report. With --design FILE: that design's report "
+     "(its parameters, the nominal equilibrium with verdicts, stiffness and the Jacobian's "
+     "conditioning, workspace maps, critical loads along -z, +-x, +-y and a torsion about "
+     "+z, with their figures); a section the design does not allow says so and why. "
+     "Writes DIR/report.md beside PNG figures.",
+     "examples:\n  pcm report --out report\n  pcm report --design "
+     "examples/designs/quad.toml --out quad-report", ["design"],
+     [(("--out",), dict(metavar="DIR", required=True, help="output folder")),
+      (("--grid",), dict(type=int, default=9, help="points per coordinate of the design "
+                         "report's workspace maps (default 9, at least 2)")),
+      (("--load-steps",), dict(type=int, default=24, dest="load_steps",
+                               help="load steps of each critical-load sweep of the design "
+                               "report (default 24)"))]),
     ("load", "quasistatic load sweep at fixed leg lengths, with verdicts per step",
      "Grow a platform force F = lambda * direction (N, base frame, at the platform "
      "origin; optionally a moment lambda * MOMENT_DIRECTION, N*mm per N) from 0 to --max "
@@ -542,6 +553,21 @@ def _all_equilibria(args, design) -> int:
     return EXIT_OK if any(not e.solution.flags for e in eqs) else EXIT_FLAGGED
 
 
+def _check_load_steps(args) -> None:
+    if not 1 <= args.load_steps <= 10_000:
+        raise BadInput(f"--load-steps: expected 1..10000, got {args.load_steps}")
+
+
+def _report(args) -> int:
+    from .report import build_report
+    if args.grid < 2:
+        raise BadInput(f"--grid: expected at least 2, got {args.grid}")
+    _check_load_steps(args)
+    design = None if args.design is None else load_design(args.design)
+    print(f"report: {build_report(args.out, design, True, args.grid, args.load_steps)}")
+    return EXIT_OK
+
+
 def _loading(args, design) -> int:
     """load (a sweep and its critical load, or --continuation) and buckle."""
     from .analysis.continuation import continuation, load_directions
@@ -549,8 +575,7 @@ def _loading(args, design) -> int:
     _output_folders_exist(args, [f for f in ("--out", "--csv", "--branch")
                                  if hasattr(args, f[2:])])
     L = _lengths_m(args.lengths, design)
-    if not 1 <= args.load_steps <= 10_000:
-        raise BadInput(f"--load-steps: expected 1..10000, got {args.load_steps}")
+    _check_load_steps(args)
     d, mdir = load_directions(args.direction, None if args.moment_direction is None
                               else np.array(args.moment_direction) * 1e-3, "--direction")
     title = f"{design.name}: load along {np.round(d, 3).tolist()}"
@@ -689,13 +714,11 @@ def _design(args) -> int:
 def _run(args) -> int:
     if args.command == "design":
         return _design(args)
+    if args.command == "report":
+        return _report(args)
     design = load_design(args.design)
     if args.command == "workspace":
         return _workspace(args, design)
-    if args.command == "report":
-        from .report import build_report
-        print(f"report: {build_report(args.out, design, progress=True)}")
-        return EXIT_OK
     if args.command in ("load", "buckle"):
         return _loading(args, design)
     return _solution(args, design)

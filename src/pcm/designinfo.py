@@ -18,6 +18,7 @@ from .analysis.sensitivity import body_jacobian
 from .design import Design
 from .poses import POSE_NAMES
 from .results import Solution
+from .statics import beam_lengths
 
 __all__ = ["summary", "nominal_solutions", "mismatch", "check", "check_text", "ik_free",
            "free_sets", "FREE_ORDER", "FREE_CONDITION_MAX"]
@@ -49,6 +50,8 @@ def free_sets(design: Design) -> list[dict]:
     ls = float(np.mean(fk.lengths))
     # coordinate rates per unit length rate: dp = R v, d(rotvec) = Jr(rotvec)^-1 w
     G = np.vstack([fk.R @ Jb[:3], ls * np.linalg.solve(so3.right_jacobian(fk.rotvec), Jb[3:])])
+    if not np.all(np.isfinite(G)):           # a singular linearisation: no set is valid
+        G = np.zeros_like(G)
     out = []
     order = sorted(POSE_NAMES, key=FREE_ORDER.index)
     for free in combinations(order, 6 - n):
@@ -156,7 +159,11 @@ def nominal_solutions(design: Design, *, steps: int | None = None,
     ``"ik"``: inverse kinematics at ``[nominal] position_mm, rotation_deg`` (None without
     a nominal position). Designs with fewer than 6 legs leave :func:`ik_free` coordinates
     free (seeded with the nominal values); designs with more than 6 prescribe the last
-    n - 6 legs at their nominal lengths (or their straight lengths without them).
+    n - 6 legs at their nominal lengths (or, without them, at the lengths that reach the
+    pose as unloaded linear beams: :func:`pcm.statics.beam_lengths`, no self-stress to
+    first order, where straight distances would stretch a leg whose ends are not aligned
+    with its chord; rounded to the 1e-6 mm a report prints, so that its numbers can be
+    reproduced from them).
     ``"fk"``: forward kinematics at ``[nominal] lengths_mm`` (None without them).
     A design whose platform guide holds coordinates (``platform.held``) gets no IK.
     steps, scheme : integration steps per leg and scheme of both solves (defaults:
@@ -170,7 +177,8 @@ def nominal_solutions(design: Design, *, steps: int | None = None,
         if n > 6:
             ref = design.nominal_lengths
             if ref is None:
-                ref = _straight_lengths(design)
+                ref = np.round(beam_lengths(design, design.nominal_position,
+                                            design.nominal_rotation) * 1e3, 6) * 1e-3
             prescribed = {leg: float(ref[leg - 1]) for leg in range(7, n + 1)}
         free = ik_free(design)
         out["ik"] = design.inverse(design.nominal_position, design.nominal_rotation,

@@ -1,4 +1,6 @@
-"""``pcm report``: the paper's Sections IV and V recomputed, beside its printed values.
+"""``pcm report``: the paper's Sections IV and V recomputed, beside its printed values,
+followed by the prototype's design report (:mod:`pcm.design_report`); with a design of
+the user's, that design's report alone.
 
 Writes DIR/report.md and PNG figures beside it. Every number comes from the library
 (pcm.statics, pcm.analysis); the paper's values come from pcm.paper. Orchestration and
@@ -9,20 +11,22 @@ from __future__ import annotations
 
 import dataclasses
 import datetime
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
-from . import __version__, paper, plot
+from . import __version__, design_report, paper, plot
+from .analysis.continuation import continuation
+from .analysis.loading import critical_load, load_sweep
 from .analysis.sensitivity import manipulator_jacobian, stiffness
+from .analysis.stability import buckling_mode
 from .analysis.workspace import workspace_slice
 from .design import Design, load_design
-from .progress import Progress
+from .report_writer import ReportWriter, md_matrix
 from .results import DEFAULT_SCHEME, DEFAULT_STEPS, Solution
 
-__all__ = ["build_report", "WORKSPACE_SLICES"]
+__all__ = ["build_report", "WORKSPACE_SLICES", "PAPER_SECTIONS"]
 
 #: The paper's three Fig. 5 slices: (names, ranges in mm / deg). Chosen wide enough to be
 #: interesting while every grid point converges.
@@ -46,144 +50,95 @@ def _jb_user(sol: Solution) -> np.ndarray:
     return manipulator_jacobian(sol).J_body_user
 
 
-def _md_matrix(A, rows=None, fmt="{:.4f}") -> str:
-    n = A.shape[1]
-    head = "| " + ("| " if rows else "") + " | ".join(str(i + 1) for i in range(n)) + " |"
-    sep = "|" + ("---|" if rows else "") + "---|" * n
-    lines = [head, sep]
-    for i, row in enumerate(A):
-        lab = f"| {rows[i]} " if rows else ""
-        lines.append(lab + "| " + " | ".join(fmt.format(x) for x in row) + " |")
-    return "\n".join(lines)
-
-
 def _with_diameter(design: Design, d_mm: float) -> Design:
     legs = tuple(dataclasses.replace(leg, rod=dataclasses.replace(leg.rod, diameter=d_mm * 1e-3))
                  for leg in design.legs)
     return dataclasses.replace(design, legs=legs)
 
 
-@dataclass
-class _Report:
-    """What the sections share: the design, the folder, the markdown lines and figures
-    written so far, progress, and results one section hands to a later one."""
-
-    out: Path
-    design: Design
-    say: Callable[[str], None]
-    bar: Progress | None
-    md: list = field(default_factory=list)
-    figs: list = field(default_factory=list)
-    shared: dict = field(default_factory=dict)
-
-    @property
-    def is_prototype(self) -> bool:
-        return self.design.n_legs == 6
-
-    def w(self, text: str) -> None:
-        self.md.append(text)
-
-    def fig(self, f, name: str) -> str:
-        plot.save(f, self.out / name)
-        self.figs.append(name)
-        return name
-
-    def counter(self, label):
-        """A (done, total) callback for the progress bar, or None."""
-        if self.bar is None:
-            return None
-        return lambda done, total: self.bar.count(done, total, label)
-
-
 def build_report(out: str | Path, design: Design | None = None,
-                 progress: bool | Callable[[str], None] | None = None) -> Path:
-    """Compute everything and write ``out/report.md`` with its figures (PNG) beside it;
-    returns the path of report.md. design : default the built-in prototype.
+                 progress: bool | Callable[[str], None] | None = None,
+                 grid: int = design_report.GRID,
+                 load_steps: int = design_report.LOAD_STEPS) -> Path:
+    """Write ``out/report.md`` with its figures (PNG) beside it; returns its path.
 
+    design : None (default) for the paper reproduction on the built-in prototype followed
+    by the prototype's design report; a :class:`Design` for that design's report alone
+    (:func:`pcm.design_report.build_design_report`). grid, load_steps : the design
+    report's workspace-map points per coordinate and load-sweep steps.
     progress : True shows progress on stderr when it is a terminal (a line per stage with
     the elapsed time, a bar over each workspace grid and load sweep); a callable is
     called with a short description before each stage.
     """
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    design = load_design() if design is None else design
-    bar = Progress() if progress is True else None
-    r = _Report(out, design, bar.stage if bar is not None else (progress or (lambda m: None)),
-                bar)
+    if design is not None:
+        return design_report.build_design_report(out, design, progress, grid, load_steps)
+    if grid < 2:
+        raise ValueError(f"grid must be >= 2, got {grid}")
+    design = load_design()
+    r = ReportWriter.start(out, design, progress)
     r.w(f"# pcm report: {design.name}\n")
     r.w(f"Generated by pcm {__version__} on {datetime.date.today().isoformat()} from "
         f"`{design.source}`; {design.n_legs} legs; {DEFAULT_SCHEME.upper()} with "
         f"{DEFAULT_STEPS} steps per leg unless stated. Paper: Bryson and Rucker, *Toward "
-        f"parallel continuum manipulators*, ICRA 2014. Units: mm, degrees, N.\n")
-    for section in SECTIONS:
-        section(r)
-    r.w(f"Figures: {len(r.figs)} ({', '.join(r.figs)}).\n")
-    path = out / "report.md"
-    path.write_text("\n".join(r.md))
-    return path
+        f"parallel continuum manipulators*, ICRA 2014. Units: mm, degrees, N. Sections 1 "
+        f"to {len(PAPER_SECTIONS)} recompute the paper; the sections after them are the "
+        f"design report that `pcm report --design FILE` writes for any design, here for "
+        f"the prototype.\n")
+    for title, section in PAPER_SECTIONS:
+        r.run(title, section)
+    r.shared = {"grid": grid, "load_steps": load_steps}
+    r.w(f"# Design report: {design.name}\n")
+    design_report.run_design_sections(r)
+    return r.write()
 
 
-def _neutral_ik(r: _Report) -> None:
-    """1. Inverse kinematics at the workspace centre."""
-    w, say, design = r.w, r.say, r.design
-    is_prototype = r.is_prototype
-    say("neutral inverse kinematics")
-    p0 = design.nominal_position if design.nominal_position is not None else np.r_[0, 0, 0.4]
-    ik = design.inverse(p0, design.nominal_rotation if is_prototype else (0, 0, 0)) \
-        if is_prototype else None
-    w("## 1. Inverse kinematics at the workspace centre\n")
-    if ik is not None and ik.converged:
-        w(f"Platform at p = {np.round(p0 * 1e3, 3).tolist()} mm, R = I: leg lengths "
-          f"{', '.join(f'{x:.4f}' for x in ik.lengths * 1e3)} mm; axial tensions "
-          f"{', '.join(f'{t:.2e}' for t in ik.tensions)} N (zero by the pattern's symmetry). "
-          f"{ik.message}.\n")
-    else:
-        w("Not computed (needs a 6-leg design with a nominal pose).\n")
+def _neutral_ik(r: ReportWriter) -> None:
+    """Inverse kinematics at the workspace centre."""
+    design = r.design
+    ik = design.inverse(design.nominal_position, design.nominal_rotation).check()
+    r.shared["neutral_ik_mm"] = float(ik.lengths.mean() * 1e3)
+    tensions = ik.shown_values()["tensions_N"]
+    r.w(f"Platform at p = {np.round(design.nominal_position * 1e3, 3).tolist()} mm, R = I: "
+        f"leg lengths {', '.join(f'{x:.4f}' for x in ik.lengths * 1e3)} mm; axial tensions "
+        f"{', '.join(f'{t:.6f}' for t in tensions)} N (zero by the pattern's symmetry; "
+        f"values below the solve's resolution shown as 0). {ik.message}.\n")
 
 
-def _table_i(r: _Report) -> None:
-    """2. Table I: forward kinematics of the 14 configurations from both cold starts."""
-    w, say, fig, design = r.w, r.say, r.fig, r.design
-    is_prototype = r.is_prototype
-    say("Table I: forward kinematics of 14 configurations from cold starts")
-    w("## 2. Table I: forward kinematics from cold starts\n")
+def _table_i(r: ReportWriter) -> None:
+    """Table I: forward kinematics of the 14 configurations from both cold starts."""
+    w, design = r.w, r.design
+    w("Each configuration is solved from a cold start (beam start) and, separately, "
+      "from the paper's zero guess (straight, unloaded legs); both must reach the same "
+      "equilibrium. The paper prints no model predictions for Table I, only the "
+      "measured model error against photographs (last column), so there is nothing "
+      "to difference here: these are our predictions for the same actuations. Pose: the "
+      "platform centroid (mm) and its rotation vector (deg).\n")
+    w("| # | L1..L6 (mm) | x | y | z | rx | ry | rz | tensions T1..T6 (N) "
+      "| iterations (beam / straight) | same as straight start (mm) | paper: model error "
+      "vs experiment (mm) |")
+    w("|---|---|---|---|---|---|---|---|---|---|---|---|")
     table = []
-    if is_prototype:
-        w("Each configuration is solved from a cold start (beam start) and, separately, "
-          "from the paper's zero guess (straight, unloaded legs); both must reach the same "
-          "equilibrium. The paper prints no model predictions for Table I, only the "
-          "measured model error against photographs (last column), so there is nothing "
-          "to difference here: these are our predictions for the same actuations.\n")
-        w("| # | L1..L6 (mm) | x (mm) | z (mm) | rotation about y (deg) | tensions T1..T6 (N) "
-          "| iterations (beam / straight) | same as straight start (mm) | paper: model error "
-          "vs experiment (mm) |")
-        w("|---|---|---|---|---|---|---|---|---|")
-        for k, L in enumerate(paper.TABLE_I_LENGTHS_MM):
-            s = design.forward(L * 1e-3)
-            z = design.forward(L * 1e-3, start="straight")
-            table.append(s)
-            same = (np.abs(s.position - z.position).max() * 1e3
-                    if s.converged and z.converged else float("nan"))
-            status = "" if s.converged else " (NOT CONVERGED)"
-            w(f"| {k + 1} | {' '.join(f'{x:.0f}' for x in L)} | {s.position[0] * 1e3:.2f} | "
-              f"{s.position[2] * 1e3:.2f} | {np.degrees(s.rotvec[1]):.2f}{status} | "
-              f"{' '.join(f'{t:.2f}' for t in s.tensions)} | {s.iterations} / "
-              f"{z.iterations} | {same:.1e} | {paper.TABLE_I_ERROR_MM[k]} |")
-        w("")
-        titles = [f"Table I #{k + 1}" for k in range(14)]
-        name = fig(plot.figure_configurations(table, titles), "table1_configurations.png")
-        w(f"![Table I configurations]({name})\n")
-    else:
-        w("Table I is the prototype's; not applicable to this design.\n")
+    for k, L in enumerate(paper.TABLE_I_LENGTHS_MM):
+        s = design.forward(L * 1e-3)
+        z = design.forward(L * 1e-3, start="straight")
+        table.append(s)
+        same = (np.abs(s.position - z.position).max() * 1e3
+                if s.converged and z.converged else float("nan"))
+        status = "" if s.converged else " (NOT CONVERGED)"
+        v = s.shown_values()
+        pose = " | ".join(f"{x:.2f}" for x in (*v["position_mm"], *v["rotation_deg"]))
+        w(f"| {k + 1} | {' '.join(f'{x:.0f}' for x in L)} | {pose}{status} | "
+          f"{' '.join(f'{t:.2f}' for t in v['tensions_N'])} | {s.iterations} / "
+          f"{z.iterations} | {same:.1e} | {paper.TABLE_I_ERROR_MM[k]} |")
+    w("")
+    titles = [f"Table I #{k + 1}" for k in range(14)]
+    name = r.fig(plot.figure_configurations(table, titles), "table1_configurations.png")
+    w(f"![Table I configurations]({name})\n")
 
 
-def _fig4(r: _Report) -> None:
-    """3. Fig. 4: the prototype's motions."""
+def _fig4(r: ReportWriter) -> None:
+    """Fig. 4: the prototype's motions."""
     w, say, fig, design = r.w, r.say, r.fig, r.design
-    if not r.is_prototype:
-        return
-    say("Fig. 4 configurations")
-    w("## 3. Fig. 4: the motions of the prototype\n")
     names = list(paper.FIG4_LENGTHS_MM)
     sols = [design.forward(np.array(paper.FIG4_LENGTHS_MM[k]) * 1e-3) for k in names]
     w("The paper shows these motions without printing their lengths; we use its 20 mm "
@@ -198,13 +153,9 @@ def _fig4(r: _Report) -> None:
     w(f"![Fig. 4]({fig(plot.figure_configurations(sols, names), 'fig4_configurations.png')})\n")
 
 
-def _jacobian(r: _Report) -> None:
-    """4. The manipulator Jacobian J^b at all legs 406 mm, against the paper's."""
+def _jacobian(r: ReportWriter) -> None:
+    """The manipulator Jacobian J^b at all legs 406 mm, against the paper's."""
     w, say, fig, design = r.w, r.say, r.fig, r.design
-    if not r.is_prototype:
-        return
-    say("manipulator Jacobian")
-    w("## 4. Manipulator Jacobian J^b at all legs 406 mm\n")
     s406 = design.forward(np.full(6, 0.406)).check()
     r.shared["neutral"] = s406
     J = _jb_user(s406)
@@ -213,13 +164,16 @@ def _jacobian(r: _Report) -> None:
             "wz (deg/mm)"]
     w("From the implicit function theorem on the FK residual (one linear solve with the "
       "converged exact Jacobian). Columns: legs.\n")
-    w("**pcm**\n\n" + _md_matrix(J, rows) + "\n")
-    w("**paper**\n\n" + _md_matrix(paper.JACOBIAN_BODY, rows, "{:.2f}") + "\n")
-    w("**pcm - paper**\n\n" + _md_matrix(D, rows) + "\n")
+    w("**pcm**\n\n" + md_matrix(J, rows) + "\n")
+    w("**paper**\n\n" + md_matrix(paper.JACOBIAN_BODY, rows, "{:.2f}") + "\n")
+    w("**pcm - paper**\n\n" + md_matrix(D, rows) + "\n")
     within = int((np.abs(D) <= 0.005 + 1e-12).sum())
+    printed = np.abs(paper.JACOBIAN_BODY) >= 0.005        # the entries printed non-zero
+    relative = float((np.abs(D)[printed] / np.abs(paper.JACOBIAN_BODY)[printed]).max())
     w(f"Every sign and zero agrees; the largest difference is {np.abs(D).max():.4f} "
       f"(vz, wx, wy rows: {np.abs(D[2:5]).max():.4f}); {within} of 36 entries lie "
-      f"within the paper's two-decimal rounding.\n")
+      f"within the paper's two-decimal rounding; the printed non-zero entries differ by at "
+      f"most {100 * relative:.1f}% of their value.\n")
     # the length at which the paper's J^b fits best
     Ls = np.arange(400.0, 406.01, 0.5)
     fits = []
@@ -240,9 +194,11 @@ def _jacobian(r: _Report) -> None:
       f"406 mm: {fits[-1, 0]:.4f}, {int(fits[-1, 1])} of 36). The magnitudes scale "
       "smoothly with length and the pattern of signs and zeros is fixed by symmetry, "
       "so the evidence points to the paper's J^b having been evaluated with legs about "
-      "3.5 mm shorter than 406 mm (for instance with the platform centroid at 400 mm, "
-      "which needs 405.28 mm, plus an offset in where lengths were measured), not to a "
-      "difference in the model. ")
+      f"{406.0 - Ls[best]:.1f} mm shorter than 406 mm (for instance with the platform "
+      f"centroid at 400 mm, which needs {r.shared['neutral_ik_mm']:.2f} mm, plus an offset "
+      "in where lengths were measured), not to a difference in the model. ")
+    r.shared["jacobian"] = {"relative": relative, "largest": float(np.abs(D).max()),
+                            "best_mm": float(Ls[best])}
     spread = []
     for dmm in (1.0, 2.6):
         Jd = _jb_user(_with_diameter(design, dmm).forward(np.full(6, 0.406)).check())
@@ -253,14 +209,10 @@ def _jacobian(r: _Report) -> None:
     w(f"![J^b fit against leg length]({fig(f, 'jacobian_length_scan.png')})\n")
 
 
-def _stiffness(r: _Report) -> None:
-    """5. Output stiffness, neutral and bending, and the hypotheses tested for the
+def _stiffness(r: ReportWriter) -> None:
+    """Output stiffness, neutral and bending, and the hypotheses tested for the
     paper's values."""
     w, say, fig, design = r.w, r.say, r.fig, r.design
-    if not r.is_prototype:
-        return
-    say("output stiffness and hypotheses")
-    w("## 5. Output stiffness\n")
     bend_L = paper.TABLE_I_LENGTHS_MM[BENDING - 1] * 1e-3
     sb = design.forward(bend_L).check()
     s406 = r.shared.get("neutral") or design.forward(np.full(6, 0.406)).check()
@@ -307,6 +259,7 @@ def _stiffness(r: _Report) -> None:
         return [r for r in rows_h if r[:3] == (dmm, cfg, mode)][0][3]
 
     k26 = pick(2.6, 1, "rotation free")
+    r.shared["K26_xx"] = float(k26[0, 0])
     b13f, b13h = pick(1.3, BENDING, "rotation free"), pick(1.3, BENDING, "rotation held")
     b14 = pick(1.3, 14, "rotation free")
     n13 = pick(1.3, 1, "rotation free")
@@ -344,13 +297,11 @@ def _stiffness(r: _Report) -> None:
         w(f"![bending, {label}]({name})\n")
 
 
-def _workspace(r: _Report) -> None:
-    """6. The Fig. 5 workspace slices and their symmetries."""
+def _workspace(r: ReportWriter) -> None:
+    """The Fig. 5 workspace slices and their symmetries."""
     w, say, fig, design = r.w, r.say, r.fig, r.design
     counter = r.counter
-    if not r.is_prototype:
-        return
-    w("## 6. Workspace slices (Fig. 5)\n")
+    largest_T, symmetry = 0.0, 0.0
     w(f"Inverse kinematics on 9 x 9 grids around p = [0, 0, 400] mm, R = I, each point "
       f"warm-started from its neighbour ({DEFAULT_SCHEME.upper()} with {WORKSPACE_STEPS} "
       "steps per leg).\n")
@@ -360,6 +311,7 @@ def _workspace(r: _Report) -> None:
                              steps=WORKSPACE_STEPS, progress=counter("  grid points"))
         name = f"workspace_{vary[0]}_{vary[1]}.png"
         L, T = ws.lengths_mm, ws.tensions_N
+        largest_T = max(largest_T, float(np.nanmax(np.abs(T))))
         w(f"**{vary[0]}-{vary[1]}** over [{ra[0]}, {ra[1]}] x [{rb[0]}, {rb[1]}] "
           f"({'mm' if vary[0] in 'xyz' else 'deg'}, "
           f"{'mm' if vary[1] in 'xyz' else 'deg'}): {81 - ws.n_failed} of 81 points "
@@ -368,6 +320,7 @@ def _workspace(r: _Report) -> None:
         if vary == ("x", "y"):
             dl = max(np.nanmax(np.abs(L[..., i] - L[..., i + 3])) for i in range(3))
             dt = max(np.nanmax(np.abs(T[..., i] - T[..., i + 3])) for i in range(3))
+            symmetry = max(symmetry, dl)
             w(f" The paper's symmetry (legs 1 and 4, 2 and 5, 3 and 6 equal): largest "
               f"difference {dl:.1e} mm and {dt:.1e} N.")
         if vary == ("z", "rz"):
@@ -375,114 +328,115 @@ def _workspace(r: _Report) -> None:
                      for i, j in ((0, 2), (2, 4), (1, 3), (3, 5)))
             dt = max(np.nanmax(np.abs(T[..., i] - T[..., j]))
                      for i, j in ((0, 2), (2, 4), (1, 3), (3, 5)))
+            symmetry = max(symmetry, dl)
             w(f" The paper's symmetry (legs 1, 3, 5 and legs 2, 4, 6 equal): largest "
               f"difference {dl:.1e} mm and {dt:.1e} N.")
         w("\n")
         w(f"![{vary}]({fig(plot.figure_workspace(ws), name)})\n")
-    w("Tensions stay within about 5 N over these ranges, as the paper concludes.\n")
+    r.shared["symmetry_mm"] = symmetry
+    w(f"The largest tension magnitude over these ranges is {largest_T:.2f} N: the paper "
+      f"concludes that tensions stay within about 5 N.\n")
 
 
-def _loads(r: _Report) -> None:
-    """7. Fig. 7: load sweeps, critical loads and their type."""
+def _loads(r: ReportWriter) -> None:
+    """Fig. 7: load sweeps, critical loads and their type."""
     w, say, fig, design = r.w, r.say, r.fig, r.design
     counter = r.counter
-    is_prototype = r.is_prototype
-    w("## 7. Load sweeps and buckling (Fig. 7)\n")
-    if is_prototype:
-        from .analysis.continuation import continuation
-        from .analysis.loading import critical_load, load_sweep
-        from .analysis.stability import buckling_mode
-        w("A downward force through the platform centroid grows at fixed leg lengths. "
-          "Every equilibrium is tested for elastic stability (Till and Rucker 2017: "
-          "conjugate points of each leg with its ends held, and the eigenvalues of the "
-          "platform stiffness). Two independent searches give the critical load: `pcm "
-          "buckle` (a warm-started load sweep brackets it, bisection refines it to 1e-4) "
-          "and pseudo-arclength continuation of the path of equilibria (which also passes "
-          "limit points, where the sweep stops). The type follows from the path: at a "
-          "limit point the load turns back where stability is lost, at a bifurcation it "
-          "still rises.\n")
-        w("| Table I # | critical load, buckle (N) | continuation (N) | type | nearest fold "
-          "of the path (N) | platform mode (largest components) | legs buckling with "
-          "ends held just past it |")
-        w("|---|---|---|---|---|---|---|")
-        names = ["x", "y", "z", "rx", "ry", "rz"]
-        crit = {}
-        for k, fmax in ((1, 60.0), (4, 30.0), (5, 30.0)):
-            say(f"Fig. 7: critical load and path of equilibria, Table I #{k}")
-            Lk = paper.TABLE_I_LENGTHS_MM[k - 1] * 1e-3
-            c = critical_load(design, Lk, [0, 0, -1], fmax, steps=30)
-            top = "none" if c.mode is None else ", ".join(
-                f"{names[j]} {c.mode[j]:+.2f}" for j in np.argsort(-np.abs(c.mode))[:2])
-            span = 1.3 * c.critical_load if np.isfinite(c.critical_load) else fmax
-            br = continuation(design, Lk, [0, 0, -1], span, max_points=80,
-                              progress=counter("  path points"))
-            lost = next((lam for lam, what, _ in br.stability_changes if what == "lost"),
-                        float("nan"))
-            folds = [f for f in br.limit_points if f >= 0.99 * lost]
-            fold = min(folds) if folds else float("nan")
-            w(f"| {k} | {c.critical_load:.3f} | {lost:.3f} | {c.kind} | "
-              f"{'-' if not folds else f'{fold:.3f}'} | {top} | "
-              f"{', '.join(map(str, c.legs_buckled)) or '-'} |")
-            sw = load_sweep(design, Lk, [0, 0, -1], span, steps=30,
-                            progress=counter("  load steps"))
-            f1 = fig(plot.figure_load_sweep(sw.loads, sw.displacement * 1e3, sw.converged,
-                                            stable=sw.stable, critical_N=c.critical_load,
-                                            title=f"Table I #{k}: load sweep, downward "
-                                            f"force"), f"fig7_config{k}.png")
-            f2 = fig(plot.figure_branch(br, title=f"Table I #{k}: path of equilibria "
-                                        f"(continuation)"), f"fig7_config{k}_path.png")
-            mode = buckling_mode(c.solution, c.legs_buckled[0] if c.legs_buckled else None)
-            f3 = fig(plot.figure_mode(mode, title=f"Table I #{k}: buckling mode "
-                                      f"({c.kind}, {c.critical_load:.2f} N)"),
-                     f"fig7_config{k}_mode.png")
-            crit[k] = (c, lost, fold, f1, f2, f3)
-        r.shared["critical"] = crit
-        w("")
-        for k in (1, 4, 5):
-            w(f"![Fig. 7, Table I #{k}]({crit[k][3]}) ![path, Table I #{k}]({crit[k][4]}) "
-              f"![mode, Table I #{k}]({crit[k][5]})\n")
-        w("**Comparison with the paper.** The paper's measured buckling loads appear only "
-          "as lines in its Fig. 7, so we cannot difference them here; we compare what "
-          "happened. Configuration 1: the paper's simulation \"converged to a buckled "
-          "solution\" near the measured load; ours is a "
-          f"{crit[1][0].kind} at {crit[1][0].critical_load:.2f} N, "
-          + ("where the path goes on (unstable) and a sweep jumps to a buckled state, as "
-             "the paper's did. " if crit[1][0].kind == "bifurcation" else
-             "where no equilibrium is nearby beyond it. ")
-          + "Configurations 4 and 5: the paper's simulation \"failed to converge just "
-          "prior\" to the measured load, \"indicating that the buckled mode is not "
-          "relatively close to the unbuckled state\". Ours: #4 is a "
-          f"{crit[4][0].kind} at {crit[4][0].critical_load:.2f} N and #5 a "
-          f"{crit[5][0].kind} at {crit[5][0].critical_load:.2f} N"
-          + (f", {100 * (crit[5][2] / crit[5][1] - 1):.2f}% below a limit point of the "
-             f"path at {crit[5][2]:.2f} N" if np.isfinite(crit[5][2]) else "")
-          + ". Past a limit point there is no equilibrium nearby, so a load-stepping "
-          "solver must fail or jump far away: the paper's observation. The two searches "
-          "of the table agree within 1e-3 (tested). A convergence failure is not a "
-          "stability criterion: past a bifurcation the solver goes on converging on the "
-          "unstable path.\n")
-    else:
-        w("Computed for the prototype only.\n")
+    w("A downward force through the platform centroid grows at fixed leg lengths. "
+      "Every equilibrium is tested for elastic stability (Till and Rucker 2017: "
+      "conjugate points of each leg with its ends held, and the eigenvalues of the "
+      "platform stiffness). Two independent searches give the critical load: `pcm "
+      "buckle` (a warm-started load sweep brackets it, bisection refines it to 1e-4) "
+      "and pseudo-arclength continuation of the path of equilibria (which also passes "
+      "limit points, where the sweep stops). The type follows from the path: at a "
+      "limit point the load turns back where stability is lost, at a bifurcation it "
+      "still rises.\n")
+    w("| Table I # | critical load, buckle (N) | continuation (N) | type | nearest fold "
+      "of the path (N) | platform mode (largest components) | legs buckling with "
+      "ends held just past it |")
+    w("|---|---|---|---|---|---|---|")
+    names = ["x", "y", "z", "rx", "ry", "rz"]
+    crit = {}
+    for k, fmax in ((1, 60.0), (4, 30.0), (5, 30.0)):
+        say(f"Fig. 7: critical load and path of equilibria, Table I #{k}")
+        Lk = paper.TABLE_I_LENGTHS_MM[k - 1] * 1e-3
+        c = critical_load(design, Lk, [0, 0, -1], fmax, steps=30)
+        top = "none" if c.mode is None else ", ".join(
+            f"{names[j]} {c.mode[j]:+.2f}" for j in np.argsort(-np.abs(c.mode))[:2])
+        span = 1.3 * c.critical_load if np.isfinite(c.critical_load) else fmax
+        br = continuation(design, Lk, [0, 0, -1], span, max_points=80,
+                          progress=counter("  path points"))
+        lost = next((lam for lam, what, _ in br.stability_changes if what == "lost"),
+                    float("nan"))
+        folds = [f for f in br.limit_points if f >= 0.99 * lost]
+        fold = min(folds) if folds else float("nan")
+        w(f"| {k} | {c.critical_load:.3f} | {lost:.3f} | {c.kind} | "
+          f"{'-' if not folds else f'{fold:.3f}'} | {top} | "
+          f"{', '.join(map(str, c.legs_buckled)) or '-'} |")
+        sw = load_sweep(design, Lk, [0, 0, -1], span, steps=30,
+                        progress=counter("  load steps"))
+        f1 = fig(plot.figure_load_sweep(sw.loads, sw.displacement * 1e3, sw.converged,
+                                        stable=sw.stable, critical_N=c.critical_load,
+                                        title=f"Table I #{k}: load sweep, downward "
+                                        f"force"), f"fig7_config{k}.png")
+        f2 = fig(plot.figure_branch(br, title=f"Table I #{k}: path of equilibria "
+                                    f"(continuation)"), f"fig7_config{k}_path.png")
+        mode = buckling_mode(c.solution, c.legs_buckled[0] if c.legs_buckled else None)
+        f3 = fig(plot.figure_mode(mode, title=f"Table I #{k}: buckling mode "
+                                  f"({c.kind}, {c.critical_load:.2f} N)"),
+                 f"fig7_config{k}_mode.png")
+        crit[k] = (c, lost, fold, f1, f2, f3)
+    r.shared["critical"] = crit
+    w("")
+    for k in (1, 4, 5):
+        w(f"![Fig. 7, Table I #{k}]({crit[k][3]}) ![path, Table I #{k}]({crit[k][4]}) "
+          f"![mode, Table I #{k}]({crit[k][5]})\n")
+    w("**Comparison with the paper.** The paper's measured buckling loads appear only "
+      "as lines in its Fig. 7, so we cannot difference them here; we compare what "
+      "happened. Configuration 1: the paper's simulation \"converged to a buckled "
+      "solution\" near the measured load; ours is a "
+      f"{crit[1][0].kind} at {crit[1][0].critical_load:.2f} N, "
+      + ("where the path goes on (unstable) and a sweep jumps to a buckled state, as "
+         "the paper's did. " if crit[1][0].kind == "bifurcation" else
+         "where no equilibrium is nearby beyond it. ")
+      + "Configurations 4 and 5: the paper's simulation \"failed to converge just "
+      "prior\" to the measured load, \"indicating that the buckled mode is not "
+      "relatively close to the unbuckled state\". Ours: #4 is a "
+      f"{crit[4][0].kind} at {crit[4][0].critical_load:.2f} N and #5 a "
+      f"{crit[5][0].kind} at {crit[5][0].critical_load:.2f} N"
+      + (f", {100 * (crit[5][2] / crit[5][1] - 1):.2f}% below a limit point of the "
+         f"path at {crit[5][2]:.2f} N" if np.isfinite(crit[5][2]) else "")
+      + ". Past a limit point there is no equilibrium nearby, so a load-stepping "
+      "solver must fail or jump far away: the paper's observation. The two searches "
+      "of the table agree within 1e-3 (tested). A convergence failure is not a "
+      "stability criterion: past a bifurcation the solver goes on converging on the "
+      "unstable path.\n")
 
 
-def _summary(r: _Report) -> None:
-    """8. The summary of differences from the paper."""
-    crit = r.shared.get("critical", {})
-    w = r.w
-    is_prototype = r.is_prototype
-    w("## 8. Summary of differences from the paper\n")
-    if is_prototype:
-        w("- J^b: signs and zeros agree, magnitudes within 1.2%; the printed matrix fits "
-          "legs about 3.5 mm shorter than the stated 406 mm best (section 4).\n"
-          "- Stiffness: the stated wire does not reproduce the printed matrices; d = 2.6 mm "
-          "reproduces the neutral lateral stiffness only (section 5).\n"
-          "- Table I and Fig. 5: no printed model values to compare; the symmetries the "
-          "paper states hold to the integration error (section 6).\n"
-          "- Fig. 7: critical loads are computed by a stability test rather than read off "
-          "convergence failures: "
-          + "; ".join(f"#{k} a {crit[k][0].kind} at {crit[k][0].critical_load:.2f} N"
-                      for k in (1, 4, 5)) + " (section 7).\n")
+def _summary(r: ReportWriter) -> None:
+    """The summary of differences from the paper, from the numbers of sections 4 to 7."""
+    crit, jac = r.shared["critical"], r.shared["jacobian"]
+    r.w(f"- J^b: signs and zeros agree, the printed entries within "
+        f"{100 * jac['relative']:.1f}% (largest difference {jac['largest']:.4f}); the "
+        f"printed matrix fits equal legs of {jac['best_mm']:.1f} mm best, "
+        f"{406.0 - jac['best_mm']:.1f} mm shorter than the stated 406 mm (section 4).\n"
+        f"- Stiffness: the stated wire does not reproduce the printed matrices; d = 2.6 mm "
+        f"gives a neutral K_xx of {r.shared['K26_xx']:.1f} N/mm against the printed 17 "
+        f"(section 5).\n"
+        f"- Table I and Fig. 5: no printed model values to compare; the symmetries the "
+        f"paper states hold within {r.shared['symmetry_mm']:.1e} mm (section 6).\n"
+        "- Fig. 7: critical loads are computed by a stability test rather than read off "
+        "convergence failures: "
+        + "; ".join(f"#{k} a {crit[k][0].kind} at {crit[k][0].critical_load:.2f} N"
+                    for k in (1, 4, 5)) + " (section 7).\n")
 
 
-#: The report's sections, in order.
-SECTIONS = (_neutral_ik, _table_i, _fig4, _jacobian, _stiffness, _workspace, _loads, _summary)
+#: The paper reproduction's sections, in order: (title, body).
+PAPER_SECTIONS = (("Inverse kinematics at the workspace centre", _neutral_ik),
+                  ("Table I: forward kinematics from cold starts", _table_i),
+                  ("Fig. 4: the motions of the prototype", _fig4),
+                  ("Manipulator Jacobian J^b at all legs 406 mm", _jacobian),
+                  ("Output stiffness", _stiffness),
+                  ("Workspace slices (Fig. 5)", _workspace),
+                  ("Load sweeps and buckling (Fig. 7)", _loads),
+                  ("Summary of differences from the paper", _summary))

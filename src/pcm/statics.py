@@ -32,7 +32,7 @@ from .results import (DEFAULT_MAX_ITER, DEFAULT_SCHEME, DEFAULT_STEPS, DEFAULT_T
 from .verdicts import Assessment, assess
 
 __all__ = ["forward", "inverse", "solve", "equilibrium", "jacobian", "moved", "beam_state",
-           "assessment", "TrackState", "chain", "START_METHODS", "LIMITS"]
+           "beam_lengths", "assessment", "TrackState", "chain", "START_METHODS", "LIMITS"]
 
 
 #: Largest magnitudes accepted (SI: m, N, N m, rad) and the shortest leg (m). Beyond them
@@ -708,6 +708,18 @@ def beam_state(design: Design, lengths, position, rotvec, *, force=None, moment=
                  R=so3.exp(rotvec), force=np.zeros(3) if force is None else force,
                  moment=np.zeros(3) if moment is None else moment, steps=steps,
                  scheme=scheme)
+
+
+def beam_lengths(design: Design, position, rotvec) -> np.ndarray:
+    """(n,) m: the leg lengths that reach the platform pose (position m, rotation vector
+    rad; base frame) as unloaded linear (Euler-Bernoulli) beams, the arc lengths of their
+    beam shapes: lengths that set no self-stress to first order, unlike the straight
+    distances where a leg's ends are not aligned with its chord."""
+    P, F, _ = packing.packed(design)
+    X, L = np.zeros((design.n_legs, kernels.NX)), np.zeros(design.n_legs)
+    kernels.beam_guess(P, F, np.concatenate([np.asarray(position, float),
+                                             np.asarray(rotvec, float)]), X, L)
+    return L
 
 
 class TrackState:

@@ -73,7 +73,8 @@ class Flag(str, enum.Enum):
 class StabilityReport:
     """stable: both conditions of the module doc hold. platform_eigenvalues: ascending,
     of the symmetric part of the scaled platform stiffness (N m per unit of
-    [dp / l; dphi], l the mean leg length). conjugate_points: per leg, the arc lengths
+    [dp / l; dphi], l the mean leg length); 0 then NaN where the linearisation is
+    singular (a neutral mode: not stable). conjugate_points: per leg, the arc lengths
     (m, from the base) where the leg with its ends held is critical."""
 
     stable: bool
@@ -92,7 +93,10 @@ class StabilityReport:
             why.append(f"leg(s) {', '.join(map(str, bad))} buckle with their ends held "
                        f"(conjugate point)")
         neg = int((self.platform_eigenvalues <= 0).sum())
-        if neg:
+        if np.isnan(self.platform_eigenvalues).any():
+            why.append("the linearisation is singular (a neutral mode, such as a rod free "
+                       "to spin between two spherical joints)")
+        elif neg:
             why.append(f"{neg} platform stiffness eigenvalue(s) <= 0")
         return "unstable: " + "; ".join(why)
 
@@ -236,7 +240,11 @@ def assess(design, lengths, X, pc, Rp, load, scales, steps: int, scheme: int) ->
                          np.asarray(scales, dtype=float), steps, scheme, J, r, cps, ncp,
                          centres, curvature)
     points = [[float(v) for v in cps[i, :min(int(ncp[i]), kernels.MAXCP)]] for i in range(n)]
-    eig, _ = platform_modes_from_jacobian(J, n, design.held_mask, scales, Rp)
+    try:
+        eig, _ = platform_modes_from_jacobian(J, n, design.held_mask, scales, Rp)
+    except np.linalg.LinAlgError:            # singular: a neutral mode, never stable
+        eig = np.full(int((~design.held_mask).sum()), np.nan)
+        eig[0] = 0.0
     stable = bool(eig.min() > 0 and not ncp.any())
     geometry = _geometry(design, lengths, X, pc, Rp, steps, scheme, centres, curvature)
     J.setflags(write=False)

@@ -87,12 +87,17 @@ def _solve(design, lengths, lam, direction, mdir, guess, fallback=True):
 
 def load_sweep(design: Design, lengths, direction, max_load: float, steps: int = 20,
                moment_direction=None,
-               progress: Callable[[int, int], None] | None = None) -> LoadSweep:
+               progress: Callable[[int, int], None] | None = None,
+               stop_at_loss: bool = False) -> LoadSweep:
     """Sweep the load magnitude from 0 to max_load (N) in ``steps`` steps, at leg lengths
     (m), along ``direction`` (base frame, through the platform-frame origin; a moment
     ``moment_direction`` N m per N of load may be added). Each step continues the last
     converged one (module doc). progress: called as progress(done, total) after each
-    step. Raises ConvergenceError if the unloaded equilibrium is not found."""
+    step. stop_at_loss: end the sweep at the first step that is not a stable state on
+    the branch followed (unstable, not converged or a jump), so that it holds the steps
+    up to that one only (what bracketing a critical load needs: past a fold every step
+    would search far for an equilibrium). Raises ConvergenceError if the unloaded
+    equilibrium is not found."""
     if not (np.isfinite(max_load) and max_load > 0):
         raise ValueError(f"max_load: must be finite and > 0, got {max_load!r}")
     if steps < 1:
@@ -130,9 +135,12 @@ def load_sweep(design: Design, lengths, direction, max_load: float, steps: int =
             prev = s
         if progress is not None:
             progress(i + 1, k)
-    disp = pos - pos[0]
-    return LoadSweep(direction, loads, pos, disp, rot, ten, conv, stab, jump, flags, emin,
-                     sols)
+        if stop_at_loss and not (conv[i] and stab[i] and not jump[i]):
+            k = i + 1
+            break
+    disp = pos[:k] - pos[0]
+    return LoadSweep(direction, loads[:k], pos[:k], disp, rot[:k], ten[:k], conv[:k],
+                     stab[:k], jump[:k], flags[:k], emin[:k], sols[:k])
 
 
 @dataclass(frozen=True, eq=False)
@@ -145,7 +153,8 @@ class CriticalLoad:
     with l the mean leg length, unit norm (the platform's buckling motion), or None.
     solution: the last stable equilibrium; report: its stability. jump: at a limit
     point, the stable equilibrium the robot snaps to (found on the path traced round the
-    fold), or None. sweep: the load sweep the bracket came from."""
+    fold), or None. sweep: the load sweep the bracket came from (when critical_load made
+    it: up to the first step past the critical load only)."""
 
     critical_load: float
     kind: str
@@ -217,7 +226,7 @@ def critical_load(design: Design, lengths, direction, max_load: float, steps: in
 
     sw = sweep if sweep is not None else load_sweep(
         design, lengths, direction, max_load, steps, moment_direction,
-        progress=lambda i, k: tick(i))
+        progress=lambda i, k: tick(i), stop_at_loss=True)
     done = 0 if sweep is not None else steps + 1
     direction = sw.direction
     mdir = None if moment_direction is None else np.asarray(moment_direction, float)

@@ -1,0 +1,140 @@
+"""pcm report --design: a design report for every example design and for random valid
+designs (3 to 8 legs, every joint type, tubes, precurvature, gravity). Every report
+exits 0, has all its sections, says why where a design does not allow one, and its
+numbers are those `pcm ik / fk / jacobian / stiffness / buckle --json` give for the
+same design and inputs (the report's own quoted commands, rerun).
+
+The reports run with 3 x 3 workspace maps and 8 load steps (the CLI's --grid and
+--load-steps), two at a time: every section still runs, at a fraction of the cost."""
+
+import json
+import re
+import shlex
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pcm.cli import main
+from pcm.design import load_design
+
+from .random_designs import CASES, random_design_toml
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLES = sorted((ROOT / "examples" / "designs").glob("*.toml"))
+BUCKLING = sorted((ROOT / "examples" / "buckling").glob("*.toml"))
+RANDOM = [f"random{case[0]}" for case in CASES]
+NAMES = [p.stem for p in EXAMPLES + BUCKLING] + RANDOM
+QUICK = ["--grid", "3", "--load-steps", "8"]
+SECTIONS = ["Design parameters", "Nominal equilibrium",
+            "Stiffness and conditioning at the reference state", "Workspace maps",
+            "Critical loads", "Design summary"]
+
+
+def _report(job):
+    design, out = job
+    r = subprocess.run([sys.executable, "-m", "pcm.cli", "report", "--design", str(design),
+                        "--out", str(out), *QUICK], capture_output=True, text=True,
+                       timeout=900)
+    md = (out / "report.md").read_text() if (out / "report.md").exists() else ""
+    return r.returncode, r.stderr, md, out
+
+
+@pytest.fixture(scope="module")
+def reports(tmp_path_factory):
+    """{name: (exit code, stderr, report.md text, folder, design path)}."""
+    root = tmp_path_factory.mktemp("design_reports")
+    designs = list(EXAMPLES + BUCKLING)
+    for case in CASES:
+        path = root / f"random{case[0]}.toml"
+        path.write_text(random_design_toml(*case))
+        designs.append(path)
+    with ThreadPoolExecutor(2) as pool:            # two processes at a time: 2 cores
+        done = list(pool.map(_report, [(d, root / d.stem) for d in designs]))
+    return {d.stem: (*res, d) for d, res in zip(designs, done)}
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_report_exits_0_with_every_section(reports, name):
+    code, stderr, md, out, design = reports[name]
+    assert code == 0 and "Traceback" not in stderr, stderr
+    headings = re.findall(r"^## (\d+)\. (.+)$", md, flags=re.M)
+    assert headings == [(str(i + 1), t) for i, t in enumerate(SECTIONS)]
+    for fig in re.findall(r"!\[[^\]]*\]\(([^)]+\.png)\)", md):
+        assert (out / fig).stat().st_size > 5_000
+    missing = re.findall(r"^Not computed: (.+)$", md, flags=re.M)
+    if name in RANDOM or design.parent.name == "designs":
+        assert not missing, missing
+        assert "design_nominal.png" in md and "design_workspace_" in md
+    else:   # the Euler columns and arches: one or two legs, some on a guided platform
+        assert len(missing) <= 1
+        assert all("platform guide holds" in m or "a map needs two prescribed" in m
+                   for m in missing)
+
+
+def table_after(md: str, marker: str) -> list[list[str]]:
+    """The body rows (cells stripped) of the first markdown table after ``marker``."""
+    lines = md[md.index(marker):].splitlines()
+    start = next(k for k, line in enumerate(lines) if line.startswith("|"))
+    rows = []
+    for line in lines[start:]:
+        if not line.startswith("|"):
+            break
+        rows.append([c.strip() for c in line.strip().strip("|").split("|")])
+    return rows[2:]
+
+
+def numbers(rows, first=1) -> np.ndarray:
+    return np.array([[float(c) for c in row[first:]] for row in rows])
+
+
+def cli_json(capsys, args):
+    code = main(args)
+    out = capsys.readouterr().out
+    return code, json.loads(out)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_report_numbers_are_the_commands_numbers(reports, name, capsys):
+    """Nominal IK lengths, J^b, K3 and the -z critical load of the report against the
+    CLI's JSON for the same inputs, within the report's printed digits."""
+    code, _, md, _, path = reports[name]
+    assert code == 0
+    d = load_design(path)
+    design = ["--design", str(path)]
+    lengths = re.search(r"forward kinematics at the lengths ([0-9. ]+) mm, unloaded", md)
+    L = lengths.group(1).split()
+    assert len(L) == d.n_legs
+    # nominal inverse kinematics (6 decimals of mm)
+    if d.nominal_position is not None and not d.platform_held:
+        rows = table_after(md, "**Inverse kinematics at the nominal pose**")
+        L_ik = numbers(rows)[:, 0]
+        args = ["ik", *design, "--position", *map(str, d.nominal_position * 1e3),
+                "--rotation", *map(str, np.degrees(d.nominal_rotation)), "--json"]
+        for leg in range(7, d.n_legs + 1):
+            args += ["--fixed-length", str(leg), rows[leg - 1][1]]
+        code, ik = cli_json(capsys, args)
+        assert code in (0, 3)
+        np.testing.assert_allclose(L_ik, ik["lengths_mm"], rtol=0, atol=2e-6)
+    # J^b, 4 decimals
+    code, jac = cli_json(capsys, ["jacobian", *design, "--lengths", *L, "--json"])
+    J_md = numbers(table_after(md, "**Manipulator Jacobian**"))
+    np.testing.assert_allclose(J_md, jac["J_body"], rtol=0, atol=5.1e-5)
+    # K3, 6 significant digits
+    if not d.platform_held:
+        code, st = cli_json(capsys, ["stiffness", *design, "--lengths", *L, "--json"])
+        K_md = numbers(table_after(md, "K3, platform free to rotate:"))
+        K = np.array(st["K3_N_per_mm"])
+        np.testing.assert_allclose(K_md, K, rtol=5e-6, atol=1e-8 * np.abs(K).max())
+    # the -z critical load, by the report's own command (4 decimals)
+    commands = re.findall(r"^pcm buckle .*$", md, flags=re.M)
+    row = next(r for r in table_after(md, "| load | critical load (N)") if r[0] == "-z")
+    assert "--direction 0 0 -1 " in commands[0]
+    code, c = cli_json(capsys, shlex.split(commands[0])[1:])
+    kind = row[2] if not row[2].startswith("stable up to") else "none"
+    assert c["kind"] == kind
+    if kind != "none":
+        assert abs(c["critical_load_N"] - float(row[1])) <= 5.1e-5
