@@ -288,3 +288,15 @@ def test_figure_branch_scales_to_the_admissible_states(tmp_path):
     fig = plot.figure_branch(fake_branch(np.ones(40, bool)))
     assert fig.axes[0].get_ylim()[0] <= disp_mm.min()
     assert not fig.axes[0].get_legend().get_title().get_text()
+
+
+def test_robot_view_leaves_out_the_labels_that_meet_at_the_front_corner(fk):
+    """In the default view the x axis's upper end meets the y axis's lower end; the
+    prototype's x = 100 and y = -100 labels sat on each other there."""
+    fig = plot.figure_robot(fk)
+    FigureCanvasAgg(fig).draw()
+    ax = fig.axes[0]
+    x = [t.get_text() for t in drawn_tick_labels(ax.xaxis, ax.get_xlim())]
+    y = [t.get_text() for t in drawn_tick_labels(ax.yaxis, ax.get_ylim())]
+    assert x[-1] == "" and y[0] == "" and all(x[:-1]) and all(y[1:])
+    assert x[0] == "\N{MINUS SIGN}50" and y[-1] == "100"

@@ -17,7 +17,7 @@ from matplotlib.colors import Normalize, to_rgba
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
-from matplotlib.ticker import MaxNLocator
+from matplotlib.ticker import FuncFormatter, MaxNLocator
 from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
 
 __all__ = ["draw_robot", "figure_robot", "figure_configurations", "figure_workspace",
@@ -109,6 +109,24 @@ def _set_limits(ax, lo, hi):
     ax.set_box_aspect(span)
     for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
         axis.set_major_locator(MaxNLocator(AXIS_TICKS))
+    # in the default view the x axis's upper end meets the y axis's lower end at the
+    # front corner: a label there would collide with the other axis's end label
+    _drop_corner_label(ax.xaxis, lo[0], hi[0], upper=True)
+    _drop_corner_label(ax.yaxis, lo[1], hi[1], upper=False)
+
+
+def _drop_corner_label(axis, lo, hi, upper: bool) -> None:
+    """Blank the tick label of ``axis`` nearest its upper (or lower) end when it lies in
+    the outer 15% of the range [lo, hi] (mm)."""
+    ticks = [t for t in axis.get_major_locator().tick_values(lo, hi) if lo <= t <= hi]
+    if not ticks:
+        return
+    end = max(ticks) if upper else min(ticks)
+    if (hi - end if upper else end - lo) > 0.15 * (hi - lo):
+        return
+    axis.set_major_formatter(FuncFormatter(
+        lambda v, _pos, end=end: "" if abs(v - end) <= 1e-9 * (hi - lo)
+        else f"{v:g}".replace("-", "\N{MINUS SIGN}")))
 
 
 def leg_label_points(solution) -> np.ndarray:
@@ -186,7 +204,7 @@ def draw_robot(ax, solution, *, title=None, label_legs=True, color_by=None):
     _set_limits(ax, *robot_bounds(solution))
     ax.set_xlabel("x (mm)")
     ax.set_ylabel("y (mm)")
-    ax.set_zlabel("z (mm)")
+    ax.set_zlabel("z (mm)", labelpad=14)   # clear of the z tick labels
     ax.view_init(**VIEW)
     if title:
         ax.set_title(title)
