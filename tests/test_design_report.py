@@ -23,6 +23,10 @@ from pcm.design import load_design
 
 from .random_designs import CASES, random_design_toml
 
+#: Under pytest-xdist (the README's test command) these tests stay on one worker, which
+#: makes the reports once.
+pytestmark = pytest.mark.xdist_group("design_reports")
+
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = sorted((ROOT / "examples" / "designs").glob("*.toml"))
 BUCKLING = sorted((ROOT / "examples" / "buckling").glob("*.toml"))
