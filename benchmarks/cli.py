@@ -1,8 +1,10 @@
 """Wall time of `pcm ik --position 0 0 400` as a fresh process: with a warm numba cache
-(median over --runs runs) and the first call ever, with an empty cache (NUMBA_CACHE_DIR
-pointed at a new folder). Checks that every call exited 0 with the expected lengths.
+(median over --runs runs, after one warm-up call) and the first call ever, with an empty
+cache (NUMBA_CACHE_DIR pointed at a new folder). Checks that every call exited 0 with
+the expected lengths. --quick times one warm call on the usual cache and skips the
+empty-cache call (it compiles for about 30 s).
 
-    python benchmarks/cli.py [--json] [--runs 5]
+    python benchmarks/cli.py [--json] [--runs 5] [--quick]
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ import sys
 import tempfile
 import time
 
-from _common import median, parser, report
+from _common import median, parse, parser, report, spread, spread_text
 
 CMD = [sys.executable, "-m", "pcm.cli", "ik", "--position", "0", "0", "400", "--json"]
 
@@ -28,16 +30,20 @@ def run(env):
 
 
 def main():
-    args = parser(__doc__.splitlines()[0]).parse_args()
+    args = parse(parser(__doc__.splitlines()[0]))
     with tempfile.TemporaryDirectory() as cache:
-        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
-        cold, ok_cold = run(env)
+        env = dict(os.environ) if args.quick else dict(os.environ, NUMBA_CACHE_DIR=cache)
+        cold, ok_cold = (None, True) if args.quick else run(env)
+        run(env)                                          # warm-up
         warm_runs = [run(env) for _ in range(args.runs)]
-    warm = median([t for t, _ in warm_runs])
+    times = [t for t, _ in warm_runs]
+    warm = median(times)
     ok = ok_cold and all(o for _, o in warm_runs)
-    lines = [f"pcm ik as a fresh process, warm cache: median {warm:.2f} s over {args.runs}",
-             f"first call with an empty cache (compiles the kernels): {cold:.1f} s"]
-    report(args, {"warm_s": warm, "cold_s": cold}, lines, ok)
+    lines = [f"pcm ik as a fresh process, warm cache, s: {spread_text(times, '.2f')}",
+             "first call with an empty cache (compiles the kernels): "
+             + ("not run (--quick)" if cold is None else f"{cold:.1f} s")]
+    report(args, {"warm_s": warm, "warm_s_spread": spread(times), "cold_s": cold}, lines,
+           ok)
 
 
 if __name__ == "__main__":

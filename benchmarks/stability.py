@@ -2,7 +2,7 @@
 forward kinematics solve of the prototype, in the same run: the 14 Table I
 configurations, median milliseconds per call over --runs repetitions.
 
-    python benchmarks/stability.py [--json] [--runs 5]
+    python benchmarks/stability.py [--json] [--runs 5] [--quick]
 
 Reported: ``verdict_ms`` (pcm.verdicts.assess: one integration per leg with its Jacobi
 fields, the conjugate-point scan, the platform stiffness eigenvalues, the rods'
@@ -26,7 +26,7 @@ from pcm import kernels, packing, statics
 from pcm.paper import TABLE_I_LENGTHS_MM
 from pcm.verdicts import assess
 
-from _common import median, parser, report
+from _common import median, parse, parser, report
 
 
 def _time(f, runs):
@@ -39,7 +39,7 @@ def _time(f, runs):
 
 
 def main():
-    args = parser(__doc__.splitlines()[0]).parse_args()
+    args = parse(parser(__doc__.splitlines()[0]))
     robot = pcm.load_design()
     n = robot.n_legs
     sols = [robot.forward(L * 1e-3) for L in TABLE_I_LENGTHS_MM]  # compile, cache
@@ -68,12 +68,17 @@ def main():
                                         s.stability.platform_eigenvalues))
         ok = ok and a.geometry.clearance == s.clearance
     v, fk, nw = (median(t) * 1e3 for t in (t_verdict, t_fk, t_newton))
+    spreads = {k: (min(t) * 1e3, max(t) * 1e3) for k, t in
+               (("verdict", t_verdict), ("cold FK", t_fk), ("Newton", t_newton))}
     lines = [f"verdicts of one equilibrium, 14 Table I configurations x {args.runs} runs",
              f"verdict {v:.3f} ms, cold FK {fk:.3f} ms, beam-start Newton {nw:.3f} ms "
              f"(medians)",
-             f"ratio to cold FK {v / fk:.2f}, to the Newton solve alone {v / nw:.2f}"]
+             f"ratio to cold FK {v / fk:.2f}, to the Newton solve alone {v / nw:.2f}",
+             "spread (min to max ms): " + "; ".join(f"{k} {a:.3f} to {b:.3f}"
+                                                  for k, (a, b) in spreads.items())]
     report(args, {"verdict_ms": v, "cold_fk_ms": fk, "newton_ms": nw,
-                  "ratio_to_cold_fk": v / fk, "ratio_to_newton": v / nw}, lines, bool(ok))
+                  "ratio_to_cold_fk": v / fk, "ratio_to_newton": v / nw,
+                  "spread_ms": spreads}, lines, bool(ok))
 
 
 if __name__ == "__main__":

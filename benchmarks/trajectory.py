@@ -8,7 +8,7 @@ per second (median over --runs runs) and checks its own accuracy: the largest le
 error against tightly converged references (fresh solves with 8x the steps and
 tolerance 1e-13) at the same poses must be at most 1e-4 mm.
 
-    python benchmarks/trajectory.py [--json] [--runs 5] [--steps 20] [--tol 1e-7]
+    python benchmarks/trajectory.py [--json] [--runs 5] [--quick] [--steps 20] [--tol 1e-7]
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ import numpy as np
 import pcm
 from pcm.tracking import Tracker
 
-from _common import median, parser, report
+from _common import parse, parser, report, spread, spread_text
 
 
 def main():
@@ -29,10 +29,15 @@ def main():
                    help="RK6 steps per leg")
     p.add_argument("--tol", type=float, default=1e-7, help="scaled residual tolerance")
     p.add_argument("--seconds", type=float, default=2.0)
-    args = p.parse_args()
+    args = parse(p)
+    if args.quick:
+        args.seconds = 0.2
     robot = pcm.load_design()
     k = np.r_[np.arange(0, 101), np.arange(99, -1, -1)]
     poses = [np.array([0.0, 0.020 + 0.001 * i, 0.480 + 0.001 * i]) for i in k]
+    warm = Tracker(robot.inverse(poses[0], steps=args.steps).check(), tol=args.tol)
+    for pose in poses:                      # warm-up: compile or load the kernels
+        warm.inverse(pose)
     rates = []
     errors = []
     refs = {}
@@ -54,16 +59,16 @@ def main():
                 if key not in refs:
                     refs[key] = robot.inverse(pose, steps=8 * args.steps, tol=1e-13).check()
                 errors.append(np.abs(out[i] - refs[key].lengths).max() * 1e3)
-    sps = median(rates)
+    sps = spread(rates)["median"]
     err = max(errors)
     lines = [f"trajectory IK, prototype, {args.steps} RK6 steps per leg, tol {args.tol:g}",
-             f"solves per second: median {sps:,.0f} over {args.runs} runs "
-             f"(min {min(rates):,.0f}, max {max(rates):,.0f})",
+             f"solves per second: {spread_text(rates)}",
              f"largest leg-length error against tight references: {err:.2e} mm (limit 1e-4)",
              f"Jacobian evaluations per solve (last run): "
              f"{tr.jacobian_evaluations / tr.solves:.3f}; quasi-Newton iterations per solve: "
              f"{tr.quasi_newton_iterations / tr.solves:.2f}"]
-    report(args, {"solves_per_second": sps, "solves_per_second_runs": rates,
+    report(args, {"solves_per_second": sps, "solves_per_second_spread": spread(rates),
+                  "solves_per_second_runs": rates,
                   "max_length_error_mm": err, "steps": args.steps, "tol": args.tol},
            lines, err <= 1e-4)
 

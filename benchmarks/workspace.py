@@ -8,7 +8,7 @@ and on all cores, with every point's verdicts (the default), and serially withou
 slice time and poses per second (medians over --runs runs). Checks its own accuracy: every point
 converged, and 20 sampled map points equal fresh single solves within 1e-6 mm.
 
-    python benchmarks/workspace.py [--json] [--runs 5] [--poses 10000]
+    python benchmarks/workspace.py [--json] [--runs 5] [--quick] [--poses 10000]
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ import numpy as np
 import pcm
 from pcm.analysis.workspace import workspace_slice
 
-from _common import median, parser, report
+from _common import median, parse, parser, report, spread, spread_text
 
 
 class _Serial(cf.Executor):
@@ -56,9 +56,13 @@ def random_poses(N, seed=1):
 def main():
     p = parser(__doc__.splitlines()[0])
     p.add_argument("--poses", type=int, default=10_000)
-    args = p.parse_args()
+    args = parse(p)
+    if args.quick:
+        args.poses = min(args.poses, 300)
     robot = pcm.load_design()
     robot.inverse([0, 0, 0.4])
+    workspace_slice(robot, ("x", "y"), (-0.06, 0.06), (-0.06, 0.06), 3)   # warm-up
+    pcm.sweep(robot, poses=random_poses(20, seed=2), executor=_Serial())
     slice_times = []
     for _ in range(args.runs):
         t = time.perf_counter()
@@ -91,16 +95,18 @@ def main():
            "poses_per_second_parallel": median(rates_p), "workers": os.cpu_count(),
            "poses_per_second_serial_no_verdicts": median(rates_nv),
            "poses_per_second_serial_runs": rates_s, "poses_per_second_parallel_runs": rates_p,
+           "poses_per_second_serial_spread": spread(rates_s),
+           "poses_per_second_parallel_spread": spread(rates_p),
            "failed_serial": serial.n_failed, "failed_parallel": par.n_failed,
            "max_length_error_mm": err}
     lines = [f"9 x 9 x-y slice: median {res['slice_s']:.3f} s ({81 - ws.n_failed}/81 "
              f"converged)",
-             f"{args.poses} random poses, serial: median {res['poses_per_second_serial']:,.0f} "
-             f"poses/s over {args.runs} runs ({serial.n_failed} failed)",
+             f"{args.poses} random poses, serial, poses/s: {spread_text(rates_s)} "
+             f"({serial.n_failed} failed)",
              f"{args.poses} random poses, serial without verdicts: median "
              f"{res['poses_per_second_serial_no_verdicts']:,.0f} poses/s",
-             f"{args.poses} random poses, {os.cpu_count()} processes: median "
-             f"{res['poses_per_second_parallel']:,.0f} poses/s ({par.n_failed} failed)",
+             f"{args.poses} random poses, {os.cpu_count()} processes, poses/s: "
+             f"{spread_text(rates_p)} ({par.n_failed} failed)",
              f"largest error of 20 sampled points against fresh solves: {err:.1e} mm"]
     report(args, res, lines, ok)
 
