@@ -15,6 +15,26 @@ import pcm
 from pcm.design import design_from_dict
 
 
+def pytest_configure(config):
+    """Compile (or load) the kernels once before any test, in the main process: with a
+    cold numba cache every pytest-xdist worker, and every subprocess a test starts
+    before the cache is written, would otherwise compile them for itself (about 30 s
+    each on 2 cores)."""
+    if hasattr(config, "workerinput"):       # an xdist worker: the main process did it
+        return
+    from concurrent.futures import ThreadPoolExecutor
+
+    from pcm.analysis.loading import critical_load
+    d = pcm.load_design()
+    d.forward(np.full(6, 0.406))
+    ik = d.inverse([0.0, 0.0, 0.4])
+    pcm.Tracker(ik).inverse([0.0, 0.001, 0.4])
+    with ThreadPoolExecutor(1) as pool:
+        pcm.sweep(d, poses=np.array([[0, 0, 0.4, 0, 0, 0], [0, 0.001, 0.4, 0, 0, 0]]),
+                  executor=pool)
+    critical_load(d, np.full(6, 0.406), [0, 0, -1], 80.0, steps=2)
+
+
 @pytest.fixture(scope="session")
 def prototype():
     return pcm.load_design()

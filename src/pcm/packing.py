@@ -24,9 +24,12 @@ def packed(design: Design):
     cached = design.__dict__.get("_packed")
     if cached is None:
         cached = _pack(design)
-        for a in cached:
-            a.setflags(write=False)
         design.__dict__["_packed"] = cached
+    for a in cached:
+        # read-only always: a design unpickled in a worker process brings its arrays
+        # back writable, and numba would compile every kernel again for that type
+        if a.flags.writeable:
+            a.setflags(write=False)
     return cached
 
 
