@@ -1,7 +1,9 @@
 """The small things a user trips on: units hints, numbers in exponent notation, --csv
-only where it writes, --version, and printed values rounded to what the solver resolves."""
+only where it writes, --version, printed values rounded to what the solver resolves, and
+one name per quantity in every table."""
 
 import importlib.metadata
+import re
 import json
 from pathlib import Path
 
@@ -102,3 +104,38 @@ def test_json_floats_have_meaningful_digits(capsys):
     leg = json.loads(text)["legs"][0]
     assert leg["diameter_mm"] == 1.3 and leg["radius_of_gyration_mm"] == 0.325
     assert "0000000000" not in text
+
+
+#: One name per quantity in every CSV and JSON output: the pose coordinates, per-leg
+#: values (L1_mm, T1_N in per-point tables; length_mm, tension_N in per-leg rows; the
+#: JSON's lengths_mm, tensions_N), verdicts and solve status.
+VOCABULARY = re.compile(
+    r"(d?(x|y|z)_mm|(rx|ry|rz)_deg|L\d+_mm|T\d+_N|leg|length_mm|tension_N|"
+    r"base_f[xyz]_N|base_m[xyz]_Nmm|converged|residual|stable|admissible|clearance_mm|"
+    r"flags|on_branch|jump|load_N)$")
+
+
+def test_one_name_per_quantity(tmp_path, capsys):
+    poses = tmp_path / "poses.csv"
+    poses.write_text("x_mm,y_mm,z_mm,rx_deg,ry_deg,rz_deg\n0,0,400,0,0,0\n")
+    runs = {"ik": ["ik", "--position", "0", "0", "400"],
+            "ik --poses": ["ik", "--poses", str(poses)],
+            "workspace": ["workspace", "--vary", "x", "y", "--range", "-5", "5", "-5", "5",
+                          "--grid", "2"],
+            "load": ["load", *NEUTRAL, "--direction", "0", "0", "-1", "--max", "1",
+                     "--load-steps", "2"]}
+    headers = {}
+    for name, argv in runs.items():
+        out = tmp_path / f"{name.replace(' ', '_')}.csv"
+        assert main(argv + ["--csv", str(out)]) == 0
+        headers[name] = out.read_text().splitlines()[0].split(",")
+        assert [c for c in headers[name] if not VOCABULARY.match(c)] == [], name
+    capsys.readouterr()
+    # the same quantity in JSON: plural of the per-leg row's name; pose as position_mm
+    # and rotation_deg, whose entries are the CSV's x_mm .. rz_deg
+    assert main(runs["ik"] + ["--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert {"lengths_mm", "tensions_N", "position_mm", "rotation_deg", "stable",
+            "admissible", "flags", "clearance_mm", "on_branch", "converged"} <= set(d)
+    assert headers["ik --poses"][:6] == headers["ik"][-6:] == headers["load"][5:8] + [
+        "rx_deg", "ry_deg", "rz_deg"]

@@ -422,7 +422,6 @@ def _solve(args, design) -> Solution:
 def _ik_free(args, design) -> tuple[str, ...]:
     """--free, checked against the design (default: designinfo.ik_free); a set that the
     lengths control poorly at the nominal configuration is warned about."""
-    from . import designinfo
     n, free = design.n_legs, tuple(args.free)
     if n >= 6:
         if free:
@@ -430,6 +429,7 @@ def _ik_free(args, design) -> tuple[str, ...]:
                            f"kinematics prescribes all six pose coordinates; --free is for "
                            f"designs with fewer than 6 legs")
         return ()
+    from . import designinfo                  # (its analyses import scipy: only here)
     if not free:
         return designinfo.ik_free(design)
     sets = designinfo.free_sets(design)
