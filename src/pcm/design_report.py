@@ -236,7 +236,7 @@ def _slice_ranges(design: Design, vary):
         i = POSE_NAMES.index(name)
         h = half.get(name, math.radians(TILT_DEG))
         unit, scale = io.POSE_UNITS[name]
-        h = round(h * scale, 1) / scale        # a round range in the user's units
+        h = float(f"{h * scale:.2g}") / scale  # a round range in the user's units
         out.append(((nominal[i] - h, nominal[i] + h),
                     (round((nominal[i] - h) * scale, 3), round((nominal[i] + h) * scale, 3),
                      unit)))
