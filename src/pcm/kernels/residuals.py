@@ -443,6 +443,17 @@ def jacobian_dense(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme):
     cols = nx + n + 6
     J = np.zeros((rows, cols))
     r = np.zeros(rows)
+    _assemble_dense(Fm, nx, r_all, A_all, B_all, C_all, D_all, bal, r, J)
+    return r, J
+
+
+@njit(cache=True)
+def _assemble_dense(Fm, nx, r_all, A_all, B_all, C_all, D_all, bal, r, J):
+    """Scatter the legs' residuals and blocks (A: own unknowns, B: length and pose, C:
+    their share of the balance) and the balance rows (bal, D) into the dense residual r
+    (nx + 6) and Jacobian J (nx + 6, nx + n + 6) in the layout of jacobian_dense; the
+    entries it does not set are left as they are (zero on entry)."""
+    n = Fm.shape[0]
     off = 0
     for leg in range(n):
         k = leg_size(Fm[leg])
@@ -461,4 +472,3 @@ def jacobian_dense(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme):
         r[nx + i] = bal[i]
         for c in range(n + 6):
             J[nx + i, nx + c] = D_all[i, c]
-    return r, J

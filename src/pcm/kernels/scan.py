@@ -8,7 +8,7 @@ import numpy as np
 
 from .._jitcache import njit
 from .linalg import _det
-from .residuals import _eval_leg, _hold, _platform_terms
+from .residuals import _assemble_dense, _eval_leg, _hold, _platform_terms
 from .rod import WORK_SHAPE, integrate
 from .layout import (
     FL_BASE, FL_TIP, MAXDIR, P_KBT_INV, P_USTAR, RW, ST, leg_size, unknown_scale)
@@ -223,24 +223,7 @@ def verdict_scan(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, J, r, cps, 
         for c in range(6):
             D_all[i, n + c] += Dp[i, c]
     _hold(load, pc, Rp, scales, bal, C_all, D_all, True, n)
-    off = 0
-    for leg in range(n):
-        k = leg_size(Fm[leg])
-        for i in range(k):
-            r[off + i] = r_all[leg, i]
-            for c in range(k):
-                J[off + i, off + c] = A_all[leg, i, c]
-            J[off + i, nx + leg] = B_all[leg, i, 0]
-            for c in range(6):
-                J[off + i, nx + n + c] = B_all[leg, i, 1 + c]
-        for i in range(6):
-            for c in range(k):
-                J[nx + i, off + c] = C_all[leg, i, c]
-        off += k
-    for i in range(6):
-        r[nx + i] = bal[i]
-        for c in range(n + 6):
-            J[nx + i, nx + c] = D_all[i, c]
+    _assemble_dense(Fm, nx, r_all, A_all, B_all, C_all, D_all, bal, r, J)
 
 
 @njit(cache=True)
