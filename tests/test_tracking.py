@@ -43,3 +43,57 @@ def test_failed_target_raises_and_keeps_state(prototype):
     assert np.allclose(tr.solution(verdicts=False).lengths, before)
     again = tr.inverse([0, 0, 0.402])  # still usable
     assert np.abs(again - prototype.inverse([0, 0, 0.402]).lengths).max() < 1e-9
+
+
+def _history(gs, unknowns, n=6):
+    """A track_step history bundle (newest first) for IK: given position gs[j] (3,), and
+    unknowns[j] filling the leg unknowns and the lengths."""
+    depth = pcm.kernels.HISTORY
+    hX = np.zeros((depth, n, 6))
+    hL = np.zeros((depth, n))
+    hp = np.zeros((depth, 3))
+    hR = np.tile(np.eye(3), (depth, 1, 1))
+    for j, (g, u) in enumerate(zip(gs, unknowns)):
+        hX[j] = u
+        hL[j] = u[:, 0]
+        hp[j] = g
+    return hX, hL, hp, hR, np.array([len(gs)], dtype=np.int64)
+
+
+@pytest.mark.parametrize("steps", [(1.0, 1.0, 1.0, 1.0), (1.0, 1.3, 0.8, 1.2)])
+def test_predictor_is_exact_for_cubic_paths(steps):
+    """Unknowns that are a cubic polynomial of the distance along a straight path of given
+    positions are predicted exactly (Lagrange extrapolation through the last four
+    solutions; unequal steps included), to rounding."""
+    from pcm.kernels.chains import _predict
+    rng = np.random.default_rng(3)
+    coef = rng.normal(size=(4, 6, 6))
+    d = np.array([0.3, -0.2, 0.9]) * 1e-3
+    s = -np.cumsum((0.0,) + steps[1:])  # nodes of the four solutions, newest at 0
+    target = steps[0]
+    f = lambda t: sum(coef[p] * t ** p for p in range(4))  # noqa: E731
+    gs = [np.array([0, 0.02, 0.48]) + t * d for t in s]
+    gfree = np.zeros(12, dtype=bool)
+    gfree[:6] = True  # IK: lengths free, pose given
+    X = np.zeros((6, 6))
+    L = np.zeros(6)
+    pc = np.array([0, 0.02, 0.48]) + target * d
+    _predict(gfree, _history(gs, [f(t) for t in s]), X, L, pc, np.eye(3))
+    assert np.abs(X - f(target)).max() < 1e-11 * np.abs(coef).sum()
+    assert np.abs(L - f(target)[:, 0]).max() < 1e-11 * np.abs(coef).sum()
+
+
+def test_predictor_lowers_its_order_at_a_turn():
+    """Where the path turns back (the older solutions are not behind the newer ones), only
+    the newest two are used: a linear extrapolation."""
+    from pcm.kernels.chains import _predict
+    d = np.array([0.0, 1e-3, 1e-3])
+    nodes = [0.0, -1.0, 0.0, 1.0]  # ... 1, 0, -1, 0 (newest): the path came back
+    vals = [np.full((6, 6), 2.0 + t ** 3) for t in nodes]
+    gs = [np.array([0, 0.02, 0.48]) + t * d for t in nodes]
+    gfree = np.zeros(12, dtype=bool)
+    gfree[:6] = True
+    X = np.zeros((6, 6))
+    L = np.zeros(6)
+    _predict(gfree, _history(gs, vals), X, L, np.array([0, 0.02, 0.48]) + d, np.eye(3))
+    assert np.allclose(X, 2 * vals[0] - vals[1], atol=1e-14)

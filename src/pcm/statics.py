@@ -724,8 +724,8 @@ def beam_lengths(design: Design, position, rotvec) -> np.ndarray:
 
 class TrackState:
     """The compiled state of a trajectory (solver layer; :class:`pcm.Tracker` is the
-    user's face): the last three solutions, an approximate inverse Jacobian kept between
-    calls, and one fast solve per target (:func:`kernels.track_step`). A step that the
+    user's face): the last kernels.HISTORY solutions, an approximate inverse Jacobian kept
+    between calls, and one fast solve per target (:func:`kernels.track_step`). A step that the
     fast path cannot make returns its status; the state is then the last solution."""
 
     def __init__(self, start: Solution, inverse: bool, tol: float, max_iter: int):
@@ -746,10 +746,11 @@ class TrackState:
         self.pc = start.position.copy()
         self.R = start.R.copy()
         self.rotvec = np.zeros(3)
-        self.hist_X = np.zeros((3, n, kernels.NX))
-        self.hist_L = np.zeros((3, n))
-        self.hist_pc = np.zeros((3, 3))
-        self.hist_R = np.zeros((3, 3, 3))
+        depth = kernels.HISTORY
+        self.hist_X = np.zeros((depth, n, kernels.NX))
+        self.hist_L = np.zeros((depth, n))
+        self.hist_pc = np.zeros((depth, 3))
+        self.hist_R = np.zeros((depth, 3, 3))
         self.nhist = np.array([0], dtype=np.int64)
         self.push()
         m = sum(packing.leg_sizes(d)) + 6
@@ -760,12 +761,11 @@ class TrackState:
     def push(self) -> None:
         """Make the current state the latest in the history (after a solve of the
         caller's, such as a fallback)."""
-        for h in range(2, 0, -1):
-            self.hist_X[h], self.hist_L[h] = self.hist_X[h - 1], self.hist_L[h - 1]
-            self.hist_pc[h], self.hist_R[h] = self.hist_pc[h - 1], self.hist_R[h - 1]
+        for hist in (self.hist_X, self.hist_L, self.hist_pc, self.hist_R):
+            hist[1:] = hist[:-1].copy()
         self.hist_X[0], self.hist_L[0] = self.X, self.L
         self.hist_pc[0], self.hist_R[0] = self.pc, self.R
-        self.nhist[0] = min(self.nhist[0] + 1, 3)
+        self.nhist[0] = min(self.nhist[0] + 1, len(self.hist_X))
 
     def adopt(self, sol: Solution) -> None:
         """Continue from ``sol`` (a solution of the caller's), as the latest."""

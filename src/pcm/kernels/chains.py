@@ -121,6 +121,89 @@ def _broyden(model, gidx, state, tol, H, r, res, work):
     return k, res, MAX_ITER
 
 
+#: Neighbouring steps along the path may differ in length by at most this factor for
+#: the older solution to join the extrapolation.
+STEP_RATIO = 3.0
+
+
+@njit(cache=True)
+def _given_dot(gfree, history, q, d, L, pc, Rp):
+    """(g_q - g_0) . (g_0 - g_d) over the given variables (the rotation as the matrix's
+    entries), g_j the history's solution j; q = -1 stands for the target (L, pc, Rp)."""
+    hist_X, hist_L, hist_pc, hist_R, nhist = history
+    n = hist_L.shape[1]
+    v = 0.0
+    for i in range(n):
+        if not gfree[i]:
+            g = L[i] if q < 0 else hist_L[q, i]
+            v += (g - hist_L[0, i]) * (hist_L[0, i] - hist_L[d, i])
+    for i in range(3):
+        if not gfree[n + i]:
+            g = pc[i] if q < 0 else hist_pc[q, i]
+            v += (g - hist_pc[0, i]) * (hist_pc[0, i] - hist_pc[d, i])
+    if not gfree[n + 3]:
+        for i in range(3):
+            for j in range(3):
+                g = Rp[i, j] if q < 0 else hist_R[q, i, j]
+                v += (g - hist_R[0, i, j]) * (hist_R[0, i, j] - hist_R[d, i, j])
+    return v
+
+
+@njit(cache=True)
+def _predict(gfree, history, X, L, pc, Rp):
+    """Predict the unknowns (leg unknowns X, and the lengths or the position where free)
+    at the target given values in L / pc, Rp, by polynomial extrapolation through the
+    last solutions (history: see track_step; at least two).
+
+    Each solution j gets the node t_j = (g_j - g_0) . (g_0 - g_1) / |g_0 - g_1|^2, its
+    place along the last step of the given variables g (t_0 = 0, t_1 = -1), and the
+    target its own t. Solutions join, newest first, while the nodes keep decreasing with
+    neighbouring steps within STEP_RATIO of each other (a turn of the path, or a change
+    of pace, lowers the order); the unknowns are then the Lagrange polynomial through
+    them, evaluated at the target's node."""
+    hist_X, hist_L, hist_pc, hist_R, nhist = history
+    n = hist_L.shape[1]
+    nmax = min(nhist[0], hist_X.shape[0])
+    den = -_given_dot(gfree, history, 1, 1, L, pc, Rp)  # |g_0 - g_1|^2
+    if den <= 0.0:
+        return
+    t = np.zeros(nmax)
+    for q in range(nmax):
+        t[q] = _given_dot(gfree, history, q, 1, L, pc, Rp) / den
+    a = _given_dot(gfree, history, -1, 1, L, pc, Rp) / den
+    nh = 2
+    while nh < nmax:
+        step = t[nh - 1] - t[nh]
+        last = t[nh - 2] - t[nh - 1]
+        if not (step > 0.0 and step < STEP_RATIO * last and last < STEP_RATIO * step):
+            break
+        nh += 1
+    w = np.zeros(nh)
+    for j in range(nh):
+        v = 1.0
+        for q in range(nh):
+            if q != j:
+                v *= (a - t[q]) / (t[j] - t[q])
+        w[j] = v
+    for leg in range(n):
+        for i in range(hist_X.shape[2]):
+            v = 0.0
+            for j in range(nh):
+                v += w[j] * hist_X[j, leg, i]
+            X[leg, i] = v
+        if gfree[leg]:
+            v = 0.0
+            for j in range(nh):
+                v += w[j] * hist_L[j, leg]
+            L[leg] = v
+    for i in range(3):
+        if gfree[n + i]:
+            v = 0.0
+            for j in range(nh):
+                v += w[j] * hist_pc[j, i]
+            pc[i] = v
+
+
 @njit(cache=True)
 def track_step(model, gfree, state, tol, history, inverse, info):
     """One solve of a trajectory, warm-started from the previous ones, in place.
@@ -131,7 +214,7 @@ def track_step(model, gfree, state, tol, history, inverse, info):
     The given variables (lengths for FK, pose for IK: see gfree in newton) are already set
     in L / pc, Rp to the new target; the unknowns hold the previous solution. Steps:
     (1) predict the unknowns by extrapolating the last solutions along the change of the
-    given variables; (2) quasi-Newton iterations with H, an approximate inverse Jacobian
+    given variables (_predict); (2) quasi-Newton iterations with H, an approximate inverse Jacobian
     (scaled, dense) kept between calls and improved by Broyden's update after every
     step (residual evaluations only, no sensitivities); if they contract poorly, H is
     refreshed from the exact Jacobian at the current iterate and they continue. If that
@@ -140,7 +223,7 @@ def track_step(model, gfree, state, tol, history, inverse, info):
     The rotation must be entirely free or entirely given (no chart); when given, it is
     passed as the rotation vector ``rotvec`` and Rp is set from it.
 
-    hist_* (3, ...) hold the last three solutions (slot 0 the latest) and nhist[0] how
+    hist_* (HISTORY, ...) hold the last solutions (slot 0 the latest) and nhist[0] how
     many are valid; H (m, m) and H_state[0] = 1 when valid. info (5,): [quasi-Newton
     iterations, final max |scaled residual|, -, Jacobian evaluations, quasi-Newton
     iterations]. Returns a status code.
@@ -157,49 +240,9 @@ def track_step(model, gfree, state, tol, history, inverse, info):
     rot_free = gfree[n + 3]
     if not rot_free:
         _rodrigues(rotvec, Rp)  # the given rotation arrives as a rotation vector
-    # (1) predictor: the change of the given variables as a multiple a of the last
-    # step, then extrapolation of the unknowns through the last two or three solutions
-    # (linear or quadratic in a, assuming steps of about equal length)
+    # (1) predictor
     if nhist[0] >= 2:
-        num = 0.0
-        den = 0.0
-        for i in range(n):
-            if not gfree[i]:
-                dn = L[i] - hist_L[0, i]
-                dp = hist_L[0, i] - hist_L[1, i]
-                num += dn * dp
-                den += dp * dp
-        for i in range(3):
-            if not gfree[n + i]:
-                dn = pc[i] - hist_pc[0, i]
-                dp = hist_pc[0, i] - hist_pc[1, i]
-                num += dn * dp
-                den += dp * dp
-        if not rot_free:
-            for i in range(3):
-                for j in range(3):
-                    dn = Rp[i, j] - hist_R[0, i, j]
-                    dp = hist_R[0, i, j] - hist_R[1, i, j]
-                    num += dn * dp
-                    den += dp * dp
-        a = num / den if den > 0.0 else 0.0
-        if nhist[0] >= 3:
-            w0 = (a + 1.0) * (a + 2.0) / 2.0
-            w1 = -a * (a + 2.0)
-            w2 = a * (a + 1.0) / 2.0
-        else:
-            w0 = 1.0 + a
-            w1 = -a
-            w2 = 0.0
-        for leg in range(n):
-            for i in range(6):
-                X[leg, i] = (w0 * hist_X[0, leg, i] + w1 * hist_X[1, leg, i]
-                             + w2 * hist_X[2, leg, i])
-            if gfree[leg]:
-                L[leg] = w0 * hist_L[0, leg] + w1 * hist_L[1, leg] + w2 * hist_L[2, leg]
-        for i in range(3):
-            if gfree[n + i]:
-                pc[i] = w0 * hist_pc[0, i] + w1 * hist_pc[1, i] + w2 * hist_pc[2, i]
+        _predict(gfree, history, X, L, pc, Rp)
     r_all = np.zeros((n, RW))
     A_all = np.zeros((n, 6, 6))
     B_all = np.zeros((n, 6, 7))
