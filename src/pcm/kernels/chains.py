@@ -121,87 +121,136 @@ def _broyden(model, gidx, state, tol, H, r, res, work):
     return k, res, MAX_ITER
 
 
-#: Neighbouring steps along the path may differ in length by at most this factor for
-#: the older solution to join the extrapolation.
-STEP_RATIO = 3.0
+#: A stored solution joins the predictor's polynomial when its place along the line of
+#: the last step (in units of that step) is at least NODE_GAP from every node already
+#: chosen, at most NODE_SPAN from the newest, and it lies within NODE_OFFLINE times its
+#: distance from the line: the nodes stay distinct, the extrapolation short, and the
+#: model of a path that is locally straight honest.
+NODE_GAP = 0.5
+NODE_SPAN = 4.0
+NODE_OFFLINE = 0.05
 
 
 @njit(cache=True)
-def _given_dot(gfree, history, q, d, L, pc, Rp):
-    """(g_q - g_0) . (g_0 - g_d) over the given variables (the rotation as the matrix's
-    entries), g_j the history's solution j; q = -1 stands for the target (L, pc, Rp)."""
-    hist_X, hist_L, hist_pc, hist_R, nhist = history
+def _given(gfree, hist_L, hist_pc, hist_R, q, L, pc, Rp, out):
+    """out <- the given variables of history slot q (q = -1: the target in L, pc, Rp),
+    the rotation as its matrix entries; returns how many."""
     n = hist_L.shape[1]
-    v = 0.0
+    c = 0
     for i in range(n):
         if not gfree[i]:
-            g = L[i] if q < 0 else hist_L[q, i]
-            v += (g - hist_L[0, i]) * (hist_L[0, i] - hist_L[d, i])
+            out[c] = L[i] if q < 0 else hist_L[q, i]
+            c += 1
     for i in range(3):
         if not gfree[n + i]:
-            g = pc[i] if q < 0 else hist_pc[q, i]
-            v += (g - hist_pc[0, i]) * (hist_pc[0, i] - hist_pc[d, i])
+            out[c] = pc[i] if q < 0 else hist_pc[q, i]
+            c += 1
     if not gfree[n + 3]:
         for i in range(3):
             for j in range(3):
-                g = Rp[i, j] if q < 0 else hist_R[q, i, j]
-                v += (g - hist_R[0, i, j]) * (hist_R[0, i, j] - hist_R[d, i, j])
-    return v
+                out[c] = Rp[i, j] if q < 0 else hist_R[q, i, j]
+                c += 1
+    return c
 
 
 @njit(cache=True)
 def _predict(gfree, history, X, L, pc, Rp):
     """Predict the unknowns (leg unknowns X, and the lengths or the position where free)
-    at the target given values in L / pc, Rp, by polynomial extrapolation through the
-    last solutions (history: see track_step; at least two).
+    at the target given values in L / pc, Rp, by polynomial interpolation or
+    extrapolation through stored solutions (history: see track_step; at least two).
 
-    Each solution j gets the node t_j = (g_j - g_0) . (g_0 - g_1) / |g_0 - g_1|^2, its
-    place along the last step of the given variables g (t_0 = 0, t_1 = -1), and the
-    target its own t. Solutions join, newest first, while the nodes keep decreasing with
-    neighbouring steps within STEP_RATIO of each other (a turn of the path, or a change
-    of pace, lowers the order); the unknowns are then the Lagrange polynomial through
-    them, evaluated at the target's node."""
+    Along the line of the last step d = g_0 - g_1 of the given variables g, solution j
+    sits at t_j = (g_j - g_0) . d / |d|^2 (t_0 = 0, t_1 = -1) and the target at a. The
+    newest two always join; older ones join by the NODE_* rules, so that on a path that
+    turns back the solutions already found ahead join too. The unknowns are the Lagrange
+    polynomial through the chosen solutions, evaluated at a."""
     hist_X, hist_L, hist_pc, hist_R, nhist = history
     n = hist_L.shape[1]
     nmax = min(nhist[0], hist_X.shape[0])
-    den = -_given_dot(gfree, history, 1, 1, L, pc, Rp)  # |g_0 - g_1|^2
+    ng = n + 9
+    G = np.zeros((nmax + 1, ng))
+    m = 0
+    for q in range(nmax):
+        m = _given(gfree, hist_L, hist_pc, hist_R, q, L, pc, Rp, G[q])
+    _given(gfree, hist_L, hist_pc, hist_R, -1, L, pc, Rp, G[nmax])
+    den = 0.0
+    for c in range(m):
+        den += (G[0, c] - G[1, c]) ** 2
     if den <= 0.0:
         return
-    t = np.zeros(nmax)
-    for q in range(nmax):
-        t[q] = _given_dot(gfree, history, q, 1, L, pc, Rp) / den
-    a = _given_dot(gfree, history, -1, 1, L, pc, Rp) / den
+    t = np.zeros(nmax + 1)
+    off = np.zeros(nmax + 1)
+    for q in range(nmax + 1):
+        v = 0.0
+        w2 = 0.0
+        for c in range(m):
+            e = G[q, c] - G[0, c]
+            v += e * (G[0, c] - G[1, c])
+            w2 += e * e
+        t[q] = v / den
+        off[q] = max(w2 / den - t[q] * t[q], 0.0)  # squared distance from the line
+    a = t[nmax]
+    chosen = np.zeros(nmax, dtype=np.int64)
+    chosen[0] = 0
+    chosen[1] = 1
     nh = 2
-    while nh < nmax:
-        step = t[nh - 1] - t[nh]
-        last = t[nh - 2] - t[nh - 1]
-        if not (step > 0.0 and step < STEP_RATIO * last and last < STEP_RATIO * step):
-            break
-        nh += 1
+    for q in range(2, nmax):
+        ok = abs(t[q]) <= NODE_SPAN and off[q] <= NODE_OFFLINE ** 2 * t[q] * t[q]
+        for j in range(nh):
+            if abs(t[q] - t[chosen[j]]) < NODE_GAP:
+                ok = False
+        if ok:
+            chosen[nh] = q
+            nh += 1
     w = np.zeros(nh)
     for j in range(nh):
         v = 1.0
         for q in range(nh):
             if q != j:
-                v *= (a - t[q]) / (t[j] - t[q])
+                v *= (a - t[chosen[q]]) / (t[chosen[j]] - t[chosen[q]])
         w[j] = v
     for leg in range(n):
         for i in range(hist_X.shape[2]):
             v = 0.0
             for j in range(nh):
-                v += w[j] * hist_X[j, leg, i]
+                v += w[j] * hist_X[chosen[j], leg, i]
             X[leg, i] = v
         if gfree[leg]:
             v = 0.0
             for j in range(nh):
-                v += w[j] * hist_L[j, leg]
+                v += w[j] * hist_L[chosen[j], leg]
             L[leg] = v
     for i in range(3):
         if gfree[n + i]:
             v = 0.0
             for j in range(nh):
-                v += w[j] * hist_pc[j, i]
+                v += w[j] * hist_pc[chosen[j], i]
             pc[i] = v
+
+
+@njit(cache=True)
+def _polish(Fm, gidx, scales, H, r, X, L, pc, Rp, rotvec, Xs, Ls, pcs, Rs):
+    """(Xs, Ls, pcs, Rs) <- the state after the quasi-Newton step -H r (left as they are
+    if that step makes a length non-positive)."""
+    n = Fm.shape[0]
+    m = H.shape[0]
+    step = np.zeros(m)
+    for i in range(m):
+        v = 0.0
+        for j in range(m):
+            v += H[i, j] * r[j]
+        step[i] = -v
+    dX = np.zeros((n, 6))
+    dy = np.zeros(6)
+    _unpack_step(Fm, step, dX, dy)
+    Xt = np.zeros((n, 6))
+    Lt = np.zeros(n)
+    pct = np.zeros(3)
+    Rpt = np.zeros((3, 3))
+    rvt = np.zeros(3)
+    if _trial(1.0, Fm, X, L, pc, Rp, rotvec, False, dX, dy, gidx, scales, Xt, Lt, pct, Rpt,
+              rvt):
+        _commit(Fm, Xt, Lt, pct, Rpt, rvt, Xs, Ls, pcs, Rs, rvt)
 
 
 @njit(cache=True)
@@ -213,18 +262,21 @@ def track_step(model, gfree, state, tol, history, inverse, info):
 
     The given variables (lengths for FK, pose for IK: see gfree in newton) are already set
     in L / pc, Rp to the new target; the unknowns hold the previous solution. Steps:
-    (1) predict the unknowns by extrapolating the last solutions along the change of the
-    given variables (_predict); (2) quasi-Newton iterations with H, an approximate inverse Jacobian
-    (scaled, dense) kept between calls and improved by Broyden's update after every
-    step (residual evaluations only, no sensitivities); if they contract poorly, H is
-    refreshed from the exact Jacobian at the current iterate and they continue. If that
-    fails, the state is restored to the last solution and the status returned: the
-    caller continues from there (statics' follow), so that no solve jumps branches.
+    (1) predict the unknowns by polynomial extrapolation through stored solutions along
+    the change of the given variables (_predict); (2) quasi-Newton iterations with H, an
+    approximate inverse Jacobian (scaled, dense) kept between calls and improved by
+    Broyden's update after every step (residual evaluations only, no sensitivities); if
+    they contract poorly, H is refreshed from the exact Jacobian at the current iterate
+    and they continue. The accepted state (its residual evaluated, within tol) is
+    returned; the history stores it after one more quasi-Newton step (_polish, no
+    evaluation), for the next predictor. If the iterations fail, the state is restored
+    to the latest stored solution and the status returned: the caller continues from
+    there (statics' follow), so that no solve jumps branches.
     The rotation must be entirely free or entirely given (no chart); when given, it is
     passed as the rotation vector ``rotvec`` and Rp is set from it.
 
-    hist_* (HISTORY, ...) hold the last solutions (slot 0 the latest) and nhist[0] how
-    many are valid; H (m, m) and H_state[0] = 1 when valid. info (5,): [quasi-Newton
+    hist_* (HISTORY, ...) hold the last solutions, polished (slot 0 the latest; a target
+    equal to the latest replaces it), and nhist[0] how many are valid; H (m, m) and H_state[0] = 1 when valid. info (5,): [quasi-Newton
     iterations, final max |scaled residual|, -, Jacobian evaluations, quasi-Newton
     iterations]. Returns a status code.
     """
@@ -289,7 +341,30 @@ def track_step(model, gfree, state, tol, history, inverse, info):
                 Rp[i, j] = hist_R[0, i, j]
         H_state[0] = 0
     if status == CONVERGED:
+        # the history gets the accepted solution polished by one more quasi-Newton step
+        # from its residual r (no evaluation): the extrapolation amplifies the errors of
+        # the stored solutions (up to 15x for four), and this step cuts them by the
+        # iteration's contraction, so that the next predictor often meets the tolerance
+        # by itself. The returned state is the accepted (verified) one.
+        Xs = X.copy()
+        Ls = L.copy()
+        pcs = pc.copy()
+        Rs = Rp.copy()
+        if H_state[0] == 1:
+            _polish(Fm, gidx, scales, H, r, X, L, pc, Rp, rotvec, Xs, Ls, pcs, Rs)
+        # a target equal to the latest one replaces it (two solutions at one place
+        # would leave the predictor no direction)
+        same = nhist[0] > 0
+        g_new = np.zeros(n + 9)
+        g_last = np.zeros(n + 9)
+        kg = _given(gfree, hist_L, hist_pc, hist_R, -1, L, pc, Rp, g_new)
+        _given(gfree, hist_L, hist_pc, hist_R, 0, L, pc, Rp, g_last)
+        for c in range(kg):
+            if g_new[c] != g_last[c]:
+                same = False
         for h in range(hist_X.shape[0] - 1, 0, -1):
+            if same:
+                break
             for leg in range(n):
                 for i in range(6):
                     hist_X[h, leg, i] = hist_X[h - 1, leg, i]
@@ -300,13 +375,14 @@ def track_step(model, gfree, state, tol, history, inverse, info):
                     hist_R[h, i, j] = hist_R[h - 1, i, j]
         for leg in range(n):
             for i in range(6):
-                hist_X[0, leg, i] = X[leg, i]
-            hist_L[0, leg] = L[leg]
+                hist_X[0, leg, i] = Xs[leg, i]
+            hist_L[0, leg] = Ls[leg]
         for i in range(3):
-            hist_pc[0, i] = pc[i]
+            hist_pc[0, i] = pcs[i]
             for j in range(3):
-                hist_R[0, i, j] = Rp[i, j]
-        nhist[0] = min(nhist[0] + 1, hist_X.shape[0])
+                hist_R[0, i, j] = Rs[i, j]
+        if not same:
+            nhist[0] = min(nhist[0] + 1, hist_X.shape[0])
     info[I_ITER] = qn
     info[I_RESIDUAL] = res
     info[I_JACOBIANS] = njac

@@ -107,11 +107,13 @@ I_ACCEPTED = 4
 I_QN = 4  # track_step(): quasi-Newton iterations
 I_THETA = 5
 
-#: Solutions kept for the predictor: cubic extrapolation. A quadratic one (3) left a
-#: residual of about 3e-5 at the prototype's 1.4 mm trajectory steps (2.4 quasi-Newton
-#: iterations per solve), the cubic one 4e-7 (1.25); with 5 or more, the tolerance's
-#: noise in the stored solutions, amplified by the extrapolation, dominates again.
-HISTORY = 4  # track_step()'s history bundle: the last HISTORY solutions
+#: Solutions kept for track_step()'s predictor (its history bundle). On the trajectory
+#: benchmark's 1.4 mm steps the predictor's median residual was 3e-5 with 3 solutions
+#: (quadratic, 2.4 quasi-Newton iterations per solve), 4e-7 with 4 (1.25) and, with the
+#: stored solutions polished (see track_step), 2e-7 with 5 (0.75: a third of the
+#: solves need no iteration) and 2.4e-7 with 6: the stored solutions' errors, amplified
+#: by the extrapolation, then dominate again.
+HISTORY = 5
 MAXDIR = 7  # NX base unknowns + the length: tangent rows integrated beside the state
 ST = 15  # integrated state: p (3), R (9, row-major), m (3)
 
