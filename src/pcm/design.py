@@ -98,6 +98,9 @@ class Design:
     Solve with :meth:`forward` and :meth:`inverse` (:func:`pcm.statics.forward`,
     :func:`pcm.statics.inverse`, attached by the solver layer when pcm is imported).
     platform_mass : kg; its weight acts at ``platform_com`` (m, platform frame).
+    platform_inertia : (3, 3) the platform's inertia tensor about its centre of mass
+        (kg m^2, platform frame; symmetric, positive semi-definite); only vibrations
+        (:mod:`pcm.modes`) use it.
     gravity : m/s^2, base frame (zero: no gravity).
     nominal_position, nominal_rotation, nominal_lengths : an optional reference
         configuration (m, rotation vector in rad, m) used for defaults and reports.
@@ -112,6 +115,7 @@ class Design:
     legs: tuple[Leg, ...]
     platform_mass: float = 0.0
     platform_com: np.ndarray = field(default_factory=lambda: _vec3((0, 0, 0)))
+    platform_inertia: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
     gravity: np.ndarray = field(default_factory=lambda: _vec3((0, 0, 0)))
     nominal_position: np.ndarray | None = None
     nominal_rotation: np.ndarray = field(default_factory=lambda: _vec3((0, 0, 0)))
@@ -125,6 +129,11 @@ class Design:
         object.__setattr__(self, "platform_held", tuple(self.platform_held))
         for name in ("platform_com", "gravity", "nominal_rotation"):
             object.__setattr__(self, name, _vec3(getattr(self, name)))
+        inertia = np.array(self.platform_inertia, dtype=float)
+        if inertia.shape == (3,):
+            inertia = np.diag(inertia)
+        inertia.setflags(write=False)
+        object.__setattr__(self, "platform_inertia", inertia)
         if self.nominal_position is not None:
             object.__setattr__(self, "nominal_position", _vec3(self.nominal_position))
         if self.nominal_lengths is not None:
@@ -176,6 +185,11 @@ def _check_design(d: Design) -> None:
     for name in ("platform_com", "gravity", "nominal_rotation"):
         if not np.all(np.isfinite(getattr(d, name))):
             raise DesignError(f"{name}: must be finite")
+    J = d.platform_inertia
+    if (J.shape != (3, 3) or not np.all(np.isfinite(J)) or np.abs(J - J.T).max() > 1e-12 * max(
+            np.abs(J).max(), 1e-300) or np.linalg.eigvalsh(J).min() < -1e-12 * np.abs(J).max()):
+        raise DesignError("platform.inertia_kg_m2: must be 3 finite numbers (the diagonal) or "
+                          "a symmetric, positive semi-definite 3 x 3 matrix")
     for what, pts in (("base_mm", d.base_points), ("platform_mm", d.platform_points)):
         for i in range(n):
             for j in range(i):
@@ -238,7 +252,7 @@ _ROD_FIELDS = {
     "distributed_moment_Nm_per_m": "distributed_moment",
 }
 _TOP_KEYS = {"name", "description", "rod", "platform", "gravity", "nominal", "leg"}
-_PLATFORM_KEYS = {"mass_kg", "center_of_mass_mm", "held"}
+_PLATFORM_KEYS = {"mass_kg", "center_of_mass_mm", "inertia_kg_m2", "held"}
 _GRAVITY_KEYS = {"vector_m_s2"}
 _NOMINAL_KEYS = {"position_mm", "rotation_deg", "lengths_mm"}
 _LEG_KEYS = {"base_mm", "platform_mm", "base_joint", "platform_joint", "base_rotation_deg",
@@ -343,6 +357,14 @@ def design_from_dict(data: dict, source: str | None = None) -> Design:
     if mass < 0:
         raise DesignError(f"platform.mass_kg: must be >= 0, got {mass:g}")
     com = _get(platform, "center_of_mass_mm", "vec3", "platform", False, np.zeros(3)) * 1e-3
+    inertia = platform.get("inertia_kg_m2", [0.0, 0.0, 0.0])
+    try:
+        inertia = np.array(inertia, dtype=float)
+        if inertia.shape not in ((3,), (3, 3)):
+            raise ValueError
+    except (TypeError, ValueError):
+        raise DesignError("platform.inertia_kg_m2: expected 3 numbers (the diagonal) or a "
+                          f"3 x 3 matrix, got {platform.get('inertia_kg_m2')!r}") from None
     held = platform.get("held", [])
     if not isinstance(held, list) or not all(isinstance(h, str) for h in held):
         raise DesignError(f"platform.held: expected a list of coordinate names, got {held!r}")
@@ -391,7 +413,7 @@ def design_from_dict(data: dict, source: str | None = None) -> Design:
         legs.append(Leg(base=base, platform=plat, rod=rod, base_joint=bj, platform_joint=pj,
                         base_rotation=brot, platform_rotation=prot))
     return Design(name=name, legs=tuple(legs), platform_mass=mass, platform_com=com,
-                  gravity=gravity,
+                  platform_inertia=inertia, gravity=gravity,
                   nominal_position=None if nom_p is None else nom_p * 1e-3,
                   nominal_rotation=np.radians(nom_r), nominal_lengths=nom_l,
                   platform_held=tuple(held), description=description, source=source)

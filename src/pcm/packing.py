@@ -14,7 +14,7 @@ from . import so3
 from .design import BASE_JOINTS, Design
 from .kernels import layout as K
 
-__all__ = ["packed", "load_vector", "scales", "leg_sizes", "unknown_scales", "base_forces",
+__all__ = ["packed", "load_vector", "leg_inertia", "scales", "leg_sizes", "unknown_scales", "base_forces",
            "base_moments", "base_tangents", "tensions"]
 
 
@@ -70,6 +70,18 @@ def load_vector(design: Design, force=(0.0, 0.0, 0.0), moment=(0.0, 0.0, 0.0)) -
     a[K.LD_HELD_POS:K.LD_HELD_POS + 3] = design.held_pose[:3]
     a[K.LD_HELD_R:K.LD_HELD_R + 9] = so3.exp(design.held_pose[3:]).ravel()
     return a
+
+
+def leg_inertia(design: Design) -> np.ndarray:
+    """(n, NINERTIA) per leg, for the vibration kernels: rho A (kg/m) and the diagonal
+    of rho J (kg m, rod frame: rho I, rho I, rho 2I)."""
+    out = np.zeros((design.n_legs, K.NINERTIA))
+    for i, leg in enumerate(design.legs):
+        r = leg.rod
+        out[i, K.IN_RHOA] = r.density * r.area
+        out[i, K.IN_RHOJ:K.IN_RHOJ + 3] = r.density * np.array(
+            [r.second_moment, r.second_moment, r.polar_moment])
+    return out
 
 
 def scales(design: Design, lengths) -> np.ndarray:

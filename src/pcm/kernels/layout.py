@@ -96,6 +96,12 @@ LD_HELD_R = 21
 RW = 13
 ALIGN = 12
 
+# Per-leg inertia array (NINERTIA floats) of the vibration kernels (modes.py): rho A
+# (kg/m), then the diagonal of rho J (kg m, rod frame: rho I, rho I, rho 2I).
+NINERTIA = 4
+IN_RHOA = 0
+IN_RHOJ = 1
+
 INFO = 6
 I_ITER = 0
 I_RESIDUAL = 1
