@@ -98,7 +98,8 @@ class _Problem:
 
 
 def _refine(prob: _Problem, lam: float, ref: float, max_iter: int = 40):
-    """Successive linear problems from lam: (eigenvalue, multiplicity) or None."""
+    """Successive linear problems from lam: (eigenvalue, multiplicity, singular values
+    of Z there, right singular vectors as rows) or None."""
     for _ in range(max_iter):
         mu = prob.steps_to_roots(lam, ref)
         if mu.size == 0:
@@ -108,8 +109,8 @@ def _refine(prob: _Problem, lam: float, ref: float, max_iter: int = 40):
             return None
         if abs(mu[0]) <= MODE_TOL * new:
             # multiplicity: the singular values of Z that vanish there
-            sv = np.linalg.svd(prob.Z(new), compute_uv=False)
-            return new, max(int(np.sum(sv <= SINGULAR * sv[0])), 1)
+            _, sv, Vh = np.linalg.svd(prob.Z(new))
+            return new, max(int(np.sum(sv <= SINGULAR * sv[0])), 1), sv, Vh
         lam = new
     return None
 
@@ -119,9 +120,8 @@ def modes(sol: Solution, count: int = 6, steps: int | None = None) -> Modes:
     converged static solution, checked), with ``steps`` integration steps per leg
     (default: 5 times the solution's).
 
-    Raises ValueError if a leg has no density (``density_kg_m3``) or the platform no
-    mass while the legs cannot carry it alone, and RuntimeError when no eigenvalue can
-    be found."""
+    Raises ValueError if a leg has no density (``density_kg_m3``), and RuntimeError when
+    no eigenvalue can be found."""
     sol.check()
     d = sol.design
     if count < 1:
@@ -136,7 +136,7 @@ def modes(sol: Solution, count: int = 6, steps: int | None = None) -> Modes:
     if pos.size == 0:
         raise RuntimeError("no vibration eigenvalue found (is the equilibrium stable?)")
     ref = float(pos[0])
-    found: list[tuple[float, int]] = []
+    found: list[tuple] = []  # (eigenvalue, multiplicity, singular values, vectors)
     # march the expansion point e up by MARCH: the linear problem at e gives the
     # eigenvalues near e, refined from there; a fine march leaves none between
     e = 0.25 * ref
@@ -145,14 +145,14 @@ def modes(sol: Solution, count: int = 6, steps: int | None = None) -> Modes:
             lam0 = e + float(m)
             if lam0 <= 0.0 or abs(m) > 0.5 * e:
                 continue
-            if any(abs(lf - lam0) <= NEAR * lf for lf, _ in found):
+            if any(abs(f[0] - lam0) <= NEAR * f[0] for f in found):
                 continue  # it would converge to that one (a repeated root shows there)
             got = _refine(prob, lam0, ref)
-            if got is not None and not any(abs(lf - got[0]) <= 1e-7 * got[0]
-                                           for lf, _ in found):
+            if got is not None and not any(abs(f[0] - got[0]) <= 1e-7 * got[0]
+                                           for f in found):
                 found.append(got)
-        found.sort()
-        if sum(k for _, k in found) >= count:
+        found.sort(key=lambda f: f[0])
+        if sum(f[1] for f in found) >= count:
             top = found[count - 1][0] if len(found) >= count else found[-1][0]
             if e > top * MARCH:
                 break
@@ -163,8 +163,7 @@ def modes(sol: Solution, count: int = 6, steps: int | None = None) -> Modes:
     lams: list[float] = []
     vecs = []
     rel = []
-    for lam, mult in found:
-        _, s, Vh = np.linalg.svd(prob.Z(lam))
+    for lam, mult, s, Vh in found:
         for j in range(mult):
             lams.append(lam)
             v = Vh[-1 - j]

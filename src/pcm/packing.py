@@ -14,8 +14,8 @@ from . import so3
 from .design import BASE_JOINTS, Design
 from .kernels import layout as K
 
-__all__ = ["packed", "load_vector", "leg_inertia", "scales", "leg_sizes", "unknown_scales", "base_forces",
-           "base_moments", "base_tangents", "tensions"]
+__all__ = ["packed", "load_vector", "leg_inertia", "scales", "leg_sizes", "unknown_scales",
+           "base_forces", "base_moments", "base_tangents", "tensions"]
 
 
 def packed(design: Design):

@@ -725,8 +725,9 @@ def beam_lengths(design: Design, position, rotvec) -> np.ndarray:
 class TrackState:
     """The compiled state of a trajectory (solver layer; :class:`pcm.Tracker` is the
     user's face): the last kernels.HISTORY solutions, an approximate inverse Jacobian kept
-    between calls, and one fast solve per target (:func:`kernels.track_step`). A step that the
-    fast path cannot make returns its status; the state is then the last solution."""
+    between calls, and one fast solve per target (:func:`kernels.track_step`). A step
+    that the fast path cannot make returns its status; the state is then the last
+    solution."""
 
     def __init__(self, start: Solution, inverse: bool, tol: float, max_iter: int):
         d = start.design

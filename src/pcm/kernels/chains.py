@@ -50,6 +50,17 @@ def _refresh_inverse(model, gfree, gidx, state, inverse, work):
 
 
 @njit(cache=True)
+def _qn_step(H, r, step):
+    """step <- -H r: the quasi-Newton step from the residual r (dense layout)."""
+    m = H.shape[0]
+    for i in range(m):
+        v = 0.0
+        for j in range(m):
+            v += H[i, j] * r[j]
+        step[i] = -v
+
+
+@njit(cache=True)
 def _broyden(model, gidx, state, tol, H, r, res, work):
     """Quasi-Newton iterations x <- x - H r with good-Broyden updates of H, from the
     residual r (dense layout, max norm res) at the current state (model, state, work:
@@ -74,11 +85,7 @@ def _broyden(model, gidx, state, tol, H, r, res, work):
     rvt = np.zeros(3)
     k = 0
     for _ in range(CHORD_MAX):
-        for i in range(m):
-            v = 0.0
-            for j in range(m):
-                v += H[i, j] * r[j]
-            step[i] = -v
+        _qn_step(H, r, step)
         _unpack_step(Fm, step, dX, dy)
         if not _trial(1.0, Fm, X, L, pc, Rp, rotvec, False, dX, dy, gidx, scales,
                       Xt, Lt, pct, Rpt, rvt):
@@ -233,13 +240,8 @@ def _polish(Fm, gidx, scales, H, r, X, L, pc, Rp, rotvec, Xs, Ls, pcs, Rs):
     """(Xs, Ls, pcs, Rs) <- the state after the quasi-Newton step -H r (left as they are
     if that step makes a length non-positive)."""
     n = Fm.shape[0]
-    m = H.shape[0]
-    step = np.zeros(m)
-    for i in range(m):
-        v = 0.0
-        for j in range(m):
-            v += H[i, j] * r[j]
-        step[i] = -v
+    step = np.zeros(H.shape[0])
+    _qn_step(H, r, step)
     dX = np.zeros((n, 6))
     dy = np.zeros(6)
     _unpack_step(Fm, step, dX, dy)
@@ -276,9 +278,9 @@ def track_step(model, gfree, state, tol, history, inverse, info):
     passed as the rotation vector ``rotvec`` and Rp is set from it.
 
     hist_* (HISTORY, ...) hold the last solutions, polished (slot 0 the latest; a target
-    equal to the latest replaces it), and nhist[0] how many are valid; H (m, m) and H_state[0] = 1 when valid. info (5,): [quasi-Newton
-    iterations, final max |scaled residual|, -, Jacobian evaluations, quasi-Newton
-    iterations]. Returns a status code.
+    equal to the latest replaces it), and nhist[0] how many are valid; H (m, m) and
+    H_state[0] = 1 when valid. info (5,): [quasi-Newton iterations, final max |scaled
+    residual|, -, Jacobian evaluations, quasi-Newton iterations]. Returns a status code.
     """
     Pm, Fm, load, scales, nsteps, scheme = model
     X, L, pc, Rp, rotvec = state
@@ -362,17 +364,17 @@ def track_step(model, gfree, state, tol, history, inverse, info):
         for c in range(kg):
             if g_new[c] != g_last[c]:
                 same = False
-        for h in range(hist_X.shape[0] - 1, 0, -1):
-            if same:
-                break
-            for leg in range(n):
-                for i in range(6):
-                    hist_X[h, leg, i] = hist_X[h - 1, leg, i]
-                hist_L[h, leg] = hist_L[h - 1, leg]
-            for i in range(3):
-                hist_pc[h, i] = hist_pc[h - 1, i]
-                for j in range(3):
-                    hist_R[h, i, j] = hist_R[h - 1, i, j]
+        if not same:
+            for h in range(hist_X.shape[0] - 1, 0, -1):
+                for leg in range(n):
+                    for i in range(6):
+                        hist_X[h, leg, i] = hist_X[h - 1, leg, i]
+                    hist_L[h, leg] = hist_L[h - 1, leg]
+                for i in range(3):
+                    hist_pc[h, i] = hist_pc[h - 1, i]
+                    for j in range(3):
+                        hist_R[h, i, j] = hist_R[h - 1, i, j]
+            nhist[0] = min(nhist[0] + 1, hist_X.shape[0])
         for leg in range(n):
             for i in range(6):
                 hist_X[0, leg, i] = Xs[leg, i]
@@ -381,8 +383,6 @@ def track_step(model, gfree, state, tol, history, inverse, info):
             hist_pc[0, i] = pcs[i]
             for j in range(3):
                 hist_R[0, i, j] = Rs[i, j]
-        if not same:
-            nhist[0] = min(nhist[0] + 1, hist_X.shape[0])
     info[I_ITER] = qn
     info[I_RESIDUAL] = res
     info[I_JACOBIANS] = njac

@@ -24,8 +24,9 @@ import numpy as np
 
 from .._jitcache import njit
 from .layout import (
-    CLAMPED, FL_BASE, FL_TIP, IN_RHOA, LD_COM, LD_FORCE, P_TIP, IN_RHOJ, MAXDIR, P_FORCE, P_KBT_INV, P_KSE_INV, P_MOMENT,
-    P_RB, P_USTAR, P_VSTAR, SPHERICAL, ST, X_N)
+    CLAMPED, FL_BASE, FL_TIP, IN_RHOA, IN_RHOJ, LD_COM, LD_FORCE, MAXDIR, P_FORCE,
+    P_KBT_INV, P_KSE_INV, P_MOMENT, P_RB, P_TIP, P_USTAR, P_VSTAR, SPHERICAL, ST, X_N,
+    unknown_scale)
 from .rod import WORK_SHAPE, _TAB_A, _TAB_B, _TAB_C, _TAB_STAGES, _leg_init
 
 #: Perturbation state per column: dp (3), dth (3), dn (3), dm (3).
@@ -137,14 +138,14 @@ def _base_columns(P, flags, y):
 
 
 @njit(cache=True)
-def leg_transfer(P, flags, L, x, inertia, lam, nsteps, scheme, tip, rec):
+def leg_transfer(P, flags, L, x, inertia, lam, nsteps, scheme, tip):
     """Integrate one leg's static state and its six base perturbation columns at the
     eigenvalue lam (rad^2/s^2) from s = 0 to L (m).
 
     P, flags, x: the leg's parameters, flags and unknowns (kernels' layout); inertia
     (NINERTIA,): rho A (kg/m) and the diagonal of rho J (kg m, rod frame). tip (NZ, 6)
-    gets the perturbation state at s = L per base unknown. When rec has nsteps + 1 rows,
-    the flat state after every step is stored there (row 0 the base)."""
+    gets the perturbation state at s = L per base unknown. Returns the static state at
+    s = L (ST,)."""
     Y0 = np.zeros((MAXDIR + 1, ST))
     _leg_init(P, flags, x, 0, -1, Y0)
     y = np.zeros(NFLAT)
@@ -160,9 +161,6 @@ def leg_transfer(P, flags, L, x, inertia, lam, nsteps, scheme, tip, rec):
     c = _TAB_C[scheme]
     ns = _TAB_STAGES[scheme]
     h = L / nsteps
-    record = rec.shape[0] == nsteps + 1
-    if record:
-        rec[0, :] = y
     for i in range(nsteps):
         s = i * h
         for st in range(ns):
@@ -177,8 +175,6 @@ def leg_transfer(P, flags, L, x, inertia, lam, nsteps, scheme, tip, rec):
             for st in range(ns):
                 v += b[st] * K[st, q]
             y[q] += h * v
-        if record:
-            rec[i + 1, :] = y
     for col in range(6):
         for q in range(NZ):
             tip[q, col] = y[ST + NZ * col + q]
@@ -233,21 +229,17 @@ def modal_matrix(Pm, Fm, L, X, pc, Rp, load, inertia, mass, Ic, scales, lam, nst
                     v += Rp[i, a] * Ic[a, b] * Rp[j, b]
             Ig[i, j] = v
     tip = np.zeros((NZ, 6))
-    rec = np.zeros((0, NFLAT))
     colscale = np.zeros(6)
+    Hw = np.zeros((3, 3))  # hat(wc): dp_c = dpc - hat(wc) dpsi
+    _hat_into(wc, Hw, 0, 0, 1.0)
     rf = 6 * n  # platform force rows, then moment rows
     for leg in range(n):
         P = Pm[leg]
         y = leg_transfer(P, Fm[leg], L[leg], X[leg], inertia[leg], lam, nsteps, scheme,
-                         tip, rec)
-        base = Fm[leg, FL_BASE]
+                         tip)
         for c in range(6):
-            if c < 3:
-                colscale[c] = fs
-            elif base == CLAMPED or (base != SPHERICAL and c < 5):
-                colscale[c] = ms
-            else:
-                colscale[c] = 1.0
+            # the base columns are force, moment or angle, as the statics' unknowns are
+            colscale[c] = unknown_scale(c, Fm[leg, FL_BASE], scales)
         r0 = 6 * leg
         c0 = 6 * leg
         nL = np.zeros(3)
@@ -290,8 +282,6 @@ def modal_matrix(Pm, Fm, L, X, pc, Rp, load, inertia, mass, Ic, scales, lam, nst
         # dp_c = dpc - hat(wc) dpsi
         Hn = np.zeros((3, 3))
         _hat_into(nL, Hn, 0, 0, 1.0)
-        Hw = np.zeros((3, 3))
-        _hat_into(wc, Hw, 0, 0, 1.0)
         for i in range(3):
             for j in range(3):
                 Z[rf + 3 + i, ip + j] += Hn[i, j] * ls / ms
@@ -304,8 +294,6 @@ def modal_matrix(Pm, Fm, L, X, pc, Rp, load, inertia, mass, Ic, scales, lam, nst
     F = load[LD_FORCE:LD_FORCE + 3]
     HF = np.zeros((3, 3))
     _hat_into(F, HF, 0, 0, 1.0)
-    Hw = np.zeros((3, 3))
-    _hat_into(wc, Hw, 0, 0, 1.0)
     for i in range(3):
         Z[rf + i, ip + i] -= lam * M * ls / fs
         for j in range(3):
