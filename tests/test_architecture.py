@@ -11,7 +11,8 @@ import pytest
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "pcm"
 #: The solver layer: the only modules that call the compiled kernels.
-SOLVER = {"pcm.statics", "pcm.verdicts", "pcm.modes", "pcm.packing", "pcm.results"}
+SOLVER = {"pcm.statics", "pcm.verdicts", "pcm.modes", "pcm.dynamics", "pcm.packing",
+          "pcm.results"}
 
 
 def _module_name(path: Path) -> str:

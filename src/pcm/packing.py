@@ -14,8 +14,10 @@ from . import so3
 from .design import BASE_JOINTS, Design
 from .kernels import layout as K
 
-__all__ = ["packed", "load_vector", "leg_inertia", "scales", "leg_sizes", "unknown_scales",
-           "base_forces", "base_moments", "base_tangents", "tensions"]
+__all__ = ["packed", "load_vector", "leg_inertia", "leg_damping", "platform_array",
+           "set_platform_load", "step_unknown_scales", "platform_motion", "rod_points",
+           "scales", "leg_sizes", "unknown_scales", "base_forces", "base_moments",
+           "base_tangents", "tensions"]
 
 
 def packed(design: Design):
@@ -82,6 +84,61 @@ def leg_inertia(design: Design) -> np.ndarray:
         out[i, K.IN_RHOJ:K.IN_RHOJ + 3] = r.density * np.array(
             [r.second_moment, r.second_moment, r.polar_moment])
     return out
+
+
+def leg_damping(design: Design) -> np.ndarray:
+    """(n, NDAMP) per leg, for the time-stepping kernels: the Kelvin-Voigt diagonals
+    Bse = eta (A, A, 3A) (N s) and Bbt = eta (3I, 3I, J) (N m^2 s), eta the rod's
+    viscosity (Pa s; an incompressible material's extensional viscosity is 3 eta)."""
+    out = np.zeros((design.n_legs, K.NDAMP))
+    for i, leg in enumerate(design.legs):
+        r = leg.rod
+        out[i, K.DA_BSE:K.DA_BSE + 3] = r.viscosity * r.area * np.array([1.0, 1.0, 3.0])
+        out[i, K.DA_BBT:K.DA_BBT + 3] = r.viscosity * np.array(
+            [3.0 * r.second_moment, 3.0 * r.second_moment, r.polar_moment])
+    return out
+
+
+def platform_array(design: Design, R_ref) -> np.ndarray:
+    """(NPLAT,) the platform of the time-stepping kernels: mass, centre of mass, inertia
+    (platform frame), the reference rotation R_ref of its rotation unknowns (Rp = R_ref
+    exp(hat(psi))), its weight; the applied load is zero (see set_platform_load)."""
+    a = np.zeros(K.NPLAT)
+    a[K.PL_MASS] = design.platform_mass
+    a[K.PL_COM:K.PL_COM + 3] = design.platform_com
+    a[K.PL_INERTIA:K.PL_INERTIA + 9] = np.asarray(design.platform_inertia).ravel()
+    a[K.PL_RREF:K.PL_RREF + 9] = np.asarray(R_ref, dtype=float).ravel()
+    a[K.PL_WEIGHT:K.PL_WEIGHT + 3] = design.platform_mass * design.gravity
+    return a
+
+
+def set_platform_load(plat: np.ndarray, force, moment) -> None:
+    """Put the applied force (N) and moment (N m) at the platform-frame origin (base
+    frame) into a platform array, in place."""
+    plat[K.PL_FORCE:K.PL_FORCE + 3] = force
+    plat[K.PL_MOMENT:K.PL_MOMENT + 3] = moment
+
+
+def step_unknown_scales(design: Design, sc) -> np.ndarray:
+    """(n, NX) scale of each leg unknown of the time-stepping kernels (all NX slots are
+    unknowns there, the spin included), from the scales [ls, fs, ms]."""
+    _, F, _ = packed(design)
+    return np.array([[K.unknown_scale(j, F[i, K.FL_BASE], sc) for j in range(K.NX)]
+                     for i in range(design.n_legs)])
+
+
+def platform_motion(zq) -> tuple:
+    """(c (3,) m, V (3,) m/s, psi (3,) rad, Omega (3,) rad/s) from the kernels' platform
+    quantities (NPZ,): centre of mass, its velocity, the rotation unknowns and the body
+    angular velocity."""
+    zq = np.asarray(zq)
+    return zq[0:3].copy(), zq[3:6].copy(), zq[6:9].copy(), zq[9:12].copy()
+
+
+def rod_points(Y) -> np.ndarray:
+    """(..., 3) centreline points (m, base frame) of recorded time-step rod states
+    (..., NY_DYN)."""
+    return np.asarray(Y)[..., 0:3]
 
 
 def scales(design: Design, lengths) -> np.ndarray:

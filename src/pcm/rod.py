@@ -30,6 +30,8 @@ class Rod:
     poisson_ratio : nu, in (-1, 0.5); the shear modulus is G = E / (2 (1 + nu)).
     inner_diameter : bore of a tube (m); 0 for a solid wire.
     density : mass density (kg/m^3); with gravity it gives the self weight rho A g.
+    viscosity : Kelvin-Voigt material damping eta (Pa s), the shear viscosity; only the
+        dynamics use it (Bse = eta diag(A, A, 3A), Bbt = eta diag(3I, 3I, J)).
     precurvature : u*, the stress-free curvature in the rod's own frame (1/m); x and y
         components bend, z twists. Zero for a straight rod.
     distributed_force : extra force per unit length f (N/m), base frame, constant.
@@ -41,6 +43,7 @@ class Rod:
     poisson_ratio: float
     inner_diameter: float = 0.0
     density: float = 0.0
+    viscosity: float = 0.0
     precurvature: tuple[float, float, float] = (0.0, 0.0, 0.0)
     distributed_force: tuple[float, float, float] = (0.0, 0.0, 0.0)
     distributed_moment: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -49,7 +52,7 @@ class Rod:
         for name in ("precurvature", "distributed_force", "distributed_moment"):
             object.__setattr__(self, name, _vec3(getattr(self, name)))
         for name in ("diameter", "youngs_modulus", "poisson_ratio", "inner_diameter",
-                     "density"):
+                     "density", "viscosity"):
             v = float(getattr(self, name))
             if not np.isfinite(v):
                 raise ValueError(f"rod {name} must be finite, got {v!r}")
@@ -66,6 +69,8 @@ class Rod:
             raise ValueError(f"Poisson ratio must be in (-1, 0.5), got {self.poisson_ratio!r}")
         if not self.density >= 0.0:
             raise ValueError(f"density must be >= 0, got {self.density!r} kg/m^3")
+        if not self.viscosity >= 0.0:
+            raise ValueError(f"viscosity must be >= 0, got {self.viscosity!r} Pa s")
         for name in ("precurvature", "distributed_force", "distributed_moment"):
             if not np.all(np.isfinite(getattr(self, name))):
                 raise ValueError(f"rod {name} must be finite, got {getattr(self, name)!r}")

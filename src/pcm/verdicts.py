@@ -43,7 +43,7 @@ import numpy as np
 
 from . import kernels, packing, so3
 
-__all__ = ["Flag", "StabilityReport", "Geometry", "Assessment", "assess",
+__all__ = ["Flag", "StabilityReport", "Geometry", "Assessment", "assess", "frame_flags",
            "compliance_from_jacobian", "platform_modes_from_jacobian", "PLATE_TOLERANCE"]
 
 #: A rod point may lie this fraction of the rod's radius beyond a plate's plane before it
@@ -185,7 +185,9 @@ def _refined_gap(design, lengths, X, steps, scheme, i, j) -> float:
     return float(gaps[0, 1])
 
 
-def _geometry(design, lengths, X, pc, Rp, steps, scheme, centres, curvature) -> Geometry:
+def _plates(design, pc, Rp, centres):
+    """(base_depth, plat_depth, flags, radii, gaps or None) of rod centrelines (n, k, 3):
+    how far each rod reaches beyond its plates, and the polylines' surface gaps."""
     n = design.n_legs
     radii = np.array([leg.rod.diameter / 2 for leg in design.legs])
     tol = PLATE_TOLERANCE * radii
@@ -202,10 +204,30 @@ def _geometry(design, lengths, X, pc, Rp, steps, scheme, centres, curvature) -> 
         flags.append(Flag.THROUGH_BASE)
     if np.any(plat_depth > tol):
         flags.append(Flag.THROUGH_PLATFORM)
-    clearance, contact = float("inf"), None
+    gaps = None
     if n > 1:
         gaps = np.zeros((n, n))
-        kernels.rod_gaps(centres, radii, gaps, np.zeros((n, n, 2), dtype=np.int64))
+        kernels.rod_gaps(np.ascontiguousarray(centres), radii, gaps,
+                         np.zeros((n, n, 2), dtype=np.int64))
+    return base_depth, plat_depth, flags, radii, gaps
+
+
+def frame_flags(design, centres, pc, Rp) -> tuple:
+    """Admissibility flags of a configuration that is not an equilibrium (a time step),
+    from its rod centrelines (n, k, 3) (m, base frame) and platform pose: rods through
+    the plates, and rods whose polylines interpenetrate (no refinement: a gap within
+    the chord error of zero counts as the polylines give it)."""
+    _, _, flags, _, gaps = _plates(design, pc, Rp, np.asarray(centres, dtype=float))
+    if gaps is not None and gaps[np.triu_indices(design.n_legs, 1)].min() < 0.0:
+        flags.append(Flag.ROD_CONTACT)
+    return tuple(flags)
+
+
+def _geometry(design, lengths, X, pc, Rp, steps, scheme, centres, curvature) -> Geometry:
+    n = design.n_legs
+    base_depth, plat_depth, flags, radii, gaps = _plates(design, pc, Rp, centres)
+    clearance, contact = float("inf"), None
+    if n > 1:
         # chord error of the polylines: a curve of curvature <= k deviates from its chord
         # of length h by at most k h^2 / 8
         sag = curvature * (lengths / steps) ** 2 / 8.0

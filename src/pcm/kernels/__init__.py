@@ -5,7 +5,8 @@ Jacobian blocks; ``linalg`` factorises them (per-leg LU and a Schur complement);
 ``newton`` solves (damped Newton, Levenberg-Marquardt, natural-parameter continuation);
 ``starts`` gives linear-beam cold starts; ``chains`` solves trajectories and sequences;
 ``scan`` gives the verdicts' compiled part (conjugate points, rod distances);
-``modes`` carries small harmonic vibrations along the legs (pcm.modes).
+``modes`` carries small harmonic vibrations along the legs (pcm.modes); ``dynamics``
+integrates one implicit time step of the rods with inertia and damping (pcm.dynamics).
 
 Nothing here knows about files, designs, units other than SI, or Python objects. Only
 the solver layer (:mod:`pcm.statics`, :mod:`pcm.verdicts`) calls these functions; the

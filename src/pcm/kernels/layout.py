@@ -102,6 +102,37 @@ NINERTIA = 4
 IN_RHOA = 0
 IN_RHOJ = 1
 
+# Per-leg Kelvin-Voigt damping array (NDAMP floats) of the time-stepping kernels
+# (dynamics.py): the diagonals of Bse (N s, rod frame) and of Bbt (N m^2 s).
+NDAMP = 6
+DA_BSE = 0
+DA_BBT = 3
+
+# Platform array (NPLAT floats) of the time-stepping kernels: mass (kg), centre of mass
+# (m, platform frame), inertia about it (kg m^2, platform frame, row-major), the
+# reference rotation R_ref (row-major: Rp = R_ref exp(hat(psi)), psi the unknowns), the
+# weight (N, base frame) and the applied force and moment at the platform-frame origin
+# (N, N m, base frame) at the current time step.
+NPLAT = 31
+PL_MASS = 0
+PL_COM = 1
+PL_INERTIA = 4
+PL_RREF = 13
+PL_WEIGHT = 22
+PL_FORCE = 25
+PL_MOMENT = 28
+
+# Time-stepping state (dynamics.py). Per rod point, the time-differentiated quantities
+# (NZ_DYN floats): v (3), u (3), q (3, linear velocity, rod frame), w (3, angular
+# velocity, rod frame). The integrated rod state (NY_DYN floats): p (3), R (9,
+# row-major), n (3), m (3), q (3), w (3). Per leg, the base joint's angles (3): a
+# spherical base's tilt (2) and the spin about the hole's axis (1). The platform's
+# time-differentiated quantities (NPZ floats): centre of mass c (3, m), its velocity V
+# (3, m/s), psi (3, rad), body angular velocity Omega (3, rad/s).
+NZ_DYN = 12
+NY_DYN = 24
+NPZ = 12
+
 INFO = 6
 I_ITER = 0
 I_RESIDUAL = 1

@@ -1,0 +1,480 @@
+"""Time simulation of a robot: rods with inertia and material damping, the platform a
+rigid body, leg lengths and the platform load given as functions of time (solver
+layer). SI units, base frame.
+
+Method (Till, Aloi and Rucker, IJRR 38(6), 2019): every time derivative is replaced by
+the BDF-alpha formula ``y_t = c0 y + c1 y(i-1) + c2 y(i-2) + d1 y_t(i-1)`` (see
+:func:`bdf_alpha`), so that each time step is a boundary-value problem in arc length,
+solved by shooting on the compiled kernels (:mod:`pcm.kernels.dynamics`): each leg's six
+base unknowns and the platform's pose, quasi-Newton on a central-difference Jacobian
+(twelve integrations per leg: each leg's tip depends on its own unknowns only) kept
+over the steps with Broyden updates while it contracts, started from a quadratic
+extrapolation of the last three steps. alpha in [-0.5, 0]: -0.5 is the trapezoidal
+rule (second order, no numerical damping, so energy is kept; it shifts a frequency f
+to (1 / (pi dt)) atan(pi f dt)), 0 is BDF2 (second order, damps the unresolved
+frequencies strongly); the default -0.2, as in Till et al., damps what the time step
+does not resolve and little of what it does.
+
+Each rod is integrated by classical RK4 on ``steps`` equal steps, and the history is
+kept at every stage (the stage values are the semi-discrete rod's unknowns, so a rod
+at rest stays at rest to round-off). The rod feeds through its base: material keeps
+its distance from the tip, and the history of a point is carried to where that
+material is at the next step (:func:`pcm.kernels.dynamics.carry_history`).
+
+Limits of the method, measured: the step's problem is a beam on a "foundation" rho A
+c0^2, whose bending boundary layers have the wavenumber k of
+:func:`dynamic_wavenumbers`; the grid keeps k h <= 0.25 (:func:`grid_steps`), and past
+k L of about 10 (for the prototype's 1.3 mm wires, dt below about 2 ms) single
+shooting loses too many digits and steps stop converging (the message says so).
+
+The initial state is the static equilibrium at the first input, solved on this same
+grid (the kernels with c0 = 0 are the statics) from :func:`pcm.statics.forward`'s
+answer, with every rate zero.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import packing, so3
+from .design import Design
+from .kernels import dynamics as kd
+from .kernels.layout import NPZ, NX, NY_DYN, NZ_DYN
+from .verdicts import frame_flags
+
+__all__ = ["Simulation", "Table", "bdf_alpha", "simulate", "grid_steps", "DEFAULT_ALPHA",
+           "MIN_STEPS", "STEPS_PER_WAVE"]
+
+#: The BDF-alpha parameter used unless one is given.
+DEFAULT_ALPHA = -0.2
+#: The fewest RK4 steps per rod (even: the potential energy is integrated by Simpson's
+#: rule), and the steps per unit of k L, k the rods' dynamic wavenumber (see
+#: grid_steps).
+MIN_STEPS = 16
+STEPS_PER_WAVE = 4.0
+#: Newton tolerance on the largest scaled residual (lengths / ls, forces / fs, ...).
+TOL = 1e-10
+#: ... or on the last Newton correction (scaled unknowns), for the residual's own
+#: round-off: the inertial force m c0^2 c of a platform at c ~ 0.4 m with dt = 1 ms
+#: is 1e5 times fs, so its round-off alone is 1e-10 scaled; a step is converged when
+#: the correction is below STEP_TOL (4e-13 m at ls = 0.4 m) and the residual below
+#: LOOSE.
+STEP_TOL = 1e-12
+LOOSE = 1e-7
+MAX_ITER = 20
+#: Past this k L (see dynamic_wavenumbers) a failed step's message says why.
+KL_HARD = 10.0
+BACKTRACK = 6
+#: Central-difference step of the Jacobian (scaled unknowns): near the cube root of
+#: the round-off, so that its error (about 1e-11 relative) stays far below the
+#: problem's conditioning at small time steps (1e8 and more).
+EPS = 5e-6
+#: A Newton step that reduces the residual by less than this factor refreshes the
+#: Jacobian.
+SLOW = 0.2
+#: Order of the extrapolation from the last steps that starts Newton.
+PREDICT = 2
+
+
+def dynamic_wavenumbers(design: Design, lengths, dt: float, alpha: float) -> np.ndarray:
+    """(n,) k L of each leg: k = (rho A c0^2 / EI)^(1/4) (1/m) is the wavenumber of the
+    bending boundary layers of one time step's problem (a beam on the "foundation"
+    rho A c0^2), so its shooting matrix grows like exp(k L): past k L of about 10 the
+    step's Newton loses its digits."""
+    c0 = bdf_alpha(dt, alpha)[0]
+    return np.array([L * (leg.rod.density * leg.rod.area * c0**2 / leg.rod.EI) ** 0.25
+                     for leg, L in zip(design.legs, np.asarray(lengths, dtype=float))])
+
+
+def grid_steps(design: Design, lengths, dt: float, alpha: float) -> int:
+    """RK4 steps per rod for time step dt: even, at least MIN_STEPS and STEPS_PER_WAVE
+    k L (k h <= 0.25). Measured on a 1 mm, 250 mm wire under a 20 g platform with the
+    trapezoidal rule (no numerical damping): k h = 0.39 grows an instability of the
+    discrete rod within 700 steps, k h = 0.2 keeps the energy to 2e-7 over 1,000; and
+    the dynamic boundary layers need k h small for accuracy too."""
+    kl = float(dynamic_wavenumbers(design, lengths, dt, alpha).max())
+    return max(MIN_STEPS, 2 * int(np.ceil(STEPS_PER_WAVE * kl / 2.0)))
+
+
+def bdf_alpha(dt: float, alpha: float) -> tuple[float, float, float, float]:
+    """Coefficients (c0, c1, c2, d1) of y_t(i) = c0 y(i) + c1 y(i-1) + c2 y(i-2) +
+    d1 y_t(i-1) for time step dt (s) and alpha in [-0.5, 0]."""
+    if not dt > 0.0 or not np.isfinite(dt):
+        raise ValueError(f"dt: must be > 0 s, got {dt!r}")
+    if not -0.5 <= alpha <= 0.0:
+        raise ValueError(f"alpha: must be in [-0.5, 0], got {alpha!r}")
+    c0 = (1.5 + alpha) / (dt * (1.0 + alpha))
+    c1 = -2.0 / dt
+    c2 = (0.5 + alpha) / (dt * (1.0 + alpha))
+    d1 = alpha / (1.0 + alpha)
+    return c0, c1, c2, d1
+
+
+class Table:
+    """A function of time given by rows: ``values`` (k, m) at ascending ``times`` (k,)
+    seconds, linear in between, the first row before and the last after."""
+
+    def __init__(self, times, values):
+        t = np.asarray(times, dtype=float).reshape(-1)
+        v = np.asarray(values, dtype=float)
+        if v.ndim == 1:
+            v = v[:, None]
+        if t.size == 0 or v.shape[0] != t.size:
+            raise ValueError(f"a table needs as many rows of values as times, got "
+                             f"{t.size} times and {v.shape[0]} rows")
+        if not (np.all(np.isfinite(t)) and np.all(np.isfinite(v))):
+            raise ValueError("a table's times and values must be finite")
+        if np.any(np.diff(t) <= 0.0):
+            raise ValueError("a table's times must be strictly increasing")
+        self.times = t
+        self.values = v
+
+    @property
+    def end(self) -> float:
+        """The last time (s)."""
+        return float(self.times[-1])
+
+    def __call__(self, t: float) -> np.ndarray:
+        return np.array([np.interp(t, self.times, c) for c in self.values.T])
+
+
+@dataclass(frozen=True, eq=False)
+class Simulation:
+    """A simulated motion: one frame per time step, the initial equilibrium first.
+
+    times : (k,) s. lengths : (k, n) m. position : (k, 3) the platform-frame origin (m).
+    rotvec : (k, 3) platform rotation vectors (rad). velocity : (k, 3) of the platform's
+    centre of mass (m/s). angular_velocity : (k, 3) the platform's, in its own frame
+    (rad/s). tensions : (k, n) axial force at each base (N). energy : (k,) mechanical
+    energy (J; see kernels.dynamics.energy). residual : (k,) largest scaled residual of
+    each step; iterations : (k,) its Newton iterations. rods : (k, n, steps + 1, 3)
+    centrelines (m). flags : per frame, the admissibility flags (pcm.verdicts.Flag
+    values: a rod through a plate, rods interpenetrating); a time step has no stability
+    verdict (stability is a property of equilibria).
+    completed : False when a step did not converge; the frames up to it are kept and
+    ``message`` says where and with which residual.
+    """
+
+    design: Design
+    dt: float
+    alpha: float
+    steps: int
+    times: np.ndarray
+    lengths: np.ndarray
+    position: np.ndarray
+    rotvec: np.ndarray
+    velocity: np.ndarray
+    angular_velocity: np.ndarray
+    tensions: np.ndarray
+    energy: np.ndarray
+    residual: np.ndarray
+    iterations: np.ndarray
+    rods: np.ndarray
+    flags: list = field(default_factory=list)
+    completed: bool = True
+    message: str = ""
+
+    @property
+    def realtime(self) -> float:
+        """Simulated time (s) of the frames."""
+        return float(self.times[-1] - self.times[0])
+
+    def to_dict(self) -> dict:
+        """Plain data in the CLI's units (mm, degrees, N)."""
+        return {"times_s": self.times.tolist(),
+                "lengths_mm": (self.lengths * 1e3).tolist(),
+                "position_mm": (self.position * 1e3).tolist(),
+                "rotation_deg": np.degrees(self.rotvec).tolist(),
+                "tensions_N": self.tensions.tolist(),
+                "energy_J": self.energy.tolist(),
+                "residual": self.residual.tolist(),
+                "iterations": self.iterations.tolist(),
+                "flags": [[str(f) for f in fl] for fl in self.flags],
+                "completed": self.completed, "message": self.message,
+                "dt_s": self.dt, "alpha": self.alpha, "steps_per_rod": self.steps}
+
+
+class _Stepper:
+    """The time-stepping state of one simulation: the kernels' arrays and histories."""
+
+    def __init__(self, design: Design, L0, force0, steps: int, alpha: float, dt: float):
+        self.d = design
+        n = design.n_legs
+        self.n = n
+        self.N = steps
+        self.P, self.F, _ = packing.packed(design)
+        self.B = packing.leg_damping(design)
+        self.I = packing.leg_inertia(design)
+        self.coef = bdf_alpha(dt, alpha)
+        self.L = np.array(L0, dtype=float)
+        self.sc = packing.scales(design, self.L)
+        self.usc = packing.step_unknown_scales(design, self.sc)
+        self.H = np.zeros((n, kd.STAGES * steps, NZ_DYN))
+        self.G = np.zeros((n, 3))
+        self.ph = np.zeros(NPZ)
+        self.Lh = np.zeros(n)
+        sol = design.forward(self.L, force=force0[:3], moment=force0[3:], verdicts=False)
+        sol.check()
+        self.R_ref = np.array(sol.R)
+        self.plat = packing.platform_array(design, self.R_ref)
+        packing.set_platform_load(self.plat, force0[:3], force0[3:])
+        z = np.zeros(6 * n + 6)
+        z[:6 * n] = (np.asarray(sol._x, dtype=float) / self.usc).ravel()
+        z[6 * n:6 * n + 3] = sol.position / self.sc[0]
+        self.r = np.zeros(6 * n + 6)
+        self.tips = np.zeros((n, NY_DYN))
+        self.Jinv = None
+        self.jacobians = 0
+        # the equilibrium on this grid: c0 = 0 and no history is the statics
+        self.c0 = 0.0
+        self.Lt = np.zeros(n)
+        z, res, it, ok = self.newton(z)
+        if not ok:
+            raise RuntimeError(f"the initial equilibrium did not converge on the dynamics' "
+                               f"grid (residual {res:.2e} after {it} iterations)")
+        self.z = z
+        self.Y = np.zeros((n, steps + 1, NY_DYN))
+        self.Z = np.zeros((n, kd.STAGES * steps, NZ_DYN))
+        self.g = np.zeros((n, 3))
+        kd.record_step(self.P, self.F, self.B, self.I, self.L, self.Lt, self.G, self.H,
+                       self.c0, self.sc, self.N, z, self.Y, self.Z, self.g)
+        self.zq = np.zeros(NPZ)
+        kd.platform_state(z[6 * n:], self.plat, self.ph, 0.0, self.sc, self.zq)
+        # at rest before t = 0: y(-1) = y(0), y_t(0) = 0
+        self.c0 = self.coef[0]
+        self.Jinv = None  # the statics' Jacobian: the first step makes its own
+        self._history(self.Z, np.zeros_like(self.Z), self.Z, self.g, np.zeros_like(self.g),
+                      self.g, self.zq, np.zeros(NPZ), self.zq, self.L, np.zeros(n), self.L)
+        self.past = [z.copy()]
+        self.first = (z.copy(), res, it)
+
+    def _history(self, Z, Zt, Zprev, g, gt, gprev, zq, zqt, zqprev, L, Lt, Lprev):
+        """The history terms c1 y + c2 y_prev + d1 y_t of every time-differentiated
+        quantity, for the next step (rods on the current grid: carried later)."""
+        _, c1, c2, d1 = self.coef
+        self.A = c1 * Z + c2 * Zprev + d1 * Zt
+        self.Zc = Z.copy()
+        self.G = c1 * g + c2 * gprev + d1 * gt
+        self.ph = c1 * zq + c2 * zqprev + d1 * zqt
+        self.Lh = c1 * L + c2 * Lprev + d1 * Lt
+        self.gprev_next = g.copy()
+        self.zq_prev = zq.copy()
+        self.L_prev = np.array(L, dtype=float)
+
+    def residual(self, z):
+        kd.step_residual(self.P, self.F, self.B, self.I, self.L, self.Lt, self.G, self.H,
+                         self.plat, self.ph, self.c0, self.sc, self.N, z, self.r, self.tips)
+        return float(np.abs(self.r).max())
+
+    def jacobian(self, z):
+        """The forward-difference Jacobian at z, kept as its inverse (self.Jinv)."""
+        m = z.size
+        J = np.zeros((m, m))
+        kd.step_jacobian(self.P, self.F, self.B, self.I, self.L, self.Lt, self.G, self.H,
+                         self.plat, self.ph, self.c0, self.sc, self.N, z, J, EPS)
+        self.Jinv = np.linalg.inv(J)
+        self.jacobians += 1
+
+    def newton(self, z):
+        """Quasi-Newton from z: the kept inverse Jacobian with Broyden's ("good") rank-one
+        updates, refreshed by differences when a step contracts by less than SLOW; a
+        step that increases the residual is halved (up to BACKTRACK times) after a
+        refresh: (z, largest scaled residual, iterations, converged)."""
+        z = z.copy()
+        res = self.residual(z)
+        r = self.r.copy()
+        it = 0
+        fresh = False
+        while res > TOL and it < MAX_ITER:
+            if self.Jinv is None:
+                self.jacobian(z)
+                fresh = True
+            dz = self.Jinv @ r
+            if not np.all(np.isfinite(dz)):
+                break
+            it += 1
+            new = self.residual(z - dz)
+            if not new <= max(res, LOOSE):
+                if not fresh:
+                    self.Jinv = None  # retry the iteration on a fresh Jacobian
+                    continue
+                for _ in range(BACKTRACK):
+                    dz *= 0.5
+                    new = self.residual(z - dz)
+                    if new <= res:
+                        break
+                else:
+                    break
+            z -= dz
+            if np.abs(dz).max() <= STEP_TOL and new <= LOOSE:
+                return z, new, it, True  # converged to the residual's round-off
+            if new > SLOW * res and not fresh:
+                self.Jinv = None
+            else:
+                # Broyden: the inverse that maps this residual change to this step
+                sz = -dz
+                Hy = self.Jinv @ (self.r - r)
+                den = sz @ Hy
+                if den != 0.0:
+                    self.Jinv += np.outer(sz - Hy, sz @ self.Jinv) / den
+            fresh = False
+            r = self.r.copy()
+            res = new
+        return z, res, it, res <= TOL
+
+    def step(self, L_new, wrench):
+        """Advance one time step to lengths L_new (m) and platform load wrench (6,): returns
+        (z, residual, iterations, converged)."""
+        n = self.n
+        c0 = self.c0
+        L_new = np.asarray(L_new, dtype=float)
+        Zp = np.zeros_like(self.Zc)
+        for i in range(n):
+            kd.carry_history(self.Zc[i], self.A[i], self.L_prev[i], L_new[i], Zp[i],
+                             self.H[i])
+        self.L = L_new
+        self.Lt = c0 * L_new + self.Lh
+        packing.set_platform_load(self.plat, wrench[:3], wrench[3:])
+        p = self.past
+        order = min(len(p) - 1, PREDICT)
+        if order >= 2:
+            z0 = 3.0 * p[-1] - 3.0 * p[-2] + p[-3]
+        elif order == 1:
+            z0 = 2.0 * p[-1] - p[-2]
+        else:
+            z0 = p[-1].copy()
+        z, res, it, ok = self.newton(z0)
+        if not ok:  # again from the last step's solution, on a fresh Jacobian
+            self.Jinv = None
+            z, res2, it2, ok = self.newton(p[-1])
+            it += it2
+            if not ok:
+                return z, min(res, res2), it, False
+            res = res2
+        self.z = z
+        self.past = (p + [z.copy()])[-3:]
+        kd.record_step(self.P, self.F, self.B, self.I, self.L, self.Lt, self.G, self.H,
+                       c0, self.sc, self.N, z, self.Y, self.Z, self.g)
+        zq = np.zeros(NPZ)
+        kd.platform_state(z[6 * n:], self.plat, self.ph, c0, self.sc, zq)
+        Zt = c0 * self.Z + self.H
+        gt = c0 * self.g + self.G
+        zqt = c0 * zq + self.ph
+        self._history(self.Z, Zt, Zp, self.g, gt, self.gprev_next, zq, zqt, self.zq_prev,
+                      self.L, self.Lt, self.L_prev)
+        self.zq = zq
+        return z, res, it, True
+
+    def frame(self):
+        """The current step's (unknowns (n, NX), position (3,), R (3, 3))."""
+        n = self.n
+        X = self.z[:6 * n].reshape(n, NX) * self.usc
+        pos = self.z[6 * n:6 * n + 3] * self.sc[0]
+        R = self.R_ref @ so3.exp(self.z[6 * n + 3:])
+        return X, pos, R
+
+    def energy(self) -> float:
+        return float(kd.energy(self.P, self.I, self.L, self.Y, self.Z, self.zq, self.plat))
+
+
+def _as_function(f, n, name):
+    """A function of time giving (n,) values, from a callable, a Table or constants."""
+    if callable(f):
+        return f
+    a = np.asarray(f, dtype=float).reshape(-1)
+    if a.shape != (n,):
+        raise ValueError(f"{name}: expected {n} values or a function of time, got shape "
+                         f"{a.shape}")
+    return lambda t: a
+
+
+def _values(f, t, n, name):
+    v = np.asarray(f(t), dtype=float).reshape(-1)
+    if v.shape != (n,) or not np.all(np.isfinite(v)):
+        raise ValueError(f"{name} at t = {t:g} s: expected {n} finite values, got {v!r}")
+    return v
+
+
+def simulate(design: Design, lengths, dt: float, duration: float | None = None, *,
+             load=None, alpha: float = DEFAULT_ALPHA, steps: int | None = None,
+             progress=None) -> Simulation:
+    """Simulate the robot from rest at its static equilibrium at t = 0.
+
+    lengths : the leg lengths (m) as a function of time t (s) returning (n,), a
+        :class:`Table` (then ``duration`` defaults to its end) or (n,) constants.
+    dt : time step (s). duration : simulated time (s), rounded to whole steps.
+    load : the applied platform load [fx, fy, fz (N), mx, my, mz (N m)] at the platform
+        origin, base frame: a function of time, a Table or 6 constants (default zero).
+    alpha : BDF-alpha parameter in [-0.5, 0] (-0.5: no numerical damping).
+    steps : RK4 steps per rod (even, >= 2); default :func:`grid_steps` at the first
+        lengths.
+    progress : a callback progress(done, total) (see pcm.progress).
+
+    Needs every rod's density (inertia); viscosity (damping) is optional. A step that
+    does not converge ends the simulation: the result then has ``completed`` False and
+    a message with the time and residual, and keeps the frames before it. Raises
+    ConvergenceError when the initial static equilibrium cannot be solved.
+    """
+    n = design.n_legs
+    for i, leg in enumerate(design.legs):
+        if not leg.rod.density > 0.0:
+            raise ValueError(f"leg {i + 1}: a simulation needs the rod's density "
+                             f"(density_kg_m3 > 0)")
+    Lf = _as_function(lengths, n, "lengths")
+    L0 = _values(Lf, 0.0, n, "lengths")
+    bdf_alpha(dt, alpha)  # validates dt and alpha
+    steps = grid_steps(design, L0, dt, alpha) if steps is None else int(steps)
+    if steps < 2 or steps % 2:
+        raise ValueError(f"steps: must be even and >= 2, got {steps}")
+    if duration is None:
+        if not isinstance(lengths, Table):
+            raise ValueError("duration: give it (s) unless the lengths are a Table")
+        duration = lengths.end
+    if not (np.isfinite(duration) and duration >= 0.0):
+        raise ValueError(f"duration: must be >= 0 s, got {duration!r}")
+    Ff = _as_function(np.zeros(6) if load is None else load, 6, "load")
+    count = int(round(duration / dt)) if dt > 0 else 0
+    st = _Stepper(design, L0, _values(Ff, 0.0, 6, "load"), steps, alpha, dt)
+    frames = []
+    completed, message = True, ""
+
+    def keep(t, res, it):
+        X, pos, R = st.frame()
+        _, V, _, Om = packing.platform_motion(st.zq)
+        frames.append((t, st.L.copy(), pos, so3.log(R), V, Om,
+                       packing.tensions(design, X), st.energy(), res,
+                       it, packing.rod_points(st.Y).copy(), _flags(design, st.Y, pos, R)))
+
+    keep(0.0, *st.first[1:])
+    for i in range(1, count + 1):
+        t = i * dt
+        z, res, it, ok = st.step(_values(Lf, t, n, "lengths"), _values(Ff, t, 6, "load"))
+        if not ok:
+            completed = False
+            kl = float(dynamic_wavenumbers(design, st.L, dt, alpha).max())
+            hint = (f"; k L = {kl:.1f} > {KL_HARD:g}: a time step this short makes the "
+                    f"step's shooting ill-conditioned for these rods, try a longer dt"
+                    if kl > KL_HARD else "")
+            message = (f"the time step to t = {t:.6g} s did not converge: largest scaled "
+                       f"residual {res:.2e} after {it} Newton iterations (tolerance "
+                       f"{TOL:g}); {len(frames)} frames kept, up to t = {t - dt:.6g} s"
+                       + hint)
+            break
+        keep(t, res, it)
+        if progress is not None:
+            progress(i, count)
+    cols = list(zip(*frames))
+    return Simulation(design=design, dt=float(dt), alpha=float(alpha), steps=steps,
+                      times=np.array(cols[0]), lengths=np.array(cols[1]),
+                      position=np.array(cols[2]), rotvec=np.array(cols[3]),
+                      velocity=np.array(cols[4]), angular_velocity=np.array(cols[5]),
+                      tensions=np.array(cols[6]), energy=np.array(cols[7]),
+                      residual=np.array(cols[8]), iterations=np.array(cols[9]),
+                      rods=np.array(cols[10]), flags=list(cols[11]),
+                      completed=completed, message=message)
+
+
+def _flags(design, Y, pos, R):
+    return frame_flags(design, packing.rod_points(Y), pos, R)

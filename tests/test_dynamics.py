@@ -1,0 +1,173 @@
+"""Time simulation (pcm.dynamics): checked against the statics, the natural modes, the
+order of the time scheme and the energy balance.
+
+Designs: a single clamped-clamped leg under a small platform (a cantilever with a tip
+mass, fast) and the prototype with a 0.1 kg platform. Excitation: a smooth platform
+load pulse sin^2(pi t / T) that ends at T, after which the motion is free.
+"""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import pcm
+from pcm import dynamics
+from pcm.design import Design, Leg
+from pcm.modes import modes
+from pcm.rod import Rod
+
+pytestmark = pytest.mark.xdist_group("dynamics")
+
+
+def one_leg(viscosity=0.0):
+    """A 1 mm steel wire, 250 mm long, clamped to the base and to a 20 g platform."""
+    rod = Rod(diameter=1e-3, youngs_modulus=200e9, poisson_ratio=0.3, density=8000.0,
+              viscosity=viscosity)
+    leg = Leg(base=np.zeros(3), platform=np.zeros(3), rod=rod, base_joint="clamped",
+              platform_joint="clamped")
+    return Design(name="one leg", legs=(leg,), platform_mass=0.02,
+                  platform_inertia=np.diag([2e-6, 2e-6, 4e-6]))
+
+
+def heavy_prototype(**rod):
+    d = pcm.load_design()
+    if rod:
+        legs = tuple(dataclasses.replace(leg, rod=dataclasses.replace(leg.rod, **rod))
+                     for leg in d.legs)
+        d = dataclasses.replace(d, legs=legs)
+    return dataclasses.replace(d, platform_mass=0.1,
+                               platform_inertia=np.diag([1e-4, 1e-4, 2e-4]))
+
+
+def pulse(amplitude, T):
+    a = np.asarray(amplitude, dtype=float)
+    return lambda t: a * np.sin(np.pi * t / T) ** 2 if t < T else np.zeros(6)
+
+
+def test_second_order_in_time():
+    """Halving dt divides the error at a fixed time by 4 for a second-order scheme:
+    successive differences of the platform position at t = 0.3 s shrink by 2^p with p
+    the order. Trapezoidal (alpha = -0.5): p within 0.15 of 2 (measured 1.98); BDF2
+    (alpha = 0), whose error constants of different modes mix at these steps: p in
+    [1.7, 2.4] (measured 2.37; first order would give 1, third 3)."""
+    d = one_leg()
+    load = pulse([0.05, 0.02, 0, 0, 0, 0], 0.1)
+    for alpha, (lo, hi) in ((-0.5, (1.85, 2.15)), (0.0, (1.7, 2.4))):
+        steps = dynamics.grid_steps(d, [0.25], 1 / 800, alpha)  # one grid for all dt
+        x = [dynamics.simulate(d, [0.25], dt, 0.3, load=load, alpha=alpha,
+                               steps=steps).position[-1] for dt in (1 / 200, 1 / 400, 1 / 800)]
+        p = np.log2(np.linalg.norm(x[0] - x[1]) / np.linalg.norm(x[1] - x[2]))
+        assert lo <= p <= hi, (alpha, p)
+
+
+def test_trapezoidal_rule_keeps_energy():
+    """With alpha = -0.5 and no damping the total energy of the free motion (1,000 steps
+    after the pulse) stays within 1e-4 of itself (the issue's bound), and within 1e-6
+    of the vibration's own energy (E - E at rest, here all of it: measured 1.9e-7)."""
+    d = one_leg()
+    dt, T = 1 / 400, 0.05
+    sim = dynamics.simulate(d, [0.25], dt, T + 1000 * dt, load=pulse([0.05, 0.02, 0, 0, 0,
+                                                                      0], T), alpha=-0.5)
+    assert sim.completed, sim.message
+    k = int(np.ceil(T / dt)) + 1
+    E = sim.energy[k:]
+    assert E.size >= 1000
+    drift = E.max() - E.min()
+    assert drift <= 1e-4 * abs(E.mean())
+    assert drift <= 1e-6 * (E.mean() - sim.energy[0])
+
+
+def test_damping_makes_energy_decrease():
+    """Kelvin-Voigt damping: after the pulse the energy decreases at every step (to
+    round-off) and by a large factor over a second."""
+    d = one_leg(viscosity=5e9)
+    dt, T = 1 / 400, 0.05
+    sim = dynamics.simulate(d, [0.25], dt, 1.0, load=pulse([0.05, 0.02, 0, 0, 0, 0], T),
+                            alpha=-0.5)
+    assert sim.completed, sim.message
+    k = int(np.ceil(T / dt)) + 1
+    E = sim.energy[k:] - sim.energy[0]
+    assert np.all(np.diff(E) <= 1e-12 * sim.energy[0])
+    assert E[-1] < 0.05 * E[0]
+
+
+def test_damped_motion_settles_to_forward_kinematics():
+    """Static limit: the prototype released from a 0.2 N side load, lengths held, with
+    damping, comes to rest at pcm fk's equilibrium without load: within 1e-6 mm of the
+    statics solved on the same grid (RK4, same steps: a different kernel), and within
+    1e-3 mm of the default statics (RK6, 20 steps)."""
+    d = heavy_prototype(viscosity=5e8)
+    L = d.nominal_lengths
+    release = lambda t: np.array([0.2, 0.1, 0, 0, 0, 0]) * (0.0 if t > 0 else 1.0)
+    sim = dynamics.simulate(d, L, 1 / 240, 1.5, load=release, alpha=0.0, steps=24)
+    assert sim.completed, sim.message
+    assert np.linalg.norm(sim.position[0] - sim.position[-1]) > 1e-4  # it moved
+    same_grid = d.forward(L, steps=24, scheme="rk4")
+    default = d.forward(L)
+    assert np.abs(sim.position[-1] - same_grid.position).max() * 1e3 < 1e-6
+    assert np.abs(np.degrees(sim.rotvec[-1] - same_grid.rotvec)).max() < 1e-6
+    assert np.abs(sim.position[-1] - default.position).max() * 1e3 < 1e-3
+    assert np.abs(sim.tensions[-1] - same_grid.tensions).max() < 1e-6
+
+
+def _peak(signal, dt, near):
+    """Frequency (Hz) of the largest spectral peak within 10% of ``near`` (Hann window,
+    zero padding to 64x)."""
+    x = signal - signal.mean()
+    nfft = 64 * x.size
+    A = np.abs(np.fft.rfft(x * np.hanning(x.size), nfft))
+    f = np.fft.rfftfreq(nfft, dt)
+    band = np.abs(f - near) <= 0.1 * near
+    return float(f[band][np.argmax(A[band])])
+
+
+def test_simulated_vibration_has_the_modes_frequencies():
+    """Free vibration of the prototype with a 0.1 kg platform after a pulse: the spectral
+    peaks of the platform's x and rz are pcm.modes' two lowest frequencies (sway 15.96
+    Hz, twist 32.74 Hz), within 1% for the sway (the trapezoidal rule shifts it by
+    0.36% at dt = 1/480 s), and within 0.2% of the shift the trapezoidal rule makes,
+    omega -> (2 / dt) atan(omega dt / 2), for both."""
+    d = heavy_prototype()
+    f = modes(d.forward(d.nominal_lengths), count=3).frequencies_Hz
+    sway, twist = f[0], f[2]
+    dt, T = 1 / 480, 0.03
+    sim = dynamics.simulate(d, d.nominal_lengths, dt, 1.0, alpha=-0.5,
+                            load=pulse([0.1, 0.05, 0.1, 0.001, 0.002, 0.005], T))
+    assert sim.completed, sim.message
+    k = int(np.ceil(T / dt)) + 1
+    warped = lambda fr: 2 / dt * np.arctan(np.pi * fr * dt) / (2 * np.pi)
+    got_sway = _peak(sim.position[k:, 0], dt, sway)
+    got_twist = _peak(sim.rotvec[k:, 2], dt, twist)
+    assert abs(got_sway / sway - 1) < 0.01
+    assert abs(got_sway / warped(sway) - 1) < 0.002
+    assert abs(got_twist / warped(twist) - 1) < 0.002
+
+
+def test_rest_stays_at_rest():
+    """An equilibrium with held inputs does not move: the stage values are the history
+    (at every stage of the rod integration), so nothing is created from round-off."""
+    d = heavy_prototype()
+    sim = dynamics.simulate(d, d.nominal_lengths, 1 / 120, 0.1)
+    assert np.abs(sim.position - sim.position[0]).max() < 1e-12
+    assert np.abs(sim.velocity).max() < 1e-9
+
+
+def test_table_and_input_errors():
+    t = dynamics.Table([0.0, 1.0], [[1.0, 2.0], [3.0, 6.0]])
+    assert np.allclose(t(0.5), [2.0, 4.0]) and np.allclose(t(2.0), [3.0, 6.0])
+    with pytest.raises(ValueError, match="increasing"):
+        dynamics.Table([0.0, 0.0], [[1.0], [2.0]])
+    d = one_leg()
+    with pytest.raises(ValueError, match="alpha"):
+        dynamics.simulate(d, [0.25], 0.01, 0.1, alpha=0.3)
+    with pytest.raises(ValueError, match="dt"):
+        dynamics.simulate(d, [0.25], 0.0, 0.1)
+    with pytest.raises(ValueError, match="steps"):
+        dynamics.simulate(d, [0.25], 0.01, 0.1, steps=15)
+    with pytest.raises(ValueError, match="duration"):
+        dynamics.simulate(d, lambda t: [0.25], 0.01)
+    no_density = dataclasses.replace(d, legs=(dataclasses.replace(
+        d.legs[0], rod=dataclasses.replace(d.legs[0].rod, density=0.0)),))
+    with pytest.raises(ValueError, match="density"):
+        dynamics.simulate(no_density, [0.25], 0.01, 0.1)
