@@ -16,7 +16,7 @@ import sys
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-NAMES = ("trajectory", "fk_cold", "stability", "workspace", "cli")
+NAMES = ("trajectory", "fk_cold", "stability", "workspace", "cli", "dynamics")
 
 
 def _load(name: str, source: Path | None, save: Path | None) -> dict:
@@ -36,7 +36,7 @@ def _range(s: dict, fmt: str) -> str:
 
 def rows(d: dict) -> list[str]:
     """The table's rows from {benchmark name: its JSON}."""
-    t, f, s, w, c = (d[n] for n in NAMES)
+    t, f, s, w, c, y = (d[n] for n in NAMES)
     cold = "not measured" if c["cold_s"] is None else f"{c['cold_s']:.1f} s"
     return [
         "| benchmark | command | result (median; range over the runs) | target |",
@@ -66,6 +66,10 @@ def rows(d: dict) -> list[str]:
         f"{c['warm_s']:.2f} s with a warm compile cache "
         f"({_range(c['warm_s_spread'], '.2f')}); {cold} for the very first call | "
         f"≤ 0.4 s; ≤ 10 s |",
+        f"| dynamics, Till et al.'s scenario ({y['frames']} steps of 1/120 s, "
+        f"{y['steps']} RK4 steps per rod) | `python benchmarks/dynamics.py` | real-time "
+        f"factor {y['realtime_factor']:.1f} ({_range(y['realtime_factor_spread'], '.1f')}"
+        f"); platform within {y['platform_error_mm']:.2g} mm of a 4x finer grid | ≥ 10 |",
     ]
 
 

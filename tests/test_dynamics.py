@@ -171,3 +171,17 @@ def test_table_and_input_errors():
         d.legs[0], rod=dataclasses.replace(d.legs[0].rod, density=0.0)),))
     with pytest.raises(ValueError, match="density"):
         dynamics.simulate(no_density, [0.25], 0.01, 0.1)
+
+
+def test_lengths_for_poses_are_inverse_kinematics():
+    """pcm.motion.lengths_for_poses: at every time step the lengths that hold the pose
+    the table gives there; checked against a fresh inverse solve at one step (within
+    the tracker's tolerance, 1e-6 mm)."""
+    from pcm.motion import lengths_for_poses
+    d = pcm.load_design()
+    poses = dynamics.Table([0.0, 1.0], [[0, 0, 0.4, 0, 0, 0], [0.02, 0, 0.41, 0, 0.05, 0]])
+    tab = lengths_for_poses(d, poses, 0.1)
+    assert np.allclose(tab.times, np.arange(11) * 0.1)
+    p = poses(0.7)
+    ref = d.inverse(p[:3], p[3:]).check()
+    assert np.abs(tab(0.7) - ref.lengths).max() * 1e3 < 1e-6

@@ -52,7 +52,7 @@ DEFAULT_ALPHA = -0.2
 #: The fewest RK4 steps per rod (even: the potential energy is integrated by Simpson's
 #: rule), and the steps per unit of k L, k the rods' dynamic wavenumber (see
 #: grid_steps).
-MIN_STEPS = 16
+MIN_STEPS = 32
 STEPS_PER_WAVE = 4.0
 #: Newton tolerance on the largest scaled residual (lengths / ls, forces / fs, ...).
 TOL = 1e-10
@@ -67,10 +67,14 @@ MAX_ITER = 20
 #: Past this k L (see dynamic_wavenumbers) a failed step's message says why.
 KL_HARD = 10.0
 BACKTRACK = 6
-#: Central-difference step of the Jacobian (scaled unknowns): near the cube root of
-#: the round-off, so that its error (about 1e-11 relative) stays far below the
-#: problem's conditioning at small time steps (1e8 and more).
-EPS = 5e-6
+#: The Jacobian's differences: forward with step EPS (scaled unknowns; error about
+#: 1e-7 relative, six integrations per leg) while the rods' k L (dynamic_wavenumbers)
+#: is below KL_CENTRAL, central with EPS_CENTRAL beyond (near the cube root of the
+#: round-off: error about 1e-11, twelve integrations), where the step's conditioning
+#: (1e8 and more) would turn the forward error into slow Newton convergence.
+EPS = 1e-7
+EPS_CENTRAL = 5e-6
+KL_CENTRAL = 6.0
 #: A Newton step that reduces the residual by less than this factor refreshes the
 #: Jacobian.
 SLOW = 0.2
@@ -173,6 +177,7 @@ class Simulation:
     iterations: np.ndarray
     rods: np.ndarray
     flags: list = field(default_factory=list)
+    jacobian_evaluations: int = 0
     completed: bool = True
     message: str = ""
 
@@ -209,6 +214,7 @@ class _Stepper:
         self.I = packing.leg_inertia(design)
         self.coef = bdf_alpha(dt, alpha)
         self.L = np.array(L0, dtype=float)
+        self.kl = float(dynamic_wavenumbers(design, self.L, dt, alpha).max())
         self.sc = packing.scales(design, self.L)
         self.usc = packing.step_unknown_scales(design, self.sc)
         self.H = np.zeros((n, kd.STAGES * steps, NZ_DYN))
@@ -272,8 +278,10 @@ class _Stepper:
         """The forward-difference Jacobian at z, kept as its inverse (self.Jinv)."""
         m = z.size
         J = np.zeros((m, m))
+        central = self.kl > KL_CENTRAL
         kd.step_jacobian(self.P, self.F, self.B, self.I, self.L, self.Lt, self.G, self.H,
-                         self.plat, self.ph, self.c0, self.sc, self.N, z, J, EPS)
+                         self.plat, self.ph, self.c0, self.sc, self.N, z, J,
+                         EPS_CENTRAL if central else EPS, central)
         self.Jinv = np.linalg.inv(J)
         self.jacobians += 1
 
@@ -473,7 +481,7 @@ def simulate(design: Design, lengths, dt: float, duration: float | None = None, 
                       tensions=np.array(cols[6]), energy=np.array(cols[7]),
                       residual=np.array(cols[8]), iterations=np.array(cols[9]),
                       rods=np.array(cols[10]), flags=list(cols[11]),
-                      completed=completed, message=message)
+                      jacobian_evaluations=st.jacobians, completed=completed, message=message)
 
 
 def _flags(design, Y, pos, R):

@@ -16,7 +16,7 @@ from .kernels import layout as K
 
 __all__ = ["packed", "load_vector", "leg_inertia", "leg_damping", "platform_array",
            "set_platform_load", "step_unknown_scales", "platform_motion", "rod_points",
-           "scales", "leg_sizes", "unknown_scales", "base_forces", "base_moments",
+           "scales", "leg_sizes", "unknown_scales", "frames", "base_forces", "base_moments",
            "base_tangents", "tensions"]
 
 
@@ -186,20 +186,29 @@ def base_moments(design: Design, unknowns) -> np.ndarray:
     return out
 
 
+def frames(design: Design) -> tuple[np.ndarray, np.ndarray]:
+    """(n, 3, 3) each leg's base frame Rb and tip frame Ra (platform frame): the rod
+    leaves its hole along Rb e3 and meets the platform along Ra e3. Read-only, from
+    :func:`packed`."""
+    P, _, _ = packed(design)
+    n = design.n_legs
+    return (P[:, K.P_RB:K.P_RB + 9].reshape(n, 3, 3), P[:, K.P_RA:K.P_RA + 9].reshape(n, 3, 3))
+
+
 def base_tangents(design: Design, unknowns) -> np.ndarray:
     """(..., n, 3) unit tangent of each rod at its base (base frame) from leg unknowns
     (..., n, NX): the hole's axis, or for a spherical base the tilted one."""
     X = np.asarray(unknowns, dtype=float)
+    Rb = frames(design)[0]
     out = np.zeros(X.shape[:-1] + (3,))
     for i, leg in enumerate(design.legs):
-        R0 = so3.exp(leg.base_rotation)
         if leg.base_joint == "spherical":
             for idx in np.ndindex(X.shape[:-2]):
                 a = X[idx + (i,)]
                 tilt = np.array([a[K.X_TILT], a[K.X_TILT + 1], 0.0])
-                out[idx + (i,)] = (R0 @ so3.exp(tilt))[:, 2]
+                out[idx + (i,)] = (Rb[i] @ so3.exp(tilt))[:, 2]
         else:
-            out[..., i, :] = R0[:, 2]
+            out[..., i, :] = Rb[i][:, 2]
     return out
 
 

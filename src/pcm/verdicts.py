@@ -41,7 +41,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import kernels, packing, so3
+from . import kernels, packing
 
 __all__ = ["Flag", "StabilityReport", "Geometry", "Assessment", "assess", "frame_flags",
            "compliance_from_jacobian", "platform_modes_from_jacobian", "PLATE_TOLERANCE"]
@@ -168,11 +168,6 @@ def platform_modes_from_jacobian(J, n, held, scales, R) -> tuple[np.ndarray, np.
     return w, full
 
 
-def _axis(rotvec) -> np.ndarray:
-    """z axis of exp(hat(rotvec)): a hole's or an attachment's axis."""
-    return so3.exp(rotvec)[:, 2]
-
-
 def _refined_gap(design, lengths, X, steps, scheme, i, j) -> float:
     """Surface gap of rods i and j on a grid CONTACT_REFINE times finer."""
     P, F, _ = packing.packed(design)
@@ -191,14 +186,14 @@ def _plates(design, pc, Rp, centres):
     n = design.n_legs
     radii = np.array([leg.rod.diameter / 2 for leg in design.legs])
     tol = PLATE_TOLERANCE * radii
-    base_depth = np.zeros(n)
-    plat_depth = np.zeros(n)
-    for i, leg in enumerate(design.legs):
-        axis = _axis(leg.base_rotation)
-        base_depth[i] = max(0.0, -float(((centres[i] - leg.base) @ axis).min()))
-        tip = pc + Rp @ leg.platform
-        t = Rp @ _axis(leg.platform_rotation)
-        plat_depth[i] = max(0.0, float(((centres[i] - tip) @ t).max()))
+    Rb, Ra = packing.frames(design)
+    # signed distances of every rod point from its hole's plate and its attachment's
+    base_side = np.einsum("ikc,ic->ik", centres - design.base_points[:, None, :],
+                          Rb[:, :, 2])
+    tips = pc + design.platform_points @ Rp.T
+    plat_side = np.einsum("ikc,ic->ik", centres - tips[:, None, :], Ra[:, :, 2] @ Rp.T)
+    base_depth = np.maximum(0.0, -base_side.min(axis=1))
+    plat_depth = np.maximum(0.0, plat_side.max(axis=1))
     flags = []
     if np.any(base_depth > tol):
         flags.append(Flag.THROUGH_BASE)

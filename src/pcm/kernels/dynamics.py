@@ -397,10 +397,11 @@ def step_residual(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nstep
 
 @njit(cache=True)
 def step_jacobian(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, z, J,
-                  eps):
-    """J <- d(residual)/d(z) by central differences of step eps (scaled units): twelve
-    integrations per leg, each leg's tip depending on its own unknowns only (the leg
-    unknowns' columns), and the platform's columns from the same tips."""
+                  eps, central):
+    """J <- d(residual)/d(z) by differences of step eps (scaled units), central or
+    forward: twelve or six integrations per leg, each leg's tip depending on its own
+    unknowns only (the leg unknowns' columns), and the platform's columns from the same
+    tips."""
     n = P.shape[0]
     m = 6 * n + 6
     tips = np.zeros((n, NY_DYN))
@@ -419,15 +420,19 @@ def step_jacobian(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nstep
             saved[c] = tips[leg, c]
         for j in range(6):
             col = 6 * leg + j
-            for side in range(2):
+            for side in range(2 if central else 1):
                 zz[col] = z[col] + (eps if side == 0 else -eps)
                 _leg_x(flags[leg], zz[6 * leg:6 * leg + 6], scales, x)
                 integrate_leg(P[leg], flags[leg], B[leg], inertia[leg], L[leg], Lt[leg], x,
                               G[leg], H[leg], nsteps, c0, tips[leg], empty_y, empty_z)
                 _assemble(P, flags, tips, zz[6 * n:], plat, ph, c0, scales,
                           r1 if side == 0 else r2)
-            for i in range(m):
-                J[i, col] = (r1[i] - r2[i]) / (2.0 * eps)
+            if central:
+                for i in range(m):
+                    J[i, col] = (r1[i] - r2[i]) / (2.0 * eps)
+            else:
+                for i in range(m):
+                    J[i, col] = (r1[i] - r0[i]) / eps
             zz[col] = z[col]
         for c in range(NY_DYN):
             tips[leg, c] = saved[c]
@@ -438,7 +443,7 @@ def step_jacobian(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nstep
         zz[col] = z[col] - eps
         _assemble(P, flags, tips, zz[6 * n:], plat, ph, c0, scales, r2)
         for i in range(m):
-            J[i, col] = (r1[i] - r2[i]) / (2.0 * eps)
+            J[i, col] = (r1[i] - r2[i]) / (2.0 * eps)  # no integration: always central
         zz[col] = z[col]
 
 
