@@ -51,11 +51,15 @@ def test_version(capsys):
 
 
 #: Every command that takes --csv, with arguments that make it cheap.
+DYN = Path(__file__).resolve().parents[1] / "examples" / "dynamics"
 CSV_COMMANDS = {
     "fk": NEUTRAL, "ik": ["--position", "0", "0", "400"], "jacobian": NEUTRAL,
     "stiffness": NEUTRAL,
     "workspace": ["--vary", "x", "y", "--range", "-5", "5", "-5", "5", "--grid", "2"],
     "load": NEUTRAL + ["--direction", "0", "0", "-1", "--max", "1", "--load-steps", "2"],
+    "modes": NEUTRAL + ["--count", "2"],
+    "simulate": ["--design", str(DYN / "till_dynamics.toml"), "--poses-file",
+                 str(DYN / "move_x.csv"), "--dt", "0.05", "--duration", "0.1"],
 }
 
 

@@ -7,6 +7,7 @@ load pulse sin^2(pi t / T) that ends at T, after which the motion is free.
 """
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -185,3 +186,66 @@ def test_lengths_for_poses_are_inverse_kinematics():
     p = poses(0.7)
     ref = d.inverse(p[:3], p[3:]).check()
     assert np.abs(tab(0.7) - ref.lengths).max() * 1e3 < 1e-6
+
+
+TILL = Path(__file__).resolve().parents[1] / "examples" / "dynamics" / "till_dynamics.toml"
+
+
+def test_cli_simulate_writes_json_csv_and_figure(tmp_path, capsys):
+    """pcm simulate: lengths against time and a platform push from files; the JSON has
+    one entry per frame in mm, degrees and N, starts at the static equilibrium (pcm fk
+    of the first lengths, within the grids' difference 1e-4 mm), and the CSV and PNG are
+    written."""
+    import json
+
+    from pcm.cli import main
+    from pcm.io import read_csv
+    d = pcm.load_design(TILL)
+    L0 = d.inverse([0, 0, 0.5]).check().lengths * 1e3
+    (tmp_path / "L.csv").write_text("time_s," + ",".join(f"L{i + 1}_mm" for i in range(6))
+                                    + "\n0," + ",".join(f"{v:.6f}" for v in L0) + "\n")
+    (tmp_path / "F.csv").write_text("time_s,fx_N,fy_N,fz_N,mx_Nmm,my_Nmm,mz_Nmm\n"
+                                    "0,0,0,0,0,0,0\n0.05,0.5,0,0,0,0,0\n0.1,0,0,0,0,0,0\n")
+    code = main(["simulate", "--design", str(TILL), "--lengths-file", str(tmp_path / "L.csv"),
+                 "--force-file", str(tmp_path / "F.csv"), "--dt", "0.01", "--duration", "0.2",
+                 "--json", "--csv", str(tmp_path / "s.csv"), "--out", str(tmp_path / "s.png")])
+    out = json.loads(capsys.readouterr().out)
+    assert code == 0 and out["completed"] is True
+    assert len(out["times_s"]) == 21 and out["times_s"][-1] == pytest.approx(0.2)
+    fk = d.forward(L0 * 1e-3)
+    assert np.abs(np.array(out["position_mm"][0]) - fk.position * 1e3).max() < 1e-4
+    assert np.array(out["position_mm"])[:, 0].max() > 0.01  # the push moved it along +x
+    assert len(out["tensions_N"][0]) == 6 and len(out["flags"]) == 21
+    rows = read_csv(tmp_path / "s.csv", ["time_s", "x_mm", "T1_N"])
+    assert rows.shape == (21, 3) and (tmp_path / "s.png").stat().st_size > 10_000
+
+
+def test_cli_simulate_bad_inputs(tmp_path, capsys):
+    from pcm.cli import main
+    (tmp_path / "L.csv").write_text("time_s,L1_mm\n0,400\n")
+    args = ["simulate", "--design", str(TILL), "--dt", "0.01"]
+    assert main(args + ["--lengths-file", str(tmp_path / "L.csv")]) == 2
+    assert "missing column" in capsys.readouterr().err
+    assert main(args + ["--lengths-file", str(tmp_path / "none.csv")]) == 2
+    assert "cannot read" in capsys.readouterr().err
+    assert main(args + ["--poses-file", str(tmp_path / "L.csv"), "--steps", "7"]) == 2
+    assert "--steps" in capsys.readouterr().err
+
+
+def test_cli_modes_json(capsys):
+    """pcm modes: the frequencies of pcm.modes at the FK equilibrium, ascending, with a
+    platform motion per mode, and the equilibrium's verdicts."""
+    import json
+
+    from pcm.cli import main
+    d = pcm.load_design(TILL)
+    L = d.inverse([0, 0, 0.5]).check().lengths
+    code = main(["modes", "--design", str(TILL), "--lengths", *[f"{v * 1e3:.6f}" for v in L],
+                 "--count", "3", "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert code == 0
+    ref = modes(d.forward(L), count=3).frequencies_Hz
+    # lengths passed with 1e-6 mm and the JSON rounded to 10 digits: 1e-8 relative
+    assert out["frequencies_Hz"] == pytest.approx(ref.tolist(), rel=1e-8)
+    assert np.all(np.diff(out["frequencies_Hz"]) >= 0)
+    assert len(out["platform_mode_mm_deg"]) == 3 and out["equilibrium"]["stable"] is True

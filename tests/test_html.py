@@ -296,3 +296,43 @@ def test_html_bad_input_exits_2(capsys, monkeypatch, argv, text):
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert text in err and "Traceback" not in err and err.count("\n") == 1
+
+
+def test_simulation_animation_plays_its_frames(tmp_path):
+    """pcm.html_view.write_animation: the page of a simulated motion embeds every frame
+    (rods from the simulation, mm), and in Chromium the time slider moves the robot: the
+    picture changes, the panel shows that frame's platform position, and nothing is
+    logged."""
+    from matplotlib.image import imread
+
+    import pcm
+    from pcm import dynamics
+
+    from .cdp import Browser
+    d = pcm.load_design(ROOT / "examples" / "dynamics" / "till_dynamics.toml")
+    L0 = d.inverse([0, 0, 0.5]).check().lengths
+    lengths = dynamics.Table([0.0, 0.2], [L0, L0 + np.r_[0.01, 0.01, 0, 0, 0, 0]])
+    sim = dynamics.simulate(d, lengths, 1 / 120, 0.2)
+    assert sim.completed
+    path = tmp_path / "anim.html"
+    html_view.write_animation(sim, path)
+    data = embedded(path.read_text())
+    assert len(data["frames"]) == len(sim.times) == 25
+    last = data["frames"][-1]
+    assert np.abs(np.array(last["rods"]) - sim.rods[-1] * 1e3).max() <= 1e-3 + 1e-9
+    assert last["pose"]["position_mm"] == pytest.approx((sim.position[-1] * 1e3).tolist())
+    needs_chromium()
+    with Browser(CHROMIUM, tmp_path / "cdp-profile") as b:
+        b.open(path.resolve().as_uri())
+        b.next_frame()
+        b.screenshot(tmp_path / "a.png")
+        b.evaluate("var s = document.getElementById('frame'); s.value = '24';"
+                   "s.dispatchEvent(new Event('input'))")
+        b.next_frame()
+        b.screenshot(tmp_path / "b.png")
+        assert b.evaluate("document.body.dataset.frame") == "24"
+        shown = b.evaluate("document.getElementById('pose').textContent")
+        assert "%.3f" % (sim.position[-1, 0] * 1e3) in shown, shown
+        assert b.problems() == []
+    change = np.abs(imread(tmp_path / "a.png")[..., :3] - imread(tmp_path / "b.png")[..., :3])
+    assert float(change.mean()) > 1e-3

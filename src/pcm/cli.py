@@ -119,6 +119,13 @@ OPTIONS = {
             help="largest load (N)")),
     "load_steps": (("--load-steps",), dict(type=int, default=40, dest="load_steps",
                    help="load steps from 0 to --max (default 40, at most 10000)")),
+    "sim_lengths": (("--lengths-file",), dict(metavar="L.csv", dest="lengths_file",
+                    help="leg lengths against time: header time_s,L1_mm,...,Ln_mm, times "
+                    "increasing (s); linear in between, the last row held")),
+    "sim_poses": (("--poses-file",), dict(metavar="P.csv", dest="poses_file",
+                  help="platform target against time: header time_s,x_mm,y_mm,z_mm,rx_deg,"
+                  "ry_deg,rz_deg; at every time step the lengths are the static inverse "
+                  "kinematics of the target there (linear in between, the last row held)")),
 }
 SOLVE = ["design", "force", "moment", "steps", "scheme", "start", "json"]
 LOADING = ["lengths", "direction", "moment_direction", "max", "load_steps", "design", "out",
@@ -236,9 +243,52 @@ COMMANDS = [
 ]
 
 
+COMMANDS += [
+    ("modes", "natural frequencies and mode shapes about the FK equilibrium of given "
+     "lengths",
+     "Natural vibrations of the robot linearised about the forward kinematics equilibrium "
+     "of --lengths (mm) and the optional platform load: the rods with their inertia "
+     "(density_kg_m3), the platform with its mass and inertia_kg_m2. Prints the --count "
+     "lowest frequencies (Hz, ascending; a repeated one once per mode) and each mode's "
+     "platform motion (mm and deg for a largest displacement of 1 mm). --out draws every "
+     "mode's shape; --csv writes one row per mode.",
+     "examples:\n  pcm modes --design examples/dynamics/till_dynamics.toml --lengths "
+     "504.238 504.238 504.238 504.238 504.238 504.238 --out modes.png\n  pcm modes "
+     "--lengths 406 406 406 406 406 406 --count 3 --json",
+     ["lengths", "design", "force", "moment", "steps", "out", "csv", "json"],
+     [(("--count",), dict(type=int, default=6, help="how many modes (default 6, at most "
+                          "24)"))]),
+    ("simulate", "simulate the robot moving: leg lengths or a platform target against "
+     "time, rods with inertia and damping",
+     "Dynamics (Till, Aloi and Rucker, IJRR 2019): Cosserat rods with inertia (rod "
+     "density_kg_m3) and Kelvin-Voigt damping (viscosity_Pa_s), the platform a rigid "
+     "body (mass_kg, inertia_kg_m2), BDF-alpha time steps of --dt seconds, each a rod "
+     "boundary-value problem solved by shooting. Starts at rest at the static equilibrium "
+     "of the first input. Prints a summary; --json gives times_s, position_mm, "
+     "rotation_deg, lengths_mm, tensions_N, energy_J and the flags of every frame; --csv "
+     "one row per frame; --out plots the platform position and the tensions against "
+     "time; --html writes an animation with a time slider. A step that does not converge "
+     "stops the run: what was computed is kept and written, exit code 1.",
+     "examples:\n  pcm simulate --design examples/dynamics/till_dynamics.toml --poses-file "
+     "examples/dynamics/move_x.csv --dt 0.008333333 --out move.png --html move.html\n"
+     "  pcm simulate --lengths-file lengths.csv --dt 0.005 --force-file push.csv --json",
+     ["design", "out", "html", "csv", "json"],
+     [(("--dt",), dict(type=float, required=True, help="time step (s)")),
+      (("--duration",), dict(type=float, help="simulated time (s); default: the last time "
+                             "of the input file")),
+      (("--force-file",), dict(metavar="F.csv", dest="force_file", help="platform load "
+       "against time, at the platform origin, base frame: header time_s,fx_N,fy_N,fz_N,"
+       "mx_Nmm,my_Nmm,mz_Nmm (linear in between, the last row held); default none")),
+      (("--alpha",), dict(type=float, default=-0.2, help="BDF-alpha parameter in [-0.5, "
+                          "0]: -0.5 trapezoidal (keeps energy), 0 BDF2 (damps the "
+                          "unresolved frequencies); default -0.2")),
+      (("--steps",), dict(type=int, help="RK4 steps per rod (even; default: enough for the "
+                          "time step, at least 32)"))]),
+]
+
 #: Commands that take exactly one of two inputs (their COMMANDS entry lists neither).
 EITHER = {"render": ("lengths", "position"), "fk": ("lengths", "lengths_file"),
-          "ik": ("position", "poses")}
+          "ik": ("position", "poses"), "simulate": ("sim_lengths", "sim_poses")}
 
 
 def _add(p: argparse.ArgumentParser, names: list, extra: list) -> None:
@@ -682,6 +732,94 @@ def _workspace(args, design) -> int:
     return EXIT_FLAGGED if ws.n_flagged else EXIT_OK
 
 
+def _modes(args, design) -> int:
+    """``pcm modes``: the FK equilibrium, then its natural vibrations."""
+    from .modes import modes
+    if not 1 <= args.count <= 24:
+        raise BadInput(f"--count: expected 1..24, got {args.count}")
+    _check_steps(args.steps)
+    _output_folders_exist(args, ("--out", "--csv"))
+    sol = forward(design, _lengths_m(args.lengths, design), force=args.force,
+                  moment=None if args.moment is None else np.array(args.moment) * 1e-3,
+                  steps=args.steps)
+    if not sol.converged:
+        _print(args, sol.to_dict(), sol.table(), {})
+        print(f"pcm: {sol.message}", file=sys.stderr)
+        return EXIT_NOT_CONVERGED
+    m = modes(sol, count=args.count)
+    out = dict(m.to_dict(), equilibrium=sol.to_dict())
+    from .io import POSE_COLUMNS, write_csv
+    rows = [[k + 1, f, *p] for k, (f, p) in enumerate(zip(m.frequencies_Hz,
+                                                         out["platform_mode_mm_deg"]))]
+    text = "\n".join([f"{design.name}: natural modes about the FK equilibrium "
+                       f"({sol.verdict})", "  mode  frequency (Hz)   platform motion "
+                       "[x y z mm, rx ry rz deg] per mm of largest displacement"]
+                      + [f"  {r[0]:4d}  {r[1]:14.5g}   "
+                         + " ".join(f"{v:8.4f}" for v in r[2:]) for r in rows])
+    written = {}
+    if args.out:
+        from . import plot
+        amp = 0.1 * float(np.mean(sol.lengths))
+        fig = plot.figure_vibration_modes([m.displaced(k, amp) for k in range(len(rows))],
+                                          m.frequencies_Hz, amp * 1e3)
+        written |= _figure("--out", args.out, fig)
+    if args.csv:
+        head = ["mode", "frequency_Hz"] + [f"d{c}" for c in POSE_COLUMNS]
+        written |= _writing("--csv", args.csv, lambda p: write_csv(p, head, rows))
+    _print(args, out, text, written)
+    return _exit_code(sol)
+
+
+def _simulate(args, design) -> int:
+    """``pcm simulate``: read the inputs, simulate, write what was asked."""
+    from . import dynamics
+    from .io import POSE_COLUMNS, read_csv
+    _output_folders_exist(args, ("--out", "--html", "--csv"))
+    if args.steps is not None and not (2 <= args.steps <= MAX_STEPS and args.steps % 2 == 0):
+        raise BadInput(f"--steps: must be even, 2..{MAX_STEPS}, got {args.steps}")
+    n = design.n_legs
+
+    def table(flag, path, columns, scale):
+        try:
+            rows = read_csv(path, ["time_s"] + columns)
+        except OSError as e:
+            raise BadInput(f"{flag}: cannot read {path} ({e.strerror or e})") from None
+        return dynamics.Table(rows[:, 0], rows[:, 1:] * scale)
+
+    progress = Progress(not args.json, label="simulate: time steps")
+    if args.lengths_file:
+        lengths = table("--lengths-file", args.lengths_file,
+                        [f"L{i + 1}_mm" for i in range(n)], 1e-3)
+    else:
+        from .motion import lengths_for_poses
+        poses = table("--poses-file", args.poses_file, POSE_COLUMNS,
+                      np.r_[np.full(3, 1e-3), np.full(3, np.pi / 180)])
+        lengths = lengths_for_poses(design, poses, args.dt, args.duration,
+                                    progress=Progress(not args.json,
+                                                      label="simulate: IK of the target"))
+    load = None
+    if args.force_file:
+        load = table("--force-file", args.force_file,
+                     ["fx_N", "fy_N", "fz_N", "mx_Nmm", "my_Nmm", "mz_Nmm"],
+                     np.r_[np.ones(3), np.full(3, 1e-3)])
+    sim = dynamics.simulate(design, lengths, args.dt, args.duration, load=load,
+                            alpha=args.alpha, steps=args.steps, progress=progress)
+    written = {}
+    if args.out:
+        from . import plot
+        written |= _figure("--out", args.out, plot.figure_simulation(sim))
+    if args.html:
+        from .html_view import write_animation
+        written |= _writing("--html", args.html, lambda p: write_animation(sim, p))
+    if args.csv:
+        written |= _writing("--csv", args.csv, sim.to_csv)
+    _print(args, sim.to_dict(), sim.text(), written)
+    if not sim.completed:
+        print(f"pcm: {sim.message}", file=sys.stderr)
+        return EXIT_NOT_CONVERGED
+    return EXIT_FLAGGED if any(sim.flags) else EXIT_OK
+
+
 def _design(args) -> int:
     from . import designinfo
     design = load_design(args.file)
@@ -721,6 +859,10 @@ def _run(args) -> int:
         return _workspace(args, design)
     if args.command in ("load", "buckle"):
         return _loading(args, design)
+    if args.command == "modes":
+        return _modes(args, design)
+    if args.command == "simulate":
+        return _simulate(args, design)
     return _solution(args, design)
 
 

@@ -38,7 +38,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import packing, so3
+from . import io, packing, so3
 from .design import Design
 from .kernels import dynamics as kd
 from .kernels.layout import NPZ, NX, NY_DYN, NZ_DYN
@@ -185,6 +185,40 @@ class Simulation:
     def realtime(self) -> float:
         """Simulated time (s) of the frames."""
         return float(self.times[-1] - self.times[0])
+
+    def to_csv(self, path) -> None:
+        """One row per frame in user units: time_s, the pose x_mm .. rz_deg, the lengths
+        L1_mm .. Ln_mm, the tensions T1_N .. Tn_N, energy_J, residual, iterations and
+        flags (names joined by '+')."""
+        n = self.lengths.shape[1]
+        head = (["time_s"] + io.POSE_COLUMNS + [f"L{i + 1}_mm" for i in range(n)]
+                + [f"T{i + 1}_N" for i in range(n)]
+                + ["energy_J", "residual", "iterations", "flags"])
+        rows = [[t, *io.pose_user(p, r), *(L * 1e3), *T, e, res, int(it),
+                 "+".join(str(f) for f in fl)]
+                for t, p, r, L, T, e, res, it, fl in zip(
+                    self.times, self.position, self.rotvec, self.lengths, self.tensions,
+                    self.energy, self.residual, self.iterations, self.flags)]
+        io.write_csv(path, head, rows)
+
+    def text(self) -> str:
+        """A summary: frames, the platform at the start and the end, the extremes of the
+        tensions, the worst residual, the frames flagged, and how the run ended."""
+        n_flag = sum(1 for f in self.flags if f)
+        lines = [f"{self.design.name}: simulated {len(self.times) - 1} steps of "
+                 f"{self.dt:g} s ({self.realtime:g} s), alpha {self.alpha:g}, "
+                 f"{self.steps} RK4 steps per rod",
+                 f"platform origin at t = 0: {io.vector(self.position[0] * 1e3, 3)} mm",
+                 f"platform origin at t = {self.times[-1]:g} s: "
+                 f"{io.vector(self.position[-1] * 1e3, 3)} mm, rotation "
+                 f"{io.vector(np.degrees(self.rotvec[-1]), 3)} deg",
+                 f"tensions: {self.tensions.min():.4g} .. {self.tensions.max():.4g} N",
+                 f"largest scaled residual {self.residual.max():.2e}; "
+                 f"{self.iterations[1:].mean() if len(self.times) > 1 else 0:.2f} Newton "
+                 f"iterations per step",
+                 f"frames flagged (a rod through a plate, rods in contact): {n_flag}"]
+        lines.append("completed" if self.completed else f"STOPPED: {self.message}")
+        return "\n".join(lines)
 
     def to_dict(self) -> dict:
         """Plain data in the CLI's units (mm, degrees, N)."""

@@ -174,14 +174,17 @@
     return e;
   }
 
-  function fillPanel() {
+  // The pose block and the legs table of scene.pose (redrawn for each animation frame).
+  function fillPose() {
     var pose = scene.pose;
-    document.getElementById("title").textContent = scene.title;
     var box = document.getElementById("pose");
+    var table = document.getElementById("legs"), head = el("tr");
+    box.textContent = "";
+    table.textContent = "";
     if (!pose.converged) box.appendChild(el("div", "NOT CONVERGED", "warn"));
+    if (pose.flags && pose.flags.length) box.appendChild(el("div", "flags: " + pose.flags.join(", "), "warn"));
     box.appendChild(el("div", "position (mm): " + vec(pose.position_mm, 3)));
     box.appendChild(el("div", "rotation vector (deg): " + vec(pose.rotation_deg, 3)));
-    var table = document.getElementById("legs"), head = el("tr");
     ["leg", "length (mm)", "tension (N)"].forEach(function (h) { head.appendChild(el("th", h)); });
     table.appendChild(head);
     scene.rods.forEach(function (rod, i) {
@@ -193,6 +196,11 @@
       row.appendChild(el("td", fmt(pose.tensions_N[i], 4)));
       table.appendChild(row);
     });
+  }
+
+  function fillPanel() {
+    document.getElementById("title").textContent = scene.title;
+    fillPose();
     if (scene.colorbar) {
       var cb = scene.colorbar, holder = document.getElementById("colorbar");
       var bar = el("div", undefined, "bar"), ends = el("div", undefined, "ends");
@@ -203,6 +211,45 @@
       holder.appendChild(bar);
       holder.appendChild(ends);
     }
+  }
+
+  // An animation (scene.frames): a time slider and a play button; frame k replaces the
+  // rods, the platform plate, the origin and the pose. body.dataset.frame says which
+  // frame is drawn.
+  function setupFrames() {
+    var frames = scene.frames, holder = el("div", undefined, "frames");
+    var label = el("div"), slider = el("input"), play = el("button", "play");
+    var timer = null;
+    label.id = "frame-time";
+    slider.type = "range"; slider.id = "frame"; slider.min = "0";
+    slider.max = String(frames.length - 1); slider.value = "0"; slider.step = "1";
+    play.type = "button"; play.id = "play";
+    holder.appendChild(label); holder.appendChild(slider); holder.appendChild(play);
+    document.getElementById("panel").appendChild(holder);
+    function show(k) {
+      var f = frames[k];
+      scene.rods.forEach(function (rod, i) { rod.points = f.rods[i]; });
+      scene.plates[1].points = f.platform;
+      scene.origin = f.origin;
+      scene.pose = f.pose;
+      fillPose();
+      label.textContent = "t = " + fmt(f.t, 4) + " s (frame " + k + " of " + (frames.length - 1) + ")";
+      slider.value = String(k);
+      document.body.dataset.frame = String(k);
+      redraw();
+    }
+    function stop() { if (timer !== null) { window.clearInterval(timer); timer = null; play.textContent = "play"; } }
+    slider.addEventListener("input", function () { stop(); show(Number(slider.value)); });
+    play.addEventListener("click", function () {
+      if (timer !== null) { stop(); return; }
+      var k = Number(slider.value) >= frames.length - 1 ? 0 : Number(slider.value);
+      play.textContent = "pause";
+      timer = window.setInterval(function () {
+        if (k >= frames.length - 1) { stop(); return; }
+        k += 1; show(k);
+      }, Math.max(1000 * scene.frame_dt_s, 15));
+    });
+    show(0);
   }
 
   var pending = false;
@@ -247,5 +294,6 @@
 
   fillPanel();
   document.getElementById("rod-count").textContent = String(draw());
+  if (scene.frames) setupFrames();
   document.body.dataset.rendered = "1";
 })();

@@ -28,7 +28,7 @@ from matplotlib.ticker import MaxNLocator
 
 from . import plot
 
-__all__ = ["html_string", "scene_data", "write_html"]
+__all__ = ["html_string", "scene_data", "write_html", "animation_data", "write_animation"]
 
 COLORBAR_STOPS = 11      # colours sampled along the colormap for the legend's gradient
 
@@ -105,6 +105,62 @@ def scene_data(solution, color_by=None, title=None) -> dict:
     }
 
 
+def animation_data(sim, title=None) -> dict:
+    """The scene of a simulated motion (:class:`pcm.dynamics.Simulation`), as
+    :func:`scene_data` gives it for its first frame, plus ``frames``: per time step the
+    time ``t`` (s), the rods' centrelines and the platform plate (mm, 0.001 mm
+    rounding), the platform ``origin`` and the ``pose`` (with the frame's flags); the
+    bounds hold every frame, ``frame_dt_s`` is the time step (the page plays at real
+    time)."""
+    design = sim.design
+    rods_all = np.round(np.asarray(sim.rods) * plot.MM, 3)      # (k, n, m, 3)
+    base, top0 = plot.plates(design, list(rods_all[0]))
+    tops = [plot.plates(design, list(r))[1] for r in rods_all]
+    pts = np.vstack([rods_all.reshape(-1, 3), base, np.vstack(tops)])
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+
+    def pose(k):
+        return {"converged": True, "flags": [str(f) for f in sim.flags[k]],
+                "position_mm": (sim.position[k] * plot.MM).tolist(),
+                "rotation_deg": np.degrees(sim.rotvec[k]).tolist(),
+                "lengths_mm": (sim.lengths[k] * plot.MM).tolist(),
+                "tensions_N": sim.tensions[k].tolist()}
+
+    rod_centre = rods_all[0].reshape(-1, 3).mean(axis=0)
+    plates = [{"name": name, "points": poly.tolist(), "fill": _css_rgba(grey, plot.PLATE_ALPHA),
+               "edge": _css_rgba(grey, 0.8), "toward_rods": _toward(poly, rod_centre)}
+              for name, poly, grey in zip(("base", "platform"), (base, top0), plot.PLATE_GREYS)]
+    return {
+        "title": title or f"{design.name}: simulated motion ({sim.realtime:g} s)",
+        "units": "mm",
+        "rods": [{"leg": i + 1, "points": rods_all[0, i].tolist(),
+                  "color": to_hex(plot.leg_color(i))} for i in range(design.n_legs)],
+        "plates": plates,
+        "labels": [{"text": str(i + 1), "at": at.tolist()}
+                   for i, at in enumerate(plot.leg_label_points(sim))],
+        "origin": (sim.position[0] * plot.MM).tolist(),
+        "bounds": {"lo": lo.tolist(), "hi": hi.tolist()},
+        "ticks": [_ticks(lo[k], hi[k]) for k in range(3)],
+        "view": dict(plot.VIEW),
+        "colorbar": None,
+        "pose": pose(0),
+        "frame_dt_s": float(sim.dt),
+        "frames": [{"t": float(sim.times[k]), "rods": rods_all[k].tolist(),
+                    "platform": np.round(tops[k], 3).tolist(),
+                    "origin": (sim.position[k] * plot.MM).tolist(), "pose": pose(k)}
+                   for k in range(len(sim.times))],
+    }
+
+
+def write_animation(sim, path, title=None) -> None:
+    """Write the animated page of a simulated motion to ``path`` (see
+    :func:`animation_data`): the interactive view with a time slider and a play
+    button. Raises ``OSError`` if the file cannot be written."""
+    text = _page(animation_data(sim, title=title))
+    with open(path, "w", encoding="utf-8") as f:
+        f.write(text)
+
+
 def _asset(name: str) -> str:
     return resources.files("pcm").joinpath(name).read_text(encoding="utf-8")
 
@@ -117,7 +173,11 @@ def _inline(text: str, tag: str) -> str:
 def html_string(solution, color_by=None, title=None) -> str:
     """The page for ``solution`` (see :func:`scene_data`) as one HTML string: data, script
     and style inline, no external resource."""
-    data = scene_data(solution, color_by=color_by, title=title)
+    return _page(scene_data(solution, color_by=color_by, title=title))
+
+
+def _page(data: dict) -> str:
+    """The page drawing the scene ``data``, as one HTML string."""
     # "<" escaped as in JSON strings: no "</script>" or "<!--" can end or bend the block
     payload = json.dumps(data, allow_nan=False).replace("<", "\\u003c")
     return f"""<!DOCTYPE html>

@@ -22,9 +22,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import kernels, packing
-from .kernels.modes import modal_matrix
-from .results import Solution
+from . import kernels, packing, so3
+from .kernels.modes import NZ, leg_transfer, modal_matrix
+from .results import Drawing, Solution
 
 __all__ = ["Modes", "modes"]
 
@@ -53,7 +53,8 @@ class Modes:
     vectors : (k, 6n + 6) the scaled null vectors of Z (see kernels.modes.modal_matrix).
     residuals : (k,) smallest singular value of Z at each frequency relative to its
         largest: how singular the matrix is there (about 1e-10 or below when converged).
-    solution : the equilibrium linearised about.
+    solution : the equilibrium linearised about. steps : integration steps per leg of
+    the search (mode shapes are drawn on that grid).
     """
 
     frequencies_Hz: np.ndarray
@@ -62,11 +63,59 @@ class Modes:
     residuals: np.ndarray
     solution: Solution
 
+    steps: int = 0
+
     def to_dict(self) -> dict:
-        """Plain-data form (the CLI's JSON)."""
+        """Plain-data form (the CLI's JSON): frequencies (Hz), each mode's platform
+        motion [dx, dy, dz (mm), drx, dry, drz (deg)] for a largest rod or platform
+        displacement of 1 mm, and how singular Z is at each frequency."""
+        plat = []
+        for k in range(self.frequencies_Hz.size):
+            a = self._unit(k)
+            plat.append(np.r_[self.platform[k, :3] * a,
+                              np.degrees(self.platform[k, 3:] * a * 1e-3)].tolist())
         return {"frequencies_Hz": self.frequencies_Hz.tolist(),
-                "platform_mode_m_rad": self.platform.tolist(),
+                "platform_mode_mm_deg": plat,
                 "relative_singular_value": self.residuals.tolist()}
+
+    def rod_displacements(self, k: int) -> list[np.ndarray]:
+        """Mode k's displacement of each rod's centreline, (steps + 1, 3) per leg (m,
+        base frame, on the grid the frequencies were found on), in the units of the
+        mode vector (see :meth:`_unit` for a normalised one)."""
+        sol = self.solution
+        d = sol.design
+        P, F, _ = packing.packed(d)
+        inertia = packing.leg_inertia(d)
+        lam = (2.0 * np.pi * self.frequencies_Hz[k]) ** 2
+        usc = packing.step_unknown_scales(d, packing.scales(d, sol.lengths))
+        scheme = kernels.SCHEME_NAMES.index(sol.scheme)
+        out = []
+        for i in range(d.n_legs):
+            rec = np.zeros((self.steps + 1, NZ, 6))
+            leg_transfer(P[i], F[i], float(sol.lengths[i]), sol._x[i].copy(), inertia[i],
+                         lam, self.steps, scheme, np.zeros((NZ, 6)), rec)
+            a = self.vectors[k, 6 * i:6 * i + 6] * usc[i]
+            out.append(packing.perturbation_positions(rec) @ a)
+        return out
+
+    def _unit(self, k: int) -> float:
+        """The factor that makes mode k's largest rod or platform displacement 1 m."""
+        big = max(float(np.linalg.norm(dp, axis=1).max()) for dp in self.rod_displacements(k))
+        big = max(big, float(np.linalg.norm(self.platform[k, :3])))
+        return 1.0 / big if big > 0 else 1.0
+
+    def displaced(self, k: int, amplitude: float) -> Drawing:
+        """For drawing (not an equilibrium): the robot moved along mode k so that its
+        largest rod displacement is ``amplitude`` (m)."""
+        sol = self.solution
+        a = amplitude * self._unit(k)
+        states = tuple(dict(st, p=st["p"] + a * dp) for st, dp in
+                       zip(sol.rod_states(self.steps), self.rod_displacements(k)))
+        return Drawing(design=sol.design, lengths=sol.lengths, force=sol.force,
+                       moment=sol.moment, _x=sol._x,
+                       position=sol.position + a * self.platform[k, :3],
+                       R=so3.exp(a * self.platform[k, 3:]) @ sol.R, steps=self.steps,
+                       scheme=sol.scheme, shapes=states)
 
 
 class _Problem:
@@ -178,4 +227,4 @@ def modes(sol: Solution, count: int = 6, steps: int | None = None) -> Modes:
     plat = V[:, 6 * n:6 * n + 6].copy()
     plat[:, :3] *= ls
     return Modes(frequencies_Hz=np.sqrt(lams_a) / (2.0 * np.pi), platform=plat, vectors=V,
-                 residuals=np.array(rel[:count]), solution=sol)
+                 residuals=np.array(rel[:count]), solution=sol, steps=prob.steps)

@@ -15,7 +15,8 @@ from .design import BASE_JOINTS, Design
 from .kernels import layout as K
 
 __all__ = ["packed", "load_vector", "leg_inertia", "leg_damping", "platform_array",
-           "set_platform_load", "step_unknown_scales", "platform_motion", "rod_points",
+           "set_platform_load", "step_unknown_scales", "platform_motion",
+           "perturbation_positions", "rod_points",
            "scales", "leg_sizes", "unknown_scales", "frames", "base_forces", "base_moments",
            "base_tangents", "tensions"]
 
@@ -133,6 +134,13 @@ def platform_motion(zq) -> tuple:
     angular velocity."""
     zq = np.asarray(zq)
     return zq[0:3].copy(), zq[3:6].copy(), zq[6:9].copy(), zq[9:12].copy()
+
+
+def perturbation_positions(rec) -> np.ndarray:
+    """(k, 3, 6) the centreline displacement rows dp of recorded vibration columns
+    (k, NZ, 6) (kernels.modes.leg_transfer): dp per unit of each base unknown."""
+    from .kernels.modes import ZP
+    return np.asarray(rec)[:, ZP:ZP + 3, :]
 
 
 def rod_points(Y) -> np.ndarray:

@@ -23,7 +23,8 @@ from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
 __all__ = ["draw_robot", "figure_robot", "figure_configurations", "figure_workspace",
            "figure_load_sweep", "figure_branch", "figure_mode", "save", "leg_color",
            "robot_geometry", "robot_bounds", "leg_label_points", "rod_segment_values",
-           "COLOR_BY", "AXIS_TICKS"]
+           "plates", "figure_simulation", "figure_vibration_modes", "COLOR_BY",
+           "AXIS_TICKS"]
 
 MM = 1e3                 # m -> mm
 ROD_WIDTH = 2.5          # points
@@ -79,15 +80,21 @@ def _plate_polygon(points_mm: np.ndarray, margin: float) -> np.ndarray:
     return c + d * (1.0 + margin_mm / np.maximum(r, 1e-12))
 
 
-def robot_geometry(solution):
-    """Rod centrelines (list of (k, 3) mm, base frame, base end first), the base plate
-    polygon (z = 0, through the base points plus ``BASE_MARGIN`` of their radius) and the
-    platform plate polygon (through the rod tips plus ``TIP_MARGIN``), each (n, 3) mm."""
-    rods = [st["p"] * MM for st in solution.rod_states()]
-    base = _plate_polygon(solution.design.base_points * MM, BASE_MARGIN)
+def plates(design, rods_mm):
+    """The base plate polygon (z = 0, through the base points plus ``BASE_MARGIN`` of
+    their radius) and the platform plate polygon (through the rod tips, the last points
+    of ``rods_mm``, plus ``TIP_MARGIN``), each (n, 3) mm."""
+    base = _plate_polygon(design.base_points * MM, BASE_MARGIN)
     base[:, 2] = 0.0                          # the base plate lies in z = 0
-    tips = np.array([p[-1] for p in rods])
-    return rods, base, _plate_polygon(tips, TIP_MARGIN)
+    tips = np.array([p[-1] for p in rods_mm])
+    return base, _plate_polygon(tips, TIP_MARGIN)
+
+
+def robot_geometry(solution):
+    """Rod centrelines (list of (k, 3) mm, base frame, base end first) and the plates of
+    :func:`plates`."""
+    rods = [st["p"] * MM for st in solution.rod_states()]
+    return (rods, *plates(solution.design, rods))
 
 
 def robot_bounds(solution):
@@ -487,6 +494,50 @@ def figure_lines(x, series: dict, xlabel: str, ylabel: str, title=None, logy=Fal
         ax.set_title(title)
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
+    return fig
+
+
+def figure_simulation(sim) -> Figure:
+    """A simulated motion (:class:`pcm.dynamics.Simulation`): the platform origin's x, y,
+    z (mm) and each leg's tension (N, leg colours) against time (s); a run that stopped
+    early says where."""
+    fig = Figure(figsize=(7, 6))
+    ax1, ax2 = fig.subplots(2, 1, sharex=True)
+    t = sim.times
+    for k, name in enumerate("xyz"):
+        ax1.plot(t, sim.position[:, k] * MM, label=f"{name} (mm)")
+    ax1.set_ylabel("platform origin (mm)")
+    ax1.legend(fontsize=8, ncol=3)
+    for i in range(sim.tensions.shape[1]):
+        ax2.plot(t, sim.tensions[:, i], color=leg_color(i), label=f"leg {i + 1}")
+    ax2.set_ylabel("tension (N)")
+    ax2.set_xlabel("time (s)")
+    ax2.legend(fontsize=7, ncol=min(6, sim.tensions.shape[1]))
+    for ax in (ax1, ax2):
+        ax.grid(alpha=0.3)
+    title = f"{sim.design.name}: simulated, dt = {sim.dt:g} s, alpha = {sim.alpha:g}"
+    if not sim.completed:
+        title += f"\nstopped at t = {t[-1]:.4g} s (a step did not converge)"
+    ax1.set_title(title, fontsize=10)
+    return fig
+
+
+def figure_vibration_modes(drawings, frequencies_Hz, amplitude_mm) -> Figure:
+    """A grid (up to 3 columns) of 3-D views, one per natural mode: the robot displaced
+    along the mode (``drawings``, each a State to draw, e.g. pcm.modes.Modes.displaced)
+    with its frequency (Hz) in the title, over shared axis limits (mm)."""
+    drawings = list(drawings)
+    ncols = min(3, len(drawings))
+    nrows = math.ceil(len(drawings) / ncols)
+    fig = Figure(figsize=(4.2 * ncols, 4.2 * nrows))
+    bounds = np.array([robot_bounds(s) for s in drawings])
+    lo, hi = bounds[:, 0].min(axis=0), bounds[:, 1].max(axis=0)
+    for k, (dr, f) in enumerate(zip(drawings, frequencies_Hz)):
+        ax = fig.add_subplot(nrows, ncols, k + 1, projection="3d")
+        draw_robot(ax, dr, title=f"mode {k + 1}: {f:.4g} Hz", label_legs=False)
+        _set_limits(ax, lo, hi)
+    fig.suptitle(f"natural modes (largest rod displacement {amplitude_mm:.3g} mm)",
+                 fontsize=10)
     return fig
 
 

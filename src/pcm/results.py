@@ -18,7 +18,7 @@ from . import io, kernels, packing, so3
 from .design import Design
 from .verdicts import Flag, Geometry, StabilityReport
 
-__all__ = ["Status", "ConvergenceError", "State", "Solution", "DEFAULT_SCHEME",
+__all__ = ["Status", "ConvergenceError", "State", "Drawing", "Solution", "DEFAULT_SCHEME",
            "DEFAULT_STEPS", "DEFAULT_TOL", "DEFAULT_MAX_ITER"]
 
 #: Integration scheme: Butcher's sixth-order RK6 ("rk6") or classical RK4 ("rk4").
@@ -131,6 +131,19 @@ class State:
                             "n": a[:, 13:16], "m": a[:, 16:19]})
             self._states[steps] = out
         return self._states[steps]
+
+
+@dataclass(frozen=True, eq=False, kw_only=True)
+class Drawing(State):
+    """A shape to draw, not an equilibrium: a State whose rod centrelines are given
+    (``shapes``, per leg a dict as :meth:`State.rod_states` returns) instead of
+    integrated (a buckling or vibration mode displaced, for the figures)."""
+
+    shapes: tuple = ()
+
+    def rod_states(self, steps: int | None = None) -> list[dict]:
+        """The given shapes (``steps`` is ignored)."""
+        return list(self.shapes)
 
 
 @dataclass(frozen=True, eq=False, kw_only=True)

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import packing, so3, statics
-from ..results import Solution, State
+from ..results import Drawing, Solution, State
 from ..statics import forward
 from ..verdicts import StabilityReport, platform_modes_from_jacobian
 from .sensitivity import linearise
@@ -53,19 +53,6 @@ def conjugate_points(sol: Solution) -> list:
     """Per leg, the arc lengths s (m) in (0, L) where the leg with its ends held is
     critical (conjugate points; see :mod:`pcm.verdicts`)."""
     return [list(c) for c in _assessed(sol)[0].conjugate_points]
-
-
-@dataclass(frozen=True, eq=False, kw_only=True)
-class Drawing(State):
-    """A shape to draw, not an equilibrium: a State whose rod centrelines are given
-    (``shapes``, per leg a dict as :meth:`State.rod_states` returns) instead of
-    integrated."""
-
-    shapes: tuple = ()
-
-    def rod_states(self, steps: int | None = None) -> list[dict]:
-        """The given shapes (``steps`` is ignored)."""
-        return list(self.shapes)
 
 
 @dataclass(frozen=True, eq=False)

@@ -29,8 +29,9 @@ from .layout import (
     unknown_scale)
 from .rod import WORK_SHAPE, _TAB_A, _TAB_B, _TAB_C, _TAB_STAGES, _leg_init
 
-#: Perturbation state per column: dp (3), dth (3), dn (3), dm (3).
+#: Perturbation state per column: dp (3, from slot ZP), dth (3), dn (3), dm (3).
 NZ = 12
+ZP = 0
 #: Flat state: the static state (ST) then six columns of NZ.
 NFLAT = ST + 6 * NZ
 NWORK = 18
@@ -138,14 +139,16 @@ def _base_columns(P, flags, y):
 
 
 @njit(cache=True)
-def leg_transfer(P, flags, L, x, inertia, lam, nsteps, scheme, tip):
+def leg_transfer(P, flags, L, x, inertia, lam, nsteps, scheme, tip,
+                 rec=np.zeros((0, NZ, 6))):
     """Integrate one leg's static state and its six base perturbation columns at the
     eigenvalue lam (rad^2/s^2) from s = 0 to L (m).
 
     P, flags, x: the leg's parameters, flags and unknowns (kernels' layout); inertia
     (NINERTIA,): rho A (kg/m) and the diagonal of rho J (kg m, rod frame). tip (NZ, 6)
-    gets the perturbation state at s = L per base unknown. Returns the static state at
-    s = L (ST,)."""
+    gets the perturbation state at s = L per base unknown; when rec has nsteps + 1 rows,
+    it gets the perturbation columns at every grid point (row 0 the base). Returns the
+    static state at s = L (ST,)."""
     Y0 = np.zeros((MAXDIR + 1, ST))
     _leg_init(P, flags, x, 0, -1, Y0)
     y = np.zeros(NFLAT)
@@ -161,7 +164,14 @@ def leg_transfer(P, flags, L, x, inertia, lam, nsteps, scheme, tip):
     c = _TAB_C[scheme]
     ns = _TAB_STAGES[scheme]
     h = L / nsteps
-    for i in range(nsteps):
+    record = rec.shape[0] == nsteps + 1
+    for i in range(nsteps + 1):
+        if record:
+            for col in range(6):
+                for q in range(NZ):
+                    rec[i, q, col] = y[ST + NZ * col + q]
+        if i == nsteps:
+            break
         s = i * h
         for st in range(ns):
             for q in range(NFLAT):
