@@ -249,3 +249,47 @@ def test_cli_modes_json(capsys):
     assert out["frequencies_Hz"] == pytest.approx(ref.tolist(), rel=1e-8)
     assert np.all(np.diff(out["frequencies_Hz"]) >= 0)
     assert len(out["platform_mode_mm_deg"]) == 3 and out["equilibrium"]["stable"] is True
+
+
+def test_frame_flags_find_contact_on_the_full_polylines():
+    """verdicts.frame_flags (each frame's verdicts): the coarse gap check never hides a
+    contact the full polylines show. The prototype's rods at the nominal FK: no flag;
+    leg 2's centreline moved to 0.9 diameters beside leg 1's: rod_contact; moved to 1.1
+    diameters: none (the coarse check is within its margin there, so the full polylines
+    decide)."""
+    from pcm.verdicts import Flag, frame_flags
+    d = pcm.load_design()
+    sol = d.forward(d.nominal_lengths).check()
+    c = np.array([st["p"] for st in sol.rod_states()])
+    assert frame_flags(d, c, sol.position, sol.R) == ()
+    dia = d.legs[0].rod.diameter
+    side = np.cross(c[0, -1] - c[0, 0], [0, 0, 1.0])
+    side /= np.linalg.norm(side)
+    for gap, flagged in ((0.9, True), (1.1, False)):
+        moved = c.copy()
+        moved[1] = c[0] + gap * dia * side
+        got = frame_flags(d, moved, sol.position, sol.R)
+        assert (Flag.ROD_CONTACT in got) == flagged, (gap, got)
+
+
+@pytest.mark.parametrize("base, tip", [("clamped", "spherical"), ("spherical", "clamped")])
+def test_every_joint_type_settles_to_forward_kinematics(base, tip):
+    """The static limit with the other joints (the prototype test above has torsion-free
+    bases and clamped tips): examples/designs/spherical.toml's pattern with a 50 g
+    platform, damped, released from a side load, settles to pcm fk on the same grid
+    within 1e-6 mm (measured 7e-11 mm after 1.5 s)."""
+    d = pcm.load_design(Path(__file__).resolve().parents[1] / "examples" / "designs"
+                        / "spherical.toml")
+    legs = tuple(dataclasses.replace(leg, base_joint=base, platform_joint=tip,
+                                     rod=dataclasses.replace(leg.rod, viscosity=5e8))
+                 for leg in d.legs)
+    d = dataclasses.replace(d, legs=legs, platform_mass=0.05,
+                            platform_inertia=np.diag([2e-5, 2e-5, 4e-5]))
+    L = d.nominal_lengths
+    release = lambda t: np.array([0.05, 0.03, 0, 0, 0, 0]) * (0.0 if t > 0 else 1.0)
+    sim = dynamics.simulate(d, L, 1 / 240, 1.5, load=release, alpha=0.0, steps=24)
+    assert sim.completed, sim.message
+    assert np.linalg.norm(sim.position[0] - sim.position[-1]) > 1e-4
+    fk = d.forward(L, steps=24, scheme="rk4")
+    assert np.abs(sim.position[-1] - fk.position).max() * 1e3 < 1e-6
+    assert np.abs(np.degrees(sim.rotvec[-1] - fk.rotvec)).max() < 1e-6

@@ -41,7 +41,7 @@ import numpy as np
 from . import io, packing, so3
 from .design import Design
 from .kernels import dynamics as kd
-from .kernels.layout import NPZ, NX, NY_DYN, NZ_DYN
+from .kernels.layout import NPZ, NSINFO, NX, NY_DYN, NZ_DYN, SI_ITER, SI_JAC, SI_OK, SI_RES
 from .verdicts import frame_flags
 
 __all__ = ["Simulation", "Table", "bdf_alpha", "simulate", "grid_steps", "DEFAULT_ALPHA",
@@ -54,8 +54,9 @@ DEFAULT_ALPHA = -0.2
 #: grid_steps).
 MIN_STEPS = 32
 STEPS_PER_WAVE = 4.0
-#: Newton tolerance on the largest scaled residual (lengths / ls, forces / fs, ...).
-TOL = 1e-10
+#: Newton tolerance on the largest scaled residual (lengths / ls, forces / fs, ...): at
+#: ls = 0.5 m, 0.5 nm; the reference scenario's path moves by 1e-8 mm from 1e-10.
+TOL = 1e-9
 #: ... or on the last Newton correction (scaled unknowns), for the residual's own
 #: round-off: the inertial force m c0^2 c of a platform at c ~ 0.4 m with dt = 1 ms
 #: is 1e5 times fs, so its round-off alone is 1e-10 scaled; a step is converged when
@@ -77,7 +78,7 @@ EPS_CENTRAL = 5e-6
 KL_CENTRAL = 6.0
 #: A Newton step that reduces the residual by less than this factor refreshes the
 #: Jacobian.
-SLOW = 0.2
+SLOW = 0.5
 #: Order of the extrapolation from the last steps that starts Newton.
 PREDICT = 2
 
@@ -263,10 +264,13 @@ class _Stepper:
         z = np.zeros(6 * n + 6)
         z[:6 * n] = (np.asarray(sol._x, dtype=float) / self.usc).ravel()
         z[6 * n:6 * n + 3] = sol.position / self.sc[0]
-        self.r = np.zeros(6 * n + 6)
-        self.tips = np.zeros((n, NY_DYN))
-        self.Jinv = None
+        m = 6 * n + 6
+        self.Jinv = np.zeros((m, m))
+        self.have = np.zeros(1, dtype=np.int64)  # 0: Jinv must be (re)computed
         self.jacobians = 0
+        self.info = np.zeros(NSINFO)
+        self.opt = packing.step_options(TOL, STEP_TOL, LOOSE, SLOW, MAX_ITER,
+                                        self.kl > KL_CENTRAL, EPS, EPS_CENTRAL, BACKTRACK)
         # the equilibrium on this grid: c0 = 0 and no history is the statics
         self.c0 = 0.0
         self.Lt = np.zeros(n)
@@ -284,7 +288,7 @@ class _Stepper:
         kd.platform_state(z[6 * n:], self.plat, self.ph, 0.0, self.sc, self.zq)
         # at rest before t = 0: y(-1) = y(0), y_t(0) = 0
         self.c0 = self.coef[0]
-        self.Jinv = None  # the statics' Jacobian: the first step makes its own
+        self.have[0] = 0  # the statics' Jacobian: the first step makes its own
         self._history(self.Z, np.zeros_like(self.Z), self.Z, self.g, np.zeros_like(self.g),
                       self.g, self.zq, np.zeros(NPZ), self.zq, self.L, np.zeros(n), self.L)
         self.past = [z.copy()]
@@ -303,68 +307,16 @@ class _Stepper:
         self.zq_prev = zq.copy()
         self.L_prev = np.array(L, dtype=float)
 
-    def residual(self, z):
-        kd.step_residual(self.P, self.F, self.B, self.I, self.L, self.Lt, self.G, self.H,
-                         self.plat, self.ph, self.c0, self.sc, self.N, z, self.r, self.tips)
-        return float(np.abs(self.r).max())
-
-    def jacobian(self, z):
-        """The forward-difference Jacobian at z, kept as its inverse (self.Jinv)."""
-        m = z.size
-        J = np.zeros((m, m))
-        central = self.kl > KL_CENTRAL
-        kd.step_jacobian(self.P, self.F, self.B, self.I, self.L, self.Lt, self.G, self.H,
-                         self.plat, self.ph, self.c0, self.sc, self.N, z, J,
-                         EPS_CENTRAL if central else EPS, central)
-        self.Jinv = np.linalg.inv(J)
-        self.jacobians += 1
-
     def newton(self, z):
-        """Quasi-Newton from z: the kept inverse Jacobian with Broyden's ("good") rank-one
-        updates, refreshed by differences when a step contracts by less than SLOW; a
-        step that increases the residual is halved (up to BACKTRACK times) after a
-        refresh: (z, largest scaled residual, iterations, converged)."""
+        """Quasi-Newton from z (kernels.dynamics.step_solve: the kept inverse Jacobian
+        with Broyden updates, refreshed by differences when a step contracts by less
+        than SLOW): (z, largest scaled residual, iterations, converged)."""
         z = z.copy()
-        res = self.residual(z)
-        r = self.r.copy()
-        it = 0
-        fresh = False
-        while res > TOL and it < MAX_ITER:
-            if self.Jinv is None:
-                self.jacobian(z)
-                fresh = True
-            dz = self.Jinv @ r
-            if not np.all(np.isfinite(dz)):
-                break
-            it += 1
-            new = self.residual(z - dz)
-            if not new <= max(res, LOOSE):
-                if not fresh:
-                    self.Jinv = None  # retry the iteration on a fresh Jacobian
-                    continue
-                for _ in range(BACKTRACK):
-                    dz *= 0.5
-                    new = self.residual(z - dz)
-                    if new <= res:
-                        break
-                else:
-                    break
-            z -= dz
-            if np.abs(dz).max() <= STEP_TOL and new <= LOOSE:
-                return z, new, it, True  # converged to the residual's round-off
-            if new > SLOW * res and not fresh:
-                self.Jinv = None
-            else:
-                # Broyden: the inverse that maps this residual change to this step
-                sz = -dz
-                Hy = self.Jinv @ (self.r - r)
-                den = sz @ Hy
-                if den != 0.0:
-                    self.Jinv += np.outer(sz - Hy, sz @ self.Jinv) / den
-            fresh = False
-            r = self.r.copy()
-            res = new
-        return z, res, it, res <= TOL
+        kd.step_solve(self.P, self.F, self.B, self.I, self.L, self.Lt, self.G, self.H,
+                      self.plat, self.ph, self.c0, self.sc, self.N, z, self.Jinv, self.have,
+                      self.opt, self.info)
+        self.jacobians += int(self.info[SI_JAC])
+        return z, float(self.info[SI_RES]), int(self.info[SI_ITER]), self.info[SI_OK] == 1.0
 
     def step(self, L_new, wrench):
         """Advance one time step to lengths L_new (m) and platform load wrench (6,): returns
@@ -389,7 +341,7 @@ class _Stepper:
             z0 = p[-1].copy()
         z, res, it, ok = self.newton(z0)
         if not ok:  # again from the last step's solution, on a fresh Jacobian
-            self.Jinv = None
+            self.have[0] = 0
             z, res2, it2, ok = self.newton(p[-1])
             it += it2
             if not ok:

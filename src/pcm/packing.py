@@ -15,7 +15,7 @@ from .design import BASE_JOINTS, Design
 from .kernels import layout as K
 
 __all__ = ["packed", "load_vector", "leg_inertia", "leg_damping", "platform_array",
-           "set_platform_load", "step_unknown_scales", "platform_motion",
+           "set_platform_load", "step_unknown_scales", "step_options", "platform_motion",
            "perturbation_positions", "rod_points",
            "scales", "leg_sizes", "unknown_scales", "frames", "base_forces", "base_moments",
            "base_tangents", "tensions"]
@@ -141,6 +141,24 @@ def perturbation_positions(rec) -> np.ndarray:
     (k, NZ, 6) (kernels.modes.leg_transfer): dp per unit of each base unknown."""
     from .kernels.modes import ZP
     return np.asarray(rec)[:, ZP:ZP + 3, :]
+
+
+def step_options(tol, step_tol, loose, slow, max_iter, central, eps, eps_central,
+                 backtrack) -> np.ndarray:
+    """(NSOPT,) the options of the time-stepping Newton (kernels.dynamics.step_solve):
+    tolerances (scaled residual; correction, with its loose residual bound), the
+    contraction that refreshes the Jacobian, the iteration limit, the kind of
+    differences (central or forward) with their step, the halvings of a step."""
+    a = np.zeros(K.NSOPT)
+    a[K.SO_TOL] = tol
+    a[K.SO_STEP_TOL] = step_tol
+    a[K.SO_LOOSE] = loose
+    a[K.SO_SLOW] = slow
+    a[K.SO_MAXIT] = max_iter
+    a[K.SO_CENTRAL] = 1.0 if central else 0.0
+    a[K.SO_EPS] = eps_central if central else eps
+    a[K.SO_BACKTRACK] = backtrack
+    return a
 
 
 def rod_points(Y) -> np.ndarray:

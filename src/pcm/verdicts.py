@@ -180,9 +180,10 @@ def _refined_gap(design, lengths, X, steps, scheme, i, j) -> float:
     return float(gaps[0, 1])
 
 
-def _plates(design, pc, Rp, centres):
+def _plates(design, pc, Rp, centres, gaps=True):
     """(base_depth, plat_depth, flags, radii, gaps or None) of rod centrelines (n, k, 3):
-    how far each rod reaches beyond its plates, and the polylines' surface gaps."""
+    how far each rod reaches beyond its plates, and (with ``gaps``) the polylines'
+    surface gaps."""
     n = design.n_legs
     radii = np.array([leg.rod.diameter / 2 for leg in design.legs])
     tol = PLATE_TOLERANCE * radii
@@ -199,21 +200,34 @@ def _plates(design, pc, Rp, centres):
         flags.append(Flag.THROUGH_BASE)
     if np.any(plat_depth > tol):
         flags.append(Flag.THROUGH_PLATFORM)
-    gaps = None
-    if n > 1:
-        gaps = np.zeros((n, n))
-        kernels.rod_gaps(np.ascontiguousarray(centres), radii, gaps,
-                         np.zeros((n, n, 2), dtype=np.int64))
-    return base_depth, plat_depth, flags, radii, gaps
+    out = None
+    if n > 1 and gaps:
+        out = _gaps(centres, radii)
+    return base_depth, plat_depth, flags, radii, out
+
+
+def _gaps(centres, radii):
+    """(n, n) surface gaps of the polylines centres (n, k, 3) (m)."""
+    n = centres.shape[0]
+    g = np.zeros((n, n))
+    kernels.rod_gaps(np.ascontiguousarray(centres), radii, g,
+                     np.zeros((n, n, 2), dtype=np.int64))
+    return g
+
+
+#: frame_flags() first measures the gaps on every COARSE-th point of the polylines.
+COARSE = 4
 
 
 def frame_flags(design, centres, pc, Rp) -> tuple:
     """Admissibility flags of a configuration that is not an equilibrium (a time step),
     from its rod centrelines (n, k, 3) (m, base frame) and platform pose: rods through
     the plates, and rods whose polylines interpenetrate (no refinement: a gap within
-    the chord error of zero counts as the polylines give it)."""
-    _, _, flags, _, gaps = _plates(design, pc, Rp, np.asarray(centres, dtype=float))
-    if gaps is not None and gaps[np.triu_indices(design.n_legs, 1)].min() < 0.0:
+    the chord error of zero counts as the polylines give it; measured on every
+    COARSE-th point first, see kernels.scan.polylines_touch)."""
+    centres = np.asarray(centres, dtype=float)
+    _, _, flags, radii, _ = _plates(design, pc, Rp, centres, gaps=False)
+    if kernels.polylines_touch(centres, radii, COARSE):
         flags.append(Flag.ROD_CONTACT)
     return tuple(flags)
 

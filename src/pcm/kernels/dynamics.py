@@ -45,14 +45,31 @@ from .._jitcache import njit
 from .layout import (
     CLAMPED, DA_BBT, DA_BSE, FL_BASE, FL_TIP, IN_RHOA, IN_RHOJ, NPZ, NY_DYN, NZ_DYN,
     P_BASE, P_FORCE, P_KBT_INV, P_KSE_INV, P_MOMENT, P_RA, P_RB, P_TIP, P_USTAR, P_VSTAR,
-    PL_COM, PL_FORCE, PL_INERTIA, PL_MASS, PL_MOMENT, PL_RREF, PL_WEIGHT, SPHERICAL, X_MU,
-    X_SPIN, X_TILT, unknown_scale)
+    PL_COM, PL_FORCE, PL_INERTIA, PL_MASS, PL_MOMENT, PL_RREF, PL_WEIGHT, SI_ITER, SI_JAC,
+    SI_OK, SI_RES, SO_BACKTRACK, SO_CENTRAL, SO_EPS, SO_LOOSE, SO_MAXIT, SO_SLOW, SO_STEP_TOL,
+    SO_TOL, SPHERICAL, X_MU, X_SPIN, X_TILT, unknown_scale)
+from .rod import RK4, _TAB_B, _TAB_C, _TAB_STAGES
 from .rotations import _mul33, _right_jacobian, _rodrigues
 
 
 @njit(cache=True)
-def _rhs(y, hz, P, B, inertia, c0, k, z):
-    """k <- d/ds y and z <- (v, u, q, w) at one rod point with history hz (NZ_DYN)."""
+def _coefficients(P, B, c0, cf):
+    """cf (12) <- the constitutive law's constants of one leg at c0:
+    1 / (Kse + c0 Bse), Kse v*, 1 / (Kbt + c0 Bbt), Kbt u* (diagonals), so that the
+    right-hand side divides by nothing."""
+    for a in range(3):
+        kse = 1.0 / P[P_KSE_INV + a]
+        kbt = 1.0 / P[P_KBT_INV + a]
+        cf[a] = 1.0 / (kse + c0 * B[DA_BSE + a])
+        cf[3 + a] = kse * P[P_VSTAR + a]
+        cf[6 + a] = 1.0 / (kbt + c0 * B[DA_BBT + a])
+        cf[9 + a] = kbt * P[P_USTAR + a]
+
+
+@njit(cache=True)
+def _rhs(y, hz, P, B, inertia, c0, cf, k, z):
+    """k <- d/ds y and z <- (v, u, q, w) at one rod point with history hz (NZ_DYN); cf
+    from _coefficients."""
     r00 = y[3]
     r01 = y[4]
     r02 = y[5]
@@ -78,12 +95,8 @@ def _rhs(y, hz, P, B, inertia, c0, k, z):
     for a in range(3):
         rn = y[3 + a] * n0 + y[6 + a] * n1 + y[9 + a] * n2
         rm = y[3 + a] * m0 + y[6 + a] * m1 + y[9 + a] * m2
-        kse = 1.0 / P[P_KSE_INV + a]
-        kbt = 1.0 / P[P_KBT_INV + a]
-        bse = B[DA_BSE + a]
-        bbt = B[DA_BBT + a]
-        z[a] = (rn + kse * P[P_VSTAR + a] - bse * hz[a]) / (kse + c0 * bse)
-        z[3 + a] = (rm + kbt * P[P_USTAR + a] - bbt * hz[3 + a]) / (kbt + c0 * bbt)
+        z[a] = (rn + cf[3 + a] - B[DA_BSE + a] * hz[a]) * cf[a]
+        z[3 + a] = (rm + cf[9 + a] - B[DA_BBT + a] * hz[3 + a]) * cf[6 + a]
     z[6] = q0
     z[7] = q1
     z[8] = q2
@@ -217,9 +230,13 @@ def _base(P, flags, x, Lt, gh, c0, y, g):
         y[21 + c] = wb[c]
 
 
-#: Runge-Kutta stages per step (classical RK4) and where each sits in its step.
-STAGES = 4
-STAGE_AT = np.array([0.0, 0.5, 0.5, 1.0])
+#: The rods' Runge-Kutta scheme: classical RK4 (rod.py's tableau), written out below
+#: (a generic stage loop ran 25% slower; Butcher's RK6 on 12 steps was no faster than
+#: RK4 on 32 at the same accuracy, 0.03 mm on the reference scenario): its stages per
+#: step, where each sits in its step (c) and their weights (b).
+STAGES = int(_TAB_STAGES[RK4])
+STAGE_AT = _TAB_C[RK4, :STAGES].copy()
+STAGE_B = _TAB_B[RK4, :STAGES].copy()
 
 
 @njit(cache=True)
@@ -233,38 +250,32 @@ def integrate_leg(P, flags, B, inertia, L, Lt, x, gh, H, nsteps, c0, tip, rec_y,
     g = np.zeros(3)
     _base(P, flags, x, Lt, gh, c0, y, g)
     h = L / nsteps
-    k1 = np.zeros(NY_DYN)
-    k2 = np.zeros(NY_DYN)
-    k3 = np.zeros(NY_DYN)
-    k4 = np.zeros(NY_DYN)
+    K = np.zeros((STAGES, NY_DYN))
+    Zs = np.zeros((STAGES, NZ_DYN))
     yt = np.zeros(NY_DYN)
-    z1 = np.zeros(NZ_DYN)
-    z2 = np.zeros(NZ_DYN)
-    z3 = np.zeros(NZ_DYN)
-    z4 = np.zeros(NZ_DYN)
+    cf = np.zeros(12)
+    _coefficients(P, B, c0, cf)
     record = rec_y.shape[0] == nsteps + 1
     for j in range(nsteps):
         o = STAGES * j
-        _rhs(y, H[o], P, B, inertia, c0, k1, z1)
+        _rhs(y, H[o], P, B, inertia, c0, cf, K[0], Zs[0])
         for c in range(NY_DYN):
-            yt[c] = y[c] + 0.5 * h * k1[c]
-        _rhs(yt, H[o + 1], P, B, inertia, c0, k2, z2)
+            yt[c] = y[c] + 0.5 * h * K[0, c]
+        _rhs(yt, H[o + 1], P, B, inertia, c0, cf, K[1], Zs[1])
         for c in range(NY_DYN):
-            yt[c] = y[c] + 0.5 * h * k2[c]
-        _rhs(yt, H[o + 2], P, B, inertia, c0, k3, z3)
+            yt[c] = y[c] + 0.5 * h * K[1, c]
+        _rhs(yt, H[o + 2], P, B, inertia, c0, cf, K[2], Zs[2])
         for c in range(NY_DYN):
-            yt[c] = y[c] + h * k3[c]
-        _rhs(yt, H[o + 3], P, B, inertia, c0, k4, z4)
+            yt[c] = y[c] + h * K[2, c]
+        _rhs(yt, H[o + 3], P, B, inertia, c0, cf, K[3], Zs[3])
         if record:
             for c in range(NY_DYN):
                 rec_y[j, c] = y[c]
-            for c in range(NZ_DYN):
-                rec_z[o, c] = z1[c]
-                rec_z[o + 1, c] = z2[c]
-                rec_z[o + 2, c] = z3[c]
-                rec_z[o + 3, c] = z4[c]
+            for st in range(STAGES):
+                for c in range(NZ_DYN):
+                    rec_z[o + st, c] = Zs[st, c]
         for c in range(NY_DYN):
-            y[c] += h / 6.0 * (k1[c] + 2.0 * k2[c] + 2.0 * k3[c] + k4[c])
+            y[c] += h / 6.0 * (K[0, c] + 2.0 * K[1, c] + 2.0 * K[2, c] + K[3, c])
     if record:
         for c in range(NY_DYN):
             rec_y[nsteps, c] = y[c]
@@ -448,6 +459,120 @@ def step_jacobian(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nstep
 
 
 @njit(cache=True)
+def _broyden(Jinv, dz, dr):
+    """Broyden's "good" update of the inverse Jacobian for the step s = -dz that changed
+    the residual by dr: Jinv += (s - Jinv dr) (s^T Jinv) / (s^T Jinv dr)."""
+    m = dz.size
+    Hy = Jinv @ dr
+    den = 0.0
+    for i in range(m):
+        den -= dz[i] * Hy[i]
+    if den == 0.0:
+        return
+    sH = np.zeros(m)
+    for i in range(m):
+        for j in range(m):
+            sH[j] -= dz[i] * Jinv[i, j]
+    for i in range(m):
+        a = (-dz[i] - Hy[i]) / den
+        for j in range(m):
+            Jinv[i, j] += a * sH[j]
+
+
+@njit(cache=True)
+def _maxabs(r):
+    v = 0.0
+    for i in range(r.size):
+        a = abs(r[i])
+        if not a <= v:  # NaN propagates
+            v = a
+    return v
+
+
+@njit(cache=True)
+def step_solve(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, z, Jinv,
+               fresh_J, opt, info):
+    """Quasi-Newton on one time step from z (updated in place): the inverse Jacobian
+    Jinv (in place; recomputed by differences when fresh_J[0] is 0, which it sets to 1)
+    with Broyden updates, refreshed when a step contracts by less than opt[SO_SLOW]; a
+    step that raises the residual is retried on a fresh Jacobian, then halved up to
+    opt[SO_BACKTRACK] times. Converged: largest scaled residual <= opt[SO_TOL], or a
+    correction <= opt[SO_STEP_TOL] with a residual <= opt[SO_LOOSE] (round-off).
+    info <- [residual, iterations, Jacobians, converged (1/0)]."""
+    n = P.shape[0]
+    m = 6 * n + 6
+    tips = np.zeros((n, NY_DYN))
+    r = np.zeros(m)
+    r_new = np.zeros(m)
+    J = np.zeros((m, m))
+    step_residual(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, z, r, tips)
+    res = _maxabs(r)
+    it = 0
+    jac = 0
+    fresh = False
+    zt = np.zeros(m)
+    tol = opt[SO_TOL]
+    maxit = int(opt[SO_MAXIT])
+    info[SI_OK] = 0.0
+    while res > tol and it < maxit:
+        if fresh_J[0] == 0:
+            step_jacobian(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, z,
+                          J, opt[SO_EPS], opt[SO_CENTRAL] != 0.0)
+            Jinv[:, :] = np.linalg.inv(J)
+            fresh_J[0] = 1
+            jac += 1
+            fresh = True
+        dz = Jinv @ r
+        if not np.all(np.isfinite(dz)):
+            break
+        it += 1
+        for i in range(m):
+            zt[i] = z[i] - dz[i]
+        step_residual(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, zt,
+                      r_new, tips)
+        new = _maxabs(r_new)
+        if not new <= max(res, opt[SO_LOOSE]):
+            if not fresh:
+                fresh_J[0] = 0
+                continue
+            ok = False
+            for _ in range(int(opt[SO_BACKTRACK])):
+                for i in range(m):
+                    dz[i] *= 0.5
+                    zt[i] = z[i] - dz[i]
+                step_residual(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales,
+                              nsteps, zt, r_new, tips)
+                new = _maxabs(r_new)
+                if new <= res:
+                    ok = True
+                    break
+            if not ok:
+                break
+        for i in range(m):
+            z[i] = zt[i]
+        if _maxabs(dz) <= opt[SO_STEP_TOL] and new <= opt[SO_LOOSE]:
+            info[SI_RES] = new
+            info[SI_ITER] = it
+            info[SI_JAC] = jac
+            info[SI_OK] = 1.0
+            return
+        if new > opt[SO_SLOW] * res and not fresh:
+            fresh_J[0] = 0
+        else:
+            for i in range(m):
+                r[i] = r_new[i] - r[i]
+            _broyden(Jinv, dz, r)
+        fresh = False
+        for i in range(m):
+            r[i] = r_new[i]
+        res = new
+    info[SI_RES] = res
+    info[SI_ITER] = it
+    info[SI_JAC] = jac
+    info[SI_OK] = 1.0 if res <= tol else 0.0
+
+
+@njit(cache=True)
 def record_step(P, flags, B, inertia, L, Lt, G, H, c0, scales, nsteps, z, Y, Z, g):
     """The converged step's rods: Y (n, nsteps + 1, NY_DYN) the states at the nodes, Z
     (n, STAGES nsteps, NZ_DYN) (v, u, q, w) at every stage, g (n, 3) the joint
@@ -537,7 +662,7 @@ def platform_state(zp, plat, ph, c0, scales, out):
 @njit(cache=True)
 def energy(P, inertia, L, Y, Z, zq, plat):
     """Mechanical energy (J) of a recorded step: the rods' strain and kinetic energy
-    (the RK4 weights on the stages) and the potential of their dead distributed
+    (the RK4 weights on the stages: the integrator's own quadrature) and the potential of their dead distributed
     force (-f . p, Simpson on the nodes; needs an even number of steps), plus the
     platform's kinetic energy and the potential of its weight and of the applied force
     (-F . c, the force taken at the centre of mass: exact for a constant force and a
@@ -557,11 +682,9 @@ def energy(P, inertia, L, Y, Z, zq, plat):
                 d += dv * dv / P[leg, P_KSE_INV + a] + du * du / P[leg, P_KBT_INV + a]
                 d += inertia[leg, IN_RHOA] * zk[6 + a] * zk[6 + a]
                 d += inertia[leg, IN_RHOJ + a] * zk[9 + a] * zk[9 + a]
-            # the RK4 weights of the stages: the quadrature of the integrator itself
-            st = k % STAGES
-            wgt = 1.0 if (st == 0 or st == 3) else 2.0
-            e += wgt * 0.5 * d
-        total += e * h / 6.0
+            # the scheme's weights of the stages: the quadrature of the integrator itself
+            e += STAGE_B[k % STAGES] * 0.5 * d
+        total += e * h
         e = 0.0
         for k in range(N + 1):
             d = 0.0
@@ -579,5 +702,5 @@ def energy(P, inertia, L, Y, Z, zq, plat):
     return total
 
 
-__all__ = ["integrate_leg", "step_residual", "step_jacobian", "record_step",
+__all__ = ["integrate_leg", "step_residual", "step_jacobian", "step_solve", "record_step",
            "carry_history", "platform_state", "energy"]

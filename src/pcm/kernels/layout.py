@@ -133,6 +133,26 @@ NZ_DYN = 12
 NY_DYN = 24
 NPZ = 12
 
+# step_solve()'s options (NSOPT floats): tolerance on the largest scaled residual, on the
+# last correction (with the loose residual bound), the contraction below which the
+# Jacobian is refreshed, the iteration limit, the difference step and kind (1: central),
+# the halvings of a step that raises the residual. Its info (NSINFO floats): the
+# residual, iterations, Jacobians taken, converged (1) or not (0).
+NSOPT = 8
+SO_TOL = 0
+SO_STEP_TOL = 1
+SO_LOOSE = 2
+SO_SLOW = 3
+SO_MAXIT = 4
+SO_EPS = 5
+SO_CENTRAL = 6
+SO_BACKTRACK = 7
+NSINFO = 4
+SI_RES = 0
+SI_ITER = 1
+SI_JAC = 2
+SI_OK = 3
+
 INFO = 6
 I_ITER = 0
 I_RESIDUAL = 1

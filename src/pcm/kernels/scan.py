@@ -314,3 +314,67 @@ def rod_gaps(centres, radii, gaps, where):
             where[i, j, 1] = bj
             where[j, i, 0] = bj
             where[j, i, 1] = bi
+
+
+@njit(cache=True)
+def polylines_touch(centres, radii, coarse):
+    """Whether two rods' centreline polylines (centres (n, k, 3), m) come closer than the
+    sum of their radii (rod_gaps < 0), measured first on every coarse-th point: when
+    that polyline stays farther than its chord error (curvature (coarse h)^2 / 8 per
+    rod) from contact, the full polylines cannot touch either, and are not measured."""
+    n = centres.shape[0]
+    k = centres.shape[1]
+    if n < 2:
+        return False
+    m = (k - 1) // coarse + 1
+    if (k - 1) % coarse != 0:
+        m += 1
+    idx = np.zeros(m, dtype=np.int64)
+    for a in range(m):
+        idx[a] = min(a * coarse, k - 1)
+    sub = np.zeros((n, m, 3))
+    sag = np.zeros(n)
+    for i in range(n):
+        for a in range(m):
+            for c in range(3):
+                sub[i, a, c] = centres[i, idx[a], c]
+        hmax = 0.0
+        kmax = 0.0
+        for a in range(k - 1):
+            h = 0.0
+            for c in range(3):
+                d = centres[i, a + 1, c] - centres[i, a, c]
+                h += d * d
+            h = np.sqrt(h)
+            hmax = max(hmax, h)
+            if a > 0 and h > 0.0:
+                # turning angle between the unit tangents of segments a - 1 and a
+                hp = 0.0
+                t = 0.0
+                for c in range(3):
+                    d = centres[i, a, c] - centres[i, a - 1, c]
+                    hp += d * d
+                hp = np.sqrt(hp)
+                if hp > 0.0:
+                    for c in range(3):
+                        e = ((centres[i, a + 1, c] - centres[i, a, c]) / h
+                             - (centres[i, a, c] - centres[i, a - 1, c]) / hp)
+                        t += e * e
+                    kmax = max(kmax, np.sqrt(t) / h)
+        sag[i] = kmax * (coarse * hmax) ** 2 / 8.0
+    gaps = np.zeros((n, n))
+    where = np.zeros((n, n, 2), dtype=np.int64)
+    rod_gaps(sub, radii, gaps, where)
+    near = False
+    for i in range(n):
+        for j in range(i + 1, n):
+            if gaps[i, j] - sag[i] - sag[j] < 0.0:
+                near = True
+    if not near:
+        return False
+    rod_gaps(np.ascontiguousarray(centres), radii, gaps, where)
+    for i in range(n):
+        for j in range(i + 1, n):
+            if gaps[i, j] < 0.0:
+                return True
+    return False
