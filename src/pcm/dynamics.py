@@ -38,7 +38,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import io, packing, so3
+from . import io, packing
 from .design import Design
 from .kernels import dynamics as kd
 from .kernels.layout import NPZ, NSINFO, NX, NY_DYN, NZ_DYN, SI_ITER, SI_JAC, SI_OK, SI_RES
@@ -142,7 +142,13 @@ class Table:
         return float(self.times[-1])
 
     def __call__(self, t: float) -> np.ndarray:
-        return np.array([np.interp(t, self.times, c) for c in self.values.T])
+        k = int(np.searchsorted(self.times, t, side="right"))
+        if k == 0:
+            return self.values[0].copy()
+        if k == self.times.size:
+            return self.values[-1].copy()
+        f = (t - self.times[k - 1]) / (self.times[k] - self.times[k - 1])
+        return (1.0 - f) * self.values[k - 1] + f * self.values[k]
 
 
 @dataclass(frozen=True, eq=False)
@@ -325,9 +331,7 @@ class _Stepper:
         c0 = self.c0
         L_new = np.asarray(L_new, dtype=float)
         Zp = np.zeros_like(self.Zc)
-        for i in range(n):
-            kd.carry_history(self.Zc[i], self.A[i], self.L_prev[i], L_new[i], Zp[i],
-                             self.H[i])
+        kd.carry_histories(self.Zc, self.A, self.L_prev, L_new, Zp, self.H)
         self.L = L_new
         self.Lt = c0 * L_new + self.Lh
         packing.set_platform_load(self.plat, wrench[:3], wrench[3:])
@@ -362,12 +366,13 @@ class _Stepper:
         return z, res, it, True
 
     def frame(self):
-        """The current step's (unknowns (n, NX), position (3,), R (3, 3))."""
+        """The current step's (unknowns (n, NX), position (3,) m, R (3, 3), rotation
+        vector (3,) rad, tensions (n,) N)."""
         n = self.n
         X = self.z[:6 * n].reshape(n, NX) * self.usc
-        pos = self.z[6 * n:6 * n + 3] * self.sc[0]
-        R = self.R_ref @ so3.exp(self.z[6 * n + 3:])
-        return X, pos, R
+        pos, R, rv = np.zeros(3), np.zeros((3, 3)), np.zeros(3)
+        kd.platform_pose(self.z[6 * n:], self.plat, self.sc, pos, R, rv)
+        return X, pos, R, rv, packing.step_tensions(self.Y)
 
     def energy(self) -> float:
         return float(kd.energy(self.P, self.I, self.L, self.Y, self.Z, self.zq, self.plat))
@@ -435,10 +440,9 @@ def simulate(design: Design, lengths, dt: float, duration: float | None = None, 
     completed, message = True, ""
 
     def keep(t, res, it):
-        X, pos, R = st.frame()
+        X, pos, R, rv, tensions = st.frame()
         _, V, _, Om = packing.platform_motion(st.zq)
-        frames.append((t, st.L.copy(), pos, so3.log(R), V, Om,
-                       packing.tensions(design, X), st.energy(), res,
+        frames.append((t, st.L.copy(), pos, rv, V, Om, tensions, st.energy(), res,
                        it, packing.rod_points(st.Y).copy(), _flags(design, st.Y, pos, R)))
 
     keep(0.0, *st.first[1:])

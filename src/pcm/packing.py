@@ -16,8 +16,9 @@ from .kernels import layout as K
 
 __all__ = ["packed", "load_vector", "leg_inertia", "leg_damping", "platform_array",
            "set_platform_load", "step_unknown_scales", "step_options", "platform_motion",
-           "perturbation_positions", "rod_points",
-           "scales", "leg_sizes", "unknown_scales", "frames", "base_forces", "base_moments",
+           "perturbation_positions", "step_tensions", "rod_points",
+           "scales", "leg_sizes", "unknown_scales", "frames", "plate_geometry", "base_forces",
+           "base_moments",
            "base_tangents", "tensions"]
 
 
@@ -161,10 +162,19 @@ def step_options(tol, step_tol, loose, slow, max_iter, central, eps, eps_central
     return a
 
 
+def step_tensions(Y) -> np.ndarray:
+    """(n,) axial force at each base (N, positive = tension), n(0) . R(0) e3, from the
+    recorded time-step rod states Y (n, k, NY_DYN)."""
+    Y = np.asarray(Y)
+    n0 = Y[:, 0, K.DY_N:K.DY_N + 3]
+    t0 = Y[:, 0, K.DY_R:K.DY_R + 9].reshape(-1, 3, 3)[:, :, 2]
+    return np.einsum("ij,ij->i", n0, t0)
+
+
 def rod_points(Y) -> np.ndarray:
     """(..., 3) centreline points (m, base frame) of recorded time-step rod states
     (..., NY_DYN)."""
-    return np.asarray(Y)[..., 0:3]
+    return np.asarray(Y)[..., K.DY_P:K.DY_P + 3]
 
 
 def scales(design: Design, lengths) -> np.ndarray:
@@ -219,6 +229,24 @@ def frames(design: Design) -> tuple[np.ndarray, np.ndarray]:
     P, _, _ = packed(design)
     n = design.n_legs
     return (P[:, K.P_RB:K.P_RB + 9].reshape(n, 3, 3), P[:, K.P_RA:K.P_RA + 9].reshape(n, 3, 3))
+
+
+def plate_geometry(design: Design) -> tuple:
+    """(radii (n,) m, base points (n, 3), hole axes (n, 3), attachment points (n, 3,
+    platform frame), attachment axes (n, 3, platform frame)): what the plate and contact
+    verdicts read, computed once per design (it is immutable)."""
+    cached = design.__dict__.get("_plate_geometry")
+    if cached is None:
+        Rb, Ra = frames(design)
+        cached = (np.array([leg.rod.diameter / 2 for leg in design.legs]),
+                  np.ascontiguousarray(design.base_points),
+                  np.ascontiguousarray(Rb[:, :, 2]),
+                  np.ascontiguousarray(design.platform_points),
+                  np.ascontiguousarray(Ra[:, :, 2]))
+        for a in cached:
+            a.setflags(write=False)
+        design.__dict__["_plate_geometry"] = cached
+    return cached
 
 
 def base_tangents(design: Design, unknowns) -> np.ndarray:

@@ -185,16 +185,11 @@ def _plates(design, pc, Rp, centres, gaps=True):
     how far each rod reaches beyond its plates, and (with ``gaps``) the polylines'
     surface gaps."""
     n = design.n_legs
-    radii = np.array([leg.rod.diameter / 2 for leg in design.legs])
+    radii, base, axes, attach, attach_axes = packing.plate_geometry(design)
     tol = PLATE_TOLERANCE * radii
-    Rb, Ra = packing.frames(design)
-    # signed distances of every rod point from its hole's plate and its attachment's
-    base_side = np.einsum("ikc,ic->ik", centres - design.base_points[:, None, :],
-                          Rb[:, :, 2])
-    tips = pc + design.platform_points @ Rp.T
-    plat_side = np.einsum("ikc,ic->ik", centres - tips[:, None, :], Ra[:, :, 2] @ Rp.T)
-    base_depth = np.maximum(0.0, -base_side.min(axis=1))
-    plat_depth = np.maximum(0.0, plat_side.max(axis=1))
+    base_depth, plat_depth = np.zeros(n), np.zeros(n)
+    kernels.plate_depths(np.ascontiguousarray(centres), base, axes, pc + attach @ Rp.T,
+                         attach_axes @ Rp.T, base_depth, plat_depth)
     flags = []
     if np.any(base_depth > tol):
         flags.append(Flag.THROUGH_BASE)

@@ -49,7 +49,7 @@ from .layout import (
     SI_OK, SI_RES, SO_BACKTRACK, SO_CENTRAL, SO_EPS, SO_LOOSE, SO_MAXIT, SO_SLOW, SO_STEP_TOL,
     SO_TOL, SPHERICAL, X_MU, X_SPIN, X_TILT, unknown_scale)
 from .rod import RK4, _TAB_B, _TAB_C, _TAB_STAGES
-from .rotations import _mul33, _right_jacobian, _rodrigues
+from .rotations import _log_so3, _mul33, _right_jacobian, _rodrigues
 
 
 @njit(cache=True)
@@ -636,6 +636,30 @@ def carry_history(Zc, Ac, Lold, Lnew, Zp, Hn):
 
 
 @njit(cache=True)
+def carry_histories(Zc, Ac, Lold, Lnew, Zp, Hn):
+    """carry_history for every leg: arrays (n, STAGES nsteps, NZ_DYN), lengths (n,)."""
+    for leg in range(Zc.shape[0]):
+        carry_history(Zc[leg], Ac[leg], Lold[leg], Lnew[leg], Zp[leg], Hn[leg])
+
+
+@njit(cache=True)
+def platform_pose(zp, plat, scales, pos, R, rotvec):
+    """The platform's origin pos (3,) m, rotation R (3, 3) = R_ref exp(hat(psi)) and
+    its rotation vector (3,) rad, from the scaled platform unknowns zp (6)."""
+    psi = np.zeros(3)
+    for c in range(3):
+        pos[c] = zp[c] * scales[0]
+        psi[c] = zp[3 + c]
+    E = np.zeros((3, 3))
+    _rodrigues(psi, E)
+    Rp = _mul33(plat[PL_RREF:PL_RREF + 9].copy().reshape((3, 3)), E)
+    for i in range(3):
+        for c in range(3):
+            R[i, c] = Rp[i, c]
+    _log_so3(Rp, rotvec)
+
+
+@njit(cache=True)
 def platform_state(zp, plat, ph, c0, scales, out):
     """out (NPZ) <- the platform's c, V, psi, Omega at the scaled unknowns zp (6)."""
     psi = np.zeros(3)
@@ -703,4 +727,5 @@ def energy(P, inertia, L, Y, Z, zq, plat):
 
 
 __all__ = ["integrate_leg", "step_residual", "step_jacobian", "step_solve", "record_step",
-           "carry_history", "platform_state", "energy"]
+           "carry_history", "carry_histories", "platform_pose", "platform_state",
+           "energy"]

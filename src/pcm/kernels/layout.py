@@ -131,6 +131,12 @@ PL_MOMENT = 28
 # (3, m/s), psi (3, rad), body angular velocity Omega (3, rad/s).
 NZ_DYN = 12
 NY_DYN = 24
+DY_P = 0
+DY_R = 3
+DY_N = 12
+DY_M = 15
+DY_Q = 18
+DY_W = 21
 NPZ = 12
 
 # step_solve()'s options (NSOPT floats): tolerance on the largest scaled residual, on the

@@ -378,3 +378,25 @@ def polylines_touch(centres, radii, coarse):
             if gaps[i, j] < 0.0:
                 return True
     return False
+
+
+@njit(cache=True)
+def plate_depths(centres, base_points, base_axes, tips, tip_axes, base_out, plat_out):
+    """How far each rod's centreline (centres (n, k, 3), m) reaches beyond the plane of
+    its base hole (through base_points (n, 3), normal base_axes (n, 3), the rods' side
+    positive) and beyond that of its attachment (tips (n, 3), normal tip_axes (n, 3),
+    pointing away from the rod): base_out, plat_out (n,) m, >= 0."""
+    n = centres.shape[0]
+    for i in range(n):
+        lo = 0.0
+        hi = 0.0
+        for a in range(centres.shape[1]):
+            b = 0.0
+            t = 0.0
+            for c in range(3):
+                b += (centres[i, a, c] - base_points[i, c]) * base_axes[i, c]
+                t += (centres[i, a, c] - tips[i, c]) * tip_axes[i, c]
+            lo = min(lo, b)
+            hi = max(hi, t)
+        base_out[i] = -lo
+        plat_out[i] = hi
