@@ -293,3 +293,31 @@ def test_every_joint_type_settles_to_forward_kinematics(base, tip):
     fk = d.forward(L, steps=24, scheme="rk4")
     assert np.abs(sim.position[-1] - fk.position).max() * 1e3 < 1e-6
     assert np.abs(np.degrees(sim.rotvec[-1] - fk.rotvec)).max() < 1e-6
+
+
+def test_a_step_that_fails_stops_the_run_and_keeps_the_frames(tmp_path, capsys):
+    """A time step far below what single shooting can take on this wire (k L = 28): the
+    run stops at the first step with the time, the residual and the reason in its
+    message, keeps the frame before it, and the CLI still writes it and exits 1."""
+    import json
+
+    from pcm.cli import main
+    d = one_leg()
+    sim = dynamics.simulate(d, [0.25], 1e-4, 0.01, load=pulse([0.05, 0, 0, 0, 0, 0], 0.005))
+    assert not sim.completed and len(sim.times) >= 1
+    assert "did not converge" in sim.message and "k L = 28" in sim.message, sim.message
+    (tmp_path / "one.toml").write_text(
+        'name = "one"\n[rod]\ndiameter_mm = 1.0\nyoungs_modulus_GPa = 200\n'
+        'poisson_ratio = 0.3\ndensity_kg_m3 = 8000\n[platform]\nmass_kg = 0.02\n'
+        'inertia_kg_m2 = [2e-6, 2e-6, 4e-6]\n[[leg]]\nbase_mm = [0, 0, 0]\n'
+        'platform_mm = [0, 0, 0]\nbase_joint = "clamped"\nplatform_joint = "clamped"\n')
+    (tmp_path / "L.csv").write_text("time_s,L1_mm\n0,250\n")
+    (tmp_path / "F.csv").write_text("time_s,fx_N,fy_N,fz_N,mx_Nmm,my_Nmm,mz_Nmm\n"
+                                    "0,0,0,0,0,0,0\n0.0025,0.05,0,0,0,0,0\n0.005,0,0,0,0,0,0\n")
+    code = main(["simulate", "--design", str(tmp_path / "one.toml"), "--lengths-file",
+                 str(tmp_path / "L.csv"), "--force-file", str(tmp_path / "F.csv"), "--dt",
+                 "1e-4", "--duration", "0.01", "--json", "--csv", str(tmp_path / "s.csv")])
+    cap = capsys.readouterr()
+    out = json.loads(cap.out)
+    assert code == 1 and out["completed"] is False and len(out["times_s"]) >= 1
+    assert "did not converge" in cap.err and (tmp_path / "s.csv").exists()
