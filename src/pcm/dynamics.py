@@ -44,8 +44,8 @@ from .kernels import dynamics as kd
 from .kernels.layout import NPZ, NSINFO, NX, NY_DYN, NZ_DYN, SI_ITER, SI_JAC, SI_OK, SI_RES
 from .verdicts import frame_flags
 
-__all__ = ["Simulation", "Table", "bdf_alpha", "simulate", "grid_steps", "DEFAULT_ALPHA",
-           "MIN_STEPS", "STEPS_PER_WAVE"]
+__all__ = ["Simulation", "Table", "bdf_alpha", "simulate", "grid_steps",
+           "dynamic_wavenumbers", "DEFAULT_ALPHA", "MIN_STEPS", "STEPS_PER_WAVE"]
 
 #: The BDF-alpha parameter used unless one is given.
 DEFAULT_ALPHA = -0.2
@@ -67,6 +67,7 @@ LOOSE = 1e-7
 MAX_ITER = 20
 #: Past this k L (see dynamic_wavenumbers) a failed step's message says why.
 KL_HARD = 10.0
+#: Halvings of a step that raises the residual (on a fresh Jacobian) before giving up.
 BACKTRACK = 6
 #: The Jacobian's differences: forward with step EPS (scaled unknowns; error about
 #: 1e-7 relative, six integrations per leg) while the rods' k L (dynamic_wavenumbers)
