@@ -8,8 +8,8 @@ the BDF-alpha formula ``y_t = c0 y + c1 y(i-1) + c2 y(i-2) + d1 y_t(i-1)`` (see
 solved by shooting on the compiled kernels (:mod:`pcm.kernels.dynamics`): each leg's six
 base unknowns and the platform's pose, quasi-Newton on a central-difference Jacobian
 (twelve integrations per leg: each leg's tip depends on its own unknowns only) kept
-over the steps with Broyden updates while it contracts, started from a quadratic
-extrapolation of the last three steps. alpha in [-0.5, 0]: -0.5 is the trapezoidal
+over the steps with Broyden updates while it contracts, started from a cubic
+extrapolation of the last four steps. alpha in [-0.5, 0]: -0.5 is the trapezoidal
 rule (second order, no numerical damping, so energy is kept; it shifts a frequency f
 to (1 / (pi dt)) atan(pi f dt)), 0 is BDF2 (second order, damps the unresolved
 frequencies strongly); the default -0.2, as in Till et al., damps what the time step
@@ -34,6 +34,7 @@ answer, with every rate zero.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -80,8 +81,10 @@ KL_CENTRAL = 6.0
 #: A Newton step that reduces the residual by less than this factor refreshes the
 #: Jacobian.
 SLOW = 0.5
-#: Order of the extrapolation from the last steps that starts Newton.
-PREDICT = 2
+#: Order of the extrapolation from the last steps that starts Newton: on the reference
+#: scenario 1 (linear) gave 5.3 iterations and 0.47 Jacobians per step, 2 gave 5.0 and
+#: 0.46, 3 gave 4.9 and 0.34, 4 and 5 no better.
+PREDICT = 3
 
 
 def dynamic_wavenumbers(design: Design, lengths, dt: float, alpha: float) -> np.ndarray:
@@ -337,13 +340,12 @@ class _Stepper:
         self.Lt = c0 * L_new + self.Lh
         packing.set_platform_load(self.plat, wrench[:3], wrench[3:])
         p = self.past
+        # the polynomial through the last order + 1 steps, one step on (equal steps):
+        # z0 = sum_j (-1)^(j+1) C(order + 1, j) z(i - j)
         order = min(len(p) - 1, PREDICT)
-        if order >= 2:
-            z0 = 3.0 * p[-1] - 3.0 * p[-2] + p[-3]
-        elif order == 1:
-            z0 = 2.0 * p[-1] - p[-2]
-        else:
-            z0 = p[-1].copy()
+        z0 = np.zeros_like(p[-1])
+        for j in range(1, order + 2):
+            z0 += (-1.0) ** (j + 1) * math.comb(order + 1, j) * p[-j]
         z, res, it, ok = self.newton(z0)
         if not ok:  # again from the last step's solution, on a fresh Jacobian
             self.have[0] = 0
@@ -353,7 +355,7 @@ class _Stepper:
                 return z, min(res, res2), it, False
             res = res2
         self.z = z
-        self.past = (p + [z.copy()])[-3:]
+        self.past = (p + [z.copy()])[-(PREDICT + 1):]
         kd.record_step(self.P, self.F, self.B, self.I, self.L, self.Lt, self.G, self.H,
                        c0, self.sc, self.N, z, self.Y, self.Z, self.g)
         zq = np.zeros(NPZ)
