@@ -299,20 +299,23 @@ class _Stepper:
         # at rest before t = 0: y(-1) = y(0), y_t(0) = 0
         self.c0 = self.coef[0]
         self.have[0] = 0  # the statics' Jacobian: the first step makes its own
-        self._history(self.Z, np.zeros_like(self.Z), self.Z, self.g, np.zeros_like(self.g),
-                      self.g, self.zq, np.zeros(NPZ), self.zq, self.L, np.zeros(n), self.L)
+        c0 = self.c0  # rates zero: h = -c0 y
+        self._history(self.Z, -c0 * self.Z, self.Z, self.g, -c0 * self.g, self.g, self.zq,
+                      -c0 * self.zq, self.zq, self.L, -c0 * self.L, self.L)
         self.past = [z.copy()]
         self.first = (z.copy(), res, it)
 
-    def _history(self, Z, Zt, Zprev, g, gt, gprev, zq, zqt, zqprev, L, Lt, Lprev):
-        """The history terms c1 y + c2 y_prev + d1 y_t of every time-differentiated
-        quantity, for the next step (rods on the current grid: carried later)."""
-        _, c1, c2, d1 = self.coef
-        self.A = c1 * Z + c2 * Zprev + d1 * Zt
+    def _history(self, Z, H, Zprev, g, G, gprev, zq, ph, zqprev, L, Lh, Lprev):
+        """The history terms c1 y + c2 y_prev + d1 y_t, y_t = c0 y + h, of every
+        time-differentiated quantity y (with the history h it was solved with and its
+        value y_prev a step before), for the next step (rods on the current grid:
+        carried later)."""
+        coef = np.asarray(self.coef)
+        self.A = kd.history_terms(Z, H, Zprev, coef)
         self.Zc = Z.copy()
-        self.G = c1 * g + c2 * gprev + d1 * gt
-        self.ph = c1 * zq + c2 * zqprev + d1 * zqt
-        self.Lh = c1 * L + c2 * Lprev + d1 * Lt
+        self.G = kd.history_terms(g, G, gprev, coef)
+        self.ph = kd.history_terms(zq, ph, zqprev, coef)
+        self.Lh = kd.history_terms(L, Lh, Lprev, coef)
         self.gprev_next = g.copy()
         self.zq_prev = zq.copy()
         self.L_prev = np.array(L, dtype=float)
@@ -360,11 +363,8 @@ class _Stepper:
                        c0, self.sc, self.N, z, self.Y, self.Z, self.g)
         zq = np.zeros(NPZ)
         kd.platform_state(z[6 * n:], self.plat, self.ph, c0, self.sc, zq)
-        Zt = c0 * self.Z + self.H
-        gt = c0 * self.g + self.G
-        zqt = c0 * zq + self.ph
-        self._history(self.Z, Zt, Zp, self.g, gt, self.gprev_next, zq, zqt, self.zq_prev,
-                      self.L, self.Lt, self.L_prev)
+        self._history(self.Z, self.H, Zp, self.g, self.G, self.gprev_next, zq, self.ph,
+                      self.zq_prev, self.L, self.Lh, self.L_prev)
         self.zq = zq
         return z, res, it, True
 

@@ -636,6 +636,22 @@ def carry_history(Zc, Ac, Lold, Lnew, Zp, Hn):
 
 
 @njit(cache=True)
+def history_terms(y, h, y_prev, coef):
+    """The BDF-alpha history for the next step, c1 y + c2 y_prev + d1 (c0 y + h), of a
+    quantity y solved with history h and worth y_prev a step before (arrays of one
+    shape); coef = (c0, c1, c2, d1)."""
+    c0, c1, c2, d1 = coef[0], coef[1], coef[2], coef[3]
+    out = np.empty_like(y)
+    a = y.ravel()
+    b = h.ravel()
+    p = y_prev.ravel()
+    o = out.ravel()
+    for i in range(a.size):
+        o[i] = c1 * a[i] + c2 * p[i] + d1 * (c0 * a[i] + b[i])
+    return out
+
+
+@njit(cache=True)
 def carry_histories(Zc, Ac, Lold, Lnew, Zp, Hn):
     """carry_history for every leg: arrays (n, STAGES nsteps, NZ_DYN), lengths (n,)."""
     for leg in range(Zc.shape[0]):
@@ -727,5 +743,5 @@ def energy(P, inertia, L, Y, Z, zq, plat):
 
 
 __all__ = ["integrate_leg", "step_residual", "step_jacobian", "step_solve", "record_step",
-           "carry_history", "carry_histories", "platform_pose", "platform_state",
+           "carry_history", "carry_histories", "history_terms", "platform_pose", "platform_state",
            "energy"]
