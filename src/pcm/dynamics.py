@@ -281,6 +281,9 @@ class _Stepper:
         self.info = np.zeros(NSINFO)
         self.opt = packing.step_options(TOL, STEP_TOL, LOOSE, SLOW, MAX_ITER,
                                         self.kl > KL_CENTRAL, EPS, EPS_CENTRAL, BACKTRACK)
+        self.Y = np.zeros((n, steps + 1, NY_DYN))  # the last step's rods (step_solve)
+        self.Z = np.zeros((n, kd.STAGES * steps, NZ_DYN))
+        self.g = np.zeros((n, 3))
         # the equilibrium on this grid: c0 = 0 and no history is the statics
         self.c0 = 0.0
         self.Lt = np.zeros(n)
@@ -289,11 +292,6 @@ class _Stepper:
             raise RuntimeError(f"the initial equilibrium did not converge on the dynamics' "
                                f"grid (residual {res:.2e} after {it} iterations)")
         self.z = z
-        self.Y = np.zeros((n, steps + 1, NY_DYN))
-        self.Z = np.zeros((n, kd.STAGES * steps, NZ_DYN))
-        self.g = np.zeros((n, 3))
-        kd.record_step(self.P, self.F, self.B, self.I, self.L, self.Lt, self.G, self.H,
-                       self.c0, self.sc, self.N, z, self.Y, self.Z, self.g)
         self.zq = np.zeros(NPZ)
         kd.platform_state(z[6 * n:], self.plat, self.ph, 0.0, self.sc, self.zq)
         # at rest before t = 0: y(-1) = y(0), y_t(0) = 0
@@ -327,7 +325,7 @@ class _Stepper:
         z = z.copy()
         kd.step_solve(self.P, self.F, self.B, self.I, self.L, self.Lt, self.G, self.H,
                       self.plat, self.ph, self.c0, self.sc, self.N, z, self.Jinv, self.have,
-                      self.opt, self.info)
+                      self.opt, self.info, self.Y, self.Z, self.g)
         self.jacobians += int(self.info[SI_JAC])
         return z, float(self.info[SI_RES]), int(self.info[SI_ITER]), self.info[SI_OK] == 1.0
 
@@ -359,8 +357,6 @@ class _Stepper:
             res = res2
         self.z = z
         self.past = (p + [z.copy()])[-(PREDICT + 1):]
-        kd.record_step(self.P, self.F, self.B, self.I, self.L, self.Lt, self.G, self.H,
-                       c0, self.sc, self.N, z, self.Y, self.Z, self.g)
         zq = np.zeros(NPZ)
         kd.platform_state(z[6 * n:], self.plat, self.ph, c0, self.sc, zq)
         self._history(self.Z, self.H, Zp, self.g, self.G, self.gprev_next, zq, self.ph,

@@ -390,19 +390,29 @@ def _assemble(P, flags, tips, zp, plat, ph, c0, scales, r):
 
 @njit(cache=True)
 def step_residual(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, z, r,
-                  tips):
+                  tips, Y=np.zeros((0, 1, NY_DYN)), Z=np.zeros((0, 1, NZ_DYN)),
+                  g=np.zeros((0, 3))):
     """Residual r (6 n + 6) of one time step at the scaled unknowns z (6 n + 6: the
     legs' six each, then the platform origin / ls and psi); tips (n, NY_DYN) <- the legs'
     tip states. G (n, 3) the joint angles' history, H (n, STAGES nsteps, NZ_DYN) the
-    rods'."""
+    rods'. When Y has n rows, the rods are recorded: Y (n, nsteps + 1, NY_DYN) the
+    states at the nodes, Z (n, STAGES nsteps, NZ_DYN) (v, u, q, w) at every stage, g
+    (n, 3) the joint angles."""
     n = P.shape[0]
     x = np.zeros(6)
     empty_y = np.zeros((0, NY_DYN))
     empty_z = np.zeros((0, NZ_DYN))
+    record = Y.shape[0] == n
+    y0 = np.zeros(NY_DYN)
     for leg in range(n):
         _leg_x(flags[leg], z[6 * leg:6 * leg + 6], scales, x)
-        integrate_leg(P[leg], flags[leg], B[leg], inertia[leg], L[leg], Lt[leg], x, G[leg],
-                      H[leg], nsteps, c0, tips[leg], empty_y, empty_z)
+        if record:
+            integrate_leg(P[leg], flags[leg], B[leg], inertia[leg], L[leg], Lt[leg], x,
+                          G[leg], H[leg], nsteps, c0, tips[leg], Y[leg], Z[leg])
+            _base(P[leg], flags[leg], x, Lt[leg], G[leg], c0, y0, g[leg])
+        else:
+            integrate_leg(P[leg], flags[leg], B[leg], inertia[leg], L[leg], Lt[leg], x,
+                          G[leg], H[leg], nsteps, c0, tips[leg], empty_y, empty_z)
     _assemble(P, flags, tips, z[6 * n:], plat, ph, c0, scales, r)
 
 
@@ -491,21 +501,24 @@ def _maxabs(r):
 
 @njit(cache=True)
 def step_solve(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, z, Jinv,
-               fresh_J, opt, info):
+               fresh_J, opt, info, Y, Z, g):
     """Quasi-Newton on one time step from z (updated in place): the inverse Jacobian
     Jinv (in place; recomputed by differences when fresh_J[0] is 0, which it sets to 1)
     with Broyden updates, refreshed when a step contracts by less than opt[SO_SLOW]; a
     step that raises the residual is retried on a fresh Jacobian, then halved up to
     opt[SO_BACKTRACK] times. Converged: largest scaled residual <= opt[SO_TOL], or a
     correction <= opt[SO_STEP_TOL] with a residual <= opt[SO_LOOSE] (round-off).
-    info <- [residual, iterations, Jacobians, converged (1/0)]."""
+    info <- [residual, iterations, Jacobians, converged (1/0)]. Every evaluation records
+    the rods into Y, Z, g (see step_residual), so that when the step converges they
+    hold the accepted state: its last evaluation is at the accepted unknowns."""
     n = P.shape[0]
     m = 6 * n + 6
     tips = np.zeros((n, NY_DYN))
     r = np.zeros(m)
     r_new = np.zeros(m)
     J = np.zeros((m, m))
-    step_residual(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, z, r, tips)
+    step_residual(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, z, r, tips,
+                  Y, Z, g)
     res = _maxabs(r)
     it = 0
     jac = 0
@@ -529,7 +542,7 @@ def step_solve(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, 
         for i in range(m):
             zt[i] = z[i] - dz[i]
         step_residual(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, zt,
-                      r_new, tips)
+                      r_new, tips, Y, Z, g)
         new = _maxabs(r_new)
         if not new <= max(res, opt[SO_LOOSE]):
             if not fresh:
@@ -541,7 +554,7 @@ def step_solve(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, 
                     dz[i] *= 0.5
                     zt[i] = z[i] - dz[i]
                 step_residual(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales,
-                              nsteps, zt, r_new, tips)
+                              nsteps, zt, r_new, tips, Y, Z, g)
                 new = _maxabs(r_new)
                 if new <= res:
                     ok = True
@@ -570,22 +583,6 @@ def step_solve(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, 
     info[SI_ITER] = it
     info[SI_JAC] = jac
     info[SI_OK] = 1.0 if res <= tol else 0.0
-
-
-@njit(cache=True)
-def record_step(P, flags, B, inertia, L, Lt, G, H, c0, scales, nsteps, z, Y, Z, g):
-    """The converged step's rods: Y (n, nsteps + 1, NY_DYN) the states at the nodes, Z
-    (n, STAGES nsteps, NZ_DYN) (v, u, q, w) at every stage, g (n, 3) the joint
-    angles."""
-    n = P.shape[0]
-    x = np.zeros(6)
-    tip = np.zeros(NY_DYN)
-    y0 = np.zeros(NY_DYN)
-    for leg in range(n):
-        _leg_x(flags[leg], z[6 * leg:6 * leg + 6], scales, x)
-        integrate_leg(P[leg], flags[leg], B[leg], inertia[leg], L[leg], Lt[leg], x, G[leg],
-                      H[leg], nsteps, c0, tip, Y[leg], Z[leg])
-        _base(P[leg], flags[leg], x, Lt[leg], G[leg], c0, y0, g[leg])
 
 
 @njit(cache=True)
@@ -742,6 +739,6 @@ def energy(P, inertia, L, Y, Z, zq, plat):
     return total
 
 
-__all__ = ["integrate_leg", "step_residual", "step_jacobian", "step_solve", "record_step",
+__all__ = ["integrate_leg", "step_residual", "step_jacobian", "step_solve",
            "carry_history", "carry_histories", "history_terms", "platform_pose", "platform_state",
            "energy"]
