@@ -235,6 +235,7 @@ def _base(P, flags, x, Lt, gh, c0, y, g):
 #: RK4 on 32 at the same accuracy, 0.03 mm on the reference scenario): its stages per
 #: step, where each sits in its step (c) and their weights (b).
 STAGES = int(_TAB_STAGES[RK4])
+COARSE_J = True
 STAGE_AT = _TAB_C[RK4, :STAGES].copy()
 STAGE_B = _TAB_B[RK4, :STAGES].copy()
 
@@ -417,6 +418,26 @@ def step_residual(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nstep
 
 
 @njit(cache=True)
+def coarse_history(H, nsteps):
+    """The history of the grid with half the steps from the full one (n, STAGES nsteps,
+    NZ_DYN): a coarse step's first stage is the first fine step's, its two middle
+    stages the node between its fine steps, its last the second fine step's last."""
+    n = H.shape[0]
+    m = nsteps // 2
+    Hc = np.zeros((n, STAGES * m, NZ_DYN))
+    for leg in range(n):
+        for j in range(m):
+            a = STAGES * 2 * j
+            b = STAGES * (2 * j + 1)
+            for c in range(NZ_DYN):
+                Hc[leg, STAGES * j, c] = H[leg, a, c]
+                Hc[leg, STAGES * j + 1, c] = H[leg, b, c]
+                Hc[leg, STAGES * j + 2, c] = H[leg, b, c]
+                Hc[leg, STAGES * j + 3, c] = H[leg, b + 3, c]
+    return Hc
+
+
+@njit(cache=True)
 def step_jacobian(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, z, J,
                   eps, central):
     """J <- d(residual)/d(z) by differences of step eps (scaled units), central or
@@ -529,8 +550,13 @@ def step_solve(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, 
     info[SI_OK] = 0.0
     while res > tol and it < maxit:
         if fresh_J[0] == 0:
-            step_jacobian(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, z,
-                          J, opt[SO_EPS], opt[SO_CENTRAL] != 0.0)
+            if COARSE_J and nsteps % 2 == 0:
+                step_jacobian(P, flags, B, inertia, L, Lt, G, coarse_history(H, nsteps),
+                              plat, ph, c0, scales, nsteps // 2, z, J, opt[SO_EPS],
+                              opt[SO_CENTRAL] != 0.0)
+            else:
+                step_jacobian(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales,
+                              nsteps, z, J, opt[SO_EPS], opt[SO_CENTRAL] != 0.0)
             Jinv[:, :] = np.linalg.inv(J)
             fresh_J[0] = 1
             jac += 1
