@@ -321,3 +321,35 @@ def test_a_step_that_fails_stops_the_run_and_keeps_the_frames(tmp_path, capsys):
     out = json.loads(cap.out)
     assert code == 1 and out["completed"] is False and len(out["times_s"]) >= 1
     assert "did not converge" in cap.err and (tmp_path / "s.csv").exists()
+
+
+def test_air_drag_takes_the_energy_its_force_does_work_on():
+    """Air drag ([rod] drag_coefficient): with the trapezoidal rule (which keeps energy
+    otherwise) the energy lost in each step of the free motion equals the drag's work
+    over it, dt (P_k + P_k-1) / 2 with P = int c |v_n|^3 ds from the rods' velocities
+    (an independent quadrature), within 1e-3 (measured 1.3e-4); and it never rises."""
+    from pcm.kernels import dynamics as kd
+    from pcm import packing
+    d = one_leg()
+    leg = d.legs[0]
+    d = dataclasses.replace(d, legs=(dataclasses.replace(
+        leg, rod=dataclasses.replace(leg.rod, drag_coefficient=2000.0)),))
+    dt, T = 1 / 400, 0.05
+    load = pulse([0.05, 0.02, 0, 0, 0, 0], T)
+    steps = dynamics.grid_steps(d, [0.25], dt, -0.5)
+    st = dynamics._Stepper(d, np.array([0.25]), load(0.0), steps, -0.5, dt)
+    c = packing.leg_damping(d)[0, -1]
+    assert c == pytest.approx(0.5 * 1.204 * 2000.0 * 1e-3)
+    weights = np.tile(kd.STAGE_B, steps) * 0.25 / steps
+    E, P = [st.energy()], [0.0]
+    for i in range(1, 300):
+        assert st.step(np.array([0.25]), load(i * dt))[3]
+        E.append(st.energy())
+        q = st.Z[0][:, 6:9]
+        P.append(float(weights @ (c * np.hypot(q[:, 0], q[:, 1]) ** 3)))
+    E, P = np.array(E), np.array(P)
+    k = int(np.ceil(T / dt)) + 2
+    lost = np.diff(E)[k:]
+    work = -dt * (P[k:-1] + P[k + 1:]) / 2
+    assert np.abs(lost - work).max() <= 1e-3 * np.abs(work).max()
+    assert np.all(lost < 0.0)

@@ -261,7 +261,8 @@ COMMANDS += [
     ("simulate", "simulate the robot moving: leg lengths or a platform target against "
      "time, rods with inertia and damping",
      "Dynamics (Till, Aloi and Rucker, IJRR 2019): Cosserat rods with inertia (rod "
-     "density_kg_m3) and Kelvin-Voigt damping (viscosity_Pa_s), the platform a rigid "
+     "density_kg_m3), Kelvin-Voigt damping (viscosity_Pa_s) and air drag "
+     "(drag_coefficient), the platform a rigid "
      "body (mass_kg, inertia_kg_m2), BDF-alpha time steps of --dt seconds, each a rod "
      "boundary-value problem solved by shooting. Starts at rest at the static equilibrium "
      "of the first input. Prints a summary; --json gives times_s, position_mm, "

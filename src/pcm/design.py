@@ -241,6 +241,7 @@ _ROD_KEYS = {
     "poisson_ratio": ("number", True, 1.0),
     "density_kg_m3": ("number", False, 1.0),
     "viscosity_Pa_s": ("number", False, 1.0),
+    "drag_coefficient": ("number", False, 1.0),
     "precurvature_per_m": ("vec3", False, 1.0),
     "distributed_force_N_per_m": ("vec3", False, 1.0),
     "distributed_moment_Nm_per_m": ("vec3", False, 1.0),
@@ -249,6 +250,7 @@ _ROD_FIELDS = {
     "diameter_mm": "diameter", "inner_diameter_mm": "inner_diameter",
     "youngs_modulus_GPa": "youngs_modulus", "poisson_ratio": "poisson_ratio",
     "density_kg_m3": "density", "viscosity_Pa_s": "viscosity",
+    "drag_coefficient": "drag_coefficient",
     "precurvature_per_m": "precurvature",
     "distributed_force_N_per_m": "distributed_force",
     "distributed_moment_Nm_per_m": "distributed_moment",
@@ -324,6 +326,7 @@ def _make_rod(values: dict, where: str) -> Rod:
         ("poisson_ratio", lambda x: -1 < x < 0.5, "must be in (-1, 0.5)"),
         ("density_kg_m3", lambda x: x >= 0, "must be >= 0"),
         ("viscosity_Pa_s", lambda x: x >= 0, "must be >= 0"),
+        ("drag_coefficient", lambda x: x >= 0, "must be >= 0"),
         ("inner_diameter_mm", lambda x: x >= 0, "must be >= 0"),
     ]
     for key, ok, msg in checks:

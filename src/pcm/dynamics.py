@@ -1,5 +1,5 @@
-"""Time simulation of a robot: rods with inertia and material damping, the platform a
-rigid body, leg lengths and the platform load given as functions of time (solver
+"""Time simulation of a robot: rods with inertia, material damping and air drag, the
+platform a rigid body, leg lengths and the platform load given as functions of time (solver
 layer). SI units, base frame.
 
 Method (Till, Aloi and Rucker, IJRR 38(6), 2019): every time derivative is replaced by

@@ -12,6 +12,7 @@ import numpy as np
 
 from . import so3
 from .design import BASE_JOINTS, Design
+from .rod import AIR_DENSITY
 from .kernels import layout as K
 
 __all__ = ["packed", "load_vector", "leg_inertia", "leg_damping", "platform_array",
@@ -98,6 +99,7 @@ def leg_damping(design: Design) -> np.ndarray:
         out[i, K.DA_BSE:K.DA_BSE + 3] = r.viscosity * r.area * np.array([1.0, 1.0, 3.0])
         out[i, K.DA_BBT:K.DA_BBT + 3] = r.viscosity * np.array(
             [3.0 * r.second_moment, 3.0 * r.second_moment, r.polar_moment])
+        out[i, K.DA_DRAG] = 0.5 * AIR_DENSITY * r.drag_coefficient * r.diameter
     return out
 
 

@@ -11,7 +11,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Rod"]
+__all__ = ["Rod", "AIR_DENSITY"]
+
+#: Density of air (kg/m^3) at 20 degC and 1 atm, for the rods' drag.
+AIR_DENSITY = 1.204
 
 
 def _vec3(v) -> tuple[float, float, float]:
@@ -32,6 +35,9 @@ class Rod:
     density : mass density (kg/m^3); with gravity it gives the self weight rho A g.
     viscosity : Kelvin-Voigt material damping eta (Pa s), the shear viscosity; only the
         dynamics use it (Bse = eta diag(A, A, 3A), Bbt = eta diag(3I, 3I, J)).
+    drag_coefficient : C_d of the rod in cross flow (about 1.2 for a cylinder at low
+        Reynolds numbers; 0: no air drag); the dynamics apply rho_air C_d D |v_n| v_n / 2
+        per length, v_n the velocity across the rod, rho_air = AIR_DENSITY.
     precurvature : u*, the stress-free curvature in the rod's own frame (1/m); x and y
         components bend, z twists. Zero for a straight rod.
     distributed_force : extra force per unit length f (N/m), base frame, constant.
@@ -44,6 +50,7 @@ class Rod:
     inner_diameter: float = 0.0
     density: float = 0.0
     viscosity: float = 0.0
+    drag_coefficient: float = 0.0
     precurvature: tuple[float, float, float] = (0.0, 0.0, 0.0)
     distributed_force: tuple[float, float, float] = (0.0, 0.0, 0.0)
     distributed_moment: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -52,7 +59,7 @@ class Rod:
         for name in ("precurvature", "distributed_force", "distributed_moment"):
             object.__setattr__(self, name, _vec3(getattr(self, name)))
         for name in ("diameter", "youngs_modulus", "poisson_ratio", "inner_diameter",
-                     "density", "viscosity"):
+                     "density", "viscosity", "drag_coefficient"):
             v = float(getattr(self, name))
             if not np.isfinite(v):
                 raise ValueError(f"rod {name} must be finite, got {v!r}")
@@ -71,6 +78,8 @@ class Rod:
             raise ValueError(f"density must be >= 0, got {self.density!r} kg/m^3")
         if not self.viscosity >= 0.0:
             raise ValueError(f"viscosity must be >= 0, got {self.viscosity!r} Pa s")
+        if not self.drag_coefficient >= 0.0:
+            raise ValueError(f"drag coefficient must be >= 0, got {self.drag_coefficient!r}")
         for name in ("precurvature", "distributed_force", "distributed_moment"):
             if not np.all(np.isfinite(getattr(self, name))):
                 raise ValueError(f"rod {name} must be finite, got {getattr(self, name)!r}")

@@ -10,7 +10,7 @@ frame; ``x`` a 3-vector in the rod frame)::
     v = (Kse + c0 Bse)^-1 (R^T n + Kse v* - Bse h_v)     (Kelvin-Voigt: n = R (Kse (v -
     u = (Kbt + c0 Bbt)^-1 (R^T m + Kbt u* - Bbt h_u)      v*) + Bse v_t), same for m)
     p' = R v,  R' = R hat(u)
-    n' = rhoA R (w x q + q_t) - f
+    n' = rhoA R (w x q + q_t) - f + c |q_n| R q_n      (air drag, c = rho_air C_d D / 2)
     m' = R (w x rhoJ w + rhoJ w_t) - p' x n - l
     q' = v_t - u x q + w x v,   w' = u_t - u x w
 
@@ -43,7 +43,7 @@ import numpy as np
 
 from .._jitcache import njit
 from .layout import (
-    CLAMPED, DA_BBT, DA_BSE, FL_BASE, FL_TIP, IN_RHOA, IN_RHOJ, NPZ, NY_DYN, NZ_DYN,
+    CLAMPED, DA_BBT, DA_BSE, DA_DRAG, FL_BASE, FL_TIP, IN_RHOA, IN_RHOJ, NPZ, NY_DYN, NZ_DYN,
     P_BASE, P_FORCE, P_KBT_INV, P_KSE_INV, P_MOMENT, P_RA, P_RB, P_TIP, P_USTAR, P_VSTAR,
     PL_COM, PL_FORCE, PL_INERTIA, PL_MASS, PL_MOMENT, PL_RREF, PL_WEIGHT, SI_ITER, SI_JAC,
     SI_OK, SI_RES, SO_BACKTRACK, SO_CENTRAL, SO_EPS, SO_LOOSE, SO_MAXIT, SO_SLOW, SO_STEP_TOL,
@@ -138,10 +138,12 @@ def _rhs(y, hz, P, B, inertia, c0, cf, k, z):
     k[9] = r21 * u2 - r22 * u1
     k[10] = r22 * u0 - r20 * u2
     k[11] = r20 * u1 - r21 * u0
-    # n' = rhoA R (w x q + q_t) - f
+    # n' = rhoA R (w x q + q_t) - f - f_drag, f_drag = -c |q_n| R q_n (air drag on the
+    # velocity across the rod, q_n = (q0, q1, 0) in the rod frame)
     rhoA = inertia[IN_RHOA]
-    a0 = rhoA * (w1 * q2 - w2 * q1 + qt0)
-    a1 = rhoA * (w2 * q0 - w0 * q2 + qt1)
+    dq = B[DA_DRAG] * np.sqrt(q0 * q0 + q1 * q1)
+    a0 = rhoA * (w1 * q2 - w2 * q1 + qt0) + dq * q0
+    a1 = rhoA * (w2 * q0 - w0 * q2 + qt1) + dq * q1
     a2 = rhoA * (w0 * q1 - w1 * q0 + qt2)
     k[12] = r00 * a0 + r01 * a1 + r02 * a2 - P[P_FORCE]
     k[13] = r10 * a0 + r11 * a1 + r12 * a2 - P[P_FORCE + 1]

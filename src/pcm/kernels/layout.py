@@ -102,11 +102,14 @@ NINERTIA = 4
 IN_RHOA = 0
 IN_RHOJ = 1
 
-# Per-leg Kelvin-Voigt damping array (NDAMP floats) of the time-stepping kernels
-# (dynamics.py): the diagonals of Bse (N s, rod frame) and of Bbt (N m^2 s).
-NDAMP = 6
+# Per-leg damping array (NDAMP floats) of the time-stepping kernels (dynamics.py): the
+# diagonals of the Kelvin-Voigt Bse (N s, rod frame) and Bbt (N m^2 s), and the air
+# drag coefficient DA_DRAG = rho_air C_d D / 2 (N s^2 / m^3: the drag per length is
+# DA_DRAG |v_n| v_n, v_n the velocity across the rod).
+NDAMP = 7
 DA_BSE = 0
 DA_BBT = 3
+DA_DRAG = 6
 
 # Platform array (NPLAT floats) of the time-stepping kernels: mass (kg), centre of mass
 # (m, platform frame), inertia about it (kg m^2, platform frame, row-major), the
