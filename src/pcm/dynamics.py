@@ -6,10 +6,12 @@ Method (Till, Aloi and Rucker, IJRR 38(6), 2019): every time derivative is repla
 the BDF-alpha formula ``y_t = c0 y + c1 y(i-1) + c2 y(i-2) + d1 y_t(i-1)`` (see
 :func:`bdf_alpha`), so that each time step is a boundary-value problem in arc length,
 solved by shooting on the compiled kernels (:mod:`pcm.kernels.dynamics`): each leg's six
-base unknowns and the platform's pose, quasi-Newton on a central-difference Jacobian
-(twelve integrations per leg: each leg's tip depends on its own unknowns only) kept
-over the steps with Broyden updates while it contracts, started from a cubic
-extrapolation of the last four steps. alpha in [-0.5, 0]: -0.5 is the trapezoidal
+base unknowns and the platform's pose, quasi-Newton (one numba call per step,
+kernels.dynamics.step_solve) on a difference Jacobian taken on half the rod steps
+(forward differences, six integrations per leg, central ones where the step is
+ill-conditioned; each leg's tip depends on its own unknowns only) kept over the steps
+with Broyden updates while it contracts, started from a cubic extrapolation of the
+last four steps. alpha in [-0.5, 0]: -0.5 is the trapezoidal
 rule (second order, no numerical damping, so energy is kept; it shifts a frequency f
 to (1 / (pi dt)) atan(pi f dt)), 0 is BDF2 (second order, damps the unresolved
 frequencies strongly); the default -0.2, as in Till et al., damps what the time step
