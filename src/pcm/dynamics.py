@@ -443,8 +443,9 @@ def simulate(design: Design, lengths, dt: float, duration: float | None = None, 
     def keep(t, res, it):
         X, pos, R, rv, tensions = st.frame()
         _, V, _, Om = packing.platform_motion(st.zq)
+        rods = packing.rod_points(st.Y).copy()
         frames.append((t, st.L.copy(), pos, rv, V, Om, tensions, st.energy(), res,
-                       it, packing.rod_points(st.Y).copy(), _flags(design, st.Y, pos, R)))
+                       it, rods, frame_flags(design, rods, pos, R)))
 
     keep(0.0, *st.first[1:])
     for i in range(1, count + 1):
@@ -473,7 +474,3 @@ def simulate(design: Design, lengths, dt: float, duration: float | None = None, 
                       residual=np.array(cols[8]), iterations=np.array(cols[9]),
                       rods=np.array(cols[10]), flags=list(cols[11]),
                       jacobian_evaluations=st.jacobians, completed=completed, message=message)
-
-
-def _flags(design, Y, pos, R):
-    return frame_flags(design, packing.rod_points(Y), pos, R)

@@ -53,6 +53,31 @@ def _ticks(lo: float, hi: float) -> list:
     return [float(x) for x in t if lo - eps <= x <= hi + eps]
 
 
+def _scene(owner, rods, base, top, lo, hi, origin, pose, title) -> dict:
+    """The scene fields every page has: rods (list of (k, 3) mm, leg colours), plates,
+    leg labels (of ``owner.design``), origin (mm), bounds and ticks (mm), view, pose."""
+    rod_centre = np.vstack(rods).mean(axis=0)
+    return {
+        "title": title,
+        "units": "mm",
+        "rods": [{"leg": i + 1, "points": np.asarray(p).tolist(),
+                  "color": to_hex(plot.leg_color(i))} for i, p in enumerate(rods)],
+        "plates": [{"name": name, "points": poly.tolist(),
+                    "fill": _css_rgba(grey, plot.PLATE_ALPHA), "edge": _css_rgba(grey, 0.8),
+                    "toward_rods": _toward(poly, rod_centre)}
+                   for name, poly, grey in zip(("base", "platform"), (base, top),
+                                               plot.PLATE_GREYS)],
+        "labels": [{"text": str(i + 1), "at": at.tolist()}
+                   for i, at in enumerate(plot.leg_label_points(owner))],
+        "origin": list(origin),
+        "bounds": {"lo": lo.tolist(), "hi": hi.tolist()},
+        "ticks": [_ticks(lo[k], hi[k]) for k in range(3)],
+        "view": dict(plot.VIEW),
+        "colorbar": None,
+        "pose": pose,
+    }
+
+
 def scene_data(solution, color_by=None, title=None) -> dict:
     """The scene the page draws, as a JSON-ready dict; lengths in mm, base frame.
 
@@ -67,42 +92,24 @@ def scene_data(solution, color_by=None, title=None) -> dict:
     rods, base, top = plot.robot_geometry(solution)
     lo, hi = plot.robot_bounds(solution)
     design = solution.design
-    rod_centre = np.vstack(rods).mean(axis=0)
-    entries = [{"leg": i + 1, "points": p.tolist(), "color": to_hex(plot.leg_color(i))}
-               for i, p in enumerate(rods)]
-    colorbar = None
+    pose = {"converged": bool(solution.converged),
+            "position_mm": (np.asarray(solution.position) * plot.MM).tolist(),
+            "rotation_deg": np.degrees(solution.rotvec).tolist(),
+            "lengths_mm": (np.asarray(solution.lengths) * plot.MM).tolist(),
+            "tensions_N": np.asarray(solution.tensions).tolist()}
+    scene = _scene(solution, rods, base, top, lo, hi,
+                   np.asarray(solution.position) * plot.MM, pose,
+                   f"{design.name}: {solution.kind}" if title is None else title)
     if color_by is not None:
         label, cmap_name, seg_vals, (vmin, vmax) = plot.rod_segment_values(solution, color_by)
         cmap, norm = colormaps[cmap_name], Normalize(vmin, vmax)
-        for entry, v in zip(entries, seg_vals):
+        for entry, v in zip(scene["rods"], seg_vals):
             entry["segment_values"] = v.tolist()
             entry["segment_colors"] = [to_hex(c) for c in cmap(norm(v))]
-        colorbar = {"label": label, "lo": vmin, "hi": vmax,
-                    "colors": [to_hex(c) for c in cmap(np.linspace(0, 1, COLORBAR_STOPS))]}
-    plates = [{"name": name, "points": poly.tolist(), "fill": _css_rgba(grey, plot.PLATE_ALPHA),
-               "edge": _css_rgba(grey, 0.8), "toward_rods": _toward(poly, rod_centre)}
-              for name, poly, grey in zip(("base", "platform"), (base, top), plot.PLATE_GREYS)]
-    labels = [{"text": str(i + 1), "at": at.tolist()}
-              for i, at in enumerate(plot.leg_label_points(solution))]
-    if title is None:
-        title = f"{design.name}: {solution.kind}"
-    return {
-        "title": title,
-        "units": "mm",
-        "rods": entries,
-        "plates": plates,
-        "labels": labels,
-        "origin": (np.asarray(solution.position) * plot.MM).tolist(),
-        "bounds": {"lo": lo.tolist(), "hi": hi.tolist()},
-        "ticks": [_ticks(lo[k], hi[k]) for k in range(3)],
-        "view": dict(plot.VIEW),
-        "colorbar": colorbar,
-        "pose": {"converged": bool(solution.converged),
-                 "position_mm": (np.asarray(solution.position) * plot.MM).tolist(),
-                 "rotation_deg": np.degrees(solution.rotvec).tolist(),
-                 "lengths_mm": (np.asarray(solution.lengths) * plot.MM).tolist(),
-                 "tensions_N": np.asarray(solution.tensions).tolist()},
-    }
+        scene["colorbar"] = {"label": label, "lo": vmin, "hi": vmax,
+                             "colors": [to_hex(c) for c in
+                                        cmap(np.linspace(0, 1, COLORBAR_STOPS))]}
+    return scene
 
 
 def animation_data(sim, title=None) -> dict:
@@ -126,30 +133,14 @@ def animation_data(sim, title=None) -> dict:
                 "lengths_mm": (sim.lengths[k] * plot.MM).tolist(),
                 "tensions_N": sim.tensions[k].tolist()}
 
-    rod_centre = rods_all[0].reshape(-1, 3).mean(axis=0)
-    plates = [{"name": name, "points": poly.tolist(), "fill": _css_rgba(grey, plot.PLATE_ALPHA),
-               "edge": _css_rgba(grey, 0.8), "toward_rods": _toward(poly, rod_centre)}
-              for name, poly, grey in zip(("base", "platform"), (base, top0), plot.PLATE_GREYS)]
-    return {
-        "title": title or f"{design.name}: simulated motion ({sim.realtime:g} s)",
-        "units": "mm",
-        "rods": [{"leg": i + 1, "points": rods_all[0, i].tolist(),
-                  "color": to_hex(plot.leg_color(i))} for i in range(design.n_legs)],
-        "plates": plates,
-        "labels": [{"text": str(i + 1), "at": at.tolist()}
-                   for i, at in enumerate(plot.leg_label_points(sim))],
-        "origin": (sim.position[0] * plot.MM).tolist(),
-        "bounds": {"lo": lo.tolist(), "hi": hi.tolist()},
-        "ticks": [_ticks(lo[k], hi[k]) for k in range(3)],
-        "view": dict(plot.VIEW),
-        "colorbar": None,
-        "pose": pose(0),
-        "frame_dt_s": float(sim.dt),
-        "frames": [{"t": float(sim.times[k]), "rods": rods_all[k].tolist(),
-                    "platform": np.round(tops[k], 3).tolist(),
-                    "origin": (sim.position[k] * plot.MM).tolist(), "pose": pose(k)}
-                   for k in range(len(sim.times))],
-    }
+    scene = _scene(sim, list(rods_all[0]), base, top0, lo, hi, sim.position[0] * plot.MM,
+                   pose(0), title or f"{design.name}: simulated motion ({sim.realtime:g} s)")
+    scene["frame_dt_s"] = float(sim.dt)
+    scene["frames"] = [{"t": float(sim.times[k]), "rods": rods_all[k].tolist(),
+                        "platform": np.round(tops[k], 3).tolist(),
+                        "origin": (sim.position[k] * plot.MM).tolist(), "pose": pose(k)}
+                       for k in range(len(sim.times))]
+    return scene
 
 
 def write_animation(sim, path, title=None) -> None:
