@@ -48,7 +48,7 @@ from .layout import (
     PL_COM, PL_FORCE, PL_INERTIA, PL_MASS, PL_MOMENT, PL_RREF, PL_WEIGHT, SI_ITER, SI_JAC,
     SI_OK, SI_RES, SO_BACKTRACK, SO_CENTRAL, SO_EPS, SO_LOOSE, SO_MAXIT, SO_SLOW, SO_STEP_TOL,
     SO_TOL, SPHERICAL, X_MU, X_SPIN, X_TILT, unknown_scale)
-from .rod import RK4, _TAB_B, _TAB_C, _TAB_STAGES
+from .rod import RK4, _TAB_B, _TAB_C, _TAB_STAGES, _kinematics
 from .rotations import _log_so3, _mul33, _right_jacobian, _rodrigues
 
 
@@ -121,23 +121,8 @@ def _rhs(y, hz, P, B, inertia, c0, cf, k, z):
     wt0 = c0 * w0 + hz[9]
     wt1 = c0 * w1 + hz[10]
     wt2 = c0 * w2 + hz[11]
-    # p' = R v
-    dp0 = r00 * v0 + r01 * v1 + r02 * v2
-    dp1 = r10 * v0 + r11 * v1 + r12 * v2
-    dp2 = r20 * v0 + r21 * v1 + r22 * v2
-    k[0] = dp0
-    k[1] = dp1
-    k[2] = dp2
-    # R' = R hat(u)
-    k[3] = r01 * u2 - r02 * u1
-    k[4] = r02 * u0 - r00 * u2
-    k[5] = r00 * u1 - r01 * u0
-    k[6] = r11 * u2 - r12 * u1
-    k[7] = r12 * u0 - r10 * u2
-    k[8] = r10 * u1 - r11 * u0
-    k[9] = r21 * u2 - r22 * u1
-    k[10] = r22 * u0 - r20 * u2
-    k[11] = r20 * u1 - r21 * u0
+    # p' = R v, R' = R hat(u)
+    dp0, dp1, dp2 = _kinematics(y, v0, v1, v2, u0, u1, u2, k)
     # n' = rhoA R (w x q + q_t) - f - f_drag, f_drag = -c |q_n| R q_n (air drag on the
     # velocity across the rod, q_n = (q0, q1, 0) in the rod frame)
     rhoA = inertia[IN_RHOA]

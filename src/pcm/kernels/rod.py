@@ -26,6 +26,37 @@ from .layout import (
     P_RB, P_USTAR, P_VSTAR, SPHERICAL, ST, X_MU, X_N, X_SPIN, X_TILT, leg_size)
 
 
+@njit(cache=True, inline="always")
+def _kinematics(y, v0, v1, v2, u0, u1, u2, k):
+    """k[0:12] <- p' = R v and R' = R hat(u) for a rod state y with R at y[3:12]
+    (row-major; the statics' and the dynamics' layouts); returns p' as three floats."""
+    r00 = y[3]
+    r01 = y[4]
+    r02 = y[5]
+    r10 = y[6]
+    r11 = y[7]
+    r12 = y[8]
+    r20 = y[9]
+    r21 = y[10]
+    r22 = y[11]
+    dp0 = r00 * v0 + r01 * v1 + r02 * v2
+    dp1 = r10 * v0 + r11 * v1 + r12 * v2
+    dp2 = r20 * v0 + r21 * v1 + r22 * v2
+    k[0] = dp0
+    k[1] = dp1
+    k[2] = dp2
+    k[3] = r01 * u2 - r02 * u1
+    k[4] = r02 * u0 - r00 * u2
+    k[5] = r00 * u1 - r01 * u0
+    k[6] = r11 * u2 - r12 * u1
+    k[7] = r12 * u0 - r10 * u2
+    k[8] = r10 * u1 - r11 * u0
+    k[9] = r21 * u2 - r22 * u1
+    k[10] = r22 * u0 - r20 * u2
+    k[11] = r20 * u1 - r21 * u0
+    return dp0, dp1, dp2
+
+
 @njit(cache=True)
 def _rhs(s, Y, nd, P, n0, jL, invL, K):
     """Right-hand side of the rod state (row 0 of Y) and of nd tangent rows."""
@@ -61,24 +92,8 @@ def _rhs(s, Y, nd, P, n0, jL, invL, K):
     u0 = kbt0 * (r00 * m0 + r10 * m1 + r20 * m2) + P[P_USTAR]
     u1 = kbt1 * (r01 * m0 + r11 * m1 + r21 * m2) + P[P_USTAR + 1]
     u2 = kbt2 * (r02 * m0 + r12 * m1 + r22 * m2) + P[P_USTAR + 2]
-    # p' = R v
-    dp0 = r00 * v0 + r01 * v1 + r02 * v2
-    dp1 = r10 * v0 + r11 * v1 + r12 * v2
-    dp2 = r20 * v0 + r21 * v1 + r22 * v2
     k = K[0]
-    k[0] = dp0
-    k[1] = dp1
-    k[2] = dp2
-    # R' = R hat(u)
-    k[3] = r01 * u2 - r02 * u1
-    k[4] = r02 * u0 - r00 * u2
-    k[5] = r00 * u1 - r01 * u0
-    k[6] = r11 * u2 - r12 * u1
-    k[7] = r12 * u0 - r10 * u2
-    k[8] = r10 * u1 - r11 * u0
-    k[9] = r21 * u2 - r22 * u1
-    k[10] = r22 * u0 - r20 * u2
-    k[11] = r20 * u1 - r21 * u0
+    dp0, dp1, dp2 = _kinematics(y, v0, v1, v2, u0, u1, u2, k)
     # m' = n x p' - l
     k[12] = ny * dp2 - nz * dp1 - P[P_MOMENT]
     k[13] = nz * dp0 - nx * dp2 - P[P_MOMENT + 1]
