@@ -17,6 +17,16 @@ import subprocess
 import time
 
 
+#: Headless, no GPU: WebGL on SwiftShader (software), which Chromium only offers when
+#: asked (--enable-unsafe-swiftshader; fine for the tests' own local pages); no
+#: background connections (this machine's network is closed).
+CHROMIUM_FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
+                  "--disable-quic", "--no-first-run", "--disable-background-networking",
+                  "--disable-component-update", "--disable-sync")
+#: Chromium's own notice about software WebGL, not output of the page (see test_html).
+SOFTWARE_GL_NOTICE = "GL Driver Message (OpenGL, Performance"
+
+
 class Browser:
     """Headless Chromium with one page; ``call`` sends a command to it and returns the
     result; ``events`` collects every event received (console calls, exceptions, ...)."""
@@ -31,9 +41,7 @@ class Browser:
         os.close(from_child_w)
         wire = f'exec "$0" "$@" 3<&{ends[0]} 4>&{ends[1]}'
         self.proc = subprocess.Popen(
-            ["/bin/bash", "-c", wire, str(exe), "--headless", "--no-sandbox", "--disable-gpu",
-             "--disable-quic", "--no-first-run", "--disable-background-networking",
-             "--disable-component-update", "--disable-sync", "--remote-debugging-pipe",
+            ["/bin/bash", "-c", wire, str(exe), *CHROMIUM_FLAGS, "--remote-debugging-pipe",
              f"--user-data-dir={profile_dir}", f"--window-size={width},{height}",
              "about:blank"],
             pass_fds=ends, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,

@@ -13,6 +13,7 @@ import pytest
 
 from pcm import html_view, so3
 from pcm.cli import main
+from .cdp import CHROMIUM_FLAGS, SOFTWARE_GL_NOTICE
 
 CHROMIUM = Path("/usr/bin/chromium")       # Debian's package; .ci/run installs it
 BEND_MM = ["386", "386", "406", "426", "426", "406"]
@@ -39,10 +40,13 @@ def embedded(page: str) -> dict:
 def test_page_is_self_contained(fk):
     page = html_view.html_string(fk)
     assert page.startswith("<!DOCTYPE html>")
-    assert "://" not in page                          # no http(s), no file, no CDN URL
+    # no http(s), no file, no CDN URL; three.js names the XHTML namespace (an
+    # identifier, never fetched)
+    assert "://" not in page.replace('"http://www.w3.org/1999/xhtml"', "")
     assert not re.search(r"<(script|img|iframe)[^>]*\bsrc\s*=", page, re.IGNORECASE)
-    assert not re.search(r"<link\b|@import|url\(", page, re.IGNORECASE)
-    assert page.count("<script") == 2                 # the data block and the inline script
+    # CSS url(...) (three.js has methods named getDataURL and toDataURL, not fetches)
+    assert not re.search(r"<link\b|@import|(?<![a-z])url\(", page, re.IGNORECASE)
+    assert page.count("<script") == 3     # the data block, three.js and the view's script
 
 
 def test_embedded_scene_matches_the_solution(fk):
@@ -99,7 +103,7 @@ def test_color_by_axial_embeds_segment_forces(ik):
 def test_title_cannot_break_out_of_the_page(fk):
     title = 'bad </script><script>alert(1)</script> <!-- & "q"'
     page = html_view.html_string(fk, title=title)
-    assert page.count("<script") == 2 and "alert(1)</script>" not in page
+    assert page.count("<script") == 3 and "alert(1)</script>" not in page
     assert embedded(page)["title"] == title
 
 
@@ -121,9 +125,8 @@ def needs_chromium():
 def chromium(url_path: Path, tmp_path: Path, *args) -> subprocess.CompletedProcess:
     """Run headless Chromium on a local file with console logging on stderr."""
     needs_chromium()
-    cmd = [str(CHROMIUM), "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
-           "--no-first-run", "--disable-background-networking", "--disable-component-update",
-           "--disable-sync", f"--user-data-dir={tmp_path / 'chromium-profile'}",
+    cmd = [str(CHROMIUM), *CHROMIUM_FLAGS,
+           f"--user-data-dir={tmp_path / 'chromium-profile'}",
            "--enable-logging=stderr", "--v=0", "--virtual-time-budget=3000", *args,
            url_path.resolve().as_uri()]
     return subprocess.run(cmd, capture_output=True, text=True, timeout=60, cwd=tmp_path,
@@ -134,20 +137,24 @@ def console_problems(stderr: str) -> list:
     """Lines of Chromium's stderr that report page console output or an uncaught error.
 
     Chromium logs every console call as ``INFO:CONSOLE(...)`` whatever its level, so the
-    page must log nothing at all."""
-    return [line for line in stderr.splitlines() if ":CONSOLE" in line or "Uncaught" in line]
+    page must log nothing at all. Not counted: the browser's own notice that software
+    WebGL (SwiftShader, headless without a GPU) reads the canvas back to composite it
+    ("GL Driver Message (OpenGL, Performance, ...): GPU stall due to ReadPixels"), which
+    a bare WebGL page clearing its canvas gets too."""
+    return [line for line in stderr.splitlines()
+            if (":CONSOLE" in line or "Uncaught" in line) and SOFTWARE_GL_NOTICE not in line]
 
 
 def test_console_check_catches_a_broken_page(fk, tmp_path):
     """The check below can fail: the real page with its draw call misspelt, and a page
     that calls console.error, are both reported (and the first never sets the marker)."""
     page = html_view.html_string(fk)
-    assert page.count("String(draw())") == 1
+    assert page.count("var drawn = build();") == 1
     broken = tmp_path / "broken.html"
-    broken.write_text(page.replace("String(draw())", "String(drawx())"))
+    broken.write_text(page.replace("var drawn = build();", "var drawn = buildx();"))
     r = chromium(broken, tmp_path, "--dump-dom")
     problems = console_problems(r.stderr)
-    assert any("Uncaught ReferenceError: drawx is not defined" in p for p in problems), r.stderr
+    assert any("Uncaught ReferenceError: buildx is not defined" in p for p in problems), r.stderr
     assert 'data-rendered="1"' not in r.stdout
     noisy = tmp_path / "noisy.html"
     noisy.write_text("<!DOCTYPE html><body><script>console.error('x')</script></body>")
@@ -158,7 +165,7 @@ def test_console_check_catches_a_broken_page(fk, tmp_path):
         for page in (broken, noisy):
             b.open(page.resolve().as_uri(), marker="document.readyState === 'complete'")
         found = b.problems()
-    assert len(found) == 2 and "drawx is not defined" in found[0], found
+    assert len(found) == 2 and "buildx is not defined" in found[0], found
     assert found[1].startswith("console.error"), found
 
 
@@ -178,7 +185,8 @@ def test_page_renders_in_headless_chromium(fk, tmp_path, color_by):
 
 def test_screenshot_shows_the_rods(fk, tmp_path):
     """A screenshot (800 x 600) is a real picture, and every leg's colour is drawn in the
-    scene part of it (right of the panel, which also shows the colours as swatches)."""
+    scene part of it (right of the panel, which also shows the colours as swatches):
+    the tubes are lit, so a pixel may be the colour mixed with up to 40 % white."""
     from matplotlib.colors import to_rgb
     from matplotlib.image import imread
 
@@ -194,7 +202,7 @@ def test_screenshot_shows_the_rods(fk, tmp_path):
     scene = img[:, 400:].reshape(-1, 3)
     for i in range(6):
         c = np.array(to_rgb(leg_color(i)))
-        # far parts are mixed with white ("fog", up to 35 %): colour c + (1 - c) f
+        # lit parts are mixed with white: colour c + (1 - c) f
         f = np.clip((scene - c) @ (1 - c) / ((1 - c) @ (1 - c)), 0.0, 0.4)[:, None]
         near = np.all(np.abs(scene - (c + (1 - c) * f)) < 0.05, axis=1)
         assert near.sum() > 200, (i, near.sum())        # a 4 px rod ~ 300 px tall

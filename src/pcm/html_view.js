@@ -1,56 +1,27 @@
-// pcm interactive view: a Canvas 2D renderer of the scene embedded as JSON (#pcm-data).
-// Coordinates are mm in the base frame, z up. The view is an orthographic orbit about
-// the centre of the scene's bounding box: azimuth about z and elevation (degrees) as in
-// matplotlib's view_init, so the first view matches the PNG. Items are depth-sorted and
-// drawn far to near (painter's algorithm); a plate is drawn behind all rods when the
-// eye is on the rods' side of it, in front of them otherwise.
+// pcm 3-D view: the scene embedded as JSON (#pcm-data) drawn with three.js (the global
+// THREE of the vendored bundle, src/pcm/vendor/three.min.js, inlined before this script).
+// Coordinates are mm in the base frame, z up. The camera is orthographic and orbits the
+// centre of the scene's bounding box; its first view is the PNG's (matplotlib's
+// elevation and azimuth, degrees). Rods are tubes (leg colours, or coloured per segment),
+// plates translucent polygons, labels and tick values HTML text placed by three's
+// CSS2DRenderer. Drag orbits (OrbitControls), the wheel zooms, right-drag pans, "reset
+// view" or a double-click returns to the first view.
+//
+// window.pcmView is the page's handle for other scripts (the live page of pcm serve):
+// show(frame) replaces the rods, platform plate, origin and pose ({rods, platform,
+// origin, pose} as in pcm.html_view.frame_data), setupFrames(frames, dt) adds a time
+// slider, world/camera/controls/renderer/redraw give access to the drawing.
 (function () {
   "use strict";
   var scene = JSON.parse(document.getElementById("pcm-data").textContent);
-  var canvas = document.getElementById("view");
-  var ctx = canvas.getContext("2d");
+  var holder = document.getElementById("view");
   var lo = scene.bounds.lo, hi = scene.bounds.hi;
-  var centre = [0, 1, 2].map(function (k) { return 0.5 * (lo[k] + hi[k]); });
+  var centre = new THREE.Vector3(0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), 0.5 * (lo[2] + hi[2]));
   var diagonal = Math.max(Math.hypot(hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]), 1e-9);
-  var view = { elev: scene.view.elev, azim: scene.view.azim, zoom: 1 };
-  var ROD_PX = 4;          // rod line width at zoom 1 (CSS pixels)
-  var FOG = 0.35;          // the farthest rod parts are mixed this much with white
+  var ROD_RADIUS = 0.005 * diagonal;    // drawn radius (mm): real wires would be hairlines
+  var RADIAL = 10;                      // tube facets
 
-  function dot(a, b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
-
-  // Camera basis for the current view: right, up (screen) and eye (towards the viewer).
-  function basis() {
-    var e = view.elev * Math.PI / 180, a = view.azim * Math.PI / 180;
-    return {
-      eye: [Math.cos(e) * Math.cos(a), Math.cos(e) * Math.sin(a), Math.sin(e)],
-      right: [-Math.sin(a), Math.cos(a), 0],
-      up: [-Math.sin(e) * Math.cos(a), -Math.sin(e) * Math.sin(a), Math.cos(e)]
-    };
-  }
-
-  // Screen position (CSS px) and depth of a point (mm); the scene is fitted into the
-  // canvas right of the first `left` pixels (where the panel floats).
-  function projector(width, height, left) {
-    var b = basis();
-    var scale = view.zoom * 0.9 * Math.min(width - left, height) / diagonal;   // px per mm
-    return function (p) {
-      var d = [p[0] - centre[0], p[1] - centre[1], p[2] - centre[2]];
-      return { x: left + (width - left) / 2 + scale * dot(d, b.right),
-               y: height / 2 - scale * dot(d, b.up),
-               depth: dot(d, b.eye) };       // larger = nearer the viewer
-    };
-  }
-
-  function hexToRgb(hex) {
-    var n = parseInt(hex.slice(1), 16);
-    return [(n >> 16) & 255, (n >> 8) & 255, n & 255];
-  }
-
-  // Colour `hex` mixed with white by `f` (0..1), as a CSS rgb() string.
-  function fogged(hex, f) {
-    var c = hexToRgb(hex).map(function (v) { return Math.round(v + (255 - v) * f); });
-    return "rgb(" + c.join(",") + ")";
-  }
+  function v3(p) { return new THREE.Vector3(p[0], p[1], p[2]); }
 
   // v with `digits` decimals; a value that rounds to zero prints as 0, never -0
   function fmt(v, digits) {
@@ -62,111 +33,6 @@
     return "[" + v.map(function (x) { return fmt(x, digits); }).join(", ") + "]";
   }
 
-  // The three axes with ticks (mm) on box edges: x and y along the floor edges nearest
-  // the viewer, z on the floor corner leftmost on screen (as matplotlib places them).
-  function axisItems(project, b) {
-    var items = [];
-    var near = [b.eye[0] >= 0 ? hi[0] : lo[0], b.eye[1] >= 0 ? hi[1] : lo[1]];
-    var left = [b.right[0] >= 0 ? lo[0] : hi[0], b.right[1] >= 0 ? lo[1] : hi[1]];
-    var edges = [
-      { axis: 0, at: function (t) { return [t, near[1], lo[2]]; } },
-      { axis: 1, at: function (t) { return [near[0], t, lo[2]]; } },
-      { axis: 2, at: function (t) { return [left[0], left[1], t]; } }
-    ];
-    var mid = project(centre);
-    edges.forEach(function (edge) {
-      var k = edge.axis;
-      var a = project(edge.at(lo[k])), c = project(edge.at(hi[k]));
-      items.push(function () {
-        ctx.strokeStyle = "#888"; ctx.lineWidth = 1;
-        ctx.beginPath(); ctx.moveTo(a.x, a.y); ctx.lineTo(c.x, c.y); ctx.stroke();
-        ctx.fillStyle = "#444"; ctx.font = "11px sans-serif";
-        ctx.textAlign = "center"; ctx.textBaseline = "middle";
-        // labels sit outward from the scene centre; the vertical axis's straight sideways
-        var out = function (q, px) {
-          var dx = q.x - mid.x, dy = k === 2 ? 0 : q.y - mid.y, n = Math.hypot(dx, dy) || 1;
-          return { x: q.x + px * dx / n, y: q.y + px * dy / n };
-        };
-        scene.ticks[k].forEach(function (t) {
-          var q = project(edge.at(t));
-          var o = out(q, 5), l = out(q, 18);
-          ctx.beginPath(); ctx.moveTo(q.x, q.y); ctx.lineTo(o.x, o.y); ctx.stroke();
-          ctx.fillText(String(Math.round(t * 1000) / 1000), l.x, l.y);
-        });
-        var m = out(project(edge.at(0.5 * (lo[k] + hi[k]))), 38);
-        ctx.font = "bold 12px sans-serif";
-        ctx.fillText("xyz"[k] + " (" + scene.units + ")", m.x, m.y);
-      });
-    });
-    return items;
-  }
-
-  function plateDraw(plate, project) {
-    var pts = plate.points.map(project);
-    return function () {
-      ctx.beginPath();
-      pts.forEach(function (q, i) { if (i) ctx.lineTo(q.x, q.y); else ctx.moveTo(q.x, q.y); });
-      ctx.closePath();
-      ctx.fillStyle = plate.fill; ctx.fill();
-      ctx.strokeStyle = plate.edge; ctx.lineWidth = 1; ctx.stroke();
-    };
-  }
-
-  function draw() {
-    var dpr = window.devicePixelRatio || 1;
-    var width = canvas.clientWidth || window.innerWidth;
-    var height = canvas.clientHeight || window.innerHeight;
-    if (canvas.width !== Math.round(width * dpr) || canvas.height !== Math.round(height * dpr)) {
-      canvas.width = Math.round(width * dpr);
-      canvas.height = Math.round(height * dpr);
-    }
-    ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
-    ctx.clearRect(0, 0, width, height);
-    var panel = document.getElementById("panel").offsetWidth + 16;
-    var project = projector(width, height, width >= 2.2 * panel ? panel : 0), b = basis();
-    var back = [], front = [], segments = [];
-    scene.plates.forEach(function (plate) {
-      var c = [0, 1, 2].map(function (k) {
-        var sum = plate.points.reduce(function (acc, p) { return acc + p[k]; }, 0);
-        return sum / plate.points.length;
-      });
-      var item = { depth: project(c).depth, draw: plateDraw(plate, project) };
-      (dot(b.eye, plate.toward_rods) >= 0 ? back : front).push(item);
-    });
-    var dmin = Infinity, dmax = -Infinity, drawn = 0;
-    scene.rods.forEach(function (rod) {
-      var q = rod.points.map(project);
-      for (var i = 0; i + 1 < q.length; i++) {
-        var depth = 0.5 * (q[i].depth + q[i + 1].depth);
-        dmin = Math.min(dmin, depth); dmax = Math.max(dmax, depth);
-        segments.push({ a: q[i], b: q[i + 1], depth: depth,
-                        color: rod.segment_colors ? rod.segment_colors[i] : rod.color });
-      }
-      if (q.length > 1) drawn += 1;
-    });
-    var byDepth = function (u, v) { return u.depth - v.depth; };
-    back.sort(byDepth); front.sort(byDepth); segments.sort(byDepth);
-    axisItems(project, b).forEach(function (f) { f(); });
-    back.forEach(function (it) { it.draw(); });
-    var width_px = ROD_PX * Math.sqrt(view.zoom), span = (dmax - dmin) || 1;
-    ctx.lineCap = "round"; ctx.lineWidth = width_px;
-    segments.forEach(function (s) {
-      ctx.strokeStyle = fogged(s.color, FOG * (dmax - s.depth) / span);
-      ctx.beginPath(); ctx.moveTo(s.a.x, s.a.y); ctx.lineTo(s.b.x, s.b.y); ctx.stroke();
-    });
-    front.forEach(function (it) { it.draw(); });
-    var o = project(scene.origin);
-    ctx.fillStyle = "#000";
-    ctx.beginPath(); ctx.arc(o.x, o.y, 3, 0, 2 * Math.PI); ctx.fill();
-    ctx.font = "bold 13px sans-serif"; ctx.textAlign = "center"; ctx.textBaseline = "middle";
-    ctx.lineWidth = 3; ctx.strokeStyle = "rgba(255,255,255,0.9)"; ctx.fillStyle = "#000";
-    scene.labels.forEach(function (label) {
-      var q = project(label.at);
-      ctx.strokeText(label.text, q.x, q.y); ctx.fillText(label.text, q.x, q.y);
-    });
-    return drawn;
-  }
-
   function el(tag, text, cls) {
     var e = document.createElement(tag);
     if (text !== undefined) e.textContent = text;
@@ -174,7 +40,194 @@
     return e;
   }
 
-  // The pose block and the legs table of scene.pose (redrawn for each animation frame).
+  // "rgba(r, g, b, a)" as a THREE.Color and an opacity
+  function rgba(css) {
+    var m = css.match(/rgba?\(([^)]*)\)/);
+    var parts = m ? m[1].split(",").map(Number) : [128, 128, 128, 1];
+    return { color: new THREE.Color(parts[0] / 255, parts[1] / 255, parts[2] / 255).convertSRGBToLinear(),
+             opacity: parts.length > 3 ? parts[3] : 1 };
+  }
+
+  var renderer;
+  try {
+    renderer = new THREE.WebGLRenderer({ antialias: true });
+  } catch (e) {
+    holder.appendChild(el("p", "This page needs WebGL, which this browser does not offer: " + e.message, "warn"));
+    document.body.dataset.rendered = "0";
+    return;
+  }
+  renderer.setPixelRatio(window.devicePixelRatio || 1);
+  holder.appendChild(renderer.domElement);
+  var labels = new THREE.CSS2DRenderer();
+  labels.domElement.className = "labels";
+  holder.appendChild(labels.domElement);
+
+  var world = new THREE.Scene();
+  world.background = new THREE.Color(0xffffff);
+  var camera = new THREE.OrthographicCamera(-1, 1, 1, -1, 0.01 * diagonal, 20 * diagonal);
+  camera.up.set(0, 0, 1);
+  var e0 = scene.view.elev * Math.PI / 180, a0 = scene.view.azim * Math.PI / 180;
+  camera.position.copy(centre).add(new THREE.Vector3(Math.cos(e0) * Math.cos(a0),
+    Math.cos(e0) * Math.sin(a0), Math.sin(e0)).multiplyScalar(4 * diagonal));
+  camera.lookAt(centre);
+  world.add(camera);
+  world.add(new THREE.AmbientLight(0xffffff, 1.9));
+  var sun = new THREE.DirectionalLight(0xffffff, 1.6);   // from over the viewer's shoulder
+  sun.position.set(0.5, 1, 1);
+  camera.add(sun);
+  camera.add(sun.target);
+  sun.target.position.set(0, 0, -1);
+
+  var controls = new THREE.OrbitControls(camera, renderer.domElement);
+  controls.target.copy(centre);
+  controls.enableDamping = false;
+  controls.zoomSpeed = 1.2;
+  controls.minZoom = 0.1; controls.maxZoom = 20;
+  controls.update();
+  controls.saveState();
+
+  function text(label, at, cls) {
+    var div = el("div", label, cls);
+    var obj = new THREE.CSS2DObject(div);
+    obj.position.copy(v3(at));
+    return obj;
+  }
+
+  // --- the static parts: axes with ticks (mm) along three edges of the bounding box ---
+  function axes() {
+    var group = new THREE.Group(), pts = [];
+    var edges = [
+      function (t) { return [t, lo[1], lo[2]]; },
+      function (t) { return [hi[0], t, lo[2]]; },
+      function (t) { return [lo[0], lo[1], t]; }
+    ];
+    var tick = 0.015 * diagonal;
+    var out = [[0, -1, 0], [1, 0, 0], [-1, -1, 0]];
+    edges.forEach(function (at, k) {
+      pts.push(v3(at(lo[k])), v3(at(hi[k])));
+      var o = v3(out[k]).normalize();
+      scene.ticks[k].forEach(function (t) {
+        var p = v3(at(t));
+        pts.push(p, p.clone().addScaledVector(o, tick));
+        group.add(text(String(Math.round(t * 1000) / 1000),
+          p.clone().addScaledVector(o, 3 * tick).toArray(), "tick"));
+      });
+      group.add(text("xyz"[k] + " (" + scene.units + ")",
+        v3(at(0.5 * (lo[k] + hi[k]))).addScaledVector(o, 7 * tick).toArray(), "axis"));
+    });
+    group.add(new THREE.LineSegments(new THREE.BufferGeometry().setFromPoints(pts),
+      new THREE.LineBasicMaterial({ color: 0x888888 })));
+    return group;
+  }
+  world.add(axes());
+  scene.labels.forEach(function (label) { world.add(text(label.text, label.at, "leg-label")); });
+
+  // --- the parts a frame replaces: rods, plates, origin, labels ---
+  function tube(rod) {
+    var pts = rod.points.map(v3);
+    if (pts.length < 2) return null;
+    var segments = 2 * (pts.length - 1);
+    var curve = new THREE.CatmullRomCurve3(pts, false, "centripetal");
+    var geometry = new THREE.TubeGeometry(curve, segments, ROD_RADIUS, RADIAL, false);
+    var material;
+    if (rod.segment_colors) {
+      var colors = [], rings = segments + 1, n = rod.segment_colors.length;
+      for (var j = 0; j < rings; j++) {
+        var c = new THREE.Color(rod.segment_colors[Math.min(n - 1, Math.floor(j * n / rings))]);
+        for (var r = 0; r <= RADIAL; r++) colors.push(c.r, c.g, c.b);
+      }
+      geometry.setAttribute("color", new THREE.Float32BufferAttribute(colors, 3));
+      material = new THREE.MeshLambertMaterial({ vertexColors: true });
+    } else {
+      material = new THREE.MeshLambertMaterial({ color: new THREE.Color(rod.color) });
+    }
+    return new THREE.Mesh(geometry, material);
+  }
+
+  function plate(p) {
+    var pts = p.points.map(v3), c = new THREE.Vector3();
+    pts.forEach(function (q) { c.add(q); });
+    c.multiplyScalar(1 / pts.length);
+    var pos = [];
+    for (var i = 0; i < pts.length; i++) {       // a fan about the centroid
+      var a = pts[i], b = pts[(i + 1) % pts.length];
+      pos.push(c.x, c.y, c.z, a.x, a.y, a.z, b.x, b.y, b.z);
+    }
+    var g = new THREE.BufferGeometry();
+    g.setAttribute("position", new THREE.Float32BufferAttribute(pos, 3));
+    var fill = rgba(p.fill), edge = rgba(p.edge);
+    var group = new THREE.Group();
+    group.add(new THREE.Mesh(g, new THREE.MeshBasicMaterial({
+      color: fill.color, opacity: fill.opacity, transparent: true, side: THREE.DoubleSide,
+      depthWrite: false })));
+    var loop = pts.concat([pts[0]]);
+    group.add(new THREE.Line(new THREE.BufferGeometry().setFromPoints(loop),
+      new THREE.LineBasicMaterial({ color: edge.color, opacity: edge.opacity, transparent: true })));
+    return group;
+  }
+
+  var moving = new THREE.Group();
+  world.add(moving);
+
+  function dispose(obj) {
+    obj.traverse(function (o) {
+      if (o.geometry) o.geometry.dispose();
+      if (o.material) o.material.dispose();
+      if (o.element && o.element.parentNode) o.element.parentNode.removeChild(o.element);
+    });
+  }
+
+  // Rebuild the moving parts from scene.rods, scene.plates and scene.origin;
+  // returns how many rods were drawn.
+  function build() {
+    while (moving.children.length) {
+      var child = moving.children.pop();
+      dispose(child);
+    }
+    var drawn = 0;
+    scene.rods.forEach(function (rod) {
+      var mesh = tube(rod);
+      if (mesh) { moving.add(mesh); drawn += 1; }
+    });
+    scene.plates.forEach(function (p) { moving.add(plate(p)); });
+    var dot = new THREE.Mesh(new THREE.SphereGeometry(1.6 * ROD_RADIUS, 16, 12),
+      new THREE.MeshBasicMaterial({ color: 0x000000 }));
+    dot.position.copy(v3(scene.origin));
+    moving.add(dot);
+    return drawn;
+  }
+
+  // The camera's frustum fitted to the holder, the scene centred right of the panel
+  // (where it floats) when the window is wide enough.
+  function fit() {
+    var width = holder.clientWidth || window.innerWidth;
+    var height = holder.clientHeight || window.innerHeight;
+    var panel = document.getElementById("panel").offsetWidth + 16;
+    var left = width >= 2.2 * panel ? panel : 0;
+    var half = 0.5 * diagonal / 0.9;                  // mm shown each side of the centre
+    var px = Math.min(width - left, height) / (2 * half);   // px per mm at zoom 1
+    var shift = left / 2 / px;
+    camera.left = -width / 2 / px - shift; camera.right = width / 2 / px - shift;
+    camera.top = height / 2 / px; camera.bottom = -height / 2 / px;
+    camera.updateProjectionMatrix();
+    renderer.setSize(width, height);
+    labels.setSize(width, height);
+  }
+
+  function render() {
+    renderer.render(world, camera);
+    labels.render(world, camera);
+  }
+
+  var pending = false;
+  function redraw() {
+    if (pending) return;
+    pending = true;
+    window.requestAnimationFrame(function () { pending = false; render(); });
+  }
+
+  // The pose block and the legs table of scene.pose; each length and tension cell keeps
+  // its full value in data-value (mm, N).
   function fillPose() {
     var pose = scene.pose;
     var box = document.getElementById("pose");
@@ -192,8 +245,11 @@
       swatch.style.background = rod.color;
       leg.appendChild(swatch); leg.appendChild(document.createTextNode(String(rod.leg)));
       row.appendChild(leg);
-      row.appendChild(el("td", fmt(pose.lengths_mm[i], 3)));
-      row.appendChild(el("td", fmt(pose.tensions_N[i], 4)));
+      [[pose.lengths_mm[i], 3, "length"], [pose.tensions_N[i], 4, "tension"]].forEach(function (c) {
+        var cell = el("td", fmt(c[0], c[1]), c[2]);
+        cell.dataset.value = String(c[0]);
+        row.appendChild(cell);
+      });
       table.appendChild(row);
     });
   }
@@ -202,98 +258,84 @@
     document.getElementById("title").textContent = scene.title;
     fillPose();
     if (scene.colorbar) {
-      var cb = scene.colorbar, holder = document.getElementById("colorbar");
+      var cb = scene.colorbar, box = document.getElementById("colorbar");
       var bar = el("div", undefined, "bar"), ends = el("div", undefined, "ends");
       bar.style.background = "linear-gradient(to right, " + cb.colors.join(", ") + ")";
       ends.appendChild(el("span", cb.lo.toPrecision(4)));
       ends.appendChild(el("span", cb.hi.toPrecision(4)));
-      holder.appendChild(el("div", cb.label));
-      holder.appendChild(bar);
-      holder.appendChild(ends);
+      box.appendChild(el("div", cb.label));
+      box.appendChild(bar);
+      box.appendChild(ends);
     }
   }
 
-  // An animation (scene.frames): a time slider and a play button; frame k replaces the
-  // rods, the platform plate, the origin and the pose. body.dataset.frame says which
-  // frame is drawn.
-  function setupFrames() {
-    var frames = scene.frames, holder = el("div", undefined, "frames");
+  // Replace the moving parts and the pose by those of `frame` ({rods: [(k, 3)],
+  // platform: (m, 3), origin, pose[, labels]}, mm) and redraw.
+  function show(frame) {
+    scene.rods.forEach(function (rod, i) {
+      rod.points = frame.rods[i];
+      if (frame.segment_colors) rod.segment_colors = frame.segment_colors[i];
+    });
+    scene.plates[1].points = frame.platform;
+    scene.origin = frame.origin;
+    scene.pose = frame.pose;
+    fillPose();
+    var count = build();
+    document.getElementById("rod-count").textContent = String(count);
+    redraw();
+    return count;
+  }
+
+  // An animation (scene.frames): a time slider and a play button; body.dataset.frame
+  // says which frame is drawn.
+  function setupFrames(frames, dt) {
+    var box = el("div", undefined, "frames");
     var label = el("div"), slider = el("input"), play = el("button", "play");
     var timer = null;
     label.id = "frame-time";
     slider.type = "range"; slider.id = "frame"; slider.min = "0";
     slider.max = String(frames.length - 1); slider.value = "0"; slider.step = "1";
     play.type = "button"; play.id = "play";
-    holder.appendChild(label); holder.appendChild(slider); holder.appendChild(play);
-    document.getElementById("panel").appendChild(holder);
-    function show(k) {
+    box.appendChild(label); box.appendChild(slider); box.appendChild(play);
+    document.getElementById("panel").appendChild(box);
+    function at(k) {
       var f = frames[k];
-      scene.rods.forEach(function (rod, i) { rod.points = f.rods[i]; });
-      scene.plates[1].points = f.platform;
-      scene.origin = f.origin;
-      scene.pose = f.pose;
-      fillPose();
+      show(f);
       label.textContent = "t = " + fmt(f.t, 4) + " s (frame " + k + " of " + (frames.length - 1) + ")";
       slider.value = String(k);
       document.body.dataset.frame = String(k);
-      redraw();
     }
     function stop() { if (timer !== null) { window.clearInterval(timer); timer = null; play.textContent = "play"; } }
-    slider.addEventListener("input", function () { stop(); show(Number(slider.value)); });
+    slider.addEventListener("input", function () { stop(); at(Number(slider.value)); });
     play.addEventListener("click", function () {
       if (timer !== null) { stop(); return; }
       var k = Number(slider.value) >= frames.length - 1 ? 0 : Number(slider.value);
       play.textContent = "pause";
       timer = window.setInterval(function () {
         if (k >= frames.length - 1) { stop(); return; }
-        k += 1; show(k);
-      }, Math.max(1000 * scene.frame_dt_s, 15));
+        k += 1; at(k);
+      }, Math.max(1000 * dt, 15));
     });
-    show(0);
+    at(0);
+    return { remove: function () { stop(); box.remove(); } };
   }
 
-  var pending = false;
-  function redraw() {
-    if (pending) return;
-    pending = true;
-    window.requestAnimationFrame(function () { pending = false; draw(); });
-  }
+  function reset() { controls.reset(); redraw(); }
 
-  function reset() {
-    view.elev = scene.view.elev; view.azim = scene.view.azim; view.zoom = 1;
-    redraw();
-  }
-
-  var drag = null;
-  canvas.addEventListener("pointerdown", function (ev) {
-    drag = { x: ev.clientX, y: ev.clientY };
-    canvas.setPointerCapture(ev.pointerId);
-    canvas.classList.add("dragging");
-  });
-  canvas.addEventListener("pointermove", function (ev) {
-    if (!drag) return;
-    view.azim -= 0.5 * (ev.clientX - drag.x);
-    view.elev = Math.max(-89, Math.min(89, view.elev + 0.5 * (ev.clientY - drag.y)));
-    drag = { x: ev.clientX, y: ev.clientY };
-    redraw();
-  });
-  ["pointerup", "pointercancel"].forEach(function (type) {
-    canvas.addEventListener(type, function () {
-      drag = null;
-      canvas.classList.remove("dragging");
-    });
-  });
-  canvas.addEventListener("wheel", function (ev) {
-    ev.preventDefault();
-    view.zoom = Math.max(0.1, Math.min(20, view.zoom * Math.exp(-0.0015 * ev.deltaY)));
-    redraw();
-  }, { passive: false });
-  canvas.addEventListener("dblclick", reset);
+  controls.addEventListener("change", redraw);
+  renderer.domElement.addEventListener("dblclick", reset);
   document.getElementById("reset").addEventListener("click", reset);
-  window.addEventListener("resize", redraw);
+  window.addEventListener("resize", function () { fit(); redraw(); });
 
+  fit();
   fillPanel();
-  document.getElementById("rod-count").textContent = String(draw());
-  if (scene.frames) setupFrames();
+  var drawn = build();
+  document.getElementById("rod-count").textContent = String(drawn);
+  render();
+  if (scene.frames) setupFrames(scene.frames, scene.frame_dt_s);
+  window.pcmView = { scene: scene, show: show, fillPose: fillPose, setupFrames: setupFrames,
+                     redraw: redraw, render: render, world: world, camera: camera,
+                     controls: controls, renderer: renderer, v3: v3, el: el, fmt: fmt,
+                     diagonal: diagonal };
   document.body.dataset.rendered = "1";
 })();

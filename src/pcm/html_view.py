@@ -1,18 +1,19 @@
 """A self-contained interactive 3-D view of a solution: one HTML file that rotates in a
-browser.
+browser, and the same view as the live page of ``pcm serve``.
 
-The page needs no network and no WebGL: the scene is embedded as JSON (mm, base frame)
-and drawn by a small vanilla-JavaScript Canvas 2D renderer (``html_view.js`` and
-``html_view.css`` beside this module, inlined into the page). It draws what
-:func:`pcm.plot.draw_robot` draws, from the same helpers: rod centrelines (leg colours,
-or coloured by axial force or moment), base and platform plates, leg numbers, the
-platform origin, and x, y, z axes in mm. Drag orbits the view, the wheel zooms, the
-"reset view" button (or double-click) returns to the PNG's view (elevation 20 deg,
-azimuth -60 deg). Segments are depth-sorted (painter's algorithm).
+The page needs no network: the scene is embedded as JSON (mm, base frame) and drawn
+with three.js (WebGL), whose vendored bundle (``vendor/three.min.js``, MIT, rebuilt by
+``vendor/three/build.sh`` in the repository) is inlined with ``html_view.js`` and
+``html_view.css`` beside this module. It draws what :func:`pcm.plot.draw_robot` draws,
+from the same helpers: rods as tubes (leg colours, or coloured by axial force or
+moment), base and platform plates, leg numbers, the platform origin, and x, y, z axes
+in mm. Drag orbits the view (orthographic camera), the wheel zooms, right-drag pans, the
+"reset view" button (or a double-click) returns to the PNG's view (elevation 20 deg,
+azimuth -60 deg).
 
 After the first draw the page sets ``document.body.dataset.rendered = "1"`` and writes
 the number of rods drawn into ``#rod-count``, so a headless browser can check that it
-rendered.
+rendered; a browser without WebGL gets a message instead (``rendered = "0"``).
 """
 
 from __future__ import annotations
@@ -28,7 +29,8 @@ from matplotlib.ticker import MaxNLocator
 
 from . import plot
 
-__all__ = ["html_string", "scene_data", "write_html", "animation_data", "write_animation"]
+__all__ = ["html_string", "scene_data", "frame_data", "write_html", "animation_data",
+           "write_animation", "live_page"]
 
 COLORBAR_STOPS = 11      # colours sampled along the colormap for the legend's gradient
 
@@ -78,6 +80,34 @@ def _scene(owner, rods, base, top, lo, hi, origin, pose, title) -> dict:
     }
 
 
+def _pose(position, rotvec, lengths, tensions, converged=True, flags=()) -> dict:
+    """The panel's pose block (mm, deg, N) from SI values."""
+    return {"converged": bool(converged), "flags": [str(f) for f in flags],
+            "position_mm": (np.asarray(position) * plot.MM).tolist(),
+            "rotation_deg": np.degrees(rotvec).tolist(),
+            "lengths_mm": (np.asarray(lengths) * plot.MM).tolist(),
+            "tensions_N": np.asarray(tensions).tolist()}
+
+
+def _solution_pose(solution) -> dict:
+    flags = [f.value for f in solution.flags] if solution.converged else []
+    return _pose(solution.position, solution.rotvec, solution.lengths, solution.tensions,
+                 solution.converged, flags)
+
+
+def frame_data(solution) -> dict:
+    """What changes from one state of a robot to the next, as the page's ``show`` takes
+    it (JSON-ready, mm, base frame): ``rods`` (list of (k, 3) centrelines, 0.001 mm
+    rounding), ``platform`` (the plate polygon), ``origin`` (platform frame origin) and
+    ``pose`` (position mm, rotation vector deg, lengths mm, tensions N, converged,
+    flags)."""
+    rods, _, top = plot.robot_geometry(solution)
+    return {"rods": [np.round(r, 3).tolist() for r in rods],
+            "platform": np.round(top, 3).tolist(),
+            "origin": (np.asarray(solution.position) * plot.MM).tolist(),
+            "pose": _solution_pose(solution)}
+
+
 def scene_data(solution, color_by=None, title=None) -> dict:
     """The scene the page draws, as a JSON-ready dict; lengths in mm, base frame.
 
@@ -87,18 +117,13 @@ def scene_data(solution, color_by=None, title=None) -> dict:
     :func:`pcm.plot.rod_segment_values`; ``colorbar`` then gives the label, range and
     colours. ``plates`` (base, platform), ``labels`` (leg numbers), ``origin`` (platform
     frame origin), ``bounds``, ``ticks`` (per axis), ``view`` (degrees) and ``pose``
-    (position mm, rotation vector deg, lengths mm, tensions N, converged).
+    (position mm, rotation vector deg, lengths mm, tensions N, converged, flags).
     """
     rods, base, top = plot.robot_geometry(solution)
     lo, hi = plot.robot_bounds(solution)
     design = solution.design
-    pose = {"converged": bool(solution.converged),
-            "position_mm": (np.asarray(solution.position) * plot.MM).tolist(),
-            "rotation_deg": np.degrees(solution.rotvec).tolist(),
-            "lengths_mm": (np.asarray(solution.lengths) * plot.MM).tolist(),
-            "tensions_N": np.asarray(solution.tensions).tolist()}
     scene = _scene(solution, rods, base, top, lo, hi,
-                   np.asarray(solution.position) * plot.MM, pose,
+                   np.asarray(solution.position) * plot.MM, _solution_pose(solution),
                    f"{design.name}: {solution.kind}" if title is None else title)
     if color_by is not None:
         label, cmap_name, seg_vals, (vmin, vmax) = plot.rod_segment_values(solution, color_by)
@@ -127,11 +152,8 @@ def animation_data(sim, title=None) -> dict:
     lo, hi = pts.min(axis=0), pts.max(axis=0)
 
     def pose(k):
-        return {"converged": True, "flags": [str(f) for f in sim.flags[k]],
-                "position_mm": (sim.position[k] * plot.MM).tolist(),
-                "rotation_deg": np.degrees(sim.rotvec[k]).tolist(),
-                "lengths_mm": (sim.lengths[k] * plot.MM).tolist(),
-                "tensions_N": sim.tensions[k].tolist()}
+        return _pose(sim.position[k], sim.rotvec[k], sim.lengths[k], sim.tensions[k],
+                     flags=sim.flags[k])
 
     scene = _scene(sim, list(rods_all[0]), base, top0, lo, hi, sim.position[0] * plot.MM,
                    pose(0), title or f"{design.name}: simulated motion ({sim.realtime:g} s)")
@@ -167,10 +189,21 @@ def html_string(solution, color_by=None, title=None) -> str:
     return _page(scene_data(solution, color_by=color_by, title=title))
 
 
-def _page(data: dict) -> str:
-    """The page drawing the scene ``data``, as one HTML string."""
+def live_page(hello: dict) -> str:
+    """The live page of ``pcm serve`` from a :class:`pcm.live.LiveSession` "hello" reply:
+    the view of its scene with the live controls (``html_live.js``), which talk to the
+    server over its WebSocket."""
+    data = dict(hello["scene"], live={"modes": hello["modes"], "ranges": hello["ranges"]})
+    return _page(data, scripts=("html_view.js", "html_live.js"))
+
+
+def _page(data: dict, scripts=("html_view.js",)) -> str:
+    """The page drawing the scene ``data``, as one HTML string: three.js, then
+    ``scripts`` (assets beside this module), inline."""
     # "<" escaped as in JSON strings: no "</script>" or "<!--" can end or bend the block
     payload = json.dumps(data, allow_nan=False).replace("<", "\\u003c")
+    code = "\n".join(f"<script>\n{_inline(_asset(name), 'script')}\n</script>"
+                     for name in ("vendor/three.min.js", *scripts))
     return f"""<!DOCTYPE html>
 <html lang="en">
 <head>
@@ -182,20 +215,19 @@ def _page(data: dict) -> str:
 </style>
 </head>
 <body>
-<canvas id="view" aria-label="3-D view of the manipulator (drag to rotate, wheel to zoom)">
-</canvas>
+<div id="view" aria-label="3-D view of the manipulator (drag to rotate, wheel to zoom)">
+</div>
 <div id="panel">
 <h1 id="title"></h1>
 <div id="pose"></div>
 <table id="legs"></table>
 <div id="colorbar"></div>
 <p class="hint">units: mm &middot; <span id="rod-count"></span> rods drawn<br>
-drag: rotate &middot; wheel: zoom &middot; <button id="reset" type="button">reset view</button></p>
+drag: rotate &middot; right-drag: pan &middot; wheel: zoom &middot;
+<button id="reset" type="button">reset view</button></p>
 </div>
 <script type="application/json" id="pcm-data">{payload}</script>
-<script>
-{_inline(_asset("html_view.js"), "script")}
-</script>
+{code}
 </body>
 </html>
 """
