@@ -16,7 +16,7 @@ import sys
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-NAMES = ("trajectory", "fk_cold", "stability", "workspace", "cli", "dynamics")
+NAMES = ("trajectory", "fk_cold", "stability", "workspace", "cli", "dynamics", "serve")
 
 
 def _load(name: str, source: Path | None, save: Path | None) -> dict:
@@ -36,7 +36,7 @@ def _range(s: dict, fmt: str) -> str:
 
 def rows(d: dict) -> list[str]:
     """The table's rows from {benchmark name: its JSON}."""
-    t, f, s, w, c, y = (d[n] for n in NAMES)
+    t, f, s, w, c, y, v = (d[n] for n in NAMES)
     cold = "not measured" if c["cold_s"] is None else f"{c['cold_s']:.1f} s"
     return [
         "| benchmark | command | result (median; range over the runs) | target |",
@@ -70,6 +70,10 @@ def rows(d: dict) -> list[str]:
         f"{y['steps']} RK4 steps per rod) | `python benchmarks/dynamics.py` | real-time "
         f"factor {y['realtime_factor']:.1f} ({_range(y['realtime_factor_spread'], '.1f')}"
         f"); platform within {y['platform_error_mm']:.2g} mm of a 4x finer grid | ≥ 10 |",
+        f"| live view: {v['moves']} IK moves to `pcm serve` over its WebSocket (loopback) "
+        f"| `python benchmarks/serve.py` | round trip {v['median_roundtrip_ms']:.1f} ms "
+        f"({_range(v['median_roundtrip_ms_spread'], '.1f')}), of which the server's "
+        f"answer {v['server_solve_ms']:.1f} ms | < 10 ms |",
     ]
 
 

@@ -287,6 +287,27 @@ COMMANDS += [
                           "time step, at least 32)"))]),
 ]
 
+COMMANDS += [
+    ("serve", "a live view in the browser: drive the pose or the lengths, watch the robot "
+     "answer",
+     "Serve a local web page (http://HOST:PORT/) that shows the robot in 3-D and drives "
+     "it: drag the target sphere or move the pose sliders (inverse kinematics, 6-leg "
+     "designs), move the leg-length sliders (forward kinematics), add a platform force, "
+     "or load a CSV of lengths or poses against time and play its simulation. Every move "
+     "is answered by a warm-started solve: rods, lengths (mm), tensions (N), verdicts "
+     "and the Jacobian's condition number; a target that is unreachable or flagged "
+     "(unstable, inadmissible, a distant branch) is shown as such and the robot stays at "
+     "its last good state. Each browser tab has its own session. Binds to 127.0.0.1 "
+     "unless --host is given; Ctrl-C stops it.",
+     "examples:\n  pcm serve\n  pcm serve --design examples/designs/tripod.toml --port 8123"
+     "\nthen open the address it prints (http://127.0.0.1:8000/ by default)",
+     ["design"],
+     [(("--host",), dict(default="127.0.0.1", help="address to listen on (default "
+                         "127.0.0.1: this machine only)")),
+      (("--port",), dict(type=int, default=8000, help="TCP port (default 8000; 0: any "
+                         "free port, printed)"))]),
+]
+
 #: Commands that take exactly one of two inputs (their COMMANDS entry lists neither).
 EITHER = {"render": ("lengths", "position"), "fk": ("lengths", "lengths_file"),
           "ik": ("position", "poses"), "simulate": ("sim_lengths", "sim_poses")}
@@ -821,6 +842,21 @@ def _simulate(args, design) -> int:
     return EXIT_FLAGGED if any(sim.flags) else EXIT_OK
 
 
+def _serve(args, design) -> int:
+    """``pcm serve``: the live view until Ctrl-C."""
+    from . import serve
+    if not 0 <= args.port <= 65535:
+        raise BadInput(f"--port: expected 0..65535, got {args.port}")
+    if args.host not in ("127.0.0.1", "localhost", "::1"):
+        print(f"pcm serve: listening on {args.host}: whoever reaches this machine can use "
+              f"the page", file=sys.stderr)
+    try:
+        return serve.run(design, host=args.host, port=args.port)
+    except OSError as e:
+        raise BadInput(f"--host/--port: cannot listen on {args.host}:{args.port} "
+                       f"({e.strerror or e})") from None
+
+
 def _design(args) -> int:
     from . import designinfo
     design = load_design(args.file)
@@ -864,6 +900,8 @@ def _run(args) -> int:
         return _modes(args, design)
     if args.command == "simulate":
         return _simulate(args, design)
+    if args.command == "serve":
+        return _serve(args, design)
     return _solution(args, design)
 
 

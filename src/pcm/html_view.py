@@ -101,9 +101,9 @@ def frame_data(solution) -> dict:
     rounding), ``platform`` (the plate polygon), ``origin`` (platform frame origin) and
     ``pose`` (position mm, rotation vector deg, lengths mm, tensions N, converged,
     flags)."""
-    rods, _, top = plot.robot_geometry(solution)
+    rods = plot.rod_centrelines(solution)
     return {"rods": [np.round(r, 3).tolist() for r in rods],
-            "platform": np.round(top, 3).tolist(),
+            "platform": np.round(plot.platform_plate(rods), 3).tolist(),
             "origin": (np.asarray(solution.position) * plot.MM).tolist(),
             "pose": _solution_pose(solution)}
 
@@ -194,6 +194,12 @@ def live_page(hello: dict) -> str:
     the view of its scene with the live controls (``html_live.js``), which talk to the
     server over its WebSocket."""
     data = dict(hello["scene"], live={"modes": hello["modes"], "ranges": hello["ranges"]})
+    # the axes span the targets' x and y ranges, where the platform may go
+    lo, hi = np.array(data["bounds"]["lo"]), np.array(data["bounds"]["hi"])
+    reach = np.array(hello["ranges"]["position_mm"][:2], dtype=float)
+    lo[:2], hi[:2] = np.minimum(lo[:2], reach[:, 0]), np.maximum(hi[:2], reach[:, 1])
+    data["bounds"] = {"lo": lo.tolist(), "hi": hi.tolist()}
+    data["ticks"] = [_ticks(lo[k], hi[k]) for k in range(3)]
     return _page(data, scripts=("html_view.js", "html_live.js"))
 
 

@@ -115,9 +115,14 @@ def read_csv(path, columns: list[str]) -> np.ndarray:
     """The named columns of a CSV file with one header row, as an (N, len(columns)) float
     array in the file's row order (other columns are ignored, so a pcm output table can
     be read back). Raises ValueError naming the file and line on a missing column, a
-    cell that is not a finite number, or no data rows; OSError when it cannot be read."""
-    with open(path, newline="") as f:
-        rows = list(csv.reader(f))
+    cell that is not a finite number, or no data rows; OSError when it cannot be read.
+    ``path`` may also be an open text stream (its messages then say "CSV")."""
+    if hasattr(path, "read"):
+        rows = list(csv.reader(path))
+        path = "CSV"
+    else:
+        with open(path, newline="") as f:
+            rows = list(csv.reader(f))
     while rows and not any(c.strip() for c in rows[-1]):
         rows.pop()
     if not rows:

@@ -86,14 +86,22 @@ def plates(design, rods_mm):
     of ``rods_mm``, plus ``TIP_MARGIN``), each (n, 3) mm."""
     base = _plate_polygon(design.base_points * MM, BASE_MARGIN)
     base[:, 2] = 0.0                          # the base plate lies in z = 0
-    tips = np.array([p[-1] for p in rods_mm])
-    return base, _plate_polygon(tips, TIP_MARGIN)
+    return base, platform_plate(rods_mm)
+
+
+def platform_plate(rods_mm):
+    """The platform plate polygon of :func:`plates` alone, (n, 3) mm."""
+    return _plate_polygon(np.array([p[-1] for p in rods_mm]), TIP_MARGIN)
+
+
+def rod_centrelines(solution):
+    """Rod centrelines: a list of (k, 3) mm, base frame, base end first."""
+    return [st["p"] * MM for st in solution.rod_states()]
 
 
 def robot_geometry(solution):
-    """Rod centrelines (list of (k, 3) mm, base frame, base end first) and the plates of
-    :func:`plates`."""
-    rods = [st["p"] * MM for st in solution.rod_states()]
+    """Rod centrelines (:func:`rod_centrelines`) and the plates of :func:`plates`."""
+    rods = rod_centrelines(solution)
     return (rods, *plates(solution.design, rods))
 
 

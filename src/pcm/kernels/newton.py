@@ -189,10 +189,16 @@ def newton(model, free, state, opts, out):
     mu = -1.0
     lam_prev = 1.0
     balt = np.zeros(6)
-    bal = evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, True, want_L,
+    # the residual alone first: a start that already meets the tolerance (a polish of a
+    # tracked or continued solution) needs no Jacobian
+    bal = evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, False, False,
                    r_all, A_all, B_all, C_all, D_all, Y, W)
-    njac += 1
     res = _max_residual(Fm, r_all, bal)
+    if np.isfinite(res) and res > tol and maxit > 0:
+        bal = evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, True, want_L,
+                       r_all, A_all, B_all, C_all, D_all, Y, W)
+        njac += 1
+        res = _max_residual(Fm, r_all, bal)
     phi = _merit(Fm, r_all, bal)
     theta = 0.0
     while True:
