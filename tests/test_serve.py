@@ -387,3 +387,4 @@ def test_a_three_leg_design_is_driven_by_its_lengths():
         <= TOL_MM
     page = html_view.live_page(hello)
     assert page.count("<script") == 4 and '"modes": ["fk", "simulate"]' in page
+    assert '"start": {"status": "ok"' in page

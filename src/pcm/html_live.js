@@ -66,7 +66,13 @@
     if (inflight || ws.readyState !== 1) { queued = msg; return; }
     post(msg);
   }
-  ws.addEventListener("open", function () { setStatus("connected", ""); document.body.dataset.connected = "1"; });
+  ws.addEventListener("open", function () {
+    var start = live.start;
+    if (start.status === "ok") setStatus("connected: the start state is ok", "");
+    else setStatus("connected; the start state is flagged: " + start.flags.join(", "), "flagged");
+    verdict.textContent = start.verdict;
+    document.body.dataset.connected = "1";
+  });
   ws.addEventListener("close", function () { setStatus("disconnected from the server", "bad"); });
   ws.addEventListener("message", function (ev) {
     var msg = JSON.parse(ev.data);

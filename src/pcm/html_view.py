@@ -193,7 +193,11 @@ def live_page(hello: dict) -> str:
     """The live page of ``pcm serve`` from a :class:`pcm.live.LiveSession` "hello" reply:
     the view of its scene with the live controls (``html_live.js``), which talk to the
     server over its WebSocket."""
-    data = dict(hello["scene"], live={"modes": hello["modes"], "ranges": hello["ranges"]})
+    st = hello["state"]
+    data = dict(hello["scene"], live={"modes": hello["modes"], "ranges": hello["ranges"],
+                                      "start": {"status": st["status"],
+                                                "verdict": st["verdict"],
+                                                "flags": st.get("flags", [])}})
     # the axes span the targets' x and y ranges, where the platform may go
     lo, hi = np.array(data["bounds"]["lo"]), np.array(data["bounds"]["hi"])
     reach = np.array(hello["ranges"]["position_mm"][:2], dtype=float)

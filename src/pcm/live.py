@@ -148,9 +148,12 @@ class LiveSession:
                   "rotation_deg": [[-45, 45]] * 3,
                   "force_N": [[-5, 5]] * 3,
                   "lengths_mm": [[round(0.5 * v), round(1.5 * v)] for v in L]}
+        state = self._state(sol, "ok", 0.0)
+        if sol.flags:                   # a start that is itself flagged says so
+            state.update(ok=False, status="flagged", flags=[f.value for f in sol.flags])
         return {"type": "scene", "scene": html_view.scene_data(sol, title=d.name),
                 "modes": ["ik", "fk", "simulate"] if self.ik_ok else ["fk", "simulate"],
-                "ranges": ranges, "state": self._state(sol, "ok", 0.0)}
+                "ranges": ranges, "state": state}
 
     def _wrench(self, msg) -> tuple[np.ndarray, np.ndarray]:
         """The message's platform force (N) and moment (N m), base frame."""
