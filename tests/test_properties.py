@@ -64,7 +64,10 @@ from pcm.rod import Rod
 
 from .geometry_check import admissible_by_sampling
 
-EXAMPLES = 200
+#: Examples per property (derandomized: the same ones on every run). 100 since the
+#: suite's time became an issue (200 took 350 s of the suite's 1,500 worker-seconds);
+#: benchmarks/fuzz.py draws fresh random designs at any scale.
+EXAMPLES = 100
 #: Smallest fraction of cold solves that must converge, per property.
 MIN_CONVERGED = 0.90
 #: Largest fraction of examples in which cold FK may land on another equilibrium than

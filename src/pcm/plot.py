@@ -550,5 +550,9 @@ def figure_vibration_modes(drawings, frequencies_Hz, amplitude_mm) -> Figure:
 
 
 def save(fig: Figure, path) -> None:
-    """Write ``fig`` to ``path`` (format from the extension) at 120 dpi, tightly cropped."""
-    fig.savefig(path, dpi=120, bbox_inches="tight")
+    """Write ``fig`` to ``path`` (format from the extension) at 120 dpi, tightly cropped;
+    a figure with constrained layout is already fitted to its canvas, and is written as
+    laid out (cropping would draw it twice: half the time of a workspace figure)."""
+    from matplotlib.layout_engine import ConstrainedLayoutEngine
+    fitted = isinstance(fig.get_layout_engine(), ConstrainedLayoutEngine)
+    fig.savefig(path, dpi=120, bbox_inches=None if fitted else "tight")
