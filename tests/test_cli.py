@@ -173,9 +173,10 @@ def test_report_in_process(tmp_path, capsys, monkeypatch):
     root = Path(__file__).resolve().parents[1]
     tty = FakeTTY()
     monkeypatch.setattr(sys, "stderr", tty)
+    # --jobs 1: the maps in this process, with their bars (worker processes show none)
     code = main(["report", "--out", str(tmp_path), "--design",
                  str(root / "examples" / "designs" / "tripod.toml"), "--grid", "3",
-                 "--load-steps", "8"])
+                 "--load-steps", "8", "--jobs", "1"])
     assert code == 0
     md = (tmp_path / "report.md").read_text()
     assert md.startswith("# pcm design report: tripod") and "Table I" not in md

@@ -32,7 +32,8 @@ EXAMPLES = sorted((ROOT / "examples" / "designs").glob("*.toml"))
 BUCKLING = sorted((ROOT / "examples" / "buckling").glob("*.toml"))
 RANDOM = [f"random{case[0]}" for case in CASES]
 NAMES = [p.stem for p in EXAMPLES + BUCKLING] + RANDOM
-QUICK = ["--grid", "3", "--load-steps", "8"]
+#: --jobs 1: the reports already run two at a time, one per core
+QUICK = ["--grid", "3", "--load-steps", "8", "--jobs", "1"]
 SECTIONS = ["Design parameters", "Nominal equilibrium",
             "Stiffness and conditioning at the reference state", "Workspace maps",
             "Critical loads", "Design summary"]

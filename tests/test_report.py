@@ -96,3 +96,29 @@ def test_workspace_warm_starts_never_land_on_a_looped_branch(prototype):
         for j, y in enumerate(ws.b):
             cold = prototype.inverse([x, y, 0.4]).check()
             assert np.abs(ws.lengths[i, j] - cold.lengths).max() * 1e3 < 1e-6
+
+
+def test_parallel_report_equals_the_serial_one(tmp_path):
+    """pcm report --jobs 2 (workspace maps computed by worker processes ahead of their
+    section) writes the same report.md, byte for byte, and the same figures, as --jobs 1
+    (all in one process): the tripod's design report, 3 x 3 maps."""
+    from pathlib import Path
+    tripod = Path(__file__).resolve().parents[1] / "examples" / "designs" / "tripod.toml"
+    outs = []
+    for jobs in ("1", "2"):
+        out = tmp_path / f"jobs{jobs}"
+        r = subprocess.run([sys.executable, "-m", "pcm.cli", "report", "--design",
+                            str(tripod), "--out", str(out), "--grid", "3", "--load-steps",
+                            "8", "--jobs", jobs], capture_output=True, text=True,
+                           timeout=600)
+        assert r.returncode == 0, r.stderr
+        outs.append(out)
+    serial, parallel = ((o / "report.md").read_text() for o in outs)
+    assert serial == parallel and "design_workspace_" in serial
+    assert sorted(p.name for p in outs[0].glob("*.png")) == \
+        sorted(p.name for p in outs[1].glob("*.png"))
+
+
+def test_report_jobs_must_be_positive(capsys):
+    assert main(["report", "--out", "unused", "--jobs", "0"]) == 2
+    assert "--jobs: expected at least 1, got 0" in capsys.readouterr().err

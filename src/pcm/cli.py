@@ -196,7 +196,11 @@ COMMANDS = [
                          "report's workspace maps (default 9, at least 2)")),
       (("--load-steps",), dict(type=int, default=24, dest="load_steps",
                                help="load steps of each critical-load sweep of the design "
-                               "report (default 24)"))]),
+                               "report (default 24)")),
+      (("--jobs",), dict(type=int, help="worker processes that compute the workspace "
+                         "slices and maps while the other sections run (default: the "
+                         "cores, at most 4; 1: none, and a progress bar over each map); "
+                         "the report is the same"))]),
     ("load", "quasistatic load sweep at fixed leg lengths, with verdicts per step",
      "Grow a platform force F = lambda * direction (N, base frame, at the platform "
      "origin; optionally a moment lambda * MOMENT_DIRECTION, N*mm per N) from 0 to --max "
@@ -635,8 +639,12 @@ def _report(args) -> int:
     if args.grid < 2:
         raise BadInput(f"--grid: expected at least 2, got {args.grid}")
     _check_load_steps(args)
+    if args.jobs is not None and args.jobs < 1:
+        raise BadInput(f"--jobs: expected at least 1, got {args.jobs}")
+    import os
+    jobs = args.jobs if args.jobs is not None else min(os.cpu_count() or 1, 4)
     design = None if args.design is None else load_design(args.design)
-    print(f"report: {build_report(args.out, design, True, args.grid, args.load_steps)}")
+    print(f"report: {build_report(args.out, design, True, args.grid, args.load_steps, jobs)}")
     return EXIT_OK
 
 

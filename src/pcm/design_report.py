@@ -29,7 +29,7 @@ from .analysis.stability import buckling_mode
 from .analysis.workspace import workspace_slice
 from .design import Design
 from .poses import POSE_NAMES
-from .report_writer import NotComputed, ReportWriter, md_matrix, md_table
+from .report_writer import NotComputed, ReportWriter, md_matrix, md_table, worker_pool
 from .results import DEFAULT_SCHEME, DEFAULT_STEPS
 
 __all__ = ["build_design_report", "run_design_sections", "DESIGN_SECTIONS", "SLICE_PAIRS",
@@ -243,9 +243,9 @@ def _slice_ranges(design: Design, vary):
     return out
 
 
-def _workspace_maps(r: ReportWriter) -> None:
-    """Workspace maps over MAPS pairs of prescribed coordinates around the nominal pose."""
-    d = r.design
+def _map_plan(d: Design) -> tuple[tuple, list]:
+    """(free coordinates, the pairs mapped) of the design's workspace maps; raises
+    NotComputed when the design allows none."""
     if d.platform_held:
         raise NotComputed(f"the platform guide holds {', '.join(d.platform_held)}; "
                           "inverse kinematics needs a free platform")
@@ -257,6 +257,29 @@ def _workspace_maps(r: ReportWriter) -> None:
     if not pairs:
         raise NotComputed(f"with {_legs(d.n_legs)} inverse kinematics prescribes only "
                           f"{', '.join(prescribed)}: a map needs two prescribed coordinates")
+    return free, pairs
+
+
+def maps_ahead(r: ReportWriter, grid: int) -> None:
+    """Start the workspace maps on the report's pool (designs of up to 6 legs: with more,
+    the maps hold legs at lengths the nominal section solves for)."""
+    d = r.design
+    try:
+        free, pairs = _map_plan(d)
+    except NotComputed:
+        return
+    if d.n_legs > 6:
+        return
+    for vary in pairs:
+        (ra, _), (rb, _) = _slice_ranges(d, vary)
+        r.ahead(("map", vary), workspace_slice, d, vary, ra, rb, grid, free=free,
+                fixed_lengths=None)
+
+
+def _workspace_maps(r: ReportWriter) -> None:
+    """Workspace maps over MAPS pairs of prescribed coordinates around the nominal pose."""
+    d = r.design
+    free, pairs = _map_plan(d)
     fixed = None
     if d.n_legs > 6:
         _, lengths = _reference(r)
@@ -274,8 +297,8 @@ def _workspace_maps(r: ReportWriter) -> None:
         (ra, ua), (rb, ub) = _slice_ranges(d, vary)
         r.say(f"workspace map {vary[0]}-{vary[1]}")
         try:
-            ws = workspace_slice(d, vary, ra, rb, grid, free=free, fixed_lengths=fixed,
-                                 progress=r.counter("  grid points"))
+            ws = r.result(("map", vary), workspace_slice, d, vary, ra, rb, grid,
+                          free=free, fixed_lengths=fixed, progress=r.counter("  grid points"))
         except ValueError as e:
             rows.append([f"{vary[0]}-{vary[1]}", "-", f"not computed: {e}", "", "", "", ""])
             continue
@@ -405,18 +428,22 @@ def run_design_sections(r: ReportWriter) -> None:
 
 
 def build_design_report(out, design: Design, progress=None, grid: int = GRID,
-                        load_steps: int = LOAD_STEPS):
+                        load_steps: int = LOAD_STEPS, jobs: int | None = None):
     """Write ``out/report.md`` (and its PNG figures) for ``design``; returns its path.
     grid : points per coordinate of the workspace maps; load_steps : steps of each load
-    sweep. progress : as for :meth:`ReportWriter.start`."""
+    sweep. progress : as for :meth:`ReportWriter.start`. jobs : worker processes that
+    compute the workspace maps while the other sections run (None or 1: none); the
+    report is the same either way."""
     if grid < 2:
         raise ValueError(f"grid must be >= 2, got {grid}")
-    r = ReportWriter.start(out, design, progress)
-    r.shared.update(grid=grid, load_steps=load_steps)
-    r.w(f"# pcm design report: {design.name}\n")
-    r.w(_preamble(design))
-    run_design_sections(r)
-    return r.write()
+    with worker_pool(jobs) as pool:
+        r = ReportWriter.start(out, design, progress, pool)
+        r.shared.update(grid=grid, load_steps=load_steps)
+        maps_ahead(r, grid)
+        r.w(f"# pcm design report: {design.name}\n")
+        r.w(_preamble(design))
+        run_design_sections(r)
+        return r.write()
 
 
 def _preamble(design: Design) -> str:

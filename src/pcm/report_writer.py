@@ -8,6 +8,8 @@ design (:mod:`pcm.design_report`). Formatting only: no numerics of its own.
 
 from __future__ import annotations
 
+from concurrent.futures import ProcessPoolExecutor
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -55,6 +57,22 @@ def md_table(header, rows) -> str:
     return "\n".join(lines)
 
 
+@contextmanager
+def worker_pool(jobs: int | None):
+    """A process pool of ``jobs`` workers for a report's work computed ahead (None or 1:
+    no pool, everything in this process; 0 or below is an error)."""
+    if jobs is not None and jobs < 1:
+        raise ValueError(f"jobs: expected at least 1, got {jobs}")
+    if jobs is None or jobs == 1:
+        yield None
+        return
+    pool = ProcessPoolExecutor(max_workers=jobs)
+    try:
+        yield pool
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
 @dataclass
 class ReportWriter:
     """What the sections of a report share: the design, the output folder, the markdown
@@ -70,18 +88,22 @@ class ReportWriter:
     shared: dict = field(default_factory=dict)
     number: int = 0
     skipped: list = field(default_factory=list)
+    pool: object | None = None          # a concurrent.futures Executor: see ahead()
+    _ahead: dict = field(default_factory=dict)
 
     @classmethod
     def start(cls, out, design: Design,
-              progress: bool | Callable[[str], None] | None) -> "ReportWriter":
+              progress: bool | Callable[[str], None] | None,
+              pool=None) -> "ReportWriter":
         """A writer into the folder ``out`` (made if missing). progress: True shows a
         line per stage and bars on stderr when it is a terminal; a callable is called
-        with each stage's description; None or False: silent."""
+        with each stage's description; None or False: silent. pool: an Executor for
+        the work computed ahead (:meth:`ahead`), or None (all in this process)."""
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
         bar = Progress() if progress is True else None
         say = bar.stage if bar is not None else (progress or (lambda m: None))
-        return cls(out, design, say, bar)
+        return cls(out, design, say, bar, pool=pool)
 
     def w(self, text: str) -> None:
         """Append a markdown paragraph (or line)."""
@@ -92,6 +114,21 @@ class ReportWriter:
         plot.save(f, self.out / name)
         self.figs.append(name)
         return name
+
+    def ahead(self, key, fn, *args, **kwargs) -> None:
+        """Start ``fn(*args, **kwargs)`` on the pool (when there is one), for a section
+        that asks for it later by ``key`` (:meth:`result`). Only for independent work
+        whose arguments are known before the sections run (the workspace slices)."""
+        if self.pool is not None and key not in self._ahead:
+            self._ahead[key] = self.pool.submit(fn, *args, **kwargs)
+
+    def result(self, key, fn, *args, progress=None, **kwargs):
+        """``fn(*args, **kwargs)``: the result computed ahead under ``key`` if there is
+        one (its exception re-raised here), else computed now with ``progress``."""
+        future = self._ahead.pop(key, None)
+        if future is not None:
+            return future.result()
+        return fn(*args, progress=progress, **kwargs)
 
     def counter(self, label):
         """A (done, total) callback for the progress bar, or None."""
