@@ -99,9 +99,10 @@ def test_workspace_warm_starts_never_land_on_a_looped_branch(prototype):
 
 
 def test_parallel_report_equals_the_serial_one(tmp_path):
-    """pcm report --jobs 2 (workspace maps computed by worker processes ahead of their
-    section) writes the same report.md, byte for byte, and the same figures, as --jobs 1
-    (all in one process): the tripod's design report, 3 x 3 maps."""
+    """pcm report --jobs 2 (workspace maps and critical loads computed by worker
+    processes ahead of their sections) writes the same report.md, byte for byte, and
+    the same figures, as --jobs 1 (all in one process): the tripod's design report, 3 x 3
+    maps. (The paper report, measured once: equal too, 50 s against 73 s.)"""
     from pathlib import Path
     tripod = Path(__file__).resolve().parents[1] / "examples" / "designs" / "tripod.toml"
     outs = []

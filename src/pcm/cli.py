@@ -198,7 +198,8 @@ COMMANDS = [
                                help="load steps of each critical-load sweep of the design "
                                "report (default 24)")),
       (("--jobs",), dict(type=int, help="worker processes that compute the workspace "
-                         "slices and maps while the other sections run (default: the "
+                         "slices and maps and the critical loads while the other sections "
+                         "run (default: the "
                          "cores, at most 4; 1: none, and a progress bar over each map); "
                          "the report is the same"))]),
     ("load", "quasistatic load sweep at fixed leg lengths, with verdicts per step",

@@ -170,6 +170,7 @@ def _nominal(r: ReportWriter) -> None:
         raise NotComputed(f"forward kinematics at the nominal lengths did not converge "
                           f"(residual {ref.residual:.2e})")
     r.shared["lengths"], r.shared["reference"] = lengths, ref
+    loads_ahead(r)
     r.w(f"**Reference state of the sections below**: forward kinematics at the lengths "
         f"{_fmt_mm(lengths)} mm, unloaded; verdict: {ref.verdict}.\n")
     name = r.fig(plot.figure_robot(ref, f"{d.name}: nominal equilibrium, axial force",
@@ -322,16 +323,41 @@ def _workspace_maps(r: ReportWriter) -> None:
         r.w(f"![workspace map]({name})\n")
 
 
-def _critical_loads(r: ReportWriter) -> None:
-    """Critical loads along -z, +-x, +-y and a torsion about +z at the reference lengths."""
-    ref, lengths = _reference(r)
+def _load_plan(r: ReportWriter) -> tuple:
+    """(reference lengths m, Euler load N, largest load N, platform radius mm, sweep
+    steps) of the critical-load section."""
+    _, lengths = _reference(r)
     d = r.design
     EI = float(np.mean([leg.rod.EI for leg in d.legs]))
     l_mean = float(np.mean(lengths))
     euler = d.n_legs * 4 * math.pi ** 2 * EI / l_mean ** 2
     fmax = float(f"{LOAD_SPAN * euler:.2g}")
     r_mm = round(_platform_radius(d) * io.MM, 3)
-    steps = r.shared.get("load_steps", LOAD_STEPS)
+    return lengths, euler, fmax, r_mm, r.shared.get("load_steps", LOAD_STEPS)
+
+
+def _load_args(d: Design, lengths, fmax, r_mm, steps, direction, torsion) -> tuple:
+    """(args, keywords) of critical_load for one row of the section."""
+    mdir = np.array((0.0, 0.0, r_mm)) / io.NMM if torsion else None
+    return (d, lengths, direction, fmax), dict(steps=steps, moment_direction=mdir)
+
+
+def loads_ahead(r: ReportWriter) -> None:
+    """Start the critical loads on the report's pool (once the reference is known)."""
+    if r.pool is None:
+        return
+    d = r.design
+    lengths, _, fmax, r_mm, steps = _load_plan(r)
+    for label, direction, torsion in LOAD_DIRECTIONS:
+        if _HELD_BY[label] not in d.platform_held:
+            args, kw = _load_args(d, lengths, fmax, r_mm, steps, direction, torsion)
+            r.ahead(("load", label), critical_load, *args, **kw)
+
+
+def _critical_loads(r: ReportWriter) -> None:
+    """Critical loads along -z, +-x, +-y and a torsion about +z at the reference lengths."""
+    d = r.design
+    lengths, euler, fmax, r_mm, steps = _load_plan(r)
     r.w(f"A load grows from zero at the reference lengths, up to {fmax:g} N ({LOAD_SPAN:g} "
         f"times {d.n_legs} x 4 pi^2 EI / L^2 = {euler:.4g} N, the Euler load of the legs as "
         f"clamped-clamped columns of the mean EI and length); every step is tested for "
@@ -346,10 +372,9 @@ def _critical_loads(r: ReportWriter) -> None:
             continue
         mdir_mm = (0.0, 0.0, r_mm) if torsion else None
         r.say(f"critical load, {label}")
-        c = critical_load(d, lengths, direction, fmax, steps=steps,
-                          moment_direction=None if mdir_mm is None
-                          else np.array(mdir_mm) / io.NMM,
-                          progress=r.counter("  load steps"))
+        args, kw = _load_args(d, lengths, fmax, r_mm, steps, direction, torsion)
+        c = r.result(("load", label), critical_load, *args,
+                     progress=r.counter("  load steps"), **kw)
         value = "-" if c.kind == "none" else f"{c.critical_load:.4f}"
         rows.append([label, value, c.kind if c.kind != "none" else f"stable up to {fmax:g} N",
                      ", ".join(map(str, c.legs_buckled)) or "-",
@@ -432,8 +457,8 @@ def build_design_report(out, design: Design, progress=None, grid: int = GRID,
     """Write ``out/report.md`` (and its PNG figures) for ``design``; returns its path.
     grid : points per coordinate of the workspace maps; load_steps : steps of each load
     sweep. progress : as for :meth:`ReportWriter.start`. jobs : worker processes that
-    compute the workspace maps while the other sections run (None or 1: none); the
-    report is the same either way."""
+    compute the workspace maps and the critical loads while the other sections run (None
+    or 1: none); the report is the same either way."""
     if grid < 2:
         raise ValueError(f"grid must be >= 2, got {grid}")
     with worker_pool(jobs) as pool:

@@ -39,7 +39,7 @@ import time
 
 import numpy as np
 
-from . import html_view, so3
+from . import html_view
 from .design import Design
 from .results import ConvergenceError, Solution
 from .tracking import Tracker

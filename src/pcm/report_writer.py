@@ -118,7 +118,8 @@ class ReportWriter:
     def ahead(self, key, fn, *args, **kwargs) -> None:
         """Start ``fn(*args, **kwargs)`` on the pool (when there is one), for a section
         that asks for it later by ``key`` (:meth:`result`). Only for independent work
-        whose arguments are known before the sections run (the workspace slices)."""
+        whose arguments are known before its section runs (workspace slices and maps,
+        critical loads): its result must pickle."""
         if self.pool is not None and key not in self._ahead:
             self._ahead[key] = self.pool.submit(fn, *args, **kwargs)
 

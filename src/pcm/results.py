@@ -187,6 +187,15 @@ class Solution(State):
         object.__setattr__(self, "residual_blocks",
                            MappingProxyType(dict(self.residual_blocks)))
 
+    def __getstate__(self) -> dict:
+        """For pickle (a result sent back by a worker process): the read-only view of
+        the residual blocks as a plain dict."""
+        return dict(self.__dict__, residual_blocks=dict(self.residual_blocks))
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state, residual_blocks=MappingProxyType(
+            dict(state["residual_blocks"])))
+
     @property
     def converged(self) -> bool:
         """True when the residual met the tolerance (``status`` is CONVERGED)."""
