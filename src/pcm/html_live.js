@@ -189,6 +189,8 @@
     if (animation) animation.remove();
     var s = msg.scene;
     animation = view.setupFrames(s.frames, s.frame_dt_s);
+    verdict.textContent = "";                // the live state's, not the frames'
+    cond.textContent = "";
     setStatus(msg.completed ? "simulated " + s.frames.length + " frames" : msg.message, msg.completed ? "" : "bad");
     document.body.dataset.status = msg.completed ? "ok" : "error";
   }
@@ -205,6 +207,7 @@
   }
   setMode(live.modes[0]);
   placeTarget();
+  window.dispatchEvent(new Event("resize"));     // refit the view beside the grown panel
   window.pcmLive = { send: send, simulate: simulate, setMode: setMode, sliders: sliders,
                      lastSent: function () { return lastSent; } };
 })();
