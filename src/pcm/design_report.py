@@ -344,8 +344,6 @@ def _load_args(d: Design, lengths, fmax, r_mm, steps, direction, torsion) -> tup
 
 def loads_ahead(r: ReportWriter) -> None:
     """Start the critical loads on the report's pool (once the reference is known)."""
-    if r.pool is None:
-        return
     d = r.design
     lengths, _, fmax, r_mm, steps = _load_plan(r)
     for label, direction, torsion in LOAD_DIRECTIONS:

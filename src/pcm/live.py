@@ -116,7 +116,7 @@ class LiveSession:
         self.ik_ok = design.n_legs == 6 and not design.platform_held
         self._trackers: dict[str, Tracker] = {}
         self._loads: dict[str, tuple] = {}
-        self.answers = 0
+        self._condition = (None, math.nan)     # (solution, its jacobian_condition)
 
     # --- the messages ---------------------------------------------------------------
     def handle(self, msg, progress=None) -> dict:
@@ -136,7 +136,6 @@ class LiveSession:
         except BadMessage as e:
             reply = {"type": "error", "error": f"bad message: {e}"}
         reply["id"] = ident
-        self.answers += 1
         return reply
 
     def _hello(self, msg) -> dict:
@@ -210,8 +209,11 @@ class LiveSession:
 
     def _state(self, shown: Solution, status: str, t0: float, why: str = "",
                flagged: Solution | None = None) -> dict:
+        # an unreachable or flagged move shows the good state again: its number is kept
+        if self._condition[0] is not shown:
+            self._condition = (shown, jacobian_condition(shown))
         out = {"type": "state", "ok": status == "ok", "status": status,
-               "jacobian_condition": _finite(jacobian_condition(shown)),
+               "jacobian_condition": _finite(self._condition[1]),
                "stable": shown.stable, "admissible": shown.admissible}
         if status == "ok":
             out["frame"] = html_view.frame_data(shown)

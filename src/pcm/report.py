@@ -423,7 +423,7 @@ def _loads(r: ReportWriter) -> None:
         crit[k] = (c, lost, fold, f1, f2, f3)
     r.shared["critical"] = crit
     w("")
-    for k in (1, 4, 5):
+    for k, _ in FIG7:
         w(f"![Fig. 7, Table I #{k}]({crit[k][3]}) ![path, Table I #{k}]({crit[k][4]}) "
           f"![mode, Table I #{k}]({crit[k][5]})\n")
     w("**Comparison with the paper.** The paper's measured buckling loads appear only "
@@ -463,7 +463,7 @@ def _summary(r: ReportWriter) -> None:
         "- Fig. 7: critical loads are computed by a stability test rather than read off "
         "convergence failures: "
         + "; ".join(f"#{k} a {crit[k][0].kind} at {crit[k][0].critical_load:.2f} N"
-                    for k in (1, 4, 5)) + " (section 7).\n")
+                    for k, _ in FIG7) + " (section 7).\n")
 
 
 #: The paper reproduction's sections, in order: (title, body).

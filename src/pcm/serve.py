@@ -14,12 +14,15 @@ from __future__ import annotations
 
 import asyncio
 import json
+import math
 import socket
 import sys
+import time
 from concurrent.futures import ThreadPoolExecutor
 
 from .design import Design
 from .live import LiveSession
+from .progress import REDRAW_S
 
 __all__ = ["create_app", "run"]
 
@@ -72,7 +75,14 @@ def create_app(design: Design):
                                                     f"bad message: not JSON ({e})"}))
                     continue
 
-                def progress(done, total, ws=ws):
+                sent = [-math.inf]
+
+                def progress(done, total, ws=ws, sent=sent):
+                    # one message per REDRAW_S at most (and the last step), not per step
+                    now = time.monotonic()
+                    if done < total and now - sent[0] < REDRAW_S:
+                        return
+                    sent[0] = now
                     reply = {"type": "progress", "fraction": done / max(total, 1)}
                     asyncio.run_coroutine_threadsafe(ws.send_text(_reply_text(reply)), loop)
 
