@@ -11,7 +11,8 @@ kernels.dynamics.step_solve) on a difference Jacobian taken on half the rod step
 (forward differences, six integrations per leg, central ones where the step is
 ill-conditioned; each leg's tip depends on its own unknowns only) kept over the steps
 with Broyden updates while it contracts, started from a cubic extrapolation of the
-last four steps. alpha in [-0.5, 0]: -0.5 is the trapezoidal
+last four steps, and stopped when every residual row means less than TOL ls of
+displacement (:func:`residual_weights`). alpha in [-0.5, 0]: -0.5 is the trapezoidal
 rule (second order, no numerical damping, so energy is kept; it shifts a frequency f
 to (1 / (pi dt)) atan(pi f dt)), 0 is BDF2 (second order, damps the unresolved
 frequencies strongly); the default -0.2, as in Till et al., damps what the time step
@@ -44,11 +45,12 @@ import numpy as np
 from . import io, packing
 from .design import Design
 from .kernels import dynamics as kd
-from .kernels.layout import NPZ, NSINFO, NX, NY_DYN, NZ_DYN, SI_ITER, SI_JAC, SI_OK, SI_RES
-from .verdicts import frame_flags
+from .kernels.layout import NPZ, NSINFO, NY_DYN, NZ_DYN, SI_ITER, SI_JAC, SI_OK, SI_RES
+from .verdicts import frames_flags
 
 __all__ = ["Simulation", "Table", "bdf_alpha", "simulate", "grid_steps",
-           "dynamic_wavenumbers", "DEFAULT_ALPHA", "MIN_STEPS", "STEPS_PER_WAVE"]
+           "dynamic_wavenumbers", "residual_weights", "DEFAULT_ALPHA", "MIN_STEPS",
+           "STEPS_PER_WAVE"]
 
 #: The BDF-alpha parameter used unless one is given.
 DEFAULT_ALPHA = -0.2
@@ -57,8 +59,10 @@ DEFAULT_ALPHA = -0.2
 #: grid_steps).
 MIN_STEPS = 32
 STEPS_PER_WAVE = 4.0
-#: Newton tolerance on the largest scaled residual (lengths / ls, forces / fs, ...): at
-#: ls = 0.5 m, 0.5 nm; the reference scenario's path moves by 1e-8 mm from 1e-10.
+#: Newton tolerance on the convergence measure: the largest scaled residual (lengths /
+#: ls, forces / fs, ...) with the platform's rows relative to its inertia
+#: (:func:`residual_weights`): at ls = 0.5 m, 0.5 nm. On the reference scenario the path
+#: is 6e-7 mm from a run at 1e-11 with no such weights.
 TOL = 1e-9
 #: ... or on the last Newton correction (scaled unknowns), for the residual's own
 #: round-off: the inertial force m c0^2 c of a platform at c ~ 0.4 m with dt = 1 ms
@@ -97,6 +101,24 @@ def dynamic_wavenumbers(design: Design, lengths, dt: float, alpha: float) -> np.
     c0 = bdf_alpha(dt, alpha)[0]
     return np.array([L * (leg.rod.density * leg.rod.area * c0**2 / leg.rod.EI) ** 0.25
                      for leg, L in zip(design.legs, np.asarray(lengths, dtype=float))])
+
+
+def residual_weights(design: Design, c0: float, sc) -> tuple[float, float]:
+    """(wF, wM): the factors a time step's platform force and moment rows are divided by
+    in Newton's residual measure, for BDF coefficient c0 (1/s) and scales sc [ls, fs,
+    ms]. Displacing the platform by d (m) or turning it by a (rad) changes those rows by
+    its inertia, m c0^2 d / fs and I c0^2 a / ms (I the largest principal inertia about
+    the frame's origin), besides the legs' own stiffness; dividing by 1 + m c0^2 ls / fs
+    and 1 + I c0^2 / ms makes every row's tolerance the same displacement, TOL ls, and
+    rotation, TOL rad, as the legs' tip rows. Without it the force rows would be held
+    to a displacement ls fs / (m c0^2) times smaller (1/2,700 on the reference scenario,
+    0.2 pm), which took the last Newton iteration of most steps."""
+    ls, fs, ms = (float(v) for v in sc)
+    m = float(design.platform_mass)
+    r = np.asarray(design.platform_com, dtype=float)
+    I = np.asarray(design.platform_inertia, dtype=float) + m * (r @ r * np.eye(3)
+                                                                - np.outer(r, r))
+    return 1.0 + m * c0**2 * ls / fs, 1.0 + float(np.linalg.eigvalsh(I).max()) * c0**2 / ms
 
 
 def grid_steps(design: Design, lengths, dt: float, alpha: float) -> int:
@@ -147,6 +169,11 @@ class Table:
         """The last time (s)."""
         return float(self.times[-1])
 
+    def sample(self, times) -> np.ndarray:
+        """(k, m) the values at each of the times (k,) s, as __call__ gives them."""
+        t = np.asarray(times, dtype=float).reshape(-1)
+        return np.column_stack([np.interp(t, self.times, col) for col in self.values.T])
+
     def __call__(self, t: float) -> np.ndarray:
         k = int(np.searchsorted(self.times, t, side="right"))
         if k == 0:
@@ -165,8 +192,9 @@ class Simulation:
     rotvec : (k, 3) platform rotation vectors (rad). velocity : (k, 3) of the platform's
     centre of mass (m/s). angular_velocity : (k, 3) the platform's, in its own frame
     (rad/s). tensions : (k, n) axial force at each base (N). energy : (k,) mechanical
-    energy (J; see kernels.dynamics.energy). residual : (k,) largest scaled residual of
-    each step; iterations : (k,) its Newton iterations. rods : (k, n, steps + 1, 3)
+    energy (J; see kernels.dynamics.energy). residual : (k,) each step's Newton
+    convergence measure (the largest scaled residual, the platform's rows weighted by
+    :func:`residual_weights`); iterations : (k,) its Newton iterations. rods : (k, n, steps + 1, 3)
     centrelines (m). flags : per frame, the admissibility flags (pcm.verdicts.Flag
     values: a rod through a plate, rods interpenetrating); a time step has no stability
     verdict (stability is a property of equilibria).
@@ -281,8 +309,9 @@ class _Stepper:
         self.have = np.zeros(1, dtype=np.int64)  # 0: Jinv must be (re)computed
         self.jacobians = 0
         self.info = np.zeros(NSINFO)
-        self.opt = packing.step_options(TOL, STEP_TOL, LOOSE, SLOW, MAX_ITER,
-                                        self.kl > KL_CENTRAL, EPS, EPS_CENTRAL, BACKTRACK)
+        options = (TOL, STEP_TOL, LOOSE, SLOW, MAX_ITER, self.kl > KL_CENTRAL, EPS,
+                   EPS_CENTRAL, BACKTRACK)
+        self.opt = packing.step_options(*options)  # the statics: no inertia
         self.Y = np.zeros((n, steps + 1, NY_DYN))  # the last step's rods (step_solve)
         self.Z = np.zeros((n, kd.STAGES * steps, NZ_DYN))
         self.g = np.zeros((n, 3))
@@ -296,29 +325,26 @@ class _Stepper:
         self.z = z
         self.zq = np.zeros(NPZ)
         kd.platform_state(z[6 * n:], self.plat, self.ph, 0.0, self.sc, self.zq)
-        # at rest before t = 0: y(-1) = y(0), y_t(0) = 0
-        self.c0 = self.coef[0]
+        # at rest before t = 0: y(-1) = y(0), y_t(0) = 0, so the history is h = -c0 y
+        self.c0 = c0 = self.coef[0]
+        self.opt = packing.step_options(*options, weights=residual_weights(design, c0,
+                                                                           self.sc))
         self.have[0] = 0  # the statics' Jacobian: the first step makes its own
-        c0 = self.c0  # rates zero: h = -c0 y
-        self._history(self.Z, -c0 * self.Z, self.Z, self.g, -c0 * self.g, self.g, self.zq,
-                      -c0 * self.zq, self.zq, self.L, -c0 * self.L, self.L)
+        self.coef_a = np.asarray(self.coef)
+        self.A = np.zeros_like(self.Z)
+        self.Zc = self.Z.copy()
+        self.G = -c0 * self.g
+        self.gprev = self.g.copy()
+        self.ph = -c0 * self.zq
+        self.zqprev = self.zq.copy()
+        self.Lh = -c0 * self.L
+        self.L_prev = self.L.copy()
+        kd.next_histories(self.coef_a, self.Z, -c0 * self.Z, self.Zc, self.A, self.g,
+                          self.G, self.gprev, self.zq, self.ph, self.zqprev, self.L,
+                          self.Lh, self.L_prev)
+        self.Zp = np.zeros_like(self.Z)
         self.past = [z.copy()]
         self.first = (z.copy(), res, it)
-
-    def _history(self, Z, H, Zprev, g, G, gprev, zq, ph, zqprev, L, Lh, Lprev):
-        """The history terms c1 y + c2 y_prev + d1 y_t, y_t = c0 y + h, of every
-        time-differentiated quantity y (with the history h it was solved with and its
-        value y_prev a step before), for the next step (rods on the current grid:
-        carried later)."""
-        coef = np.asarray(self.coef)
-        self.A = kd.history_terms(Z, H, Zprev, coef)
-        self.Zc = Z.copy()
-        self.G = kd.history_terms(g, G, gprev, coef)
-        self.ph = kd.history_terms(zq, ph, zqprev, coef)
-        self.Lh = kd.history_terms(L, Lh, Lprev, coef)
-        self.gprev_next = g.copy()
-        self.zq_prev = zq.copy()
-        self.L_prev = np.array(L, dtype=float)
 
     def newton(self, z):
         """Quasi-Newton from z (kernels.dynamics.step_solve: the kept inverse Jacobian
@@ -336,11 +362,10 @@ class _Stepper:
         (z, residual, iterations, converged)."""
         n = self.n
         c0 = self.c0
-        L_new = np.asarray(L_new, dtype=float)
-        Zp = np.zeros_like(self.Zc)
-        kd.carry_histories(self.Zc, self.A, self.L_prev, L_new, Zp, self.H)
-        self.L = L_new
-        self.Lt = c0 * L_new + self.Lh
+        # the rods' last stage values and their history, carried to the new grid
+        kd.carry_histories(self.Zc, self.A, self.L_prev, L_new, self.Zp, self.H)
+        self.L = np.array(L_new, dtype=float)
+        self.Lt = c0 * self.L + self.Lh
         packing.set_platform_load(self.plat, wrench[:3], wrench[3:])
         p = self.past
         # the polynomial through the last order + 1 steps, one step on (equal steps):
@@ -358,42 +383,52 @@ class _Stepper:
                 return z, min(res, res2), it, False
             res = res2
         self.z = z
-        self.past = (p + [z.copy()])[-(PREDICT + 1):]
-        zq = np.zeros(NPZ)
-        kd.platform_state(z[6 * n:], self.plat, self.ph, c0, self.sc, zq)
-        self._history(self.Z, self.H, Zp, self.g, self.G, self.gprev_next, zq, self.ph,
-                      self.zq_prev, self.L, self.Lh, self.L_prev)
-        self.zq = zq
+        self.past = (p + [z])[-(PREDICT + 1):]
+        kd.platform_state(z[6 * n:], self.plat, self.ph, c0, self.sc, self.zq)
+        # the histories for the next step; Zp then holds this step's stage values
+        kd.next_histories(self.coef_a, self.Z, self.H, self.Zp, self.A, self.g, self.G,
+                          self.gprev, self.zq, self.ph, self.zqprev, self.L, self.Lh,
+                          self.L_prev)
+        self.Zc, self.Zp = self.Zp, self.Zc
         return z, res, it, True
 
-    def frame(self):
-        """The current step's (unknowns (n, NX), position (3,) m, R (3, 3), rotation
-        vector (3,) rad, tensions (n,) N)."""
-        n = self.n
-        X = self.z[:6 * n].reshape(n, NX) * self.usc
-        pos, R, rv = np.zeros(3), np.zeros((3, 3)), np.zeros(3)
-        kd.platform_pose(self.z[6 * n:], self.plat, self.sc, pos, R, rv)
-        return X, pos, R, rv, packing.step_tensions(self.Y)
+    def poses(self, zs):
+        """(position (k, 3) m, R (k, 3, 3), rotation vector (k, 3) rad) of the platform
+        for k steps' unknowns zs (k, 6 n + 6)."""
+        k = zs.shape[0]
+        pos, R, rv = np.zeros((k, 3)), np.zeros((k, 3, 3)), np.zeros((k, 3))
+        kd.platform_poses(np.ascontiguousarray(zs[:, 6 * self.n:]), self.plat, self.sc,
+                          pos, R, rv)
+        return pos, R, rv
 
     def energy(self) -> float:
         return float(kd.energy(self.P, self.I, self.L, self.Y, self.Z, self.zq, self.plat))
 
 
-def _as_function(f, n, name):
-    """A function of time giving (n,) values, from a callable, a Table or constants."""
-    if callable(f):
-        return f
-    a = np.asarray(f, dtype=float).reshape(-1)
-    if a.shape != (n,):
-        raise ValueError(f"{name}: expected {n} values or a function of time, got shape "
-                         f"{a.shape}")
-    return lambda t: a
-
-
-def _values(f, t, n, name):
-    v = np.asarray(f(t), dtype=float).reshape(-1)
-    if v.shape != (n,) or not np.all(np.isfinite(v)):
-        raise ValueError(f"{name} at t = {t:g} s: expected {n} finite values, got {v!r}")
+def _series(f, times, n, name) -> np.ndarray:
+    """(k, n) values of an input at the times (k,) s: a :class:`Table` sampled, a
+    function of time called at each, or n constants repeated; each row finite."""
+    if isinstance(f, Table):
+        v = f.sample(times)
+    elif callable(f):
+        v = [np.asarray(f(t), dtype=float).reshape(-1) for t in times]
+        for t, row in zip(times, v):
+            if row.shape != (n,):
+                raise ValueError(f"{name} at t = {t:g} s: expected {n} values, got "
+                                 f"{row!r}")
+        v = np.array(v)
+    else:
+        a = np.asarray(f, dtype=float).reshape(-1)
+        if a.shape != (n,):
+            raise ValueError(f"{name}: expected {n} values or a function of time, got "
+                             f"shape {a.shape}")
+        v = np.repeat(a[None, :], len(times), axis=0)
+    if v.shape[1] != n:
+        raise ValueError(f"{name}: expected {n} values a row, got {v.shape[1]}")
+    bad = np.flatnonzero(~np.all(np.isfinite(v), axis=1))
+    if bad.size:
+        raise ValueError(f"{name} at t = {times[bad[0]]:g} s: expected {n} finite values, "
+                         f"got {v[bad[0]]!r}")
     return v
 
 
@@ -422,55 +457,55 @@ def simulate(design: Design, lengths, dt: float, duration: float | None = None, 
         if not leg.rod.density > 0.0:
             raise ValueError(f"leg {i + 1}: a simulation needs the rod's density "
                              f"(density_kg_m3 > 0)")
-    Lf = _as_function(lengths, n, "lengths")
-    L0 = _values(Lf, 0.0, n, "lengths")
     bdf_alpha(dt, alpha)  # validates dt and alpha
-    steps = grid_steps(design, L0, dt, alpha) if steps is None else int(steps)
-    if steps < 2 or steps % 2:
-        raise ValueError(f"steps: must be even and >= 2, got {steps}")
     if duration is None:
         if not isinstance(lengths, Table):
             raise ValueError("duration: give it (s) unless the lengths are a Table")
         duration = lengths.end
     if not (np.isfinite(duration) and duration >= 0.0):
         raise ValueError(f"duration: must be >= 0 s, got {duration!r}")
-    Ff = _as_function(np.zeros(6) if load is None else load, 6, "load")
-    count = int(round(duration / dt)) if dt > 0 else 0
-    st = _Stepper(design, L0, _values(Ff, 0.0, 6, "load"), steps, alpha, dt)
+    count = int(round(duration / dt))
+    times = np.arange(count + 1) * dt
+    # every input at every step first: a bad value is reported before any work
+    Ls = _series(lengths, times, n, "lengths")
+    Fs = _series(np.zeros(6) if load is None else load, times, 6, "load")
+    steps = grid_steps(design, Ls[0], dt, alpha) if steps is None else int(steps)
+    if steps < 2 or steps % 2:
+        raise ValueError(f"steps: must be even and >= 2, got {steps}")
+    st = _Stepper(design, Ls[0], Fs[0], steps, alpha, dt)
     frames = []
     completed, message = True, ""
 
     def keep(t, res, it):
-        X, pos, R, rv, tensions = st.frame()
-        _, V, _, Om = packing.platform_motion(st.zq)
-        rods = packing.rod_points(st.Y).copy()
-        frames.append((t, st.L.copy(), pos, rv, V, Om, tensions, st.energy(), res,
-                       it, rods, frame_flags(design, rods, pos, R)))
+        # what each step leaves; poses, tensions and flags are computed for all at the end
+        frames.append((t, st.L.copy(), st.z.copy(), st.zq.copy(), st.Y[:, 0].copy(),
+                       packing.rod_points(st.Y).copy(), st.energy(), res, it))
 
     keep(0.0, *st.first[1:])
     for i in range(1, count + 1):
-        t = i * dt
-        z, res, it, ok = st.step(_values(Lf, t, n, "lengths"), _values(Ff, t, 6, "load"))
+        t = times[i]
+        z, res, it, ok = st.step(Ls[i], Fs[i])
         if not ok:
             completed = False
             kl = float(dynamic_wavenumbers(design, st.L, dt, alpha).max())
             hint = (f"; k L = {kl:.1f} > {KL_HARD:g}: a time step this short makes the "
                     f"step's shooting ill-conditioned for these rods, try a longer dt"
                     if kl > KL_HARD else "")
-            message = (f"the time step to t = {t:.6g} s did not converge: largest scaled "
-                       f"residual {res:.2e} after {it} Newton iterations (tolerance "
+            message = (f"the time step to t = {t:.6g} s did not converge: residual "
+                       f"measure {res:.2e} after {it} Newton iterations (tolerance "
                        f"{TOL:g}); {len(frames)} frames kept, up to t = {t - dt:.6g} s"
                        + hint)
             break
         keep(t, res, it)
         if progress is not None:
             progress(i, count)
-    cols = list(zip(*frames))
+    t, L, z, zq, base, rods, energy, res, it = (np.array(c) for c in zip(*frames))
+    pos, R, rv = st.poses(z)
+    _, V, _, Om = packing.platform_motion(zq)
     return Simulation(design=design, dt=float(dt), alpha=float(alpha), steps=steps,
-                      times=np.array(cols[0]), lengths=np.array(cols[1]),
-                      position=np.array(cols[2]), rotvec=np.array(cols[3]),
-                      velocity=np.array(cols[4]), angular_velocity=np.array(cols[5]),
-                      tensions=np.array(cols[6]), energy=np.array(cols[7]),
-                      residual=np.array(cols[8]), iterations=np.array(cols[9]),
-                      rods=np.array(cols[10]), flags=list(cols[11]),
-                      jacobian_evaluations=st.jacobians, completed=completed, message=message)
+                      times=t, lengths=L, position=pos, rotvec=rv,
+                      velocity=V, angular_velocity=Om,
+                      tensions=packing.step_tensions(base), energy=energy, residual=res,
+                      iterations=it, rods=rods, flags=frames_flags(design, rods, pos, R),
+                      jacobian_evaluations=st.jacobians, completed=completed,
+                      message=message)

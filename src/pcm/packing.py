@@ -132,11 +132,12 @@ def step_unknown_scales(design: Design, sc) -> np.ndarray:
 
 
 def platform_motion(zq) -> tuple:
-    """(c (3,) m, V (3,) m/s, psi (3,) rad, Omega (3,) rad/s) from the kernels' platform
-    quantities (NPZ,): centre of mass, its velocity, the rotation unknowns and the body
-    angular velocity."""
+    """(c (..., 3) m, V (..., 3) m/s, psi (..., 3) rad, Omega (..., 3) rad/s) from the
+    kernels' platform quantities (..., NPZ): centre of mass, its velocity, the rotation
+    unknowns and the body angular velocity."""
     zq = np.asarray(zq)
-    return zq[0:3].copy(), zq[3:6].copy(), zq[6:9].copy(), zq[9:12].copy()
+    return (zq[..., 0:3].copy(), zq[..., 3:6].copy(), zq[..., 6:9].copy(),
+            zq[..., 9:12].copy())
 
 
 def perturbation_positions(rec) -> np.ndarray:
@@ -147,11 +148,12 @@ def perturbation_positions(rec) -> np.ndarray:
 
 
 def step_options(tol, step_tol, loose, slow, max_iter, central, eps, eps_central,
-                 backtrack) -> np.ndarray:
+                 backtrack, weights=(1.0, 1.0)) -> np.ndarray:
     """(NSOPT,) the options of the time-stepping Newton (kernels.dynamics.step_solve):
     tolerances (scaled residual; correction, with its loose residual bound), the
     contraction that refreshes the Jacobian, the iteration limit, the kind of
-    differences (central or forward) with their step, the halvings of a step."""
+    differences (central or forward) with their step, the halvings of a step, and the
+    factors (force, moment) dividing the platform's rows in the residual measure."""
     a = np.zeros(K.NSOPT)
     a[K.SO_TOL] = tol
     a[K.SO_STEP_TOL] = step_tol
@@ -161,16 +163,17 @@ def step_options(tol, step_tol, loose, slow, max_iter, central, eps, eps_central
     a[K.SO_CENTRAL] = 1.0 if central else 0.0
     a[K.SO_EPS] = eps_central if central else eps
     a[K.SO_BACKTRACK] = backtrack
+    a[K.SO_WF], a[K.SO_WM] = weights
     return a
 
 
-def step_tensions(Y) -> np.ndarray:
-    """(n,) axial force at each base (N, positive = tension), n(0) . R(0) e3, from the
-    recorded time-step rod states Y (n, k, NY_DYN)."""
-    Y = np.asarray(Y)
-    n0 = Y[:, 0, K.DY_N:K.DY_N + 3]
-    t0 = Y[:, 0, K.DY_R:K.DY_R + 9].reshape(-1, 3, 3)[:, :, 2]
-    return np.einsum("ij,ij->i", n0, t0)
+def step_tensions(Y0) -> np.ndarray:
+    """(..., n) axial force at each base (N, positive = tension), n(0) . R(0) e3, from the
+    time-step rods' base states Y0 (..., n, NY_DYN)."""
+    Y0 = np.asarray(Y0)
+    n0 = Y0[..., K.DY_N:K.DY_N + 3]
+    t0 = Y0[..., K.DY_R:K.DY_R + 9].reshape(Y0.shape[:-1] + (3, 3))[..., 2]
+    return np.einsum("...j,...j->...", n0, t0)
 
 
 def rod_points(Y) -> np.ndarray:

@@ -186,19 +186,24 @@ def _plates(design, pc, Rp, centres, gaps=True):
     surface gaps."""
     n = design.n_legs
     radii, base, axes, attach, attach_axes = packing.plate_geometry(design)
-    tol = PLATE_TOLERANCE * radii
     base_depth, plat_depth = np.zeros(n), np.zeros(n)
     kernels.plate_depths(np.ascontiguousarray(centres), base, axes, pc + attach @ Rp.T,
                          attach_axes @ Rp.T, base_depth, plat_depth)
-    flags = []
-    if np.any(base_depth > tol):
-        flags.append(Flag.THROUGH_BASE)
-    if np.any(plat_depth > tol):
-        flags.append(Flag.THROUGH_PLATFORM)
+    through = zip((Flag.THROUGH_BASE, Flag.THROUGH_PLATFORM),
+                  _through(base_depth, plat_depth, radii))
+    flags = [flag for flag, on in through if on]
     out = None
     if n > 1 and gaps:
         out = _gaps(centres, radii)
     return base_depth, plat_depth, flags, radii, out
+
+
+def _through(base_depth, plat_depth, radii) -> tuple:
+    """(through the base, through the platform): whether a rod reaches beyond its plate
+    by more than PLATE_TOLERANCE of its radius, for depths (..., n) m (reduced over the
+    last axis)."""
+    tol = PLATE_TOLERANCE * radii
+    return np.any(base_depth > tol, axis=-1), np.any(plat_depth > tol, axis=-1)
 
 
 def _gaps(centres, radii):
@@ -210,8 +215,9 @@ def _gaps(centres, radii):
     return g
 
 
-#: frame_flags() first measures the gaps on every COARSE-th point of the polylines.
-COARSE = 4
+#: frame_flags() first measures the gaps on every COARSE-th point of the polylines
+#: (then every COARSE/2-th, ..., see kernels.scan.polylines_touch).
+COARSE = 8
 
 
 def frame_flags(design, centres, pc, Rp) -> tuple:
@@ -220,11 +226,26 @@ def frame_flags(design, centres, pc, Rp) -> tuple:
     the plates, and rods whose polylines interpenetrate (no refinement: a gap within
     the chord error of zero counts as the polylines give it; measured on every
     COARSE-th point first, see kernels.scan.polylines_touch)."""
-    centres = np.asarray(centres, dtype=float)
-    _, _, flags, radii, _ = _plates(design, pc, Rp, centres, gaps=False)
-    if kernels.polylines_touch(centres, radii, COARSE):
-        flags.append(Flag.ROD_CONTACT)
-    return tuple(flags)
+    return frames_flags(design, np.asarray(centres, dtype=float)[None],
+                        np.asarray(pc, dtype=float)[None], np.asarray(Rp, dtype=float)[None])[0]
+
+
+def frames_flags(design, rods, pc, Rp) -> list:
+    """frame_flags of many time steps at once: rods (f, n, k, 3) m, platform origins pc
+    (f, 3) m and rotations Rp (f, 3, 3); a list of f tuples."""
+    radii, base, axes, attach, attach_axes = packing.plate_geometry(design)
+    rods = np.ascontiguousarray(rods, dtype=float)
+    f, n = rods.shape[:2]
+    base_depth, plat_depth = np.zeros((f, n)), np.zeros((f, n))
+    touch = np.zeros(f, dtype=np.bool_)
+    kernels.frames_geometry(rods, radii, base, axes, attach, attach_axes,
+                            np.ascontiguousarray(pc, dtype=float),
+                            np.ascontiguousarray(Rp, dtype=float), COARSE, base_depth,
+                            plat_depth, touch)
+    through_base, through_plat = _through(base_depth, plat_depth, radii)
+    return [tuple(flag for flag, on in ((Flag.THROUGH_BASE, b), (Flag.THROUGH_PLATFORM, p),
+                                        (Flag.ROD_CONTACT, t)) if on)
+            for b, p, t in zip(through_base, through_plat, touch)]
 
 
 def _geometry(design, lengths, X, pc, Rp, steps, scheme, centres, curvature) -> Geometry:

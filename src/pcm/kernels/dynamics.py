@@ -47,6 +47,7 @@ from .layout import (
     P_BASE, P_FORCE, P_KBT_INV, P_KSE_INV, P_MOMENT, P_RA, P_RB, P_TIP, P_USTAR, P_VSTAR,
     PL_COM, PL_FORCE, PL_INERTIA, PL_MASS, PL_MOMENT, PL_RREF, PL_WEIGHT, SI_ITER, SI_JAC,
     SI_OK, SI_RES, SO_BACKTRACK, SO_CENTRAL, SO_EPS, SO_LOOSE, SO_MAXIT, SO_SLOW, SO_STEP_TOL,
+    SO_WF, SO_WM,
     SO_TOL, SPHERICAL, X_MU, X_SPIN, X_TILT, unknown_scale)
 from .rod import RK4, _TAB_B, _TAB_C, _TAB_STAGES, _kinematics
 from .rotations import _log_so3, _mul33, _right_jacobian, _rodrigues
@@ -66,7 +67,7 @@ def _coefficients(P, B, c0, cf):
         cf[9 + a] = kbt * P[P_USTAR + a]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _rhs(y, hz, P, B, inertia, c0, cf, k, z):
     """k <- d/ds y and z <- (v, u, q, w) at one rod point with history hz (NZ_DYN); cf
     from _coefficients."""
@@ -498,11 +499,18 @@ def _broyden(Jinv, dz, dr):
 
 
 @njit(cache=True)
-def _maxabs(r):
+def _maxabs(r, wf, wm):
+    """The largest |r_i| with the platform's force rows (the last six but three) divided
+    by wf and its moment rows (the last three) by wm; NaN propagates."""
     v = 0.0
-    for i in range(r.size):
+    m = r.size
+    for i in range(m):
         a = abs(r[i])
-        if not a <= v:  # NaN propagates
+        if i >= m - 3:
+            a /= wm
+        elif i >= m - 6:
+            a /= wf
+        if not a <= v:
             v = a
     return v
 
@@ -514,9 +522,11 @@ def step_solve(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, 
     Jinv (in place; recomputed by differences when fresh_J[0] is 0, which it sets to 1)
     with Broyden updates, refreshed when a step contracts by less than opt[SO_SLOW]; a
     step that raises the residual is retried on a fresh Jacobian, then halved up to
-    opt[SO_BACKTRACK] times. Converged: largest scaled residual <= opt[SO_TOL], or a
-    correction <= opt[SO_STEP_TOL] with a residual <= opt[SO_LOOSE] (round-off).
-    info <- [residual, iterations, Jacobians, converged (1/0)]. Every evaluation records
+    opt[SO_BACKTRACK] times (each judged by the largest scaled residual). Converged: the
+    convergence measure, the largest scaled residual with the platform's force and
+    moment rows divided by opt[SO_WF] and opt[SO_WM] (_maxabs), <= opt[SO_TOL], or a
+    correction <= opt[SO_STEP_TOL] with a measure <= opt[SO_LOOSE] (round-off).
+    info <- [convergence measure, iterations, Jacobians, converged (1/0)]. Every evaluation records
     the rods into Y, Z, g (see step_residual), so that when the step converges they
     hold the accepted state: its last evaluation is at the accepted unknowns."""
     n = P.shape[0]
@@ -525,9 +535,12 @@ def step_solve(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, 
     r = np.zeros(m)
     r_new = np.zeros(m)
     J = np.zeros((m, m))
+    wf = opt[SO_WF]
+    wm = opt[SO_WM]
     step_residual(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, z, r, tips,
                   Y, Z, g)
-    res = _maxabs(r)
+    res = _maxabs(r, 1.0, 1.0)  # the merit: the largest scaled residual
+    conv = _maxabs(r, wf, wm)  # the convergence measure
     it = 0
     jac = 0
     fresh = False
@@ -535,7 +548,7 @@ def step_solve(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, 
     tol = opt[SO_TOL]
     maxit = int(opt[SO_MAXIT])
     info[SI_OK] = 0.0
-    while res > tol and it < maxit:
+    while conv > tol and it < maxit:
         if fresh_J[0] == 0:
             if COARSE_J and nsteps % 2 == 0:
                 step_jacobian(P, flags, B, inertia, L, Lt, G, coarse_history(H, nsteps),
@@ -556,7 +569,7 @@ def step_solve(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, 
             zt[i] = z[i] - dz[i]
         step_residual(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, zt,
                       r_new, tips, Y, Z, g)
-        new = _maxabs(r_new)
+        new = _maxabs(r_new, 1.0, 1.0)
         if not new <= max(res, opt[SO_LOOSE]):
             if not fresh:
                 fresh_J[0] = 0
@@ -568,16 +581,17 @@ def step_solve(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, 
                     zt[i] = z[i] - dz[i]
                 step_residual(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales,
                               nsteps, zt, r_new, tips, Y, Z, g)
-                new = _maxabs(r_new)
+                new = _maxabs(r_new, 1.0, 1.0)
                 if new <= res:
                     ok = True
                     break
             if not ok:
                 break
+        conv = _maxabs(r_new, wf, wm)
         for i in range(m):
             z[i] = zt[i]
-        if _maxabs(dz) <= opt[SO_STEP_TOL] and new <= opt[SO_LOOSE]:
-            info[SI_RES] = new
+        if _maxabs(dz, 1.0, 1.0) <= opt[SO_STEP_TOL] and conv <= opt[SO_LOOSE]:
+            info[SI_RES] = conv
             info[SI_ITER] = it
             info[SI_JAC] = jac
             info[SI_OK] = 1.0
@@ -592,10 +606,10 @@ def step_solve(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, 
         for i in range(m):
             r[i] = r_new[i]
         res = new
-    info[SI_RES] = res
+    info[SI_RES] = conv
     info[SI_ITER] = it
     info[SI_JAC] = jac
-    info[SI_OK] = 1.0 if res <= tol else 0.0
+    info[SI_OK] = 1.0 if conv <= tol else 0.0
 
 
 @njit(cache=True)
@@ -646,19 +660,32 @@ def carry_history(Zc, Ac, Lold, Lnew, Zp, Hn):
 
 
 @njit(cache=True)
-def history_terms(y, h, y_prev, coef):
-    """The BDF-alpha history for the next step, c1 y + c2 y_prev + d1 (c0 y + h), of a
-    quantity y solved with history h and worth y_prev a step before (arrays of one
-    shape); coef = (c0, c1, c2, d1)."""
+def _history_into(y, h, y_prev, coef, out):
+    """out <- the BDF-alpha history for the next step, c1 y + c2 y_prev + d1 (c0 y + h),
+    of a quantity y solved with history h and worth y_prev a step before (arrays of one
+    shape; out may be h itself); coef = (c0, c1, c2, d1). Then y_prev <- y."""
     c0, c1, c2, d1 = coef[0], coef[1], coef[2], coef[3]
-    out = np.empty_like(y)
     a = y.ravel()
     b = h.ravel()
     p = y_prev.ravel()
     o = out.ravel()
     for i in range(a.size):
         o[i] = c1 * a[i] + c2 * p[i] + d1 * (c0 * a[i] + b[i])
-    return out
+        p[i] = a[i]
+
+
+@njit(cache=True)
+def next_histories(coef, Z, H, Zp, A, g, G, gprev, zq, ph, zqprev, L, Lh, Lprev):
+    """After a converged step, every time-differentiated quantity's history for the next
+    one (_history_into, in place): the rods' stage values Z with the history H they were
+    solved with and their values Zp a step before, carried to this grid, give A (H, Zp
+    untouched except Zp <- Z); the joint angles g (G, gprev), the platform's c, V, psi,
+    Omega zq (ph, zqprev) and the lengths L (Lh, Lprev) update their history in place
+    and their previous values become the current ones."""
+    _history_into(Z, H, Zp, coef, A)
+    _history_into(g, G, gprev, coef, G)
+    _history_into(zq, ph, zqprev, coef, ph)
+    _history_into(L, Lh, Lprev, coef, Lh)
 
 
 @njit(cache=True)
@@ -669,20 +696,23 @@ def carry_histories(Zc, Ac, Lold, Lnew, Zp, Hn):
 
 
 @njit(cache=True)
-def platform_pose(zp, plat, scales, pos, R, rotvec):
-    """The platform's origin pos (3,) m, rotation R (3, 3) = R_ref exp(hat(psi)) and
-    its rotation vector (3,) rad, from the scaled platform unknowns zp (6)."""
+def platform_poses(zp, plat, scales, pos, R, rotvec):
+    """For each of k steps' scaled platform unknowns zp (k, 6): the platform's origin
+    pos (k, 3) m, rotation R (k, 3, 3) = R_ref exp(hat(psi)) and its rotation vector
+    (k, 3) rad."""
     psi = np.zeros(3)
-    for c in range(3):
-        pos[c] = zp[c] * scales[0]
-        psi[c] = zp[3 + c]
     E = np.zeros((3, 3))
-    _rodrigues(psi, E)
-    Rp = _mul33(plat[PL_RREF:PL_RREF + 9].copy().reshape((3, 3)), E)
-    for i in range(3):
+    Rref = plat[PL_RREF:PL_RREF + 9].copy().reshape((3, 3))
+    for f in range(zp.shape[0]):
         for c in range(3):
-            R[i, c] = Rp[i, c]
-    _log_so3(Rp, rotvec)
+            pos[f, c] = zp[f, c] * scales[0]
+            psi[c] = zp[f, 3 + c]
+        _rodrigues(psi, E)
+        Rp = _mul33(Rref, E)
+        for i in range(3):
+            for c in range(3):
+                R[f, i, c] = Rp[i, c]
+        _log_so3(Rp, rotvec[f])
 
 
 @njit(cache=True)
@@ -753,5 +783,5 @@ def energy(P, inertia, L, Y, Z, zq, plat):
 
 
 __all__ = ["integrate_leg", "step_residual", "step_jacobian", "step_solve",
-           "carry_history", "carry_histories", "history_terms", "platform_pose", "platform_state",
+           "carry_history", "carry_histories", "next_histories", "platform_poses", "platform_state",
            "energy"]

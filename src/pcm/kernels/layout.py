@@ -145,9 +145,11 @@ NPZ = 12
 # step_solve()'s options (NSOPT floats): tolerance on the largest scaled residual, on the
 # last correction (with the loose residual bound), the contraction below which the
 # Jacobian is refreshed, the iteration limit, the difference step and kind (1: central),
-# the halvings of a step that raises the residual. Its info (NSINFO floats): the
-# residual, iterations, Jacobians taken, converged (1) or not (0).
-NSOPT = 8
+# the halvings of a step that raises the residual, and the factors the platform's force
+# and moment rows are divided by in the residual measure (see dynamics.residual_weights).
+# Its info (NSINFO floats): that residual, iterations, Jacobians taken, converged (1) or
+# not (0).
+NSOPT = 10
 SO_TOL = 0
 SO_STEP_TOL = 1
 SO_LOOSE = 2
@@ -156,6 +158,8 @@ SO_MAXIT = 4
 SO_EPS = 5
 SO_CENTRAL = 6
 SO_BACKTRACK = 7
+SO_WF = 8
+SO_WM = 9
 NSINFO = 4
 SI_RES = 0
 SI_ITER = 1

@@ -319,34 +319,25 @@ def rod_gaps(centres, radii, gaps, where):
 @njit(cache=True)
 def polylines_touch(centres, radii, coarse):
     """Whether two rods' centreline polylines (centres (n, k, 3), m) come closer than the
-    sum of their radii (rod_gaps < 0), measured first on every coarse-th point: when
-    that polyline stays farther than its chord error (curvature (coarse h)^2 / 8 per
-    rod) from contact, the full polylines cannot touch either, and are not measured."""
+    sum of their radii (rod_gaps < 0), measured first on every coarse-th point, then on
+    every coarse/2-th, and so on: when a sub-polyline stays farther than its chord error
+    (curvature (c h)^2 / 8 per rod at stride c) from contact, the full polylines cannot
+    touch either, and finer strides are not measured."""
     n = centres.shape[0]
     k = centres.shape[1]
     if n < 2:
         return False
-    m = (k - 1) // coarse + 1
-    if (k - 1) % coarse != 0:
-        m += 1
-    idx = np.zeros(m, dtype=np.int64)
-    for a in range(m):
-        idx[a] = min(a * coarse, k - 1)
-    sub = np.zeros((n, m, 3))
-    sag = np.zeros(n)
+    # each rod's longest segment and largest turning angle per length (its curvature)
+    hmax = np.zeros(n)
+    kmax = np.zeros(n)
     for i in range(n):
-        for a in range(m):
-            for c in range(3):
-                sub[i, a, c] = centres[i, idx[a], c]
-        hmax = 0.0
-        kmax = 0.0
         for a in range(k - 1):
             h = 0.0
             for c in range(3):
                 d = centres[i, a + 1, c] - centres[i, a, c]
                 h += d * d
             h = np.sqrt(h)
-            hmax = max(hmax, h)
+            hmax[i] = max(hmax[i], h)
             if a > 0 and h > 0.0:
                 # turning angle between the unit tangents of segments a - 1 and a
                 hp = 0.0
@@ -360,24 +351,63 @@ def polylines_touch(centres, radii, coarse):
                         e = ((centres[i, a + 1, c] - centres[i, a, c]) / h
                              - (centres[i, a, c] - centres[i, a - 1, c]) / hp)
                         t += e * e
-                    kmax = max(kmax, np.sqrt(t) / h)
-        sag[i] = kmax * (coarse * hmax) ** 2 / 8.0
+                    kmax[i] = max(kmax[i], np.sqrt(t) / h)
     gaps = np.zeros((n, n))
     where = np.zeros((n, n, 2), dtype=np.int64)
-    rod_gaps(sub, radii, gaps, where)
-    near = False
-    for i in range(n):
-        for j in range(i + 1, n):
-            if gaps[i, j] - sag[i] - sag[j] < 0.0:
-                near = True
-    if not near:
-        return False
+    stride = coarse
+    while stride > 1:
+        m = (k - 1) // stride + 1
+        if (k - 1) % stride != 0:
+            m += 1
+        sub = np.zeros((n, m, 3))
+        for i in range(n):
+            for a in range(m):
+                p = min(a * stride, k - 1)
+                for c in range(3):
+                    sub[i, a, c] = centres[i, p, c]
+        rod_gaps(sub, radii, gaps, where)
+        near = False
+        for i in range(n):
+            for j in range(i + 1, n):
+                sag_i = kmax[i] * (stride * hmax[i]) ** 2 / 8.0
+                sag_j = kmax[j] * (stride * hmax[j]) ** 2 / 8.0
+                if gaps[i, j] - sag_i - sag_j < 0.0:
+                    near = True
+        if not near:
+            return False
+        stride //= 2
     rod_gaps(np.ascontiguousarray(centres), radii, gaps, where)
     for i in range(n):
         for j in range(i + 1, n):
             if gaps[i, j] < 0.0:
                 return True
     return False
+
+
+@njit(cache=True)
+def frames_geometry(rods, radii, base_points, base_axes, attach, attach_axes, pc, Rp,
+                    coarse, base_out, plat_out, touch):
+    """The geometry of k time steps in one call: for frame f, plate_depths of its rod
+    centrelines rods[f] (n, N, 3) (m, base frame) into base_out[f], plat_out[f] (n,),
+    for the platform at pc[f] (3,) m, Rp[f] (3, 3) with its attachment points attach
+    (n, 3) and their axes attach_axes (n, 3) in the platform frame; touch[f] <-
+    polylines_touch(rods[f], radii, coarse)."""
+    k = rods.shape[0]
+    n = rods.shape[1]
+    tips = np.zeros((n, 3))
+    axes = np.zeros((n, 3))
+    for f in range(k):
+        for i in range(n):
+            for r in range(3):
+                t = pc[f, r]
+                a = 0.0
+                for c in range(3):
+                    t += Rp[f, r, c] * attach[i, c]
+                    a += Rp[f, r, c] * attach_axes[i, c]
+                tips[i, r] = t
+                axes[i, r] = a
+        plate_depths(rods[f], base_points, base_axes, tips, axes, base_out[f], plat_out[f])
+        touch[f] = polylines_touch(rods[f], radii, coarse)
 
 
 @njit(cache=True)
