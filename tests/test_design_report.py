@@ -5,14 +5,16 @@ numbers are those `pcm ik / fk / jacobian / stiffness / buckle --json` give for 
 same design and inputs (the report's own quoted commands, rerun).
 
 The reports run with 3 x 3 workspace maps and 8 load steps (the CLI's --grid and
---load-steps), two at a time: every section still runs, at a fraction of the cost."""
+--load-steps), two at a time in two worker processes (pcm.cli.main, as the console
+script calls it): every section still runs, at a fraction of the cost."""
 
+import contextlib
+import io
 import json
+import multiprocessing
 import re
 import shlex
-import subprocess
-import sys
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -40,12 +42,15 @@ SECTIONS = ["Design parameters", "Nominal equilibrium",
 
 
 def _report(job):
+    """One report by pcm.cli.main in this (worker) process: (exit code, stderr, report.md
+    text, folder). A worker imports pcm and loads its kernels once for all its reports
+    (a fresh process per report spent 4-5 s on that, a seventh of a report)."""
     design, out = job
-    r = subprocess.run([sys.executable, "-m", "pcm.cli", "report", "--design", str(design),
-                        "--out", str(out), *QUICK], capture_output=True, text=True,
-                       timeout=900)
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        code = main(["report", "--design", str(design), "--out", str(out), *QUICK])
     md = (out / "report.md").read_text() if (out / "report.md").exists() else ""
-    return r.returncode, r.stderr, md, out
+    return code, err.getvalue(), md, out
 
 
 @pytest.fixture(scope="module")
@@ -57,7 +62,8 @@ def reports(tmp_path_factory):
         path = root / f"random{case[0]}.toml"
         path.write_text(random_design_toml(*case))
         designs.append(path)
-    with ThreadPoolExecutor(2) as pool:            # two processes at a time: 2 cores
+    # two worker processes (2 cores), started fresh (spawn: no state forked from here)
+    with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as pool:
         done = list(pool.map(_report, [(d, root / d.stem) for d in designs]))
     return {d.stem: (*res, d) for d, res in zip(designs, done)}
 

@@ -439,7 +439,7 @@ def step_jacobian(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nstep
     r1 = np.zeros(m)
     r2 = np.zeros(m)
     step_residual(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, z, r0,
-                  tips)
+                  tips, np.zeros((0, 1, NY_DYN)), np.zeros((0, 1, NZ_DYN)), np.zeros((0, 3)))
     x = np.zeros(6)
     zz = z.copy()
     saved = np.zeros(NY_DYN)

@@ -138,14 +138,14 @@ def _schur_factor(Fm, A_all, B_all, C_all, D_all, gidx, rot_chart, Jr, Af_all, p
                 Z[i, c] = _global_col(leg, i, c, gidx, n, rot_chart, Jr, B_all)
         if not _lu_factor(Af, k, piv_all[leg]):
             return False
-        _lu_apply(Af, k, piv_all[leg], Z, 6)
+        _lu_apply(Af, k, piv_all[leg], Z, np.int64(6))
         for i in range(6):
             for q in range(k):
                 cq = C_all[leg, i, q]
                 if cq != 0.0:
                     for c in range(6):
                         S[i, c] -= cq * Z[q, c]
-    return _lu_factor(S, 6, Spiv)
+    return _lu_factor(S, np.int64(6), Spiv)
 
 
 @njit(cache=True)
@@ -161,13 +161,13 @@ def _schur_apply(Fm, r_all, bal, C_all, Af_all, piv_all, Z_all, S, Spiv, dX, dy)
         k = leg_size(Fm[leg])
         for i in range(k):
             z0[i, 0] = r_all[leg, i]
-        _lu_apply(Af_all[leg], k, piv_all[leg], z0, 1)
+        _lu_apply(Af_all[leg], k, piv_all[leg], z0, np.int64(1))
         for i in range(k):
             dX[leg, i] = z0[i, 0]
         for i in range(6):
             for q in range(k):
                 rhs[i, 0] += C_all[leg, i, q] * z0[q, 0]
-    _lu_apply(S, 6, Spiv, rhs, 1)
+    _lu_apply(S, np.int64(6), Spiv, rhs, np.int64(1))
     norm2 = 0.0
     for c in range(6):
         dy[c] = rhs[c, 0]
@@ -189,7 +189,7 @@ def _dense_free(Fm, r_all, bal, A_all, B_all, C_all, D_all, gidx, rot_chart, Jr,
     """Square Jacobian in the free unknowns: rows leg residuals then balance, columns
     leg unknowns then the 6 free globals. Returns its size."""
     n = Fm.shape[0]
-    nx = 0
+    nx = np.int64(0)
     for leg in range(n):
         k = leg_size(Fm[leg])
         nx += k
@@ -233,7 +233,7 @@ def _lm_step(Fm, J, r, m, lam, dX, dy):
             v += J[q, i] * r[q]
         g[i, 0] = -v
         G[i, i] += lam
-    if not _lu_solve(G, g, m, 1):
+    if not _lu_solve(G, g, m, np.int64(1)):
         return False
     _unpack_step(Fm, g[:, 0], dX, dy)
     return True

@@ -150,7 +150,7 @@ def leg_transfer(P, flags, L, x, inertia, lam, nsteps, scheme, tip,
     it gets the perturbation columns at every grid point (row 0 the base). Returns the
     static state at s = L (ST,)."""
     Y0 = np.zeros((MAXDIR + 1, ST))
-    _leg_init(P, flags, x, 0, -1, Y0)
+    _leg_init(P, flags, x, np.int64(0), np.int64(-1), Y0)
     y = np.zeros(NFLAT)
     for q in range(ST):
         y[q] = Y0[0, q]

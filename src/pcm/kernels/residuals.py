@@ -135,7 +135,7 @@ def _eval_leg(P, flags, L, x, pc, Rp, scales, nsteps, scheme, want_jac, want_L, 
     nLz = x[X_N + 2] - P[P_FORCE + 2] * L
     jcol = np.zeros(6)
     bb = np.zeros(6)
-    _tip_rows(P, flags, Y, 0, pc, Rp, scales, r, False)
+    _tip_rows(P, flags, Y, np.int64(0), pc, Rp, scales, r, np.bool_(False))
     ax = y[0] - pc[0]
     ay = y[1] - pc[1]
     az = y[2] - pc[2]
@@ -164,7 +164,7 @@ def _eval_leg(P, flags, L, x, pc, Rp, scales, nsteps, scheme, want_jac, want_L, 
             dny = 0.0
             dnz = 0.0
             scale = unknown_scale(j, flags[FL_BASE], scales)
-        _tip_rows(P, flags, Y, 1 + j, pc, Rp, scales, jcol, True)
+        _tip_rows(P, flags, Y, 1 + j, pc, Rp, scales, jcol, np.bool_(True))
         t = Y[1 + j]
         # balance: dn / fs;  (dp x n + a x dn + dm) / ms
         bb[0] = dnx / fs
@@ -199,7 +199,7 @@ def _eval_leg(P, flags, L, x, pc, Rp, scales, nsteps, scheme, want_jac, want_L, 
         ex = np.zeros(3)
         ex[kk] = 1.0
         cr = np.zeros(3)
-        _cross_into(ex[0], ex[1], ex[2], P[P_TIP], P[P_TIP + 1], P[P_TIP + 2], cr, 0)
+        _cross_into(ex[0], ex[1], ex[2], P[P_TIP], P[P_TIP + 1], P[P_TIP + 2], cr, np.int64(0))
         for i in range(3):
             B[i, 4 + kk] = -(Rp[i, 0] * cr[0] + Rp[i, 1] * cr[1] + Rp[i, 2] * cr[2]) / ls
     if flags[FL_TIP] == 0:
@@ -268,7 +268,7 @@ def _platform_terms(load, pc, Rp, scales, bal, Dp):
     bal[1] -= (load[LD_FORCE + 1] + wy) / fs
     bal[2] -= (load[LD_FORCE + 2] + wz) / fs
     mw = np.zeros(3)
-    _cross_into(a[0], a[1], a[2], wx, wy, wz, mw, 0)
+    _cross_into(a[0], a[1], a[2], wx, wy, wz, mw, np.int64(0))
     for i in range(3):
         bal[3 + i] -= (load[LD_MOMENT + i] + mw[i]) / ms
     for i in range(6):
@@ -279,12 +279,12 @@ def _platform_terms(load, pc, Rp, scales, bal, Dp):
         e = np.zeros(3)
         e[kk] = 1.0
         ec = np.zeros(3)
-        _cross_into(e[0], e[1], e[2], load[LD_COM], load[LD_COM + 1], load[LD_COM + 2], ec, 0)
+        _cross_into(e[0], e[1], e[2], load[LD_COM], load[LD_COM + 1], load[LD_COM + 2], ec, np.int64(0))
         da = np.zeros(3)
         for i in range(3):
             da[i] = Rp[i, 0] * ec[0] + Rp[i, 1] * ec[1] + Rp[i, 2] * ec[2]
         dm = np.zeros(3)
-        _cross_into(da[0], da[1], da[2], wx, wy, wz, dm, 0)
+        _cross_into(da[0], da[1], da[2], wx, wy, wz, dm, np.int64(0))
         for i in range(3):
             Dp[3 + i, 3 + kk] = -dm[i] / ms
 
@@ -310,7 +310,8 @@ def evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, want_jac, want_
     for leg in range(n):
         k = leg_size(Fm[leg])
         _eval_leg(Pm[leg], Fm[leg], L[leg], X[leg], pc, Rp, scales, nsteps, scheme, want_jac,
-                  want_L, Y, W, rec, r_all[leg], A_all[leg], B_all[leg], C_all[leg], Dc)
+                  want_L, Y, W, rec, r_all[leg], A_all[leg], B_all[leg], C_all[leg], Dc,
+                  np.zeros((0, 1, 1)))
         for i in range(6):
             bal[i] += r_all[leg, k + i]
         if want_jac:
@@ -426,7 +427,7 @@ def jacobian_dense(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme):
     (k_i), then [L_1..L_n], then pc (3), psi (3) (body-frame rotation increment).
     """
     n = Pm.shape[0]
-    nx = 0
+    nx = np.int64(0)
     for leg in range(n):
         k = leg_size(Fm[leg])
         nx += k
@@ -437,7 +438,7 @@ def jacobian_dense(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme):
     D_all = np.zeros((6, n + 6))
     Y = np.zeros((MAXDIR + 1, ST))
     W = np.zeros(WORK_SHAPE)
-    bal = evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, True, True,
+    bal = evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, np.bool_(True), np.bool_(True),
                    r_all, A_all, B_all, C_all, D_all, Y, W)
     rows = nx + 6
     cols = nx + n + 6

@@ -336,7 +336,8 @@ def rod_states(P, flags, L, x, nsteps, scheme):
     Y = np.zeros((MAXDIR + 1, ST))
     W = np.zeros(WORK_SHAPE)
     rec = np.zeros((nsteps + 1, ST))
-    integrate(P, flags, L, x, nsteps, scheme, 0, -1, Y, W, rec)
+    integrate(P, flags, L, x, nsteps, scheme, np.int64(0), np.int64(-1), Y, W, rec,
+              np.zeros((0, 1, 1)))
     out = np.zeros((nsteps + 1, 19))
     h = L / nsteps
     for i in range(nsteps + 1):
@@ -358,5 +359,5 @@ def leg_tangents_along(P, flags, L, x, nsteps, scheme):
     Y = np.zeros((MAXDIR + 1, ST))
     W = np.zeros(WORK_SHAPE)
     out = np.zeros((nsteps + 1, 1 + k, ST))
-    integrate(P, flags, L, x, nsteps, scheme, k, -1, Y, W, np.zeros((0, ST)), out)
+    integrate(P, flags, L, x, nsteps, scheme, k, np.int64(-1), Y, W, np.zeros((0, ST)), out)
     return out

@@ -66,7 +66,8 @@ def _held_det(flags, k, y, T, ls, ms, scales, M):
 @njit(cache=True)
 def _held_det_at(P, flags, x, s_len, steps, scheme, scales, k, Y, W, M):
     """det M(s_len) of the rod cut at s_len (the state at s does not depend on L)."""
-    integrate(P, flags, s_len, x, steps, scheme, k, -1, Y, W, np.zeros((0, ST)))
+    integrate(P, flags, s_len, x, steps, scheme, k, np.int64(-1), Y, W, np.zeros((0, ST)),
+              np.zeros((0, 1, 1)))
     return _held_det(flags, k, Y[0], Y[1:], scales[0], scales[2], scales, M)
 
 
@@ -178,7 +179,7 @@ def verdict_scan(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, J, r, cps, 
     the largest bending curvature |u_x, u_y| of each leg on the grid (1/m).
     """
     n = Pm.shape[0]
-    nx = 0
+    nx = np.int64(0)
     for leg in range(n):
         k = leg_size(Fm[leg])
         nx += k
@@ -196,7 +197,7 @@ def verdict_scan(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, J, r, cps, 
         k = leg_size(Fm[leg])
         rec_all = np.zeros((nsteps + 1, k + 2, ST))
         P = Pm[leg]
-        _eval_leg(P, Fm[leg], L[leg], X[leg], pc, Rp, scales, nsteps, scheme, True, True,
+        _eval_leg(P, Fm[leg], L[leg], X[leg], pc, Rp, scales, nsteps, scheme, np.bool_(True), np.bool_(True),
                   Y, W, rec, r_all[leg], A_all[leg], B_all[leg], C_all[leg], Dc, rec_all)
         for i in range(6):
             bal[i] += r_all[leg, k + i]
@@ -222,7 +223,7 @@ def verdict_scan(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, J, r, cps, 
     for i in range(6):
         for c in range(6):
             D_all[i, n + c] += Dp[i, c]
-    _hold(load, pc, Rp, scales, bal, C_all, D_all, True, n)
+    _hold(load, pc, Rp, scales, bal, C_all, D_all, np.bool_(True), n)
     _assemble_dense(Fm, nx, r_all, A_all, B_all, C_all, D_all, bal, r, J)
 
 
