@@ -157,6 +157,10 @@ def test_rest_stays_at_rest():
 def test_table_and_input_errors():
     t = dynamics.Table([0.0, 1.0], [[1.0, 2.0], [3.0, 6.0]])
     assert np.allclose(t(0.5), [2.0, 4.0]) and np.allclose(t(2.0), [3.0, 6.0])
+    times = np.array([-0.5, 0.0, 0.25, 1.0, 1.7])
+    assert np.array_equal(t.sample(times), np.array([t(x) for x in times]))
+    with pytest.raises(ValueError, match=r"lengths at t = 0.02 s: expected 1 finite"):
+        dynamics.simulate(one_leg(), lambda t: [np.nan if t > 0.015 else 0.25], 0.01, 0.1)
     with pytest.raises(ValueError, match="increasing"):
         dynamics.Table([0.0, 0.0], [[1.0], [2.0]])
     d = one_leg()
@@ -172,6 +176,19 @@ def test_table_and_input_errors():
         d.legs[0], rod=dataclasses.replace(d.legs[0].rod, density=0.0)),))
     with pytest.raises(ValueError, match="density"):
         dynamics.simulate(no_density, [0.25], 0.01, 0.1)
+
+
+def test_the_extrapolation_restarts_only_at_corners_of_the_inputs():
+    """A ramp that stops (piecewise linear, sampled every 0.1 s) turns its one corner at
+    t = 1 s, so the step to t = 1.1 s is flagged, and no other; a sine sampled 100 times
+    a period, smooth, has none."""
+    dt = 0.1
+    times = np.arange(21) * dt
+    ramp = dynamics.Table([0.0, 1.0, 2.0], [[0.0], [1.0], [1.0]]).sample(times)
+    assert np.flatnonzero(dynamics._corners(ramp)).tolist() == [11]
+    sine = np.sin(2 * np.pi * np.arange(300) / 100.0)[:, None]
+    assert not dynamics._corners(sine).any()
+    assert not dynamics._corners(np.ones((5, 2))).any()  # held inputs: no rate at all
 
 
 def test_lengths_for_poses_are_inverse_kinematics():

@@ -91,6 +91,13 @@ SLOW = 0.5
 #: scenario 1 (linear) gave 5.3 iterations and 0.47 Jacobians per step, 2 gave 5.0 and
 #: 0.46, 3 gave 4.9 and 0.34, 4 and 5 no better.
 PREDICT = 3
+#: The extrapolation does not reach across a corner of the inputs: where the inputs'
+#: second difference is more than KINK times both its neighbours' (and above 1e-12 in
+#: SI units), a rate that jumps, the next step starts again from the corner's state
+#: alone (on the reference scenario, the stop at t = 2.5 s; with the restart after a
+#: step that needed its retry, below: Newton iterations 2,645 -> 2,523 and Jacobians
+#: 193 -> 155 a run). Smooth inputs have second differences that change slowly.
+KINK = 4.0
 
 
 def dynamic_wavenumbers(design: Design, lengths, dt: float, alpha: float) -> np.ndarray:
@@ -357,9 +364,10 @@ class _Stepper:
         self.jacobians += int(self.info[SI_JAC])
         return z, float(self.info[SI_RES]), int(self.info[SI_ITER]), self.info[SI_OK] == 1.0
 
-    def step(self, L_new, wrench):
+    def step(self, L_new, wrench, restart=False):
         """Advance one time step to lengths L_new (m) and platform load wrench (6,): returns
-        (z, residual, iterations, converged)."""
+        (z, residual, iterations, converged). restart: the inputs turn a corner at the
+        last step, so the start is extrapolated from it alone."""
         n = self.n
         c0 = self.c0
         # the rods' last stage values and their history, carried to the new grid
@@ -367,7 +375,7 @@ class _Stepper:
         self.L = np.array(L_new, dtype=float)
         self.Lt = c0 * self.L + self.Lh
         packing.set_platform_load(self.plat, wrench[:3], wrench[3:])
-        p = self.past
+        p = self.past[-1:] if restart else self.past
         # the polynomial through the last order + 1 steps, one step on (equal steps):
         # z0 = sum_j (-1)^(j+1) C(order + 1, j) z(i - j)
         order = min(len(p) - 1, PREDICT)
@@ -382,6 +390,7 @@ class _Stepper:
             if not ok:
                 return z, min(res, res2), it, False
             res = res2
+            p = []  # the extrapolation failed here: it starts again from this step
         self.z = z
         self.past = (p + [z])[-(PREDICT + 1):]
         kd.platform_state(z[6 * n:], self.plat, self.ph, c0, self.sc, self.zq)
@@ -432,6 +441,18 @@ def _series(f, times, n, name) -> np.ndarray:
     return v
 
 
+def _corners(V) -> np.ndarray:
+    """(k,) bool: True at step i when the input rows V (k, m) turn a corner at step i - 1:
+    there, their largest second difference is above 1e-12 and KINK times both its
+    neighbours' (a rate that jumps, as at a row of a piecewise-linear Table)."""
+    out = np.zeros(len(V), dtype=bool)
+    if len(V) >= 3:
+        d2 = np.abs(np.diff(V, n=2, axis=0)).max(axis=1)
+        near = np.maximum(np.r_[0.0, d2[:-1]], np.r_[d2[1:], 0.0])
+        out[2:] = (d2 > KINK * near) & (d2 > 1e-12)
+    return out
+
+
 def simulate(design: Design, lengths, dt: float, duration: float | None = None, *,
              load=None, alpha: float = DEFAULT_ALPHA, steps: int | None = None,
              progress=None) -> Simulation:
@@ -472,6 +493,7 @@ def simulate(design: Design, lengths, dt: float, duration: float | None = None, 
     steps = grid_steps(design, Ls[0], dt, alpha) if steps is None else int(steps)
     if steps < 2 or steps % 2:
         raise ValueError(f"steps: must be even and >= 2, got {steps}")
+    corner = _corners(Ls) | _corners(Fs)
     st = _Stepper(design, Ls[0], Fs[0], steps, alpha, dt)
     frames = []
     completed, message = True, ""
@@ -484,7 +506,7 @@ def simulate(design: Design, lengths, dt: float, duration: float | None = None, 
     keep(0.0, *st.first[1:])
     for i in range(1, count + 1):
         t = times[i]
-        z, res, it, ok = st.step(Ls[i], Fs[i])
+        z, res, it, ok = st.step(Ls[i], Fs[i], corner[i])
         if not ok:
             completed = False
             kl = float(dynamic_wavenumbers(design, st.L, dt, alpha).max())
