@@ -2,6 +2,7 @@
 
 import csv
 import json
+import os
 import re
 import subprocess
 import sys
@@ -108,16 +109,32 @@ def test_parallel_report_equals_the_serial_one(tmp_path):
     outs = []
     for jobs in ("1", "2"):
         out = tmp_path / f"jobs{jobs}"
+        # one date for both, should the runs straddle midnight
         r = subprocess.run([sys.executable, "-m", "pcm.cli", "report", "--design",
                             str(tripod), "--out", str(out), "--grid", "3", "--load-steps",
                             "8", "--jobs", jobs], capture_output=True, text=True,
-                           timeout=600)
+                           timeout=600, env=dict(os.environ, SOURCE_DATE_EPOCH="946684800"))
         assert r.returncode == 0, r.stderr
         outs.append(out)
     serial, parallel = ((o / "report.md").read_text() for o in outs)
     assert serial == parallel and "design_workspace_" in serial
+    assert " on 2000-01-01 from " in serial      # 946684800 s after 1970: 2000-01-01 UTC
     assert sorted(p.name for p in outs[0].glob("*.png")) == \
         sorted(p.name for p in outs[1].glob("*.png"))
+
+
+def test_report_date_follows_source_date_epoch(monkeypatch):
+    """SOURCE_DATE_EPOCH (the reproducible-builds convention) sets the report's date:
+    0 s is 1970-01-01, 946684800 s is 2000-01-01 (UTC); a value that is not whole
+    seconds is bad input, named."""
+    from pcm.report_writer import report_date
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", "0")
+    assert report_date() == "1970-01-01"
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", "946684800")
+    assert report_date() == "2000-01-01"
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", "soon")
+    with pytest.raises(ValueError, match="SOURCE_DATE_EPOCH"):
+        report_date()
 
 
 def test_report_jobs_must_be_positive(capsys):

@@ -8,6 +8,8 @@ design (:mod:`pcm.design_report`). Formatting only: no numerics of its own.
 
 from __future__ import annotations
 
+import datetime
+import os
 from concurrent.futures import ProcessPoolExecutor
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -21,7 +23,22 @@ from .design import Design
 from .progress import Progress
 from .results import ConvergenceError
 
-__all__ = ["ReportWriter", "NotComputed", "md_matrix", "md_table"]
+
+def report_date() -> str:
+    """The date a report says it was generated on (ISO, UTC): that of the environment's
+    SOURCE_DATE_EPOCH (seconds since 1970, the reproducible-builds convention) when it
+    is set, so that two runs can be compared byte for byte, else today's."""
+    epoch = os.environ.get("SOURCE_DATE_EPOCH")
+    if epoch is not None:
+        try:
+            t = datetime.datetime.fromtimestamp(int(epoch), datetime.timezone.utc)
+        except (ValueError, OverflowError, OSError):
+            raise ValueError(f"SOURCE_DATE_EPOCH: expected whole seconds since 1970, got "
+                             f"{epoch!r}") from None
+        return t.date().isoformat()
+    return datetime.datetime.now(datetime.timezone.utc).date().isoformat()
+
+__all__ = ["ReportWriter", "NotComputed", "md_matrix", "md_table", "report_date"]
 
 
 class NotComputed(Exception):
