@@ -201,8 +201,8 @@ class Simulation:
     (rad/s). tensions : (k, n) axial force at each base (N). energy : (k,) mechanical
     energy (J; see kernels.dynamics.energy). residual : (k,) each step's Newton
     convergence measure (the largest scaled residual, the platform's rows weighted by
-    :func:`residual_weights`); iterations : (k,) its Newton iterations. rods : (k, n, steps + 1, 3)
-    centrelines (m). flags : per frame, the admissibility flags (pcm.verdicts.Flag
+    :func:`residual_weights`); iterations : (k,) its Newton iterations. rods : (k, n,
+    steps + 1, 3) centrelines (m). flags : per frame, the admissibility flags (pcm.verdicts.Flag
     values: a rod through a plate, rods interpenetrating); a time step has no stability
     verdict (stability is a property of equilibria).
     completed : False when a step did not converge; the frames up to it are kept and

@@ -23,6 +23,8 @@ from .design import Design
 from .progress import Progress
 from .results import ConvergenceError
 
+__all__ = ["ReportWriter", "NotComputed", "md_matrix", "md_table", "report_date"]
+
 
 def report_date() -> str:
     """The date a report says it was generated on (ISO, UTC): that of the environment's
@@ -37,8 +39,6 @@ def report_date() -> str:
                              f"{epoch!r}") from None
         return t.date().isoformat()
     return datetime.datetime.now(datetime.timezone.utc).date().isoformat()
-
-__all__ = ["ReportWriter", "NotComputed", "md_matrix", "md_table", "report_date"]
 
 
 class NotComputed(Exception):

@@ -227,7 +227,8 @@ def frame_flags(design, centres, pc, Rp) -> tuple:
     the chord error of zero counts as the polylines give it; measured on every
     COARSE-th point first, see kernels.scan.polylines_touch)."""
     return frames_flags(design, np.asarray(centres, dtype=float)[None],
-                        np.asarray(pc, dtype=float)[None], np.asarray(Rp, dtype=float)[None])[0]
+                        np.asarray(pc, dtype=float)[None],
+                        np.asarray(Rp, dtype=float)[None])[0]
 
 
 def frames_flags(design, rods, pc, Rp) -> list:
@@ -236,11 +237,13 @@ def frames_flags(design, rods, pc, Rp) -> list:
     radii, base, axes, attach, attach_axes = packing.plate_geometry(design)
     rods = np.ascontiguousarray(rods, dtype=float)
     f, n = rods.shape[:2]
+    # the attachments in the base frame, as _plates places them: pc + attach @ Rp^T
+    tips = np.ascontiguousarray(np.asarray(pc, dtype=float)[:, None, :]
+                                + np.einsum("fij,nj->fni", Rp, attach))
+    tip_axes = np.ascontiguousarray(np.einsum("fij,nj->fni", Rp, attach_axes))
     base_depth, plat_depth = np.zeros((f, n)), np.zeros((f, n))
     touch = np.zeros(f, dtype=np.bool_)
-    kernels.frames_geometry(rods, radii, base, axes, attach, attach_axes,
-                            np.ascontiguousarray(pc, dtype=float),
-                            np.ascontiguousarray(Rp, dtype=float), COARSE, base_depth,
+    kernels.frames_geometry(rods, radii, base, axes, tips, tip_axes, COARSE, base_depth,
                             plat_depth, touch)
     through_base, through_plat = _through(base_depth, plat_depth, radii)
     return [tuple(flag for flag, on in ((Flag.THROUGH_BASE, b), (Flag.THROUGH_PLATFORM, p),

@@ -19,10 +19,12 @@ from .layout import leg_size, unknown_scale
 from .newton import FOLLOW_TOL, THETA_MAX, follow, newton
 from .residuals import evaluate, jacobian_dense
 from .rod import RK4, RK6, SCHEME_NAMES, integrate, leg_tangents_along, rod_states
-from .scan import MAXCP, frames_geometry, plate_depths, polylines_touch, rod_gaps, verdict_scan
+from .scan import (MAXCP, frames_geometry, plate_depths, polylines_touch, rod_gaps,
+                   verdict_scan)
 from .starts import beam_guess, beam_pose
 
 __all__ = ["solve_chain", "track_step", "leg_size", "unknown_scale", "FOLLOW_TOL",
            "THETA_MAX", "follow", "newton", "evaluate", "jacobian_dense", "RK4", "RK6",
            "SCHEME_NAMES", "integrate", "leg_tangents_along", "rod_states", "MAXCP",
-           "rod_gaps", "polylines_touch", "plate_depths", "frames_geometry", "verdict_scan", "beam_guess", "beam_pose"]
+           "rod_gaps", "polylines_touch", "plate_depths", "frames_geometry", "verdict_scan",
+           "beam_guess", "beam_pose"]

@@ -36,8 +36,8 @@ def _refresh_inverse(model, gfree, gidx, state, inverse, work):
     for i in range(n):
         if gfree[i]:
             want_L = True
-    bal = evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, np.bool_(True), want_L,
-                   r_all, A_all, B_all, C_all, D_all, Y, W)
+    bal = evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, np.bool_(True),
+                   want_L, r_all, A_all, B_all, C_all, D_all, Y, W)
     m = H.shape[0]
     Jr = np.zeros((3, 3))
     J = np.zeros((m, m))
@@ -90,8 +90,9 @@ def _broyden(model, gidx, state, tol, H, r, res, work):
         if not _trial(1.0, Fm, X, L, pc, Rp, rotvec, False, dX, dy, gidx, scales,
                       Xt, Lt, pct, Rpt, rvt):
             break
-        balt = evaluate(Pm, Fm, Lt, Xt, pct, Rpt, load, scales, nsteps, scheme, np.bool_(False),
-                        np.bool_(False), r_all, A_all, B_all, C_all, D_all, Y, W)
+        balt = evaluate(Pm, Fm, Lt, Xt, pct, Rpt, load, scales, nsteps, scheme,
+                        np.bool_(False), np.bool_(False), r_all, A_all, B_all, C_all,
+                        D_all, Y, W)
         new = _max_residual(Fm, r_all, balt)
         k += 1
         if not np.isfinite(new) or new >= res:
@@ -307,8 +308,8 @@ def track_step(model, gfree, state, tol, history, inverse, info):
     m = H.shape[0]
     r = np.zeros(m)
     work = (r_all, A_all, B_all, C_all, D_all, Y, W)
-    bal = evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, np.bool_(False), np.bool_(False),
-                   r_all, A_all, B_all, C_all, D_all, Y, W)
+    bal = evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, np.bool_(False),
+                   np.bool_(False), r_all, A_all, B_all, C_all, D_all, Y, W)
     res = _max_residual(Fm, r_all, bal)
     _pack_residual(Fm, r_all, bal, r)
     qn = 0

@@ -439,7 +439,8 @@ def step_jacobian(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nstep
     r1 = np.zeros(m)
     r2 = np.zeros(m)
     step_residual(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, z, r0,
-                  tips, np.zeros((0, 1, NY_DYN)), np.zeros((0, 1, NZ_DYN)), np.zeros((0, 3)))
+                  tips, np.zeros((0, 1, NY_DYN)), np.zeros((0, 1, NZ_DYN)),
+                  np.zeros((0, 3)))
     x = np.zeros(6)
     zz = z.copy()
     saved = np.zeros(NY_DYN)
@@ -526,8 +527,8 @@ def step_solve(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, 
     convergence measure, the largest scaled residual with the platform's force and
     moment rows divided by opt[SO_WF] and opt[SO_WM] (_maxabs), <= opt[SO_TOL], or a
     correction <= opt[SO_STEP_TOL] with a measure <= opt[SO_LOOSE] (round-off).
-    info <- [convergence measure, iterations, Jacobians, converged (1/0)]. Every evaluation records
-    the rods into Y, Z, g (see step_residual), so that when the step converges they
+    info <- [convergence measure, iterations, Jacobians, converged (1/0)]. Every
+    evaluation records the rods into Y, Z, g (see step_residual), so that when the step converges they
     hold the accepted state: its last evaluation is at the accepted unknowns."""
     n = P.shape[0]
     m = 6 * n + 6
@@ -783,5 +784,5 @@ def energy(P, inertia, L, Y, Z, zq, plat):
 
 
 __all__ = ["integrate_leg", "step_residual", "step_jacobian", "step_solve",
-           "carry_history", "carry_histories", "next_histories", "platform_poses", "platform_state",
-           "energy"]
+           "carry_history", "carry_histories", "next_histories", "platform_poses",
+           "platform_state", "energy"]

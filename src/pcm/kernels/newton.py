@@ -191,12 +191,12 @@ def newton(model, free, state, opts, out):
     balt = np.zeros(6)
     # the residual alone first: a start that already meets the tolerance (a polish of a
     # tracked or continued solution) needs no Jacobian
-    bal = evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, np.bool_(False), np.bool_(False),
-                   r_all, A_all, B_all, C_all, D_all, Y, W)
+    bal = evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, np.bool_(False),
+                   np.bool_(False), r_all, A_all, B_all, C_all, D_all, Y, W)
     res = _max_residual(Fm, r_all, bal)
     if np.isfinite(res) and res > tol and maxit > 0:
-        bal = evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, np.bool_(True), want_L,
-                       r_all, A_all, B_all, C_all, D_all, Y, W)
+        bal = evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, np.bool_(True),
+                       want_L, r_all, A_all, B_all, C_all, D_all, Y, W)
         njac += 1
         res = _max_residual(Fm, r_all, bal)
     phi = _merit(Fm, r_all, bal)
@@ -226,8 +226,9 @@ def newton(model, free, state, opts, out):
             while lam >= LAMBDA_MIN:
                 if _trial(lam, Fm, X, L, pc, Rp, rotvec, rot_chart, dX, dy, gidx, scales,
                           Xt, Lt, pct, Rpt, rvt):
-                    balt = evaluate(Pm, Fm, Lt, Xt, pct, Rpt, load, scales, nsteps, scheme, np.bool_(False),
-                                    np.bool_(False), rt_all, A_all, B_all, C_all, D_all, Y, W)
+                    balt = evaluate(Pm, Fm, Lt, Xt, pct, Rpt, load, scales, nsteps,
+                                    scheme, np.bool_(False), np.bool_(False), rt_all,
+                                    A_all, B_all, C_all, D_all, Y, W)
                     rest = _max_residual(Fm, rt_all, balt)
                     if np.isfinite(rest):
                         if rest <= tol:
@@ -285,7 +286,8 @@ def newton(model, free, state, opts, out):
                         1.0, Fm, X, L, pc, Rp, rotvec, rot_chart, dX, dy, gidx, scales,
                         Xt, Lt, pct, Rpt, rvt):
                     balt = evaluate(Pm, Fm, Lt, Xt, pct, Rpt, load, scales, nsteps, scheme,
-                                    np.bool_(False), np.bool_(False), rt_all, A_all, B_all, C_all, D_all, Y, W)
+                                    np.bool_(False), np.bool_(False), rt_all, A_all,
+                                    B_all, C_all, D_all, Y, W)
                     phit = _merit(Fm, rt_all, balt)
                     if np.isfinite(phit) and phit < phi:
                         accepted = True
@@ -314,8 +316,8 @@ def newton(model, free, state, opts, out):
             res = rest
             status = FLIPPED if _flipped(Fm, r_all, load, Rp) else CONVERGED
             break
-        bal = evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, np.bool_(True), want_L,
-                       r_all, A_all, B_all, C_all, D_all, Y, W)
+        bal = evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, np.bool_(True),
+                       want_L, r_all, A_all, B_all, C_all, D_all, Y, W)
         njac += 1
         res = _max_residual(Fm, r_all, bal)
         phi = _merit(Fm, r_all, bal)

@@ -199,7 +199,8 @@ def _eval_leg(P, flags, L, x, pc, Rp, scales, nsteps, scheme, want_jac, want_L, 
         ex = np.zeros(3)
         ex[kk] = 1.0
         cr = np.zeros(3)
-        _cross_into(ex[0], ex[1], ex[2], P[P_TIP], P[P_TIP + 1], P[P_TIP + 2], cr, np.int64(0))
+        _cross_into(ex[0], ex[1], ex[2], P[P_TIP], P[P_TIP + 1], P[P_TIP + 2], cr,
+                    np.int64(0))
         for i in range(3):
             B[i, 4 + kk] = -(Rp[i, 0] * cr[0] + Rp[i, 1] * cr[1] + Rp[i, 2] * cr[2]) / ls
     if flags[FL_TIP] == 0:
@@ -279,7 +280,8 @@ def _platform_terms(load, pc, Rp, scales, bal, Dp):
         e = np.zeros(3)
         e[kk] = 1.0
         ec = np.zeros(3)
-        _cross_into(e[0], e[1], e[2], load[LD_COM], load[LD_COM + 1], load[LD_COM + 2], ec, np.int64(0))
+        _cross_into(e[0], e[1], e[2], load[LD_COM], load[LD_COM + 1], load[LD_COM + 2], ec,
+                    np.int64(0))
         da = np.zeros(3)
         for i in range(3):
             da[i] = Rp[i, 0] * ec[0] + Rp[i, 1] * ec[1] + Rp[i, 2] * ec[2]
@@ -438,8 +440,8 @@ def jacobian_dense(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme):
     D_all = np.zeros((6, n + 6))
     Y = np.zeros((MAXDIR + 1, ST))
     W = np.zeros(WORK_SHAPE)
-    bal = evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, np.bool_(True), np.bool_(True),
-                   r_all, A_all, B_all, C_all, D_all, Y, W)
+    bal = evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, np.bool_(True),
+                   np.bool_(True), r_all, A_all, B_all, C_all, D_all, Y, W)
     rows = nx + 6
     cols = nx + n + 6
     J = np.zeros((rows, cols))

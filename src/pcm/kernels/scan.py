@@ -197,8 +197,9 @@ def verdict_scan(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, J, r, cps, 
         k = leg_size(Fm[leg])
         rec_all = np.zeros((nsteps + 1, k + 2, ST))
         P = Pm[leg]
-        _eval_leg(P, Fm[leg], L[leg], X[leg], pc, Rp, scales, nsteps, scheme, np.bool_(True), np.bool_(True),
-                  Y, W, rec, r_all[leg], A_all[leg], B_all[leg], C_all[leg], Dc, rec_all)
+        _eval_leg(P, Fm[leg], L[leg], X[leg], pc, Rp, scales, nsteps, scheme, np.bool_(True),
+                  np.bool_(True), Y, W, rec, r_all[leg], A_all[leg], B_all[leg], C_all[leg],
+                  Dc, rec_all)
         for i in range(6):
             bal[i] += r_all[leg, k + i]
             D_all[i, leg] = Dc[i, 0]
@@ -386,28 +387,15 @@ def polylines_touch(centres, radii, coarse):
 
 
 @njit(cache=True)
-def frames_geometry(rods, radii, base_points, base_axes, attach, attach_axes, pc, Rp,
-                    coarse, base_out, plat_out, touch):
+def frames_geometry(rods, radii, base_points, base_axes, tips, tip_axes, coarse, base_out,
+                    plat_out, touch):
     """The geometry of k time steps in one call: for frame f, plate_depths of its rod
-    centrelines rods[f] (n, N, 3) (m, base frame) into base_out[f], plat_out[f] (n,),
-    for the platform at pc[f] (3,) m, Rp[f] (3, 3) with its attachment points attach
-    (n, 3) and their axes attach_axes (n, 3) in the platform frame; touch[f] <-
+    centrelines rods[f] (n, N, 3) (m, base frame) with the attachments at tips[f] (n, 3)
+    and their axes tip_axes[f] (n, 3) into base_out[f], plat_out[f] (n,); touch[f] <-
     polylines_touch(rods[f], radii, coarse)."""
-    k = rods.shape[0]
-    n = rods.shape[1]
-    tips = np.zeros((n, 3))
-    axes = np.zeros((n, 3))
-    for f in range(k):
-        for i in range(n):
-            for r in range(3):
-                t = pc[f, r]
-                a = 0.0
-                for c in range(3):
-                    t += Rp[f, r, c] * attach[i, c]
-                    a += Rp[f, r, c] * attach_axes[i, c]
-                tips[i, r] = t
-                axes[i, r] = a
-        plate_depths(rods[f], base_points, base_axes, tips, axes, base_out[f], plat_out[f])
+    for f in range(rods.shape[0]):
+        plate_depths(rods[f], base_points, base_axes, tips[f], tip_axes[f], base_out[f],
+                     plat_out[f])
         touch[f] = polylines_touch(rods[f], radii, coarse)
 
 
