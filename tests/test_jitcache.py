@@ -33,11 +33,11 @@ from pcm.cli import main
 PY = f"py{sys.version_info[0]}{sys.version_info[1]}"
 FK = ["fk", "--lengths", "406", "411", "426", "398", "406", "420", "--json"]
 
-#: Imports the modules named in argv[2:] from the folder argv[1], calls every jitted
-#: function f(2.0) and prints {module.function: [value, cache hits]} as JSON.
+#: Imports the modules named in argv[2:] from the folders in argv[1] (joined by
+#: os.pathsep), calls every jitted function f(2.0) and prints {module.function: [value, cache hits]} as JSON.
 PROBE = """
-import importlib, json, sys
-sys.path.insert(0, sys.argv[1])
+import importlib, json, os, sys
+sys.path[:0] = sys.argv[1].split(os.pathsep)
 out = {}
 for mod in sys.argv[2:]:
     for name, f in vars(importlib.import_module(mod)).items():
@@ -68,7 +68,7 @@ def _env(**extra) -> dict[str, str]:
     return env
 
 
-def _probe(pkg: Path, mods: list[str], cache: Path):
+def _probe(pkg: Path | str, mods: list[str], cache: Path):
     r = subprocess.run([sys.executable, "-c", PROBE, str(pkg), *mods], capture_output=True,
                        text=True, env=_env(NUMBA_CACHE_DIR=str(cache)), timeout=300)
     assert r.returncode == 0, r.stderr
@@ -112,15 +112,17 @@ def test_corrupt_and_stale_cache_files(tmp_path):
     and rewrites the file, and one line says so. Stale files (another numba version's
     index, an index written for another source file, an edited source) recompile
     quietly, as in numba."""
-    pkg, cache = tmp_path / "pkg", tmp_path / "cache"
+    pkg, swap, cache = tmp_path / "pkg", tmp_path / "swap", tmp_path / "cache"
     pkg.mkdir()
+    swap.mkdir()  # its own folder: editing it leaves the others' caches valid
+    both = os.pathsep.join((str(pkg), str(swap)))
     (pkg / "broken.py").write_text(_module(BROKEN))
     (pkg / "stale.py").write_text(_module(STALE))
-    (pkg / "swap.py").write_text(_module(["s"], first_k=3))
+    (swap / "swap.py").write_text(_module(["s"], first_k=3))
     mods = ["broken", "stale", "swap"]
     expected = {**_expected("broken", BROKEN), **_expected("stale", STALE), "swap.s": 7.0}
 
-    values, hits, err = _probe(pkg, mods, cache)  # cold: compiles and writes everything
+    values, hits, err = _probe(both, mods, cache)  # cold: compiles and writes everything
     assert values == expected and set(hits.values()) == {0} and err == ""
 
     rng = random.Random(0)
@@ -146,22 +148,22 @@ def test_corrupt_and_stale_cache_files(tmp_path):
     shutil.copy(_files(cache, "swap", "s")[0], _files(cache, "stale", "other_file")[0])
     swap_data = _files(cache, "swap", "s")[1]
     old_swap_data = swap_data.read_bytes()
-    (pkg / "swap.py").write_text(_module(["s"], first_k=4))  # same lines, other constant
+    (swap / "swap.py").write_text(_module(["s"], first_k=4))  # same lines, other constant
 
-    values, hits, err = _probe(pkg, ["stale", "swap"], cache)
+    values, hits, err = _probe(both, ["stale", "swap"], cache)
     assert values == {**_expected("stale", STALE), "swap.s": 9.0}
     assert hits == {"stale.other_numba": 0, "stale.other_file": 0, "stale.control": 1,
                     "swap.s": 0}
     assert err == ""  # stale, not broken: quiet
 
     swap_data.write_bytes(old_swap_data)  # v1 code under the name v2's index points at
-    values, hits, err = _probe(pkg, ["broken", "swap"], cache)
+    values, hits, err = _probe(both, ["broken", "swap"], cache)
     assert values == {**_expected("broken", BROKEN), "swap.s": 9.0}
     assert hits == {**{f"broken.{n}": 0 for n in BROKEN[:-1]}, "broken.control": 1,
                     "swap.s": 0}
     _one_line(err, "numba cache file", "is damaged", "recompiling")
 
-    values, hits, err = _probe(pkg, mods, cache)  # everything rewritten: all hits
+    values, hits, err = _probe(both, mods, cache)  # everything rewritten: all hits
     assert values == {**expected, "swap.s": 9.0} and set(hits.values()) == {1}
     assert err == ""
 
@@ -190,6 +192,50 @@ def test_cache_folder_lost_after_import(tmp_path):
     assert r.stdout.split() == ["5.0", "7.0"]
     _one_line(r.stderr, "cannot write the numba cache at", "kept in memory only",
               "NUMBA_CACHE_DIR")
+
+
+CALLEE = """from pcm._jitcache import njit
+
+
+@njit(cache=True)
+def g(x):
+    return x * {k}.0 + 1.0
+
+
+@njit(cache=True, inline="always")
+def h(x):
+    return x * {k}.0 + 2.0
+"""
+
+CALLER = """from pcm._jitcache import njit
+from callee import g, h
+
+
+@njit(cache=True)
+def f(x):
+    return g(x) + 10.0 * h(x)
+"""
+
+
+def test_edited_callee_in_another_module_recompiles(tmp_path):
+    """A cached kernel calling kernels of a sibling module (one linked, one inlined),
+    whose module is then edited: numba 0.68 alone stamps the caller's cache with its own
+    file only, and runs the old callees' code (f(2) = 7 + 10 * 8 = 87 where the source
+    now says 15 + 10 * 16 = 175; found by experiment); here the stamp covers the folder,
+    so the caller recompiles quietly."""
+    pkg, cache = tmp_path / "pkg", tmp_path / "cache"
+    pkg.mkdir()
+    (pkg / "callee.py").write_text(CALLEE.format(k=3))
+    (pkg / "caller.py").write_text(CALLER)
+    values, hits, err = _probe(pkg, ["caller"], cache)
+    assert values == {"caller.f": 87.0, "caller.g": 7.0, "caller.h": 8.0}, values
+    assert err == ""
+    (pkg / "callee.py").write_text(CALLEE.format(k=7))
+    values, hits, err = _probe(pkg, ["caller"], cache)
+    assert values == {"caller.f": 175.0, "caller.g": 15.0, "caller.h": 16.0}, values
+    assert hits["caller.f"] == 0 and err == ""
+    values, hits, err = _probe(pkg, ["caller"], cache)  # and then cached again
+    assert values["caller.f"] == 175.0 and hits["caller.f"] == 1
 
 
 @pytest.fixture(scope="module")

@@ -37,6 +37,8 @@ cache folder unusable after import      OSError from the call      compiles in m
 stale: source edited, other numba       recompiles quietly and     the same
 version, index written for another      rewrites
 source file
+a kernel it calls, in another module    runs the old callee's      recompiles quietly
+of its folder, edited                   code: silently wrong
 ======================================  =========================  ==========================
 
 (Code compiled for another CPU is a miss too: numba's index key holds the CPU name and
@@ -46,9 +48,9 @@ Configure or silence it with ``logging.getLogger("pcm")``.
 
 Integrity check: every data file written here starts with :data:`MAGIC` and the SHA-256
 of its file name and pickled payload, and the payload holds the name of the index it
-belongs to, the source stamp (a hash of the kernel module's source) and the index key it was saved
-under (numba's index key alone does not tell apart two functions whose bytecode differs
-only in constants). A file that fails any check is a cache miss, rewritten by the next
+belongs to, the source stamp (numba's time and size of the kernel's file, and a hash of
+every source in its folder) and the index key it was saved under (numba's index key
+alone does not tell apart two functions whose bytecode differs only in constants). A file that fails any check is a cache miss, rewritten by the next
 save. An ``OSError`` while reading (other than a missing data file) is a miss logged at
 DEBUG: the folder itself is unusable, and the save that follows reports it. The index
 header carries ``numba.__version__ + FORMAT``, so files written by plain numba (or in an
@@ -57,6 +59,7 @@ older format) are stale here and vice versa: never misread, only recompiled.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import logging
 import os
@@ -108,6 +111,22 @@ def _corrupt_message(path: str, e: Exception) -> str:
     reason = str(e) if isinstance(e, _CorruptEntry) else f"{type(e).__name__}: {e}"
     return (f"pcm: numba cache file {path} is damaged ({reason}); recompiling what it "
             "held (a slower first solve) and rewriting it.")
+
+
+@functools.lru_cache(maxsize=None)
+def _folder_digest(folder: str) -> str:
+    """SHA-256 of the Python sources in ``folder`` (names and contents). numba stamps a
+    cached function with its own file's time and size only, so a kernel compiled with an
+    older version of a kernel it calls (inlined or linked into its code), in a sibling
+    module, would load as valid: plain numba then runs the old callee. pcm's kernels all
+    live in one folder (pcm/kernels), so the folder's sources are what a compiled kernel
+    depends on."""
+    h = hashlib.sha256()
+    for name in sorted(os.listdir(folder)):
+        if name.endswith(".py"):
+            with open(os.path.join(folder, name), "rb") as f:
+                h.update(name.encode() + b"\0" + f.read() + b"\0")
+    return h.hexdigest()
 
 
 if PROTECTED:  # numba 0.68's cache internals, subclassed (see the module doc)
@@ -181,12 +200,16 @@ if PROTECTED:  # numba 0.68's cache internals, subclassed (see the module doc)
 
 
     class _CheckedCache(caching.FunctionCache):
-        """numba's per-function cache with checked files and a save that cannot fail a call."""
+        """numba's per-function cache with checked files and a save that cannot fail a call.
+        Its source stamp covers the function's whole folder (see _folder_digest)."""
 
         def __init__(self, py_func):
             super().__init__(py_func)
+            stamp = (self._impl.locator.get_source_stamp(),
+                     _folder_digest(os.path.dirname(os.path.abspath(
+                         py_func.__code__.co_filename))))
             self._cache_file = _CheckedCacheFile(self._cache_path, self._impl.filename_base,
-                                                 self._impl.locator.get_source_stamp())
+                                                 stamp)
 
         def save_overload(self, sig, data):
             try:

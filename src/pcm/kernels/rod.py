@@ -57,19 +57,13 @@ def _kinematics(y, v0, v1, v2, u0, u1, u2, k):
     return dp0, dp1, dp2
 
 
-@njit(cache=True)
-def _rhs(s, Y, nd, P, n0, jL, invL, K):
-    """Right-hand side of the rod state (row 0 of Y) and of nd tangent rows."""
-    kse0 = P[P_KSE_INV]
-    kse1 = P[P_KSE_INV + 1]
-    kse2 = P[P_KSE_INV + 2]
-    kbt0 = P[P_KBT_INV]
-    kbt1 = P[P_KBT_INV + 1]
-    kbt2 = P[P_KBT_INV + 2]
+@njit(cache=True, inline="always")
+def _state_rhs(s, y, P, n0, k):
+    """k[0:15] <- the slope of the rod state y (p, R row-major, m) at arc length s.
+    Returns (n, v, u, p') as twelve floats, for the tangent rows."""
     f0 = P[P_FORCE]
     f1 = P[P_FORCE + 1]
     f2 = P[P_FORCE + 2]
-    y = Y[0]
     r00 = y[3]
     r01 = y[4]
     r02 = y[5]
@@ -86,18 +80,47 @@ def _rhs(s, Y, nd, P, n0, jL, invL, K):
     ny = n0[1] - f1 * s
     nz = n0[2] - f2 * s
     # v = Kse^-1 R^T n + v*,  u = Kbt^-1 R^T m + u*
-    v0 = kse0 * (r00 * nx + r10 * ny + r20 * nz) + P[P_VSTAR]
-    v1 = kse1 * (r01 * nx + r11 * ny + r21 * nz) + P[P_VSTAR + 1]
-    v2 = kse2 * (r02 * nx + r12 * ny + r22 * nz) + P[P_VSTAR + 2]
-    u0 = kbt0 * (r00 * m0 + r10 * m1 + r20 * m2) + P[P_USTAR]
-    u1 = kbt1 * (r01 * m0 + r11 * m1 + r21 * m2) + P[P_USTAR + 1]
-    u2 = kbt2 * (r02 * m0 + r12 * m1 + r22 * m2) + P[P_USTAR + 2]
-    k = K[0]
+    v0 = P[P_KSE_INV] * (r00 * nx + r10 * ny + r20 * nz) + P[P_VSTAR]
+    v1 = P[P_KSE_INV + 1] * (r01 * nx + r11 * ny + r21 * nz) + P[P_VSTAR + 1]
+    v2 = P[P_KSE_INV + 2] * (r02 * nx + r12 * ny + r22 * nz) + P[P_VSTAR + 2]
+    u0 = P[P_KBT_INV] * (r00 * m0 + r10 * m1 + r20 * m2) + P[P_USTAR]
+    u1 = P[P_KBT_INV + 1] * (r01 * m0 + r11 * m1 + r21 * m2) + P[P_USTAR + 1]
+    u2 = P[P_KBT_INV + 2] * (r02 * m0 + r12 * m1 + r22 * m2) + P[P_USTAR + 2]
     dp0, dp1, dp2 = _kinematics(y, v0, v1, v2, u0, u1, u2, k)
     # m' = n x p' - l
     k[12] = ny * dp2 - nz * dp1 - P[P_MOMENT]
     k[13] = nz * dp0 - nx * dp2 - P[P_MOMENT + 1]
     k[14] = nx * dp1 - ny * dp0 - P[P_MOMENT + 2]
+    return nx, ny, nz, v0, v1, v2, u0, u1, u2, dp0, dp1, dp2
+
+
+@njit(cache=True)
+def _rhs(s, Y, nd, P, n0, jL, invL, K):
+    """Right-hand side of the rod state (row 0 of Y) and of nd tangent rows."""
+    kse0 = P[P_KSE_INV]
+    kse1 = P[P_KSE_INV + 1]
+    kse2 = P[P_KSE_INV + 2]
+    kbt0 = P[P_KBT_INV]
+    kbt1 = P[P_KBT_INV + 1]
+    kbt2 = P[P_KBT_INV + 2]
+    f0 = P[P_FORCE]
+    f1 = P[P_FORCE + 1]
+    f2 = P[P_FORCE + 2]
+    y = Y[0]
+    k = K[0]
+    nx, ny, nz, v0, v1, v2, u0, u1, u2, dp0, dp1, dp2 = _state_rhs(s, y, P, n0, k)
+    r00 = y[3]
+    r01 = y[4]
+    r02 = y[5]
+    r10 = y[6]
+    r11 = y[7]
+    r12 = y[8]
+    r20 = y[9]
+    r21 = y[10]
+    r22 = y[11]
+    m0 = y[12]
+    m1 = y[13]
+    m2 = y[14]
     for j in range(nd):
         t = Y[1 + j]
         # force variation: e_j for the n(0) directions, -f s / L for the length, else 0
@@ -259,12 +282,49 @@ _TAB_C[1, :7] = (0.0, 1 / 3, 2 / 3, 1 / 3, 1 / 2, 1 / 2, 1.0)
 WORK_SHAPE = (8, MAXDIR + 1, ST)
 
 
-@njit(cache=True)
-def _axpy(y, h, m, out, c1, k1, c2, k2, c3, k3, c4, k4, c5, k5, c6, k6):
-    """out[:m] = y + h (c1 k1 + ... + c6 k6), on flat views."""
+@njit(cache=True, inline="always")
+def _stage(y, h, A, st, k, m, yt):
+    """yt[:m] = y + h sum_{j < st} A[st, j] k[j]: the state of stage st (flat views;
+    zero coefficients skipped)."""
     for q in range(m):
-        out[q] = y[q] + h * (c1 * k1[q] + c2 * k2[q] + c3 * k3[q] + c4 * k4[q]
-                             + c5 * k5[q] + c6 * k6[q])
+        yt[q] = y[q]
+    for j in range(st):
+        a = h * A[st, j]
+        if a != 0.0:
+            for q in range(m):
+                yt[q] += a * k[j, q]
+
+
+@njit(cache=True, inline="always")
+def _advance(y, h, b, ns, k, m):
+    """y[:m] += h sum_j b[j] k[j]: the step's result from its ns stage slopes."""
+    for j in range(ns):
+        a = h * b[j]
+        if a != 0.0:
+            for q in range(m):
+                y[q] += a * k[j, q]
+
+
+@njit(cache=True)
+def _integrate_state(P, n0, h, nsteps, scheme, y, k, yt, rec, record):
+    """The rod state alone (no tangent rows; the residual evaluations' path, twice as
+    fast as the general one): y (ST,) from the base state to the tip's by nsteps steps of
+    length h; k (>= 7, ST) holds the stage slopes, yt (ST,) the stage state; rec as in
+    integrate when record."""
+    A = _TAB_A[scheme]
+    b = _TAB_B[scheme]
+    c = _TAB_C[scheme]
+    ns = _TAB_STAGES[scheme]
+    for i in range(nsteps):
+        s = i * h
+        _state_rhs(s, y, P, n0, k[0])
+        for st in range(1, ns):
+            _stage(y, h, A, st, k, ST, yt)
+            _state_rhs(s + c[st] * h, yt, P, n0, k[st])
+        _advance(y, h, b, ns, k, ST)
+        if record:
+            for q in range(ST):
+                rec[i + 1, q] = y[q]
 
 
 @njit(cache=True)
@@ -286,20 +346,18 @@ def integrate(P, flags, L, x, nsteps, scheme, nd, jL, Y, W, rec, rec_all=np.zero
     Yt = W[7]
     yt = Yt.reshape(Yt.size)
     k = W.reshape((W.shape[0], W.shape[1] * W.shape[2]))
-    A = _TAB_A[scheme]
-    b = _TAB_B[scheme]
-    c = _TAB_C[scheme]
-    ns = _TAB_STAGES[scheme]
-    # slopes a stage does not use are multiplied by zero: clear them, so that values left
-    # by an earlier (possibly diverged) integration cannot turn into NaN
-    for st in range(7):
-        for q in range(m):
-            k[st, q] = 0.0
     record = rec.shape[0] == nsteps + 1
     record_all = rec_all.shape[0] == nsteps + 1
     if record:
         for q in range(ST):
             rec[0, q] = Y[0, q]
+    if nd == 0 and not record_all:
+        _integrate_state(P, n0, h, nsteps, scheme, Y[0], W[:, 0, :], W[7, 0], rec, record)
+        return
+    A = _TAB_A[scheme]
+    b = _TAB_B[scheme]
+    c = _TAB_C[scheme]
+    ns = _TAB_STAGES[scheme]
     if record_all:
         for r in range(nr):
             for q in range(ST):
@@ -308,18 +366,9 @@ def integrate(P, flags, L, x, nsteps, scheme, nd, jL, Y, W, rec, rec_all=np.zero
         s = i * h
         _rhs(s, Y, nd, P, n0, jL, invL, W[0])
         for st in range(1, ns):
-            # stage state from the earlier slopes (unused coefficients are zero)
-            _axpy(y, h, m, yt, A[st, 0], k[0], A[st, 1], k[1], A[st, 2], k[2],
-                  A[st, 3], k[3], A[st, 4], k[4], A[st, 5], k[5])
+            _stage(y, h, A, st, k, m, yt)
             _rhs(s + c[st] * h, Yt, nd, P, n0, jL, invL, W[st])
-        if ns == 4:
-            for q in range(m):
-                y[q] += h * (b[0] * k[0, q] + b[1] * k[1, q] + b[2] * k[2, q]
-                             + b[3] * k[3, q])
-        else:
-            for q in range(m):
-                y[q] += h * (b[0] * k[0, q] + b[2] * k[2, q] + b[3] * k[3, q]
-                             + b[4] * k[4, q] + b[5] * k[5, q] + b[6] * k[6, q])
+        _advance(y, h, b, ns, k, m)
         if record:
             for q in range(ST):
                 rec[i + 1, q] = Y[0, q]
