@@ -346,3 +346,26 @@ def test_inverse_of_a_solutions_own_pose_round_trips(prototype):
     back = prototype.inverse(fk.position, fk.rotvec, tol=1e-12).check()
     assert np.abs(back.lengths - ik.lengths).max() * 1e3 < 1e-9
     assert np.allclose(fk.R, so3.exp(fk.rotvec), atol=1e-14)
+
+
+@pytest.mark.parametrize("shape", [(8, 6), (6, 6), (3, 5)])
+def test_beam_pose_least_squares_equals_lapack(shape):
+    """The cold start's pose fit solves its Gauss-Newton step by normal equations
+    (kernels.starts._least_squares): for full-rank systems, over-, exactly and
+    under-determined, that is the least-squares solution of least norm that LAPACK's
+    SVD-based np.linalg.lstsq gives, to 1e-12 relative (condition numbers below 10 here,
+    so the normal equations lose at most two digits)."""
+    from pcm.kernels.starts import _least_squares
+    rng = np.random.default_rng(sum(shape))
+    nl, nf = shape
+    U, _ = np.linalg.qr(rng.standard_normal((nl, nl)))
+    V, _ = np.linalg.qr(rng.standard_normal((nf, nf)))
+    S = np.zeros((nl, nf))
+    np.fill_diagonal(S, np.linspace(1.0, 3.0, min(shape)))
+    J = U @ S @ V.T
+    r = rng.standard_normal(nl)
+    out = np.zeros(nf)
+    assert _least_squares(J, r, nl, nf, out)
+    ref = np.linalg.lstsq(J, r, rcond=None)[0]
+    assert np.abs(out - ref).max() <= 1e-12 * np.abs(ref).max()
+    assert not _least_squares(np.zeros((nl, nf)), r, nl, nf, out)  # singular: refused

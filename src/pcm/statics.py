@@ -758,6 +758,10 @@ class TrackState:
         self.H = np.zeros((m, m))  # approximate inverse Jacobian (scaled)
         self.H_state = np.zeros(1, dtype=np.int64)
         self.info = np.zeros(kernels.INFO)
+        # the kernel's bundles, built once: their arrays are updated in place
+        self._args = (self.model, self.free, (self.X, self.L, self.pc, self.R, self.rotvec),
+                      self.tol, (self.hist_X, self.hist_L, self.hist_pc, self.hist_R,
+                                 self.nhist), (self.H, self.H_state), self.info)
 
     def push(self) -> None:
         """Make the current state the latest in the history (after a solve of the
@@ -783,11 +787,7 @@ class TrackState:
         if position is not None:
             self.pc[:] = position
             self.rotvec[:] = rotvec  # the kernel sets R = exp(hat(rotvec))
-        code = kernels.track_step(self.model, self.free,
-                                  (self.X, self.L, self.pc, self.R, self.rotvec), self.tol,
-                                  (self.hist_X, self.hist_L, self.hist_pc, self.hist_R,
-                                   self.nhist), (self.H, self.H_state), self.info)
-        return _STATUS[int(code)]
+        return _STATUS[kernels.track_step(*self._args)]
 
     @property
     def jacobian_evaluations(self) -> int:

@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._jitcache import njit
+from .linalg import _lu_solve
 from .rotations import _rodrigues
 from .layout import (
     FL_BASE, FL_TIP, P_KBT_INV, P_RA, P_RB, P_TIP, SPHERICAL, X_MU, X_N, X_SPIN)
@@ -112,6 +113,45 @@ def beam_guess(Pm, Fm, pose, X, L):
 
 
 @njit(cache=True)
+def _least_squares(J, r, nl, nf, out):
+    """out <- the least-squares solution of J x = r (nl x nf, full rank) of least norm:
+    (J^T J)^-1 J^T r when nl >= nf, J^T (J J^T)^-1 r when nl < nf (what
+    np.linalg.lstsq gives for a full-rank J, without its SVD, whose compiled form cost
+    6 s of a first call). False when the normal matrix is singular."""
+    k = min(nl, nf)
+    G = np.zeros((k, k))
+    b = np.zeros((k, 1))
+    for a in range(k):
+        for c in range(k):
+            v = 0.0
+            if nl >= nf:
+                for i in range(nl):
+                    v += J[i, a] * J[i, c]
+            else:
+                for i in range(nf):
+                    v += J[a, i] * J[c, i]
+            G[a, c] = v
+        v = 0.0
+        if nl >= nf:
+            for i in range(nl):
+                v += J[i, a] * r[i]
+        else:
+            v = r[a]
+        b[a, 0] = v
+    if not _lu_solve(G, b, k, 1):
+        return False
+    for c in range(nf):
+        if nl >= nf:
+            out[c] = b[c, 0]
+        else:
+            v = 0.0
+            for a in range(k):
+                v += J[a, c] * b[a, 0]
+            out[c] = v
+    return True
+
+
+@njit(cache=True)
 def beam_pose(Pm, Fm, L, pose, free):
     """Fit the free pose coordinates (free: n + 6 mask as in newton) so that the beam
     lengths of the legs with given lengths match them: Gauss-Newton with a
@@ -138,6 +178,7 @@ def beam_pose(Pm, Fm, L, pose, free):
     r = np.zeros(nl)
     J = np.zeros((nl, nf))
     qe = np.zeros(6)
+    dq = np.zeros(nf)
     for it in range(20):
         beam_guess(Pm, Fm, q, X, Lb)
         worst = 0.0
@@ -155,7 +196,8 @@ def beam_pose(Pm, Fm, L, pose, free):
             beam_guess(Pm, Fm, qe, X, Lb)
             for j in range(nl):
                 J[j, c] = (Lb[rows[j]] - L[rows[j]] - r[j]) / 1e-7
-        dq = np.linalg.lstsq(J, r)[0]
+        if not _least_squares(J, r, nl, nf, dq):
+            break  # a singular fit: keep the pose reached
         for c in range(nf):
             q[fp[c]] -= dq[c]
     for i in range(6):
