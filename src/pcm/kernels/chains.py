@@ -23,11 +23,21 @@ CHORD_MAX = 8
 CHORD_CONTRACTION = 0.5
 
 
+#: The tracker's approximate inverse Jacobian comes from the Jacobian on this fraction of
+#: the solve's steps per leg (at least REFRESH_MIN_STEPS): it only steers the
+#: quasi-Newton iterations, whose residuals (and so the answer) are on the full grid, and
+#: costs 2/5 as much (the coarse and fine Jacobians of the prototype differ by ~1e-4).
+REFRESH_FRACTION = 0.4
+REFRESH_MIN_STEPS = 4
+
+
 @njit(cache=True)
 def _refresh_inverse(model, gfree, gidx, state, inverse, work):
-    """H <- exact inverse Jacobian (scaled, dense) at the current state; inverse =
-    (H, H_state), work = (r_all, A_all, B_all, C_all, D_all, Y, W) (see evaluate)."""
+    """H <- inverse Jacobian (scaled, dense) at the current state, on a coarser grid
+    (REFRESH_FRACTION); inverse = (H, H_state), work = (r_all, A_all, B_all, C_all,
+    D_all, Y, W) (see evaluate)."""
     Pm, Fm, load, scales, nsteps, scheme = model
+    nsteps = max(min(nsteps, REFRESH_MIN_STEPS), int(nsteps * REFRESH_FRACTION))
     X, L, pc, Rp, _ = state
     H, H_state = inverse
     r_all, A_all, B_all, C_all, D_all, Y, W = work
