@@ -8,11 +8,22 @@ per second (median over --runs runs) and checks its own accuracy: the largest le
 error against tightly converged references (fresh solves with 8x the steps and
 tolerance 1e-13) at the same poses must be at most 1e-4 mm.
 
+With ``--peer BINARY``, each run is preceded by one run of the hand-optimised C++ peer
+(Till's ``01_Statics/03_CSG_IK_Speedup/Cpp_5`` of JohnDTill/ContinuumRobotExamples: the
+same trajectory, 50,000 solves; it prints "Solution rate: X Hz"), so that both are
+measured in turns on the same machine; the peer's median and the ratio of the medians
+are reported. Build it from a checkout of that repository with Eigen 3 installed:
+``ln -s /usr/include/eigen3 Library/eigen`` and, in the example's folder, ``g++ -O3
+-march=native -DNDEBUG -I../../../Library main.cpp -o cpp5``.
+
     python benchmarks/trajectory.py [--json] [--runs 5] [--quick] [--steps 20] [--tol 1e-7]
+                                    [--peer BINARY]
 """
 
 from __future__ import annotations
 
+import re
+import subprocess
 import time
 
 import numpy as np
@@ -29,6 +40,7 @@ def main():
                    help="RK6 steps per leg")
     p.add_argument("--tol", type=float, default=1e-7, help="scaled residual tolerance")
     p.add_argument("--seconds", type=float, default=2.0)
+    p.add_argument("--peer", help="the C++ peer's binary, run before each run (see above)")
     args = parse(p)
     if args.quick:
         args.seconds = 0.2
@@ -41,7 +53,10 @@ def main():
     rates = []
     errors = []
     refs = {}
+    peer = []
     for run in range(args.runs):
+        if args.peer:
+            peer.append(_peer_rate(args.peer))
         tr = Tracker(robot.inverse(poses[0], steps=args.steps).check(), tol=args.tol)
         out = []
         count = 0
@@ -67,10 +82,26 @@ def main():
              f"Jacobian evaluations per solve (last run): "
              f"{tr.jacobian_evaluations / tr.solves:.3f}; quasi-Newton iterations per solve: "
              f"{tr.quasi_newton_iterations / tr.solves:.2f}"]
-    report(args, {"solves_per_second": sps, "solves_per_second_spread": spread(rates),
-                  "solves_per_second_runs": rates,
-                  "max_length_error_mm": err, "steps": args.steps, "tol": args.tol},
-           lines, err <= 1e-4)
+    res = {"solves_per_second": sps, "solves_per_second_spread": spread(rates),
+           "solves_per_second_runs": rates,
+           "max_length_error_mm": err, "steps": args.steps, "tol": args.tol}
+    if peer:
+        res.update(peer_solves_per_second=spread(peer)["median"],
+                   peer_solves_per_second_spread=spread(peer), peer_runs=peer,
+                   ratio_to_peer=sps / spread(peer)["median"])
+        lines.append(f"C++ peer, in turns with these runs: {spread_text(peer)}; pcm is "
+                     f"{res['ratio_to_peer']:.2f}x its median")
+    report(args, res, lines, err <= 1e-4)
+
+
+def _peer_rate(binary: str) -> float:
+    """Solves per second the C++ peer prints ("Solution rate: X Hz")."""
+    out = subprocess.run([binary], capture_output=True, text=True, check=True,
+                         timeout=600).stdout
+    found = re.findall(r"Solution rate:\s*([0-9.eE+]+)\s*Hz", out)
+    if not found:
+        raise SystemExit(f"{binary}: no 'Solution rate: X Hz' line in its output:\n{out}")
+    return float(found[-1])
 
 
 if __name__ == "__main__":

@@ -14,7 +14,7 @@ from .rod import WORK_SHAPE
 from .rotations import _rodrigues
 from .layout import (
     CONVERGED, FLIPPED, INFO, I_ITER, I_JACOBIANS, I_QN, I_RESIDUAL, MAXDIR, MAX_ITER,
-    RW, SINGULAR, ST)
+    RW, SINGULAR, ST, leg_size)
 
 
 #: Quasi-Newton iterations tried per tracked solve, and the residual reduction each must
@@ -402,6 +402,47 @@ def track_step(model, gfree, state, tol, history, inverse, info):
 
 
 @njit(cache=True)
+def _polish_fine(model, gfree, state, tol, H, Hs, work, r_out, bal_out):
+    """From a state converged on a coarser grid, the equilibrium on the model's grid by
+    quasi-Newton iterations (_broyden) with H from the Jacobian on the coarse grid
+    (_refresh_inverse). Returns (iterations, status); r_out, bal_out get the final
+    residuals (CONVERGED also rules out a half-turn root, as newton does)."""
+    Pm, Fm, load, scales, nsteps, scheme = model
+    X, L, pc, Rp, rotvec = state
+    r_all, A_all, B_all, C_all, D_all, Y, W = work
+    n = Pm.shape[0]
+    gidx = np.zeros(6, dtype=np.int64)
+    if _free_index(gfree, gidx) != 6:
+        return 0, SINGULAR
+    bal = evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, np.bool_(False),
+                   np.bool_(False), r_all, A_all, B_all, C_all, D_all, Y, W)
+    res = _max_residual(Fm, r_all, bal)
+    r = np.zeros(H.shape[0])
+    _pack_residual(Fm, r_all, bal, r)
+    k = 0
+    status = CONVERGED if res <= tol else MAX_ITER
+    if status != CONVERGED and np.isfinite(res):
+        _refresh_inverse(model, gfree, gidx, state, (H, Hs), work)
+        if Hs[0] == 0:
+            return 0, SINGULAR
+        k, res, status = _broyden(model, gidx, state, tol, H, r, res, work)
+    if status == CONVERGED:
+        # _broyden stops at the tolerance right after committing an evaluated step, so
+        # r_all is the accepted state's and r its packed residual (balance last)
+        m = r.shape[0]
+        for i in range(6):
+            bal[i] = r[m - 6 + i]
+        if _flipped(Fm, r_all, load, Rp):
+            status = FLIPPED
+    for leg in range(n):
+        for i in range(RW):
+            r_out[leg, i] = r_all[leg, i]
+    for i in range(6):
+        bal_out[i] = bal[i]
+    return k, status
+
+
+@njit(cache=True)
 def solve_chain(model, gfree, given, coarse, opts, state, outputs):
     """Solve a sequence of problems in order, each continued from the last converged one.
 
@@ -434,6 +475,13 @@ def solve_chain(model, gfree, given, coarse, opts, state, outputs):
     pc0 = np.zeros(3)
     R0 = np.zeros((3, 3))
     last = 0
+    m = 6
+    for leg in range(n):
+        m += leg_size(Fm[leg])
+    H = np.zeros((m, m))
+    Hs = np.zeros(1, dtype=np.int64)
+    work = (np.zeros((n, RW)), np.zeros((n, 6, 6)), np.zeros((n, 6, 7)), np.zeros((n, 6, 6)),
+            np.zeros((6, n + 6)), np.zeros((MAXDIR + 1, ST)), np.zeros(WORK_SHAPE))
     for k in range(N):
         if k > 0:
             _copy_state(X, L, pc, Rp, X0, L0, pc0, R0)
@@ -445,9 +493,18 @@ def solve_chain(model, gfree, given, coarse, opts, state, outputs):
                           (tol if coarse <= 0 else tol * 1e3, maxit), (info, rout, bout))
             its = int(info[I_ITER])
             if code == CONVERGED and coarse > 0:
-                code = newton(model, (gfree, False), (X, L, pc, Rp, rv),
-                              (tol, maxit, THETA_MAX), (info, rout, bout))
-                its += int(info[I_ITER])
+                # polish on the full grid by the tracker's quasi-Newton iterations,
+                # steered by the coarse grid's Jacobian (two fine Jacobians saved on a
+                # random map's point); Newton when they do not converge
+                qn, code = _polish_fine(model, gfree, (X, L, pc, Rp, rv), tol, H, Hs, work,
+                                        rout, bout)
+                its += qn
+                if code != CONVERGED:
+                    code = newton(model, (gfree, False), (X, L, pc, Rp, rv),
+                                  (tol, maxit, THETA_MAX), (info, rout, bout))
+                    its += int(info[I_ITER])
+                else:
+                    info[I_RESIDUAL] = _max_residual(Fm, rout, bout)
             if code != CONVERGED:
                 status[k] = code
                 residual[k] = info[I_RESIDUAL]
