@@ -76,3 +76,15 @@ def test_fuzz_benchmark_json():
     assert set(d) == {"design", "cli"}
     for kind in d.values():
         assert kind["inputs"] == 3 and kind["n_failures"] == 0
+
+
+def test_trajectory_peer_runs_in_turns(tmp_path):
+    """--peer runs the C++ peer before each run and reports its median and the ratio;
+    here a stand-in that prints the peer's line ("Solution rate: 2500Hz"), so that the
+    parse and the ratio are checked without the C++ build."""
+    peer = tmp_path / "peer"
+    peer.write_text("#!/bin/sh\necho 'Time elasped: 20s'\necho 'Solution rate: 2500Hz'\n")
+    peer.chmod(0o755)
+    d = _run(["trajectory.py", "--quick", "--json", "--peer", str(peer)])
+    assert d["peer_runs"] == [2500.0] and d["peer_solves_per_second"] == 2500.0
+    assert d["ratio_to_peer"] == pytest.approx(d["solves_per_second"] / 2500.0, rel=1e-12)

@@ -1,7 +1,8 @@
 """Fast warm-started solves along a trajectory (control loops, sweeps).
 
-A :class:`Tracker` keeps the last few solutions (polynomial extrapolation) and an approximate inverse Jacobian
-between calls (the solver layer's :class:`pcm.statics.TrackState`), so that each new
+A :class:`Tracker` keeps the last few solutions (polynomial extrapolation) and an
+approximate inverse Jacobian between calls (the solver layer's
+:class:`pcm.statics.TrackState`), so that each new
 target costs a predictor, usually a few residual evaluations and, now and then, a fresh
 Jacobian. When that fast path fails, the target is solved by the solver's own policy,
 continued from the last solution (:func:`pcm.statics.solve` with ``guess=``), so the
