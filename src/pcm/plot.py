@@ -300,9 +300,16 @@ def figure_workspace(ws) -> Figure:
     n_legs = np.shape(ws.lengths_mm)[2]
     cols = math.ceil(n_legs / math.ceil(n_legs / 4))   # at most 4 columns, rows filled evenly
     rows = 2 * math.ceil(n_legs / cols)
-    fig = Figure(figsize=(3.1 * cols + 1.2, 2.7 * rows + 0.9), layout="constrained")
-    grid = fig.add_gridspec(rows, cols)
+    # a fixed layout (inches), one draw to save: constrained layout drew each map three
+    # times (2 s of a report's map figure on a 2-core VM, against 0.8 s)
+    width, height = 3.1 * cols + 1.6, 2.7 * rows + 1.1
     marks = _flag_marks(ws, ok)
+    legend = (~ok).any() or any(mask.any() for mask, _, _ in marks)
+    fig = Figure(figsize=(width, height))
+    setattr(fig, FIXED_LAYOUT, True)
+    grid = fig.add_gridspec(rows, cols, left=0.75 / width, right=1.0 - 1.2 / width,
+                            bottom=(0.6 + 0.3 * legend) / height, top=1.0 - 0.75 / height,
+                            wspace=0.35, hspace=0.55)
     for r, (label, data) in enumerate((("leg length (mm)", ws.lengths_mm),
                                        ("tension (N)", ws.tensions_N))):
         data = np.where(ok[:, :, None], np.asarray(data, float), np.nan)
@@ -328,13 +335,16 @@ def figure_workspace(ws) -> Figure:
             ax.tick_params(labelsize=7)
             ax.xaxis.set_major_locator(MaxNLocator(4))
             ax.yaxis.set_major_locator(MaxNLocator(4))
-        fig.colorbar(filled, ax=axes, label=label, shrink=0.9)
+        half = rows // 2
+        block = grid[r * half:(r + 1) * half, :].get_position(fig)  # the row's panels
+        cax = fig.add_axes((block.x1 + 0.2 / width, block.y0, 0.15 / width, block.height))
+        fig.colorbar(filled, cax=cax, label=label)
     handles = [Patch(facecolor="0.75", label="not converged")] if (~ok).any() else []
     handles += [Patch(facecolor="none", edgecolor="k", hatch=h, label=lab)
                 for (mask, h, _), lab in zip(marks, _FLAG_LABELS) if mask.any()]
     if handles:
-        fig.legend(handles=handles, loc="outside lower center", ncol=len(handles),
-                   frameon=False, fontsize=8)
+        fig.legend(handles=handles, loc="lower center", ncol=len(handles),
+                   frameon=False, fontsize=8, bbox_to_anchor=(0.5, 0.1 / height))
     fig.suptitle(f"workspace over {a_name}, {b_name}: {_convergence_note(ok)}")
     return fig
 
@@ -551,8 +561,13 @@ def figure_vibration_modes(drawings, frequencies_Hz, amplitude_mm) -> Figure:
 
 def save(fig: Figure, path) -> None:
     """Write ``fig`` to ``path`` (format from the extension) at 120 dpi, tightly cropped;
-    a figure with constrained layout is already fitted to its canvas, and is written as
-    laid out (cropping would draw it twice: half the time of a workspace figure)."""
+    a figure with constrained layout or a fixed one (FIXED_LAYOUT set) is already fitted
+    to its canvas, and is written as laid out (cropping would draw it twice)."""
     from matplotlib.layout_engine import ConstrainedLayoutEngine
-    fitted = isinstance(fig.get_layout_engine(), ConstrainedLayoutEngine)
+    fitted = (isinstance(fig.get_layout_engine(), ConstrainedLayoutEngine)
+              or getattr(fig, FIXED_LAYOUT, False))
     fig.savefig(path, dpi=120, bbox_inches=None if fitted else "tight")
+
+
+#: Attribute set on a Figure whose layout is fixed in inches (see save).
+FIXED_LAYOUT = "_pcm_fixed_layout"
