@@ -50,11 +50,12 @@ Integrity check: every data file written here starts with :data:`MAGIC` and the 
 of its file name and pickled payload, and the payload holds the name of the index it
 belongs to, the source stamp (numba's time and size of the kernel's file, and a hash of
 every source in its folder) and the index key it was saved under (numba's index key
-alone does not tell apart two functions whose bytecode differs only in constants). A file that fails any check is a cache miss, rewritten by the next
-save. An ``OSError`` while reading (other than a missing data file) is a miss logged at
-DEBUG: the folder itself is unusable, and the save that follows reports it. The index
-header carries ``numba.__version__ + FORMAT``, so files written by plain numba (or in an
-older format) are stale here and vice versa: never misread, only recompiled.
+alone does not tell apart two functions whose bytecode differs only in constants). A
+file that fails any check is a cache miss, rewritten by the next save. An ``OSError``
+while reading (other than a missing data file) is a miss logged at DEBUG: the folder
+itself is unusable, and the save that follows reports it. The index header carries
+``numba.__version__ + FORMAT``, so files written by plain numba (or in an older format)
+are stale here and vice versa: never misread, only recompiled.
 """
 
 from __future__ import annotations

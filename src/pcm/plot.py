@@ -304,7 +304,10 @@ def figure_workspace(ws) -> Figure:
     # times (2 s of a report's map figure on a 2-core VM, against 0.8 s)
     width, height = 3.1 * cols + 1.6, 2.7 * rows + 1.1
     marks = _flag_marks(ws, ok)
-    legend = (~ok).any() or any(mask.any() for mask, _, _ in marks)
+    handles = [Patch(facecolor="0.75", label="not converged")] if (~ok).any() else []
+    handles += [Patch(facecolor="none", edgecolor="k", hatch=h, label=lab)
+                for (mask, h, _), lab in zip(marks, _FLAG_LABELS) if mask.any()]
+    legend = bool(handles)
     fig = Figure(figsize=(width, height))
     setattr(fig, FIXED_LAYOUT, True)
     grid = fig.add_gridspec(rows, cols, left=0.75 / width, right=1.0 - 1.2 / width,
@@ -339,9 +342,6 @@ def figure_workspace(ws) -> Figure:
         block = grid[r * half:(r + 1) * half, :].get_position(fig)  # the row's panels
         cax = fig.add_axes((block.x1 + 0.2 / width, block.y0, 0.15 / width, block.height))
         fig.colorbar(filled, cax=cax, label=label)
-    handles = [Patch(facecolor="0.75", label="not converged")] if (~ok).any() else []
-    handles += [Patch(facecolor="none", edgecolor="k", hatch=h, label=lab)
-                for (mask, h, _), lab in zip(marks, _FLAG_LABELS) if mask.any()]
     if handles:
         fig.legend(handles=handles, loc="lower center", ncol=len(handles),
                    frameon=False, fontsize=8, bbox_to_anchor=(0.5, 0.1 / height))
@@ -559,6 +559,10 @@ def figure_vibration_modes(drawings, frequencies_Hz, amplitude_mm) -> Figure:
     return fig
 
 
+#: Attribute set on a Figure whose layout is fixed in inches (see save).
+FIXED_LAYOUT = "_pcm_fixed_layout"
+
+
 def save(fig: Figure, path) -> None:
     """Write ``fig`` to ``path`` (format from the extension) at 120 dpi, tightly cropped;
     a figure with constrained layout or a fixed one (FIXED_LAYOUT set) is already fitted
@@ -568,6 +572,3 @@ def save(fig: Figure, path) -> None:
               or getattr(fig, FIXED_LAYOUT, False))
     fig.savefig(path, dpi=120, bbox_inches=None if fitted else "tight")
 
-
-#: Attribute set on a Figure whose layout is fixed in inches (see save).
-FIXED_LAYOUT = "_pcm_fixed_layout"

@@ -160,10 +160,9 @@ class _Raw:
 
 
 def _coarse(steps: int) -> int:
-    """Steps per leg on which the cold plan follows paths to verify a branch: 2/5 of the
-    solve's (8 for the default 20 RK6 steps, whose errors are then ~1e-2 mm on the
-    prototype: the branches are the same, at a sixth of the cost per step)."""
-    return steps if steps <= 10 else max(4, steps * 2 // 5)
+    """Steps per leg on which the cold plan follows paths to verify a branch
+    (kernels.coarse_steps: the branches are the same, at a sixth of the cost per step)."""
+    return int(kernels.coarse_steps(steps))
 
 
 #: Two states of a branch check are the same equilibrium when their scaled unknowns

@@ -18,13 +18,14 @@ from .layout import *  # noqa: F401,F403 (the named layout is the boundary's voc
 from .layout import leg_size, unknown_scale
 from .newton import FOLLOW_TOL, THETA_MAX, follow, newton
 from .residuals import evaluate, jacobian_dense
-from .rod import RK4, RK6, SCHEME_NAMES, integrate, leg_tangents_along, rod_states
+from .rod import (RK4, RK6, SCHEME_NAMES, coarse_steps, integrate, leg_tangents_along,
+                  rod_states)
 from .scan import (MAXCP, frames_geometry, plate_depths, polylines_touch, rod_gaps,
                    verdict_scan)
 from .starts import beam_guess, beam_pose
 
 __all__ = ["solve_chain", "track_step", "leg_size", "unknown_scale", "FOLLOW_TOL",
            "THETA_MAX", "follow", "newton", "evaluate", "jacobian_dense", "RK4", "RK6",
-           "SCHEME_NAMES", "integrate", "leg_tangents_along", "rod_states", "MAXCP",
-           "rod_gaps", "polylines_touch", "plate_depths", "frames_geometry", "verdict_scan",
-           "beam_guess", "beam_pose"]
+           "SCHEME_NAMES", "coarse_steps", "integrate", "leg_tangents_along", "rod_states",
+           "MAXCP", "rod_gaps", "polylines_touch", "plate_depths", "frames_geometry",
+           "verdict_scan", "beam_guess", "beam_pose"]

@@ -10,7 +10,7 @@ from .._jitcache import njit
 from .linalg import _dense_free, _lu_solve, _pack_residual, _unpack_step
 from .newton import THETA_MAX, _commit, _copy_state, _free_index, _trial, follow, newton
 from .residuals import _flipped, _max_residual, evaluate
-from .rod import WORK_SHAPE
+from .rod import WORK_SHAPE, coarse_steps
 from .rotations import _rodrigues
 from .layout import (
     CONVERGED, FLIPPED, INFO, I_ITER, I_JACOBIANS, I_QN, I_RESIDUAL, MAXDIR, MAX_ITER,
@@ -23,21 +23,14 @@ CHORD_MAX = 8
 CHORD_CONTRACTION = 0.5
 
 
-#: The tracker's approximate inverse Jacobian comes from the Jacobian on this fraction of
-#: the solve's steps per leg (at least REFRESH_MIN_STEPS): it only steers the
-#: quasi-Newton iterations, whose residuals (and so the answer) are on the full grid, and
-#: costs 2/5 as much (the coarse and fine Jacobians of the prototype differ by ~1e-4).
-REFRESH_FRACTION = 0.4
-REFRESH_MIN_STEPS = 4
-
-
 @njit(cache=True)
 def _refresh_inverse(model, gfree, gidx, state, inverse, work):
-    """H <- inverse Jacobian (scaled, dense) at the current state, on a coarser grid
-    (REFRESH_FRACTION); inverse = (H, H_state), work = (r_all, A_all, B_all, C_all,
-    D_all, Y, W) (see evaluate)."""
+    """H <- inverse Jacobian (scaled, dense) at the current state, on the coarse grid
+    (rod.coarse_steps: H only steers the quasi-Newton iterations, whose residuals, and so
+    the answer, are on the full grid); inverse = (H, H_state), work = (r_all, A_all,
+    B_all, C_all, D_all, Y, W) (see evaluate)."""
     Pm, Fm, load, scales, nsteps, scheme = model
-    nsteps = max(min(nsteps, REFRESH_MIN_STEPS), int(nsteps * REFRESH_FRACTION))
+    nsteps = coarse_steps(nsteps)
     X, L, pc, Rp, _ = state
     H, H_state = inverse
     r_all, A_all, B_all, C_all, D_all, Y, W = work

@@ -278,6 +278,16 @@ _TAB_A[1, 5, :5] = (0.0, 9 / 8, -3 / 8, -3 / 4, 1 / 2)
 _TAB_A[1, 6, :6] = (9 / 44, -9 / 11, 63 / 44, 18 / 11, 0.0, -16 / 11)
 _TAB_B[1, :7] = (11 / 120, 0.0, 27 / 40, 27 / 40, -4 / 15, -4 / 15, 11 / 120)
 _TAB_C[1, :7] = (0.0, 1 / 3, 2 / 3, 1 / 3, 1 / 2, 1 / 2, 1.0)
+@njit(cache=True)
+def coarse_steps(nsteps):
+    """Steps per leg of the coarse grid on which paths are followed (branch checks,
+    sweep chains) and the tracker's Jacobian is taken: 2/5 of a solve's (8 for the
+    default 20 RK6 steps, whose errors are then ~1e-2 mm on the prototype, and whose
+    Jacobian differs from the fine one by ~1e-4), at least 4; a grid of 10 steps or fewer
+    is used as it is."""
+    return nsteps if nsteps <= 10 else max(4, nsteps * 2 // 5)
+
+
 #: Work array shape for integrate(): 7 stage slopes and one stage state.
 WORK_SHAPE = (8, MAXDIR + 1, ST)
 

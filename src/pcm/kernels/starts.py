@@ -118,36 +118,31 @@ def _least_squares(J, r, nl, nf, out):
     (J^T J)^-1 J^T r when nl >= nf, J^T (J J^T)^-1 r when nl < nf (what
     np.linalg.lstsq gives for a full-rank J, without its SVD, whose compiled form cost
     6 s of a first call). False when the normal matrix is singular."""
-    k = min(nl, nf)
+    over = nl >= nf
+    M = J.copy() if over else np.ascontiguousarray(J.T)  # (p, k), p >= k: G = M^T M
+    p, k = M.shape
     G = np.zeros((k, k))
     b = np.zeros((k, 1))
     for a in range(k):
         for c in range(k):
             v = 0.0
-            if nl >= nf:
-                for i in range(nl):
-                    v += J[i, a] * J[i, c]
-            else:
-                for i in range(nf):
-                    v += J[a, i] * J[c, i]
+            for i in range(p):
+                v += M[i, a] * M[i, c]
             G[a, c] = v
-        v = 0.0
-        if nl >= nf:
-            for i in range(nl):
-                v += J[i, a] * r[i]
-        else:
-            v = r[a]
+        v = r[a]
+        if over:
+            v = 0.0
+            for i in range(p):
+                v += M[i, a] * r[i]
         b[a, 0] = v
     if not _lu_solve(G, b, k, 1):
         return False
     for c in range(nf):
-        if nl >= nf:
-            out[c] = b[c, 0]
-        else:
-            v = 0.0
+        v = b[c, 0] if over else 0.0
+        if not over:
             for a in range(k):
-                v += J[a, c] * b[a, 0]
-            out[c] = v
+                v += M[c, a] * b[a, 0]
+        out[c] = v
     return True
 
 
