@@ -83,6 +83,36 @@ def test_predictor_is_exact_for_cubic_paths(steps):
     assert np.abs(L - f(target)[:, 0]).max() < 1e-11 * np.abs(coef).sum()
 
 
+@pytest.mark.parametrize("nodes", [6, 8])
+def test_predictor_fits_a_quartic_by_least_squares(nodes):
+    """With more stored solutions than five, the prediction is the least-squares quartic
+    through them evaluated at the target: against numpy.polyfit / polyval (an
+    independent fit, by LAPACK's least squares) on values that are not a polynomial, and
+    exact for a quartic path. Unequal steps along a straight path of given positions."""
+    from pcm.kernels.chains import _predict
+    assert pcm.kernels.HISTORY >= nodes
+    rng = np.random.default_rng(5)
+    s = -np.cumsum(np.r_[0.0, rng.uniform(0.8, 1.2, nodes - 1)])  # newest at 0
+    target = 1.1
+    d = np.array([0.3, -0.2, 0.9]) * 1e-3
+    gs = [np.array([0, 0.02, 0.48]) + t * d for t in s]
+    gfree = np.zeros(12, dtype=bool)
+    gfree[:6] = True
+    vals = rng.normal(size=(nodes, 6, 6))
+    X = np.zeros((6, 6))
+    L = np.zeros(6)
+    pc = np.array([0, 0.02, 0.48]) + target * d
+    _predict(gfree, _history(gs, vals), X, L, pc, np.eye(3))
+    fit = np.polyfit(s, vals.reshape(nodes, -1), 4)
+    ref = np.array([np.polyval(fit[:, c], target) for c in range(36)]).reshape(6, 6)
+    assert np.abs(X - ref).max() < 1e-11 * np.abs(vals).max()
+    coef = rng.normal(size=(5, 6, 6))
+    quartic = [sum(coef[p] * t ** p for p in range(5)) for t in s]
+    _predict(gfree, _history(gs, quartic), X, L, pc, np.eye(3))
+    exact = sum(coef[p] * target ** p for p in range(5))
+    assert np.abs(X - exact).max() < 1e-11 * np.abs(coef).sum() * 8 ** 4
+
+
 def test_predictor_lowers_its_order_at_a_turn():
     """Where the path turns back (the older solutions are not behind the newer ones), only
     the newest two are used: a linear extrapolation."""

@@ -138,8 +138,12 @@ def _broyden(model, gidx, state, tol, H, r, res, work):
 #: distance from the line: the nodes stay distinct, the extrapolation short, and the
 #: model of a path that is locally straight honest.
 NODE_GAP = 0.5
-NODE_SPAN = 4.0
+NODE_SPAN = 7.0
 NODE_OFFLINE = 0.05
+#: Highest degree of the predictor's polynomial: with more nodes than PREDICT_DEGREE + 1
+#: it is their least-squares fit, which damps the stored solutions' errors (see
+#: layout.HISTORY).
+PREDICT_DEGREE = 4
 
 
 @njit(cache=True)
@@ -165,6 +169,52 @@ def _given(gfree, hist_L, hist_pc, hist_R, q, L, pc, Rp, out):
 
 
 @njit(cache=True)
+def _fit_weights(t, chosen, nh, a, dg, w):
+    """w[:nh] <- the weights that evaluate at a the polynomial of degree dg fitted by least
+    squares to values at the nodes t[chosen[:nh]] (distinct; nh > dg): Lagrange's
+    weights when nh = dg + 1. See _predict."""
+    scale = 0.0
+    for j in range(nh):
+        scale = max(scale, abs(t[chosen[j]]))
+    nc = dg + 1
+    Q = np.zeros((nh, nc))
+    Rt = np.zeros((nc, nc))  # R transposed (lower triangular)
+    for j in range(nh):
+        v = 1.0
+        for p in range(nc):
+            Q[j, p] = v
+            v *= t[chosen[j]] / scale
+    for p in range(nc):  # modified Gram-Schmidt
+        for q in range(p):
+            d = 0.0
+            for j in range(nh):
+                d += Q[j, q] * Q[j, p]
+            Rt[p, q] = d
+            for j in range(nh):
+                Q[j, p] -= d * Q[j, q]
+        d = 0.0
+        for j in range(nh):
+            d += Q[j, p] * Q[j, p]
+        d = np.sqrt(d)
+        Rt[p, p] = d
+        for j in range(nh):
+            Q[j, p] /= d
+    z = np.zeros(nc)  # R^T z = e(a)
+    e = 1.0
+    for p in range(nc):
+        v = e
+        for q in range(p):
+            v -= Rt[p, q] * z[q]
+        z[p] = v / Rt[p, p]
+        e *= a / scale
+    for j in range(nh):
+        v = 0.0
+        for p in range(nc):
+            v += Q[j, p] * z[p]
+        w[j] = v
+
+
+@njit(cache=True)
 def _predict(gfree, history, X, L, pc, Rp):
     """Predict the unknowns (leg unknowns X, and the lengths or the position where free)
     at the target given values in L / pc, Rp, by polynomial interpolation or
@@ -173,8 +223,12 @@ def _predict(gfree, history, X, L, pc, Rp):
     Along the line of the last step d = g_0 - g_1 of the given variables g, solution j
     sits at t_j = (g_j - g_0) . d / |d|^2 (t_0 = 0, t_1 = -1) and the target at a. The
     newest two always join; older ones join by the NODE_* rules, so that on a path that
-    turns back the solutions already found ahead join too. The unknowns are the Lagrange
-    polynomial through the chosen solutions, evaluated at a."""
+    turns back the solutions already found ahead join too. The unknowns are the
+    polynomial of degree min(nodes - 1, PREDICT_DEGREE) fitted to the chosen solutions
+    (interpolating, or least squares when there are more nodes), evaluated at a: the
+    prediction is sum_j w_j (solution j), with w = Q R^-T e(a) from the QR factors of
+    the nodes' Vandermonde matrix V = QR (modified Gram-Schmidt, nodes scaled to
+    [-1, 1]) and e(a) the powers of the target's place."""
     hist_X, hist_L, hist_pc, hist_R, nhist = history
     n = hist_L.shape[1]
     nmax = min(nhist[0], hist_X.shape[0])
@@ -214,12 +268,7 @@ def _predict(gfree, history, X, L, pc, Rp):
             chosen[nh] = q
             nh += 1
     w = np.zeros(nh)
-    for j in range(nh):
-        v = 1.0
-        for q in range(nh):
-            if q != j:
-                v *= (a - t[chosen[q]]) / (t[chosen[j]] - t[chosen[q]])
-        w[j] = v
+    _fit_weights(t, chosen, nh, a, min(nh - 1, PREDICT_DEGREE), w)
     for leg in range(n):
         for i in range(hist_X.shape[2]):
             v = 0.0
