@@ -1,8 +1,16 @@
 """Shared fixtures: designs built the way a user builds them (from TOML text)."""
 
+import os
 import tomllib
 
-import numpy as np
+# One BLAS thread per process, set before numpy loads OpenBLAS: pytest-xdist already runs
+# a process per core, and OpenBLAS's own threads on these tests' small matrices (at most
+# ~60 x 60) only oversubscribe the cores: with the suite running, an SVD of a 54 x 55
+# matrix took 7.7 ms with 2 threads against 2.3 ms with 1.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import numpy as np  # noqa: E402
 import pytest
 from hypothesis import settings
 

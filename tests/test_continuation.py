@@ -220,3 +220,24 @@ def test_cli_loading_unwritable_outputs_exit_2_at_once(capsys, extra):
     err = capsys.readouterr().err
     assert code == 2
     assert err.count("\n") == 1 and extra[0] in err
+
+
+@pytest.mark.parametrize("m", [5, 54])
+def test_tangent_is_the_svd_null_vector(m):
+    """The path tangent with a previous one (an LU solve of [A; prev]) is A's unit null
+    vector that LAPACK's SVD gives (numpy.linalg.svd, the last right singular vector),
+    oriented along prev, for random (m, m + 1) matrices and a prev 60 degrees off it."""
+    from pcm.analysis.continuation import _tangent
+    rng = np.random.default_rng(m)
+    A = rng.normal(size=(m, m + 1))
+    null = np.linalg.svd(A)[2][-1]
+    side = rng.normal(size=m + 1)
+    side -= (side @ null) * null
+    side /= np.linalg.norm(side)
+    for sign in (1.0, -1.0):
+        prev = sign * (0.5 * null + np.sqrt(0.75) * side)
+        t = _tangent(A, prev)
+        assert abs(np.linalg.norm(t) - 1.0) < 1e-14
+        assert t @ prev > 0
+        assert np.abs(t - sign * null).max() < 1e-12 * np.linalg.cond(A)
+        assert np.abs(A @ t).max() < 1e-13 * np.abs(A).max() * m

@@ -242,7 +242,20 @@ class _Path:
 
 
 def _tangent(A, prev):
-    """Unit null vector of the (m, m + 1) matrix A, oriented along prev."""
+    """Unit null vector of the (m, m + 1) matrix A, oriented along prev: with prev, the
+    solution of [A; prev^T] t = e_(m+1), normalised (one LU solve; it exists while prev is
+    not orthogonal to the null vector, as along a path of short steps); without prev, or
+    where that system is singular, the last right singular vector of A (an SVD, 20-100x
+    dearer at the sizes of a PCM)."""
+    if prev is not None:
+        e = np.zeros(A.shape[1])
+        e[-1] = 1.0
+        try:
+            t = np.linalg.solve(np.vstack([A, prev]), e)
+        except np.linalg.LinAlgError:
+            t = None
+        if t is not None and np.all(np.isfinite(t)):
+            return t / np.linalg.norm(t)  # t . prev = 1 > 0: oriented
     t = np.linalg.svd(A)[2][-1]
     if prev is not None and t @ prev < 0:
         t = -t
