@@ -86,12 +86,13 @@ def test_only_the_solver_layer_imports_the_kernels():
 
 
 #: Indexing of the kernels' arrays by a literal slot: P[24], P[i, 3], x[3], X[leg, 5],
-#: unknowns[:, 0:3], load[12], flags[0], F[i, 0].
+#: unknowns[:, 0:3], load[12], flags[0], F[i, 0], info[3] (a solver's counters).
 LITERAL_SLOT = re.compile(
     r"\b(?:P|Pm|x|load)\[\s*\d"
     r"|\b(?:P|Pm|X|Fm|F|flags|unknowns|load)\[[^\]\n]*,\s*\d+\s*[\]:]"
     r"|\b(?:flags)\[\s*\d"
-    r"|\bunknowns\[[^\]\n]*\d+\s*:")
+    r"|\bunknowns\[[^\]\n]*\d+\s*:"
+    r"|\binfo\[\s*\d")
 
 
 def test_no_literal_slot_outside_the_layout():

@@ -214,8 +214,8 @@ def _follow(pb: _Problem, raw: _Raw, g0, load0, g1, load1, coarse: bool = False)
                           (np.asarray(g0, float), np.asarray(g1, float), load0, load1),
                           (tol, o["max_iter"]), (out.info, out.r_all, out.bal))
     out.code = int(code)
-    out.steps = raw.steps + int(out.info[4])
-    out.t = float(out.info[2])
+    out.steps = raw.steps + int(out.info[kernels.I_ACCEPTED])
+    out.t = float(out.info[kernels.I_T])
     if pb.rot_chart:
         out.Rp = so3.exp(out.rv)
     return out
@@ -445,12 +445,13 @@ def _finish(pb: _Problem, raw: _Raw, on_branch, strategy: str, verdicts: bool) -
                    pb.scheme)
         stab, geom, J = a.stability, a.geometry, a.jacobian
     return Solution(design=pb.design, kind=pb.kind, status=status,
-                    iterations=int(raw.info[0]), residual=float(raw.info[1]),
+                    iterations=int(raw.info[kernels.I_ITER]),
+                    residual=float(raw.info[kernels.I_RESIDUAL]),
                     residual_blocks=_residual_blocks(pb.design, pb.Fl, raw.r_all, raw.bal,
                                                raw.scales),
                     lengths=raw.L, position=raw.pc, R=raw.Rp, _x=raw.X,
                     force=pb.F, moment=pb.M, steps=o["steps"], tol=o["tol"],
-                    jacobian_evaluations=int(raw.info[3]), strategy=strategy,
+                    jacobian_evaluations=int(raw.info[kernels.I_JACOBIANS]), strategy=strategy,
                     scheme=o["scheme"], stability=stab, geometry=geom,
                     on_branch=on_branch if status is Status.CONVERGED else None,
                     _jacobian=J)

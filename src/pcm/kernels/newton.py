@@ -419,7 +419,7 @@ def follow(model, free, state, path, opts, out):
     [Newton iterations, final residual, t reached, Jacobian evaluations, accepted steps,
     largest accepted THETA]. Returns CONVERGED at t = 1 (the state is the end's
     equilibrium), else PATH_ENDED (the state is the last equilibrium reached, at t =
-    info[2]).
+    info[I_T]).
     """
     Pm, Fm, _, scales, nsteps, scheme = model
     gfree, rot_chart = free
