@@ -140,3 +140,17 @@ def test_report_date_follows_source_date_epoch(monkeypatch):
 def test_report_jobs_must_be_positive(capsys):
     assert main(["report", "--out", "unused", "--jobs", "0"]) == 2
     assert "--jobs: expected at least 1, got 0" in capsys.readouterr().err
+
+
+def test_auto_jobs_is_the_cores_at_most_four(monkeypatch):
+    """jobs="auto" (pcm report's default): a pool of min(cores, 4) workers; 1 core: no
+    pool; a bad value is an error."""
+    from pcm import report_writer
+    for cores, workers in ((1, None), (2, 2), (16, 4)):
+        monkeypatch.setattr(os, "cpu_count", lambda: cores)
+        with report_writer.worker_pool("auto") as pool:
+            assert (pool and pool._max_workers) == workers
+    for bad in (0, "all"):
+        with pytest.raises(ValueError, match="at least 1 or 'auto'"):
+            with report_writer.worker_pool(bad):
+                pass

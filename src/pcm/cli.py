@@ -642,8 +642,7 @@ def _report(args) -> int:
     _check_load_steps(args)
     if args.jobs is not None and args.jobs < 1:
         raise BadInput(f"--jobs: expected at least 1, got {args.jobs}")
-    import os
-    jobs = args.jobs if args.jobs is not None else min(os.cpu_count() or 1, 4)
+    jobs = "auto" if args.jobs is None else args.jobs
     design = None if args.design is None else load_design(args.design)
     print(f"report: {build_report(args.out, design, True, args.grid, args.load_steps, jobs)}")
     return EXIT_OK

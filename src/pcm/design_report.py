@@ -451,12 +451,13 @@ def run_design_sections(r: ReportWriter) -> None:
 
 
 def build_design_report(out, design: Design, progress=None, grid: int = GRID,
-                        load_steps: int = LOAD_STEPS, jobs: int | None = None):
+                        load_steps: int = LOAD_STEPS, jobs: int | str | None = None):
     """Write ``out/report.md`` (and its PNG figures) for ``design``; returns its path.
     grid : points per coordinate of the workspace maps; load_steps : steps of each load
     sweep. progress : as for :meth:`ReportWriter.start`. jobs : worker processes that
     compute the workspace maps and the critical loads while the other sections run (None
-    or 1: none); the report is the same either way."""
+    or 1: none; "auto": see :func:`pcm.report_writer.worker_pool`); the report is the
+    same either way."""
     if grid < 2:
         raise ValueError(f"grid must be >= 2, got {grid}")
     with worker_pool(jobs) as pool:

@@ -59,7 +59,7 @@ def build_report(out: str | Path, design: Design | None = None,
                  progress: bool | Callable[[str], None] | None = None,
                  grid: int = design_report.GRID,
                  load_steps: int = design_report.LOAD_STEPS,
-                 jobs: int | None = None) -> Path:
+                 jobs: int | str | None = None) -> Path:
     """Write ``out/report.md`` with its figures (PNG) beside it; returns its path.
 
     design : None (default) for the paper reproduction on the built-in prototype followed
@@ -70,8 +70,8 @@ def build_report(out: str | Path, design: Design | None = None,
     the elapsed time, a bar over each workspace grid and load sweep); a callable is
     called with a short description before each stage.
     jobs : worker processes that compute the workspace slices and maps and the critical
-    loads while the other sections run (None or 1: none, all in this process); the
-    report is the same.
+    loads while the other sections run (None or 1: none, all in this process; "auto":
+    the cores, at most four, as ``pcm report`` does); the report is the same.
     """
     if design is not None:
         return design_report.build_design_report(out, design, progress, grid, load_steps,

@@ -74,12 +74,20 @@ def md_table(header, rows) -> str:
     return "\n".join(lines)
 
 
+#: Most worker processes ``jobs="auto"`` starts: a report has about four independent
+#: parts computed ahead (workspace slices or maps, critical loads).
+MAX_AUTO_JOBS = 4
+
+
 @contextmanager
-def worker_pool(jobs: int | None):
+def worker_pool(jobs: int | str | None):
     """A process pool of ``jobs`` workers for a report's work computed ahead (None or 1:
-    no pool, everything in this process; 0 or below is an error)."""
-    if jobs is not None and jobs < 1:
-        raise ValueError(f"jobs: expected at least 1, got {jobs}")
+    no pool, everything in this process; "auto": the cores, at most MAX_AUTO_JOBS; 0 or
+    below is an error)."""
+    if jobs == "auto":
+        jobs = min(os.cpu_count() or 1, MAX_AUTO_JOBS)
+    if jobs is not None and (isinstance(jobs, str) or jobs < 1):
+        raise ValueError(f"jobs: expected at least 1 or 'auto', got {jobs!r}")
     if jobs is None or jobs == 1:
         yield None
         return
