@@ -9,12 +9,12 @@ import numpy as np
 from .._jitcache import njit
 from .linalg import _dense_free, _lu_solve, _pack_residual, _unpack_step
 from .newton import THETA_MAX, _commit, _copy_state, _free_index, _trial, follow, newton
-from .residuals import _flipped, _max_residual, evaluate
-from .rod import WORK_SHAPE, coarse_steps
+from .residuals import _flipped, _max_residual, eval_work, evaluate
+from .rod import coarse_steps
 from .rotations import _rodrigues
 from .layout import (
-    CONVERGED, FLIPPED, INFO, I_ITER, I_JACOBIANS, I_QN, I_RESIDUAL, MAXDIR, MAX_ITER,
-    RW, SINGULAR, ST, leg_size)
+    CONVERGED, FLIPPED, INFO, I_ITER, I_JACOBIANS, I_QN, I_RESIDUAL, MAX_ITER, RW,
+    SINGULAR, leg_unknowns)
 
 
 #: Quasi-Newton iterations tried per tracked solve, and the residual reduction each must
@@ -340,7 +340,6 @@ def track_step(model, gfree, state, tol, history, inverse, info):
     hist_X, hist_L, hist_pc, hist_R, nhist = history
     H, H_state = inverse
     n = Pm.shape[0]
-    ng = n + 6
     gidx = np.zeros(6, dtype=np.int64)
     if _free_index(gfree, gidx) != 6:
         return SINGULAR
@@ -350,16 +349,10 @@ def track_step(model, gfree, state, tol, history, inverse, info):
     # (1) predictor
     if nhist[0] >= 2:
         _predict(gfree, history, X, L, pc, Rp)
-    r_all = np.zeros((n, RW))
-    A_all = np.zeros((n, 6, 6))
-    B_all = np.zeros((n, 6, 7))
-    C_all = np.zeros((n, 6, 6))
-    D_all = np.zeros((6, ng))
-    Y = np.zeros((MAXDIR + 1, ST))
-    W = np.zeros(WORK_SHAPE)
+    work = eval_work(n)
+    r_all, A_all, B_all, C_all, D_all, Y, W = work
     m = H.shape[0]
     r = np.zeros(m)
-    work = (r_all, A_all, B_all, C_all, D_all, Y, W)
     bal = evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, np.bool_(False),
                    np.bool_(False), r_all, A_all, B_all, C_all, D_all, Y, W)
     res = _max_residual(Fm, r_all, bal)
@@ -517,13 +510,10 @@ def solve_chain(model, gfree, given, coarse, opts, state, outputs):
     pc0 = np.zeros(3)
     R0 = np.zeros((3, 3))
     last = 0
-    m = 6
-    for leg in range(n):
-        m += leg_size(Fm[leg])
+    m = leg_unknowns(Fm) + 6
     H = np.zeros((m, m))
     Hs = np.zeros(1, dtype=np.int64)
-    work = (np.zeros((n, RW)), np.zeros((n, 6, 6)), np.zeros((n, 6, 7)), np.zeros((n, 6, 6)),
-            np.zeros((6, n + 6)), np.zeros((MAXDIR + 1, ST)), np.zeros(WORK_SHAPE))
+    work = eval_work(n)
     for k in range(N):
         if k > 0:
             _copy_state(X, L, pc, Rp, X0, L0, pc0, R0)

@@ -216,6 +216,16 @@ def leg_size(flags):
 
 
 @njit(cache=True)
+def leg_unknowns(Fm):
+    """Number of leg unknowns of the whole robot (the sum of leg_size over the legs of
+    the flag array Fm (n, NF)), equal to its number of leg residuals."""
+    nx = 0
+    for leg in range(Fm.shape[0]):
+        nx += leg_size(Fm[leg])
+    return nx
+
+
+@njit(cache=True)
 def unknown_scale(i, base, scales):
     """Scale of leg unknown slot i of a leg with base joint code ``base``: force (n(0)),
     moment (mu) or angle (the spherical base's tilt, the spin theta)."""

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._jitcache import njit
-from .layout import leg_size
+from .layout import leg_size, leg_unknowns
 
 
 @njit(cache=True)
@@ -189,10 +189,7 @@ def _dense_free(Fm, r_all, bal, A_all, B_all, C_all, D_all, gidx, rot_chart, Jr,
     """Square Jacobian in the free unknowns: rows leg residuals then balance, columns
     leg unknowns then the 6 free globals. Returns its size."""
     n = Fm.shape[0]
-    nx = np.int64(0)
-    for leg in range(n):
-        k = leg_size(Fm[leg])
-        nx += k
+    nx = leg_unknowns(Fm)
     m = nx + 6
     for i in range(m):
         for c in range(m):

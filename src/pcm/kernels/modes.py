@@ -27,7 +27,7 @@ from .layout import (
     CLAMPED, FL_BASE, FL_TIP, IN_RHOA, IN_RHOJ, LD_COM, LD_FORCE, MAXDIR, P_FORCE,
     P_KBT_INV, P_KSE_INV, P_MOMENT, P_RB, P_TIP, P_USTAR, P_VSTAR, SPHERICAL, ST, X_N,
     unknown_scale)
-from .rod import WORK_SHAPE, _TAB_A, _TAB_B, _TAB_C, _TAB_STAGES, _leg_init
+from .rod import _TAB_A, _TAB_B, _TAB_C, _TAB_STAGES, _leg_init
 
 #: Perturbation state per column: dp (3, from slot ZP), dth (3), dn (3), dm (3).
 NZ = 12

@@ -8,13 +8,12 @@ import numpy as np
 
 from .._jitcache import njit
 from .linalg import _dense_free, _lm_step, _schur_apply, _schur_factor
-from .residuals import _flipped, _max_residual, _merit, evaluate
-from .rod import WORK_SHAPE
+from .residuals import _flipped, _max_residual, _merit, eval_work, evaluate
 from .rotations import _log_so3, _right_jacobian, _rodrigues
 from .layout import (
     CONVERGED, FLIPPED, FL_BASE, INFO, I_ACCEPTED, I_ITER, I_JACOBIANS, I_LM,
-    I_RESIDUAL, I_STEP, I_T, I_THETA, MAXDIR, MAX_ITER, NONFINITE, PATH_ENDED, RW,
-    SINGULAR, ST, STALLED, leg_size, unknown_scale)
+    I_RESIDUAL, I_STEP, I_T, I_THETA, MAX_ITER, NONFINITE, PATH_ENDED, RW, SINGULAR,
+    STALLED, leg_size, unknown_scale)
 
 
 @njit(cache=True)
@@ -144,18 +143,11 @@ def newton(model, free, state, opts, out):
     tol, maxit, theta_stop = opts
     info, r_out, bal_out = out
     n = Pm.shape[0]
-    ng = n + 6
     want_L = np.bool_(False)
     for i in range(n):
         if gfree[i]:
             want_L = True
-    r_all = np.zeros((n, RW))
-    A_all = np.zeros((n, 6, 6))
-    B_all = np.zeros((n, 6, 7))
-    C_all = np.zeros((n, 6, 6))
-    D_all = np.zeros((6, ng))
-    Y = np.zeros((MAXDIR + 1, ST))
-    W = np.zeros(WORK_SHAPE)
+    r_all, A_all, B_all, C_all, D_all, Y, W = eval_work(n)
     Af_all = np.zeros((n, 6, 6))
     piv_all = np.zeros((n, 6), dtype=np.int64)
     Z_all = np.zeros((n, 6, 6))

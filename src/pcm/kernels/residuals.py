@@ -25,7 +25,7 @@ from .rod import WORK_SHAPE, integrate
 from .layout import (
     ALIGN, CLAMPED, FL_BASE, FL_SPIN, FL_TIP, LD_COM, LD_FORCE, LD_HELD, LD_HELD_POS,
     LD_HELD_R, LD_MOMENT, LD_WEIGHT, MAXDIR, P_FORCE, P_RA, P_TIP, RW, ST, X_N,
-    leg_size, unknown_scale)
+    leg_size, leg_unknowns, unknown_scale)
 
 
 @njit(cache=True)
@@ -292,6 +292,15 @@ def _platform_terms(load, pc, Rp, scales, bal, Dp):
 
 
 @njit(cache=True)
+def eval_work(n):
+    """Fresh work arrays of :func:`evaluate` for n legs, as one bundle: (r_all, A_all,
+    B_all, C_all, D_all, Y, W), the shapes its docstring gives."""
+    return (np.zeros((n, RW)), np.zeros((n, 6, 6)), np.zeros((n, 6, 7)),
+            np.zeros((n, 6, 6)), np.zeros((6, n + 6)), np.zeros((MAXDIR + 1, ST)),
+            np.zeros(WORK_SHAPE))
+
+
+@njit(cache=True)
 def evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, want_jac, want_L,
              r_all, A_all, B_all, C_all, D_all, Y, W):
     """Residual of the whole robot and, when want_jac, all Jacobian blocks.
@@ -429,17 +438,8 @@ def jacobian_dense(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme):
     (k_i), then [L_1..L_n], then pc (3), psi (3) (body-frame rotation increment).
     """
     n = Pm.shape[0]
-    nx = np.int64(0)
-    for leg in range(n):
-        k = leg_size(Fm[leg])
-        nx += k
-    r_all = np.zeros((n, RW))
-    A_all = np.zeros((n, 6, 6))
-    B_all = np.zeros((n, 6, 7))
-    C_all = np.zeros((n, 6, 6))
-    D_all = np.zeros((6, n + 6))
-    Y = np.zeros((MAXDIR + 1, ST))
-    W = np.zeros(WORK_SHAPE)
+    nx = leg_unknowns(Fm)
+    r_all, A_all, B_all, C_all, D_all, Y, W = eval_work(n)
     bal = evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, np.bool_(True),
                    np.bool_(True), r_all, A_all, B_all, C_all, D_all, Y, W)
     rows = nx + 6

@@ -8,10 +8,11 @@ import numpy as np
 
 from .._jitcache import njit
 from .linalg import _det
-from .residuals import _assemble_dense, _eval_leg, _hold, _platform_terms
+from .residuals import _assemble_dense, _eval_leg, _hold, _platform_terms, eval_work
 from .rod import WORK_SHAPE, integrate
 from .layout import (
-    FL_BASE, FL_TIP, MAXDIR, P_KBT_INV, P_USTAR, RW, ST, leg_size, unknown_scale)
+    FL_BASE, FL_TIP, MAXDIR, P_KBT_INV, P_USTAR, ST, leg_size, leg_unknowns,
+    unknown_scale)
 
 
 #: Conjugate points stored per leg by verdict_scan (more are counted, not stored).
@@ -179,17 +180,8 @@ def verdict_scan(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, J, r, cps, 
     the largest bending curvature |u_x, u_y| of each leg on the grid (1/m).
     """
     n = Pm.shape[0]
-    nx = np.int64(0)
-    for leg in range(n):
-        k = leg_size(Fm[leg])
-        nx += k
-    r_all = np.zeros((n, RW))
-    A_all = np.zeros((n, 6, 6))
-    B_all = np.zeros((n, 6, 7))
-    C_all = np.zeros((n, 6, 6))
-    D_all = np.zeros((6, n + 6))
-    Y = np.zeros((MAXDIR + 1, ST))
-    W = np.zeros(WORK_SHAPE)
+    nx = leg_unknowns(Fm)
+    r_all, A_all, B_all, C_all, D_all, Y, W = eval_work(n)
     Dc = np.zeros((6, 7))
     rec = np.zeros((0, ST))
     bal = np.zeros(6)
