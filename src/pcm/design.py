@@ -10,6 +10,7 @@ attachment points' centroid in the built-in designs).
 
 from __future__ import annotations
 
+import functools
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -157,9 +158,10 @@ class Design:
         """(n, 3) attachment points (m, platform frame)."""
         return np.array([leg.platform for leg in self.legs])
 
-    @property
+    @functools.cached_property
     def bending_stiffness(self) -> float:
-        """Mean EI of the legs (N m^2): sets the force scale of the solver."""
+        """Mean EI of the legs (N m^2): sets the force scale of the solver. Computed once
+        (a design is immutable)."""
         return float(np.mean([leg.rod.EI for leg in self.legs]))
 
     @property

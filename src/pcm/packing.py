@@ -216,6 +216,7 @@ def base_moments(design: Design, unknowns) -> np.ndarray:
     """(n, 3) internal moment m(0) at each leg's base (N m, base frame); zero about the
     tangent of a torsion-free base and zero for a spherical one."""
     X = np.asarray(unknowns, dtype=float)
+    Rb = frames(design)[0]
     out = np.zeros((design.n_legs, 3))
     for i, leg in enumerate(design.legs):
         if leg.base_joint == "spherical":
@@ -223,7 +224,7 @@ def base_moments(design: Design, unknowns) -> np.ndarray:
         mu = X[i, K.X_MU:K.X_MU + 3].copy()
         if leg.base_joint != "clamped":
             mu[2] = 0.0
-        out[i] = so3.exp(leg.base_rotation) @ mu
+        out[i] = Rb[i] @ mu
     return out
 
 

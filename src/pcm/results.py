@@ -9,6 +9,7 @@ frame; ``rotvec`` is the rotation vector, R = exp(hat(rotvec)).
 from __future__ import annotations
 
 import enum
+import functools
 from dataclasses import dataclass, field
 from types import MappingProxyType
 
@@ -109,10 +110,11 @@ class State:
         for name in ("lengths", "position", "R", "_x", "force", "moment"):
             object.__setattr__(self, name, _frozen(getattr(self, name)))
 
-    @property
+    @functools.cached_property
     def rotvec(self) -> np.ndarray:
-        """(3,) rotation vector (rad) of ``R``: R = exp(hat(rotvec))."""
-        return so3.log(self.R)
+        """(3,) rotation vector (rad) of ``R``: R = exp(hat(rotvec)). Read-only, computed
+        once (a state is immutable)."""
+        return _frozen(so3.log(self.R))
 
     def rod_states(self, steps: int | None = None) -> list[dict]:
         """Each leg's state along its arc length, integrated with the solve's grid
