@@ -451,7 +451,8 @@ def _finish(pb: _Problem, raw: _Raw, on_branch, strategy: str, verdicts: bool) -
                                                raw.scales),
                     lengths=raw.L, position=raw.pc, R=raw.Rp, _x=raw.X,
                     force=pb.F, moment=pb.M, steps=o["steps"], tol=o["tol"],
-                    jacobian_evaluations=int(raw.info[kernels.I_JACOBIANS]), strategy=strategy,
+                    jacobian_evaluations=int(raw.info[kernels.I_JACOBIANS]),
+                    strategy=strategy,
                     scheme=o["scheme"], stability=stab, geometry=geom,
                     on_branch=on_branch if status is Status.CONVERGED else None,
                     _jacobian=J)

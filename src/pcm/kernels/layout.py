@@ -184,8 +184,9 @@ I_THETA = 5
 #: solves need no iteration) and 3e-7 with 6 (degree 5): the stored solutions' errors
 #: (median 2.5e-9), amplified by the interpolating polynomial (noise gain 16 for 5
 #: nodes, 30 for 6), then dominate. A least-squares quartic through more nodes damps
-#: them (gain 4.7 for 8 nodes): median 6e-8 with 8, and 77% of the predictions meet
-#: the benchmark's tolerance 1e-7 by themselves (37% with 5); 9 to 12 nodes gain no more.
+#: them (gain 4.7 for 8 nodes): median 6e-8 with 8 in an offline replay of the
+#: tracker's history (9 to 12 nodes gained no more), and in the tracker 72% of the
+#: predictions meet the benchmark's tolerance 1e-7 by themselves (37% with 5).
 HISTORY = 8
 MAXDIR = 7  # NX base unknowns + the length: tangent rows integrated beside the state
 ST = 15  # integrated state: p (3), R (9, row-major), m (3)
