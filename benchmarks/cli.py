@@ -1,8 +1,10 @@
-"""Wall time of `pcm ik --position 0 0 400` as a fresh process: with a warm numba cache
-(median over --runs runs, after one warm-up call) and the first call ever, with an empty
-cache (NUMBA_CACHE_DIR pointed at a new folder). Checks that every call exited 0 with
-the expected lengths. --quick times one warm call on the usual cache and skips the
-empty-cache call (it compiles for about 30 s).
+"""Wall time of `pcm ik --position 0 0 400 --json` as a fresh process: with a warm numba
+cache in its own process (median over --runs runs, after one warm-up call), through the
+resident process of `pcm daemon start` (pcm.resident; the same median, in a private
+folder, stopped afterwards), and the first call ever, with an empty cache
+(NUMBA_CACHE_DIR pointed at a new folder). Checks that every call exited 0 with the
+expected lengths. --quick times one call of each kind on the usual cache and skips the
+empty-cache call (it compiles for about a minute).
 
     python benchmarks/cli.py [--json] [--runs 5] [--quick]
 """
@@ -18,32 +20,49 @@ import time
 
 from _common import median, parse, parser, report, spread, spread_text
 
-CMD = [sys.executable, "-m", "pcm.cli", "ik", "--position", "0", "0", "400", "--json"]
+ARGS = ["ik", "--position", "0", "0", "400", "--json"]
+OWN = [sys.executable, "-m", "pcm.cli", *ARGS]          # never looks for a resident process
+LAUNCHER = [sys.executable, "-m", "pcm"]                 # what the console script runs
 
 
-def run(env):
+def run(cmd, env):
     t = time.perf_counter()
-    r = subprocess.run(CMD, capture_output=True, text=True, env=env, timeout=600)
+    r = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
     dt = time.perf_counter() - t
     ok = r.returncode == 0 and abs(json.loads(r.stdout)["lengths_mm"][0] - 405.2824) < 1e-3
     return dt, ok
 
 
+def timed(cmd, env, runs):
+    run(cmd, env)                                          # warm-up
+    return [run(cmd, env) for _ in range(runs)]
+
+
 def main():
     args = parse(parser(__doc__.splitlines()[0]))
-    with tempfile.TemporaryDirectory() as cache:
+    with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as where:
         env = dict(os.environ) if args.quick else dict(os.environ, NUMBA_CACHE_DIR=cache)
-        cold, ok_cold = (None, True) if args.quick else run(env)
-        run(env)                                          # warm-up
-        warm_runs = [run(env) for _ in range(args.runs)]
-    times = [t for t, _ in warm_runs]
-    warm = median(times)
-    ok = ok_cold and all(o for _, o in warm_runs)
+        cold, ok_cold = (None, True) if args.quick else run(OWN, env)
+        own = timed(OWN, env, args.runs)
+        env = dict(env, PCM_RESIDENT_DIR=where)
+        started = subprocess.run(LAUNCHER + ["daemon", "start"], env=env, capture_output=True,
+                                 text=True, timeout=900)
+        try:
+            resident = timed(LAUNCHER + ARGS, env, args.runs)
+        finally:
+            subprocess.run(LAUNCHER + ["daemon", "stop"], env=env, capture_output=True,
+                           timeout=60)
+    times = [t for t, _ in own]
+    via = [t for t, _ in resident]
+    ok = ok_cold and started.returncode == 0 and all(o for _, o in own + resident)
     lines = [f"pcm ik as a fresh process, warm cache, s: {spread_text(times, '.2f')}",
+             f"the same through the resident process (pcm daemon start), s: "
+             f"{spread_text(via, '.3f')}",
              "first call with an empty cache (compiles the kernels): "
              + ("not run (--quick)" if cold is None else f"{cold:.1f} s")]
-    report(args, {"warm_s": warm, "warm_s_spread": spread(times), "cold_s": cold}, lines,
-           ok)
+    report(args, {"warm_s": median(times), "warm_s_spread": spread(times),
+                  "resident_s": median(via), "resident_s_spread": spread(via),
+                  "cold_s": cold}, lines, ok)
 
 
 if __name__ == "__main__":

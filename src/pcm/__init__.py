@@ -6,17 +6,61 @@ Library units are SI (m, rad, N, N m); see README.md for frames and conventions.
 >>> robot = pcm.load_design()            # the paper's prototype
 >>> sol = robot.inverse([0, 0, 0.4])     # platform centroid 400 mm above the base
 >>> sol.converged, sol.lengths           # doctest: +SKIP
+
+The names below load on first use (PEP 562), so that ``import pcm`` and the ``pcm``
+launcher (:mod:`pcm.resident`) import no numpy, numba or scipy until a name needs them.
 """
 
-from .design import Design, DesignError, Leg, load_design
-from .rod import Rod
-from .results import ConvergenceError, Solution, State, Status
-from .statics import forward, inverse, solve
-from .sweep import SweepResult, solve_path, sweep
-from .tracking import Tracker
-from .verdicts import Flag
+from __future__ import annotations
 
-__all__ = ["Design", "DesignError", "Leg", "Rod", "load_design", "forward", "inverse", "solve",
-           "Solution", "State", "Status", "Flag", "ConvergenceError", "sweep", "solve_path", "SweepResult",
-           "Tracker"]
+import importlib
+import sys
+import types
+
+#: Each public name and the module that defines it.
+_HOME = {
+    "Design": "design", "DesignError": "design", "Leg": "design", "load_design": "design",
+    "Rod": "rod",
+    "ConvergenceError": "results", "Solution": "results", "State": "results", "Status": "results",
+    "forward": "statics", "inverse": "statics", "solve": "statics",
+    "SweepResult": "sweep", "solve_path": "sweep", "sweep": "sweep",
+    "Tracker": "tracking",
+    "Flag": "verdicts",
+}
+
+__all__ = list(_HOME)
 __version__ = "0.1.0"
+
+
+def __getattr__(name: str):
+    """A public name (imported from its module once, then kept here) or a submodule."""
+    if name in _HOME:
+        importlib.import_module(".statics", __name__)    # attaches Design.forward, .inverse
+        value = getattr(importlib.import_module(f".{_HOME[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    if not name.startswith("__"):
+        try:
+            return importlib.import_module(f".{name}", __name__)
+        except ModuleNotFoundError as e:
+            if e.name != f"{__name__}.{name}":
+                raise
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_HOME))
+
+
+class _Package(types.ModuleType):
+    """pcm itself. ``pcm.sweep`` is a function and also the name of its module: loading the
+    module (``from pcm.sweep import ...`` anywhere) makes the import system set the
+    package's attribute to the module; the public function is kept instead."""
+
+    def __setattr__(self, name, value):
+        if name in _HOME and isinstance(value, types.ModuleType):
+            value = getattr(value, name)
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package

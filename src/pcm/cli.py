@@ -380,6 +380,21 @@ def build_parser() -> argparse.ArgumentParser:
         OPTIONS["lengths"][1], required=False,
         help="leg lengths, legs 1..n (mm); default: [nominal] lengths_mm"))])
     _add_verdicts_help(sub)
+    dmn = sub.add_parser(
+        "daemon", help="start, stop or query the resident process that makes each command "
+        "take ~0.1 s instead of ~1.5 s",
+        description="'start' starts one background process that keeps pcm imported and its "
+        "kernels loaded; every pcm command then runs in a fork of it (same answers, output "
+        "and exit codes; PCM_RESIDENT=0 bypasses it). It serves this version of pcm only, "
+        "stops after --idle minutes without a command, and is reached through a socket only "
+        "this user can open. 'stop' stops every resident process of this user; 'status' "
+        "tells whether one runs. See pcm.resident.",
+        epilog="example:\n  pcm daemon start --idle 60\n  pcm ik --position 0 0 400\n"
+        "  pcm daemon stop", formatter_class=raw)
+    dmn.add_argument("action", choices=("start", "stop", "status"))
+    dmn.add_argument("--idle", type=float, default=None, metavar="MIN",
+                     help="start: minutes without a command before it stops (default 30)")
+    _add(dmn, ["json"], [])
     return parser
 
 
@@ -894,7 +909,45 @@ def _design(args) -> int:
     return _exit_code(sol)
 
 
+def _daemon(args) -> int:
+    """``pcm daemon start|stop|status`` (:mod:`pcm.resident`)."""
+    from . import resident
+    if args.idle is not None and args.action != "start":
+        raise BadInput("--idle: only with 'start'")
+    try:
+        return _daemon_action(args, resident)
+    except PermissionError as e:
+        raise BadInput(str(e)) from None
+
+
+def _daemon_action(args, resident) -> int:
+    if args.action == "start":
+        try:
+            status = resident.start(resident.DEFAULT_IDLE_MIN if args.idle is None
+                                    else args.idle, say=lambda line: print(line, file=sys.stderr))
+        except RuntimeError as e:
+            print(f"pcm: {e}", file=sys.stderr)
+            return EXIT_INTERNAL
+        text = (f"pcm daemon: {'already running' if status['already'] else 'started'}: pid "
+                f"{status['pid']}, stops after {status['idle_min']:g} min without a command; "
+                f"log {status['log']}")
+    elif args.action == "stop":
+        pids = resident.stop()
+        status = {"stopped": pids}
+        text = f"pcm daemon: stopped {', '.join(map(str, pids))}" if pids else \
+            "pcm daemon: none was running"
+    else:
+        status = resident.ping() or {}
+        status = dict(status, running=bool(status))
+        text = (f"pcm daemon: running: pid {status['pid']}, {status['served']} commands served, "
+                f"log {status['log']}" if status["running"] else "pcm daemon: not running")
+    _print(args, status, text, {})
+    return EXIT_OK
+
+
 def _run(args) -> int:
+    if args.command == "daemon":
+        return _daemon(args)
     if args.command == "design":
         return _design(args)
     if args.command == "report":
