@@ -10,7 +10,8 @@ for that socket and, when it finds it, hands over its argument list, working fol
 environment, umask and its stdin, stdout and stderr (file descriptors, passed over the
 socket): the resident process forks a child, which runs :func:`pcm.cli.main` with them
 and sends back the exit code. Output goes straight to the caller's terminal or pipe;
-Ctrl-C and SIGTERM sent to the caller reach the child. Without a resident process, or
+Ctrl-C, SIGTERM and SIGHUP sent to the caller reach the child and the processes it
+starts (its process group), as a terminal's Ctrl-C does. Without a resident process, or
 with ``PCM_RESIDENT=0``, the command runs in its own process as before: the answers
 are the same either way (tests/test_resident.py compares them).
 
@@ -169,31 +170,39 @@ def _ask(path: str, message: dict, timeout: float = 10.0) -> dict | None:
 # ---------------------------------------------------------------- the caller's side
 
 def forward(argv: list[str]) -> int | None:
-    """Run ``argv`` in the resident process; its exit code, or None if none is running."""
+    """Run ``argv`` in the resident process; its exit code, or None if none is running (or
+    this process cannot hand over: a closed stdin, stdout or stderr, a deleted folder)."""
     try:
         path = _paths()[0]
-    except OSError:         # no folder yet (never started) or one refused for its owner/mode
+        cwd = os.getcwd()
+        for fd in (0, 1, 2):
+            os.fstat(fd)
+    except OSError:         # no folder yet (never started), one refused, or nothing to pass
         return None
     sock = _connect(path)
     if sock is None:
         return None
     umask = os.umask(0)
     os.umask(umask)
-    request = {"argv": argv, "cwd": os.getcwd(), "env": dict(os.environ), "umask": umask}
-    child = []
+    request = {"argv": argv, "cwd": cwd, "env": dict(os.environ), "umask": umask}
+    child, pending = [], []
 
-    def relay(signum, frame):
+    def relay(signum, frame):   # to the child's process group: its workers too, as a tty does
         if child:
-            os.kill(child[0], signum)
+            os.killpg(child[0], signum)
+        else:                   # before the child's pid came: delivered when it comes
+            pending.append(signum)
 
     with sock:
         try:
-            send(sock, request, fds=(0, 1, 2))
             for signum in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
                 signal.signal(signum, relay)
+            send(sock, request, fds=(0, 1, 2))
             for message in _messages(sock):
                 if "pid" in message:
                     child.append(message["pid"])
+                    for signum in pending:
+                        os.killpg(child[0], signum)
                 elif "exit" in message:
                     return int(message["exit"])
         except (OSError, ValueError) as e:
@@ -230,7 +239,9 @@ def start(idle_min: float = DEFAULT_IDLE_MIN, say=print) -> dict:
         return dict(status, already=True)
     say("pcm daemon: loading pcm and its kernels (about a minute if numba's cache is empty)")
     with open(log, "ab") as out:
-        proc = subprocess.Popen([sys.executable, "-m", "pcm.resident_server", path,
+        # -P: this folder is not put first on its sys.path, where a module of it could
+        # shadow one that a later command imports
+        proc = subprocess.Popen([sys.executable, "-P", "-m", "pcm.resident_server", path,
                                  str(idle_min)], stdin=subprocess.DEVNULL, stdout=out, stderr=out,
                                 start_new_session=True, close_fds=True)
     deadline = time.monotonic() + START_TIMEOUT_S

@@ -119,6 +119,7 @@ def _child(conn: socket.socket, request: dict, fds: list[int]) -> None:
     """In the forked child: become the caller's process, run its command, send the code."""
     code = EXIT_LOST
     try:
+        os.setpgid(0, 0)                       # the group the caller's signals go to
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
         signal.signal(signal.SIGINT, signal.default_int_handler)
         conn.settimeout(None)
