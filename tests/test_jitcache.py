@@ -370,3 +370,43 @@ def test_other_numba_versions_get_numba_s_own_cache(monkeypatch):
 
     assert twice(1.5) == 3.0
     assert type(twice._cache) is FunctionCache  # numba's own, not pcm's subclass
+
+
+def _probe_on_a_terminal(pkg: Path, mods: list[str], cache: Path) -> str:
+    """_probe's run with stderr on a pseudo-terminal; what it printed there."""
+    import pty
+    main_fd, term = pty.openpty()
+    try:
+        r = subprocess.run([sys.executable, "-c", PROBE, str(pkg), *mods],
+                           stdout=subprocess.PIPE, stderr=term, text=True,
+                           env=_env(NUMBA_CACHE_DIR=str(cache)), timeout=300)
+        assert r.returncode == 0
+        os.close(term)
+        term = None
+        out = b""
+        while True:
+            try:
+                chunk = os.read(main_fd, 4096)
+            except OSError:          # EIO: the terminal's other side is closed
+                break
+            if not chunk:
+                break
+            out += chunk
+        return out.decode()
+    finally:
+        os.close(main_fd)
+        if term is not None:
+            os.close(term)
+
+
+def test_a_compile_says_so_once_on_a_terminal(tmp_path):
+    """A cache miss (here two functions, cold) says COMPILING once on a terminal; a warm
+    cache says nothing; and on a pipe nothing at all (test_edited_callee... asserts an
+    empty stderr for a cold run)."""
+    from pcm._jitcache import COMPILING
+    pkg, cache = tmp_path / "pkg", tmp_path / "cache"
+    pkg.mkdir()
+    (pkg / "two.py").write_text(_module(["a", "b"]))
+    cold = _probe_on_a_terminal(pkg, ["two"], cache)
+    assert cold.count(COMPILING) == 1 and cold.strip() == COMPILING, cold
+    assert _probe_on_a_terminal(pkg, ["two"], cache) == ""

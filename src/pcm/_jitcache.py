@@ -44,7 +44,9 @@ of its folder, edited                   code: silently wrong
 (Code compiled for another CPU is a miss too: numba's index key holds the CPU name and
 features.) "Says so" is one line on stderr through the ``pcm`` logger (level WARNING), at
 most once per kind of problem per process; further instances are logged at DEBUG.
-Configure or silence it with ``logging.getLogger("pcm")``.
+Configure or silence it with ``logging.getLogger("pcm")``. A cache miss also says, once per
+process and only on a terminal, that the kernels compile (:data:`COMPILING`): a first run
+would otherwise sit silent for a minute.
 
 Integrity check: every data file written here starts with :data:`MAGIC` and the SHA-256
 of its file name and pickled payload, and the payload holds the name of the index it
@@ -65,6 +67,7 @@ import hashlib
 import logging
 import os
 import pickle
+import sys
 
 import numba
 
@@ -89,6 +92,9 @@ _reported: set[str] = set()
 
 #: What compiling in memory costs, for the messages.
 COST = "so each run's first solve takes ~30 s longer (2 cores)"
+#: Said once per process, on a terminal, when a kernel is not in the cache and compiles.
+COMPILING = ("pcm: compiling pcm's kernels for this machine (once: about a minute on 2 "
+             "cores; later runs load them from numba's cache in about a second)")
 
 
 def _report(kind: str, message: str) -> None:
@@ -102,6 +108,17 @@ def _report(kind: str, message: str) -> None:
 
 class _CorruptEntry(Exception):
     """A cache file whose content fails a check: checksum, owner or foreign entries."""
+
+
+def _compiling() -> None:
+    """Say COMPILING once per process, on stderr if it is a terminal (as the progress
+    bars: pipes, files and logs stay clean), before a cache miss compiles."""
+    if "compiling" in _reported:
+        return
+    _reported.add("compiling")
+    stream = sys.stderr
+    if stream is not None and stream.isatty():
+        print(COMPILING, file=stream, flush=True)
 
 
 def _digest(name: str, raw: bytes) -> bytes:
@@ -211,6 +228,12 @@ if PROTECTED:  # numba 0.68's cache internals, subclassed (see the module doc)
                          py_func.__code__.co_filename))))
             self._cache_file = _CheckedCacheFile(self._cache_path, self._impl.filename_base,
                                                  stamp)
+
+        def load_overload(self, sig, target_context):
+            data = super().load_overload(sig, target_context)
+            if data is None:                     # a miss: numba compiles next
+                _compiling()
+            return data
 
         def save_overload(self, sig, data):
             try:
