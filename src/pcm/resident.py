@@ -148,7 +148,7 @@ def _connect(path: str, timeout: float | None = None) -> socket.socket | None:
     sock.settimeout(timeout)
     try:
         sock.connect(path)
-    except (FileNotFoundError, ConnectionRefusedError, socket.timeout):
+    except OSError:         # no socket file, nobody listening, a timeout, a reset
         sock.close()
         return None
     return sock
