@@ -1,8 +1,8 @@
 """Wall time of `pcm ik --position 0 0 400 --json` as a fresh process: with a warm numba
 cache in its own process (median over --runs runs, after one warm-up call), through the
 resident process of `pcm daemon start` (pcm.resident; the same median, in a private
-folder, stopped afterwards), and the first call ever, with an empty cache
-(NUMBA_CACHE_DIR pointed at a new folder). Checks that every call exited 0 with the
+folder, stopped afterwards; and how long the start took), and the first call ever, with
+an empty cache (NUMBA_CACHE_DIR pointed at a new folder). Checks that every call exited 0 with the
 expected lengths. --quick times one call of each kind on the usual cache and skips the
 empty-cache call (it compiles for about a minute).
 
@@ -45,8 +45,10 @@ def main():
         cold, ok_cold = (None, True) if args.quick else run(OWN, env)
         own = timed(OWN, env, args.runs)
         env = dict(env, PCM_RESIDENT_DIR=where)
+        t = time.perf_counter()
         started = subprocess.run(LAUNCHER + ["daemon", "start"], env=env, capture_output=True,
                                  text=True, timeout=900)
+        start_s = time.perf_counter() - t
         try:
             resident = timed(LAUNCHER + ARGS, env, args.runs)
         finally:
@@ -56,12 +58,13 @@ def main():
     via = [t for t, _ in resident]
     ok = ok_cold and started.returncode == 0 and all(o for _, o in own + resident)
     lines = [f"pcm ik as a fresh process, warm cache, s: {spread_text(times, '.2f')}",
-             f"the same through the resident process (pcm daemon start), s: "
-             f"{spread_text(via, '.3f')}",
+             f"the same through the resident process (pcm daemon start, which took "
+             f"{start_s:.1f} s), s: {spread_text(via, '.3f')}",
              "first call with an empty cache (compiles the kernels): "
              + ("not run (--quick)" if cold is None else f"{cold:.1f} s")]
     report(args, {"warm_s": median(times), "warm_s_spread": spread(times),
                   "resident_s": median(via), "resident_s_spread": spread(via),
+                  "resident_start_s": start_s,
                   "cold_s": cold}, lines, ok)
 
 

@@ -65,7 +65,8 @@ def rows(d: dict) -> list[str]:
         f"| `pcm ik` as a fresh process | `python benchmarks/cli.py` | "
         f"{c['warm_s']:.2f} s with a warm compile cache "
         f"({_range(c['warm_s_spread'], '.2f')}), {c['resident_s']:.3f} s through the "
-        f"resident process of `pcm daemon start` ({_range(c['resident_s_spread'], '.3f')}); "
+        f"resident process of `pcm daemon start` ({_range(c['resident_s_spread'], '.3f')}; "
+        f"starting it took {c['resident_start_s']:.1f} s); "
         f"{cold} for the very first call | "
         f"≤ 0.4 s; ≤ 10 s |",
         f"| dynamics, Till et al.'s scenario ({y['frames']} steps of 1/120 s, "

@@ -145,3 +145,15 @@ def test_it_stops_when_idle():
     finally:
         _pcm(["daemon", "stop"], env)
         shutil.rmtree(where)
+
+
+def test_the_launcher_imports_no_numerics():
+    """The console script's entry imports only the standard library before it knows where
+    the command runs: numpy, numba and scipy alone take ~0.6 s, which a command through
+    the resident process (~0.08 s in all) would otherwise pay."""
+    code = ("import sys, pcm.launch, pcm.resident; "
+            "print(sorted(m for m in ('numpy', 'numba', 'scipy', 'matplotlib') "
+            "if m in sys.modules))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       timeout=60)
+    assert r.returncode == 0 and r.stdout.strip() == "[]", (r.stdout, r.stderr)
