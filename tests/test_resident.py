@@ -4,6 +4,7 @@ for a resident process): the same stdout bytes, stderr and exit code, in the cal
 working folder, with Ctrl-C reaching it; and a resident process of other code, or in a
 folder others can open, is never used."""
 
+import json
 import os
 import re
 import shutil
@@ -47,7 +48,6 @@ def daemon():
 
 def _served(env) -> int:
     status = _pcm(["daemon", "status", "--json"], env)
-    import json
     out = json.loads(status.stdout)
     assert out["running"], status
     return out["served"]
@@ -105,6 +105,13 @@ def test_ctrl_c_reaches_the_command(daemon):
         assert "pcm serve: stopped" in proc.stdout.read()
     finally:
         proc.kill()
+
+
+def test_a_lost_child_exits_as_an_internal_error():
+    """resident cannot import the CLI (it sits below it): its exit code for a child that
+    ended without one is the CLI's for an internal error."""
+    from pcm.cli import EXIT_INTERNAL
+    assert resident.EXIT_LOST == EXIT_INTERNAL
 
 
 def test_other_code_gets_another_socket(tmp_path):

@@ -8,7 +8,7 @@ Library units are SI (m, rad, N, N m); see README.md for frames and conventions.
 >>> sol.converged, sol.lengths           # doctest: +SKIP
 
 The names below load on first use (PEP 562), so that ``import pcm`` and the ``pcm``
-launcher (:mod:`pcm.resident`) import no numpy, numba or scipy until a name needs them.
+launcher (:mod:`pcm.launch`) import no numpy, numba or scipy until a name needs them.
 """
 
 from __future__ import annotations

@@ -40,15 +40,17 @@ import struct
 import sys
 import time
 
-__all__ = ["DEFAULT_IDLE_MIN", "available", "code_digest", "folder", "forward", "ping",
-           "receive", "remove", "send", "start", "stop"]
+__all__ = ["DEFAULT_IDLE_MIN", "available", "code_digest", "folder", "forward", "log_path",
+           "ping", "receive", "remove", "send", "start", "stop"]
 
 #: Minutes without a command after which a resident process stops.
 DEFAULT_IDLE_MIN = 30.0
 #: Seconds ``start`` waits for a new resident process to load (a cold numba cache compiles
 #: the kernels first: about a minute on 2 cores).
 START_TIMEOUT_S = 900.0
-#: The exit code a caller reports when its command's child ended without sending one.
+#: The exit code a caller reports when its command's child ended without sending one:
+#: pcm.cli.EXIT_INTERNAL (this module is below the CLI and cannot import it; a test
+#: checks that they agree).
 EXIT_LOST = 4
 _HEADER = struct.Struct("!I")          # length of the JSON request that follows
 _SOURCE_SUFFIXES = (".py", ".toml", ".js", ".css")
@@ -98,10 +100,15 @@ def code_digest(root: str | None = None) -> str:
     return h.hexdigest()
 
 
+def log_path(socket_path: str) -> str:
+    """The log of the resident process on ``socket_path``: beside it, ``<digest>.log``."""
+    return socket_path[:-len(".sock")] + ".log"
+
+
 def _paths(create: bool = False) -> tuple[str, str]:
     """(socket, log) of the resident process of this code version."""
-    base = os.path.join(folder(create), code_digest()[:24])
-    return base + ".sock", base + ".log"
+    path = os.path.join(folder(create), code_digest()[:24] + ".sock")
+    return path, log_path(path)
 
 
 # ---------------------------------------------------------------- the wire

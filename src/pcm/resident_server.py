@@ -11,7 +11,7 @@ import socket
 import sys
 import time
 
-from .resident import DEFAULT_IDLE_MIN, EXIT_LOST, ping, receive, remove, send
+from .resident import DEFAULT_IDLE_MIN, EXIT_LOST, log_path, ping, receive, remove, send
 
 __all__ = ["serve"]
 
@@ -52,7 +52,7 @@ def serve(path: str, idle_min: float = DEFAULT_IDLE_MIN) -> None:
     stopping = []
     signal.signal(signal.SIGTERM, lambda signum, frame: stopping.append(signum))
     children: set[int] = set()
-    status = {"pid": os.getpid(), "socket": path, "log": path[:-len(".sock")] + ".log",
+    status = {"pid": os.getpid(), "socket": path, "log": log_path(path),
               "started": time.time(), "idle_min": idle_min, "served": 0}
     last = time.monotonic()
     print(f"pcm daemon: pid {os.getpid()} listening on {path}", flush=True)

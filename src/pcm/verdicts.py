@@ -278,7 +278,7 @@ def assess(design, lengths, X, pc, Rp, load, scales, steps: int, scheme: int) ->
     steps and scheme code) of ``design``."""
     P, F, _ = packing.packed(design)
     n = design.n_legs
-    nx = sum(kernels.leg_size(F[i]) for i in range(n))
+    nx = sum(packing.leg_sizes(design))
     J = np.zeros((nx + 6, nx + n + 6))
     r = np.zeros(nx + 6)
     cps = np.zeros((n, kernels.MAXCP))
