@@ -37,7 +37,8 @@ def _range(s: dict, fmt: str) -> str:
 def rows(d: dict) -> list[str]:
     """The table's rows from {benchmark name: its JSON}."""
     t, f, s, w, c, y, v = (d[n] for n in NAMES)
-    cold = "not measured" if c["cold_s"] is None else f"{c['cold_s']:.1f} s"
+    cold_jit = "not measured" if c["cold_jit_s"] is None else f"{c['cold_jit_s']:.1f} s"
+    build = "not measured" if c["aot_build_s"] is None else f"{c['aot_build_s']:.0f} s"
     return [
         "| benchmark | command | result (median; range over the runs) | target |",
         "|---|---|---|---|",
@@ -63,12 +64,12 @@ def rows(d: dict) -> list[str]:
         f"`verdicts=False`: {w['poses_per_second_serial_no_verdicts']:,.0f} on one core | "
         f"≥ 3,000 per core, ≥ 1.8x that on 2 |",
         f"| `pcm ik` as a fresh process | `python benchmarks/cli.py` | "
-        f"{c['warm_s']:.2f} s with a warm compile cache "
-        f"({_range(c['warm_s_spread'], '.2f')}), {c['resident_s']:.3f} s through the "
-        f"resident process of `pcm daemon start` ({_range(c['resident_s_spread'], '.3f')}; "
-        f"starting it took {c['resident_start_s']:.1f} s); "
-        f"{cold} for the very first call | "
-        f"≤ 0.4 s; ≤ 10 s |",
+        f"{c['warm_s']:.2f} s ({_range(c['warm_s_spread'], '.2f')}; kernels: "
+        f"{c['kernels'].split(' (')[0]}), {c['resident_s']:.3f} s through the resident "
+        f"process of `pcm daemon start` ({_range(c['resident_s_spread'], '.3f')}; starting "
+        f"it took {c['resident_start_s']:.1f} s); the very first call (empty numba cache) "
+        f"{c['cold_s']:.2f} s, {cold_jit} with the JIT forced (`PCM_KERNELS=jit`); the "
+        f"install's ahead-of-time build {build} | ≤ 0.4 s; ≤ 10 s |",
         f"| dynamics, Till et al.'s scenario ({y['frames']} steps of 1/120 s, "
         f"{y['steps']} RK4 steps per rod) | `python benchmarks/dynamics.py` | real-time "
         f"factor {y['realtime_factor']:.1f} ({_range(y['realtime_factor_spread'], '.1f')}"

@@ -30,7 +30,15 @@ def pytest_configure(config):
     each on 2 cores)."""
     if hasattr(config, "workerinput"):       # an xdist worker: the main process did it
         return
+    import subprocess
+    import sys
     from concurrent.futures import ThreadPoolExecutor
+    # The JIT's versions of the AOT entry points too (tests/test_aot.py replays them,
+    # tests/test_jitcache.py runs the JIT), in parallel with this process's JIT kernels.
+    jit = subprocess.Popen([sys.executable, "-m", "pcm.cli", "ik", "--position", "0", "0",
+                            "400", "--json"], env=dict(os.environ, PCM_KERNELS="jit",
+                                                        PCM_RESIDENT="0"),
+                           stdout=subprocess.DEVNULL)
 
     from pcm.analysis.loading import critical_load
     d = pcm.load_design()
@@ -41,6 +49,7 @@ def pytest_configure(config):
         pcm.sweep(d, poses=np.array([[0, 0, 0.4, 0, 0, 0], [0, 0.001, 0.4, 0, 0, 0]]),
                   executor=pool)
     critical_load(d, np.full(6, 0.406), [0, 0, -1], 80.0, steps=2)
+    jit.wait()
 
 
 @pytest.fixture(scope="session")

@@ -20,7 +20,7 @@ FIGURES = {
     "stability": ["verdict_ms", "cold_fk_ms", "newton_ms", "ratio_to_cold_fk"],
     "workspace": ["slice_s", "poses_per_second_serial", "poses_per_second_parallel",
                   "poses_per_second_serial_no_verdicts"],
-    "cli": ["warm_s", "resident_s", "resident_start_s"],
+    "cli": ["warm_s", "resident_s", "resident_start_s", "cold_s"],
     "dynamics": ["realtime_factor", "platform_error_mm"],
     "serve": ["median_roundtrip_ms", "server_solve_ms"],
 }

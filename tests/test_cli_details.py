@@ -47,7 +47,9 @@ def test_version(capsys):
     with pytest.raises(SystemExit) as e:
         main(["--version"])
     assert e.value.code == 0
-    assert capsys.readouterr().out.strip() == f"pcm {importlib.metadata.version('pcm')}"
+    first, kernels = capsys.readouterr().out.strip().split("\n")
+    assert first == f"pcm {importlib.metadata.version('pcm')}"
+    assert kernels.startswith(("kernels: ahead-of-time (", "kernels: numba JIT ("))
 
 
 #: Every command that takes --csv, with arguments that make it cheap.

@@ -27,6 +27,7 @@ from numba.core.registry import CPUDispatcher
 
 import pcm
 from pcm import kernels
+from pcm.kernels import binding
 from pcm._jitcache import FORMAT
 from pcm.cli import main
 
@@ -61,7 +62,9 @@ def _expected(mod: str, names: list[str], first_k: int = 2) -> dict[str, float]:
 
 
 def _env(**extra) -> dict[str, str]:
-    env = dict(os.environ)
+    """This process's environment with numba's cache folder unset and the JIT forced
+    (these tests are about its cache; the AOT kernels bypass it, tests/test_aot.py)."""
+    env = dict(os.environ, PCM_KERNELS="jit")
     for key in ("NUMBA_CACHE_DIR", "XDG_CACHE_HOME"):
         env.pop(key, None)
     env.update(extra)
@@ -309,7 +312,8 @@ def test_corrupt_kernel_cache_recompiles(tmp_path, fk_reference):
     same bits, says so once; the next run finds the rewritten files and says nothing."""
     import importlib
     import pkgutil
-    if kernels.newton.stats.cache_path is None:
+    _pcm_fk(_env())  # the JIT's kernels in this process's cache (the AOT ones skip it)
+    if binding.jit_function("newton").stats.cache_path is None:
         pytest.skip("this process has no on-disk numba cache to copy")
     cache = tmp_path / "cache"
     dirs = {}
@@ -326,8 +330,8 @@ def test_corrupt_kernel_cache_recompiles(tmp_path, fk_reference):
             base = f"{info.name}.{f.__name__}-{f.py_func.__code__.co_firstlineno}.{PY}."
             for p in Path(f.stats.cache_path).glob(base + "*"):
                 shutil.copy(p, dst)
-    from pcm.kernels import layout, starts
-    (dirs["layout"] / f"layout.leg_size-{layout.leg_size.py_func.__code__.co_firstlineno}"
+    from pcm.kernels import counts, starts
+    (dirs["counts"] / f"counts.leg_size-{counts.leg_size.py_func.__code__.co_firstlineno}"
                       f".{PY}.nbi").write_bytes(random.Random(1).randbytes(200))
     _flip(dirs["starts"] / f"starts.beam_pose-"
                            f"{starts.beam_pose.py_func.__code__.co_firstlineno}.{PY}.1.nbc")

@@ -52,6 +52,19 @@ def _one_line(message) -> str:
     return str(message).replace("\r", "\\r").replace("\n", "\\n")
 
 
+class _Version(argparse.Action):
+    """--version: pcm's version, and which compiled kernels it runs (imports the solver
+    only when asked)."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, **kw):
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, **kw)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from .statics import kernels_in_use
+        print(f"pcm {__version__}\nkernels: {kernels_in_use()}")
+        parser.exit()
+
+
 class _Parser(argparse.ArgumentParser):
     def __init__(self, *args, **kw):
         super().__init__(*args, **kw)
@@ -331,7 +344,8 @@ def build_parser() -> argparse.ArgumentParser:
     example, the verdicts and the exit codes)."""
     parser = _Parser(prog="pcm", description="Statics of parallel continuum manipulators "
                      "(Cosserat-rod legs, shooting). Units: mm, degrees, N, N*mm.")
-    parser.add_argument("--version", action="version", version=f"pcm {__version__}")
+    parser.add_argument("--version", action=_Version,
+                        help="show pcm's version and which compiled kernels it runs")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     raw = argparse.RawDescriptionHelpFormatter
     for name, help_, description, epilog, names, extra in COMMANDS:

@@ -13,6 +13,7 @@ import numpy as np
 from . import so3
 from .design import BASE_JOINTS, Design
 from .rod import AIR_DENSITY
+from . import kernels
 from .kernels import layout as K
 
 __all__ = ["packed", "load_vector", "leg_inertia", "leg_damping", "platform_array",
@@ -127,7 +128,7 @@ def step_unknown_scales(design: Design, sc) -> np.ndarray:
     """(n, NX) scale of each leg unknown of the time-stepping kernels (all NX slots are
     unknowns there, the spin included), from the scales [ls, fs, ms]."""
     _, F, _ = packed(design)
-    return np.array([[K.unknown_scale(j, F[i, K.FL_BASE], sc) for j in range(K.NX)]
+    return np.array([[kernels.unknown_scale(j, F[i, K.FL_BASE], sc) for j in range(K.NX)]
                      for i in range(design.n_legs)])
 
 
@@ -194,7 +195,7 @@ def scales(design: Design, lengths) -> np.ndarray:
 def leg_sizes(design: Design) -> list[int]:
     """Number of base unknowns of each leg (equal to its number of residuals)."""
     _, F, _ = packed(design)
-    return [int(K.leg_size(F[i])) for i in range(design.n_legs)]
+    return [int(kernels.leg_size(F[i])) for i in range(design.n_legs)]
 
 
 def unknown_scales(design: Design, lengths) -> np.ndarray:
@@ -202,7 +203,7 @@ def unknown_scales(design: Design, lengths) -> np.ndarray:
     its leg_sizes() slots): force, moment or angle units of :func:`scales`."""
     _, F, _ = packed(design)
     sc = scales(design, lengths)
-    return np.array([K.unknown_scale(j, F[i, K.FL_BASE], sc)
+    return np.array([kernels.unknown_scale(j, F[i, K.FL_BASE], sc)
                      for i, k in enumerate(leg_sizes(design)) for j in range(k)])
 
 

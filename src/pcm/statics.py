@@ -759,10 +759,12 @@ class TrackState:
         self.H = np.zeros((m, m))  # approximate inverse Jacobian (scaled)
         self.H_state = np.zeros(1, dtype=np.int64)
         self.info = np.zeros(kernels.INFO)
-        # the kernel's bundles, built once: their arrays are updated in place
-        self._args = (self.model, self.free, (self.X, self.L, self.pc, self.R, self.rotvec),
-                      self.tol, (self.hist_X, self.hist_L, self.hist_pc, self.hist_R,
-                                 self.nhist), (self.H, self.H_state), self.info)
+        # the kernel's bundles, built once (their arrays are updated in place), and its
+        # call on them, checked once
+        args = (self.model, self.free, (self.X, self.L, self.pc, self.R, self.rotvec),
+                self.tol, (self.hist_X, self.hist_L, self.hist_pc, self.hist_R, self.nhist),
+                (self.H, self.H_state), self.info)
+        self._step = kernels.prepared("track_step", *args)
 
     def push(self) -> None:
         """Make the current state the latest in the history (after a solve of the
@@ -788,7 +790,7 @@ class TrackState:
         if position is not None:
             self.pc[:] = position
             self.rotvec[:] = rotvec  # the kernel sets R = exp(hat(rotvec))
-        return _STATUS[kernels.track_step(*self._args)]
+        return _STATUS[self._step()]
 
     @property
     def jacobian_evaluations(self) -> int:
@@ -861,3 +863,10 @@ def assessment(state: State):
                   packing.load_vector(d, state.force, state.moment),
                   packing.scales(d, state.lengths), state.steps,
                   kernels.SCHEME_NAMES.index(state.scheme))
+
+
+def kernels_in_use() -> str:
+    """Which compiled code answers the kernels' main entry points, and why (for
+    ``pcm --version``): the module compiled at install, or numba's JIT."""
+    kind, why = kernels.binding.backend()
+    return f"{'ahead-of-time' if kind == 'aot' else 'numba JIT'} ({why})"

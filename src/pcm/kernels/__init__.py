@@ -1,31 +1,43 @@
 """Compiled hot code (numba ``@njit(cache=True)`` on plain float64/int64 arrays), by
-concern: ``layout`` names every array slot; ``rod`` integrates one rod with its
-sensitivities; ``residuals`` forms the boundary-value residual and its structured
-Jacobian blocks; ``linalg`` factorises them (per-leg LU and a Schur complement);
-``newton`` solves (damped Newton, Levenberg-Marquardt, natural-parameter continuation);
-``starts`` gives linear-beam cold starts; ``chains`` solves trajectories and sequences;
-``scan`` gives the verdicts' compiled part (conjugate points, rod distances);
-``modes`` carries small harmonic vibrations along the legs (pcm.modes); ``dynamics``
-integrates one implicit time step of the rods with inertia and damping (pcm.dynamics).
+concern: ``layout`` names every array slot and code; ``counts`` the legs' unknowns;
+``rod`` integrates one rod with its sensitivities; ``residuals`` forms the
+boundary-value residual and its structured Jacobian blocks; ``linalg`` factorises them
+(per-leg LU and a Schur complement); ``solvers`` solves (damped Newton,
+Levenberg-Marquardt, natural-parameter continuation); ``starts`` gives linear-beam cold
+starts; ``chains`` solves trajectories and sequences; ``scan`` gives the verdicts'
+compiled part (conjugate points, rod distances); ``modes`` carries small harmonic
+vibrations along the legs (pcm.modes); ``dynamics`` integrates one implicit time step of
+the rods with inertia and damping (pcm.dynamics).
+
+The entry points (``pcm.kernels.newton``, ...) are bound on first use by ``binding``:
+those of kinematics, tracking and the verdicts to the module compiled ahead of time at
+install (``aot``) when it matches these sources and this CPU, the others and every
+entry point otherwise to numba's JIT. Importing this package imports neither numba nor
+a kernel module; the layout's names are here at once.
 
 Nothing here knows about files, designs, units other than SI, or Python objects. Only
 the solver layer (:mod:`pcm.statics`, :mod:`pcm.verdicts`) calls these functions; the
 rest of pcm asks the solver layer.
 """
 
-from .chains import solve_chain, track_step
-from .layout import *  # noqa: F401,F403 (the named layout is the boundary's vocabulary)
-from .layout import leg_size, unknown_scale
-from .newton import FOLLOW_TOL, THETA_MAX, follow, newton
-from .residuals import evaluate, jacobian_dense
-from .rod import (RK4, RK6, SCHEME_NAMES, coarse_steps, integrate, leg_tangents_along,
-                  rod_states)
-from .scan import (MAXCP, frames_geometry, plate_depths, polylines_touch, rod_gaps,
-                   verdict_scan)
-from .starts import beam_guess, beam_pose
+import importlib as _importlib
 
-__all__ = ["solve_chain", "track_step", "leg_size", "unknown_scale", "FOLLOW_TOL",
-           "THETA_MAX", "follow", "newton", "evaluate", "jacobian_dense", "RK4", "RK6",
-           "SCHEME_NAMES", "coarse_steps", "integrate", "leg_tangents_along", "rod_states",
-           "MAXCP", "rod_gaps", "polylines_touch", "plate_depths", "frames_geometry",
-           "verdict_scan", "beam_guess", "beam_pose"]
+from . import binding as _binding
+from .binding import prepared  # noqa: F401 (a hot loop's call, checked once)
+from .layout import *  # noqa: F401,F403 (the named layout is the boundary's vocabulary)
+
+_SUBMODULES = {"layout", "counts", "rod", "residuals", "linalg", "solvers", "starts",
+               "chains", "scan", "modes", "dynamics", "rotations", "binding", "aot"}
+
+
+def __getattr__(name):
+    """An entry point (bound once, then a plain attribute) or a kernel module."""
+    if name in _SUBMODULES:
+        return _importlib.import_module(f"{__name__}.{name}")
+    value = _binding.resolve(name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_binding.HOME) | _SUBMODULES)

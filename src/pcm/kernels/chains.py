@@ -8,13 +8,14 @@ import numpy as np
 
 from .._jitcache import njit
 from .linalg import _dense_free, _lu_solve, _pack_residual, _unpack_step
-from .newton import THETA_MAX, _commit, _copy_state, _free_index, _trial, follow, newton
+from .solvers import _commit, _copy_state, _free_index, _trial, follow, newton
 from .residuals import _flipped, _max_residual, eval_work, evaluate
 from .rod import coarse_steps
 from .rotations import _rodrigues
 from .layout import (
     CONVERGED, FLIPPED, INFO, I_ITER, I_JACOBIANS, I_QN, I_RESIDUAL, MAX_ITER, RW,
-    SINGULAR, leg_unknowns)
+    SINGULAR, THETA_MAX)
+from .counts import leg_unknowns
 
 
 #: Quasi-Newton iterations tried per tracked solve, and the residual reduction each must

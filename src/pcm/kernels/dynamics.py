@@ -43,13 +43,14 @@ import numpy as np
 
 from .._jitcache import njit
 from .layout import (
-    CLAMPED, DA_BBT, DA_BSE, DA_DRAG, FL_BASE, FL_TIP, IN_RHOA, IN_RHOJ, NY_DYN, NZ_DYN,
-    P_BASE, P_FORCE, P_KBT_INV, P_KSE_INV, P_MOMENT, P_RA, P_RB, P_TIP, P_USTAR, P_VSTAR,
-    PL_COM, PL_FORCE, PL_INERTIA, PL_MASS, PL_MOMENT, PL_RREF, PL_WEIGHT, SI_ITER, SI_JAC,
-    SI_OK, SI_RES, SO_BACKTRACK, SO_CENTRAL, SO_EPS, SO_LOOSE, SO_MAXIT, SO_SLOW, SO_STEP_TOL,
-    SO_WF, SO_WM,
-    SO_TOL, SPHERICAL, X_MU, X_SPIN, X_TILT, unknown_scale)
-from .rod import RK4, _TAB_B, _TAB_C, _TAB_STAGES, _kinematics
+    RK4, CLAMPED, DA_BBT, DA_BSE, DA_DRAG, FL_BASE, FL_TIP, IN_RHOA, IN_RHOJ, NY_DYN,
+    NZ_DYN, P_BASE, P_FORCE, P_KBT_INV, P_KSE_INV, P_MOMENT, P_RA, P_RB, P_TIP,
+    P_USTAR, P_VSTAR, PL_COM, PL_FORCE, PL_INERTIA, PL_MASS, PL_MOMENT, PL_RREF,
+    PL_WEIGHT, SI_ITER, SI_JAC, SI_OK, SI_RES, SO_BACKTRACK, SO_CENTRAL, SO_EPS,
+    SO_LOOSE, SO_MAXIT, SO_SLOW, SO_STEP_TOL, SO_WF, SO_WM, SO_TOL, SPHERICAL, X_MU,
+    X_SPIN, X_TILT)
+from .counts import unknown_scale
+from .rod import _TAB_B, _TAB_C, _TAB_STAGES, _kinematics
 from .rotations import _log_so3, _mul33, _right_jacobian, _rodrigues
 
 

@@ -59,8 +59,6 @@ track_step() puts its quasi-Newton iterations in I_QN.
 
 from __future__ import annotations
 
-from .._jitcache import njit
-
 NP = 42
 P_BASE = 0
 P_RB = 3
@@ -205,33 +203,19 @@ NONFINITE = 4
 FLIPPED = 5  # the residual vanished at a tip frame (or the guide) turned by a half turn
 PATH_ENDED = 6  # follow(): the path could not be followed to its end
 
+# Explicit Runge-Kutta scheme codes (the model bundle's scheme; rod.py holds the
+# tableaus).
+RK4 = 0
+RK6 = 1
+SCHEME_NAMES = ("rk4", "rk6")
 
-@njit(cache=True)
-def leg_size(flags):
-    """Number of base unknowns of one leg, equal to its number of residuals: n(0) (3),
-    then the base moment (3 clamped, 2 torsion-free) or a spherical base's tilt (2), and
-    the spin when it is an unknown (FL_SPIN, not clamped)."""
-    clamped = flags[FL_BASE] == CLAMPED
-    spin = flags[FL_SPIN] != 0
-    return 3 + (3 if clamped else 2) + (1 if (spin and not clamped) else 0)
+#: Conjugate points stored per leg by verdict_scan (more are counted, not stored).
+MAXCP = 8
 
-
-@njit(cache=True)
-def leg_unknowns(Fm):
-    """Number of leg unknowns of the whole robot (the sum of leg_size over the legs of
-    the flag array Fm (n, NF)), equal to its number of leg residuals."""
-    nx = 0
-    for leg in range(Fm.shape[0]):
-        nx += leg_size(Fm[leg])
-    return nx
-
-
-@njit(cache=True)
-def unknown_scale(i, base, scales):
-    """Scale of leg unknown slot i of a leg with base joint code ``base``: force (n(0)),
-    moment (mu) or angle (the spherical base's tilt, the spin theta)."""
-    if i < X_MU:
-        return scales[1]
-    if base == CLAMPED or (i < X_SPIN and base == TORSION_FREE):
-        return scales[2]
-    return 1.0
+#: Largest contraction THETA accepted by follow(): a step whose Newton iteration takes
+#: full steps, each contracting by at least 4x, starts inside the Newton-Kantorovich ball
+#: of the last equilibrium, where the root is unique and moves continuously with the
+#: parameters along the step; otherwise the step is halved.
+THETA_MAX = 0.5
+#: Scaled residual to which follow() solves the points on the way (the end: tol).
+FOLLOW_TOL = 1e-7

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._jitcache import njit
-from .layout import leg_size, leg_unknowns
+from .counts import leg_size, leg_unknowns
 
 
 @njit(cache=True)

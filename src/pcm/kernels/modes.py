@@ -25,8 +25,9 @@ import numpy as np
 from .._jitcache import njit
 from .layout import (
     CLAMPED, FL_BASE, FL_TIP, IN_RHOA, IN_RHOJ, LD_COM, LD_FORCE, MAXDIR, P_FORCE,
-    P_KBT_INV, P_KSE_INV, P_MOMENT, P_RB, P_TIP, P_USTAR, P_VSTAR, SPHERICAL, ST, X_N,
-    unknown_scale)
+    P_KBT_INV, P_KSE_INV, P_MOMENT, P_RB, P_TIP, P_USTAR, P_VSTAR, SPHERICAL, ST,
+    X_N)
+from .counts import unknown_scale
 from .rod import _TAB_A, _TAB_B, _TAB_C, _TAB_STAGES, _leg_init
 
 #: Perturbation state per column: dp (3, from slot ZP), dth (3), dn (3), dm (3).

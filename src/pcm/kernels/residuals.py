@@ -23,9 +23,10 @@ import numpy as np
 from .._jitcache import njit
 from .rod import WORK_SHAPE, integrate
 from .layout import (
-    ALIGN, CLAMPED, FL_BASE, FL_SPIN, FL_TIP, LD_COM, LD_FORCE, LD_HELD, LD_HELD_POS,
-    LD_HELD_R, LD_MOMENT, LD_WEIGHT, MAXDIR, P_FORCE, P_RA, P_TIP, RW, ST, X_N,
-    leg_size, leg_unknowns, unknown_scale)
+    ALIGN, CLAMPED, FL_BASE, FL_SPIN, FL_TIP, LD_COM, LD_FORCE, LD_HELD,
+    LD_HELD_POS, LD_HELD_R, LD_MOMENT, LD_WEIGHT, MAXDIR, P_FORCE, P_RA, P_TIP, RW,
+    ST, X_N)
+from .counts import leg_size, leg_unknowns, unknown_scale
 
 
 @njit(cache=True)

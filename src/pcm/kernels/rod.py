@@ -22,8 +22,9 @@ import numpy as np
 from .._jitcache import njit
 from .rotations import _mul33, _right_jacobian, _rodrigues
 from .layout import (
-    CLAMPED, FL_BASE, FL_SPIN, MAXDIR, P_BASE, P_FORCE, P_KBT_INV, P_KSE_INV, P_MOMENT,
-    P_RB, P_USTAR, P_VSTAR, SPHERICAL, ST, X_MU, X_N, X_SPIN, X_TILT, leg_size)
+    CLAMPED, FL_BASE, FL_SPIN, MAXDIR, P_BASE, P_FORCE, P_KBT_INV, P_KSE_INV,
+    P_MOMENT, P_RB, P_USTAR, P_VSTAR, SPHERICAL, ST, X_MU, X_N, X_SPIN, X_TILT)
+from .counts import leg_size
 
 
 @njit(cache=True, inline="always")
@@ -255,10 +256,8 @@ def _leg_init(P, flags, x, nd, jL, Y):
             t[5 + 3 * i] = 0.0
 
 
-# Explicit Runge-Kutta schemes (Butcher tableaus), padded to 7 stages.
-RK4 = 0
-RK6 = 1
-SCHEME_NAMES = ("rk4", "rk6")
+# Explicit Runge-Kutta schemes (Butcher tableaus, rows by the codes layout.RK4 and
+# layout.RK6), padded to 7 stages.
 _TAB_STAGES = np.array([4, 7])
 _TAB_A = np.zeros((2, 7, 7))
 _TAB_B = np.zeros((2, 7))

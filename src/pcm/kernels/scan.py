@@ -11,12 +11,10 @@ from .linalg import _det
 from .residuals import _assemble_dense, _eval_leg, _hold, _platform_terms, eval_work
 from .rod import WORK_SHAPE, integrate
 from .layout import (
-    FL_BASE, FL_TIP, MAXDIR, P_KBT_INV, P_USTAR, ST, leg_size, leg_unknowns,
-    unknown_scale)
+    FL_BASE, FL_TIP, MAXDIR, P_KBT_INV, P_USTAR, ST)
+from .counts import leg_size, leg_unknowns, unknown_scale
 
 
-#: Conjugate points stored per leg by verdict_scan (more are counted, not stored).
-MAXCP = 8
 #: A local minimum of |det M(s)| is a (double) root when it is below this fraction of
 #: |det M| one grid step either side of it.
 DOUBLE_ROOT = 1e-8

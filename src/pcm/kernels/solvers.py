@@ -13,7 +13,8 @@ from .rotations import _log_so3, _right_jacobian, _rodrigues
 from .layout import (
     CONVERGED, FLIPPED, FL_BASE, INFO, I_ACCEPTED, I_ITER, I_JACOBIANS, I_LM,
     I_RESIDUAL, I_STEP, I_T, I_THETA, MAX_ITER, NONFINITE, PATH_ENDED, RW, SINGULAR,
-    STALLED, leg_size, unknown_scale)
+    STALLED, FOLLOW_TOL, THETA_MAX)
+from .counts import leg_size, unknown_scale
 
 
 @njit(cache=True)
@@ -327,13 +328,6 @@ def newton(model, free, state, opts, out):
     return status
 
 
-#: Largest contraction THETA accepted by follow(): a step whose Newton iteration takes
-#: full steps, each contracting by at least 4x, starts inside the Newton-Kantorovich ball
-#: of the last equilibrium, where the root is unique and moves continuously with the
-#: parameters along the step; otherwise the step is halved.
-THETA_MAX = 0.5
-#: Scaled residual to which follow() solves the points on the way (the end: tol).
-FOLLOW_TOL = 1e-7
 #: Smallest step of follow(), as a fraction of the whole path from g0 to g1.
 FOLLOW_MIN_STEP = 1.0 / 4096.0
 
