@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 import pcm
-from pcm import kernels
+from pcm import kernels, statics
 from pcm.kernels import binding
 from .conftest import column_design, paired_design
 
@@ -62,11 +62,24 @@ def _arrays(x):
         yield x
 
 
+def _same(x, y) -> bool:
+    """Equal to the bit: tuples item by item, arrays by shape and bytes, scalars by value
+    (NaN equal to NaN)."""
+    if isinstance(x, tuple):
+        return isinstance(y, tuple) and len(x) == len(y) and all(map(_same, x, y))
+    if isinstance(x, np.ndarray):
+        return isinstance(y, np.ndarray) and x.shape == y.shape and x.tobytes() == y.tobytes()
+    return x == y or (x != x and y != y)
+
+
 def _scenarios():
-    """Kinematics, tracking and verdicts on three designs (solved through the binding)."""
+    """Kinematics, tracking, verdicts, rod shapes and a Jacobian on three designs (solved
+through the binding)."""
     d = pcm.load_design()
     s = d.inverse([0.01, -0.005, 0.4], [0.05, 0.0, 0.0], force=[0.0, 1.0, -2.0])
     d.forward(s.lengths, force=[0.0, 1.0, -2.0])
+    s.rod_states(steps=7)
+    statics.jacobian(statics.beam_state(d, s.lengths, s.position, [0.05, 0.0, 0.0]))
     tr = pcm.Tracker(s)
     for k in range(1, 6):
         tr.inverse([0.01 + 0.001 * k, -0.005, 0.4])
@@ -121,7 +134,7 @@ def test_aot_and_jit_agree_to_the_bit(recorded):
         a, j = _copy(args), _copy(args)
         ra = getattr(mod, name)(*a)
         rj = binding.jit_function(name)(*j)
-        assert ra == rj or (ra != ra and rj != rj), f"call {i} of {name}: {ra} != {rj}"
+        assert _same(ra, rj), f"call {i} of {name}: returned {ra} != {rj}"
         for k, (x, y) in enumerate(zip(_arrays(a), _arrays(j))):
             assert x.tobytes() == y.tobytes(), f"call {i} of {name}: array {k} differs"
 

@@ -99,6 +99,21 @@ def test_workspace_warm_starts_never_land_on_a_looped_branch(prototype):
             assert np.abs(ws.lengths[i, j] - cold.lengths).max() * 1e3 < 1e-6
 
 
+def test_a_slice_with_no_converged_point_says_so(prototype):
+    """A slice entirely out of reach (the platform 0.3 to 0.4 m below the base plate):
+    every point fails, and the text says that no point converged instead of ranges of NaN (and numpy
+    warns of nothing)."""
+    import warnings
+
+    from pcm.analysis.workspace import workspace_slice
+    ws = workspace_slice(prototype, ("x", "z"), (-0.01, 0.01), (-0.4, -0.3), grid=2)
+    assert not ws.converged.any()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        text = ws.text()
+    assert "0 converged, 4 failed" in text and "no point converged" in text
+
+
 def test_parallel_report_equals_the_serial_one(tmp_path):
     """pcm report --jobs 2 (workspace maps and critical loads computed by worker
     processes ahead of their sections) writes the same report.md, byte for byte, and

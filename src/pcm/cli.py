@@ -396,7 +396,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_verdicts_help(sub)
     dmn = sub.add_parser(
         "daemon", help="start, stop or query the resident process that makes each command "
-        "take ~0.1 s instead of ~1.5 s",
+        "start in ~0.07 s (on its own: ~0.2 s, ~1.3 s where it loads JIT kernels)",
         description="'start' starts one background process that keeps pcm imported and its "
         "kernels loaded; every pcm command then runs in a fork of it (same answers, output "
         "and exit codes; PCM_RESIDENT=0 bypasses it). It serves this version of pcm only, "

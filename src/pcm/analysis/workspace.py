@@ -102,13 +102,16 @@ class WorkspaceSlice:
         """The slice for people: counts and the ranges of lengths and tensions."""
         (ua, _), (ub, _) = (POSE_UNITS[v] for v in self.vary)
         g = self.a.size
+        ranges = ("no point converged: no leg lengths or tensions to show"
+                  if np.isnan(self.lengths_mm).all() else
+                  f"leg lengths {np.nanmin(self.lengths_mm):.3f} to "
+                  f"{np.nanmax(self.lengths_mm):.3f} mm; tensions "
+                  f"{np.nanmin(self.tensions_N):.3f} to {np.nanmax(self.tensions_N):.3f} N")
         return (f"{self.design_name}: workspace slice {self.vary[0]} ({ua}) x "
                 f"{self.vary[1]} ({ub}), {g} x {self.b.size} points: "
                 f"{self.converged.size - self.n_failed} converged, {self.n_failed} failed, "
                 f"{self.n_flagged} flagged (unstable, inadmissible or on a distant branch)\n"
-                f"leg lengths {np.nanmin(self.lengths_mm):.3f} to "
-                f"{np.nanmax(self.lengths_mm):.3f} mm; tensions "
-                f"{np.nanmin(self.tensions_N):.3f} to {np.nanmax(self.tensions_N):.3f} N")
+                + ranges)
 
     def to_csv(self, path) -> None:
         """One row per grid point: the two coordinates (their units in the names),

@@ -3,7 +3,8 @@ ahead of time at install (``pcm.kernels._compiled``, built by :mod:`pcm.kernels.
 or numba's just-in-time dispatchers (the kernel modules themselves).
 
 The ahead-of-time (AOT) module holds the entry points of inverse and forward kinematics,
-the tracker and the verdicts (``AOT`` below), compiled for this machine's CPU from the
+the tracker, the verdicts, the rods' shapes and the Jacobian (``AOT`` below: all that
+``pcm ik``, ``pcm fk`` and ``pcm report`` call), compiled for this machine's CPU from the
 same sources. It is used when it exists, was built from the kernel sources as they are
 now (a digest of their text) and for this CPU; otherwise every call goes to the JIT,
 which compiles on first use and caches. A first ``pcm ik`` then needs neither numba's
@@ -59,6 +60,9 @@ AOT = {
     "leg_size": (("i8[:]r",), "i8"),
     "unknown_scale": (("i8", "i8", "f8[:]"), "f8"),
     "coarse_steps": (("i8",), "i8"),
+    "rod_states": (("f8[:]r", "i8[:]r", "f8", "f8[:]", "i8", "i8"), "f8[:,:]"),
+    "jacobian_dense": (("f8[:,:]r", "i8[:,:]r", "f8[:]", "f8[:,:]", "f8[:]", "f8[:,:]", "f8[:]",
+                        "f8[:]", "i8", "i8"), ("f8[:]", "f8[:,:]")),
     "newton": ((_MODEL, _FREE, _STATE, ("f8", "i8", "f8"), _OUT), "i8"),
     "follow": ((_MODEL, _FREE, _STATE, ("f8[:]",) * 4, ("f8", "i8"), _OUT), "i8"),
     "track_step": ((_MODEL, "b1[:]", _STATE, "f8",
