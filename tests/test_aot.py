@@ -24,6 +24,7 @@ import pytest
 import pcm
 from pcm import kernels, statics
 from pcm.kernels import binding
+from pcm.modes import modes as natural_modes
 from .conftest import column_design, paired_design
 
 pytestmark = pytest.mark.xdist_group("aot")
@@ -73,13 +74,18 @@ def _same(x, y) -> bool:
 
 
 def _scenarios():
-    """Kinematics, tracking, verdicts, rod shapes and a Jacobian on three designs (solved
-through the binding)."""
+    """Kinematics, tracking, a chain, verdicts, rod shapes, a Jacobian and modes on three
+    designs (solved through the binding)."""
     d = pcm.load_design()
     s = d.inverse([0.01, -0.005, 0.4], [0.05, 0.0, 0.0], force=[0.0, 1.0, -2.0])
     d.forward(s.lengths, force=[0.0, 1.0, -2.0])
     s.rod_states(steps=7)
     statics.jacobian(statics.beam_state(d, s.lengths, s.position, [0.05, 0.0, 0.0]))
+    m = natural_modes(s, count=2, steps=10)
+    m.rod_displacements(0)
+    path = np.array([[*s.lengths, *s.position, *s.rotvec],
+                     [*s.lengths, 0.011, -0.005, 0.4, *s.rotvec]])
+    assert statics.chain(s, path)[0][1] is not None
     tr = pcm.Tracker(s)
     for k in range(1, 6):
         tr.inverse([0.01 + 0.001 * k, -0.005, 0.4])

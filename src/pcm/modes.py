@@ -23,7 +23,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import kernels, packing, so3
-from .kernels.modes import NZ, leg_transfer, modal_matrix
 from .results import Drawing, Solution
 
 __all__ = ["Modes", "modes"]
@@ -91,9 +90,10 @@ class Modes:
         scheme = kernels.SCHEME_NAMES.index(sol.scheme)
         out = []
         for i in range(d.n_legs):
-            rec = np.zeros((self.steps + 1, NZ, 6))
-            leg_transfer(P[i], F[i], float(sol.lengths[i]), sol._x[i].copy(), inertia[i],
-                         lam, self.steps, scheme, np.zeros((NZ, 6)), rec)
+            rec = np.zeros((self.steps + 1, kernels.NZ, 6))
+            kernels.leg_transfer(P[i], F[i], float(sol.lengths[i]), sol._x[i].copy(),
+                                 inertia[i], lam, self.steps, scheme,
+                                 np.zeros((kernels.NZ, 6)), rec)
             a = self.vectors[k, 6 * i:6 * i + 6] * usc[i]
             out.append(packing.perturbation_positions(rec) @ a)
         return out
@@ -132,7 +132,7 @@ class _Problem:
         self.scheme = kernels.SCHEME_NAMES.index(sol.scheme)
 
     def Z(self, lam: float) -> np.ndarray:
-        return modal_matrix(*self.args, float(lam), self.steps, self.scheme)
+        return kernels.modal_matrix(*self.args, float(lam), self.steps, self.scheme)
 
     def steps_to_roots(self, lam: float, ref: float) -> np.ndarray:
         """The real mu of Z(lam) v = -mu Z'(lam) v, by |mu| ascending (Z' by central

@@ -144,8 +144,7 @@ def platform_motion(zq) -> tuple:
 def perturbation_positions(rec) -> np.ndarray:
     """(k, 3, 6) the centreline displacement rows dp of recorded vibration columns
     (k, NZ, 6) (kernels.modes.leg_transfer): dp per unit of each base unknown."""
-    from .kernels.modes import ZP
-    return np.asarray(rec)[:, ZP:ZP + 3, :]
+    return np.asarray(rec)[:, K.ZP:K.ZP + 3, :]
 
 
 def step_options(tol, step_tol, loose, slow, max_iter, central, eps, eps_central,

@@ -836,7 +836,7 @@ def chain(first: Solution, given: np.ndarray, tol: float = DEFAULT_TOL,
     steps = first.steps
     model = (P, F, packing.load_vector(d, first.force, first.moment),
              packing.scales(d, first.lengths), steps, kernels.SCHEME_NAMES.index(first.scheme))
-    kernels.solve_chain(model, free, np.asarray(given, float), _coarse(steps),
+    kernels.solve_chain(model, free, np.ascontiguousarray(given, float), _coarse(steps),
                         (tol, max_iter), (first._x.copy(), first.lengths.copy(),
                                           first.position.copy(), first.R.copy()),
                         (oX, oL, opc, oR, code, res, its))

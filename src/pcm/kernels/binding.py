@@ -3,8 +3,8 @@ ahead of time at install (``pcm.kernels._compiled``, built by :mod:`pcm.kernels.
 or numba's just-in-time dispatchers (the kernel modules themselves).
 
 The ahead-of-time (AOT) module holds the entry points of inverse and forward kinematics,
-the tracker, the verdicts, the rods' shapes and the Jacobian (``AOT`` below: all that
-``pcm ik``, ``pcm fk`` and ``pcm report`` call), compiled for this machine's CPU from the
+the tracker, chains, the verdicts, the rods' shapes, the Jacobian and modes (``AOT``
+below: all that the statics commands call; dynamics stays JIT only), compiled for this machine's CPU from the
 same sources. It is used when it exists, was built from the kernel sources as they are
 now (a digest of their text) and for this CPU; otherwise every call goes to the JIT,
 which compiles on first use and caches. A first ``pcm ik`` then needs neither numba's
@@ -44,6 +44,7 @@ HOME = {
     "beam_guess": "starts", "beam_pose": "starts",
     "verdict_scan": "scan", "rod_gaps": "scan", "plate_depths": "scan",
     "frames_geometry": "scan", "polylines_touch": "scan",
+    "leg_transfer": "modes", "modal_matrix": "modes",
 }
 
 # Declared types: "f8", "i8", "b1" scalars; "f8[:]", "i8[:,:]", ... C-contiguous arrays
@@ -74,6 +75,14 @@ AOT = {
                       "f8[:]", "f8[:]", "i8", "i8", "f8[:,:]", "f8[:]", "f8[:,:]",
                       "i8[:]", "f8[:,:,:]", "f8[:]"), None),
     "rod_gaps": (("f8[:,:,:]", "f8[:]r", "f8[:,:]", "i8[:,:,:]"), None),
+    "solve_chain": ((_MODEL, "b1[:]", "f8[:,:]r", "i8", ("f8", "i8"),
+                     ("f8[:,:]", "f8[:]", "f8[:]", "f8[:,:]"),
+                     ("f8[:,:,:]", "f8[:,:]", "f8[:,:]", "f8[:,:,:]", "i8[:]", "f8[:]", "i8[:]")),
+                    None),
+    "leg_transfer": (("f8[:]r", "i8[:]r", "f8", "f8[:]", "f8[:]", "f8", "i8", "i8", "f8[:,:]",
+                      "f8[:,:,:]"), "f8[:]"),
+    "modal_matrix": (("f8[:,:]r", "i8[:,:]r", "f8[:]r", "f8[:,:]r", "f8[:]r", "f8[:,:]r", "f8[:]",
+                      "f8[:,:]", "f8", "f8[:,:]r", "f8[:]", "f8", "i8", "i8"), "f8[:,:]"),
     "plate_depths": (("f8[:,:,:]", "f8[:,:]r", "f8[:,:]r", "f8[:,:]", "f8[:,:]", "f8[:]",
                       "f8[:]"), None),
 }

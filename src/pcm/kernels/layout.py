@@ -94,6 +94,11 @@ LD_HELD_R = 21
 RW = 13
 ALIGN = 12
 
+# Perturbation state per column of the vibration kernels (modes.py): dp (3, from slot
+# ZP), dth (3), dn (3), dm (3).
+NZ = 12
+ZP = 0
+
 # Per-leg inertia array (NINERTIA floats) of the vibration kernels (modes.py): rho A
 # (kg/m), then the diagonal of rho J (kg m, rod frame: rho I, rho I, rho 2I).
 NINERTIA = 4

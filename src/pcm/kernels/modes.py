@@ -26,13 +26,10 @@ from .._jitcache import njit
 from .layout import (
     CLAMPED, FL_BASE, FL_TIP, IN_RHOA, IN_RHOJ, LD_COM, LD_FORCE, MAXDIR, P_FORCE,
     P_KBT_INV, P_KSE_INV, P_MOMENT, P_RB, P_TIP, P_USTAR, P_VSTAR, SPHERICAL, ST,
-    X_N)
+    X_N, NZ)
 from .counts import unknown_scale
 from .rod import _TAB_A, _TAB_B, _TAB_C, _TAB_STAGES, _leg_init
 
-#: Perturbation state per column: dp (3, from slot ZP), dth (3), dn (3), dm (3).
-NZ = 12
-ZP = 0
 #: Flat state: the static state (ST) then six columns of NZ.
 NFLAT = ST + 6 * NZ
 NWORK = 18
