@@ -33,13 +33,17 @@ def pytest_configure(config):
     import subprocess
     import sys
     from concurrent.futures import ThreadPoolExecutor
-    # The JIT's versions of the AOT entry points too (tests/test_aot.py replays them,
-    # tests/test_jitcache.py runs the JIT), in parallel with this process's JIT kernels.
-    jit = subprocess.Popen([sys.executable, "-m", "pcm.cli", "ik", "--position", "0", "0",
-                            "400", "--json"], env=dict(os.environ, PCM_KERNELS="jit",
-                                                        PCM_RESIDENT="0"),
-                           stdout=subprocess.DEVNULL)
+    # The statics run on the kernels compiled at install (pcm.kernels.aot; only a missing
+    # or stale module makes this process compile them). The JIT's versions of those
+    # entry points, which tests/test_aot.py replays and tests/test_jitcache.py runs,
+    # compile in a subprocess meanwhile, from the same scenarios; this process compiles
+    # the dynamics kernels (JIT only).
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    jit = subprocess.Popen([sys.executable, "-c", "from tests.test_aot import _scenarios; "
+                            "_scenarios()"], cwd=root,
+                           env=dict(os.environ, PCM_KERNELS="jit", PCM_RESIDENT="0"))
 
+    from pcm import dynamics
     from pcm.analysis.loading import critical_load
     d = pcm.load_design()
     d.forward(np.full(6, 0.406))
@@ -49,6 +53,7 @@ def pytest_configure(config):
         pcm.sweep(d, poses=np.array([[0, 0, 0.4, 0, 0, 0], [0, 0.001, 0.4, 0, 0, 0]]),
                   executor=pool)
     critical_load(d, np.full(6, 0.406), [0, 0, -1], 80.0, steps=2)
+    dynamics.simulate(d, d.nominal_lengths, 1 / 120, 2 / 120)
     jit.wait()
 
 
