@@ -4,10 +4,10 @@ used only when they match these sources and this CPU, and never see arguments of
 types than declared.
 
 The JIT is the reference: every call the solver layer makes into an AOT entry point
-during inverse and forward kinematics, tracking and the verdicts of three designs (the
-prototype, three columns on spherical base joints, three leg pairs with clamped bases and spherical tips) is
-recorded and replayed on both; outputs and every array the call writes must agree to the
-bit.
+during kinematics, tracking, a chain, the verdicts, rod shapes, a Jacobian and modes of
+three designs (the prototype, three columns on spherical base joints, three leg pairs
+with clamped bases and spherical tips) is recorded and replayed on both; outputs and
+every array the call writes must agree to the bit.
 """
 
 from __future__ import annotations
@@ -37,7 +37,8 @@ def _aot_module():
     kind, why = binding.backend()
     if kind == "aot":
         return binding._state["module"]
-    if os.environ.get("PCM_KERNELS", "").lower() == "jit" or os.environ.get("PCM_AOT") == "0":
+    if os.environ.get("PCM_KERNELS", "").lower() == "jit" or \
+            os.environ.get("PCM_AOT") == "0":
         pytest.skip(f"AOT kernels not in use: {why}")
     cc = sysconfig.get_config_var("CC") or "cc"
     if "not built" in why and shutil.which(cc.split()[0]) is None:
@@ -69,7 +70,8 @@ def _same(x, y) -> bool:
     if isinstance(x, tuple):
         return isinstance(y, tuple) and len(x) == len(y) and all(map(_same, x, y))
     if isinstance(x, np.ndarray):
-        return isinstance(y, np.ndarray) and x.shape == y.shape and x.tobytes() == y.tobytes()
+        return (isinstance(y, np.ndarray) and x.shape == y.shape
+                and x.tobytes() == y.tobytes())
     return x == y or (x != x and y != y)
 
 
@@ -217,7 +219,8 @@ def test_a_stale_module_is_not_used(tmp_path):
     assert r.returncode == 0, r.stderr
     assert "'jit'" in r.stdout and "other kernel sources" in r.stdout
     r = _run(code, PCM_KERNELS="aot")
-    assert r.returncode != 0 and "AotUnavailable" in r.stderr and "other kernel sources" in r.stderr
+    assert r.returncode != 0 and "AotUnavailable" in r.stderr
+    assert "other kernel sources" in r.stderr
     assert mod.built_for() == binding.fingerprint()
 
 
@@ -226,7 +229,7 @@ def test_the_fingerprint_follows_the_kernel_sources(tmp_path, monkeypatch):
     the build's own files do not enter it."""
     src = tmp_path / "kernels"
     shutil.copytree(binding._HERE, src, ignore=shutil.ignore_patterns("*.so", "__pycache__"))
-    (tmp_path / "_jitcache.py").write_bytes((binding._HERE.parent / "_jitcache.py").read_bytes())
+    shutil.copy(binding._HERE.parent / "_jitcache.py", tmp_path / "_jitcache.py")
     monkeypatch.setattr(binding, "_HERE", src)
     base = binding.fingerprint()
     (src / "aot.py").write_text("# edited\n")

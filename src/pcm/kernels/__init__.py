@@ -12,8 +12,8 @@ the rods with inertia and damping (pcm.dynamics).
 The entry points (``pcm.kernels.newton``, ...) are bound on first use by ``binding``:
 those of the statics (kinematics, tracking, chains, verdicts, modes) to the module
 compiled ahead of time at install (``aot``) when it matches these sources and this CPU,
-the others (dynamics) and every entry point otherwise to numba's JIT. Importing this package imports neither numba nor
-a kernel module; the layout's names are here at once.
+the others (dynamics) and every entry point otherwise to numba's JIT. Importing this
+package imports neither numba nor a kernel module; the layout's names are here at once.
 
 Nothing here knows about files, designs, units other than SI, or Python objects. Only
 the solver layer (:mod:`pcm.statics`, :mod:`pcm.verdicts`) calls these functions; the

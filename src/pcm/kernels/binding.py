@@ -4,11 +4,12 @@ or numba's just-in-time dispatchers (the kernel modules themselves).
 
 The ahead-of-time (AOT) module holds the entry points of inverse and forward kinematics,
 the tracker, chains, the verdicts, the rods' shapes, the Jacobian and modes (``AOT``
-below: all that the statics commands call; dynamics stays JIT only), compiled for this machine's CPU from the
-same sources. It is used when it exists, was built from the kernel sources as they are
-now (a digest of their text) and for this CPU; otherwise every call goes to the JIT,
-which compiles on first use and caches. A first ``pcm ik`` then needs neither numba's
-import (about 0.4 s) nor its compiler (about 50 s on an empty cache).
+below: all that the statics commands call; dynamics stays JIT only), compiled for this
+machine's CPU from the same sources. It is used when it exists, was built from the
+kernel sources as they are now (a digest of their text) and for this CPU; otherwise
+every call goes to the JIT, which compiles on first use and caches. A first ``pcm ik``
+then needs neither numba's import (about 0.4 s) nor its compiler (about 50 s on an empty
+cache).
 
 An AOT function accepts exactly its declared types and does not check them (a float
 array passed where int64 is declared would be read as integers), so each call here is
@@ -18,7 +19,7 @@ solver layer never needs one).
 
 ``PCM_KERNELS=jit`` forces the JIT, ``PCM_KERNELS=aot`` demands the AOT module (an error
 says why it cannot be used), unset or ``auto`` takes the AOT module when it is valid.
-This module imports neither numba nor numpy's compiled extensions beyond numpy itself.
+This module imports numpy, never numba (the JIT's modules import it when first used).
 """
 
 from __future__ import annotations
@@ -62,8 +63,8 @@ AOT = {
     "unknown_scale": (("i8", "i8", "f8[:]"), "f8"),
     "coarse_steps": (("i8",), "i8"),
     "rod_states": (("f8[:]r", "i8[:]r", "f8", "f8[:]", "i8", "i8"), "f8[:,:]"),
-    "jacobian_dense": (("f8[:,:]r", "i8[:,:]r", "f8[:]", "f8[:,:]", "f8[:]", "f8[:,:]", "f8[:]",
-                        "f8[:]", "i8", "i8"), ("f8[:]", "f8[:,:]")),
+    "jacobian_dense": (("f8[:,:]r", "i8[:,:]r", "f8[:]", "f8[:,:]", "f8[:]", "f8[:,:]",
+                        "f8[:]", "f8[:]", "i8", "i8"), ("f8[:]", "f8[:,:]")),
     "newton": ((_MODEL, _FREE, _STATE, ("f8", "i8", "f8"), _OUT), "i8"),
     "follow": ((_MODEL, _FREE, _STATE, ("f8[:]",) * 4, ("f8", "i8"), _OUT), "i8"),
     "track_step": ((_MODEL, "b1[:]", _STATE, "f8",
@@ -77,12 +78,13 @@ AOT = {
     "rod_gaps": (("f8[:,:,:]", "f8[:]r", "f8[:,:]", "i8[:,:,:]"), None),
     "solve_chain": ((_MODEL, "b1[:]", "f8[:,:]r", "i8", ("f8", "i8"),
                      ("f8[:,:]", "f8[:]", "f8[:]", "f8[:,:]"),
-                     ("f8[:,:,:]", "f8[:,:]", "f8[:,:]", "f8[:,:,:]", "i8[:]", "f8[:]", "i8[:]")),
-                    None),
-    "leg_transfer": (("f8[:]r", "i8[:]r", "f8", "f8[:]", "f8[:]", "f8", "i8", "i8", "f8[:,:]",
-                      "f8[:,:,:]"), "f8[:]"),
-    "modal_matrix": (("f8[:,:]r", "i8[:,:]r", "f8[:]r", "f8[:,:]r", "f8[:]r", "f8[:,:]r", "f8[:]",
-                      "f8[:,:]", "f8", "f8[:,:]r", "f8[:]", "f8", "i8", "i8"), "f8[:,:]"),
+                     ("f8[:,:,:]", "f8[:,:]", "f8[:,:]", "f8[:,:,:]", "i8[:]", "f8[:]",
+                      "i8[:]")), None),
+    "leg_transfer": (("f8[:]r", "i8[:]r", "f8", "f8[:]", "f8[:]", "f8", "i8", "i8",
+                      "f8[:,:]", "f8[:,:,:]"), "f8[:]"),
+    "modal_matrix": (("f8[:,:]r", "i8[:,:]r", "f8[:]r", "f8[:,:]r", "f8[:]r", "f8[:,:]r",
+                      "f8[:]", "f8[:,:]", "f8", "f8[:,:]r", "f8[:]", "f8", "i8", "i8"),
+                     "f8[:,:]"),
     "plate_depths": (("f8[:,:,:]", "f8[:,:]r", "f8[:,:]r", "f8[:,:]", "f8[:,:]", "f8[:]",
                       "f8[:]"), None),
 }
@@ -116,7 +118,7 @@ def _cpu() -> str:
     except OSError:
         return f"{platform.machine()} {platform.processor()}"
     keep = ("model name", "flags", "Features", "CPU implementer", "CPU part")
-    return "\n".join(line for line in text.splitlines() if line.split(":")[0].strip() in keep)
+    return "\n".join(ln for ln in text.splitlines() if ln.split(":")[0].strip() in keep)
 
 
 _F8, _I8, _B1 = np.dtype(np.float64), np.dtype(np.int64), np.dtype(np.bool_)
@@ -144,8 +146,8 @@ def checker(decls):
                 bad += f" or not {v}.flags.writeable"
             lines.extend([f"{v} = {expr}", f"if {bad}: return False"])
         elif d == "f8":
-            lines.append(f"if not isinstance({expr}, (float, int, np.floating, np.integer)): "
-                         "return False")
+            lines.append(f"if not isinstance({expr}, (float, int, np.floating, "
+                         "np.integer)): return False")
         elif d in ("i8", "b1"):
             lines.append(f"if not isinstance({expr}, (int, np.integer, np.bool_)): "
                          "return False")
