@@ -14,7 +14,6 @@ def _extensions():
     if os.environ.get("PCM_AOT", "1").strip() == "0":
         return []
     sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "src"))
-    os.environ["PCM_KERNELS"] = "jit"  # the build reads the JIT's functions
     try:
         from pcm.kernels import aot
         return [aot.extension()]

@@ -51,7 +51,7 @@ def aot_build() -> float | None:
     with tempfile.TemporaryDirectory() as out:
         t = time.perf_counter()
         r = subprocess.run([sys.executable, "-m", "pcm.kernels.aot", out], capture_output=True,
-                           text=True, env=dict(os.environ, PCM_KERNELS="jit"), timeout=1800)
+                           text=True, timeout=1800)
         return time.perf_counter() - t if r.returncode == 0 else None
 
 

@@ -10,11 +10,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import so3
+from . import kernels, so3
 from .design import BASE_JOINTS, Design
-from .rod import AIR_DENSITY
-from . import kernels
 from .kernels import layout as K
+from .rod import AIR_DENSITY
 
 __all__ = ["packed", "load_vector", "leg_inertia", "leg_damping", "platform_array",
            "set_platform_load", "step_unknown_scales", "step_options", "platform_motion",

@@ -210,13 +210,20 @@ def jit_function(name: str):
     return getattr(importlib.import_module(f"{__package__}.{HOME[name]}"), name)
 
 
+@functools.cache
+def _check(name: str):
+    """The argument check of AOT entry point ``name`` (written out once per process)."""
+    return checker(AOT[name][0])
+
+
+@functools.cache
 def resolve(name: str):
     """What ``pcm.kernels.<name>`` is: the guarded AOT function or the JIT dispatcher."""
     if name not in HOME:
         raise AttributeError(f"module 'pcm.kernels' has no attribute {name!r}")
     if name not in AOT or backend()[0] != "aot":
         return jit_function(name)
-    return _guarded(name, getattr(_state["module"], name), checker(AOT[name][0]))
+    return _guarded(name, getattr(_state["module"], name), _check(name))
 
 
 def _guarded(name, fast, check):
@@ -234,7 +241,7 @@ def prepared(name: str, *args):
     """A call of entry point ``name`` on ``args`` with no arguments left, checked once
     (for a hot loop whose arguments are the same objects at every call, updated in
     place, as the tracker's: the check costs about 2.5 us of its 50 us step)."""
-    if name in AOT and backend()[0] == "aot" and checker(AOT[name][0])(*args):
+    if name in AOT and backend()[0] == "aot" and _check(name)(*args):
         return functools.partial(getattr(_state["module"], name), *args)
     return functools.partial(resolve(name), *args)
 
