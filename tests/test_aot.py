@@ -86,8 +86,10 @@ def _scenarios():
     m = natural_modes(s, count=2, steps=10)
     m.rod_displacements(0)
     path = np.array([[*s.lengths, *s.position, *s.rotvec],
-                     [*s.lengths, 0.011, -0.005, 0.4, *s.rotvec]])
-    assert statics.chain(s, path)[0][1] is not None
+                     [*s.lengths, 0.011, -0.005, 0.4, *s.rotvec],  # a tangent step
+                     [*s.lengths, 0.03, 0.01, 0.39, *s.rotvec]])   # follow()
+    assert statics.chain(s, path, verdicts=True).converged.all()
+    assert statics.chain(s, path).converged.all()
     tr = pcm.Tracker(s)
     for k in range(1, 6):
         tr.inverse([0.01 + 0.001 * k, -0.005, 0.4])

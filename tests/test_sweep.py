@@ -5,7 +5,7 @@ import concurrent.futures as cf
 import numpy as np
 import pytest
 
-from pcm.sweep import sweep
+from pcm.sweep import solve_path, sweep
 
 
 def _poses():
@@ -77,6 +77,7 @@ def _every_point_equals_a_single_solve(design, res, single):
         assert np.abs(res.tensions[i] - ref.tensions).max() < 1e-9, i
         assert res.stable[i] == ref.stable and res.admissible[i] == ref.admissible, i
         assert res.flags[i] == tuple(f.value for f in ref.flags), i
+        assert abs(res.clearance[i] - ref.clearance) * 1e3 < 1e-9, i
 
 
 def test_sweep_equals_single_solves_at_every_point(prototype):
@@ -113,3 +114,46 @@ def test_sweep_equals_single_solves_with_spherical_bases():
             for s in (d.forward(L[-1]),)]
     assert tilt[0] > 1.0  # the tangents do tilt, so a hole-axis tension would be off
     _every_point_equals_a_single_solve(d, res, lambda i: d.forward(L[i], tol=1e-12))
+
+
+def test_sweep_verdicts_equal_single_solves_through_the_instability(prototype):
+    """An IK twist at z = 400 mm from rz = 60 to 100 deg in chunks of 9 (legs 2, 4 and 6
+    buckle with their ends held near 90 deg, see test_verdicts): the chains' verdicts
+    (compiled per point: the platform's Schur complement from the legs' structured
+    blocks, and the legs' scans) equal those of single cold solves (the dense Jacobian
+    solved by numpy) at every point: stable, admissible, flags, clearance to 1e-9 mm;
+    the path crosses from stable to unstable."""
+    P = np.zeros((27, 6))
+    P[:, 2] = 0.4
+    P[:, 5] = np.radians(np.linspace(60.0, 100.0, 27))
+    with cf.ThreadPoolExecutor(1) as ex:
+        res = sweep(prototype, poses=P, executor=ex, chunk_size=9, tol=1e-12)
+    assert res.n_failed == 0
+    assert res.stable[0] and not res.stable[-1]
+    _every_point_equals_a_single_solve(
+        prototype, res, lambda i: prototype.inverse(P[i, :3], P[i, 3:], tol=1e-12))
+
+
+def test_sweep_down_through_the_base_never_jumps_branches(prototype):
+    """The platform lowered from z = 400 mm to -100 mm in 5 mm steps, one chunk: the
+    branch from the nominal pose ends on the way down (near z = 20 mm), where the only
+    equilibria left loop through the base plate. No chained point may land on another
+    branch as if it were this one (tangent steps and follow() are accepted only in the
+    Newton-Kantorovich regime). The independent check is solve_path (the path followed
+    point by point in Python, each a warm-started continuation): every point the sweep
+    puts on the branch is on solve_path's branch with the same lengths (1e-9 mm), the
+    branch points come first, and the last point is flagged distant and through the
+    base."""
+    P = np.zeros((101, 6))
+    P[:, 2] = np.linspace(0.4, -0.1, 101)
+    with cf.ThreadPoolExecutor(1) as ex:
+        res = sweep(prototype, poses=P, executor=ex, chunk_size=101, tol=1e-12)
+    path = solve_path(prototype, poses=P, tol=1e-12)
+    on = np.array([c and "distant_branch" not in f for c, f in zip(res.converged, res.flags)])
+    on_path = np.array([c and "distant_branch" not in f
+                        for c, f in zip(path.converged, path.flags)])
+    k = int(on.sum())
+    assert 60 < k < 90 and on[:k].all() and not on[k:].any()
+    assert on_path[:k].all()
+    assert np.abs(res.lengths[:k] - path.lengths[:k]).max() * 1e3 < 1e-9
+    assert {"distant_branch", "through_base"} <= set(res.flags[100])

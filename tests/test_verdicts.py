@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import pcm
-from pcm import kernels, packing, paper, so3
+from pcm import kernels, packing, paper, so3, statics, verdicts
 from pcm.analysis.continuation import continuation
 from pcm.analysis.loading import critical_load, load_sweep
 from pcm.cli import main
@@ -218,3 +218,32 @@ def test_rod_contact_and_clearance_by_an_independent_distance():
         # the verdict's polyline distance lies between the true one and the sample's
         assert s.clearance == pytest.approx(best, abs=0.6e-3)
         assert (Flag.ROD_CONTACT in s.flags) == (s.clearance < 0)
+
+
+def test_chain_schur_compliance_equals_the_full_dense_solve(prototype):
+    """The platform compliance from a chain's compiled Schur complement (per-leg LU of
+    the structured blocks in the kernels, pcm.kernels.sweeps) equals the one this test
+    solves from the dense Jacobian of the same state (jacobian_dense; the whole system
+    [leg unknowns, pose] by numpy, lengths held), to 1e-9 relative, on an IK path with
+    a load."""
+    d = prototype
+    first = d.inverse([0.0, 0.0, 0.4], force=[0.5, 0.0, -2.0])
+    given = np.zeros((6, 12))
+    given[:, 6:] = np.c_[np.linspace(0, 0.02, 6), np.zeros(6), np.linspace(0.4, 0.38, 6),
+                         np.zeros((6, 2)), np.radians(np.linspace(0, 15, 6))]
+    c = statics.chain(first, given, verdicts=True)
+    assert c.converged.all()
+    nx = int(sum(packing.leg_sizes(d)))
+    for j in range(1, 6):
+        st = c.state(j)
+        _, J = statics.jacobian(st)
+        Jx = np.c_[J[:, :nx], J[:, nx + 6:]]
+        sc = packing.scales(d, st.lengths)
+        dr = np.zeros((nx + 6, 6))
+        dr[nx:nx + 3, :3] = -np.eye(3) / sc[1]
+        dr[nx + 3:, 3:] = -np.eye(3) / sc[2]
+        dx = -np.linalg.solve(Jx, dr)[nx:]
+        ref = np.vstack([dx[:3] * sc[0], st.R @ dx[3:]])
+        got = verdicts.compliance_from_schur(c.verdicts["schur"][j], d.held_mask,
+                                             c.verdicts["scales"][j], c.R[j])
+        assert np.abs(got - ref).max() < 1e-9 * np.abs(ref).max()

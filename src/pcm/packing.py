@@ -182,12 +182,13 @@ def rod_points(Y) -> np.ndarray:
 
 
 def scales(design: Design, lengths) -> np.ndarray:
-    """The solver's scales [ls, fs, ms]: length (the mean leg length, m), force
-    (mean EI / ls^2, N) and moment (fs ls, N m). Residuals and unknowns are divided by
-    them, so that every block is O(1); tolerances refer to them."""
-    ls = float(np.mean(lengths))
+    """The solver's scales [ls, fs, ms] (..., 3) of leg lengths (..., n): length (the
+    mean leg length, m), force (mean EI / ls^2, N) and moment (fs ls, N m). Residuals and
+    unknowns are divided by them, so that every block is O(1); tolerances refer to them
+    (kernels.sweeps._scales_of computes them the same way)."""
+    ls = np.mean(np.asarray(lengths, dtype=float), axis=-1)
     fs = design.bending_stiffness / ls**2
-    return np.array([ls, fs, fs * ls])
+    return np.stack([ls, fs, fs * ls], axis=-1)
 
 
 def leg_sizes(design: Design) -> list[int]:

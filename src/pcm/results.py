@@ -41,6 +41,12 @@ DEFAULT_TOL = 1e-10
 DEFAULT_MAX_ITER = 60
 
 
+def noise_floors(design, lengths, tol: float) -> np.ndarray:
+    """(ls, fs, ms): the resolution of a solve at tolerance ``tol`` in length (m), force
+    (N) and moment (N m), NOISE_TOLS x tol times the scales of :func:`pcm.packing.scales`
+    (each (...,) for lengths (..., n)); values below it are noise (shown as 0)."""
+    return np.moveaxis(packing.scales(design, lengths) * (NOISE_TOLS * tol), -1, 0)
+
 
 class Status(enum.Enum):
     """Outcome of a solve; the value is a message for people."""
@@ -304,7 +310,7 @@ class Solution(State):
         """Pose, tensions and base wrenches in user units, the values below the solve's
         resolution (NOISE_TOLS x its tolerance times the length, force and moment scales
         of :func:`pcm.packing.scales`; radians for the rotation) set to 0."""
-        ls, fs, ms = packing.scales(self.design, self.lengths) * (NOISE_TOLS * self.tol)
+        ls, fs, ms = noise_floors(self.design, self.lengths, self.tol)
         z = io.zero_noise
         return {"position_mm": z(self.position, ls) * io.MM,
                 "rotation_deg": z(self.rotvec, NOISE_TOLS * self.tol) * io.DEG,

@@ -21,6 +21,7 @@ frame (dead loads).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -813,14 +814,48 @@ class TrackState:
                      force=s.force, moment=s.moment, steps=s.steps, scheme=s.scheme)
 
 
+@dataclass(frozen=True, eq=False)
+class Chain:
+    """What :func:`chain` found, per point (kernel layout, SI units, base frame): X (N,
+    n, NX) leg unknowns, lengths (N, n), position (N, 3), R (N, 3, 3), status (N,)
+    kernel status codes, residual (N,) (scaled, in the scales its solve started from),
+    iterations (N,); with verdicts, their compiled data (pcm.kernels.sweeps:
+    _verdict_data): schur (N, 6, 6), ncp (N, n), base_depth, platform_depth,
+    curvature (N, n), gaps (N, n, n), scales (N, 3), valid where converged (point 0
+    excepted: ``first`` has its own)."""
+
+    first: Solution
+    X: np.ndarray
+    lengths: np.ndarray
+    position: np.ndarray
+    R: np.ndarray
+    status: np.ndarray
+    residual: np.ndarray
+    iterations: np.ndarray
+    verdicts: dict | None
+
+    @property
+    def converged(self) -> np.ndarray:
+        return self.status == kernels.CONVERGED
+
+    def state(self, j: int) -> State:
+        """Point j as a State (its load and grid those of ``first``)."""
+        f = self.first
+        return State(design=f.design, lengths=self.lengths[j], _x=self.X[j],
+                     position=self.position[j], R=self.R[j], force=f.force,
+                     moment=f.moment, steps=f.steps, scheme=f.scheme)
+
+
 def chain(first: Solution, given: np.ndarray, tol: float = DEFAULT_TOL,
-          max_iter: int = DEFAULT_MAX_ITER):
+          max_iter: int = DEFAULT_MAX_ITER, verdicts: bool = False) -> Chain:
     """Solve a sequence in compiled code, each point continued from the last converged
-    one (kernels.solve_chain, coarse-to-fine), from ``first``, a converged solution at
-    given[0]. given (N, n + 6): per point [L_1..L_n, x, y, z, rx, ry, rz] (m, rad), of
-    which the entries ``first``'s kind prescribes are used (lengths for forward, the pose
-    for inverse kinematics). Returns (states: N States, None where not converged;
-    statuses; residuals; iterations)."""
+    one (kernels.solve_chain: a tangent step and quasi-Newton iterations where they
+    stay in the Newton-Kantorovich regime, else follow() coarse-to-fine), from
+    ``first``, a converged solution at given[0]. given (N, n + 6): per point [L_1..L_n,
+    x, y, z, rx, ry, rz] (m, rad), of which the entries ``first``'s kind prescribes are
+    used (lengths for forward, the pose for inverse kinematics). verdicts: also the
+    compiled part of every converged point's verdicts (see :class:`Chain`;
+    :func:`pcm.verdicts.assess_chain` makes them verdicts)."""
     d = first.design
     n = d.n_legs
     free = np.zeros(n + 6, dtype=bool)
@@ -836,14 +871,18 @@ def chain(first: Solution, given: np.ndarray, tol: float = DEFAULT_TOL,
     steps = first.steps
     model = (P, F, packing.load_vector(d, first.force, first.moment),
              packing.scales(d, first.lengths), steps, kernels.SCHEME_NAMES.index(first.scheme))
+    kv = k if verdicts else 0
+    vout = {"schur": np.full((kv, 6, 6), np.nan), "ncp": np.zeros((kv, n), dtype=np.int64),
+            "base_depth": np.zeros((kv, n)), "platform_depth": np.zeros((kv, n)),
+            "gaps": np.full((kv, n, n), np.inf), "curvature": np.zeros((kv, n)),
+            "scales": np.zeros((kv, 3))}
     kernels.solve_chain(model, free, np.ascontiguousarray(given, float), _coarse(steps),
-                        (tol, max_iter), (first._x.copy(), first.lengths.copy(),
-                                          first.position.copy(), first.R.copy()),
-                        (oX, oL, opc, oR, code, res, its))
-    states = [State(design=d, lengths=oL[j], _x=oX[j], position=opc[j], R=oR[j],
-                    force=first.force, moment=first.moment, steps=steps, scheme=first.scheme)
-              if code[j] == kernels.CONVERGED else None for j in range(k)]
-    return states, [_STATUS[int(c)] for c in code], res, its
+                        (float(tol), int(max_iter), float(d.bending_stiffness)),
+                        (first._x.copy(), first.lengths.copy(), first.position.copy(),
+                         first.R.copy()),
+                        (oX, oL, opc, oR, code, res, its), bool(verdicts),
+                        packing.plate_geometry(d), tuple(vout.values()))
+    return Chain(first, oX, oL, opc, oR, code, res, its, vout if verdicts else None)
 
 
 # Design's own forward() and inverse(): the solver layer attaches them (design.py does not

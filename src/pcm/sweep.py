@@ -3,9 +3,11 @@
 ``sweep(design, poses=...)`` solves inverse kinematics at many poses, ``sweep(design,
 lengths=...)`` forward kinematics for many actuations. The work is cut into chunks; each
 chunk runs in one task, its points solved in order in compiled code, each continued from
-the previous converged one and solved coarse-to-fine (fewer integration steps first),
-with a full cold solve where that fails; so order the points along paths, grids or a
-nearest-neighbour chain to get the benefit. The default executor is a local process
+the previous converged one (a step along the tangent there, then quasi-Newton iterations
+for a close point, continuation solved coarse-to-fine for a far one), with a full cold
+solve where that fails; the compiled part of every point's verdicts comes from the same
+pass. So order the points along paths, grids or a nearest-neighbour chain to get the
+benefit. The default executor is a local process
 pool; for a cluster pass a Dask client's executor
 (``distributed.Client(...).get_executor()``, extra ``pcm[dask]``).
 A point that does not converge never stops the sweep: it is marked and counted.
@@ -25,11 +27,12 @@ from typing import Callable
 
 import numpy as np
 
-from . import io, statics
+from . import io, packing, so3, statics
 from .design import Design
 from .progress import as_callback
-from .results import DEFAULT_TOL
+from .results import DEFAULT_TOL, NOISE_TOLS, noise_floors
 from .statics import forward, inverse
+from .verdicts import Flag, assess_chain
 
 __all__ = ["SweepResult", "solve_path", "sweep"]
 
@@ -195,8 +198,9 @@ def _store(out: dict, i: int, s, verdicts: bool, iterations=None) -> None:
 
 def _solve_chunk(design: Design, kind: str, items: np.ndarray, opts: dict):
     """Solve the points of one chunk in order, in compiled code (pcm.statics.chain): each
-    is continued from the last converged one and solved coarse-to-fine. The first point,
-    and any point the chain fails on, get a full solve with every fallback."""
+    is continued from the last converged one, with the compiled part of its verdicts.
+    The first point, and any point the chain fails on, get a full solve with every
+    fallback."""
     n = design.n_legs
     k = items.shape[0]
     verdicts = opts["verdicts"]
@@ -209,35 +213,53 @@ def _solve_chunk(design: Design, kind: str, items: np.ndarray, opts: dict):
             return inverse(design, item[:3], item[3:], **solve_opts)
         return forward(design, item, **solve_opts)
 
-    def store(i, s, iterations=None):
-        _store(out, i, s, verdicts, iterations)
-
     first = single(0)
-    store(0, first)
+    _store(out, 0, first, verdicts)
     if k == 1:
         return out
     if not first.converged:  # no start for the chain: every point on its own
         for i in range(1, k):
-            store(i, single(i))
+            _store(out, i, single(i), verdicts)
         return out
     given = np.zeros((k, n + 6))
     if kind == "inverse":
         given[:, n:] = items
     else:
         given[:, :n] = items
-    states, _, _, its = statics.chain(first, given, tol=opts["tol"])
-    free = np.zeros(n + 6, dtype=bool)
-    free[:n] = kind == "inverse"
-    free[n:] = kind != "inverse"
-    for j in range(1, k):
-        if states[j] is None:
-            store(j, single(j))
-            continue
-        sol = statics.equilibrium(design, states[j], free=free, kind=first.kind,
-                                  strategy="sweep chain", on_branch=first.on_branch,
-                                  tol=opts["tol"], verdicts=verdicts)
-        store(j, sol, int(its[j]))
+    c = statics.chain(first, given, tol=opts["tol"], verdicts=verdicts)
+    ok = c.converged.copy()
+    ok[0] = False
+    for j in np.nonzero(~c.converged)[0]:
+        _store(out, j, single(j), verdicts)
+    _store_chain(out, design, c, ok, verdicts, bool(first.on_branch))
     return out
+
+
+def _store_chain(out: dict, design: Design, c, ok, verdicts: bool, on_branch: bool) -> None:
+    """The points ``ok`` of the chain c into ``out``, as _store stores a Solution: the
+    values below the solve's resolution as 0 (pcm.results.noise_floors)."""
+    if not ok.any():
+        return
+    tol = c.first.tol
+    L, X = c.lengths[ok], c.X[ok]
+    ls, fs, _ = noise_floors(design, L, tol)
+    out["converged"][ok] = True
+    out["residual"][ok] = c.residual[ok]
+    out["iterations"][ok] = c.iterations[ok]
+    out["lengths"][ok] = L
+    out["tensions"][ok] = io.zero_noise(packing.tensions(design, X), fs[:, None])
+    out["position"][ok] = io.zero_noise(c.position[ok], ls[:, None])
+    out["rotvec"][ok] = io.zero_noise(np.array([so3.log(R) for R in c.R[ok]]),
+                                      NOISE_TOLS * tol)
+    out["on_branch"][ok] = on_branch
+    if verdicts:
+        v = assess_chain(design, c)
+        out["stable"][ok] = v["stable"][ok]
+        out["admissible"][ok] = v["admissible"][ok]
+        out["clearance"][ok] = v["clearance"][ok]
+        tail = () if on_branch else (Flag.DISTANT_BRANCH,)
+        for j in np.nonzero(ok)[0]:
+            out["flags"][j] = tuple(f.value for f in v["flags"][j] + tail)
 
 
 def _items(design: Design, poses, lengths) -> tuple[str, np.ndarray]:

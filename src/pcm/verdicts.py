@@ -43,8 +43,10 @@ import numpy as np
 
 from . import kernels, packing
 
-__all__ = ["Flag", "StabilityReport", "Geometry", "Assessment", "assess", "frame_flags",
-           "compliance_from_jacobian", "platform_modes_from_jacobian", "PLATE_TOLERANCE"]
+__all__ = ["Flag", "StabilityReport", "Geometry", "Assessment", "assess", "assess_chain",
+           "frame_flags", "schur_from_jacobian", "compliance_from_schur",
+           "compliance_from_jacobian", "platform_modes_from_jacobian", "stability_of_schur",
+           "geometry_of_scan", "PLATE_TOLERANCE"]
 
 #: A rod point may lie this fraction of the rod's radius beyond a plate's plane before it
 #: counts as through the plate (round-off and the hole's edge).
@@ -132,23 +134,50 @@ class Assessment:
     jacobian: np.ndarray
 
 
+def schur_from_jacobian(J: np.ndarray, n: int) -> np.ndarray:
+    """The platform's 6 x 6 Schur complement (scaled) from the full Jacobian J (see
+    :class:`Assessment`): the balance rows against the pose columns, the leg unknowns
+    eliminated, leg lengths held. Raises LinAlgError when the legs' block is singular."""
+    nx = J.shape[1] - n - 6
+    pose = slice(nx + n, nx + n + 6)
+    return J[nx:, pose] - J[nx:, :nx] @ np.linalg.solve(J[:nx, :nx], J[:nx, pose])
+
+
+def compliance_from_schur(S, held, scales, R) -> np.ndarray:
+    """Platform compliance C (..., 6, 6), [dp; dphi] (m, rad; base frame) per [dF; dM]
+    (N, N m; base frame, at the platform origin), leg lengths held, loads dead, from the
+    platform's Schur complements S (..., 6, 6) (scaled; see :func:`schur_from_jacobian`),
+    with their scales (..., 3) and platform rotations R (..., 3, 3). Rows and columns of
+    coordinates a guide holds (``held``, (6,) bool) are zero. Raises LinAlgError when an
+    S is singular."""
+    S = np.asarray(S, dtype=float)
+    scales = np.asarray(scales, dtype=float)
+    ls, fs, ms = (scales[..., q, None, None] for q in range(3))
+    dr = np.zeros(S.shape)
+    dr[..., 0:3, 0:3] = -np.eye(3) / fs
+    dr[..., 3:6, 3:6] = -np.eye(3) / ms
+    dr[..., np.asarray(held, dtype=bool), :] = 0.0
+    dy = -np.linalg.solve(S, dr)
+    return np.concatenate([dy[..., 0:3, :] * ls, np.asarray(R) @ dy[..., 3:6, :]], axis=-2)
+
+
 def compliance_from_jacobian(J: np.ndarray, n: int, held: np.ndarray, scales,
                              R: np.ndarray) -> np.ndarray:
-    """Platform compliance C (6, 6), [dp; dphi] (m, rad; base frame) per [dF; dM] (N,
-    N m; base frame, at the platform origin), leg lengths held, loads dead, from the
-    scaled full Jacobian J (see :class:`Assessment`). Rows and columns of coordinates a
-    guide holds (``held``, (6,) bool) are zero."""
-    _, fs, ms = scales
-    ls = scales[0]
-    nx = J.shape[1] - n - 6
-    cols = np.r_[0:nx, nx + n:nx + n + 6]
-    Jx = J[:, cols]
-    dr = np.zeros((nx + 6, 6))
-    dr[nx:nx + 3, 0:3] = -np.eye(3) / fs
-    dr[nx + 3:nx + 6, 3:6] = -np.eye(3) / ms
-    dr[nx:nx + 6][held] = 0.0
-    dx = -np.linalg.solve(Jx, dr)
-    return np.vstack([dx[nx:nx + 3] * ls, R @ dx[nx + 3:nx + 6]])
+    """Platform compliance C (6, 6), as :func:`compliance_from_schur`, from the scaled
+    full Jacobian J (see :class:`Assessment`)."""
+    return compliance_from_schur(schur_from_jacobian(J, n), held, scales, R)
+
+
+def _scaled_stiffness(C, held, ls) -> np.ndarray:
+    """The symmetric part of S K S (..., k, k), S = diag(l I, I), K the platform
+    stiffness in the k directions its guide leaves free, from compliances C (..., 6,
+    6) and mean leg lengths ls (...)."""
+    free = ~np.asarray(held, dtype=bool)
+    C = np.asarray(C)[..., free, :][..., :, free]
+    ls = np.asarray(ls, dtype=float)[..., None]
+    d = np.where(np.arange(6)[free] < 3, ls, 1.0)
+    Ks = d[..., :, None] * np.linalg.inv(C) * d[..., None, :]
+    return 0.5 * (Ks + np.swapaxes(Ks, -1, -2))
 
 
 def platform_modes_from_jacobian(J, n, held, scales, R) -> tuple[np.ndarray, np.ndarray]:
@@ -157,15 +186,51 @@ def platform_modes_from_jacobian(J, n, held, scales, R) -> tuple[np.ndarray, np.
     directions its guide leaves free. Vectors are [dp / l; dphi (rad)], base frame, each
     signed so that its largest entry is positive."""
     free = ~np.asarray(held, dtype=bool)
-    C = compliance_from_jacobian(J, n, held, scales, R)[np.ix_(free, free)]
-    ls = float(scales[0])
-    S = np.diag(np.array([ls, ls, ls, 1.0, 1.0, 1.0])[free])
-    Ks = S @ np.linalg.inv(C) @ S
-    w, V = np.linalg.eigh(0.5 * (Ks + Ks.T))
+    C = compliance_from_jacobian(J, n, held, scales, R)
+    w, V = np.linalg.eigh(_scaled_stiffness(C, held, float(scales[0])))
     V = V * np.sign(V[np.argmax(np.abs(V), axis=0), np.arange(V.shape[1])])
     full = np.zeros((6, V.shape[1]))
     full[free] = V
     return w, full
+
+
+def _singular_eigenvalues(k: int) -> np.ndarray:
+    """The eigenvalues reported for a singular linearisation (a neutral mode): 0, then
+    NaN (k of them)."""
+    eig = np.full(k, np.nan)
+    eig[0] = 0.0
+    return eig
+
+
+def stability_of_schur(S, ncp, held, scales, R) -> tuple[np.ndarray, np.ndarray]:
+    """(stable (...,), platform eigenvalues (..., k) ascending) of equilibria from their
+    platform Schur complements S (..., 6, 6) (NaN where a leg block was singular), their
+    legs' conjugate-point counts ncp (..., n), scales (..., 3) and platform rotations R
+    (..., 3, 3): stable when no leg has a conjugate point and every eigenvalue of the
+    scaled platform stiffness is positive (conditions (a) and (b) of the module doc)."""
+    S = np.asarray(S, dtype=float)
+    k = int((~np.asarray(held, dtype=bool)).sum())
+    lead = S.shape[:-2]
+    eig = np.empty(lead + (k,))
+    ok = np.isfinite(S).all(axis=(-1, -2))
+    eig[~ok] = _singular_eigenvalues(k)
+    if ok.any():
+        scales = np.broadcast_to(scales, lead + (3,))
+        R = np.broadcast_to(R, lead + (3, 3))
+        try:
+            C = compliance_from_schur(S[ok], held, scales[ok], R[ok])
+            eig[ok] = np.linalg.eigvalsh(_scaled_stiffness(C, held, scales[ok][..., 0]))
+        except np.linalg.LinAlgError:  # one of them singular: each on its own
+            for idx in zip(*np.nonzero(ok)):
+                try:
+                    C = compliance_from_schur(S[idx], held, scales[idx], R[idx])
+                    eig[idx] = np.linalg.eigvalsh(_scaled_stiffness(C, held,
+                                                                    scales[idx][0]))
+                except np.linalg.LinAlgError:
+                    eig[idx] = _singular_eigenvalues(k)
+    with np.errstate(invalid="ignore"):
+        stable = (eig.min(axis=-1) > 0) & ~np.asarray(ncp).any(axis=-1)
+    return stable, eig
 
 
 def _refined_gap(design, lengths, X, steps, scheme, i, j) -> float:
@@ -251,25 +316,77 @@ def frames_flags(design, rods, pc, Rp) -> list:
             for b, p, t in zip(through_base, through_plat, touch)]
 
 
-def _geometry(design, lengths, X, pc, Rp, steps, scheme, centres, curvature) -> Geometry:
+def geometry_of_scan(design, lengths, X, steps, scheme, base_depth, plat_depth, gaps,
+                     curvature) -> tuple[list, np.ndarray, np.ndarray]:
+    """The admissibility of k equilibria from their scans: lengths (k, n) m, leg
+    unknowns X (k, n, NX), the grid, each rod's depth beyond its plates (k, n) m, the
+    polylines' surface gaps (k, n, n) m (updated where refined) and the rods' largest
+    curvatures (k, n) 1/m. A pair whose polyline gap is within the polylines' chord error
+    of zero (a curve of curvature <= c deviates from its chord of length h by at most
+    c h^2 / 8) is re-integrated on a grid CONTACT_REFINE times finer. Returns (flags: k
+    tuples of Flags, clearance (k,) m, contact (k, 2) leg numbers from 1 of the closest
+    pair; inf and (0, 0) with one leg)."""
     n = design.n_legs
-    base_depth, plat_depth, flags, radii, gaps = _plates(design, pc, Rp, centres)
-    clearance, contact = float("inf"), None
+    k = len(base_depth)
+    radii = packing.plate_geometry(design)[0]
+    through = _through(base_depth, plat_depth, radii)
+    clearance = np.full(k, np.inf)
+    contact = np.zeros((k, 2), dtype=int)
     if n > 1:
-        # chord error of the polylines: a curve of curvature <= k deviates from its chord
-        # of length h by at most k h^2 / 8
-        sag = curvature * (lengths / steps) ** 2 / 8.0
-        for i in range(n):
-            for j in range(i + 1, n):
-                if abs(gaps[i, j]) <= sag[i] + sag[j]:
-                    gaps[i, j] = gaps[j, i] = _refined_gap(design, lengths, X, steps,
-                                                           scheme, i, j)
-        i, j = np.unravel_index(int(np.argmin(gaps)), gaps.shape)
-        clearance = float(gaps[i, j])
-        contact = (int(min(i, j)) + 1, int(max(i, j)) + 1)
-        if clearance < 0.0:
-            flags.append(Flag.ROD_CONTACT)
-    return Geometry(clearance, contact, base_depth, plat_depth, tuple(flags))
+        sag = np.asarray(curvature) * (np.asarray(lengths) / steps) ** 2 / 8.0
+        near = np.abs(gaps) <= sag[:, :, None] + sag[:, None, :]
+        for p, i, j in zip(*np.nonzero(np.triu(near, 1))):
+            gaps[p, i, j] = gaps[p, j, i] = _refined_gap(design, lengths[p], X[p], steps,
+                                                         scheme, i, j)
+        flat = gaps.reshape(k, n * n)
+        at = np.argmin(flat, axis=1)
+        clearance = flat[np.arange(k), at]
+        contact = np.sort(np.c_[at // n, at % n], axis=1) + 1
+    flags = [tuple(flag for flag, on in ((Flag.THROUGH_BASE, b), (Flag.THROUGH_PLATFORM, q),
+                                         (Flag.ROD_CONTACT, c < 0.0)) if on)
+             for b, q, c in zip(through[0], through[1], clearance)]
+    return flags, clearance, contact
+
+
+def _geometry(design, lengths, X, pc, Rp, steps, scheme, centres, curvature) -> Geometry:
+    base_depth, plat_depth, _, _, gaps = _plates(design, pc, Rp, centres)
+    if gaps is None:
+        gaps = np.full((1, 1), np.inf)
+    (found,), (clearance,), (pair,) = geometry_of_scan(
+        design, lengths[None], np.asarray(X)[None], steps, scheme, base_depth[None],
+        plat_depth[None], gaps[None], np.asarray(curvature)[None])
+    pair = (int(pair[0]), int(pair[1])) if design.n_legs > 1 else None
+    return Geometry(float(clearance), pair, base_depth, plat_depth, found)
+
+
+def assess_chain(design, chain) -> dict:
+    """Every converged point's verdicts of a :func:`pcm.statics.chain` run with
+    verdicts (its compiled data; point 0 excepted): per point (N,) stable, admissible,
+    clearance (m), and flags (N tuples; the branch's flag is the caller's). Points that
+    did not converge, and point 0, hold False, NaN and ()."""
+    v = chain.verdicts
+    N = chain.status.size
+    ok = chain.converged.copy()
+    ok[0] = False
+    stable = np.zeros(N, dtype=bool)
+    admissible = np.zeros(N, dtype=bool)
+    clearance = np.full(N, np.nan)
+    flags = [()] * N
+    if ok.any():
+        st, _ = stability_of_schur(v["schur"][ok], v["ncp"][ok], design.held_mask,
+                                   v["scales"][ok], chain.R[ok])
+        geo, clr, _ = geometry_of_scan(design, chain.lengths[ok], chain.X[ok],
+                                       chain.first.steps,
+                                       kernels.SCHEME_NAMES.index(chain.first.scheme),
+                                       v["base_depth"][ok], v["platform_depth"][ok],
+                                       v["gaps"][ok], v["curvature"][ok])
+        stable[ok] = st
+        admissible[ok] = [not g for g in geo]
+        clearance[ok] = clr
+        for j, s_, g in zip(np.nonzero(ok)[0], st, geo):
+            flags[j] = ((Flag.UNSTABLE,) if not s_ else ()) + g
+    return {"stable": stable, "admissible": admissible, "clearance": clearance,
+            "flags": flags}
 
 
 def assess(design, lengths, X, pc, Rp, load, scales, steps: int, scheme: int) -> Assessment:
@@ -291,11 +408,11 @@ def assess(design, lengths, X, pc, Rp, load, scales, steps: int, scheme: int) ->
                          centres, curvature)
     points = [[float(v) for v in cps[i, :min(int(ncp[i]), kernels.MAXCP)]] for i in range(n)]
     try:
-        eig, _ = platform_modes_from_jacobian(J, n, design.held_mask, scales, Rp)
+        S = schur_from_jacobian(J, n)
     except np.linalg.LinAlgError:            # singular: a neutral mode, never stable
-        eig = np.full(int((~design.held_mask).sum()), np.nan)
-        eig[0] = 0.0
-    stable = bool(eig.min() > 0 and not ncp.any())
+        S = np.full((6, 6), np.nan)
+    stable, eig = stability_of_schur(S, ncp, design.held_mask, scales, Rp)
+    stable = bool(stable)
     geometry = _geometry(design, lengths, X, pc, Rp, steps, scheme, centres, curvature)
     J.setflags(write=False)
     return Assessment(StabilityReport(stable, eig, points), geometry, J)

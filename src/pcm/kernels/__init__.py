@@ -4,10 +4,10 @@ concern: ``layout`` names every array slot and code; ``counts`` the legs' unknow
 boundary-value residual and its structured Jacobian blocks; ``linalg`` factorises them
 (per-leg LU and a Schur complement); ``solvers`` solves (damped Newton,
 Levenberg-Marquardt, natural-parameter continuation); ``starts`` gives linear-beam cold
-starts; ``chains`` solves trajectories and sequences; ``scan`` gives the verdicts'
-compiled part (conjugate points, rod distances); ``modes`` carries small harmonic
-vibrations along the legs (pcm.modes); ``dynamics`` integrates one implicit time step of
-the rods with inertia and damping (pcm.dynamics).
+starts; ``chains`` tracks trajectories; ``sweeps`` solves sequences with their verdicts'
+data; ``scan`` gives the verdicts' compiled part (conjugate points, rod distances);
+``modes`` carries small harmonic vibrations along the legs (pcm.modes); ``dynamics``
+integrates one implicit time step of the rods with inertia and damping (pcm.dynamics).
 
 The entry points (``pcm.kernels.newton``, ...) are bound on first use by ``binding``:
 those of the statics (kinematics, tracking, chains, verdicts, modes) to the module
@@ -27,7 +27,7 @@ from .binding import prepared  # noqa: F401 (a hot loop's call, checked once)
 from .layout import *  # noqa: F401,F403 (the named layout is the boundary's vocabulary)
 
 _SUBMODULES = {"layout", "counts", "rod", "residuals", "linalg", "solvers", "starts",
-               "chains", "scan", "modes", "dynamics", "rotations", "binding", "aot"}
+               "chains", "sweeps", "scan", "modes", "dynamics", "rotations", "binding", "aot"}
 
 
 def __getattr__(name):

@@ -1,5 +1,5 @@
-"""Chains of solves: one trajectory step warm-started by prediction and Broyden updates
-(track_step), and sequences of continued solves (solve_chain).
+"""One trajectory step warm-started by prediction and Broyden updates (track_step), and
+the quasi-Newton pieces that the sweeps' chains (:mod:`.sweeps`) share with it.
 """
 
 from __future__ import annotations
@@ -8,14 +8,12 @@ import numpy as np
 
 from .._jitcache import njit
 from .linalg import _dense_free, _lu_solve, _pack_residual, _unpack_step
-from .solvers import _commit, _copy_state, _free_index, _trial, follow, newton
+from .solvers import _commit, _free_index, _trial
 from .residuals import _flipped, _max_residual, eval_work, evaluate
 from .rod import coarse_steps
 from .rotations import _rodrigues
 from .layout import (
-    CONVERGED, FLIPPED, INFO, I_ITER, I_JACOBIANS, I_QN, I_RESIDUAL, MAX_ITER, RW,
-    SINGULAR, THETA_MAX)
-from .counts import leg_unknowns
+    CONVERGED, FLIPPED, I_ITER, I_JACOBIANS, I_QN, I_RESIDUAL, MAX_ITER, SINGULAR)
 
 
 #: Quasi-Newton iterations tried per tracked solve, and the residual reduction each must
@@ -33,7 +31,6 @@ def _refresh_inverse(model, gfree, gidx, state, inverse, work):
     Pm, Fm, load, scales, nsteps, scheme = model
     nsteps = coarse_steps(nsteps)
     X, L, pc, Rp, _ = state
-    H, H_state = inverse
     r_all, A_all, B_all, C_all, D_all, Y, W = work
     n = Pm.shape[0]
     want_L = np.bool_(False)
@@ -42,6 +39,16 @@ def _refresh_inverse(model, gfree, gidx, state, inverse, work):
             want_L = True
     bal = evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, np.bool_(True),
                    want_L, r_all, A_all, B_all, C_all, D_all, Y, W)
+    _invert_free(Fm, gidx, work, bal, inverse)
+
+
+@njit(cache=True)
+def _invert_free(Fm, gidx, work, bal, inverse):
+    """H <- the inverse of the square Jacobian in the free unknowns (dense layout, see
+    _dense_free) from the blocks in work (as evaluate leaves them, with the balance
+    residual bal); H_state[0] <- 1, or 0 when it is singular. inverse = (H, H_state)."""
+    r_all, A_all, B_all, C_all, D_all, _, _ = work
+    H, H_state = inverse
     m = H.shape[0]
     Jr = np.zeros((3, 3))
     J = np.zeros((m, m))
@@ -70,7 +77,10 @@ def _broyden(model, gidx, state, tol, H, r, res, work):
     residual r (dense layout, max norm res) at the current state (model, state, work:
     see _refresh_inverse). Stops at the tolerance, after CHORD_MAX iterations, at a step
     that does not reduce the residual (rejected), or after one that reduces it by less
-    than CHORD_CONTRACTION. Returns (iterations, residual, status)."""
+    than CHORD_CONTRACTION. Returns (iterations, residual, status, theta): theta is the
+    largest ratio of consecutive steps' lengths (scaled unknowns, 2-norm), the
+    quasi-Newton analogue of newton()'s contraction monitor (0 with fewer than two
+    steps)."""
     Pm, Fm, load, scales, nsteps, scheme = model
     X, L, pc, Rp, rotvec = state
     r_all, A_all, B_all, C_all, D_all, Y, W = work
@@ -88,8 +98,17 @@ def _broyden(model, gidx, state, tol, H, r, res, work):
     Rpt = np.zeros((3, 3))
     rvt = np.zeros(3)
     k = 0
+    theta = 0.0
+    last = 0.0
     for _ in range(CHORD_MAX):
         _qn_step(H, r, step)
+        size = 0.0
+        for i in range(m):
+            size += step[i] * step[i]
+        size = np.sqrt(size)
+        if k > 0:
+            theta = max(theta, size / max(last, 1e-300))
+        last = size
         _unpack_step(Fm, step, dX, dy)
         if not _trial(1.0, Fm, X, L, pc, Rp, rotvec, False, dX, dy, gidx, scales,
                       Xt, Lt, pct, Rpt, rvt):
@@ -127,10 +146,10 @@ def _broyden(model, gidx, state, tol, H, r, res, work):
         for i in range(m):
             r[i] = r_new[i]
         if res <= tol:
-            return k, res, CONVERGED
+            return k, res, CONVERGED, theta
         if not ok:
             break
-    return k, res, MAX_ITER
+    return k, res, MAX_ITER, theta
 
 
 #: A stored solution joins the predictor's polynomial when its place along the line of
@@ -373,7 +392,7 @@ def track_step(model, gfree, state, tol, history, inverse, info):
             if H_state[0] == 0:
                 break
         # (2) quasi-Newton (Broyden) iterations
-        k, res, status = _broyden(model, gidx, state, tol, H, r, res, work)
+        k, res, status, _ = _broyden(model, gidx, state, tol, H, r, res, work)
         qn += k
     if status == CONVERGED and _flipped(Fm, r_all, load, Rp):
         status = FLIPPED
@@ -435,129 +454,3 @@ def track_step(model, gfree, state, tol, history, inverse, info):
     info[I_JACOBIANS] = njac
     info[I_QN] = qn
     return status
-
-
-@njit(cache=True)
-def _polish_fine(model, gfree, state, tol, H, Hs, work, r_out, bal_out):
-    """From a state converged on a coarser grid, the equilibrium on the model's grid by
-    quasi-Newton iterations (_broyden) with H from the Jacobian on the coarse grid
-    (_refresh_inverse). Returns (iterations, status); r_out, bal_out get the final
-    residuals (CONVERGED also rules out a half-turn root, as newton does)."""
-    Pm, Fm, load, scales, nsteps, scheme = model
-    X, L, pc, Rp, rotvec = state
-    r_all, A_all, B_all, C_all, D_all, Y, W = work
-    n = Pm.shape[0]
-    gidx = np.zeros(6, dtype=np.int64)
-    if _free_index(gfree, gidx) != 6:
-        return 0, SINGULAR
-    bal = evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, np.bool_(False),
-                   np.bool_(False), r_all, A_all, B_all, C_all, D_all, Y, W)
-    res = _max_residual(Fm, r_all, bal)
-    r = np.zeros(H.shape[0])
-    _pack_residual(Fm, r_all, bal, r)
-    k = 0
-    status = CONVERGED if res <= tol else MAX_ITER
-    if status != CONVERGED and np.isfinite(res):
-        _refresh_inverse(model, gfree, gidx, state, (H, Hs), work)
-        if Hs[0] == 0:
-            return 0, SINGULAR
-        k, res, status = _broyden(model, gidx, state, tol, H, r, res, work)
-    if status == CONVERGED:
-        # _broyden stops at the tolerance right after committing an evaluated step, so
-        # r_all is the accepted state's and r its packed residual (balance last)
-        m = r.shape[0]
-        for i in range(6):
-            bal[i] = r[m - 6 + i]
-        if _flipped(Fm, r_all, load, Rp):
-            status = FLIPPED
-    for leg in range(n):
-        for i in range(RW):
-            r_out[leg, i] = r_all[leg, i]
-    for i in range(6):
-        bal_out[i] = bal[i]
-    return k, status
-
-
-@njit(cache=True)
-def solve_chain(model, gfree, given, coarse, opts, state, outputs):
-    """Solve a sequence of problems in order, each continued from the last converged one.
-
-    Bundles (:mod:`pcm.kernels.layout`): model, state = (X, L, pc, Rp) (the start), opts =
-    (tol, maxit), outputs = (out_X, out_L, out_pose, out_R, status, residual, iters).
-
-    given (N, n + 6): per point the values of [L_1..L_n, x, y, z, rx, ry, rz] (m, rad);
-    only the entries marked given (not gfree) are used; the rotation is either entirely
-    given (a rotation vector) or entirely free. X, L, pc, Rp hold the start (a converged
-    solution at ``given0``, the values of the point before the first; see below) and are
-    updated. Each point is reached by follow() from the last converged one (so it is on
-    its branch), with ``coarse`` steps per leg, then polished by Newton with ``nsteps``
-    (with coarse <= 0: follow() at nsteps alone). A point that fails keeps its status
-    and the next starts from the last converged one. given[0] must be the start's own
-    values: it is not solved (its outputs are the start). Outputs per point: unknowns,
-    lengths, platform position, rotation matrix, status code, residual, iterations.
-    """
-    Pm, Fm, load, scales, nsteps, scheme = model
-    X, L, pc, Rp = state
-    tol, maxit = opts
-    out_X, out_L, out_pose, out_R, status, residual, iters = outputs
-    n = Pm.shape[0]
-    N = given.shape[0]
-    info = np.zeros(INFO)
-    rout = np.zeros((n, RW))
-    bout = np.zeros(6)
-    rv = np.zeros(3)
-    X0 = np.zeros((n, 6))
-    L0 = np.zeros(n)
-    pc0 = np.zeros(3)
-    R0 = np.zeros((3, 3))
-    last = 0
-    m = leg_unknowns(Fm) + 6
-    H = np.zeros((m, m))
-    Hs = np.zeros(1, dtype=np.int64)
-    work = eval_work(n)
-    for k in range(N):
-        if k > 0:
-            _copy_state(X, L, pc, Rp, X0, L0, pc0, R0)
-            for i in range(3):
-                rv[i] = given[last, n + 3 + i]
-            fine = nsteps if coarse <= 0 else coarse
-            code = follow((Pm, Fm, load, scales, fine, scheme), (gfree, False),
-                          (X, L, pc, Rp, rv), (given[last], given[k], load, load),
-                          (tol if coarse <= 0 else tol * 1e3, maxit), (info, rout, bout))
-            its = int(info[I_ITER])
-            if code == CONVERGED and coarse > 0:
-                # polish on the full grid by the tracker's quasi-Newton iterations,
-                # steered by the coarse grid's Jacobian (two fine Jacobians saved on a
-                # random map's point); Newton when they do not converge
-                qn, code = _polish_fine(model, gfree, (X, L, pc, Rp, rv), tol, H, Hs, work,
-                                        rout, bout)
-                its += qn
-                if code != CONVERGED:
-                    code = newton(model, (gfree, False), (X, L, pc, Rp, rv),
-                                  (tol, maxit, THETA_MAX), (info, rout, bout))
-                    its += int(info[I_ITER])
-                else:
-                    info[I_RESIDUAL] = _max_residual(Fm, rout, bout)
-            if code != CONVERGED:
-                status[k] = code
-                residual[k] = info[I_RESIDUAL]
-                iters[k] = its
-                # the next point starts from the last converged state
-                _copy_state(X0, L0, pc0, R0, X, L, pc, Rp)
-                continue
-            status[k] = CONVERGED
-            residual[k] = info[I_RESIDUAL]
-            iters[k] = its
-            last = k
-        else:
-            status[k] = CONVERGED
-            residual[k] = 0.0
-            iters[k] = 0
-        for leg in range(n):
-            out_L[k, leg] = L[leg]
-            for i in range(6):
-                out_X[k, leg, i] = X[leg, i]
-        for i in range(3):
-            out_pose[k, i] = pc[i]
-            for j in range(3):
-                out_R[k, i, j] = Rp[i, j]

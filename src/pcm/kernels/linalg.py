@@ -123,6 +123,18 @@ def _schur_factor(Fm, A_all, B_all, C_all, D_all, gidx, rot_chart, Jr, Af_all, p
                   Z_all, S, Spiv):
     """Factor the structured Jacobian: LU of each leg block A_i, Z_i = A_i^-1 B_i, and the
     LU of the 6 x 6 Schur complement S = D - sum C_i Z_i. False if any is singular."""
+    if not _schur_complement(Fm, A_all, B_all, C_all, D_all, gidx, rot_chart, Jr, Af_all,
+                             piv_all, Z_all, S):
+        return False
+    return _lu_factor(S, np.int64(6), Spiv)
+
+
+@njit(cache=True)
+def _schur_complement(Fm, A_all, B_all, C_all, D_all, gidx, rot_chart, Jr, Af_all,
+                      piv_all, Z_all, S):
+    """S <- the 6 x 6 Schur complement D - sum C_i A_i^-1 B_i of the structured Jacobian
+    in the free globals gidx (Af_all, piv_all: the legs' LU factors; Z_i = A_i^-1 B_i).
+    False if a leg block is singular."""
     n = Fm.shape[0]
     for i in range(6):
         for c in range(6):
@@ -145,7 +157,7 @@ def _schur_factor(Fm, A_all, B_all, C_all, D_all, gidx, rot_chart, Jr, Af_all, p
                 if cq != 0.0:
                     for c in range(6):
                         S[i, c] -= cq * Z[q, c]
-    return _lu_factor(S, np.int64(6), Spiv)
+    return True
 
 
 @njit(cache=True)

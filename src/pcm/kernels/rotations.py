@@ -68,3 +68,27 @@ def _log_so3(R, w):
     w[0] = f * (R[2, 1] - R[1, 2])
     w[1] = f * (R[0, 2] - R[2, 0])
     w[2] = f * (R[1, 0] - R[0, 1])
+
+
+@njit(cache=True)
+def _relative_rotvec(A, B, w):
+    """w <- vee(log(A^T B)): the rotation vector (body frame of A) that takes A to B."""
+    E = np.zeros((3, 3))
+    for a in range(3):
+        for b in range(3):
+            for c in range(3):
+                E[a, b] += A[c, a] * B[c, b]
+    _log_so3(E, w)
+
+
+@njit(cache=True)
+def _times_exp(R, w, out):
+    """out <- R exp(hat(w)) (a body-frame increment; out must not be R)."""
+    dR = np.zeros((3, 3))
+    _rodrigues(w, dR)
+    for i in range(3):
+        for j in range(3):
+            v = 0.0
+            for q in range(3):
+                v += R[i, q] * dR[q, j]
+            out[i, j] = v

@@ -167,22 +167,23 @@ def _leg_conjugate_points(P, flags, L, x, nsteps, scheme, scales, rec_all, out):
 
 
 @njit(cache=True)
-def verdict_scan(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, J, r, cps, ncp,
-                 centres, curvature):
-    """Everything the verdicts on an equilibrium need, from one integration per leg.
-
-    J, r: the residual and full Jacobian as jacobian_dense (rows: leg residuals, then the
-    balance; columns: leg unknowns, then [L_1..L_n], pc, psi); cps (n, MAXCP), ncp (n,):
-    each leg's conjugate points with its ends held (_leg_conjugate_points); centres (n,
-    nsteps + 1, 3): the centrelines at the grid points (m, base frame); curvature (n,):
-    the largest bending curvature |u_x, u_y| of each leg on the grid (1/m).
-    """
+def scan_state(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, work, cps, ncp, centres,
+               curvature):
+    """The Jacobian blocks and what the verdicts need of one equilibrium, from one
+    integration per leg: work = (r_all, A_all, B_all, C_all, D_all, Y, W) gets what
+    evaluate(want_jac=True, want_L=True) gives (the same arithmetic); cps (n, MAXCP),
+    ncp (n,): each leg's conjugate points with its ends held (_leg_conjugate_points);
+    centres (n, nsteps + 1, 3): the centrelines at the grid points (m, base frame);
+    curvature (n,): the largest bending curvature |u_x, u_y| of each leg on the grid
+    (1/m). Returns the balance residual (6,)."""
     n = Pm.shape[0]
-    nx = leg_unknowns(Fm)
-    r_all, A_all, B_all, C_all, D_all, Y, W = eval_work(n)
+    r_all, A_all, B_all, C_all, D_all, Y, W = work
     Dc = np.zeros((6, 7))
     rec = np.zeros((0, ST))
     bal = np.zeros(6)
+    for i in range(6):
+        for c in range(n + 6):
+            D_all[i, c] = 0.0
     for leg in range(n):
         k = leg_size(Fm[leg])
         rec_all = np.zeros((nsteps + 1, k + 2, ST))
@@ -215,7 +216,21 @@ def verdict_scan(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, J, r, cps, 
         for c in range(6):
             D_all[i, n + c] += Dp[i, c]
     _hold(load, pc, Rp, scales, bal, C_all, D_all, np.bool_(True), n)
-    _assemble_dense(Fm, nx, r_all, A_all, B_all, C_all, D_all, bal, r, J)
+    return bal
+
+
+@njit(cache=True)
+def verdict_scan(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, J, r, cps, ncp,
+                 centres, curvature):
+    """Everything the verdicts on an equilibrium need, from one integration per leg
+    (scan_state), with the Jacobian dense: J, r the residual and full Jacobian as
+    jacobian_dense (rows: leg residuals, then the balance; columns: leg unknowns, then
+    [L_1..L_n], pc, psi); cps, ncp, centres, curvature as scan_state's."""
+    work = eval_work(Pm.shape[0])
+    r_all, A_all, B_all, C_all, D_all, _, _ = work
+    bal = scan_state(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, work, cps, ncp,
+                     centres, curvature)
+    _assemble_dense(Fm, leg_unknowns(Fm), r_all, A_all, B_all, C_all, D_all, bal, r, J)
 
 
 @njit(cache=True)

@@ -9,7 +9,7 @@ import numpy as np
 from .._jitcache import njit
 from .linalg import _dense_free, _lm_step, _schur_apply, _schur_factor
 from .residuals import _flipped, _max_residual, _merit, eval_work, evaluate
-from .rotations import _log_so3, _right_jacobian, _rodrigues
+from .rotations import _relative_rotvec, _right_jacobian, _rodrigues, _times_exp
 from .layout import (
     CONVERGED, FLIPPED, FL_BASE, INFO, I_ACCEPTED, I_ITER, I_JACOBIANS, I_LM,
     I_RESIDUAL, I_STEP, I_T, I_THETA, MAX_ITER, NONFINITE, PATH_ENDED, RW, SINGULAR,
@@ -59,14 +59,7 @@ def _trial(alpha, Fm, X, L, pc, Rp, rotvec, rot_chart, dX, dy, gidx, scales,
             rvt[i] = rotvec[i] + dpsi[i]
         _rodrigues(rvt, Rpt)
     else:
-        dR = np.zeros((3, 3))
-        _rodrigues(dpsi, dR)
-        for i in range(3):
-            for j in range(3):
-                v = 0.0
-                for q in range(3):
-                    v += Rp[i, q] * dR[q, j]
-                Rpt[i, j] = v
+        _times_exp(Rp, dpsi, Rpt)
     for leg in range(n):
         if not (Lt[leg] > 0.0):
             return False
@@ -109,6 +102,13 @@ def _commit(Fm, Xt, Lt, pct, Rpt, rvt, X, L, pc, Rp, rotvec):
 
 @njit(cache=True)
 def newton(model, free, state, opts, out):
+    """Solve the coupled boundary-value problem in place (newton_in with fresh work
+    arrays)."""
+    return newton_in(model, free, state, opts, out, eval_work(model[0].shape[0]))
+
+
+@njit(cache=True)
+def newton_in(model, free, state, opts, out, work):
     """Solve the coupled boundary-value problem in place.
 
     The arguments are the bundles of :mod:`pcm.kernels.layout`: model = (Pm, Fm, load,
@@ -137,6 +137,9 @@ def newton(model, free, state, opts, out):
     theta_stop: give up (STALLED) as soon as the contraction monitor THETA exceeds it
     (a damped step counts as inf; np.inf: never); for continuation steps, which are then
     halved.
+
+    work = (r_all, A_all, B_all, C_all, D_all, Y, W) (see evaluate): on return A_all ..
+    D_all hold the blocks of the last Jacobian evaluated (unchanged when none was).
     """
     Pm, Fm, load, scales, nsteps, scheme = model
     gfree, rot_chart = free
@@ -148,7 +151,7 @@ def newton(model, free, state, opts, out):
     for i in range(n):
         if gfree[i]:
             want_L = True
-    r_all, A_all, B_all, C_all, D_all, Y, W = eval_work(n)
+    r_all, A_all, B_all, C_all, D_all, Y, W = work
     Af_all = np.zeros((n, 6, 6))
     piv_all = np.zeros((n, 6), dtype=np.int64)
     Z_all = np.zeros((n, 6, 6))
@@ -375,13 +378,8 @@ def _state_gap(Fm, gfree, rot_chart, scales, X1, L1, pc1, Rp1, rv1, X2, L2, pc2,
                 v = rv1[i] - rv2[i]
                 d2 += v * v
     elif gfree[n + 3]:
-        E = np.zeros((3, 3))
-        for a in range(3):
-            for b in range(3):
-                for c in range(3):
-                    E[a, b] += Rp1[c, a] * Rp2[c, b]
         w = np.zeros(3)
-        _log_so3(E, w)
+        _relative_rotvec(Rp1, Rp2, w)
         d2 += w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
     return np.sqrt(d2)
 
@@ -407,6 +405,22 @@ def follow(model, free, state, path, opts, out):
     equilibrium), else PATH_ENDED (the state is the last equilibrium reached, at t =
     info[I_T]).
     """
+    n = model[0].shape[0]
+    return follow_tangent(model, free, state, path, opts, out,
+                          (np.zeros((n, 6)), np.zeros(n), np.zeros(3), np.zeros(3)),
+                          eval_work(n))
+
+
+@njit(cache=True)
+def follow_tangent(model, free, state, path, opts, out, tangent, work):
+    """follow() with the path's tangent at its start: tangent = (dX (n, 6), dL (n,),
+    dpc (3,), dpsi (3,)), the change of the unknowns (physical units; the rotation by
+    Rp exp(hat(t dpsi)), body frame) per unit of the path parameter t, zero where given.
+    Until a step is accepted its predictor is the start plus t times the tangent (with a
+    zero tangent: the start itself, as follow's), and such a step is accepted only when
+    its correction is no longer than the tangent's move, as the secant steps are. work:
+    the Newton solves' work arrays (see newton_in: they end with the blocks of the last
+    Jacobian evaluated)."""
     Pm, Fm, _, scales, nsteps, scheme = model
     gfree, rot_chart = free
     X, L, pc, Rp, rotvec = state
@@ -433,8 +447,15 @@ def follow(model, free, state, path, opts, out):
     pcp = pc.copy()
     Rpp = Rp.copy()
     rvp = rotvec.copy()
-    dR = np.zeros((3, 3))
     w = np.zeros(3)
+    tX, tL, tpc, tpsi = tangent
+    tangent_on = False
+    for leg in range(n):
+        for i in range(6):
+            tangent_on = tangent_on or tX[leg, i] != 0.0
+        tangent_on = tangent_on or tL[leg] != 0.0
+    for i in range(3):
+        tangent_on = tangent_on or tpc[i] != 0.0 or tpsi[i] != 0.0
     t = 0.0
     tq = -1.0
     dt = 1.0
@@ -450,30 +471,25 @@ def follow(model, free, state, path, opts, out):
             load[i] = load0[i] + tt * (load1[i] - load0[i])
         # predictor: secant through the last two equilibria (rotations on SO(3))
         a = (tt - t) / (t - tq) if tq >= 0.0 else 0.0
+        b = tt if tq < 0.0 and tangent_on else 0.0  # along the start's tangent
         for leg in range(n):
             for i in range(6):
-                X[leg, i] = Xs[leg, i] + a * (Xs[leg, i] - Xq[leg, i])
-            L[leg] = Ls[leg] + a * (Ls[leg] - Lq[leg]) if gfree[leg] else Ls[leg]
+                X[leg, i] = Xs[leg, i] + a * (Xs[leg, i] - Xq[leg, i]) + b * tX[leg, i]
+            L[leg] = (Ls[leg] + a * (Ls[leg] - Lq[leg]) + b * tL[leg] if gfree[leg]
+                      else Ls[leg])
         for i in range(3):
-            pc[i] = pcs[i] + a * (pcs[i] - pcq[i]) if gfree[n + i] else pcs[i]
+            pc[i] = (pcs[i] + a * (pcs[i] - pcq[i]) + b * tpc[i] if gfree[n + i]
+                     else pcs[i])
             rotvec[i] = rvs[i] + a * (rvs[i] - rvq[i]) if gfree[n + 3 + i] else rvs[i]
-        if gfree[n + 3] and not rot_chart and a != 0.0:
-            for r_ in range(3):
-                for c in range(3):
-                    v = 0.0
-                    for q in range(3):
-                        v += Rpq[q, r_] * Rps[q, c]
-                    dR[r_, c] = v
-            _log_so3(dR, w)
+        if gfree[n + 3] and not rot_chart and b != 0.0:
+            for i in range(3):
+                w[i] = b * tpsi[i]
+            _times_exp(Rps, w, Rp)
+        elif gfree[n + 3] and not rot_chart and a != 0.0:
+            _relative_rotvec(Rpq, Rps, w)
             for i in range(3):
                 w[i] *= a
-            _rodrigues(w, dR)
-            for r_ in range(3):
-                for c in range(3):
-                    v = 0.0
-                    for q in range(3):
-                        v += Rps[r_, q] * dR[q, c]
-                    Rp[r_, c] = v
+            _times_exp(Rps, w, Rp)
         else:
             for r_ in range(3):
                 for c in range(3):
@@ -483,13 +499,13 @@ def follow(model, free, state, path, opts, out):
         for i in range(3):
             rvp[i] = rotvec[i]
         # points on the way need not be polished: FOLLOW_TOL, and tol only at the end
-        code = newton(step_model, free, state,
-                      (tol if tt >= 1.0 else max(tol, FOLLOW_TOL), maxit, THETA_MAX),
-                      (sub, r_out, bal_out))
+        code = newton_in(step_model, free, state,
+                         (tol if tt >= 1.0 else max(tol, FOLLOW_TOL), maxit, THETA_MAX),
+                         (sub, r_out, bal_out), work)
         its += int(sub[I_ITER])
         njac += int(sub[I_JACOBIANS])
         ok = code == CONVERGED and sub[I_THETA] <= THETA_MAX
-        if ok and a != 0.0:
+        if ok and (a != 0.0 or b != 0.0):
             moved = _state_gap(Fm, gfree, rot_chart, scales, Xp, Lp, pcp, Rpp, rvp, Xs, Ls,
                                pcs, Rps, rvs)
             fixed = _state_gap(Fm, gfree, rot_chart, scales, X, L, pc, Rp, rotvec, Xp, Lp,
@@ -520,7 +536,8 @@ def follow(model, free, state, path, opts, out):
         # leave the residuals of the last equilibrium reached in r_out, bal_out
         for i in range(load.shape[0]):
             load[i] = load0[i] + t * (load1[i] - load0[i])
-        newton(step_model, free, state, (tol, maxit, np.inf), (sub, r_out, bal_out))
+        newton_in(step_model, free, state, (tol, maxit, np.inf), (sub, r_out, bal_out),
+                  work)
         res = sub[I_RESIDUAL]
     info[I_ITER] = its
     info[I_RESIDUAL] = res
