@@ -334,7 +334,9 @@ def sweep(design: Design, poses=None, lengths=None, *, executor: cf.Executor | N
     steps : integration steps per leg (default 20); tol : the solver's tolerance (scaled
         residual, default :data:`pcm.results.DEFAULT_TOL`), for single solves and chains.
     verdicts : compute every point's stability and geometry (default); False skips them
-        for speed (about half of a point's cost), and the result says so.
+        for speed (about an eighth of a point's cost on the prototype's random map: the
+        Jacobian that the verdicts' scan gives is needed anyway, for the next point's
+        tangent), and the result says so.
     progress : True draws a bar on stderr (points done, rate, time left) when stderr is
         a terminal; a callable is called as progress(points done, total) when a chunk
         finishes.
