@@ -247,3 +247,26 @@ def test_chain_schur_compliance_equals_the_full_dense_solve(prototype):
         got = verdicts.compliance_from_schur(c.verdicts["schur"][j], d.held_mask,
                                              c.verdicts["scales"][j], c.R[j])
         assert np.abs(got - ref).max() < 1e-9 * np.abs(ref).max()
+
+
+def test_stability_of_schur_on_a_stack_and_alone():
+    """The platform test on stacked Schur complements, against values worked by hand:
+    S = I with scales [l, fs, ms] = [0.4 m, 2 N, 0.8 N m] gives the compliance diag(l /
+    fs, 1 / ms) and the scaled stiffness diag(l^2 fs / l, ms) = diag(0.8, 0.8): stable;
+    a singular S (a neutral mode) and a NaN one (a singular leg block) give 0 then NaN,
+    not stable; a conjugate point makes the first unstable too. Each alone as in the
+    stack."""
+    sc = np.array([0.4, 2.0, 0.8])
+    S = np.stack([np.eye(6), np.diag([1.0, 1, 1, 1, 1, 0]), np.full((6, 6), np.nan)])
+    held = np.zeros(6, dtype=bool)
+    stable, eig = verdicts.stability_of_schur(S, np.zeros((3, 6), int), held, sc, np.eye(3))
+    assert stable.tolist() == [True, False, False]
+    assert np.allclose(eig[0], 0.8, rtol=1e-14)
+    for q in (1, 2):
+        assert eig[q, 0] == 0.0 and np.isnan(eig[q, 1:]).all()
+    ncp = np.zeros(6, int)
+    ncp[2] = 1
+    assert not verdicts.stability_of_schur(S[0], ncp, held, sc, np.eye(3))[0]
+    for q in range(3):
+        st, e = verdicts.stability_of_schur(S[q], np.zeros(6, int), held, sc, np.eye(3))
+        assert st == stable[q] and np.array_equal(e, eig[q], equal_nan=True)

@@ -209,6 +209,10 @@ def stability_of_schur(S, ncp, held, scales, R) -> tuple[np.ndarray, np.ndarray]
     (..., 3, 3): stable when no leg has a conjugate point and every eigenvalue of the
     scaled platform stiffness is positive (conditions (a) and (b) of the module doc)."""
     S = np.asarray(S, dtype=float)
+    if S.ndim == 2:  # one equilibrium
+        stable, eig = stability_of_schur(S[None], np.asarray(ncp)[None], held,
+                                         np.asarray(scales)[None], np.asarray(R)[None])
+        return stable[0], eig[0]
     k = int((~np.asarray(held, dtype=bool)).sum())
     lead = S.shape[:-2]
     eig = np.empty(lead + (k,))

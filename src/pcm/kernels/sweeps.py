@@ -237,13 +237,15 @@ def solve_chain(model, gfree, given, coarse, opts, state, outputs, verdicts, geo
 
     Each later point starts from the last converged one, whose exact Jacobian (on the
     model's grid, in the scales of its own lengths) is known: a tangent step to the new
-    given values (_tangent_step), then quasi-Newton iterations steered by that
-    Jacobian's inverse (_broyden). They are accepted as follow() accepts a step: each
-    contracting by THETA_MAX or better, and the whole correction no longer than the
-    tangent step's own move (a jump to another branch would need a long one). Otherwise
-    the point is reached by follow() on ``coarse`` steps per leg (nsteps when coarse <=
-    0), polished on the full grid (_polish_fine, then newton). A point that fails keeps
-    its status and the next starts from the last converged one.
+    given values (_tangent_step). When it is short (QN_STEP) and lands close
+    (QN_RESIDUAL), quasi-Newton iterations steered by that Jacobian's inverse
+    (_broyden) follow, accepted as follow() accepts a step: each contracting by
+    THETA_MAX or better, and the whole correction no longer than the tangent step's own
+    move (a jump to another branch would need a long one). Otherwise the point is
+    reached by follow() along that tangent (solvers.follow_tangent) on ``coarse`` steps
+    per leg (nsteps when coarse <= 0), polished on the full grid (_polish_fine steered
+    by follow's last Jacobian, then newton). A point that fails keeps its status and the
+    next starts from the last converged one.
 
     At every converged point the Jacobian is taken for the next one; with ``verdicts``
     from the verdicts' scan, whose data go to row k of vout (see _verdict_data; rows of
@@ -318,8 +320,9 @@ def solve_chain(model, gfree, given, coarse, opts, state, outputs, verdicts, geo
                 for leg in range(n):
                     for i in range(leg_size(Fm[leg])):
                         size += dX[leg, i] * dX[leg, i]
-                if np.sqrt(size) <= QN_STEP and _trial(1.0, Fm, X, L, pc, Rp, rv, False, dX, dy, gidx, sc, Xt, Lt, pct,
-                          Rpt, rvt):
+                if np.sqrt(size) <= QN_STEP and _trial(1.0, Fm, X, L, pc, Rp, rv, False, dX,
+                                                       dy, gidx, sc, Xt, Lt, pct, Rpt,
+                                                       rvt):
                     _commit(Fm, Xt, Lt, pct, Rpt, rvt, X, L, pc, Rp, rv)
                     _copy_state(X, L, pc, Rp, Xp, Lp, pcp, Rpp)
                     bal = evaluate(Pm, Fm, L, X, pc, Rp, load, sc, nsteps, scheme,
