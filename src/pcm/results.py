@@ -17,7 +17,7 @@ import numpy as np
 
 from . import io, kernels, packing, so3
 from .design import Design
-from .verdicts import Flag, Geometry, StabilityReport
+from .verdicts import Flag, Geometry, StabilityReport, flags_of
 
 __all__ = ["Status", "ConvergenceError", "State", "Drawing", "Solution", "DEFAULT_SCHEME",
            "DEFAULT_STEPS", "DEFAULT_TOL", "DEFAULT_MAX_ITER"]
@@ -41,11 +41,13 @@ DEFAULT_TOL = 1e-10
 DEFAULT_MAX_ITER = 60
 
 
-def noise_floors(design, lengths, tol: float) -> np.ndarray:
-    """(ls, fs, ms): the resolution of a solve at tolerance ``tol`` in length (m), force
-    (N) and moment (N m), NOISE_TOLS x tol times the scales of :func:`pcm.packing.scales`
-    (each (...,) for lengths (..., n)); values below it are noise (shown as 0)."""
-    return np.moveaxis(packing.scales(design, lengths) * (NOISE_TOLS * tol), -1, 0)
+def noise_floors(design, lengths, tol: float) -> tuple:
+    """(length m, force N, moment N m, angle rad): the resolution of a solve at
+    tolerance ``tol``, NOISE_TOLS x tol times the scales of :func:`pcm.packing.scales`
+    (each (...,) for lengths (..., n); radians as they are); values below it are noise
+    (shown as 0)."""
+    ls, fs, ms = np.moveaxis(packing.scales(design, lengths) * (NOISE_TOLS * tol), -1, 0)
+    return ls, fs, ms, NOISE_TOLS * tol
 
 
 class Status(enum.Enum):
@@ -231,14 +233,8 @@ class Solution(State):
         """The :class:`~pcm.verdicts.Flag` s of a converged solution, in the vocabulary's
         order; empty when it is stable, admissible and on the branch followed (or when
         those were not tested)."""
-        out = []
-        if self.stable is False:
-            out.append(Flag.UNSTABLE)
-        if self.geometry is not None:
-            out += list(self.geometry.flags)
-        if self.on_branch is False:
-            out.append(Flag.DISTANT_BRANCH)
-        return tuple(f for f in Flag if f in out)
+        return flags_of(self.stable, () if self.geometry is None else self.geometry.flags,
+                        self.on_branch)
 
     @property
     def verdict(self) -> str:
@@ -310,10 +306,10 @@ class Solution(State):
         """Pose, tensions and base wrenches in user units, the values below the solve's
         resolution (NOISE_TOLS x its tolerance times the length, force and moment scales
         of :func:`pcm.packing.scales`; radians for the rotation) set to 0."""
-        ls, fs, ms = noise_floors(self.design, self.lengths, self.tol)
+        ls, fs, ms, angle = noise_floors(self.design, self.lengths, self.tol)
         z = io.zero_noise
         return {"position_mm": z(self.position, ls) * io.MM,
-                "rotation_deg": z(self.rotvec, NOISE_TOLS * self.tol) * io.DEG,
+                "rotation_deg": z(self.rotvec, angle) * io.DEG,
                 "tensions_N": z(self.tensions, fs), "base_force_N": z(self.base_force, fs),
                 "base_moment_Nmm": z(self.base_moment, ms) * io.NMM}
 

@@ -30,9 +30,9 @@ import numpy as np
 from . import io, packing, so3, statics
 from .design import Design
 from .progress import as_callback
-from .results import DEFAULT_TOL, NOISE_TOLS, noise_floors
+from .results import DEFAULT_TOL, noise_floors
 from .statics import forward, inverse
-from .verdicts import Flag, assess_chain
+from .verdicts import assess_chain
 
 __all__ = ["SweepResult", "solve_path", "sweep"]
 
@@ -242,24 +242,22 @@ def _store_chain(out: dict, design: Design, c, ok, verdicts: bool, on_branch: bo
         return
     tol = c.first.tol
     L, X = c.lengths[ok], c.X[ok]
-    ls, fs, _ = noise_floors(design, L, tol)
+    ls, fs, _, angle = noise_floors(design, L, tol)
     out["converged"][ok] = True
     out["residual"][ok] = c.residual[ok]
     out["iterations"][ok] = c.iterations[ok]
     out["lengths"][ok] = L
     out["tensions"][ok] = io.zero_noise(packing.tensions(design, X), fs[:, None])
     out["position"][ok] = io.zero_noise(c.position[ok], ls[:, None])
-    out["rotvec"][ok] = io.zero_noise(np.array([so3.log(R) for R in c.R[ok]]),
-                                      NOISE_TOLS * tol)
+    out["rotvec"][ok] = io.zero_noise(np.array([so3.log(R) for R in c.R[ok]]), angle)
     out["on_branch"][ok] = on_branch
     if verdicts:
-        v = assess_chain(design, c)
+        v = assess_chain(design, c, on_branch)
         out["stable"][ok] = v["stable"][ok]
         out["admissible"][ok] = v["admissible"][ok]
         out["clearance"][ok] = v["clearance"][ok]
-        tail = () if on_branch else (Flag.DISTANT_BRANCH,)
         for j in np.nonzero(ok)[0]:
-            out["flags"][j] = tuple(f.value for f in v["flags"][j] + tail)
+            out["flags"][j] = tuple(f.value for f in v["flags"][j])
 
 
 def _items(design: Design, poses, lengths) -> tuple[str, np.ndarray]:

@@ -44,7 +44,7 @@ import numpy as np
 from . import kernels, packing
 
 __all__ = ["Flag", "StabilityReport", "Geometry", "Assessment", "assess", "assess_chain",
-           "frame_flags", "schur_from_jacobian", "compliance_from_schur",
+           "flags_of", "frame_flags", "schur_from_jacobian", "compliance_from_schur",
            "compliance_from_jacobian", "platform_modes_from_jacobian", "stability_of_schur",
            "geometry_of_scan", "PLATE_TOLERANCE"]
 
@@ -249,22 +249,15 @@ def _refined_gap(design, lengths, X, steps, scheme, i, j) -> float:
     return float(gaps[0, 1])
 
 
-def _plates(design, pc, Rp, centres, gaps=True):
-    """(base_depth, plat_depth, flags, radii, gaps or None) of rod centrelines (n, k, 3):
-    how far each rod reaches beyond its plates, and (with ``gaps``) the polylines'
-    surface gaps."""
+def _plates(design, pc, Rp, centres):
+    """(base_depth, plat_depth, gaps or None) of rod centrelines (n, k, 3): how far each
+    rod reaches beyond its plates, and (two rods or more) the polylines' surface gaps."""
     n = design.n_legs
     radii, base, axes, attach, attach_axes = packing.plate_geometry(design)
     base_depth, plat_depth = np.zeros(n), np.zeros(n)
     kernels.plate_depths(np.ascontiguousarray(centres), base, axes, pc + attach @ Rp.T,
                          attach_axes @ Rp.T, base_depth, plat_depth)
-    through = zip((Flag.THROUGH_BASE, Flag.THROUGH_PLATFORM),
-                  _through(base_depth, plat_depth, radii))
-    flags = [flag for flag, on in through if on]
-    out = None
-    if n > 1 and gaps:
-        out = _gaps(centres, radii)
-    return base_depth, plat_depth, flags, radii, out
+    return base_depth, plat_depth, _gaps(centres, radii) if n > 1 else None
 
 
 def _through(base_depth, plat_depth, radii) -> tuple:
@@ -282,6 +275,18 @@ def _gaps(centres, radii):
     kernels.rod_gaps(np.ascontiguousarray(centres), radii, g,
                      np.zeros((n, n, 2), dtype=np.int64))
     return g
+
+
+def flags_of(stable, geometry_flags, on_branch) -> tuple:
+    """The flags of a converged equilibrium, in the vocabulary's order: UNSTABLE when
+    ``stable`` is False, the geometry's flags, DISTANT_BRANCH when ``on_branch`` is
+    False (None: not tested, no flag)."""
+    out = set(geometry_flags)
+    if stable is False:
+        out.add(Flag.UNSTABLE)
+    if on_branch is False:
+        out.add(Flag.DISTANT_BRANCH)
+    return tuple(f for f in Flag if f in out)
 
 
 #: frame_flags() first measures the gaps on every COARSE-th point of the polylines
@@ -353,7 +358,7 @@ def geometry_of_scan(design, lengths, X, steps, scheme, base_depth, plat_depth, 
 
 
 def _geometry(design, lengths, X, pc, Rp, steps, scheme, centres, curvature) -> Geometry:
-    base_depth, plat_depth, _, _, gaps = _plates(design, pc, Rp, centres)
+    base_depth, plat_depth, gaps = _plates(design, pc, Rp, centres)
     if gaps is None:
         gaps = np.full((1, 1), np.inf)
     (found,), (clearance,), (pair,) = geometry_of_scan(
@@ -363,11 +368,12 @@ def _geometry(design, lengths, X, pc, Rp, steps, scheme, centres, curvature) -> 
     return Geometry(float(clearance), pair, base_depth, plat_depth, found)
 
 
-def assess_chain(design, chain) -> dict:
+def assess_chain(design, chain, on_branch: bool | None) -> dict:
     """Every converged point's verdicts of a :func:`pcm.statics.chain` run with
     verdicts (its compiled data; point 0 excepted): per point (N,) stable, admissible,
-    clearance (m), and flags (N tuples; the branch's flag is the caller's). Points that
-    did not converge, and point 0, hold False, NaN and ()."""
+    clearance (m), and flags (N tuples, with the branch's verdict ``on_branch``, the
+    caller's, for every point). Points that did not converge, and point 0, hold False,
+    NaN and ()."""
     v = chain.verdicts
     N = chain.status.size
     ok = chain.converged.copy()
@@ -388,7 +394,7 @@ def assess_chain(design, chain) -> dict:
         admissible[ok] = [not g for g in geo]
         clearance[ok] = clr
         for j, s_, g in zip(np.nonzero(ok)[0], st, geo):
-            flags[j] = ((Flag.UNSTABLE,) if not s_ else ()) + g
+            flags[j] = flags_of(bool(s_), g, on_branch)
     return {"stable": stable, "admissible": admissible, "clearance": clearance,
             "flags": flags}
 
