@@ -2,9 +2,10 @@
 the compiled part of every point's verdicts (solve_chain).
 
 A point is reached from the last converged one by a step along its tangent (the exact
-Jacobian there, which the point's verdicts needed anyway) and quasi-Newton iterations
-steered by that Jacobian's inverse, accepted only in the Newton-Kantorovich regime that
-follow() demands; otherwise by follow() itself, as before.
+Jacobian there, which the point's verdicts needed anyway) and, when that lands close,
+quasi-Newton iterations steered by that Jacobian's inverse, accepted only in the
+Newton-Kantorovich regime that follow() demands; otherwise by follow() along the same
+tangent.
 """
 
 from __future__ import annotations
@@ -22,8 +23,8 @@ from .solvers import (
     _commit, _copy_state, _free_index, _set_given, _state_gap, _trial, follow_tangent,
     newton)
 from .layout import (
-    CONVERGED, FLIPPED, FL_BASE, INFO, I_ITER, I_RESIDUAL, MAX_ITER, MAXCP, RW, SINGULAR,
-    THETA_MAX)
+    CONVERGED, FLIPPED, FL_BASE, INFO, I_ITER, I_JACOBIANS, I_RESIDUAL, MAX_ITER, MAXCP, RW,
+    SINGULAR, THETA_MAX)
 from .counts import leg_size, leg_unknowns, unknown_scale
 
 
@@ -99,7 +100,8 @@ def _tangent_step(Fm, gfree, gidx, scales, jwork, jbal, state, last, dX, dy):
     Jacobian in the free unknowns, the residual and the given columns at the last
     equilibrium (jwork, jbal as evaluate leaves them; the structured factorisation). The
     rotation, when given, moves by psi = log(R0^T Rp) (body frame, as the Jacobian's psi
-    columns). False if the Jacobian is singular."""
+    columns). Returns the step's 2-norm (scaled unknowns), or -1 if the Jacobian is
+    singular."""
     X, L, pc, Rp, _ = state
     L0, pc0, R0 = last
     r_all, A_all, B_all, C_all, D_all, _, _ = jwork
@@ -141,9 +143,8 @@ def _tangent_step(Fm, gfree, gidx, scales, jwork, jbal, state, last, dX, dy):
     Spiv = np.zeros(6, dtype=np.int64)
     if not _schur_factor(Fm, A_all, B_all, C_all, D_all, gidx, False, Jr, Af_all, piv_all,
                          Z_all, S, Spiv):
-        return False
-    _schur_apply(Fm, rhs, rbal, C_all, Af_all, piv_all, Z_all, S, Spiv, dX, dy)
-    return True
+        return -1.0
+    return _schur_apply(Fm, rhs, rbal, C_all, Af_all, piv_all, Z_all, S, Spiv, dX, dy)
 
 
 @njit(cache=True)
@@ -307,22 +308,15 @@ def solve_chain(model, gfree, given, coarse, opts, state, outputs, verdicts, geo
             code = MAX_ITER
             its = 0
             # (1) the tangent step, and quasi-Newton iterations where it lands close
-            tangent_ok = False
+            size = -1.0
             if nfree == 6:
                 _set_given(gfree, given[k], given[k], 1.0, L, pc, rv, Rp, False, n)
-                tangent_ok = _tangent_step(Fm, gfree, gidx, sc, jwork, jbal,
-                                           (X, L, pc, Rp, rv), (L0, pc0, R0), dX, dy)
-            if tangent_ok:
+                size = _tangent_step(Fm, gfree, gidx, sc, jwork, jbal, (X, L, pc, Rp, rv),
+                                     (L0, pc0, R0), dX, dy)
+            if size >= 0.0:
                 _physical(Fm, gidx, sc, dX, dy, tangent)
-                size = 0.0
-                for c in range(6):
-                    size += dy[c] * dy[c]
-                for leg in range(n):
-                    for i in range(leg_size(Fm[leg])):
-                        size += dX[leg, i] * dX[leg, i]
-                if np.sqrt(size) <= QN_STEP and _trial(1.0, Fm, X, L, pc, Rp, rv, False, dX,
-                                                       dy, gidx, sc, Xt, Lt, pct, Rpt,
-                                                       rvt):
+                if size <= QN_STEP and _trial(1.0, Fm, X, L, pc, Rp, rv, False, dX, dy, gidx,
+                                              sc, Xt, Lt, pct, Rpt, rvt):
                     _commit(Fm, Xt, Lt, pct, Rpt, rvt, X, L, pc, Rp, rv)
                     _copy_state(X, L, pc, Rp, Xp, Lp, pcp, Rpp)
                     bal = evaluate(Pm, Fm, L, X, pc, Rp, load, sc, nsteps, scheme,
@@ -361,7 +355,6 @@ def solve_chain(model, gfree, given, coarse, opts, state, outputs, verdicts, geo
                 for i in range(3):
                     rv[i] = given[last, n + 3 + i]
                 fine = nsteps if coarse <= 0 else coarse
-                work[1][:] = 0.0
                 code = follow_tangent((Pm, Fm, load, sc, fine, scheme), (gfree, False),
                                       (X, L, pc, Rp, rv), (given[last], given[k], load, load),
                                       (tol if coarse <= 0 else tol * 1e3, maxit),
@@ -369,9 +362,9 @@ def solve_chain(model, gfree, given, coarse, opts, state, outputs, verdicts, geo
                 its = int(info[I_ITER])
                 if code == CONVERGED and coarse > 0:
                     # the quasi-Newton polish is steered by follow's last Jacobian (on
-                    # its grid, at the last Newton iterate but one) when there is one
+                    # its grid, at the last Newton iterate but one) when it took one
                     Hs[0] = 0
-                    if np.any(work[1] != 0.0):
+                    if info[I_JACOBIANS] > 0:
                         _invert_free(Fm, gidx, work, bout, (H, Hs))
                     qn, code = _polish_fine(pmodel, gfree, (X, L, pc, Rp, rv), tol, H, Hs,
                                             work, rout, bout, Hs[0] == 1)
