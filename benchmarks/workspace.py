@@ -6,7 +6,8 @@ each chunk's points warm-start well, then solved with pcm.sweep serially (one pr
 and on all cores, with every point's verdicts (the default), and serially without them
 (``verdicts=False``: what a map that needs no stability or geometry costs). Reports the
 slice time and poses per second (medians over --runs runs). Checks its own accuracy: every point
-converged, and 20 sampled map points equal fresh single solves within 1e-6 mm.
+converged, and 20 sampled map points (serial, parallel, without verdicts) equal fresh single
+solves within 1e-6 mm.
 
     python benchmarks/workspace.py [--json] [--runs 5] [--quick] [--poses 10000]
 """
@@ -86,11 +87,10 @@ def main():
     for i in rng.choice(args.poses, 20, replace=False):
         if serial.converged[i]:
             ref = robot.inverse(poses[i, :3], poses[i, 3:], tol=1e-13)
-            err = max(err, np.abs(serial.lengths[i] - ref.lengths).max() * 1e3,
-                      np.abs(par.lengths[i] - ref.lengths).max() * 1e3)
+            err = max(err, *(np.abs(r.lengths[i] - ref.lengths).max() * 1e3
+                             for r in (serial, par, bare)))
     ok = (ws.n_failed == 0 and serial.n_failed == 0 and par.n_failed == 0
-          and bare.n_failed == 0 and err < 1e-6
-          and np.array_equal(bare.lengths, serial.lengths))
+          and bare.n_failed == 0 and err < 1e-6)
     res = {"slice_s": median(slice_times), "poses_per_second_serial": median(rates_s),
            "poses_per_second_parallel": median(rates_p), "workers": os.cpu_count(),
            "poses_per_second_serial_no_verdicts": median(rates_nv),

@@ -157,3 +157,44 @@ def test_sweep_down_through_the_base_never_jumps_branches(prototype):
     assert on_path[:k].all()
     assert np.abs(res.lengths[:k] - path.lengths[:k]).max() * 1e3 < 1e-9
     assert {"distant_branch", "through_base"} <= set(res.flags[100])
+
+
+def _map_poses(N, seed):
+    """N random poses of the benchmark's map (benchmarks/workspace.py: x, y within 30 mm,
+    z 370-450 mm, tilts within 10 deg, twist within 20 deg), chained greedily by nearest
+    neighbour in those scales: the map's spacing (about 0.4 scaled between neighbours
+    for 10,000 poses; coarser here, so continuation does the work)."""
+    rng = np.random.default_rng(seed)
+    scale = np.array([0.03, 0.03, 0.04, *np.radians([10, 10, 20])])
+    centre = np.array([0, 0, 0.41, 0, 0, 0])
+    P = centre + scale * rng.uniform(-1, 1, (N, 6))
+    order, left = [0], set(range(1, N))
+    while left:
+        j = min(left, key=lambda i: np.sum(((P[i] - P[order[-1]]) / scale) ** 2))
+        order.append(j)
+        left.remove(j)
+    return P[order]
+
+
+@pytest.mark.parametrize("kind", ["inverse", "forward"])
+def test_sweep_without_verdicts_equals_single_solves(prototype, kind):
+    """A map without verdicts, inverse kinematics (each tangent steered by the last
+    point's continuation Jacobian, coarse grid) and forward kinematics on the same
+    poses' lengths (the exact Jacobian): every point equals a single cold solve at tol
+    1e-12, lengths and pose to 1e-9 mm, tensions to 1e-9 N."""
+    P = _map_poses(40, seed=3)
+    opts = dict(chunk_size=40, tol=1e-12, verdicts=False)
+    with cf.ThreadPoolExecutor(1) as ex:
+        if kind == "inverse":
+            res = sweep(prototype, poses=P, executor=ex, **opts)
+            single = [prototype.inverse(p[:3], p[3:], tol=1e-12, verdicts=False) for p in P]
+        else:
+            L = np.array([prototype.inverse(p[:3], p[3:]).check().lengths for p in P])
+            res = sweep(prototype, lengths=L, executor=ex, **opts)
+            single = [prototype.forward(li, tol=1e-12, verdicts=False) for li in L]
+    assert res.n_failed == 0
+    for i, ref in enumerate(single):
+        assert ref.converged, i
+        assert np.abs(res.lengths[i] - ref.lengths).max() * 1e3 < 1e-9, i
+        assert np.abs(res.position[i] - ref.position).max() * 1e3 < 1e-9, i
+        assert np.abs(res.tensions[i] - ref.tensions).max() < 1e-9, i

@@ -332,9 +332,10 @@ def sweep(design: Design, poses=None, lengths=None, *, executor: cf.Executor | N
     steps : integration steps per leg (default 20); tol : the solver's tolerance (scaled
         residual, default :data:`pcm.results.DEFAULT_TOL`), for single solves and chains.
     verdicts : compute every point's stability and geometry (default); False skips them
-        for speed (about an eighth of a point's cost on the prototype's random map: the
-        Jacobian that the verdicts' scan gives is needed anyway, for the next point's
-        tangent), and the result says so.
+        for speed, and the result says so. On the prototype's random map (inverse
+        kinematics) a point without verdicts costs about 0.6 of one with them: the
+        verdicts' scan is an exact Jacobian on the full grid, which continuation
+        otherwise does without (its last coarse one steers the next point).
     progress : True draws a bar on stderr (points done, rate, time left) when stderr is
         a terminal; a callable is called as progress(points done, total) when a chunk
         finishes.

@@ -248,9 +248,13 @@ def solve_chain(model, gfree, given, coarse, opts, state, outputs, verdicts, geo
     by follow's last Jacobian, then newton). A point that fails keeps its status and the
     next starts from the last converged one.
 
-    At every converged point the Jacobian is taken for the next one; with ``verdicts``
-    from the verdicts' scan, whose data go to row k of vout (see _verdict_data; rows of
-    points that failed, and row 0, are left as they are). Outputs per point: unknowns,
+    At every converged point the exact Jacobian is taken for the next one; with
+    ``verdicts`` from the verdicts' scan, whose data go to row k of vout (see
+    _verdict_data; rows of points that failed, and row 0, are left as they are). Without
+    verdicts, when no length is given (inverse kinematics) and follow() took a Jacobian,
+    follow's last one (coarse grid) steers the next tangent instead, which saves a third
+    of a point's time; that tangent then goes to follow() directly (quasi-Newton
+    iterations need the exact inverse). Outputs per point: unknowns,
     lengths, platform position, rotation matrix, status code, residual (in the scales
     its solve started from), iterations (quasi-Newton, or follow's and the polish's).
     """
@@ -262,6 +266,15 @@ def solve_chain(model, gfree, given, coarse, opts, state, outputs, verdicts, geo
     N = given.shape[0]
     sc = np.zeros(3)  # the scales of the last converged lengths: the next solve's
     _scales_of(L, ei, sc)
+    scp = sc.copy()  # the scales the current point's solve ran in
+    jsc = sc.copy()  # the scales of the blocks in jwork
+    exact = True  # jwork holds the exact Jacobian (the model's grid) at the last point
+    # follow's blocks have every given column when no length is given (inverse
+    # kinematics: its Newton iterations take the length columns only when they are free)
+    lengths_free = True
+    for i in range(n):
+        if not gfree[i]:
+            lengths_free = False
     pmodel = (Pm, Fm, load, sc, nsteps, scheme)
     info = np.zeros(INFO)
     rout = np.zeros((n, RW))
@@ -311,12 +324,14 @@ def solve_chain(model, gfree, given, coarse, opts, state, outputs, verdicts, geo
             size = -1.0
             if nfree == 6:
                 _set_given(gfree, given[k], given[k], 1.0, L, pc, rv, Rp, False, n)
-                size = _tangent_step(Fm, gfree, gidx, sc, jwork, jbal, (X, L, pc, Rp, rv),
+                size = _tangent_step(Fm, gfree, gidx, jsc, jwork, jbal, (X, L, pc, Rp, rv),
                                      (L0, pc0, R0), dX, dy)
             if size >= 0.0:
-                _physical(Fm, gidx, sc, dX, dy, tangent)
-                if size <= QN_STEP and _trial(1.0, Fm, X, L, pc, Rp, rv, False, dX, dy, gidx,
-                                              sc, Xt, Lt, pct, Rpt, rvt):
+                _physical(Fm, gidx, jsc, dX, dy, tangent)
+                # (quasi-Newton needs the exact inverse in the scales it iterates in)
+                if exact and size <= QN_STEP and _trial(1.0, Fm, X, L, pc, Rp, rv, False,
+                                                        dX, dy, gidx, sc, Xt, Lt, pct, Rpt,
+                                                        rvt):
                     _commit(Fm, Xt, Lt, pct, Rpt, rvt, X, L, pc, Rp, rv)
                     _copy_state(X, L, pc, Rp, Xp, Lp, pcp, Rpp)
                     bal = evaluate(Pm, Fm, L, X, pc, Rp, load, sc, nsteps, scheme,
@@ -348,6 +363,7 @@ def solve_chain(model, gfree, given, coarse, opts, state, outputs, verdicts, geo
                 tangent[1][:] = 0.0
                 tangent[2][:] = 0.0
                 tangent[3][:] = 0.0
+            took = False  # work holds follow's blocks and the converged point's residual
             if code != CONVERGED:
                 # (2) follow() from the last converged point, its first steps along the
                 # tangent
@@ -375,6 +391,7 @@ def solve_chain(model, gfree, given, coarse, opts, state, outputs, verdicts, geo
                         its += int(info[I_ITER])
                     else:
                         info[I_RESIDUAL] = _max_residual(Fm, rout, bout)
+                        took = Hs[0] == 1
             status[k] = code
             residual[k] = info[I_RESIDUAL]
             iters[k] = its
@@ -384,15 +401,34 @@ def solve_chain(model, gfree, given, coarse, opts, state, outputs, verdicts, geo
                 _copy_state(X0, L0, pc0, R0, X, L, pc, Rp)
                 continue
             last = k
+            for i in range(3):
+                scp[i] = sc[i]  # the scales this point's solve ran in
             # the Jacobian here, in the scales of these lengths: the next solve's
             _scales_of(L, ei, sc)
             if verdicts:
                 jbal = _verdict_data(Pm, Fm, L, X, pc, Rp, load, sc, nsteps, scheme,
                                      geometry, jwork, k, vout)
+                exact = True
+            elif lengths_free and took:
+                # no verdicts: the next tangent is a predictor only, and follow's last
+                # Jacobian (coarse grid, at the last Newton iterate but one, in the
+                # scales this solve ran in) serves it about as well as the exact one
+                jwork[0][:] = work[0]
+                jwork[1][:] = work[1]
+                jwork[2][:] = work[2]
+                jwork[3][:] = work[3]
+                jwork[4][:] = work[4]
+                for i in range(6):
+                    jbal[i] = bout[i]
+                jsc[:] = scp
+                exact = False
             else:
                 jbal = evaluate(Pm, Fm, L, X, pc, Rp, load, sc, nsteps, scheme,
                                 np.bool_(True), want_L, jwork[0], jwork[1], jwork[2],
                                 jwork[3], jwork[4], jwork[5], jwork[6])
+                exact = True
+            if exact:
+                jsc[:] = sc
         for leg in range(n):
             out_L[k, leg] = L[leg]
             for i in range(6):
