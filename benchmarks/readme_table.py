@@ -61,7 +61,9 @@ def rows(d: dict) -> list[str]:
         f"point's verdicts: {w['poses_per_second_serial']:,.0f} poses/s on one core "
         f"({_range(w['poses_per_second_serial_spread'], ',.0f')}), "
         f"{w['poses_per_second_parallel']:,.0f} on {w['workers']} processes; "
-        f"`verdicts=False`: {w['poses_per_second_serial_no_verdicts']:,.0f} on one core | "
+        f"`verdicts=False`: {w['poses_per_second_serial_no_verdicts']:,.0f} on one core "
+        f"({_range(w['poses_per_second_serial_no_verdicts_spread'], ',.0f')}), "
+        f"{w['poses_per_second_parallel_no_verdicts']:,.0f} on {w['workers']} processes | "
         f"≥ 3,000 per core, ≥ 1.8x that on 2 |",
         f"| `pcm ik` as a fresh process | `python benchmarks/cli.py` | "
         f"{c['warm_s']:.2f} s ({_range(c['warm_s_spread'], '.2f')}; kernels: "

@@ -3,7 +3,7 @@
 Random poses: x, y in [-30, 30] mm, z in [370, 450] mm, rx, ry in [-10, 10] deg,
 rz in [-20, 20] deg (seed 1), ordered greedily along a nearest-neighbour chain so that
 each chunk's points warm-start well, then solved with pcm.sweep serially (one process)
-and on all cores, with every point's verdicts (the default), and serially without them
+and on all cores, with every point's verdicts (the default) and without them
 (``verdicts=False``: what a map that needs no stability or geometry costs). Reports the
 slice time and poses per second (medians over --runs runs). Checks its own accuracy: every point
 converged, and 20 sampled map points (serial, parallel, without verdicts) equal fresh single
@@ -70,7 +70,7 @@ def main():
         ws = workspace_slice(robot, ("x", "y"), (-0.06, 0.06), (-0.06, 0.06), 9)
         slice_times.append(time.perf_counter() - t)
     poses = random_poses(args.poses)
-    rates_s, rates_p, rates_nv = [], [], []
+    rates_s, rates_p, rates_nv, rates_pnv = [], [], [], []
     for _ in range(args.runs):
         t = time.perf_counter()
         serial = pcm.sweep(robot, poses=poses, executor=_Serial(), chunk_size=250)
@@ -82,18 +82,24 @@ def main():
         t = time.perf_counter()
         par = pcm.sweep(robot, poses=poses, chunk_size=250)
         rates_p.append(args.poses / (time.perf_counter() - t))
+        t = time.perf_counter()
+        par_bare = pcm.sweep(robot, poses=poses, chunk_size=250, verdicts=False)
+        rates_pnv.append(args.poses / (time.perf_counter() - t))
     rng = np.random.default_rng(0)
     err = 0.0
     for i in rng.choice(args.poses, 20, replace=False):
         if serial.converged[i]:
             ref = robot.inverse(poses[i, :3], poses[i, 3:], tol=1e-13)
             err = max(err, *(np.abs(r.lengths[i] - ref.lengths).max() * 1e3
-                             for r in (serial, par, bare)))
+                             for r in (serial, par, bare, par_bare)))
     ok = (ws.n_failed == 0 and serial.n_failed == 0 and par.n_failed == 0
-          and bare.n_failed == 0 and err < 1e-6)
+          and bare.n_failed == 0 and par_bare.n_failed == 0 and err < 1e-6)
     res = {"slice_s": median(slice_times), "poses_per_second_serial": median(rates_s),
            "poses_per_second_parallel": median(rates_p), "workers": os.cpu_count(),
            "poses_per_second_serial_no_verdicts": median(rates_nv),
+           "poses_per_second_parallel_no_verdicts": median(rates_pnv),
+           "poses_per_second_serial_no_verdicts_spread": spread(rates_nv),
+           "poses_per_second_parallel_no_verdicts_spread": spread(rates_pnv),
            "poses_per_second_serial_runs": rates_s, "poses_per_second_parallel_runs": rates_p,
            "poses_per_second_serial_spread": spread(rates_s),
            "poses_per_second_parallel_spread": spread(rates_p),
@@ -103,10 +109,12 @@ def main():
              f"converged)",
              f"{args.poses} random poses, serial, poses/s: {spread_text(rates_s)} "
              f"({serial.n_failed} failed)",
-             f"{args.poses} random poses, serial without verdicts: median "
-             f"{res['poses_per_second_serial_no_verdicts']:,.0f} poses/s",
+             f"{args.poses} random poses, serial without verdicts, poses/s: "
+             f"{spread_text(rates_nv)}",
              f"{args.poses} random poses, {os.cpu_count()} processes, poses/s: "
              f"{spread_text(rates_p)} ({par.n_failed} failed)",
+             f"{args.poses} random poses, {os.cpu_count()} processes without verdicts, "
+             f"poses/s: {spread_text(rates_pnv)}",
              f"largest error of 20 sampled points against fresh solves: {err:.1e} mm"]
     report(args, res, lines, ok)
 

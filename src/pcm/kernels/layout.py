@@ -224,3 +224,8 @@ MAXCP = 8
 THETA_MAX = 0.5
 #: Scaled residual to which follow() solves the points on the way (the end: tol).
 FOLLOW_TOL = 1e-7
+#: Scaled residual to which a sweep chain's point is solved on the coarse grid before its
+#: polish on the full grid: about that grid's own discretisation error (8 RK6 steps for
+#: 20: ~1e-2 mm on the prototype, 2.5e-5 of a leg's length), below which a coarse
+#: solution comes no closer to the fine one.
+COARSE_TOL = 1e-5

@@ -23,8 +23,8 @@ from .solvers import (
     _commit, _copy_state, _free_index, _set_given, _state_gap, _trial, follow_tangent,
     newton)
 from .layout import (
-    CONVERGED, FLIPPED, FL_BASE, INFO, I_ITER, I_JACOBIANS, I_RESIDUAL, MAX_ITER, MAXCP, RW,
-    SINGULAR, THETA_MAX)
+    COARSE_TOL, CONVERGED, FLIPPED, FL_BASE, INFO, I_ITER, I_JACOBIANS, I_RESIDUAL,
+    MAX_ITER, MAXCP, RW, SINGULAR, THETA_MAX)
 from .counts import leg_size, leg_unknowns, unknown_scale
 
 
@@ -244,9 +244,9 @@ def solve_chain(model, gfree, given, coarse, opts, state, outputs, verdicts, geo
     THETA_MAX or better, and the whole correction no longer than the tangent step's own
     move (a jump to another branch would need a long one). Otherwise the point is
     reached by follow() along that tangent (solvers.follow_tangent) on ``coarse`` steps
-    per leg (nsteps when coarse <= 0), polished on the full grid (_polish_fine steered
-    by follow's last Jacobian, then newton). A point that fails keeps its status and the
-    next starts from the last converged one.
+    per leg (nsteps when coarse <= 0) to the residual COARSE_TOL, then polished on the
+    full grid (_polish_fine steered by follow's last Jacobian, then newton). A point that
+    fails keeps its status and the next starts from the last converged one.
 
     At every converged point the exact Jacobian is taken for the next one; with
     ``verdicts`` from the verdicts' scan, whose data go to row k of vout (see
@@ -373,7 +373,7 @@ def solve_chain(model, gfree, given, coarse, opts, state, outputs, verdicts, geo
                 fine = nsteps if coarse <= 0 else coarse
                 code = follow_tangent((Pm, Fm, load, sc, fine, scheme), (gfree, False),
                                       (X, L, pc, Rp, rv), (given[last], given[k], load, load),
-                                      (tol if coarse <= 0 else tol * 1e3, maxit),
+                                      (tol if coarse <= 0 else max(tol, COARSE_TOL), maxit),
                                       (info, rout, bout), tangent, work)
                 its = int(info[I_ITER])
                 if code == CONVERGED and coarse > 0:
