@@ -1,6 +1,6 @@
 """Rotations: hat/vee, exponential and logarithm of SO(3), rotation vectors.
 
-Plain numpy on single vectors and matrices. Conventions (used everywhere in pcm):
+Plain numpy on single vectors and matrices (:func:`log` also on stacks). Conventions (used everywhere in pcm):
 
 * ``hat(a)`` is the skew matrix with ``hat(a) @ b == cross(a, b)`` (paper eq. 2).
 * A rotation vector ``theta`` (radians) gives ``R = exp(hat(theta))``: a rotation by
@@ -42,11 +42,14 @@ def exp(theta) -> np.ndarray:
 
 def log(R) -> np.ndarray:
     """Rotation vector (radians, norm in [0, pi]) of a rotation matrix: ``exp(hat(log(R))) == R``.
+    R (..., 3, 3) gives (..., 3).
 
     Accurate near the identity and near a half turn (where the axis is taken from the
     symmetric part of ``R``).
     """
     R = np.asarray(R, dtype=float)
+    if R.ndim > 2:
+        return _log_stack(R)
     c = np.clip(0.5 * (np.trace(R) - 1.0), -1.0, 1.0)
     w = vee(R)  # sin(t) * axis
     s = np.linalg.norm(w)
@@ -63,6 +66,23 @@ def log(R) -> np.ndarray:
     if axis @ w < 0.0:
         axis = -axis
     return axis * t
+
+
+def _log_stack(R) -> np.ndarray:
+    """log of a stack R (..., 3, 3), vectorised (the rare rotations near a half turn one
+    by one): the same formulas as the single case."""
+    flat = R.reshape(-1, 3, 3)
+    c = np.clip(0.5 * (np.trace(flat, axis1=1, axis2=2) - 1.0), -1.0, 1.0)
+    w = 0.5 * np.stack([flat[:, 2, 1] - flat[:, 1, 2], flat[:, 0, 2] - flat[:, 2, 0],
+                        flat[:, 1, 0] - flat[:, 0, 1]], axis=1)
+    s = np.linalg.norm(w, axis=1)
+    t = np.arctan2(s, c)
+    small = t < 1e-8
+    factor = np.where(small, 1.0 + t * t / 6.0, t / np.where(small, 1.0, s))
+    out = w * factor[:, None]
+    for i in np.nonzero(np.pi - t <= 1e-6)[0]:
+        out[i] = log(flat[i])
+    return out.reshape(R.shape[:-2] + (3,))
 
 
 def right_jacobian(theta) -> np.ndarray:

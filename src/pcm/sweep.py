@@ -249,7 +249,7 @@ def _store_chain(out: dict, design: Design, c, ok, verdicts: bool, on_branch: bo
     out["lengths"][ok] = L
     out["tensions"][ok] = io.zero_noise(packing.tensions(design, X), fs[:, None])
     out["position"][ok] = io.zero_noise(c.position[ok], ls[:, None])
-    out["rotvec"][ok] = io.zero_noise(np.array([so3.log(R) for R in c.R[ok]]), angle)
+    out["rotvec"][ok] = io.zero_noise(so3.log(c.R[ok]), angle)
     out["on_branch"][ok] = on_branch
     if verdicts:
         v = assess_chain(design, c, on_branch)
