@@ -109,3 +109,16 @@ def test_load_design_errors(tmp_path):
     ok = tmp_path / "ok.toml"
     ok.write_text(GOOD)
     assert pcm.load_design(ok).n_legs == 3
+
+
+def test_coincident_points_of_any_size_are_refused_without_a_numpy_warning():
+    """Two base points that coincide at 1e306 mm: the DesignError names the legs and the
+    point as given (its formatting once overflowed numpy's rounding and warned)."""
+    import warnings
+    huge = GOOD.replace("[50.0, 0.0, 0.0]", "[1e306, 0.0, 0.0]").replace(
+        "[-25.0, 43.3, 0.0]", "[1e306, 0.0, 0.0]")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(DesignError, match=r"leg\[2\]\.base_mm: coincides with "
+                                              r"leg\[1\]\.base_mm \(\[1e\+306, 0\.0, 0\.0\] mm\)"):
+            design_from_toml(huge)

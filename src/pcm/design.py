@@ -197,7 +197,7 @@ def _check_design(d: Design) -> None:
             for j in range(i):
                 if np.linalg.norm(pts[i] - pts[j]) < COINCIDENT_TOL:
                     raise DesignError(f"leg[{i + 1}].{what}: coincides with leg[{j + 1}].{what} "
-                                      f"({(pts[i] * 1e3).round(6).tolist()} mm); attachment "
+                                      f"({[round(float(v), 6) for v in pts[i] * 1e3]} mm); attachment "
                                       f"points must be distinct")
     held = check_pose_names(d.platform_held, "platform.held", DesignError)
     if 0 < len({"rx", "ry", "rz"} & set(held)) < 3:
