@@ -79,3 +79,29 @@ def test_tube_and_solid_section_properties():
     assert t.area == pytest.approx(np.pi / 4 * (4e-6 - 1e-6))
     assert t.EI == pytest.approx(70e9 * np.pi / 64 * (16e-12 - 1e-12))
     assert t.GJ == pytest.approx(70e9 / 2.66 * 2 * np.pi / 64 * (16e-12 - 1e-12))
+
+
+def test_leg_tangents_equal_central_differences_of_the_rod_map(prototype):
+    """The tangents (the variational equations integrated with the same stages: the
+    exact derivative of the discrete rod map) against central differences of the
+    integrated rod itself, per base unknown, along a loaded prototype leg (20 RK6
+    steps): p, R and m along the whole leg within 3e-9 of the largest entry (2e-11 to
+    3e-10 measured: the central differences' own error at step 1e-5)."""
+    d = prototype
+    sol = d.inverse([0.01, -0.01, 0.41], [0.05, 0.02, 0.1], force=[1.0, -0.5, -2.0])
+    P, F, _ = packing.packed(d)
+    for leg in (0, 3):
+        x, L = sol._x[leg].copy(), sol.lengths[leg]
+        T = kernels.leg_tangents_along(P[leg], F[leg], L, x, 20, kernels.RK6)
+        k = kernels.leg_size(F[leg])
+        scale = np.array([1.0, 1.0, 1.0, 0.05, 0.05, 0.05])  # N, N m: similar effects
+        for j in range(k):
+            h = 1e-5 * scale[j]
+            xp, xm = x.copy(), x.copy()
+            xp[j] += h
+            xm[j] -= h
+            fd = (kernels.rod_states(P[leg], F[leg], L, xp, 20, kernels.RK6)
+                  - kernels.rod_states(P[leg], F[leg], L, xm, 20, kernels.RK6)) / (2 * h)
+            # rod_states: [s, p, R, n, m]; tangent rows: [p, R, m]
+            fd = np.c_[fd[:, 1:13], fd[:, 16:19]]
+            assert np.abs(T[:, 1 + j] - fd).max() <= 3e-9 * np.abs(fd).max(), (leg, j)
