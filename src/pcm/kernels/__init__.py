@@ -21,13 +21,14 @@ rest of pcm asks the solver layer.
 """
 
 import importlib as _importlib
+import pkgutil as _pkgutil
 
 from . import binding as _binding
 from .binding import prepared  # noqa: F401 (a hot loop's call, checked once)
 from .layout import *  # noqa: F401,F403 (the named layout is the boundary's vocabulary)
 
-_SUBMODULES = {"layout", "counts", "rod", "residuals", "linalg", "solvers", "starts",
-               "chains", "sweeps", "scan", "modes", "dynamics", "rotations", "binding", "aot"}
+#: The kernel modules: this package's, without the ahead-of-time build (``_compiled``).
+_SUBMODULES = {m.name for m in _pkgutil.iter_modules(__path__) if not m.name.startswith("_")}
 
 
 def __getattr__(name):
