@@ -266,7 +266,6 @@ def solve_chain(model, gfree, given, coarse, opts, state, outputs, verdicts, geo
     N = given.shape[0]
     sc = np.zeros(3)  # the scales of the last converged lengths: the next solve's
     _scales_of(L, ei, sc)
-    scp = sc.copy()  # the scales the current point's solve ran in
     jsc = sc.copy()  # the scales of the blocks in jwork
     exact = True  # jwork holds the exact Jacobian (the model's grid) at the last point
     # follow's blocks have every given column when no length is given (inverse
@@ -401,15 +400,8 @@ def solve_chain(model, gfree, given, coarse, opts, state, outputs, verdicts, geo
                 _copy_state(X0, L0, pc0, R0, X, L, pc, Rp)
                 continue
             last = k
-            for i in range(3):
-                scp[i] = sc[i]  # the scales this point's solve ran in
-            # the Jacobian here, in the scales of these lengths: the next solve's
-            _scales_of(L, ei, sc)
-            if verdicts:
-                jbal = _verdict_data(Pm, Fm, L, X, pc, Rp, load, sc, nsteps, scheme,
-                                     geometry, jwork, k, vout)
-                exact = True
-            elif lengths_free and took:
+            exact = verdicts or not (lengths_free and took)
+            if not exact:
                 # no verdicts: the next tangent is a predictor only, and follow's last
                 # Jacobian (coarse grid, at the last Newton iterate but one, in the
                 # scales this solve ran in) serves it about as well as the exact one
@@ -420,13 +412,16 @@ def solve_chain(model, gfree, given, coarse, opts, state, outputs, verdicts, geo
                 jwork[4][:] = work[4]
                 for i in range(6):
                     jbal[i] = bout[i]
-                jsc[:] = scp
-                exact = False
-            else:
+                jsc[:] = sc
+            # the exact Jacobian here, in the scales of these lengths: the next solve's
+            _scales_of(L, ei, sc)
+            if verdicts:
+                jbal = _verdict_data(Pm, Fm, L, X, pc, Rp, load, sc, nsteps, scheme,
+                                     geometry, jwork, k, vout)
+            elif exact:
                 jbal = evaluate(Pm, Fm, L, X, pc, Rp, load, sc, nsteps, scheme,
                                 np.bool_(True), want_L, jwork[0], jwork[1], jwork[2],
                                 jwork[3], jwork[4], jwork[5], jwork[6])
-                exact = True
             if exact:
                 jsc[:] = sc
         for leg in range(n):
