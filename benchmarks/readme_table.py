@@ -16,7 +16,8 @@ import sys
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-NAMES = ("trajectory", "fk_cold", "stability", "workspace", "cli", "dynamics", "serve")
+NAMES = ("trajectory", "fk_cold", "stability", "workspace", "cli", "dynamics", "serve",
+         "portable")
 
 
 def _load(name: str, source: Path | None, save: Path | None) -> dict:
@@ -36,7 +37,7 @@ def _range(s: dict, fmt: str) -> str:
 
 def rows(d: dict) -> list[str]:
     """The table's rows from {benchmark name: its JSON}."""
-    t, f, s, w, c, y, v = (d[n] for n in NAMES)
+    t, f, s, w, c, y, v, k = (d[n] for n in NAMES)
     cold_jit = "not measured" if c["cold_jit_s"] is None else f"{c['cold_jit_s']:.1f} s"
     build = "not measured" if c["aot_build_s"] is None else f"{c['aot_build_s']:.0f} s"
     return [
@@ -67,11 +68,9 @@ def rows(d: dict) -> list[str]:
         f"≥ 3,000 per core, ≥ 1.8x that on 2 |",
         f"| `pcm ik` as a fresh process | `python benchmarks/cli.py` | "
         f"{c['warm_s']:.2f} s ({_range(c['warm_s_spread'], '.2f')}; kernels: "
-        f"{c['kernels'].split(' (')[0]}), {c['resident_s']:.3f} s through the resident "
-        f"process of `pcm daemon start` ({_range(c['resident_s_spread'], '.3f')}; starting "
-        f"it took {c['resident_start_s']:.1f} s); the very first call (empty numba cache) "
+        f"{c['kernels'].split(' (')[0]}); the very first call (empty caches) "
         f"{c['cold_s']:.2f} s, {cold_jit} with the JIT forced (`PCM_KERNELS=jit`); the "
-        f"install's ahead-of-time build {build} | ≤ 0.4 s; ≤ 10 s |",
+        f"wheel's ahead-of-time build {build} | ≤ 0.4 s; first call ≤ 1 s |",
         f"| dynamics, Till et al.'s scenario ({y['frames']} steps of 1/120 s, "
         f"{y['steps']} RK4 steps per rod) | `python benchmarks/dynamics.py` | real-time "
         f"factor {y['realtime_factor']:.1f} ({_range(y['realtime_factor_spread'], '.1f')}"
@@ -80,6 +79,11 @@ def rows(d: dict) -> list[str]:
         f"| `python benchmarks/serve.py` | round trip {v['median_roundtrip_ms']:.1f} ms "
         f"({_range(v['median_roundtrip_ms_spread'], '.1f')}), of which the server's "
         f"answer {v['server_solve_ms']:.1f} ms | < 10 ms |",
+        f"| the wheel's portable kernels (x86-64-v3) against a build for this CPU, in turns "
+        f"| `python benchmarks/portable.py` | trajectory: host / portable "
+        f"{k['trajectory_host_over_portable']:.3f} ({k['portable']['trajectory']['median']:,.0f}"
+        f" against {k['host']['trajectory']['median']:,.0f} solves/s); cold FK: portable / "
+        f"host {k['fk_cold_portable_over_host']:.3f} | ≤ 1.10 |",
     ]
 
 

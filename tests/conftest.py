@@ -30,18 +30,20 @@ def pytest_configure(config):
     each on 2 cores)."""
     if hasattr(config, "workerinput"):       # an xdist worker: the main process did it
         return
+    if not config.getoption("numprocesses", None):   # one process: it compiles as it goes
+        return
     import subprocess
     import sys
     from concurrent.futures import ThreadPoolExecutor
-    # The statics run on the kernels compiled at install (pcm.kernels.aot; only a missing
+    # The statics run on the kernels compiled ahead of time (pcm.kernels.aot; only a missing
     # or stale module makes this process compile them). The JIT's versions of those
-    # entry points, which tests/test_aot.py replays and tests/test_jitcache.py runs,
+    # entry points, which tests/test_aot.py replays,
     # compile in a subprocess meanwhile, from the same scenarios; this process compiles
     # the dynamics kernels (JIT only).
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     jit = subprocess.Popen([sys.executable, "-c", "from tests.test_aot import _scenarios; "
                             "_scenarios()"], cwd=root,
-                           env=dict(os.environ, PCM_KERNELS="jit", PCM_RESIDENT="0"))
+                           env=dict(os.environ, PCM_KERNELS="jit"))
 
     from pcm import dynamics
     from pcm.analysis.loading import critical_load

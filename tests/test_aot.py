@@ -1,7 +1,7 @@
-"""The kernels compiled ahead of time at install (pcm.kernels.aot, bound by
-pcm.kernels.binding) compute the same bits as numba's JIT from the same sources, are
-used only when they match these sources and this CPU, and never see arguments of other
-types than declared.
+"""The kernels compiled ahead of time (pcm.kernels.aot, bound by pcm.kernels.binding)
+compute the same bits as numba's JIT from the same sources, are used only when they
+match these sources and this CPU can run them, say on stderr when the JIT answers
+instead, and never see arguments of other types than declared.
 
 The JIT is the reference: every call the solver layer makes into an AOT entry point
 during kinematics, tracking, a chain, the verdicts, rod shapes, a Jacobian and modes of
@@ -231,12 +231,84 @@ def test_the_fingerprint_follows_the_kernel_sources(tmp_path, monkeypatch):
     the build's own files do not enter it."""
     src = tmp_path / "kernels"
     shutil.copytree(binding._HERE, src, ignore=shutil.ignore_patterns("*.so", "__pycache__"))
-    shutil.copy(binding._HERE.parent / "_jitcache.py", tmp_path / "_jitcache.py")
     monkeypatch.setattr(binding, "_HERE", src)
-    base = binding.fingerprint()
-    (src / "aot.py").write_text("# edited\n")
-    (src / "binding.py").write_text("# edited\n")
-    assert binding.fingerprint() == base
-    rod = src / "rod.py"
-    rod.write_bytes(rod.read_bytes() + b"\n")
-    assert binding.fingerprint() != base
+    binding.source_digest.cache_clear()
+    try:
+        base, digest = binding.fingerprint(), binding.source_digest()
+        assert binding.fingerprint("host") != base     # the target enters it
+        (src / "aot.py").write_text("# edited\n")
+        (src / "binding.py").write_text("# edited\n")
+        binding.source_digest.cache_clear()
+        assert (binding.fingerprint(), binding.source_digest()) == (base, digest)
+        rod = src / "rod.py"
+        rod.write_bytes(rod.read_bytes() + b"\n")
+        binding.source_digest.cache_clear()
+        assert binding.fingerprint() != base and binding.source_digest() != digest
+    finally:
+        binding.source_digest.cache_clear()
+
+
+IK = ("import sys, io, contextlib\nfrom pcm.cli import main\n"
+      "for z in ('400', '401'):\n"
+      "    buf = io.StringIO()\n"
+      "    with contextlib.redirect_stdout(buf):\n"
+      "        code = main(['ik', '--position', '0', '0', z, '--json'])\n"
+      "    assert code == 0, code\n"
+      "from pcm.kernels import binding\nprint(binding.backend()[0])\n")
+
+
+def test_a_cpu_without_the_baseline_gets_the_jit_and_is_told():
+    """The portable module on a CPU that lacks the baseline's features (the check forced:
+    no features at all) is not called, which would crash on the first AVX2 instruction:
+    the JIT answers, and stderr says once why, what it costs and how to fix it."""
+    mod = _aot_module()
+    if mod.built_for() != binding.fingerprint("portable"):
+        pytest.skip("the installed module is a host build (PCM_AOT_CPU=host)")
+    r = _run("from pcm.kernels import binding\n"
+             "binding.cpu_features = lambda: frozenset()\n" + IK)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split() == ["jit"]
+    assert r.stderr.count("lacks") == 1, r.stderr
+    assert "x86-64-v3" in r.stderr or "generic" in r.stderr
+    assert "about a minute" in r.stderr and "PCM_AOT_CPU=host pip install ." in r.stderr
+
+
+def test_a_missing_module_is_told_once_on_stderr():
+    """No AOT module at all (a platform without a wheel, no compiler at install): the
+    statics run on the JIT, and the first solve of the process says so, once."""
+    r = _run("import sys; sys.modules['pcm.kernels._compiled'] = None\n" + IK)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split() == ["jit"]
+    assert r.stderr.count("pcm: ") == 1, r.stderr
+    assert "not installed" in r.stderr and "numba's JIT" in r.stderr
+
+
+def test_forcing_the_jit_is_silent():
+    r = _run(IK, PCM_KERNELS="jit")
+    assert r.returncode == 0 and r.stdout.split() == ["jit"] and r.stderr == "", r.stderr
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux") or
+                    binding.baseline()[0] == "generic", reason="Linux x86-64 only")
+def test_cpuinfo_flags_agree_with_llvm():
+    """The baseline check reads /proc/cpuinfo (no import); LLVM's own detection, which
+    the check uses elsewhere, finds the same baseline features on this machine."""
+    import llvmlite.binding as ll
+    llvm = {k for k, v in ll.get_host_cpu_features().items() if v}
+    needed = binding.baseline()[1]
+    assert binding.cpu_features() & needed == llvm & needed
+
+
+def test_no_private_numba_interface_is_used():
+    """src/ reaches numba only through njit, numba.config's cache folder, numba.types and
+    numba.pycc: none of numba.core's classes, its dispatchers' internals or codegen."""
+    import re
+    from pathlib import Path
+    src = Path(pcm.__file__).parent
+    used = set()
+    for f in src.rglob("*.py"):
+        text = f.read_text()
+        used |= set(re.findall(r"numba((?:\.\w+)+)", text))
+        used |= {f"from.{m}" for m in re.findall(r"from numba\.(\w+)", text)}
+    assert used <= {".njit", ".config", ".config.CACHE_DIR", ".pycc", ".pycc.CC",
+                    "from.pycc"}, used

@@ -105,3 +105,19 @@ def test_no_literal_slot_outside_the_layout():
             if LITERAL_SLOT.search(code) and not code.strip().startswith(('"', "'")):
                 hits.append(f"{path.relative_to(SRC)}:{i}: {line.strip()}")
     assert not hits, "literal slots (use pcm.kernels.layout names):\n" + "\n".join(hits)
+
+
+def test_type_checkers_see_every_lazy_export():
+    """pcm/__init__.py loads its public names on first use (PEP 562); its imports under
+    ``TYPE_CHECKING`` name exactly the same names from the same modules, so that type
+    checkers and IDEs see what ``pcm.<name>`` is."""
+    import pcm
+    tree = ast.parse((SRC / "__init__.py").read_text())
+    seen = {}
+    for node in tree.body:
+        if isinstance(node, ast.If) and getattr(node.test, "id", None) == "TYPE_CHECKING":
+            for imp in node.body:
+                assert isinstance(imp, ast.ImportFrom) and imp.level == 1
+                seen.update({a.name: imp.module for a in imp.names})
+    assert seen == pcm._HOME
+    assert (SRC / "py.typed").exists()

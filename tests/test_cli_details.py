@@ -48,7 +48,7 @@ def test_version(capsys):
         main(["--version"])
     assert e.value.code == 0
     first, kernels = capsys.readouterr().out.strip().split("\n")
-    assert first == f"pcm {importlib.metadata.version('pcm')}"
+    assert first == f"pcm {importlib.metadata.version('pcm-robotics')}"
     assert kernels.startswith(("kernels: ahead-of-time (", "kernels: numba JIT ("))
 
 
@@ -145,3 +145,23 @@ def test_one_name_per_quantity(tmp_path, capsys):
             "admissible", "flags", "clearance_mm", "on_branch", "converged"} <= set(d)
     assert headers["ik --poses"][:6] == headers["ik"][-6:] == headers["load"][5:8] + [
         "rx_deg", "ry_deg", "rz_deg"]
+
+
+def test_serve_without_its_extra_names_the_pip_command(monkeypatch, capsys):
+    """`pcm serve` where the `serve` extra is not installed: exit 2, and the one pip
+    command that adds it (the extra's modules hidden from the import system)."""
+    import importlib.util
+
+    from pcm import extras
+    real = importlib.util.find_spec
+    monkeypatch.setattr(extras.importlib.util, "find_spec",
+                        lambda name, *a: None if name == "uvicorn" else real(name, *a))
+    assert main(["serve", "--port", "0"]) == 2
+    err = capsys.readouterr().err
+    assert "needs the 'serve' extra (uvicorn not installed)" in err
+    assert 'pip install "pcm-robotics[serve]"' in err
+
+
+def test_the_removed_daemon_says_why(capsys):
+    assert main(["daemon", "start"]) == 2
+    assert "removed in pcm 0.2.0" in capsys.readouterr().err

@@ -4,8 +4,7 @@ fresh processes, and between a process-pool sweep and a serial one.
 Outputs are compared as raw bytes (``ndarray.tobytes()``, hex in JSON across processes),
 so a difference in the last bit of any float fails. Run as a script, this file prints the
 outputs of :func:`outputs` as JSON {name: hex}; the tests start it in fresh processes.
-(The cold-cache vs warm-cache comparison is in test_jitcache.py: the read-only-install
-run compiles everything in memory and must print the same numbers as a warm run.)
+(tests/test_aot.py compares the compiled module with the JIT call by call, to the bit.)
 """
 
 from __future__ import annotations

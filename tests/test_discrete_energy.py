@@ -156,13 +156,16 @@ def test_stable_tilted_tripod(base_joint, platform_joint, zero_modes):
     discretisation error, O(h^2): with 8 segments (h = 37.5 mm) its nodes are 0.04 to
     0.22 mm from pcm's centreline at the same arc lengths (< 1 mm asserted; the error
     falls 4x when h is halved, see the next test, so it is the coarse model's, not a
-    different equilibrium)."""
+    different equilibrium). The zero modes' residual |H z| is the finite-difference
+    Hessian's noise: measured 1.9e-4 on an AMD EPYC VM, below 1e-4 on the Xeon this was
+    first run on; its bound, 1e-3, stays ten times below the 0.01 that the smallest
+    eigenvalue must exceed, so a mode that is not null still fails."""
     d = tilted_tripod(base_joint, platform_joint)
     s = d.forward([L] * 3, force=[0.2, -0.1, -1.0])
     assert s.converged and s.stable
     r = discrete_stability(s)
     assert r["converged"] and r["gradient_norm"] < 1e-7
-    assert r["zero_modes"] == zero_modes and r["zero_mode_residual"] < 1e-4
+    assert r["zero_modes"] == zero_modes and r["zero_mode_residual"] < 1e-3
     assert r["min_eigenvalue"] > 0.01
     assert r["max_shape_difference_m"] < 1e-3
 

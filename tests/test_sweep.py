@@ -48,7 +48,7 @@ def test_sweep_forward_on_default_process_pool(prototype):
 
 
 def test_sweep_on_dask_local_cluster(prototype):
-    """The same sweep through a Dask distributed client's executor (pcm[dask])."""
+    """The same sweep through a Dask distributed client's executor (pcm-robotics[dask])."""
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
                                   dashboard_address=None) as cluster, \

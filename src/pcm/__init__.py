@@ -7,8 +7,10 @@ Library units are SI (m, rad, N, N m); see README.md for frames and conventions.
 >>> sol = robot.inverse([0, 0, 0.4])     # platform centroid 400 mm above the base
 >>> sol.converged, sol.lengths           # doctest: +SKIP
 
-The names below load on first use (PEP 562), so that ``import pcm`` and the ``pcm``
-launcher (:mod:`pcm.launch`) import no numpy, numba or scipy until a name needs them.
+The names below load on first use (PEP 562), so that ``import pcm`` imports no numpy,
+scipy or matplotlib until a name needs them; type checkers and IDEs see them through the
+explicit imports under ``TYPE_CHECKING`` (tests/test_architecture.py keeps the two lists
+equal).
 """
 
 from __future__ import annotations
@@ -16,6 +18,16 @@ from __future__ import annotations
 import importlib
 import sys
 import types
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from .design import Design, DesignError, Leg, load_design
+    from .results import ConvergenceError, Solution, State, Status
+    from .rod import Rod
+    from .statics import forward, inverse, solve
+    from .sweep import SweepResult, solve_path, sweep
+    from .tracking import Tracker
+    from .verdicts import Flag
 
 #: Each public name and the module that defines it.
 _HOME = {
@@ -29,7 +41,8 @@ _HOME = {
 }
 
 __all__ = list(_HOME)
-__version__ = "0.1.0"
+#: The version, in this one place (pyproject.toml reads it).
+__version__ = "0.2.0"
 
 
 def __getattr__(name: str):

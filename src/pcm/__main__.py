@@ -1,6 +1,8 @@
-"""``python -m pcm ...``: the ``pcm`` command (see :mod:`pcm.launch`)."""
+"""``python -m pcm ...``: the ``pcm`` command (:func:`pcm.cli.main`)."""
 
-from .launch import main
+import sys
+
+from .cli import main
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

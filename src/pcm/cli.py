@@ -18,6 +18,7 @@ import numpy as np
 
 from . import __version__
 from .design import DesignError, load_design
+from .extras import MissingExtra
 from .io import json_text
 from .progress import Progress
 from .poses import POSE_NAMES
@@ -394,21 +395,10 @@ def build_parser() -> argparse.ArgumentParser:
         OPTIONS["lengths"][1], required=False,
         help="leg lengths, legs 1..n (mm); default: [nominal] lengths_mm"))])
     _add_verdicts_help(sub)
-    dmn = sub.add_parser(
-        "daemon", help="start, stop or query the resident process that makes each command "
-        "start in ~0.07 s (on its own: ~0.2 s, ~1.3 s where it loads JIT kernels)",
-        description="'start' starts one background process that keeps pcm imported and its "
-        "kernels loaded; every pcm command then runs in a fork of it (same answers, output "
-        "and exit codes; PCM_RESIDENT=0 bypasses it). It serves this version of pcm only, "
-        "stops after --idle minutes without a command, and is reached through a socket only "
-        "this user can open. 'stop' stops every resident process of this user; 'status' "
-        "tells whether one runs. See pcm.resident.",
-        epilog="example:\n  pcm daemon start --idle 60\n  pcm ik --position 0 0 400\n"
-        "  pcm daemon stop", formatter_class=raw)
-    dmn.add_argument("action", choices=("start", "stop", "status"))
-    dmn.add_argument("--idle", type=float, default=None, metavar="MIN",
-                     help="start: minutes without a command before it stops (default 30)")
-    _add(dmn, ["json"], [])
+    # Removed in 0.2.0 (CHANGELOG.md); kept for a release so that scripts get a reason.
+    dmn = sub.add_parser("daemon", help="removed in 0.2.0: every command runs in its own "
+                         "process (about 0.2 s with the compiled kernels)")
+    dmn.add_argument("rest", nargs=argparse.REMAINDER)
     return parser
 
 
@@ -923,45 +913,11 @@ def _design(args) -> int:
     return _exit_code(sol)
 
 
-def _daemon(args) -> int:
-    """``pcm daemon start|stop|status`` (:mod:`pcm.resident`)."""
-    from . import resident
-    if args.idle is not None and args.action != "start":
-        raise BadInput("--idle: only with 'start'")
-    try:
-        return _daemon_action(args, resident)
-    except PermissionError as e:
-        raise BadInput(str(e)) from None
-
-
-def _daemon_action(args, resident) -> int:
-    if args.action == "start":
-        try:
-            status = resident.start(resident.DEFAULT_IDLE_MIN if args.idle is None
-                                    else args.idle, say=lambda line: print(line, file=sys.stderr))
-        except RuntimeError as e:
-            print(f"pcm: {e}", file=sys.stderr)
-            return EXIT_INTERNAL
-        text = (f"pcm daemon: {'already running' if status['already'] else 'started'}: pid "
-                f"{status['pid']}, stops after {status['idle_min']:g} min without a command; "
-                f"log {status['log']}")
-    elif args.action == "stop":
-        pids = resident.stop()
-        status = {"stopped": pids}
-        text = f"pcm daemon: stopped {', '.join(map(str, pids))}" if pids else \
-            "pcm daemon: none was running"
-    else:
-        status = resident.ping() or {}
-        status = dict(status, running=bool(status))
-        text = (f"pcm daemon: running: pid {status['pid']}, {status['served']} commands served, "
-                f"log {status['log']}" if status["running"] else "pcm daemon: not running")
-    _print(args, status, text, {})
-    return EXIT_OK
-
-
 def _run(args) -> int:
     if args.command == "daemon":
-        return _daemon(args)
+        raise BadInput("'pcm daemon' was removed in pcm 0.2.0: there is no resident "
+                       "process; every command runs in its own process, about 0.2 s with "
+                       "the compiled kernels (see CHANGELOG.md)")
     if args.command == "design":
         return _design(args)
     if args.command == "report":
@@ -990,7 +946,7 @@ def main(argv=None) -> int:
         return EXIT_NOT_CONVERGED
     except np.linalg.LinAlgError:  # a ValueError, but never the user's input: a bug
         return _internal_error()
-    except (BadInput, DesignError, ValueError) as e:
+    except (BadInput, DesignError, ValueError, MissingExtra) as e:
         print(f"pcm: error: {_one_line(e)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except BrokenPipeError:

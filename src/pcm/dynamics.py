@@ -45,6 +45,7 @@ import numpy as np
 from . import io, packing
 from .design import Design
 from .kernels import dynamics as kd
+from .kernels.jit import announce
 from .kernels.layout import NPZ, NSINFO, NY_DYN, NZ_DYN, SI_ITER, SI_JAC, SI_OK, SI_RES
 from .verdicts import frames_flags
 
@@ -287,6 +288,7 @@ class _Stepper:
     """The time-stepping state of one simulation: the kernels' arrays and histories."""
 
     def __init__(self, design: Design, L0, force0, steps: int, alpha: float, dt: float):
+        announce("dynamics")
         self.d = design
         n = design.n_legs
         self.n = n

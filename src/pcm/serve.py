@@ -21,6 +21,7 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 
 from .design import Design
+from .extras import require
 from .live import LiveSession
 from .progress import REDRAW_S
 
@@ -35,7 +36,9 @@ def _reply_text(reply: dict) -> str:
 
 def create_app(design: Design):
     """The ASGI application serving ``design``: solves its start state once (the
-    design's nominal equilibrium, :class:`pcm.live.LiveSession`), then answers."""
+    design's nominal equilibrium, :class:`pcm.live.LiveSession`), then answers. Needs
+    the ``serve`` extra (:class:`pcm.extras.MissingExtra` otherwise)."""
+    require("serve", "pcm.serve.create_app (the live view)")
     from starlette.applications import Starlette
     from starlette.responses import HTMLResponse, Response
     from starlette.routing import Route, WebSocketRoute
@@ -100,7 +103,9 @@ def create_app(design: Design):
 def run(design: Design, host: str = "127.0.0.1", port: int = 8000) -> int:
     """Serve ``design`` on ``host``:``port`` (0: a free port) until Ctrl-C; prints the
     address on stdout when it listens. Returns 0 after a clean stop. Raises OSError if
-    the address cannot be bound."""
+    the address cannot be bound, :class:`pcm.extras.MissingExtra` without the ``serve``
+    extra."""
+    require("serve", "pcm serve (the live view)")
     import uvicorn
     print("pcm serve: solving the start state...", file=sys.stderr, flush=True)
     try:

@@ -906,6 +906,6 @@ def assessment(state: State):
 
 def kernels_in_use() -> str:
     """Which compiled code answers the kernels' main entry points, and why (for
-    ``pcm --version``): the module compiled at install, or numba's JIT."""
+    ``pcm --version``): the module compiled ahead of time, or numba's JIT."""
     kind, why = kernels.binding.backend()
     return f"{'ahead-of-time' if kind == 'aot' else 'numba JIT'} ({why})"

@@ -9,7 +9,7 @@ solve where that fails; the compiled part of every point's verdicts comes from t
 pass. So order the points along paths, grids or a nearest-neighbour chain to get the
 benefit. The default executor is a local process
 pool; for a cluster pass a Dask client's executor
-(``distributed.Client(...).get_executor()``, extra ``pcm[dask]``).
+(``distributed.Client(...).get_executor()``, extra ``pcm-robotics[dask]``).
 A point that does not converge never stops the sweep: it is marked and counted.
 
 ``solve_path`` solves a path in order instead, one point after the other, each continued

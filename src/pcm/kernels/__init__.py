@@ -11,7 +11,8 @@ integrates one implicit time step of the rods with inertia and damping (pcm.dyna
 
 The entry points (``pcm.kernels.newton``, ...) are bound on first use by ``binding``:
 those of the statics (kinematics, tracking, chains, verdicts, modes) to the module
-compiled ahead of time at install (``aot``) when it matches these sources and this CPU,
+compiled ahead of time (``aot``: in the wheel, or at a build from source) when it
+matches these sources and this CPU can run it,
 the others (dynamics) and every entry point otherwise to numba's JIT. Importing this
 package imports neither numba nor a kernel module; the layout's names are here at once.
 

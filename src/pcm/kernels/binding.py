@@ -1,15 +1,17 @@
 """Which compiled code answers a call to ``pcm.kernels.<name>``: the module compiled
-ahead of time at install (``pcm.kernels._compiled``, built by :mod:`pcm.kernels.aot`)
-or numba's just-in-time dispatchers (the kernel modules themselves).
+ahead of time (``pcm.kernels._compiled``, built by :mod:`pcm.kernels.aot` into the wheel
+or at install) or numba's just-in-time dispatchers (the kernel modules themselves).
 
 The ahead-of-time (AOT) module holds the entry points of inverse and forward kinematics,
 the tracker, chains, the verdicts, the rods' shapes, the Jacobian and modes (``AOT``
-below: all that the statics commands call; dynamics stays JIT only), compiled for this
-machine's CPU from the same sources. It is used when it exists, was built from the
-kernel sources as they are now (a digest of their text) and for this CPU; otherwise
-every call goes to the JIT, which compiles on first use and caches. A first ``pcm ik``
-then needs neither numba's import (about 0.4 s) nor its compiler (about 50 s on an empty
-cache).
+below: all that the statics commands call; dynamics stays JIT only), compiled from the
+same sources for a portable CPU baseline (``BASELINES``) or, built from source on
+request, for the host CPU. It is used when it exists, was built from the kernel sources
+as they are now (:func:`source_digest`) and this CPU can run it (it has the baseline's
+features, or it is the host it was built for); otherwise every call goes to the JIT,
+which compiles on first use and caches (:mod:`pcm.kernels.jit`), and the first call
+says why on stderr. A first ``pcm ik`` on the AOT module needs neither numba's import
+(about 0.4 s) nor its compiler (about 50 s on an empty cache).
 
 An AOT function accepts exactly its declared types and does not check them (a float
 array passed where int64 is declared would be read as integers), so each call here is
@@ -27,6 +29,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import importlib
+import logging
 import os
 import platform
 from pathlib import Path
@@ -99,17 +102,66 @@ _HERE = Path(__file__).resolve().parent
 #: Kernel files that do not go into the compiled code (this one, the build, the package).
 _NOT_COMPILED = {"binding.py", "aot.py", "__init__.py"}
 
+#: The portable build's CPU model (an LLVM name) by architecture, and the CPU features
+#: (LLVM's names) that code compiled for it may use beyond the architecture's own
+#: baseline: x86-64-v3 is x86-64-v2 (SSE4.2, POPCNT, CMPXCHG16B, LAHF) plus AVX, AVX2,
+#: BMI1/2, F16C, FMA, LZCNT, MOVBE and XSAVE; an architecture not listed here is built
+#: for LLVM's generic model of it, which every CPU of that architecture runs.
+BASELINES = {
+    "x86_64": ("x86-64-v3", frozenset({
+        "cx16", "sahf", "popcnt", "sse3", "ssse3", "sse4.1", "sse4.2",
+        "avx", "avx2", "bmi", "bmi2", "f16c", "fma", "lzcnt", "movbe", "xsave"})),
+}
+_ARCH_ALIASES = {"amd64": "x86_64", "x64": "x86_64"}
+#: Linux's /proc/cpuinfo flag for each LLVM feature name that differs from it.
+_LINUX_FLAGS = {"sahf": "lahf_lm", "sse3": "pni", "sse4.1": "sse4_1", "sse4.2": "sse4_2",
+                "bmi": "bmi1", "lzcnt": "abm"}
 
-def fingerprint() -> int:
-    """A 63-bit digest of what the AOT module's code depends on: the text of the kernel
-    sources (and of _jitcache, their njit), the declarations above, and this CPU (its
-    model and feature flags, as the build compiles for the host CPU)."""
+
+def baseline() -> tuple[str, frozenset]:
+    """(LLVM CPU model, features it needs) of the portable build on this architecture."""
+    arch = platform.machine().lower()
+    return BASELINES.get(_ARCH_ALIASES.get(arch, arch), ("generic", frozenset()))
+
+
+def cpu_features() -> frozenset:
+    """The CPU features this machine has, by LLVM's names: on Linux from
+    /proc/cpuinfo's flags (no import; the names that differ are mapped), elsewhere
+    from llvmlite (LLVM's own detection, ~0.1 s to import)."""
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        text = ""
+    for line in text.splitlines():
+        if line.split(":")[0].strip() == "flags":
+            flags = set(line.split(":", 1)[1].split())
+            names = {f for _, fs in BASELINES.values() for f in fs}
+            return frozenset({f for f in names if _LINUX_FLAGS.get(f, f) in flags})
+    import llvmlite.binding as ll
+    return frozenset(k for k, v in ll.get_host_cpu_features().items() if v)
+
+
+@functools.cache
+def source_digest() -> str:
+    """SHA-256 (hex) of the kernel sources: every file the compiled code is built from,
+    names and contents. It keys all compiled code: the AOT module's fingerprint and the
+    JIT's cache folder (:mod:`pcm.kernels.jit`), so an edit of any kernel, the callee of
+    another included, is never answered by code compiled from the old text."""
     h = hashlib.sha256()
-    for p in sorted(_HERE.glob("*.py")) + [_HERE.parent / "_jitcache.py"]:
+    for p in sorted(_HERE.glob("*.py")):
         if p.name not in _NOT_COMPILED:
             h.update(p.name.encode() + b"\0" + p.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+def fingerprint(kind: str = "portable") -> int:
+    """A 63-bit digest of what an AOT module's code depends on: the kernel sources, the
+    declarations above, and what it is compiled for: the portable baseline's name, or
+    for ``kind="host"`` this CPU's model and feature flags."""
+    h = hashlib.sha256(source_digest().encode())
     h.update(repr(sorted(AOT.items())).encode())
-    h.update(_cpu().encode())
+    h.update(_cpu().encode() if kind == "host" else
+             f"portable {platform.machine().lower()} {baseline()[0]}".encode())
     return int.from_bytes(h.digest()[:8], "little") >> 1
 
 
@@ -125,46 +177,42 @@ def _cpu() -> str:
 
 
 _F8, _I8, _B1 = np.dtype(np.float64), np.dtype(np.int64), np.dtype(np.bool_)
+_DTYPES = {"f8": _F8, "i8": _I8, "b1": _B1}
+_SCALARS = {"f8": (float, int, np.floating, np.integer),
+            "i8": (int, np.integer, np.bool_), "b1": (int, np.integer, np.bool_)}
+
+
+def _spec(d):
+    """A declaration as data for :func:`checker`: a tuple of specs, an array's
+    (dtype, ndim, writable needed), or a scalar's accepted types."""
+    if isinstance(d, tuple):
+        return tuple(_spec(x) for x in d)
+    if d[:2] not in _DTYPES:
+        raise ValueError(f"unknown declaration {d!r}")
+    if "[" in d:
+        return ("array", _DTYPES[d[:2]], d.count(":"), not d.endswith("r"))
+    if d not in _SCALARS:
+        raise ValueError(f"unknown declaration {d!r}")
+    return ("scalar", _SCALARS[d])
+
+
+def _matches(x, spec) -> bool:
+    if type(spec[0]) is not str:            # a tuple of specs
+        return type(x) is tuple and len(x) == len(spec) and all(map(_matches, x, spec))
+    if spec[0] == "scalar":
+        return isinstance(x, spec[1])
+    return (type(x) is np.ndarray and x.dtype == spec[1] and x.ndim == spec[2]
+            and x.flags.c_contiguous and (x.flags.writeable or not spec[3]))
 
 
 def checker(decls):
     """A function of the arguments that is True when they match ``decls`` (the AOT
-    declarations above) exactly: written out as straight-line code, about 2.5 us for
-    track_step's 26 arguments."""
-    lines, n = [], [0]
+    declarations above) exactly (about 10 us for track_step's 26 arguments)."""
+    specs = _spec(tuple(decls))
 
-    def walk(expr, d):
-        if isinstance(d, tuple):
-            lines.append(f"if type({expr}) is not tuple or len({expr}) != {len(d)}: "
-                         "return False")
-            for i, sub in enumerate(d):
-                walk(f"{expr}[{i}]", sub)
-        elif "[" in d:
-            v = f"v{n[0]}"
-            n[0] += 1
-            dtype = {"f8": "F8", "i8": "I8", "b1": "B1"}[d[:2]]
-            bad = (f"type({v}) is not ndarray or {v}.dtype != {dtype} or "
-                   f"{v}.ndim != {d.count(':')} or not {v}.flags.c_contiguous")
-            if not d.endswith("r"):
-                bad += f" or not {v}.flags.writeable"
-            lines.extend([f"{v} = {expr}", f"if {bad}: return False"])
-        elif d == "f8":
-            lines.append(f"if not isinstance({expr}, (float, int, np.floating, "
-                         "np.integer)): return False")
-        elif d in ("i8", "b1"):
-            lines.append(f"if not isinstance({expr}, (int, np.integer, np.bool_)): "
-                         "return False")
-        else:
-            raise ValueError(f"unknown declaration {d!r}")
-
-    args = [f"a{i}" for i in range(len(decls))]
-    for a, d in zip(args, decls):
-        walk(a, d)
-    src = f"def check({', '.join(args)}):\n" + "".join(f"    {x}\n" for x in lines) + \
-        "    return True\n"
-    env = {"ndarray": np.ndarray, "F8": _F8, "I8": _I8, "B1": _B1, "np": np}
-    exec(compile(src, f"<pcm.kernels check {decls!r:.40}>", "exec"), env)
-    return env["check"]
+    def check(*args):
+        return _matches(args, specs)
+    return check
 
 
 class AotUnavailable(RuntimeError):
@@ -173,13 +221,23 @@ class AotUnavailable(RuntimeError):
 
 _state: dict = {}
 _fallbacks: dict[str, int] = {}
+log = logging.getLogger("pcm")
 
 
 def backend() -> tuple[str, str]:
     """("aot" or "jit", why): which code answers the AOT entry points, decided once per
-    process from PCM_KERNELS and the AOT module's fingerprint."""
+    process from PCM_KERNELS, the AOT module's fingerprint and this CPU. Where the JIT
+    answers for another reason than PCM_KERNELS=jit, it says so once, on stderr (the
+    ``pcm`` logger, WARNING): why, what it costs and how to fix it."""
     if "backend" not in _state:
         _state["backend"] = _choose()
+        kind, why = _state["backend"]
+        if kind == "jit" and why != "PCM_KERNELS=jit":
+            log.warning("pcm: %s. The statics therefore run on numba's JIT: the first "
+                        "solve on an empty cache compiles them (about a minute on 2 "
+                        "cores) and each later process loads them in about 1.5 s, where "
+                        "the compiled module answers in 0.2 s. %s",
+                        why[0].upper() + why[1:], _state.pop("fix"))
     return _state["backend"]
 
 
@@ -189,23 +247,39 @@ def _choose() -> tuple[str, str]:
         raise ValueError(f"PCM_KERNELS={want!r}: use auto, aot or jit")
     if want == "jit":
         return "jit", "PCM_KERNELS=jit"
-    why = None
+    why, fix, how = None, "", ""
     try:
         mod = importlib.import_module(AOT_MODULE)
     except ImportError:
-        why = ("not built at install (no C compiler, or PCM_AOT=0); kernels compile on "
-               "first use")
+        why = "the kernels compiled ahead of time are not installed"
+        fix = ("Install pcm from a wheel for this platform, or build it from source "
+               "with a C compiler and the Python headers (Debian: apt install "
+               "build-essential python3-dev), then reinstall.")
     else:
-        if getattr(mod, FINGERPRINT)() != fingerprint():
-            why = ("built from other kernel sources or for another CPU than these; "
-                   "kernels compile on first use (reinstall pcm to rebuild it)")
+        stamp = getattr(mod, FINGERPRINT)()
+        if stamp == fingerprint("portable"):
+            model, needed = baseline()
+            missing = sorted(needed - cpu_features())
+            if missing:
+                why = (f"this CPU lacks {', '.join(missing)} of the {model} baseline "
+                       "the installed kernels were compiled for")
+                fix = ("Build them for this CPU from a checkout: PCM_AOT_CPU=host pip "
+                       "install .")
+            else:
+                how = f"compiled ahead of time for the portable {model} baseline"
+        elif stamp == fingerprint("host"):
+            how = "compiled ahead of time for this CPU"
         else:
+            why = ("the installed kernels were compiled from other kernel sources or for "
+                   "another CPU than these")
+            fix = "Rebuild them: pip install -e . (or python -m pcm.kernels.aot)."
+        if why is None:
             _state["module"] = mod
-    if why is None:
-        return "aot", "compiled at install for this CPU"
+            return "aot", how
     if want == "aot":
-        raise AotUnavailable(f"PCM_KERNELS=aot: the ahead-of-time module is {why}")
-    return "jit", f"ahead-of-time module {why}"
+        raise AotUnavailable(f"PCM_KERNELS=aot, but {why}")
+    _state["fix"] = fix
+    return "jit", why
 
 
 def jit_function(name: str):
@@ -213,9 +287,16 @@ def jit_function(name: str):
     return getattr(importlib.import_module(f"{__package__}.{HOME[name]}"), name)
 
 
+def _jit_entry(name: str):
+    """:func:`jit_function` for a call about to be made: says on a terminal that its
+    kernels compile when they are new to the cache (:func:`pcm.kernels.jit.announce`)."""
+    importlib.import_module(f"{__package__}.jit").announce(HOME[name])
+    return jit_function(name)
+
+
 @functools.cache
 def _check(name: str):
-    """The argument check of AOT entry point ``name`` (written out once per process)."""
+    """The argument check of AOT entry point ``name`` (built once per process)."""
     return checker(AOT[name][0])
 
 
@@ -225,7 +306,7 @@ def resolve(name: str):
     if name not in HOME:
         raise AttributeError(f"module 'pcm.kernels' has no attribute {name!r}")
     if name not in AOT or backend()[0] != "aot":
-        return jit_function(name)
+        return _jit_entry(name)
     return _guarded(name, getattr(_state["module"], name), _check(name))
 
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._jitcache import njit
+from .jit import njit
 from .linalg import _dense_free, _lu_solve, _pack_residual, _unpack_step
 from .solvers import _commit, _free_index, _trial
 from .residuals import _flipped, _max_residual, eval_work, evaluate

@@ -3,7 +3,7 @@ base unknowns a leg has, how many the robot has, and the scale of each (N, N m o
 
 from __future__ import annotations
 
-from .._jitcache import njit
+from .jit import njit
 from .layout import CLAMPED, FL_BASE, FL_SPIN, TORSION_FREE, X_MU, X_SPIN
 
 

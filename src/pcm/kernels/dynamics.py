@@ -41,7 +41,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._jitcache import njit
+from .jit import njit
 from .layout import (
     RK4, CLAMPED, DA_BBT, DA_BSE, DA_DRAG, FL_BASE, FL_TIP, IN_RHOA, IN_RHOJ, NY_DYN,
     NZ_DYN, P_BASE, P_FORCE, P_KBT_INV, P_KSE_INV, P_MOMENT, P_RA, P_RB, P_TIP,

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._jitcache import njit
+from .jit import njit
 from .layout import (
     CLAMPED, FL_BASE, FL_TIP, IN_RHOA, IN_RHOJ, LD_COM, LD_FORCE, MAXDIR, P_FORCE,
     P_KBT_INV, P_KSE_INV, P_MOMENT, P_RB, P_TIP, P_USTAR, P_VSTAR, SPHERICAL, ST,

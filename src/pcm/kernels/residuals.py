@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._jitcache import njit
+from .jit import njit
 from .rod import WORK_SHAPE, integrate
 from .layout import (
     ALIGN, CLAMPED, FL_BASE, FL_SPIN, FL_TIP, LD_COM, LD_FORCE, LD_HELD,

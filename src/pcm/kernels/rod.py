@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._jitcache import njit
+from .jit import njit
 from .rotations import _mul33, _right_jacobian, _rodrigues
 from .layout import (
     CLAMPED, FL_BASE, FL_SPIN, MAXDIR, P_BASE, P_FORCE, P_KBT_INV, P_KSE_INV,

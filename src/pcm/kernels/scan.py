@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._jitcache import njit
+from .jit import njit
 from .linalg import _det
 from .residuals import _assemble_dense, _eval_leg, _hold, _platform_terms, eval_work
 from .rod import WORK_SHAPE, integrate

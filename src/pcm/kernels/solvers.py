@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._jitcache import njit
+from .jit import njit
 from .linalg import _dense_free, _lm_step, _schur_apply, _schur_factor
 from .residuals import _flipped, _max_residual, _merit, eval_work, evaluate
 from .rotations import _relative_rotvec, _right_jacobian, _rodrigues, _times_exp

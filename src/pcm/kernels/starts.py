@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._jitcache import njit
+from .jit import njit
 from .linalg import _lu_solve
 from .rotations import _rodrigues
 from .layout import (

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._jitcache import njit
+from .jit import njit
 from .chains import _broyden, _invert_free, _refresh_inverse
 from .linalg import (
     _global_col, _pack_residual, _schur_apply, _schur_complement, _schur_factor)
