@@ -176,43 +176,49 @@ def _cpu() -> str:
     return "\n".join(ln for ln in text.splitlines() if ln.split(":")[0].strip() in keep)
 
 
-_F8, _I8, _B1 = np.dtype(np.float64), np.dtype(np.int64), np.dtype(np.bool_)
-_DTYPES = {"f8": _F8, "i8": _I8, "b1": _B1}
+_DTYPES = {"f8": np.dtype(np.float64), "i8": np.dtype(np.int64), "b1": np.dtype(np.bool_)}
 _SCALARS = {"f8": (float, int, np.floating, np.integer),
             "i8": (int, np.integer, np.bool_), "b1": (int, np.integer, np.bool_)}
 
 
-def _spec(d):
-    """A declaration as data for :func:`checker`: a tuple of specs, an array's
-    (dtype, ndim, writable needed), or a scalar's accepted types."""
+def _test(d):
+    """A predicate for one declaration: a tuple's items in turn, an array's type, dtype
+    (numpy's builtin dtypes are singletons: any other dtype object fails and goes to the
+    JIT, which is always safe), dimension, C order and, unless read-only is declared,
+    writability; a scalar's type."""
     if isinstance(d, tuple):
-        return tuple(_spec(x) for x in d)
-    if d[:2] not in _DTYPES:
-        raise ValueError(f"unknown declaration {d!r}")
-    if "[" in d:
-        return ("array", _DTYPES[d[:2]], d.count(":"), not d.endswith("r"))
-    if d not in _SCALARS:
-        raise ValueError(f"unknown declaration {d!r}")
-    return ("scalar", _SCALARS[d])
+        items, n = [_test(x) for x in d], len(d)
 
+        def test(x):
+            if type(x) is not tuple or len(x) != n:
+                return False
+            for t, v in zip(items, x):
+                if not t(v):
+                    return False
+            return True
+        return test
+    if d[:2] not in _DTYPES or ("[" not in d and d not in _SCALARS):
+        raise ValueError(f"unknown declaration {d!r}")
+    if "[" not in d:
+        kinds = _SCALARS[d]
+        return lambda x: isinstance(x, kinds)
+    dtype, ndim, writable = _DTYPES[d[:2]], d.count(":"), not d.endswith("r")
+    ndarray = np.ndarray
 
-def _matches(x, spec) -> bool:
-    if type(spec[0]) is not str:            # a tuple of specs
-        return type(x) is tuple and len(x) == len(spec) and all(map(_matches, x, spec))
-    if spec[0] == "scalar":
-        return isinstance(x, spec[1])
-    return (type(x) is np.ndarray and x.dtype == spec[1] and x.ndim == spec[2]
-            and x.flags.c_contiguous and (x.flags.writeable or not spec[3]))
+    def test(x):
+        if type(x) is not ndarray or x.dtype is not dtype or x.ndim != ndim:
+            return False
+        flags = x.flags
+        return flags.c_contiguous and (flags.writeable or not writable)
+    return test
 
 
 def checker(decls):
     """A function of the arguments that is True when they match ``decls`` (the AOT
-    declarations above) exactly (about 10 us for track_step's 26 arguments)."""
-    specs = _spec(tuple(decls))
-
-    def check(*args):
-        return _matches(args, specs)
-    return check
+    declarations above) exactly: about 6 us for newton's five bundles of 25 arrays and
+    scalars."""
+    test = _test(tuple(decls))
+    return lambda *args: test(args)
 
 
 class AotUnavailable(RuntimeError):
