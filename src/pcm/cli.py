@@ -467,10 +467,27 @@ def _exit_code(sol: Solution) -> int:
     return EXIT_FLAGGED if sol.flags else EXIT_OK
 
 
-def _print(args, out: dict, text: str, written: dict) -> None:
-    """The command's JSON (with the files written) or its text."""
+#: The version of each command's JSON object, by schema name (its ``schema`` key reads
+#: ``pcm.NAME/VERSION``; docs/json.md lists each one's keys and
+#: tests/test_json_schema.py pins them). A key removed or renamed, or a value whose
+#: meaning or type changes, raises the version; the old key stays for a release
+#: (CHANGELOG.md). Added keys keep it.
+JSON_SCHEMAS = {"ik": 1, "ik.path": 1, "fk": 1, "fk.path": 1, "fk.all": 1, "jacobian": 1,
+                "stiffness": 1, "workspace": 1, "load": 1, "buckle": 1, "render": 1,
+                "modes": 1, "simulate": 1, "design.check": 1, "design.show": 1}
+
+
+def schema_of(args, variant: str | None = None) -> str:
+    """The ``schema`` value of this command's JSON (``variant``: ``path`` or ``all``)."""
+    name = args.command + (f".{args.action}" if args.command == "design" else "") + \
+        (f".{variant}" if variant else "")
+    return f"pcm.{name}/{JSON_SCHEMAS[name]}"
+
+
+def _print(args, out: dict, text: str, written: dict, variant: str | None = None) -> None:
+    """The command's JSON (its schema first, then the files written) or its text."""
     if args.json:
-        print(json_text(dict(out, **written)))
+        print(json_text({"schema": schema_of(args, variant), **out, **written}))
     else:
         print(text + "".join(f"\n{key}: {path}" for key, path in written.items()))
 
@@ -595,7 +612,8 @@ def _path(args, design) -> int:
         flag = "--poses" if args.command == "ik" else "--lengths-file"
         raise BadInput(f"{flag}: cannot read {e.filename} ({e.strerror or e})") from None
     written = _writing("--csv", args.csv, res.to_csv) if args.csv else {}
-    _print(args, res.to_dict(), res.text(f"{design.name}: {args.command} path"), written)
+    _print(args, res.to_dict(), res.text(f"{design.name}: {args.command} path"), written,
+           "path")
     if res.n_failed:
         bad = ", ".join(str(i + 1) for i in np.flatnonzero(~res.converged)[:20])
         print(f"pcm: {res.n_failed} of {res.converged.size} rows did not converge (rows "
@@ -645,7 +663,7 @@ def _all_equilibria(args, design) -> int:
                      moment=None if args.moment is None else np.array(args.moment) * 1e-3,
                      steps=args.steps)
     _print(args, {"equilibria": [e.to_dict() for e in eqs]},
-           equilibria_text(eqs, design.name), {})
+           equilibria_text(eqs, design.name), {}, "all")
     return EXIT_OK if any(not e.solution.flags for e in eqs) else EXIT_FLAGGED
 
 
