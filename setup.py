@@ -1,10 +1,10 @@
 """The build's one compiled step: the statics kernels compiled ahead of time
-(pcm.kernels.aot, numba.pycc), so that no statics command waits for numba's JIT.
+(pcm.engine.kernels.aot, numba.pycc), so that no statics command waits for numba's JIT.
 Everything else is in pyproject.toml.
 
-``PCM_AOT_CPU``: ``portable`` (default: the baseline of pcm.kernels.binding.BASELINES,
+``PCM_AOT_CPU``: ``portable`` (default: the baseline of pcm.engine.kernels.binding.BASELINES,
 what a wheel holds) or ``host`` (this machine's CPU only). ``PCM_AOT=0`` builds without
-the module. A module already in the source tree (``python -m pcm.kernels.aot``, or taken
+the module. A module already in the source tree (``python -m pcm.engine.kernels.aot``, or taken
 from a wheel) that was built from these sources for the same target is reused instead of
 compiled again. Without numba.pycc or a C compiler the install goes on without the
 module; pcm then says so on its first solve and compiles on first use.
@@ -32,7 +32,7 @@ def _extensions():
         _say("PCM_AOT=0: building without the kernels compiled ahead of time")
         return []
     try:
-        from pcm.kernels import aot
+        from pcm.engine.kernels import aot
         ext = aot.extension()
     except Exception as e:  # noqa: BLE001 (any failure: build without the module)
         _say(f"not compiling the kernels ahead of time ({type(e).__name__}: {e}); "
@@ -55,7 +55,7 @@ def _relative(path):
 def _current(path):
     """True if ``path`` is an AOT module built from these kernel sources for the target
     this build asks for."""
-    from pcm.kernels import aot, binding
+    from pcm.engine.kernels import aot, binding
     name = binding.AOT_MODULE
     try:
         spec = importlib.util.spec_from_loader(

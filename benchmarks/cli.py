@@ -2,8 +2,8 @@
 (median over --runs runs, after one warm-up call), and the first call ever, with empty
 caches (PCM_CACHE_DIR and NUMBA_CACHE_DIR pointed at new folders): with the kernels as
 installed (`kernels`: the module compiled ahead of time when it is in use,
-pcm.kernels.binding), and with the JIT forced (PCM_KERNELS=jit, compiling them all).
-Also times the ahead-of-time build itself (python -m pcm.kernels.aot into a scratch
+pcm.engine.kernels.binding), and with the JIT forced (PCM_KERNELS=jit, compiling them all).
+Also times the ahead-of-time build itself (python -m pcm.engine.kernels.aot into a scratch
 folder, the portable target: what building a wheel adds). Checks that every call exited
 0 with the expected lengths. --quick times one call of each kind and skips the JIT's
 empty-cache call and the build (each about a minute).
@@ -48,7 +48,7 @@ def aot_build() -> float | None:
     """Seconds of the ahead-of-time build (None if it fails here: no compiler)."""
     with tempfile.TemporaryDirectory() as out:
         t = time.perf_counter()
-        r = subprocess.run([sys.executable, "-m", "pcm.kernels.aot", out], capture_output=True,
+        r = subprocess.run([sys.executable, "-m", "pcm.engine.kernels.aot", out], capture_output=True,
                            text=True, timeout=1800, env=dict(os.environ, PCM_AOT_CPU="portable"))
         return time.perf_counter() - t if r.returncode == 0 else None
 

@@ -4,7 +4,7 @@ of the C++ example 02_Dynamics/02_CSG_Dynamics, simulated faster than real time.
 examples/dynamics/till_dynamics.toml: the prototype's pattern with 2 mm steel legs
 clamped at both ends, a 92.1 g platform, gravity, no material damping. dt = 1/120 s;
 the inverse-kinematics target moves from (0, 0, 500) mm to (-200, 0, 500) mm over 300
-steps (2.5 s), then the lengths are held for 300 more (pcm.motion.lengths_for_poses,
+steps (2.5 s), then the lengths are held for 300 more (pcm.analysis.motion.lengths_for_poses,
 not timed). Reports the real-time factor (simulated seconds per wall second, one core,
 median over --runs runs after a warm-up) and checks its own spatial accuracy: the
 platform's path against the same simulation on a grid 4x finer, largest difference
@@ -22,8 +22,8 @@ from pathlib import Path
 import numpy as np
 
 import pcm
-from pcm import dynamics
-from pcm.motion import lengths_for_poses
+from pcm.solver import dynamics
+from pcm.analysis.motion import lengths_for_poses
 
 from _common import parse, parser, report, spread, spread_text
 

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 import pcm
-from pcm.paper import TABLE_I_LENGTHS_MM
+from pcm.app.paper import TABLE_I_LENGTHS_MM
 
 from _common import parse, parser, report, spread
 

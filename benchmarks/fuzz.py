@@ -9,7 +9,7 @@ load as a sane Design or raise DesignError with a message.
 
 CLI: argv lists for fk, ik, jacobian, stiffness, workspace, design check/show and render
 with random flags and values (nan, inf, huge, negative, wrong counts, strings, missing or
-unknown flags, missing or mutated design files, unwritable outputs). pcm.cli.main runs
+unknown flags, missing or mutated design files, unwritable outputs). pcm.app.cli.main runs
 in-process; it must end with exit code 0, 1 or 2 (argparse: SystemExit 0 or 2), exit 2
 with one `pcm: error:` line, never a traceback, and within --hang seconds.
 
@@ -41,10 +41,10 @@ from hypothesis import HealthCheck, Phase, given, settings  # noqa: E402
 from hypothesis import seed as hypothesis_seed  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
-from pcm import packing  # noqa: E402
-from pcm.design import Design, DesignError, design_from_dict, load_design  # noqa: E402
+from pcm.engine import packing  # noqa: E402
+from pcm.model.design import Design, DesignError, design_from_dict, load_design  # noqa: E402
 
-PROTOTYPE = resources.files("pcm.designs").joinpath("prototype.toml").read_text()
+PROTOTYPE = resources.files("pcm.model.designs").joinpath("prototype.toml").read_text()
 
 TRIPOD = """
 name = "fuzz tripod"
@@ -511,8 +511,8 @@ class CliResult:
 
 
 def run_cli(argv, workdir: Path) -> CliResult:
-    """Materialise argv placeholders in workdir and run pcm.cli.main in-process."""
-    from pcm.cli import main
+    """Materialise argv placeholders in workdir and run pcm.app.cli.main in-process."""
+    from pcm.app.cli import main
     real = []
     for i, tok in enumerate(argv):
         if isinstance(tok, DesignFile):

@@ -1,4 +1,4 @@
-"""The portable kernels (what a wheel holds: pcm.kernels.aot's default target, the
+"""The portable kernels (what a wheel holds: pcm.engine.kernels.aot's default target, the
 x86-64-v3 baseline on x86-64) against a build for this host's CPU (PCM_AOT_CPU=host),
 measured in turns: each repetition runs benchmarks/trajectory.py and
 benchmarks/fk_cold.py once with each module, alternating, in fresh processes that load
@@ -28,14 +28,14 @@ from pathlib import Path
 from _common import median, parse, parser, report, spread
 
 HERE = Path(__file__).resolve().parent
-#: Loads the module at argv[1] as pcm.kernels._compiled, then runs a benchmark script.
+#: Loads the module at argv[1] as pcm.engine.kernels._compiled, then runs a benchmark script.
 PRELOAD = """import importlib.machinery as m, importlib.util as u, runpy, sys
 path, script = sys.argv[1], sys.argv[2]
-spec = u.spec_from_loader('pcm.kernels._compiled', m.ExtensionFileLoader(
-    'pcm.kernels._compiled', path))
+spec = u.spec_from_loader('pcm.engine.kernels._compiled', m.ExtensionFileLoader(
+    'pcm.engine.kernels._compiled', path))
 mod = u.module_from_spec(spec); spec.loader.exec_module(mod)
-sys.modules['pcm.kernels._compiled'] = mod
-from pcm.kernels import binding
+sys.modules['pcm.engine.kernels._compiled'] = mod
+from pcm.engine.kernels import binding
 assert binding.backend()[0] == 'aot', binding.backend()
 sys.argv = [script] + sys.argv[3:]
 runpy.run_path(script, run_name='__main__')
@@ -44,7 +44,7 @@ runpy.run_path(script, run_name='__main__')
 
 def build(kind: str, out: str) -> str:
     env = dict(os.environ, PCM_AOT_CPU=kind)
-    subprocess.run([sys.executable, "-m", "pcm.kernels.aot", out], check=True, env=env,
+    subprocess.run([sys.executable, "-m", "pcm.engine.kernels.aot", out], check=True, env=env,
                    capture_output=True, timeout=1800)
     return module_in(out)
 
@@ -52,7 +52,7 @@ def build(kind: str, out: str) -> str:
 def module_in(folder: str) -> str:
     found = glob.glob(os.path.join(folder, "_compiled*"))
     if not found:
-        raise SystemExit(f"no pcm.kernels._compiled module in {folder}")
+        raise SystemExit(f"no pcm.engine.kernels._compiled module in {folder}")
     return found[0]
 
 
@@ -74,7 +74,7 @@ def main():
     with tempfile.TemporaryDirectory() as scratch:
         jobs = {}
         if args.quick and not (args.portable or args.host):
-            from pcm.kernels import binding
+            from pcm.engine.kernels import binding
             installed = os.path.dirname(binding._state["module"].__file__) \
                 if binding.backend()[0] == "aot" else None
             if installed is None:

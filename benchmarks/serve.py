@@ -31,7 +31,7 @@ from _common import parse, parser, report, spread, spread_text
 
 
 def path(moves: int) -> list[dict]:
-    """The moves (pcm.live messages) of one run."""
+    """The moves (pcm.app.live messages) of one run."""
     out = []
     for k in range(moves):
         a = 2 * np.pi * k / moves
@@ -42,7 +42,7 @@ def path(moves: int) -> list[dict]:
 
 
 def start_server():
-    proc = subprocess.Popen([sys.executable, "-m", "pcm.cli", "serve", "--port", "0"],
+    proc = subprocess.Popen([sys.executable, "-m", "pcm.app.cli", "serve", "--port", "0"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     line = proc.stdout.readline()
     if "http://" not in line:

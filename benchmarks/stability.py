@@ -4,7 +4,7 @@ configurations, median milliseconds per call over --runs repetitions.
 
     python benchmarks/stability.py [--json] [--runs 5] [--quick]
 
-Reported: ``verdict_ms`` (pcm.verdicts.assess: one integration per leg with its Jacobi
+Reported: ``verdict_ms`` (pcm.solver.verdicts.assess: one integration per leg with its Jacobi
 fields, the conjugate-point scan, the platform stiffness eigenvalues, the rods'
 distances and plate checks), ``cold_fk_ms`` (pcm.forward without verdicts: the beam
 start's Newton solve and the continuation that verifies its branch), ``newton_ms`` (the
@@ -22,9 +22,10 @@ import time
 import numpy as np
 
 import pcm
-from pcm import kernels, packing, statics
-from pcm.paper import TABLE_I_LENGTHS_MM
-from pcm.verdicts import assess
+from pcm.engine import kernels, packing
+from pcm.solver import statics
+from pcm.app.paper import TABLE_I_LENGTHS_MM
+from pcm.solver.verdicts import assess
 
 from _common import median, parse, parser, report
 

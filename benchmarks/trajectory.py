@@ -3,7 +3,7 @@
 Prototype geometry (E = 207 GPa, nu = 0.305, 1.3 mm wire, 87 mm pattern radius, the
 20/100 degree pattern), no gravity or load, platform level. Start at p = [0, 20, 480] mm;
 100 IK solves moving y and z by +1 mm each, then 100 back; every solve warm-started from
-the one before (pcm.tracking.Tracker); the loop repeats for at least 2 s. Reports solves
+the one before (pcm.solver.tracking.Tracker); the loop repeats for at least 2 s. Reports solves
 per second (median over --runs runs) and checks its own accuracy: the largest leg-length
 error against tightly converged references (fresh solves with 8x the steps and
 tolerance 1e-13) at the same poses must be at most 1e-4 mm.
@@ -29,14 +29,14 @@ import time
 import numpy as np
 
 import pcm
-from pcm.tracking import Tracker
+from pcm.solver.tracking import Tracker
 
 from _common import parse, parser, report, spread, spread_text
 
 
 def main():
     p = parser(__doc__.splitlines()[0])
-    p.add_argument("--steps", type=int, default=pcm.statics.DEFAULT_STEPS,
+    p.add_argument("--steps", type=int, default=pcm.solver.statics.DEFAULT_STEPS,
                    help="RK6 steps per leg")
     p.add_argument("--tol", type=float, default=1e-7, help="scaled residual tolerance")
     p.add_argument("--seconds", type=float, default=2.0)

@@ -9,7 +9,7 @@ import sys
 import numpy as np
 
 import pcm
-from pcm import plot
+from pcm.app import plot
 
 out = sys.argv[1] if len(sys.argv) > 1 else "custom_design.png"
 tube = pcm.Rod(diameter=2.0e-3, inner_diameter=1.6e-3, youngs_modulus=60e9,

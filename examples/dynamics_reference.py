@@ -16,8 +16,9 @@ from pathlib import Path
 
 from matplotlib.figure import Figure
 
-from pcm import dynamics, load_design
-from pcm.motion import lengths_for_poses
+from pcm.solver import dynamics
+from pcm import load_design
+from pcm.analysis.motion import lengths_for_poses
 
 robot = load_design(Path(__file__).resolve().parent / "dynamics" / "till_dynamics.toml")
 dt = 1 / 120

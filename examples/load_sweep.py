@@ -11,8 +11,8 @@ import sys
 import numpy as np
 
 import pcm
-from pcm import plot
-from pcm.paper import TABLE_I_LENGTHS_MM
+from pcm.app import plot
+from pcm.app.paper import TABLE_I_LENGTHS_MM
 
 out = sys.argv[1] if len(sys.argv) > 1 else "load_sweep.png"
 robot = pcm.load_design()

@@ -15,7 +15,7 @@ import sys
 from pathlib import Path
 
 import pcm
-from pcm import plot
+from pcm.app import plot
 from pcm.analysis.continuation import continuation
 from pcm.analysis.equilibria import equilibria
 from pcm.analysis.loading import critical_load

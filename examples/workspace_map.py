@@ -6,7 +6,7 @@
 import sys
 
 import pcm
-from pcm import plot
+from pcm.app import plot
 from pcm.analysis.workspace import workspace_slice
 
 out = sys.argv[1] if len(sys.argv) > 1 else "workspace_x_y.png"

@@ -20,7 +20,7 @@ settings.register_profile("pcm", derandomize=True, database=None)
 settings.load_profile("pcm")
 
 import pcm
-from pcm.design import design_from_dict
+from pcm.model.design import design_from_dict
 
 
 def pytest_configure(config):
@@ -35,7 +35,7 @@ def pytest_configure(config):
     import subprocess
     import sys
     from concurrent.futures import ThreadPoolExecutor
-    # The statics run on the kernels compiled ahead of time (pcm.kernels.aot; only a missing
+    # The statics run on the kernels compiled ahead of time (pcm.engine.kernels.aot; only a missing
     # or stale module makes this process compile them). The JIT's versions of those
     # entry points, which tests/test_aot.py replays,
     # compile in a subprocess meanwhile, from the same scenarios; this process compiles
@@ -45,7 +45,7 @@ def pytest_configure(config):
                             "_scenarios()"], cwd=root,
                            env=dict(os.environ, PCM_KERNELS="jit"))
 
-    from pcm import dynamics
+    from pcm.solver import dynamics
     from pcm.analysis.loading import critical_load
     d = pcm.load_design()
     d.forward(np.full(6, 0.406))

@@ -1,5 +1,5 @@
 """An independent check of a solution's admissibility, for the tests: its own distance
-computation on densely sampled centrelines (numpy only; nothing from pcm.verdicts or the
+computation on densely sampled centrelines (numpy only; nothing from pcm.solver.verdicts or the
 kernels' distance code).
 
 A rod must stay on the platform side of the plane through its hole normal to the hole
@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from pcm import so3
+from pcm.model import so3
 
 PLATE_TOL = 0.1  # rod radii, as the library states its tolerance
 SAMPLES = 400  # per rod

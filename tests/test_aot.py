@@ -1,4 +1,4 @@
-"""The kernels compiled ahead of time (pcm.kernels.aot, bound by pcm.kernels.binding)
+"""The kernels compiled ahead of time (pcm.engine.kernels.aot, bound by pcm.engine.kernels.binding)
 compute the same bits as numba's JIT from the same sources, are used only when they
 match these sources and this CPU can run them, say on stderr when the JIT answers
 instead, and never see arguments of other types than declared.
@@ -22,9 +22,10 @@ import numpy as np
 import pytest
 
 import pcm
-from pcm import kernels, statics
-from pcm.kernels import binding
-from pcm.modes import modes as natural_modes
+from pcm.engine import kernels
+from pcm.solver import statics
+from pcm.engine.kernels import binding
+from pcm.solver.modes import modes as natural_modes
 from .conftest import column_design, paired_design
 
 pytestmark = pytest.mark.xdist_group("aot")
@@ -33,7 +34,7 @@ pytestmark = pytest.mark.xdist_group("aot")
 def _aot_module():
     """The AOT module, or a skip/failure that says why it is not in use: missing is a
     failure where a C compiler exists (the install should have built it), stale is a
-    failure always (rebuild: pip install -e . or python -m pcm.kernels.aot)."""
+    failure always (rebuild: pip install -e . or python -m pcm.engine.kernels.aot)."""
     kind, why = binding.backend()
     if kind == "aot":
         return binding._state["module"]
@@ -191,7 +192,7 @@ def test_a_fresh_process_solves_without_numba():
     """With the AOT module, `pcm ik` loads no numba (its import alone is ~0.4 s), and the
     answer is byte-identical to the JIT's."""
     _aot_module()
-    code = ("import sys, io, contextlib\nfrom pcm.cli import main\nbuf = io.StringIO()\n"
+    code = ("import sys, io, contextlib\nfrom pcm.app.cli import main\nbuf = io.StringIO()\n"
             "with contextlib.redirect_stdout(buf):\n"
             "    main(['ik', '--position', '0', '0', '400', '--json'])\n"
             "print('numba' in sys.modules)\nprint(buf.getvalue())")
@@ -211,12 +212,12 @@ def test_a_stale_module_is_not_used(tmp_path):
     fake.mkdir(parents=True)
     stale = "def built_for():\n    return 12345\n"
     (fake / "_compiled.py").write_text(stale)
-    code = ("import sys; sys.modules.pop('pcm.kernels._compiled', None)\n"
+    code = ("import sys; sys.modules.pop('pcm.engine.kernels._compiled', None)\n"
             f"import importlib.util as u; spec = u.spec_from_file_location("
-            f"'pcm.kernels._compiled', {str(fake / '_compiled.py')!r})\n"
+            f"'pcm.engine.kernels._compiled', {str(fake / '_compiled.py')!r})\n"
             "m = u.module_from_spec(spec); spec.loader.exec_module(m)\n"
-            "sys.modules['pcm.kernels._compiled'] = m\n"
-            "from pcm.kernels import binding\nprint(binding.backend())")
+            "sys.modules['pcm.engine.kernels._compiled'] = m\n"
+            "from pcm.engine.kernels import binding\nprint(binding.backend())")
     r = _run(code)
     assert r.returncode == 0, r.stderr
     assert "'jit'" in r.stdout and "other kernel sources" in r.stdout
@@ -248,13 +249,13 @@ def test_the_fingerprint_follows_the_kernel_sources(tmp_path, monkeypatch):
         binding.source_digest.cache_clear()
 
 
-IK = ("import sys, io, contextlib\nfrom pcm.cli import main\n"
+IK = ("import sys, io, contextlib\nfrom pcm.app.cli import main\n"
       "for z in ('400', '401'):\n"
       "    buf = io.StringIO()\n"
       "    with contextlib.redirect_stdout(buf):\n"
       "        code = main(['ik', '--position', '0', '0', z, '--json'])\n"
       "    assert code == 0, code\n"
-      "from pcm.kernels import binding\nprint(binding.backend()[0])\n")
+      "from pcm.engine.kernels import binding\nprint(binding.backend()[0])\n")
 
 
 def test_a_cpu_without_the_baseline_gets_the_jit_and_is_told():
@@ -264,7 +265,7 @@ def test_a_cpu_without_the_baseline_gets_the_jit_and_is_told():
     mod = _aot_module()
     if mod.built_for() != binding.fingerprint("portable"):
         pytest.skip("the installed module is a host build (PCM_AOT_CPU=host)")
-    r = _run("from pcm.kernels import binding\n"
+    r = _run("from pcm.engine.kernels import binding\n"
              "binding.cpu_features = lambda: frozenset()\n" + IK)
     assert r.returncode == 0, r.stderr
     assert r.stdout.split() == ["jit"]
@@ -276,7 +277,7 @@ def test_a_cpu_without_the_baseline_gets_the_jit_and_is_told():
 def test_a_missing_module_is_told_once_on_stderr():
     """No AOT module at all (a platform without a wheel, no compiler at install): the
     statics run on the JIT, and the first solve of the process says so, once."""
-    r = _run("import sys; sys.modules['pcm.kernels._compiled'] = None\n" + IK)
+    r = _run("import sys; sys.modules['pcm.engine.kernels._compiled'] = None\n" + IK)
     assert r.returncode == 0, r.stderr
     assert r.stdout.split() == ["jit"]
     assert r.stderr.count("pcm: ") == 1, r.stderr
@@ -312,3 +313,13 @@ def test_no_private_numba_interface_is_used():
         used |= {f"from.{m}" for m in re.findall(r"from numba\.(\w+)", text)}
     assert used <= {".njit", ".config", ".config.CACHE_DIR", ".pycc", ".pycc.CC",
                     "from.pycc"}, used
+
+
+def test_an_unpickled_array_is_accepted():
+    """A process pool's worker gets its arrays unpickled, with dtype objects equal to,
+    not identical with, numpy's own: the check must accept them (else every sweep
+    chunk would fall back to the JIT and compile)."""
+    import pickle
+    check = binding.checker(binding.AOT["unknown_scale"][0])
+    sc = pickle.loads(pickle.dumps(np.array([1.0, 2.0, 3.0])))
+    assert sc.dtype is not np.dtype(np.float64) and check(0, 1, sc)

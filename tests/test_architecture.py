@@ -1,7 +1,9 @@
-"""The layers keep to their places (docs/architecture.md): no import cycle among pcm's
-modules, not even inside a function; only the solver layer imports the compiled
-kernels; and no module but the kernels' layout writes a slot number of the parameter,
-flag, unknown or load arrays."""
+"""The wings keep to their places (docs/architecture.md): the folders are the wings; no
+import cycle among pcm's modules, not even inside a function; no module imports a wing
+above its own (string imports included); only the solver wing opens the engine; nothing
+above the solver touches a State's private fields; no module but the kernels' layout
+writes a slot number of the parameter, flag, unknown or load arrays; 0.1's module paths
+still work, with a warning."""
 
 import ast
 import re
@@ -10,9 +12,6 @@ from pathlib import Path
 import pytest
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "pcm"
-#: The solver layer: the only modules that call the compiled kernels.
-SOLVER = {"pcm.statics", "pcm.verdicts", "pcm.modes", "pcm.dynamics", "pcm.packing",
-          "pcm.results"}
 
 
 def _module_name(path: Path) -> str:
@@ -77,12 +76,96 @@ def test_no_import_cycle():
             visit(m)
 
 
-def test_only_the_solver_layer_imports_the_kernels():
-    for mod, deps in _graph().items():
-        if mod.startswith("pcm.kernels") or mod in SOLVER:
+#: The wings, lowest first: a module may import its own wing and those below it only.
+WINGS = ["model", "io", "engine", "solver", "analysis", "app"]
+#: Analyses that still reach under the solver wing into the engine's packing, or into a
+#: State's private fields (issue 31: continuation's corrector and these helpers move
+#: into the solver wing). The list may only shrink: a module that stops needing its
+#: entry fails the test until the entry goes.
+KNOWN_ENGINE = {"pcm.analysis.continuation", "pcm.analysis.sensitivity",
+                "pcm.analysis.stability", "pcm.analysis.sweep"}
+KNOWN_PRIVATE = {"pcm.analysis.continuation", "pcm.analysis.stability"}
+
+
+def _wing(mod: str) -> str | None:
+    parts = mod.split(".")
+    return parts[1] if len(parts) > 1 and parts[1] in WINGS else None
+
+
+def _string_imports(path: Path) -> set[str]:
+    """pcm modules named by a string that importlib.import_module is given (absolute,
+    or relative to the file's package)."""
+    name = _module_name(path)
+    package = name if path.name == "__init__.py" else name.rsplit(".", 1)[0]
+    out = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Call) and getattr(node.func, "attr", None) == "import_module" \
+                and node.args and isinstance(node.args[0], ast.Constant):
+            target = node.args[0].value
+            if target.startswith("."):
+                target = package + target
+            if target.startswith("pcm."):
+                out.add(target)
+    return out
+
+
+def test_the_folders_are_the_wings():
+    """Every module of pcm lives in a wing, but the package's own door (__init__,
+    __main__) and the table of 0.1's moved paths."""
+    loose = sorted(_module_name(p) for p in SRC.glob("*.py"))
+    assert loose == ["pcm", "pcm.__main__", "pcm._moved"]
+    assert sorted(p.name for p in SRC.iterdir() if p.is_dir() and p.name != "__pycache__") \
+        == sorted(WINGS)
+
+
+def test_no_module_imports_a_wing_above_its_own():
+    for path in SRC.rglob("*.py"):
+        mod = _module_name(path)
+        if _wing(mod) is None:
             continue
-        bad = sorted(d for d in deps if d.startswith("pcm.kernels"))
-        assert not bad, f"{mod} imports {bad}: ask the solver layer (pcm.statics) instead"
+        for dep in _imports(path) | _string_imports(path):
+            if _wing(dep) is not None:
+                assert WINGS.index(_wing(dep)) <= WINGS.index(_wing(mod)), \
+                    f"{mod} imports {dep}, a wing above its own"
+
+
+def test_only_the_solver_wing_opens_the_engine():
+    """The engine (compiled kernels and the packing of designs into their arrays) is
+    called by the solver wing alone; analyses and applications ask the solver."""
+    reaching = {mod for mod, deps in _graph().items()
+                if _wing(mod) not in ("engine", "solver", None)
+                and any(_wing(d) == "engine" for d in deps)}
+    assert reaching == KNOWN_ENGINE, (sorted(reaching - KNOWN_ENGINE),
+                                      sorted(KNOWN_ENGINE - reaching))
+
+
+def test_nothing_above_the_solver_touches_a_states_private_fields():
+    touching = {_module_name(p) for p in SRC.rglob("*.py")
+                if _wing(_module_name(p)) in ("analysis", "app")
+                and re.search(r"\._(x|jacobian)\b", p.read_text())}
+    assert touching == KNOWN_PRIVATE, (sorted(touching - KNOWN_PRIVATE),
+                                       sorted(KNOWN_PRIVATE - touching))
+
+
+def test_the_old_module_paths_are_the_new_modules_with_a_warning():
+    """pcm 0.1's paths (pcm.statics, pcm.kernels.binding, ...) still import, as the very
+    module at the new path, with a DeprecationWarning (pcm._moved, CHANGELOG.md)."""
+    import importlib
+    import sys
+    import warnings
+
+    from pcm import _moved
+    for old in ["pcm.statics", "pcm.kernels.binding", "pcm.plot", "pcm.design"]:
+        sys.modules.pop(old, None)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            module = importlib.import_module(old)
+        assert module is importlib.import_module(_moved.new_name(old))
+        assert module.__spec__.name == _moved.new_name(old)     # its own spec kept
+        assert any(issubclass(w.category, DeprecationWarning) and old in str(w.message)
+                   for w in caught), old
+    for old, new in _moved.MOVED.items():
+        assert importlib.util.find_spec(f"pcm.{new}") is not None, new
 
 
 #: Indexing of the kernels' arrays by a literal slot: P[24], P[i, 3], x[3], X[leg, 5],
@@ -104,7 +187,7 @@ def test_no_literal_slot_outside_the_layout():
             code = line.split("#", 1)[0]
             if LITERAL_SLOT.search(code) and not code.strip().startswith(('"', "'")):
                 hits.append(f"{path.relative_to(SRC)}:{i}: {line.strip()}")
-    assert not hits, "literal slots (use pcm.kernels.layout names):\n" + "\n".join(hits)
+    assert not hits, "literal slots (use pcm.engine.kernels.layout names):\n" + "\n".join(hits)
 
 
 def test_type_checkers_see_every_lazy_export():

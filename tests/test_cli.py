@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from pcm.cli import main
+from pcm.app.cli import main
 
 
 def run_json(capsys, argv):
@@ -76,7 +76,7 @@ def test_unreachable_pose_exits_1_with_residual(capsys):
 
 
 def test_subprocess_json_roundtrip():
-    r = subprocess.run([sys.executable, "-m", "pcm.cli", "fk", "--lengths", "406", "406",
+    r = subprocess.run([sys.executable, "-m", "pcm.app.cli", "fk", "--lengths", "406", "406",
                         "426", "406", "406", "426", "--json"], capture_output=True, text=True,
                        timeout=300)
     assert r.returncode == 0, r.stderr
@@ -84,7 +84,7 @@ def test_subprocess_json_roundtrip():
     assert d["converged"] and len(d["tensions_N"]) == 6
     # Table I configuration 4 translates the platform along +x with no rotation
     assert d["position_mm"][0] > 50 and abs(d["position_mm"][1]) < 1e-6
-    bad = subprocess.run([sys.executable, "-m", "pcm.cli", "fk", "--lengths", "1"],
+    bad = subprocess.run([sys.executable, "-m", "pcm.app.cli", "fk", "--lengths", "1"],
                          capture_output=True, text=True, timeout=300)
     assert bad.returncode == 2 and "Traceback" not in bad.stderr
 
@@ -110,7 +110,7 @@ def test_stiffness_json(capsys):
 
 
 def test_subprocess_jacobian():
-    r = subprocess.run([sys.executable, "-m", "pcm.cli", "jacobian", "--lengths",
+    r = subprocess.run([sys.executable, "-m", "pcm.app.cli", "jacobian", "--lengths",
                         *["406"] * 6, "--json"], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     assert len(json.loads(r.stdout)["J_body"]) == 6
@@ -129,7 +129,7 @@ def test_render_png_in_process_and_subprocess(capsys, tmp_path):
     img = imread(out)
     assert img.std() > 0.05
     out2 = tmp_path / "tilt.png"
-    r = subprocess.run([sys.executable, "-m", "pcm.cli", "render", "--position", "0", "0",
+    r = subprocess.run([sys.executable, "-m", "pcm.app.cli", "render", "--position", "0", "0",
                         "400", "--rotation", "10", "0", "0", "--out", str(out2)],
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
@@ -156,7 +156,7 @@ def test_every_command_as_a_subprocess(argv, key):
     """Each command run as a user runs it: exit 0 and a JSON object with its key."""
     from pathlib import Path
     root = Path(__file__).resolve().parents[1]
-    r = subprocess.run([sys.executable, "-m", "pcm.cli", *argv], capture_output=True,
+    r = subprocess.run([sys.executable, "-m", "pcm.app.cli", *argv], capture_output=True,
                        text=True, timeout=600, cwd=root)
     assert r.returncode == 0, r.stderr
     d = json.loads(r.stdout)
@@ -246,7 +246,7 @@ def test_stiffness_csv_as_a_subprocess_equals_the_json(tmp_path):
     """pcm stiffness --csv run as a user runs it: K, K with rotation held (rotation
     columns empty) and K6 in one table, equal to the --json matrices."""
     out = tmp_path / "k.csv"
-    r = subprocess.run([sys.executable, "-m", "pcm.cli", "stiffness", "--lengths", "386",
+    r = subprocess.run([sys.executable, "-m", "pcm.app.cli", "stiffness", "--lengths", "386",
                         "386", "406", "426", "426", "406", "--csv", str(out), "--json"],
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from pcm.cli import build_parser, main
+from pcm.app.cli import build_parser, main
 
 EXAMPLES = Path(__file__).parents[1] / "examples" / "designs"
 NEUTRAL = ["--lengths"] + ["406"] * 6
@@ -152,7 +152,7 @@ def test_serve_without_its_extra_names_the_pip_command(monkeypatch, capsys):
     command that adds it (the extra's modules hidden from the import system)."""
     import importlib.util
 
-    from pcm import extras
+    from pcm.app import extras
     real = importlib.util.find_spec
     monkeypatch.setattr(extras.importlib.util, "find_spec",
                         lambda name, *a: None if name == "uvicorn" else real(name, *a))

@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 
 import pcm
-from pcm import designinfo, so3
-from pcm.cli import main
-from pcm.poses import POSE_NAMES
+from pcm.app import designinfo
+from pcm.model import so3
+from pcm.app.cli import main
+from pcm.model.poses import POSE_NAMES
 
 EXAMPLES = Path(__file__).parents[1] / "examples" / "designs"
 QUAD = str(EXAMPLES / "quad.toml")

@@ -14,8 +14,8 @@ import pcm
 from pcm.analysis.continuation import continuation
 from pcm.analysis.loading import critical_load, load_sweep
 from pcm.analysis.stability import stability
-from pcm.cli import main
-from pcm.paper import TABLE_I_LENGTHS_MM
+from pcm.app.cli import main
+from pcm.app.paper import TABLE_I_LENGTHS_MM
 
 ARCH = Path(__file__).parents[1] / "examples" / "buckling" / "snap_arch.toml"
 DOWN = np.array([0.0, 0.0, -1.0])
@@ -135,7 +135,7 @@ def test_cli_buckle_subprocess(tmp_path):
     critical load within 1e-3 of pi^2 EI / L^2, a mode figure written."""
     f = Path(__file__).parents[1] / "examples" / "buckling" / "euler_pinned_pinned.toml"
     png = tmp_path / "mode.png"
-    r = subprocess.run([sys.executable, "-m", "pcm.cli", "buckle", "--design", str(f),
+    r = subprocess.run([sys.executable, "-m", "pcm.app.cli", "buckle", "--design", str(f),
                         "--lengths", "300", "--direction", "0", "0", "-1", "--max", "30",
                         "--json", "--out", str(png)], capture_output=True, text=True,
                        timeout=600)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from pcm.results import DEFAULT_STEPS
+from pcm.solver.results import DEFAULT_STEPS
 
 #: Poses (mm, deg): the workspace centre, a tilted and twisted pose, and the far end of
 #: the trajectory benchmark (strongly bent legs about 600 mm long).

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import pcm
-from pcm.design import DesignError
+from pcm.model.design import DesignError
 
 from .conftest import design_from_toml
 

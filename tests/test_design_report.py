@@ -5,7 +5,7 @@ numbers are those `pcm ik / fk / jacobian / stiffness / buckle --json` give for 
 same design and inputs (the report's own quoted commands, rerun).
 
 The reports run with 3 x 3 workspace maps and 8 load steps (the CLI's --grid and
---load-steps), two at a time in two worker processes (pcm.cli.main, as the console
+--load-steps), two at a time in two worker processes (pcm.app.cli.main, as the console
 script calls it): every section still runs, at a fraction of the cost."""
 
 import contextlib
@@ -20,8 +20,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pcm.cli import main
-from pcm.design import load_design
+from pcm.app.cli import main
+from pcm.model.design import load_design
 
 from .random_designs import CASES, random_design_toml
 
@@ -42,7 +42,7 @@ SECTIONS = ["Design parameters", "Nominal equilibrium",
 
 
 def _report(job):
-    """One report by pcm.cli.main in this (worker) process: (exit code, stderr, report.md
+    """One report by pcm.app.cli.main in this (worker) process: (exit code, stderr, report.md
     text, folder). A worker imports pcm and loads its kernels once for all its reports
     (a fresh process per report spent 4-5 s on that, a seventh of a report)."""
     design, out = job

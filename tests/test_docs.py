@@ -10,11 +10,11 @@ import shlex
 import pytest
 
 import pcm
-from pcm.cli import build_parser
+from pcm.app.cli import build_parser
 
 #: Compiled numba kernels: an implementation package with no public API of its own, called
 #: only by the solver layer (like the private ``pcm._*`` modules, also left out).
-INTERNAL = "pcm.kernels"
+INTERNAL = "pcm.engine.kernels"
 MODULES = sorted(m.name for m in pkgutil.walk_packages(pcm.__path__, "pcm.")
                  if not m.name.rsplit(".", 1)[-1].startswith("_")
                  and not m.name.startswith(INTERNAL))
@@ -74,7 +74,7 @@ def _console_examples():
 
 def test_readme_console_examples_print_what_the_readme_shows(capsys):
     """Every shown line is printed as shown; a line ending in '...' is a prefix."""
-    from pcm.cli import main
+    from pcm.app.cli import main
     examples = _console_examples()
     assert examples
     for argv, expected in examples:

@@ -1,4 +1,4 @@
-"""Time simulation (pcm.dynamics): checked against the statics, the natural modes, the
+"""Time simulation (pcm.solver.dynamics): checked against the statics, the natural modes, the
 order of the time scheme and the energy balance.
 
 Designs: a single clamped-clamped leg under a small platform (a cantilever with a tip
@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 
 import pcm
-from pcm import dynamics
-from pcm.design import Design, Leg
-from pcm.modes import modes
-from pcm.rod import Rod
+from pcm.solver import dynamics
+from pcm.model.design import Design, Leg
+from pcm.solver.modes import modes
+from pcm.model.rod import Rod
 
 pytestmark = pytest.mark.xdist_group("dynamics")
 
@@ -125,7 +125,7 @@ def _peak(signal, dt, near):
 
 def test_simulated_vibration_has_the_modes_frequencies():
     """Free vibration of the prototype with a 0.1 kg platform after a pulse: the spectral
-    peaks of the platform's x and rz are pcm.modes' two lowest frequencies (sway 15.96
+    peaks of the platform's x and rz are pcm.solver.modes' two lowest frequencies (sway 15.96
     Hz, twist 32.74 Hz), within 1% for the sway (the trapezoidal rule shifts it by
     0.36% at dt = 1/480 s), and within 0.2% of the shift the trapezoidal rule makes,
     omega -> (2 / dt) atan(omega dt / 2), for both."""
@@ -192,10 +192,10 @@ def test_the_extrapolation_restarts_only_at_corners_of_the_inputs():
 
 
 def test_lengths_for_poses_are_inverse_kinematics():
-    """pcm.motion.lengths_for_poses: at every time step the lengths that hold the pose
+    """pcm.analysis.motion.lengths_for_poses: at every time step the lengths that hold the pose
     the table gives there; checked against a fresh inverse solve at one step (within
     the tracker's tolerance, 1e-6 mm)."""
-    from pcm.motion import lengths_for_poses
+    from pcm.analysis.motion import lengths_for_poses
     d = pcm.load_design()
     poses = dynamics.Table([0.0, 1.0], [[0, 0, 0.4, 0, 0, 0], [0.02, 0, 0.41, 0, 0.05, 0]])
     tab = lengths_for_poses(d, poses, 0.1)
@@ -215,7 +215,7 @@ def test_cli_simulate_writes_json_csv_and_figure(tmp_path, capsys):
     written."""
     import json
 
-    from pcm.cli import main
+    from pcm.app.cli import main
     from pcm.io import read_csv
     d = pcm.load_design(TILL)
     L0 = d.inverse([0, 0, 0.5]).check().lengths * 1e3
@@ -238,7 +238,7 @@ def test_cli_simulate_writes_json_csv_and_figure(tmp_path, capsys):
 
 
 def test_cli_simulate_bad_inputs(tmp_path, capsys):
-    from pcm.cli import main
+    from pcm.app.cli import main
     (tmp_path / "L.csv").write_text("time_s,L1_mm\n0,400\n")
     args = ["simulate", "--design", str(TILL), "--dt", "0.01"]
     assert main(args + ["--lengths-file", str(tmp_path / "L.csv")]) == 2
@@ -250,11 +250,11 @@ def test_cli_simulate_bad_inputs(tmp_path, capsys):
 
 
 def test_cli_modes_json(capsys):
-    """pcm modes: the frequencies of pcm.modes at the FK equilibrium, ascending, with a
+    """pcm modes: the frequencies of pcm.solver.modes at the FK equilibrium, ascending, with a
     platform motion per mode, and the equilibrium's verdicts."""
     import json
 
-    from pcm.cli import main
+    from pcm.app.cli import main
     d = pcm.load_design(TILL)
     L = d.inverse([0, 0, 0.5]).check().lengths
     code = main(["modes", "--design", str(TILL), "--lengths", *[f"{v * 1e3:.6f}" for v in L],
@@ -274,7 +274,7 @@ def test_frame_flags_find_contact_on_the_full_polylines():
     leg 2's centreline moved to 0.9 diameters beside leg 1's: rod_contact; moved to 1.1
     diameters: none (the coarse check is within its margin there, so the full polylines
     decide)."""
-    from pcm.verdicts import Flag, frame_flags
+    from pcm.solver.verdicts import Flag, frame_flags
     d = pcm.load_design()
     sol = d.forward(d.nominal_lengths).check()
     c = np.array([st["p"] for st in sol.rod_states()])
@@ -318,7 +318,7 @@ def test_a_step_that_fails_stops_the_run_and_keeps_the_frames(tmp_path, capsys):
     message, keeps the frame before it, and the CLI still writes it and exits 1."""
     import json
 
-    from pcm.cli import main
+    from pcm.app.cli import main
     d = one_leg()
     sim = dynamics.simulate(d, [0.25], 1e-4, 0.01, load=pulse([0.05, 0, 0, 0, 0, 0], 0.005))
     assert not sim.completed and len(sim.times) >= 1
@@ -345,8 +345,8 @@ def test_air_drag_takes_the_energy_its_force_does_work_on():
     otherwise) the energy lost in each step of the free motion equals the drag's work
     over it, dt (P_k + P_k-1) / 2 with P = int c |v_n|^3 ds from the rods' velocities
     (an independent quadrature), within 1e-3 (measured 1.3e-4); and it never rises."""
-    from pcm.kernels import dynamics as kd
-    from pcm import packing
+    from pcm.engine.kernels import dynamics as kd
+    from pcm.engine import packing
     d = one_leg()
     leg = d.legs[0]
     d = dataclasses.replace(d, legs=(dataclasses.replace(

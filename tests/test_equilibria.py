@@ -11,7 +11,7 @@ from pcm.analysis.continuation import continuation
 from pcm.analysis.energy import strain_energy
 from pcm.analysis.equilibria import equilibria, potential_energy
 from pcm.analysis.stability import stability
-from pcm.paper import TABLE_I_LENGTHS_MM
+from pcm.app.paper import TABLE_I_LENGTHS_MM
 
 ARCH = Path(__file__).parents[1] / "examples" / "buckling" / "snap_arch.toml"
 DOWN = np.array([0.0, 0.0, -1.0])
@@ -87,14 +87,14 @@ def test_cli_fk_all(capsys):
     import subprocess
     import sys
 
-    from pcm.cli import main
+    from pcm.app.cli import main
     argv = ["fk", "--design", str(ARCH), "--lengths", "100.124922", "100.124922",
             "--force", "0", "0", "-20", "--all", "--json"]
     assert main(argv) == 0
     rows = json.loads(capsys.readouterr().out)["equilibria"]
     assert [r["stable"] for r in rows] == [True, True, False]
     assert rows[0]["position_mm"][2] < 0 < rows[2]["position_mm"][2] < rows[1]["position_mm"][2]
-    r = subprocess.run([sys.executable, "-m", "pcm.cli"] + argv, capture_output=True,
+    r = subprocess.run([sys.executable, "-m", "pcm.app.cli"] + argv, capture_output=True,
                        text=True, timeout=600)
     assert r.returncode == 0, r.stderr
     sub = json.loads(r.stdout)["equilibria"]

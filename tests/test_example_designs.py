@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 
 import pcm
-from pcm import so3
-from pcm.cli import main
-from pcm.designinfo import ik_free
+from pcm.model import so3
+from pcm.app.cli import main
+from pcm.app.designinfo import ik_free
 
 EXAMPLES = Path(__file__).parents[1] / "examples" / "designs"
 NAMES = ["prototype", "tripod", "spherical", "precurved", "tube", "miniature", "quad", "octo"]
@@ -32,7 +32,7 @@ def test_every_example_is_listed():
 
 
 def test_prototype_example_is_the_builtin():
-    builtin = Path(pcm.__file__).parent / "designs" / "prototype.toml"
+    builtin = Path(pcm.__file__).parent / "model" / "designs" / "prototype.toml"
     assert (EXAMPLES / "prototype.toml").read_text() == builtin.read_text()
 
 
@@ -89,7 +89,7 @@ def test_miniature_numbers(capsys):
 
 
 def test_subprocess_check_tripod():
-    r = subprocess.run([sys.executable, "-m", "pcm.cli", "design", "check",
+    r = subprocess.run([sys.executable, "-m", "pcm.app.cli", "design", "check",
                         str(EXAMPLES / "tripod.toml"), "--json"], capture_output=True,
                        text=True, timeout=300)
     assert r.returncode == 0, r.stderr

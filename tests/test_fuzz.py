@@ -57,8 +57,8 @@ def test_generated_toml_round_trips():
     ("diameter_mm = 1.3", "diameter_mm = 1e-300"),  # EI underflows to 0
 ])
 def test_found_by_fuzzing_out_of_range_rod(tmp_path, capsys, old, new):
-    from pcm.cli import main
-    from pcm.design import DesignError, design_from_dict
+    from pcm.app.cli import main
+    from pcm.model.design import DesignError, design_from_dict
     text = fuzz.PROTOTYPE.replace(old, new)
     with pytest.raises(DesignError, match="rod"):
         design_from_dict(tomllib.loads(text))

@@ -11,8 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pcm import html_view, so3
-from pcm.cli import main
+from pcm.app import html_view
+from pcm.model import so3
+from pcm.app.cli import main
 from .cdp import CHROMIUM_FLAGS, SOFTWARE_GL_NOTICE
 
 CHROMIUM = Path("/usr/bin/chromium")       # Debian's package; .ci/run installs it
@@ -190,7 +191,7 @@ def test_screenshot_shows_the_rods(fk, tmp_path):
     from matplotlib.colors import to_rgb
     from matplotlib.image import imread
 
-    from pcm.plot import leg_color
+    from pcm.app.plot import leg_color
     path = tmp_path / "view.html"
     html_view.write_html(fk, path)
     shot = tmp_path / "shot.png"
@@ -272,7 +273,7 @@ def test_render_png_and_html_together(capsys, tmp_path):
 
 def test_render_html_as_a_subprocess(tmp_path):
     out = tmp_path / "tilt.html"
-    r = subprocess.run([sys.executable, "-m", "pcm.cli", "render", "--position", "0", "0",
+    r = subprocess.run([sys.executable, "-m", "pcm.app.cli", "render", "--position", "0", "0",
                         "400", "--rotation", "10", "0", "0", "--html", str(out),
                         "--color-by", "moment"], capture_output=True, text=True, timeout=300,
                        check=False)
@@ -307,14 +308,14 @@ def test_html_bad_input_exits_2(capsys, monkeypatch, argv, text):
 
 
 def test_simulation_animation_plays_its_frames(tmp_path):
-    """pcm.html_view.write_animation: the page of a simulated motion embeds every frame
+    """pcm.app.html_view.write_animation: the page of a simulated motion embeds every frame
     (rods from the simulation, mm), and in Chromium the time slider moves the robot: the
     picture changes, the panel shows that frame's platform position, and nothing is
     logged."""
     from matplotlib.image import imread
 
     import pcm
-    from pcm import dynamics
+    from pcm.solver import dynamics
 
     from .cdp import Browser
     d = pcm.load_design(ROOT / "examples" / "dynamics" / "till_dynamics.toml")

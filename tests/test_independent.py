@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import pcm
-from pcm import so3
+from pcm.model import so3
 
 REF = json.loads((Path(__file__).parent / "independent" / "reference_prototype.json")
                  .read_text())

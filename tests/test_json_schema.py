@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from pcm.cli import JSON_SCHEMAS, main
+from pcm.app.cli import JSON_SCHEMAS, main
 
 ROOT = Path(__file__).resolve().parents[1]
 N = ["406"] * 6

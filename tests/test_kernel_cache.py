@@ -1,4 +1,4 @@
-"""numba's cache for pcm's kernels (pcm.kernels.jit): compiled code goes to a folder
+"""numba's cache for pcm's kernels (pcm.engine.kernels.jit): compiled code goes to a folder
 named by the digest of the kernel sources, so an edited kernel is never answered by code
 compiled from its old text; a folder that cannot be written means compiling in memory,
 said once on stderr, with the same answers."""
@@ -9,9 +9,9 @@ import os
 import subprocess
 import sys
 
-from pcm.kernels import binding
+from pcm.engine.kernels import binding
 
-CALL = ("import numpy as np\nfrom pcm import kernels\nfrom pcm.kernels import binding, jit\n"
+CALL = ("import numpy as np\nfrom pcm.engine import kernels\nfrom pcm.engine.kernels import binding, jit\n"
         "f = binding.jit_function('leg_size')\n"
         "print(f(np.array([kernels.CLAMPED, 0, 0], dtype=np.int64)), jit.cache_folder())\n")
 

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from pcm.analysis.loading import critical_load, load_sweep
-from pcm.cli import main
-from pcm.paper import TABLE_I_LENGTHS_MM
+from pcm.app.cli import main
+from pcm.app.paper import TABLE_I_LENGTHS_MM
 
 from .conftest import column_design
 

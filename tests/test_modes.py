@@ -1,12 +1,12 @@
-"""Natural vibrations (pcm.modes) against analytic frequencies."""
+"""Natural vibrations (pcm.solver.modes) against analytic frequencies."""
 
 import numpy as np
 import pytest
 
 import pcm
-from pcm.design import Design, DesignError, Leg
-from pcm.modes import modes
-from pcm.rod import Rod
+from pcm.model.design import Design, DesignError, Leg
+from pcm.solver.modes import modes
+from pcm.model.rod import Rod
 
 STEEL = dict(youngs_modulus=207e9, poisson_ratio=0.3)
 
@@ -70,7 +70,7 @@ def test_modes_need_a_density():
 def test_platform_inertia_key(tmp_path):
     """[platform] inertia_kg_m2: a diagonal or a 3 x 3 matrix; anything else is refused."""
     from pathlib import Path
-    base = (Path(pcm.__file__).parent / "designs" / "prototype.toml").read_text()
+    base = (Path(pcm.__file__).parent / "model" / "designs" / "prototype.toml").read_text()
     assert "mass_kg = 0.0" in base
     for value, ok in (("[1e-4, 1e-4, 2e-4]", True), ("[[1e-4, 0, 0], [0, 1e-4, 0], [0, 0, 2e-4]]", True),
                       ("[1e-4, 1e-4]", False), ("[[1e-4, 1, 0], [0, 1e-4, 0], [0, 0, 2e-4]]", False)):

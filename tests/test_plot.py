@@ -14,7 +14,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import to_rgb
 from mpl_toolkits.mplot3d import proj3d
 
-from pcm import plot
+from pcm.app import plot
 
 CONFIG_4_MM = np.array([406, 406, 426, 406, 406, 426])
 

@@ -1,4 +1,4 @@
-"""Progress bars (pcm.progress): drawn on a terminal, silent on pipes and under --json."""
+"""Progress bars (pcm.io.progress): drawn on a terminal, silent on pipes and under --json."""
 
 import concurrent.futures as cf
 import io
@@ -7,9 +7,9 @@ import sys
 import numpy as np
 import pytest
 
-from pcm.cli import main
-from pcm.progress import Progress, as_callback
-from pcm.sweep import sweep
+from pcm.app.cli import main
+from pcm.io.progress import Progress, as_callback
+from pcm.analysis.sweep import sweep
 
 
 class FakeTTY(io.StringIO):
@@ -19,7 +19,7 @@ class FakeTTY(io.StringIO):
 
 def test_bar_draws_count_rate_and_eta_then_ends_the_line(monkeypatch):
     clock = iter(np.arange(0.0, 100.0, 1.0))  # one second per call of time.monotonic
-    monkeypatch.setattr("pcm.progress.time.monotonic", lambda: next(clock))
+    monkeypatch.setattr("pcm.io.progress.time.monotonic", lambda: next(clock))
     tty = FakeTTY()
     bar = Progress(stream=tty, label="points")
     for done in range(1, 5):

@@ -58,9 +58,10 @@ import numpy as np
 from hypothesis import assume, event, given, note, settings
 from hypothesis import strategies as st
 
-from pcm import kernels, packing, so3
-from pcm.design import Design, Leg
-from pcm.rod import Rod
+from pcm.engine import kernels, packing
+from pcm.model import so3
+from pcm.model.design import Design, Leg
+from pcm.model.rod import Rod
 
 from .geometry_check import admissible_by_sampling
 

@@ -10,13 +10,13 @@ import sys
 import numpy as np
 import pytest
 
-from pcm.cli import main
+from pcm.app.cli import main
 
 
 def test_report_has_figures_tables_and_discussion(tmp_path):
     """The README's main job: report.md with >= 8 figures (PNG files present), all 14
     Table I rows, J^b and K beside the paper's values, and the discussion."""
-    r = subprocess.run([sys.executable, "-m", "pcm.cli", "report", "--out", str(tmp_path)],
+    r = subprocess.run([sys.executable, "-m", "pcm.app.cli", "report", "--out", str(tmp_path)],
                        capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
     md = (tmp_path / "report.md").read_text()
@@ -38,7 +38,7 @@ def test_report_has_figures_tables_and_discussion(tmp_path):
     row2 = next(line for line in md.splitlines() if line.startswith("| 2 | 386 406"))
     x, y, z, rx, ry, rz = map(float, row2.split("|")[3:9])
     assert (x, y, rx, ry) == (0.0, 0.0, 0.0, 0.0) and abs(rz) > 10
-    r = subprocess.run([sys.executable, "-m", "pcm.cli", "fk", "--lengths", "386", "406",
+    r = subprocess.run([sys.executable, "-m", "pcm.app.cli", "fk", "--lengths", "386", "406",
                         "386", "406", "386", "406", "--json"], capture_output=True, text=True)
     fk = json.loads(r.stdout)
     assert abs(fk["rotation_deg"][2] - rz) <= 0.005 and abs(fk["position_mm"][2] - z) <= 0.005
@@ -51,7 +51,7 @@ def test_report_has_figures_tables_and_discussion(tmp_path):
 def test_workspace_json_and_csv(capsys, tmp_path):
     """(x, y) slice: every point converged and the paper's symmetry, legs 1 and 4, 2 and
     5, 3 and 6 equal, holds within 1e-6 mm and 1e-6 N (40 RK6 steps; it is exact in the
-    continuous model, see pcm.report.WORKSPACE_STEPS)."""
+    continuous model, see pcm.app.report.WORKSPACE_STEPS)."""
     out = tmp_path / "xy.csv"
     code = main(["workspace", "--vary", "x", "y", "--range", "-60", "60", "-60", "60",
                  "--grid", "5", "--steps", "40", "--json", "--csv", str(out)])
@@ -125,7 +125,7 @@ def test_parallel_report_equals_the_serial_one(tmp_path):
     for jobs in ("1", "2"):
         out = tmp_path / f"jobs{jobs}"
         # one date for both, should the runs straddle midnight
-        r = subprocess.run([sys.executable, "-m", "pcm.cli", "report", "--design",
+        r = subprocess.run([sys.executable, "-m", "pcm.app.cli", "report", "--design",
                             str(tripod), "--out", str(out), "--grid", "3", "--load-steps",
                             "8", "--jobs", jobs], capture_output=True, text=True,
                            timeout=600, env=dict(os.environ, SOURCE_DATE_EPOCH="946684800"))
@@ -142,7 +142,7 @@ def test_report_date_follows_source_date_epoch(monkeypatch):
     """SOURCE_DATE_EPOCH (the reproducible-builds convention) sets the report's date:
     0 s is 1970-01-01, 946684800 s is 2000-01-01 (UTC); a value that is not whole
     seconds is bad input, named."""
-    from pcm.report_writer import report_date
+    from pcm.app.report_writer import report_date
     monkeypatch.setenv("SOURCE_DATE_EPOCH", "0")
     assert report_date() == "1970-01-01"
     monkeypatch.setenv("SOURCE_DATE_EPOCH", "946684800")
@@ -160,7 +160,7 @@ def test_report_jobs_must_be_positive(capsys):
 def test_auto_jobs_is_the_cores_at_most_four(monkeypatch):
     """jobs="auto" (pcm report's default): a pool of min(cores, 4) workers; 1 core: no
     pool; a bad value is an error."""
-    from pcm import report_writer
+    from pcm.app import report_writer
     for cores, workers in ((1, None), (2, 2), (16, 4)):
         monkeypatch.setattr(os, "cpu_count", lambda: cores)
         with report_writer.worker_pool("auto") as pool:

@@ -3,8 +3,9 @@
 import numpy as np
 import pytest
 
-from pcm import kernels, packing, so3
-from pcm.rod import Rod
+from pcm.engine import kernels, packing
+from pcm.model import so3
+from pcm.model.rod import Rod
 
 from .conftest import column_design
 

@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from pcm import paper, so3
+from pcm.app import paper
+from pcm.model import so3
 from pcm.analysis import body_jacobian, compliance, stiffness
 
 NEUTRAL = np.full(6, 0.406)

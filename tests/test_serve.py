@@ -1,4 +1,4 @@
-"""The live view: pcm.live.LiveSession (messages in, answers out) and pcm serve (the web
+"""The live view: pcm.app.live.LiveSession (messages in, answers out) and pcm serve (the web
 app on loopback, its WebSocket, the page in headless Chromium).
 
 Expected values come from fresh solves that share no state with the session's trackers
@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 import pcm
-from pcm.live import LiveSession
+from pcm.app.live import LiveSession
 
 from .cdp import Browser
 
@@ -99,7 +99,7 @@ def test_unreachable_and_flagged_targets_keep_the_last_good_state(prototype,
     assert s.good.position == pytest.approx([0, 0.01, 0.4], abs=1e-12)
     r = s.handle({"type": "fk", "lengths_mm": [609, 203, 609, 203, 609, 203]})
     assert r["status"] == "flagged" and "frame" not in r
-    assert r["flags"] and set(r["flags"]) <= {f.value for f in pcm.verdicts.Flag}
+    assert r["flags"] and set(r["flags"]) <= {f.value for f in pcm.solver.verdicts.Flag}
     assert s.good.position == pytest.approx([0, 0.01, 0.4], abs=1e-12)
     r = s.handle(ik((0, 11, 400)))
     ref = prototype.inverse([0, 0.011, 0.4]).check()
@@ -139,7 +139,7 @@ def test_bad_messages_get_an_error_naming_the_field(prototype, session_start, ms
 
 def test_simulate_message_plays_a_lengths_file(prototype, session_start):
     """A lengths CSV (the columns of pcm simulate --lengths-file) comes back as the
-    animation of pcm.html_view.animation_data: one frame per time step, starting at
+    animation of pcm.app.html_view.animation_data: one frame per time step, starting at
     the static equilibrium of the first row (FK of those lengths, within 1e-6 mm), with
     progress reported on the way."""
     s = LiveSession(prototype, session_start)
@@ -162,7 +162,7 @@ class Server:
     """``pcm serve --port 0`` in its own process; ``url`` is its page."""
 
     def __init__(self, *args):
-        self.proc = subprocess.Popen([sys.executable, "-m", "pcm.cli", "serve", "--port",
+        self.proc = subprocess.Popen([sys.executable, "-m", "pcm.app.cli", "serve", "--port",
                                       "0", *args], stdout=subprocess.PIPE,
                                      stderr=subprocess.PIPE, text=True, cwd=ROOT)
         line = self.proc.stdout.readline()
@@ -266,7 +266,7 @@ def test_several_tabs_at_once(server):
 def pcm_ik_lengths(target) -> np.ndarray:
     """``pcm ik --json`` at a pose (mm, deg), in its own process."""
     pos, rot = target["position_mm"], target["rotation_deg"]
-    r = subprocess.run([sys.executable, "-m", "pcm.cli", "ik", "--position",
+    r = subprocess.run([sys.executable, "-m", "pcm.app.cli", "ik", "--position",
                         *map(repr, pos), "--rotation", *map(repr, rot), "--json"],
                        capture_output=True, text=True, timeout=300, check=False)
     assert r.returncode == 0, r.stderr
@@ -358,7 +358,7 @@ def test_ctrl_c_stops_cleanly_and_a_busy_port_is_bad_input():
     port is refused with exit code 2 and one line naming the address."""
     s = Server()
     port = s.url.rsplit(":", 1)[1].strip("/")
-    r = subprocess.run([sys.executable, "-m", "pcm.cli", "serve", "--port", port],
+    r = subprocess.run([sys.executable, "-m", "pcm.app.cli", "serve", "--port", port],
                        capture_output=True, text=True, timeout=300, check=False)
     assert r.returncode == 2 and f"cannot listen on 127.0.0.1:{port}" in r.stderr, r.stderr
     assert "Traceback" not in r.stderr
@@ -372,7 +372,7 @@ def test_a_three_leg_design_is_driven_by_its_lengths():
     """The tripod (3 legs) offers forward kinematics and simulation only: an IK message
     is refused with the reason, an FK move is answered with a fresh FK's pose (1e-6 mm),
     and its live page is built."""
-    from pcm import html_view
+    from pcm.app import html_view
     d = pcm.load_design(ROOT / "examples" / "designs" / "tripod.toml")
     s = LiveSession(d)
     hello = s.handle({"type": "hello"})

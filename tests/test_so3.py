@@ -1,8 +1,8 @@
-"""Rotations (pcm.so3): the logarithm of a stack of rotations."""
+"""Rotations (pcm.model.so3): the logarithm of a stack of rotations."""
 
 import numpy as np
 
-from pcm import so3
+from pcm.model import so3
 
 
 def test_log_of_a_stack_inverts_exp_and_equals_the_single_log():

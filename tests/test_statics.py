@@ -4,7 +4,9 @@ import numpy as np
 import pytest
 
 import pcm
-from pcm import kernels, packing, paper, so3
+from pcm.engine import kernels, packing
+from pcm.app import paper
+from pcm.model import so3
 
 from .conftest import column_design
 
@@ -355,7 +357,7 @@ def test_beam_pose_least_squares_equals_lapack(shape):
     under-determined, that is the least-squares solution of least norm that LAPACK's
     SVD-based np.linalg.lstsq gives, to 1e-12 relative (condition numbers below 10 here,
     so the normal equations lose at most two digits)."""
-    from pcm.kernels.starts import _least_squares
+    from pcm.engine.kernels.starts import _least_squares
     rng = np.random.default_rng(sum(shape))
     nl, nf = shape
     U, _ = np.linalg.qr(rng.standard_normal((nl, nl)))

@@ -5,7 +5,7 @@ import concurrent.futures as cf
 import numpy as np
 import pytest
 
-from pcm.sweep import solve_path, sweep
+from pcm.analysis.sweep import solve_path, sweep
 
 
 def _poses():
@@ -40,7 +40,7 @@ def test_sweep_marks_unreachable_points_and_matches_single_solves(prototype, tmp
 
 
 def test_sweep_forward_on_default_process_pool(prototype):
-    from pcm import paper
+    from pcm.app import paper
     L = paper.TABLE_I_LENGTHS_MM[:4] * 1e-3
     res = sweep(prototype, lengths=L)
     assert res.n_failed == 0

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import pcm
-from pcm.tracking import Tracker
+from pcm.solver.tracking import Tracker
 
 
 def test_tracked_ik_equals_fresh_solves(prototype):
@@ -48,7 +48,7 @@ def test_failed_target_raises_and_keeps_state(prototype):
 def _history(gs, unknowns, n=6):
     """A track_step history bundle (newest first) for IK: given position gs[j] (3,), and
     unknowns[j] filling the leg unknowns and the lengths."""
-    depth = pcm.kernels.HISTORY
+    depth = pcm.engine.kernels.HISTORY
     hX = np.zeros((depth, n, 6))
     hL = np.zeros((depth, n))
     hp = np.zeros((depth, 3))
@@ -65,7 +65,7 @@ def test_predictor_is_exact_for_cubic_paths(steps):
     """Unknowns that are a cubic polynomial of the distance along a straight path of given
     positions are predicted exactly (Lagrange extrapolation through the last four
     solutions; unequal steps included), to rounding."""
-    from pcm.kernels.chains import _predict
+    from pcm.engine.kernels.chains import _predict
     rng = np.random.default_rng(3)
     coef = rng.normal(size=(4, 6, 6))
     d = np.array([0.3, -0.2, 0.9]) * 1e-3
@@ -89,8 +89,8 @@ def test_predictor_fits_a_quartic_by_least_squares(nodes):
     through them evaluated at the target: against numpy.polyfit / polyval (an
     independent fit, by LAPACK's least squares) on values that are not a polynomial, and
     exact for a quartic path. Unequal steps along a straight path of given positions."""
-    from pcm.kernels.chains import _predict
-    assert pcm.kernels.HISTORY >= nodes
+    from pcm.engine.kernels.chains import _predict
+    assert pcm.engine.kernels.HISTORY >= nodes
     rng = np.random.default_rng(5)
     s = -np.cumsum(np.r_[0.0, rng.uniform(0.8, 1.2, nodes - 1)])  # newest at 0
     target = 1.1
@@ -116,7 +116,7 @@ def test_predictor_fits_a_quartic_by_least_squares(nodes):
 def test_predictor_lowers_its_order_at_a_turn():
     """Where the path turns back (the older solutions are not behind the newer ones), only
     the newest two are used: a linear extrapolation."""
-    from pcm.kernels.chains import _predict
+    from pcm.engine.kernels.chains import _predict
     d = np.array([0.0, 1e-3, 1e-3])
     nodes = [0.0, -1.0, 0.0, 1.0]  # ... 1, 0, -1, 0 (newest): the path came back
     vals = [np.full((6, 6), 2.0 + t ** 3) for t in nodes]

@@ -12,12 +12,15 @@ import numpy as np
 import pytest
 
 import pcm
-from pcm import kernels, packing, paper, so3, statics, verdicts
+from pcm.engine import kernels, packing
+from pcm.app import paper
+from pcm.model import so3
+from pcm.solver import statics, verdicts
 from pcm.analysis.continuation import continuation
 from pcm.analysis.loading import critical_load, load_sweep
-from pcm.cli import main
-from pcm.results import State, Status
-from pcm.verdicts import Flag
+from pcm.app.cli import main
+from pcm.solver.results import State, Status
+from pcm.solver.verdicts import Flag
 
 from .conftest import design_from_toml
 
@@ -222,7 +225,7 @@ def test_rod_contact_and_clearance_by_an_independent_distance():
 
 def test_chain_schur_compliance_equals_the_full_dense_solve(prototype):
     """The platform compliance from a chain's compiled Schur complement (per-leg LU of
-    the structured blocks in the kernels, pcm.kernels.sweeps) equals the one this test
+    the structured blocks in the kernels, pcm.engine.kernels.sweeps) equals the one this test
     solves from the dense Jacobian of the same state (jacobian_dense; the whole system
     [leg unknowns, pose] by numpy, lengths held), to 1e-9 relative, on an IK path with
     a load."""

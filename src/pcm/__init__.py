@@ -20,24 +20,30 @@ import sys
 import types
 from typing import TYPE_CHECKING
 
+from . import _moved
+
+_moved.install()            # pcm 0.1's module paths, deprecated (pcm._moved)
+
 if TYPE_CHECKING:
-    from .design import Design, DesignError, Leg, load_design
-    from .results import ConvergenceError, Solution, State, Status
-    from .rod import Rod
-    from .statics import forward, inverse, solve
-    from .sweep import SweepResult, solve_path, sweep
-    from .tracking import Tracker
-    from .verdicts import Flag
+    from .model.design import Design, DesignError, Leg, load_design
+    from .solver.results import ConvergenceError, Solution, State, Status
+    from .model.rod import Rod
+    from .solver.statics import forward, inverse, solve
+    from .analysis.sweep import SweepResult, solve_path, sweep
+    from .solver.tracking import Tracker
+    from .solver.verdicts import Flag
 
 #: Each public name and the module that defines it.
 _HOME = {
-    "Design": "design", "DesignError": "design", "Leg": "design", "load_design": "design",
-    "Rod": "rod",
-    "ConvergenceError": "results", "Solution": "results", "State": "results", "Status": "results",
-    "forward": "statics", "inverse": "statics", "solve": "statics",
-    "SweepResult": "sweep", "solve_path": "sweep", "sweep": "sweep",
-    "Tracker": "tracking",
-    "Flag": "verdicts",
+    "Design": "model.design", "DesignError": "model.design", "Leg": "model.design",
+    "load_design": "model.design",
+    "Rod": "model.rod",
+    "ConvergenceError": "solver.results", "Solution": "solver.results",
+    "State": "solver.results", "Status": "solver.results",
+    "forward": "solver.statics", "inverse": "solver.statics", "solve": "solver.statics",
+    "SweepResult": "analysis.sweep", "solve_path": "analysis.sweep", "sweep": "analysis.sweep",
+    "Tracker": "solver.tracking",
+    "Flag": "solver.verdicts",
 }
 
 __all__ = list(_HOME)
@@ -48,7 +54,7 @@ __version__ = "0.2.0"
 def __getattr__(name: str):
     """A public name (imported from its module once, then kept here) or a submodule."""
     if name in _HOME:
-        importlib.import_module(".statics", __name__)    # attaches Design.forward, .inverse
+        importlib.import_module(".solver.statics", __name__)  # attaches Design.forward, .inverse
         value = getattr(importlib.import_module(f".{_HOME[name]}", __name__), name)
         globals()[name] = value
         return value

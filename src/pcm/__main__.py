@@ -1,8 +1,8 @@
-"""``python -m pcm ...``: the ``pcm`` command (:func:`pcm.cli.main`)."""
+"""``python -m pcm ...``: the ``pcm`` command (:func:`pcm.app.cli.main`)."""
 
 import sys
 
-from .cli import main
+from .app.cli import main
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -15,7 +15,7 @@ cannot pass: at a fold the robot under load control snaps, and the equilibrium i
 to is found on the traced path, where it comes back to the fold's load on a stable
 segment.
 
-Each point is polished into a :class:`~pcm.statics.Solution` (forward kinematics warm
+Each point is polished into a :class:`~pcm.solver.statics.Solution` (forward kinematics warm
 started from it, which returns at once) and tested with :func:`stability`.
 """
 
@@ -26,10 +26,12 @@ from typing import Callable
 
 import numpy as np
 
-from .. import io, packing, statics
-from ..design import Design
-from ..results import ConvergenceError, Solution, State
-from ..statics import forward
+from .. import io
+from ..engine import packing
+from ..solver import statics
+from ..model.design import Design
+from ..solver.results import ConvergenceError, Solution, State
+from ..solver.statics import forward
 from .stability import stability
 
 __all__ = ["Branch", "continuation", "switch_branch", "unit_direction", "load_directions",
@@ -182,7 +184,7 @@ def load_directions(direction, moment_direction=None, name: str = "direction"):
 
 
 def load_derivative(sol: Solution, direction, mdir=None) -> np.ndarray:
-    """d r / d(lambda / fs) (scaled residual rows, as :func:`pcm.statics.jacobian`'s) for
+    """d r / d(lambda / fs) (scaled residual rows, as :func:`pcm.solver.statics.jacobian`'s) for
     the load lambda * (direction, mdir) at ``sol`` (fs the force scale): the balance rows
     only, zero where a guide holds the platform."""
     d = sol.design

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.integrate import simpson
 
-from ..results import Solution
+from ..solver.results import Solution
 
 __all__ = ["strain_energy"]
 

@@ -7,7 +7,7 @@ poses: the default cold starts, then the platform displaced along each coordinat
 guide leaves free, by several fractions of the mean leg length (translations) or angles
 (rotations), with the legs bent as linear beams to reach each displaced pose. Distinct
 converged solutions are kept (two are the same when their poses and rod shapes agree to
-``same_mm`` mm), each with its verdicts (stability: :mod:`pcm.verdicts`) and
+``same_mm`` mm), each with its verdicts (stability: :mod:`pcm.solver.verdicts`) and
 total potential energy, sorted by energy.
 
 This is a search, not a proof: equilibria that no start leads to are missed. Continuation
@@ -21,12 +21,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import so3
-from ..design import Design
-from ..results import ConvergenceError, Solution
-from ..statics import beam_state, forward
+from ..model import so3
+from ..model.design import Design
+from ..solver.results import ConvergenceError, Solution
+from ..solver.statics import beam_state, forward
 from .energy import strain_energy
-from ..verdicts import StabilityReport
+from ..solver.verdicts import StabilityReport
 
 __all__ = ["Equilibrium", "equilibria", "equilibria_text", "potential_energy"]
 
@@ -46,7 +46,7 @@ class Equilibrium:
     energy: float
 
     def to_dict(self) -> dict:
-        """The solution's :meth:`~pcm.results.Solution.to_dict` and potential_energy_J."""
+        """The solution's :meth:`~pcm.solver.results.Solution.to_dict` and potential_energy_J."""
         return dict(self.solution.to_dict(), potential_energy_J=float(self.energy))
 
 

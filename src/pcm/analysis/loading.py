@@ -3,7 +3,7 @@
 A load F = lambda * direction (N, base frame, at the platform-frame origin; optionally
 with a moment lambda * moment_direction, N m) grows in steps with the leg lengths held.
 Each step continues the last converged equilibrium to the new load (the solver's warm
-start: no step jumps to another branch, see :func:`pcm.statics.solve`), and every
+start: no step jumps to another branch, see :func:`pcm.solver.statics.solve`), and every
 equilibrium carries its verdicts. Where the branch ends (a fold) the next steps are
 solved cold: an answer there is marked as a jump (``jump``: not connected to the branch
 followed so far) and the sweep goes on along the branch it landed on.
@@ -23,10 +23,10 @@ from typing import Callable
 
 import numpy as np
 
-from ..design import Design
-from ..results import ConvergenceError, Solution
-from ..statics import forward
-from ..verdicts import StabilityReport
+from ..model.design import Design
+from ..solver.results import ConvergenceError, Solution
+from ..solver.statics import forward
+from ..solver.verdicts import StabilityReport
 from .. import io
 from .continuation import (continuation, jump_dict, load_derivative, path_rows, path_table,
                            turns_back, load_directions, write_path_csv)

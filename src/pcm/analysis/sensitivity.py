@@ -19,9 +19,11 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from .. import io, packing, statics
-from ..statics import Solution
-from ..verdicts import compliance_from_jacobian
+from .. import io
+from ..engine import packing
+from ..solver import statics
+from ..solver.statics import Solution
+from ..solver.verdicts import compliance_from_jacobian
 
 __all__ = ["Linearisation", "linearise", "body_jacobian", "compliance", "stiffness",
            "Stiffness", "ManipulatorJacobian", "manipulator_jacobian"]
@@ -30,7 +32,7 @@ __all__ = ["Linearisation", "linearise", "body_jacobian", "compliance", "stiffne
 @dataclass(frozen=True)
 class Linearisation:
     """The FK residual's Jacobian at a solution, factorised (scaled units: see
-    :func:`pcm.statics.jacobian`)."""
+    :func:`pcm.solver.statics.jacobian`)."""
 
     solution: Solution
     J: np.ndarray  # dr/dx, scaled: rows leg residuals then balance, columns x
@@ -38,7 +40,7 @@ class Linearisation:
     J_lengths: np.ndarray  # dr/dL, scaled
     n_unknowns: int  # leg unknowns; the pose (pc, psi) follows them
     scales: np.ndarray
-    full: np.ndarray  # dr/d[x, L, pose], scaled, as pcm.statics.jacobian
+    full: np.ndarray  # dr/d[x, L, pose], scaled, as pcm.solver.statics.jacobian
 
     def solve(self, rhs: np.ndarray) -> np.ndarray:
         """-(dr/dx)^-1 rhs: the unknowns' response to a residual perturbation."""

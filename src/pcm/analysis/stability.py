@@ -2,7 +2,7 @@
 
 The test itself (no conjugate point in any leg with its ends held, and a positive
 definite platform stiffness by eigenvalues) runs when a Solution is made, in the solver
-layer (:mod:`pcm.verdicts`); this module gives its reports, the platform's stiffness
+layer (:mod:`pcm.solver.verdicts`); this module gives its reports, the platform's stiffness
 modes and the buckling mode at a critical load. Load sweeps, critical loads and
 continuation build on it.
 """
@@ -13,10 +13,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import packing, so3, statics
-from ..results import Drawing, Solution, State
-from ..statics import forward
-from ..verdicts import StabilityReport, platform_modes_from_jacobian
+from ..engine import packing
+from ..model import so3
+from ..solver import statics
+from ..solver.results import Drawing, Solution, State
+from ..solver.statics import forward
+from ..solver.verdicts import StabilityReport, platform_modes_from_jacobian
 from .sensitivity import linearise
 
 __all__ = ["StabilityReport", "stability", "platform_modes", "platform_eigenvalues",
@@ -51,7 +53,7 @@ def platform_eigenvalues(sol: Solution) -> np.ndarray:
 
 def conjugate_points(sol: Solution) -> list:
     """Per leg, the arc lengths s (m) in (0, L) where the leg with its ends held is
-    critical (conjugate points; see :mod:`pcm.verdicts`)."""
+    critical (conjugate points; see :mod:`pcm.solver.verdicts`)."""
     return [list(c) for c in _assessed(sol)[0].conjugate_points]
 
 
@@ -59,7 +61,7 @@ def conjugate_points(sol: Solution) -> list:
 class BucklingMode:
     """A buckling mode at a solution near a critical load, as a change of the
     equilibrium unknowns, of one of two kinds (the two conditions of
-    :mod:`pcm.verdicts`):
+    :mod:`pcm.solver.verdicts`):
 
     ``"platform"``: the platform moves along the lowest eigenvector of its stiffness
         (:func:`platform_modes`) and the rods follow, re-equilibrated with their ends
@@ -68,7 +70,7 @@ class BucklingMode:
         Jacobian (nearly singular at its conjugate point); the platform stays.
 
     du : the change of the forward kinematics unknowns in the solver's scaled vector
-    (:func:`pcm.statics.moved`), per unit amplitude, scaled so that the largest rod or
+    (:func:`pcm.solver.statics.moved`), per unit amplitude, scaled so that the largest rod or
     platform displacement is 1 m; vector : the same with unit norm. The sign puts the
     largest entry positive. dp (3,) m and dpsi (3,) rad (body frame, R <- R
     exp(hat(dpsi))): the platform's part.
@@ -152,5 +154,5 @@ def buckling_mode(sol: Solution, leg: int | None = None) -> BucklingMode:
 
 def stability(sol: Solution) -> StabilityReport:
     """Stability of a converged equilibrium: conditions (a) and (b) of
-    :mod:`pcm.verdicts` (the report computed when the solution was made)."""
+    :mod:`pcm.solver.verdicts` (the report computed when the solution was made)."""
     return _assessed(sol)[0]

@@ -15,11 +15,11 @@ from typing import Callable
 
 import numpy as np
 
-from ..design import Design
+from ..model.design import Design
 from .. import io
 from ..io import POSE_UNITS
-from ..poses import POSE_NAMES
-from ..statics import inverse
+from ..model.poses import POSE_NAMES
+from ..solver.statics import inverse
 
 __all__ = ["WorkspaceSlice", "workspace_slice", "POSE_UNITS"]
 
@@ -139,7 +139,7 @@ def workspace_slice(design: Design, vary: tuple[str, str], a_range, b_range, gri
     nominal : the 6 pose coordinates [x, y, z, rx, ry, rz] (m, rad) held by the others;
         default the design's nominal pose (a design without one needs ``nominal``).
     free : for designs with n < 6 legs, the 6 - n pose coordinates inverse kinematics
-        leaves free (as in :func:`pcm.statics.inverse`; ``vary`` must be prescribed ones,
+        leaves free (as in :func:`pcm.solver.statics.inverse`; ``vary`` must be prescribed ones,
         and the free ones' nominal values only seed the solves); fixed_lengths : for
         n > 6, {leg: length (m)} held at every point.
     progress : called as progress(done, total) after each point.

@@ -1,0 +1,280 @@
+"""Derived quantities of a design and its neutral (nominal) configuration.
+
+Everything returned by :func:`summary` is in CLI units (mm, N, N*mm^2, kg, m/s^2) and
+every key says its unit, so that ``pcm design check --json`` can print it as it is.
+:func:`nominal_solutions` solves inverse kinematics at the design's nominal pose and
+forward kinematics at its nominal lengths (SI :class:`~pcm.solver.statics.Solution` objects).
+"""
+
+from __future__ import annotations
+
+import math
+from itertools import combinations
+
+import numpy as np
+
+from .. import io
+from ..model import so3
+from ..analysis.sensitivity import body_jacobian
+from ..model.design import Design
+from ..model.poses import POSE_NAMES
+from ..solver.results import Solution
+from ..solver.statics import beam_lengths
+
+__all__ = ["summary", "nominal_solutions", "mismatch", "check", "check_text", "ik_free",
+           "free_sets", "FREE_ORDER", "FREE_CONDITION_MAX"]
+
+#: Pose coordinates in the order of preference for leaving them free (a tie in the
+#: conditioning below goes to the earlier set).
+FREE_ORDER = ("x", "y", "rz", "z", "rx", "ry")
+#: A set of free coordinates is valid when the remaining n pose coordinates are
+#: controlled by the n lengths with a condition number below this (the n x n block of
+#: the rate map, lengths and rotations made dimensionless by the mean leg length).
+FREE_CONDITION_MAX = 1e4
+
+
+def free_sets(design: Design) -> list[dict]:
+    """Which 6 - n pose coordinates inverse kinematics of a design with n < 6 legs can
+    leave free: every set, in the order of preference of FREE_ORDER, with the condition
+    number of the n x n map from the n length rates to the prescribed coordinates' rates
+    at the nominal configuration (FK at the [nominal] lengths, or at the straight lengths
+    of the nominal pose); those below FREE_CONDITION_MAX are valid. Empty for 6 legs or more, or when the design has
+    no nominal configuration or its FK does not converge."""
+    n = design.n_legs
+    L = design.nominal_lengths if design.nominal_lengths is not None else _straight_lengths(design)
+    if n >= 6 or L is None:
+        return []
+    fk = design.forward(L, verdicts=False)
+    if not fk.converged:
+        return []
+    Jb = body_jacobian(fk)
+    ls = float(np.mean(fk.lengths))
+    # coordinate rates per unit length rate: dp = R v, d(rotvec) = Jr(rotvec)^-1 w
+    G = np.vstack([fk.R @ Jb[:3], ls * np.linalg.solve(so3.right_jacobian(fk.rotvec), Jb[3:])])
+    if not np.all(np.isfinite(G)):           # a singular linearisation: no set is valid
+        G = np.zeros_like(G)
+    out = []
+    order = sorted(POSE_NAMES, key=FREE_ORDER.index)
+    for free in combinations(order, 6 - n):
+        rows = [POSE_NAMES.index(c) for c in POSE_NAMES if c not in free]
+        sv = np.linalg.svd(G[rows], compute_uv=False)
+        cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf")
+        out.append({"free": list(free), "condition": cond,
+                    "valid": bool(cond < FREE_CONDITION_MAX)})
+    return out
+
+
+def ik_free(design: Design) -> tuple[str, ...]:
+    """The pose coordinates inverse kinematics leaves free by default for ``design``: for
+    fewer than six legs, the first valid set of :func:`free_sets` (the first 6 - n of
+    :data:`FREE_ORDER` when none can be computed); none for six or more legs. ``pcm ik``
+    and ``pcm design check`` both use it."""
+    n = design.n_legs
+    if n >= 6:
+        return ()
+    sets = [f for f in free_sets(design) if f["valid"]]
+    return tuple(sets[0]["free"]) if sets else FREE_ORDER[:6 - n]
+
+
+def _straight_lengths(design: Design) -> np.ndarray | None:
+    """Base-to-attachment distances (m) at the nominal pose, or None without one."""
+    if design.nominal_position is None:
+        return None
+    R = so3.exp(design.nominal_rotation)
+    tips = design.nominal_position + design.platform_points @ R.T
+    return np.linalg.norm(tips - design.base_points, axis=1)
+
+
+def summary(design: Design) -> dict:
+    """Derived quantities of ``design`` (no solve), in CLI units.
+
+    Per leg: joints, diameters (mm), EA and GA (N), EI and GJ (N*mm^2), area (mm^2),
+    radius of gyration r = sqrt(I / A) (mm) and slenderness L / r, with L the nominal
+    length (``[nominal] lengths_mm``, else the straight base-to-platform distance at the
+    nominal pose; ``slenderness`` is None without either). Platform mass (kg), its weight
+    (N) and gravity (m/s^2); the nominal configuration if the design has one.
+    """
+    lengths = design.nominal_lengths
+    length_source = "nominal lengths_mm"
+    if lengths is None:
+        lengths = _straight_lengths(design)
+        length_source = "straight distance at the nominal pose"
+    if lengths is None:
+        length_source = None
+    legs = []
+    for i, leg in enumerate(design.legs):
+        rod = leg.rod
+        r_g = math.sqrt(rod.second_moment / rod.area)
+        L = None if lengths is None else float(lengths[i])
+        legs.append({
+            "leg": i + 1,
+            "base_joint": leg.base_joint,
+            "platform_joint": leg.platform_joint,
+            "diameter_mm": rod.diameter * 1e3,
+            "inner_diameter_mm": rod.inner_diameter * 1e3,
+            "youngs_modulus_GPa": rod.youngs_modulus * 1e-9,
+            "poisson_ratio": rod.poisson_ratio,
+            "area_mm2": rod.area * 1e6,
+            "EA_N": rod.EA,
+            "GA_N": rod.GA,
+            "EI_Nmm2": rod.EI * 1e6,
+            "GJ_Nmm2": rod.GJ * 1e6,
+            "radius_of_gyration_mm": r_g * 1e3,
+            "length_mm": None if L is None else L * 1e3,
+            "slenderness": None if L is None else L / r_g,
+            "precurvature_per_m": list(rod.precurvature),
+            "spin_unknown": leg.spin_unknown,
+        })
+    nominal = None
+    if design.nominal_position is not None or design.nominal_lengths is not None:
+        nominal = {
+            "position_mm": None if design.nominal_position is None
+            else (design.nominal_position * 1e3).tolist(),
+            "rotation_deg": np.degrees(design.nominal_rotation).tolist(),
+            "lengths_mm": None if design.nominal_lengths is None
+            else (design.nominal_lengths * 1e3).tolist(),
+        }
+    return {
+        "design": design.name,
+        "description": design.description,
+        "source": design.source,
+        "n_legs": design.n_legs,
+        "base_joints": sorted({leg.base_joint for leg in design.legs}),
+        "platform_joints": sorted({leg.platform_joint for leg in design.legs}),
+        "ik_free": list(ik_free(design)),
+        "ik_free_sets": free_sets(design),
+        "legs": legs,
+        "slenderness_length": length_source,
+        "platform_mass_kg": design.platform_mass,
+        "platform_center_of_mass_mm": (design.platform_com * 1e3).tolist(),
+        "gravity_m_s2": design.gravity.tolist(),
+        "platform_weight_N": float(design.platform_mass * np.linalg.norm(design.gravity)),
+        "nominal": nominal,
+    }
+
+
+def nominal_solutions(design: Design, *, steps: int | None = None,
+                      scheme: str | None = None) -> dict[str, Solution | None]:
+    """Solve the nominal configuration: ``{"ik": ..., "fk": ...}``.
+
+    ``"ik"``: inverse kinematics at ``[nominal] position_mm, rotation_deg`` (None without
+    a nominal position). Designs with fewer than 6 legs leave :func:`ik_free` coordinates
+    free (seeded with the nominal values); designs with more than 6 prescribe the last
+    n - 6 legs at their nominal lengths (or, without them, at the lengths that reach the
+    pose as unloaded linear beams: :func:`pcm.solver.statics.beam_lengths`, no self-stress to
+    first order, where straight distances would stretch a leg whose ends are not aligned
+    with its chord; rounded to the 1e-6 mm a report prints, so that its numbers can be
+    reproduced from them).
+    ``"fk"``: forward kinematics at ``[nominal] lengths_mm`` (None without them).
+    A design whose platform guide holds coordinates (``platform.held``) gets no IK.
+    steps, scheme : integration steps per leg and scheme of both solves (defaults:
+    the solver's).
+    """
+    kwargs = dict(steps=steps, scheme=scheme)
+    out: dict[str, Solution | None] = {"ik": None, "fk": None}
+    n = design.n_legs
+    if design.nominal_position is not None and not design.platform_held:
+        prescribed = None
+        if n > 6:
+            ref = design.nominal_lengths
+            if ref is None:
+                ref = np.round(beam_lengths(design, design.nominal_position,
+                                            design.nominal_rotation) * 1e3, 6) * 1e-3
+            prescribed = {leg: float(ref[leg - 1]) for leg in range(7, n + 1)}
+        free = ik_free(design)
+        out["ik"] = design.inverse(design.nominal_position, design.nominal_rotation,
+                                   free=free, lengths=prescribed, **kwargs)
+    if design.nominal_lengths is not None:
+        out["fk"] = design.forward(design.nominal_lengths, **kwargs)
+    return out
+
+
+def mismatch(design: Design, solutions: dict) -> dict:
+    """How far the nominal section is from the model (CLI units, None where not solved):
+    ``ik_lengths_minus_nominal_mm`` (largest |IK length - nominal length| at the nominal
+    pose) and ``fk_position_minus_nominal_mm`` / ``fk_rotation_minus_nominal_deg``
+    (largest coordinate difference of the FK position at the nominal lengths from the
+    nominal position; angle of the rotation between the FK and the nominal orientation).
+    Near zero (the rounding of the file's values) for a self-consistent nominal section."""
+    ik, fk = solutions.get("ik"), solutions.get("fk")
+    out = {"ik_lengths_minus_nominal_mm": None, "fk_position_minus_nominal_mm": None,
+           "fk_rotation_minus_nominal_deg": None}
+    if ik is not None and ik.converged and design.nominal_lengths is not None:
+        out["ik_lengths_minus_nominal_mm"] = float(
+            np.abs(ik.lengths - design.nominal_lengths).max() * 1e3)
+    if fk is not None and fk.converged and design.nominal_position is not None:
+        out["fk_position_minus_nominal_mm"] = float(
+            np.abs(fk.position - design.nominal_position).max() * 1e3)
+        dR = fk.R @ so3.exp(design.nominal_rotation).T
+        out["fk_rotation_minus_nominal_deg"] = float(np.degrees(np.linalg.norm(so3.log(dR))))
+    return out
+
+
+def check(design: Design) -> tuple[dict, dict]:
+    """What ``pcm design check`` reports: (info, solutions). info is :func:`summary`'s
+    dict with the nominal solves (``ik``, ``fk``: their ``to_dict()``, or None),
+    :func:`mismatch`'s differences and ``converged`` (every solve did); solutions are
+    :func:`nominal_solutions`."""
+    info = summary(design)
+    sols = nominal_solutions(design)
+    info["ik"] = None if sols["ik"] is None else sols["ik"].to_dict()
+    info["fk"] = None if sols["fk"] is None else sols["fk"].to_dict()
+    info.update(mismatch(design, sols))
+    info["converged"] = all(s.converged for s in sols.values() if s is not None)
+    return info, sols
+
+
+def _opt(x, fmt) -> str:
+    return "-" if x is None else format(x, fmt)
+
+
+def check_text(info: dict) -> str:
+    """The text of ``pcm design check``: :func:`check`'s dict for people."""
+    rows = [f"{info['design']}: {info['n_legs']} legs ({info['source']})"]
+    if info["description"]:
+        rows.append(f"  {info['description']}")
+    rows += [f"joints: base {', '.join(info['base_joints'])}; platform "
+             f"{', '.join(info['platform_joints'])}",
+             f"platform: mass {info['platform_mass_kg']:g} kg, weight "
+             f"{info['platform_weight_N']:.6g} N; gravity "
+             f"[{', '.join(f'{g:g}' for g in info['gravity_m_s2'])}] m/s^2"]
+    if info["ik_free"]:
+        valid = [" ".join(f["free"]) for f in info["ik_free_sets"] if f["valid"]]
+        rows.append(f"inverse kinematics leaves {', '.join(info['ik_free'])} free by default "
+                    f"(valid --free sets: {'; '.join(valid) or 'none found'})")
+    rows += ["", " leg  base / platform joint    d (mm)      EA (N)      GA (N)  EI (N*mm^2)"
+                 "  GJ (N*mm^2)  r_g (mm)    L (mm)  L/r_g"]
+    for g in info["legs"]:
+        d = f"{g['diameter_mm']:g}" + (f"/{g['inner_diameter_mm']:g}"
+                                        if g["inner_diameter_mm"] else "")
+        rows.append(f"{g['leg']:4d}  {g['base_joint'] + ' / ' + g['platform_joint']:24s}"
+                    f"{d:>7s} {g['EA_N']:11.5g} {g['GA_N']:11.5g} {g['EI_Nmm2']:12.5g} "
+                    f"{g['GJ_Nmm2']:12.5g} {g['radius_of_gyration_mm']:9.4g} "
+                    f"{_opt(g['length_mm'], '9.3f')} {_opt(g['slenderness'], '6.0f')}")
+    nom = info["nominal"]
+    if nom is None:
+        rows += ["", "no [nominal] section: neutral pose not solved"]
+        return "\n".join(rows)
+    if nom["position_mm"] is not None:
+        rows += ["", f"nominal pose: position {io.vector(nom['position_mm'])} mm, rotation "
+                 f"{io.vector(nom['rotation_deg'])} deg"]
+    for key, what in (("ik", "inverse kinematics at the nominal pose"),
+                      ("fk", "forward kinematics at the nominal lengths")):
+        sol = info[key]
+        if sol is None:
+            continue
+        state = "converged" if sol["converged"] else "NOT CONVERGED"
+        rows += ["", f"{what}: {state} ({sol['iterations']} iterations, {sol['strategy']})",
+                 f"  verdict: {sol['verdict']}",
+                 f"  position (mm) {io.vector(sol['position_mm'])}, rotation (deg) "
+                 f"{io.vector(sol['rotation_deg'])}",
+                 "  leg   length (mm)   tension (N)"]
+        rows += [f"  {i + 1:3d} {io.fixed(L, 6, 13)} {io.fixed(T, 6, 13)}"
+                 for i, (L, T) in enumerate(zip(sol["lengths_mm"], sol["tensions_N"]))]
+    diffs = [(info["ik_lengths_minus_nominal_mm"], "IK lengths - nominal lengths", "mm"),
+             (info["fk_position_minus_nominal_mm"], "FK position - nominal position", "mm"),
+             (info["fk_rotation_minus_nominal_deg"], "FK rotation - nominal rotation", "deg")]
+    shown = [f"  {label}: {v:.3g} {unit}" for v, label, unit in diffs if v is not None]
+    if shown:
+        rows += ["", "nominal section against the model (largest difference):"] + shown
+    return "\n".join(rows)

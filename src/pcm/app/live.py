@@ -1,0 +1,284 @@
+"""The live session behind ``pcm serve``: one browser tab's targets in, answers out.
+
+A :class:`LiveSession` holds a design, warm-started trackers (:class:`pcm.solver.tracking.Tracker`)
+for inverse kinematics (poses, 6-leg designs) and forward kinematics (leg lengths), and
+the last good answer. :meth:`LiveSession.handle` takes one message (a dict decoded from
+JSON) and returns the reply (a JSON-ready dict); it never raises on bad input, so a web
+front end (:mod:`pcm.app.serve`) only moves JSON. Units are those of the CLI: mm, degrees,
+N, N mm, base frame.
+
+Messages (``type`` selects; ``id``, any JSON value, is echoed):
+
+- ``{"type": "hello"}``: the scene of the last good state (``scene``, as
+  :func:`pcm.app.html_view.scene_data`), the ``modes`` this design offers and slider
+  ``ranges``.
+- ``{"type": "ik", "position_mm": [x, y, z], "rotation_deg": [rx, ry, rz],
+  "force_N": [fx, fy, fz], "moment_Nmm": [mx, my, mz]}`` (the load optional, default
+  none): leg lengths holding that pose (rotation vector in degrees).
+- ``{"type": "fk", "lengths_mm": [...], "force_N": ..., "moment_Nmm": ...}``: the pose.
+- ``{"type": "simulate", "kind": "lengths" | "poses", "csv": TEXT, "dt_s": S,
+  "duration_s": S}`` (duration optional): a :func:`pcm.solver.dynamics.simulate` run from the
+  CSV text (the columns of ``pcm simulate --lengths-file`` / ``--poses-file``); the reply
+  is ``{"type": "animation", "scene": ...}`` (:func:`pcm.app.html_view.animation_data`).
+
+A solve's reply is ``{"type": "state", "ok": ..., "status": ..., ...}``: ``status`` is
+``"ok"`` (converged, stable, admissible, on the branch followed: ``frame`` holds the new
+rods, platform and pose, and the robot moves there), ``"flagged"`` (converged but with
+``flags``: the robot stays at the last good state, ``frame`` is absent) or
+``"unreachable"`` (no equilibrium on the branch followed; the robot stays). Every state
+reply has ``verdict`` (one line), ``jacobian_condition`` (see :func:`jacobian_condition`)
+of the state shown and ``solve_ms``. A bad message gets ``{"type": "error", "error":
+...}``.
+"""
+
+from __future__ import annotations
+
+import io as _stdio
+import math
+import time
+
+import numpy as np
+
+from . import html_view
+from ..model.design import Design
+from ..solver.results import ConvergenceError, Solution
+from ..solver.tracking import Tracker
+
+__all__ = ["LiveSession", "BadMessage", "jacobian_condition"]
+
+MM, DEG = 1e3, 180.0 / math.pi
+MAX_CSV = 2_000_000          # characters of CSV a simulate message may carry
+MAX_FRAMES = 5_000           # time steps a simulate message may ask for
+
+
+class BadMessage(ValueError):
+    """A message that is not one this session understands (the reply says why)."""
+
+
+def _vector(msg: dict, key: str, n: int, default=None) -> np.ndarray | None:
+    """msg[key] as a float array of n finite numbers (``default`` when absent)."""
+    if key not in msg or msg[key] is None:
+        if default is None:
+            raise BadMessage(f"{key}: missing (expected {n} numbers)")
+        return np.array(default, dtype=float)
+    v = msg[key]
+    if (not isinstance(v, list) or len(v) != n
+            or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v)):
+        raise BadMessage(f"{key}: expected a list of {n} numbers, got {_short(v)}")
+    a = np.array(v, dtype=float)
+    if not np.all(np.isfinite(a)):
+        raise BadMessage(f"{key}: expected finite numbers, got {_short(v)}")
+    return a
+
+
+def _number(msg: dict, key: str, default=None, positive=True) -> float | None:
+    if key not in msg or msg[key] is None:
+        if default is None:
+            raise BadMessage(f"{key}: missing (expected a number)")
+        return default
+    v = msg[key]
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
+            or (positive and v <= 0):
+        raise BadMessage(f"{key}: expected a {'positive ' if positive else ''}number, "
+                         f"got {_short(v)}")
+    return float(v)
+
+
+def _short(v) -> str:
+    text = repr(v)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def jacobian_condition(sol: Solution) -> float:
+    """Condition number of the body Jacobian d(twist)/d(lengths) of ``sol``
+    (:func:`pcm.analysis.sensitivity.body_jacobian`), its rotation rows multiplied by the
+    platform radius so that both halves are lengths: 1 for an isotropic robot, large
+    near a singularity (inf at one)."""
+    from ..analysis.sensitivity import body_jacobian
+    J = np.array(body_jacobian(sol), dtype=float)
+    radius = float(np.linalg.norm(sol.design.platform_points, axis=1).max())
+    J[3:] *= radius
+    s = np.linalg.svd(J, compute_uv=False)
+    return float(s[0] / s[-1]) if s[-1] > 0 else math.inf
+
+
+class LiveSession:
+    """One client's session on ``design``: see the module docstring for the messages.
+
+    start : the first state shown (a converged Solution of ``design``); default: the
+    design's nominal forward kinematics, else its nominal inverse kinematics."""
+
+    def __init__(self, design: Design, start: Solution | None = None):
+        self.design = design
+        if start is None:
+            start = _nominal(design)
+        self.good = start.check()
+        self.ik_ok = design.n_legs == 6 and not design.platform_held
+        self._trackers: dict[str, Tracker] = {}
+        self._loads: dict[str, tuple] = {}
+        self._condition = (None, math.nan)     # (solution, its jacobian_condition)
+
+    # --- the messages ---------------------------------------------------------------
+    def handle(self, msg, progress=None) -> dict:
+        """The reply to one message (never raises on bad input: see the module doc).
+        ``progress(done, total)`` is called during a simulation's time steps."""
+        ident = msg.get("id") if isinstance(msg, dict) else None
+        try:
+            if not isinstance(msg, dict):
+                raise BadMessage(f"expected a JSON object, got {_short(msg)}")
+            kind = msg.get("type")
+            handler = {"hello": self._hello, "ik": self._ik, "fk": self._fk,
+                       "simulate": self._simulate}.get(kind) if isinstance(kind, str) else None
+            if handler is None:
+                raise BadMessage(f"type: expected one of hello, ik, fk, simulate, got "
+                                 f"{_short(kind)}")
+            reply = handler(msg, progress) if kind == "simulate" else handler(msg)
+        except BadMessage as e:
+            reply = {"type": "error", "error": f"bad message: {e}"}
+        reply["id"] = ident
+        return reply
+
+    def _hello(self, msg) -> dict:
+        sol = self.good
+        d = self.design
+        r = round(float(np.linalg.norm(d.base_points, axis=1).max()) * MM)
+        z, L = float(sol.position[2]) * MM, sol.lengths * MM
+        ranges = {"position_mm": [[-r, r], [-r, r], [round(0.3 * z), round(1.5 * z)]],
+                  "rotation_deg": [[-45, 45]] * 3,
+                  "force_N": [[-5, 5]] * 3,
+                  "lengths_mm": [[round(0.5 * v), round(1.5 * v)] for v in L]}
+        state = self._state(sol, "ok", 0.0)
+        if sol.flags:                   # a start that is itself flagged says so
+            state.update(ok=False, status="flagged", flags=[f.value for f in sol.flags])
+        return {"type": "scene", "scene": html_view.scene_data(sol, title=d.name),
+                "modes": ["ik", "fk", "simulate"] if self.ik_ok else ["fk", "simulate"],
+                "ranges": ranges, "state": state}
+
+    def _wrench(self, msg) -> tuple[np.ndarray, np.ndarray]:
+        """The message's platform force (N) and moment (N m), base frame."""
+        force = _vector(msg, "force_N", 3, (0.0, 0.0, 0.0))
+        moment = _vector(msg, "moment_Nmm", 3, (0.0, 0.0, 0.0)) / MM
+        return force, moment
+
+    def _ik(self, msg) -> dict:
+        if not self.ik_ok:
+            raise BadMessage(f"ik: the design {self.design.name!r} has "
+                             f"{self.design.n_legs} legs; inverse kinematics needs 6 "
+                             f"(drive the lengths: type fk)")
+        position = _vector(msg, "position_mm", 3) / MM
+        rotvec = _vector(msg, "rotation_deg", 3) / DEG
+        return self._solve("inverse", *self._wrench(msg),
+                           lambda tr: tr.inverse(position, rotvec),
+                           lambda kw: self.design.inverse(position, rotvec, **kw))
+
+    def _fk(self, msg) -> dict:
+        L = _vector(msg, "lengths_mm", self.design.n_legs) / MM
+        if np.any(L <= 0):
+            raise BadMessage("lengths_mm: every length must be positive")
+        return self._solve("forward", *self._wrench(msg), lambda tr: tr.forward(L),
+                           lambda kw: self.design.forward(L, **kw))
+
+    def _solve(self, mode, force, moment, step, solve) -> dict:
+        """Move the ``mode`` tracker to a target (``step(tracker)``), or, when the
+        platform load changed or there is no tracker yet, continue the last good state to
+        it by a full solve (``solve(kwargs)``); the reply of :meth:`_state`."""
+        t0 = time.perf_counter()
+        key = (tuple(force), tuple(moment))
+        tracker = self._trackers.get(mode)
+        try:
+            if tracker is None or self._loads.get(mode) != key:
+                sol = solve(dict(force=force, moment=moment, guess=self.good))
+                if not (sol.converged and sol.on_branch is not False):
+                    raise ConvergenceError(sol)
+                tracker = Tracker(sol, mode=mode)
+                self._trackers[mode], self._loads[mode] = tracker, key
+            else:
+                step(tracker)
+                sol = tracker.solution()
+        except ConvergenceError as e:
+            # the tracker kept its last state; a fresh one starts from the good state
+            self._trackers.pop(mode, None)
+            return self._state(self.good, "unreachable", t0, why=_reason(e))
+        if sol.flags:
+            self._trackers.pop(mode, None)          # never continue from a flagged state
+            return self._state(self.good, "flagged", t0, flagged=sol)
+        self.good = sol
+        for other in [m for m in self._trackers if m != mode]:
+            del self._trackers[other]               # the other mode restarts from here
+        return self._state(sol, "ok", t0)
+
+    def _state(self, shown: Solution, status: str, t0: float, why: str = "",
+               flagged: Solution | None = None) -> dict:
+        # an unreachable or flagged move shows the good state again: its number is kept
+        if self._condition[0] is not shown:
+            self._condition = (shown, jacobian_condition(shown))
+        out = {"type": "state", "ok": status == "ok", "status": status,
+               "jacobian_condition": _finite(self._condition[1]),
+               "stable": shown.stable, "admissible": shown.admissible}
+        if status == "ok":
+            out["frame"] = html_view.frame_data(shown)
+            out["verdict"] = shown.verdict
+        elif status == "flagged":
+            out["flags"] = [f.value for f in flagged.flags]
+            out["verdict"] = flagged.verdict
+        else:
+            out["verdict"] = why
+        out["solve_ms"] = 1e3 * (time.perf_counter() - t0) if t0 else 0.0
+        return out
+
+    def _simulate(self, msg, progress=None) -> dict:
+        from ..solver import dynamics
+        from ..io import POSE_COLUMNS, read_csv
+        kind = msg.get("kind")
+        if kind not in ("lengths", "poses"):
+            raise BadMessage(f"kind: expected lengths or poses, got {_short(kind)}")
+        text = msg.get("csv")
+        if not isinstance(text, str) or not text.strip() or len(text) > MAX_CSV:
+            raise BadMessage(f"csv: expected the CSV file's text (at most {MAX_CSV} "
+                             f"characters)")
+        dt = _number(msg, "dt_s")
+        n = self.design.n_legs
+        if kind == "lengths":
+            columns, scale = [f"L{i + 1}_mm" for i in range(n)], 1e-3
+        else:
+            if not self.ik_ok:
+                raise BadMessage("kind: poses need a 6-leg design; give lengths")
+            columns, scale = POSE_COLUMNS, np.r_[np.full(3, 1e-3), np.full(3, np.pi / 180)]
+        try:
+            rows = read_csv(_stdio.StringIO(text), ["time_s"] + columns)
+            table = dynamics.Table(rows[:, 0], rows[:, 1:] * scale)
+        except ValueError as e:
+            raise BadMessage(f"csv: {e}") from None
+        duration = _number(msg, "duration_s", default=float(table.times[-1]))
+        if duration / dt > MAX_FRAMES:
+            raise BadMessage(f"duration_s / dt_s: at most {MAX_FRAMES} steps, got "
+                             f"{duration / dt:.0f}")
+        try:
+            if kind == "poses":
+                from ..analysis.motion import lengths_for_poses
+                table = lengths_for_poses(self.design, table, dt, duration)
+            sim = dynamics.simulate(self.design, table, dt, duration, progress=progress)
+        except (ValueError, ConvergenceError) as e:
+            return {"type": "error", "error": f"simulate: {e}"}
+        return {"type": "animation", "completed": sim.completed, "message": sim.message,
+                "scene": html_view.animation_data(sim)}
+
+
+def _finite(x: float):
+    return x if math.isfinite(x) else None
+
+
+def _reason(e: ConvergenceError) -> str:
+    sol = e.solution
+    return f"unreachable: {sol.message}" if not sol.converged else \
+        f"unreachable on the branch followed: {sol.verdict}"
+
+
+def _nominal(design: Design) -> Solution:
+    from .designinfo import nominal_solutions
+    sols = nominal_solutions(design)
+    for key in ("fk", "ik"):
+        if sols[key] is not None and sols[key].converged:
+            return sols[key]
+    raise ValueError(f"design {design.name!r}: no converged nominal state to start from "
+                     f"(give [nominal] lengths_mm or position_mm)")

@@ -1,0 +1,451 @@
+"""Robot designs: legs (base point and joint, platform point and joint, rod), platform,
+gravity; loading and validating design files (TOML).
+
+Library units are SI (m, rad, N, kg). Design files use mm, degrees, GPa and say so in
+every key name (see docs/design-files.md and ``designs/prototype.toml``). Frames: the
+base frame sits at the base plate with z up; each ``platform`` point is given in the
+platform frame, whose origin is the point that poses and applied loads refer to (the
+attachment points' centroid in the built-in designs).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from .poses import POSE_NAMES, check_pose_names
+from .rod import Rod
+
+__all__ = ["Leg", "Design", "DesignError", "load_design", "design_from_dict",
+           "BASE_JOINTS", "PLATFORM_JOINTS"]
+
+#: Base joints (the kernels have a code for each: pcm.engine.packing maps them).
+BASE_JOINTS = ("torsion-free", "clamped", "spherical")
+PLATFORM_JOINTS = ("clamped", "spherical")
+
+#: Two points closer than this (m) are "coincident".
+COINCIDENT_TOL = 1e-6
+
+
+class DesignError(ValueError):
+    """A design (file or object) that pcm refuses; the message names the key."""
+
+
+def _vec3(v) -> np.ndarray:
+    a = np.array(v, dtype=float).reshape(3)
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class Leg:
+    """One leg of the robot.
+
+    base : hole centre where the rod leaves the base (m, base frame).
+    platform : attachment point (m, platform frame).
+    rod : the leg's :class:`~pcm.model.rod.Rod`.
+    base_joint : ``"torsion-free"`` (position and tangent fixed, free to spin about the
+        tangent, zero torsional moment; the paper's eq. 5), ``"clamped"`` (position and
+        frame fixed) or ``"spherical"`` (a pin: position fixed, zero moment, the rod's
+        base tangent free).
+    platform_joint : ``"clamped"`` (tip frame fixed to the platform) or ``"spherical"``
+        (tip position fixed to the platform, zero tip moment).
+    base_rotation : rotation vector (rad) of the hole's frame in the base frame; the rod
+        leaves along its z axis. Zero: straight up.
+    platform_rotation : rotation vector (rad) of the tip's frame in the platform frame;
+        a clamped tip's tangent is its z axis. Zero: normal to the platform.
+    """
+
+    base: np.ndarray
+    platform: np.ndarray
+    rod: Rod
+    base_joint: str = "torsion-free"
+    platform_joint: str = "clamped"
+    base_rotation: np.ndarray = field(default_factory=lambda: _vec3((0, 0, 0)))
+    platform_rotation: np.ndarray = field(default_factory=lambda: _vec3((0, 0, 0)))
+
+    def __post_init__(self):
+        for name in ("base", "platform", "base_rotation", "platform_rotation"):
+            a = _vec3(getattr(self, name))
+            if not np.all(np.isfinite(a)):
+                raise DesignError(f"leg {name} must be finite, got {a.tolist()}")
+            object.__setattr__(self, name, a)
+        if self.base_joint not in BASE_JOINTS:
+            raise DesignError(f"unknown base joint {self.base_joint!r}; expected one of "
+                              f"{', '.join(BASE_JOINTS)}")
+        if self.platform_joint not in PLATFORM_JOINTS:
+            raise DesignError(f"unknown platform joint {self.platform_joint!r}; expected one "
+                              f"of {', '.join(PLATFORM_JOINTS)}")
+
+    @property
+    def spin_unknown(self) -> bool:
+        """True when the base lets the rod spin (torsion-free or spherical) and the spin
+        angle is a real unknown (rod not symmetric about its tangent)."""
+        return self.base_joint != "clamped" and not self.rod.spin_symmetric
+
+
+@dataclass(frozen=True, eq=False)
+class Design:
+    """A parallel continuum manipulator.
+
+    name : label.
+    legs : the legs, numbered from 1 in everything a user sees.
+    Solve with :meth:`forward` and :meth:`inverse` (:func:`pcm.solver.statics.forward`,
+    :func:`pcm.solver.statics.inverse`, attached by the solver layer when pcm is imported).
+    platform_mass : kg; its weight acts at ``platform_com`` (m, platform frame).
+    platform_inertia : (3, 3) the platform's inertia tensor about its centre of mass
+        (kg m^2, platform frame; symmetric, positive semi-definite); only vibrations
+        (:mod:`pcm.solver.modes`) use it.
+    gravity : m/s^2, base frame (zero: no gravity).
+    nominal_position, nominal_rotation, nominal_lengths : an optional reference
+        configuration (m, rotation vector in rad, m) used for defaults and reports.
+    platform_held : pose coordinates (names of ``POSE_NAMES``: x, y, z of the platform
+        origin in the base frame; rx, ry, rz, which only go together) that a frictionless
+        guide holds at the nominal pose, as a test rig's linear bearing does; the guide's
+        reaction takes up the balance in those directions. Forward kinematics and load
+        sweeps honour it; inverse kinematics refuses such a design.
+    """
+
+    name: str
+    legs: tuple[Leg, ...]
+    platform_mass: float = 0.0
+    platform_com: np.ndarray = field(default_factory=lambda: _vec3((0, 0, 0)))
+    platform_inertia: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
+    gravity: np.ndarray = field(default_factory=lambda: _vec3((0, 0, 0)))
+    nominal_position: np.ndarray | None = None
+    nominal_rotation: np.ndarray = field(default_factory=lambda: _vec3((0, 0, 0)))
+    nominal_lengths: np.ndarray | None = None
+    platform_held: tuple = ()
+    description: str = ""
+    source: str | None = None
+
+    def __post_init__(self):
+        object.__setattr__(self, "legs", tuple(self.legs))
+        object.__setattr__(self, "platform_held", tuple(self.platform_held))
+        for name in ("platform_com", "gravity", "nominal_rotation"):
+            object.__setattr__(self, name, _vec3(getattr(self, name)))
+        inertia = np.array(self.platform_inertia, dtype=float)
+        if inertia.shape == (3,):
+            inertia = np.diag(inertia)
+        inertia.setflags(write=False)
+        object.__setattr__(self, "platform_inertia", inertia)
+        if self.nominal_position is not None:
+            object.__setattr__(self, "nominal_position", _vec3(self.nominal_position))
+        if self.nominal_lengths is not None:
+            a = np.array(self.nominal_lengths, dtype=float).reshape(-1)
+            a.setflags(write=False)
+            object.__setattr__(self, "nominal_lengths", a)
+        _check_design(self)
+
+    @property
+    def n_legs(self) -> int:
+        """Number of legs (numbered 1..n_legs in everything a user sees)."""
+        return len(self.legs)
+
+    @property
+    def base_points(self) -> np.ndarray:
+        """(n, 3) hole centres (m, base frame)."""
+        return np.array([leg.base for leg in self.legs])
+
+    @property
+    def platform_points(self) -> np.ndarray:
+        """(n, 3) attachment points (m, platform frame)."""
+        return np.array([leg.platform for leg in self.legs])
+
+    @functools.cached_property
+    def bending_stiffness(self) -> float:
+        """Mean EI of the legs (N m^2): sets the force scale of the solver. Computed once
+        (a design is immutable)."""
+        return float(np.mean([leg.rod.EI for leg in self.legs]))
+
+    @property
+    def held_mask(self) -> np.ndarray:
+        """(6,) bool over POSE_NAMES: the coordinates the platform guide holds."""
+        return np.array([name in self.platform_held for name in POSE_NAMES])
+
+    @property
+    def held_pose(self) -> np.ndarray:
+        """(6,) the pose the guide holds: nominal position (m) and rotation vector (rad)."""
+        p = self.nominal_position if self.nominal_position is not None else np.zeros(3)
+        return np.concatenate([p, self.nominal_rotation])
+
+
+def _check_design(d: Design) -> None:
+    if not isinstance(d.name, str) or not d.name.strip():
+        raise DesignError("name: must be a non-empty string")
+    n = len(d.legs)
+    if n < 1:
+        raise DesignError("leg: a design needs at least 1 leg, got 0")
+    if not (np.isfinite(d.platform_mass) and d.platform_mass >= 0.0):
+        raise DesignError(f"platform.mass_kg: must be finite and >= 0, got {d.platform_mass}")
+    for name in ("platform_com", "gravity", "nominal_rotation"):
+        if not np.all(np.isfinite(getattr(d, name))):
+            raise DesignError(f"{name}: must be finite")
+    J = d.platform_inertia
+    if (J.shape != (3, 3) or not np.all(np.isfinite(J)) or np.abs(J - J.T).max() > 1e-12 * max(
+            np.abs(J).max(), 1e-300) or np.linalg.eigvalsh(J).min() < -1e-12 * np.abs(J).max()):
+        raise DesignError("platform.inertia_kg_m2: must be 3 finite numbers (the diagonal) or "
+                          "a symmetric, positive semi-definite 3 x 3 matrix")
+    for what, pts in (("base_mm", d.base_points), ("platform_mm", d.platform_points)):
+        for i in range(n):
+            for j in range(i):
+                if np.linalg.norm(pts[i] - pts[j]) < COINCIDENT_TOL:
+                    raise DesignError(f"leg[{i + 1}].{what}: coincides with leg[{j + 1}].{what} "
+                                      f"({[round(float(v), 6) for v in pts[i] * 1e3]} mm); attachment "
+                                      f"points must be distinct")
+    held = check_pose_names(d.platform_held, "platform.held", DesignError)
+    if 0 < len({"rx", "ry", "rz"} & set(held)) < 3:
+        raise DesignError(f"platform.held: rx, ry and rz are held together or not at all, "
+                          f"got {list(held)}")
+    if set(held) & {"x", "y", "z"} and d.nominal_position is None:
+        raise DesignError("platform.held: needs [nominal] position_mm (the guide holds the "
+                          "platform there)")
+    if len(held) == 6:
+        raise DesignError("platform.held: holding all six coordinates leaves nothing to solve")
+    # Spherical tips on one line let the platform turn about it freely; clamped tips
+    # resist that turn by bending, and a single leg resists its own spin only when clamped
+    # at both ends.
+    if "rx" not in held and all(leg.platform_joint == "spherical" for leg in d.legs):
+        c = d.platform_points - d.platform_points.mean(axis=0)
+        sv = np.linalg.svd(c, compute_uv=False)
+        if n < 3 or sv[1] < 1e-6 * max(sv[0], 1e-300):
+            raise DesignError("leg.platform_mm: the spherical platform joints are collinear "
+                              "(a degenerate pattern); the platform's rotation about that "
+                              "line would be undetermined")
+    elif n == 1 and "rx" not in held and (d.legs[0].base_joint,
+                                         d.legs[0].platform_joint) != ("clamped", "clamped"):
+        raise DesignError("leg: a single leg must be clamped at both ends "
+                          "(base_joint = platform_joint = \"clamped\"), or the platform's "
+                          "spin about it would be undetermined")
+    if d.nominal_lengths is not None:
+        if d.nominal_lengths.shape != (n,):
+            raise DesignError(f"nominal.lengths_mm: expected {n} lengths (one per leg), got "
+                              f"{d.nominal_lengths.size}")
+        if not np.all(np.isfinite(d.nominal_lengths)) or np.any(d.nominal_lengths <= 0):
+            raise DesignError("nominal.lengths_mm: lengths must be finite and > 0")
+    if d.nominal_position is not None and not np.all(np.isfinite(d.nominal_position)):
+        raise DesignError("nominal.position_mm: must be finite")
+
+
+# ----------------------------------------------------------------------------- files
+
+_ROD_KEYS = {
+    # key: (kind, required at top level, scale to SI)
+    "diameter_mm": ("number", True, 1e-3),
+    "inner_diameter_mm": ("number", False, 1e-3),
+    "youngs_modulus_GPa": ("number", True, 1e9),
+    "poisson_ratio": ("number", True, 1.0),
+    "density_kg_m3": ("number", False, 1.0),
+    "viscosity_Pa_s": ("number", False, 1.0),
+    "drag_coefficient": ("number", False, 1.0),
+    "precurvature_per_m": ("vec3", False, 1.0),
+    "distributed_force_N_per_m": ("vec3", False, 1.0),
+    "distributed_moment_Nm_per_m": ("vec3", False, 1.0),
+}
+_ROD_FIELDS = {
+    "diameter_mm": "diameter", "inner_diameter_mm": "inner_diameter",
+    "youngs_modulus_GPa": "youngs_modulus", "poisson_ratio": "poisson_ratio",
+    "density_kg_m3": "density", "viscosity_Pa_s": "viscosity",
+    "drag_coefficient": "drag_coefficient",
+    "precurvature_per_m": "precurvature",
+    "distributed_force_N_per_m": "distributed_force",
+    "distributed_moment_Nm_per_m": "distributed_moment",
+}
+_TOP_KEYS = {"name", "description", "rod", "platform", "gravity", "nominal", "leg"}
+_PLATFORM_KEYS = {"mass_kg", "center_of_mass_mm", "inertia_kg_m2", "held"}
+_GRAVITY_KEYS = {"vector_m_s2"}
+_NOMINAL_KEYS = {"position_mm", "rotation_deg", "lengths_mm"}
+_LEG_KEYS = {"base_mm", "platform_mm", "base_joint", "platform_joint", "base_rotation_deg",
+             "platform_rotation_deg", "rod"}
+
+
+def _check_keys(table, allowed, where):
+    if not isinstance(table, dict):
+        raise DesignError(f"{where}: must be a table")
+    for k in table:
+        if k not in allowed:
+            raise DesignError(f"{where}.{k}: unknown key; allowed keys are "
+                              f"{', '.join(sorted(allowed))}" if where else
+                              f"{k}: unknown key; allowed keys are {', '.join(sorted(allowed))}")
+
+
+def _number(v, where) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise DesignError(f"{where}: expected a number, got {v!r}")
+    x = float(v)
+    if not math.isfinite(x):
+        raise DesignError(f"{where}: must be finite, got {v!r}")
+    return x
+
+
+def _vector(v, where, size=3) -> np.ndarray:
+    if not isinstance(v, list) or len(v) != size:
+        raise DesignError(f"{where}: expected a list of {size} numbers, got {v!r}")
+    return np.array([_number(x, f"{where}[{i}]") for i, x in enumerate(v)])
+
+
+def _get(table, key, kind, where, required, default=None):
+    path = f"{where}.{key}" if where else key
+    if key not in table:
+        if required:
+            raise DesignError(f"{path}: missing required key")
+        return default
+    v = table[key]
+    if kind == "number":
+        return _number(v, path)
+    if kind == "vec3":
+        return _vector(v, path)
+    if kind == "string":
+        if not isinstance(v, str):
+            raise DesignError(f"{path}: expected a string, got {v!r}")
+        return v
+    raise AssertionError(kind)
+
+
+def _rod_values(table, where, required) -> dict:
+    _check_keys(table, set(_ROD_KEYS), where)
+    out = {}
+    for key, (kind, req, scale) in _ROD_KEYS.items():
+        v = _get(table, key, kind, where, required and req)
+        if v is not None:
+            v = v * scale
+            if not np.all(np.isfinite(v)):  # finite in the file, but overflows in SI
+                raise DesignError(f"{where}.{key}: out of range, got {table[key]!r}")
+            out[key] = v
+    return out
+
+
+def _make_rod(values: dict, where: str) -> Rod:
+    checks = [
+        ("diameter_mm", lambda x: x > 0, "must be > 0"),
+        ("youngs_modulus_GPa", lambda x: x > 0, "must be > 0"),
+        ("poisson_ratio", lambda x: -1 < x < 0.5, "must be in (-1, 0.5)"),
+        ("density_kg_m3", lambda x: x >= 0, "must be >= 0"),
+        ("viscosity_Pa_s", lambda x: x >= 0, "must be >= 0"),
+        ("drag_coefficient", lambda x: x >= 0, "must be >= 0"),
+        ("inner_diameter_mm", lambda x: x >= 0, "must be >= 0"),
+    ]
+    for key, ok, msg in checks:
+        if key in values and not ok(values[key]):
+            scale = _ROD_KEYS[key][2]
+            raise DesignError(f"{where}.{key}: {msg}, got {values[key] / scale:g}")
+    if values.get("inner_diameter_mm", 0.0) >= values["diameter_mm"]:
+        raise DesignError(f"{where}.inner_diameter_mm: must be smaller than diameter_mm "
+                          f"({values['diameter_mm'] * 1e3:g} mm), got "
+                          f"{values['inner_diameter_mm'] * 1e3:g} mm")
+    try:
+        return Rod(**{_ROD_FIELDS[k]: v for k, v in values.items()})
+    except ValueError as e:  # e.g. a section whose stiffness over- or underflows
+        raise DesignError(f"{where}: {e}") from None
+
+
+def design_from_dict(data: dict, source: str | None = None) -> Design:
+    """Build a :class:`Design` from the parsed contents of a design file.
+
+    Raises :class:`DesignError` naming the offending key for unknown or missing keys,
+    non-finite or non-physical values, no legs, or a degenerate pattern (spherical
+    platform joints on a line, a single leg not clamped at both ends, an inconsistent
+    platform guide).
+    """
+    _check_keys(data, _TOP_KEYS, "")
+    name = _get(data, "name", "string", "", True)
+    description = _get(data, "description", "string", "", False, "")
+    if "rod" not in data:
+        raise DesignError("rod: missing required table [rod] (defaults for every leg)")
+    rod_defaults = _rod_values(data["rod"], "rod", True)
+    platform = data.get("platform", {})
+    _check_keys(platform, _PLATFORM_KEYS, "platform")
+    mass = _get(platform, "mass_kg", "number", "platform", False, 0.0)
+    if mass < 0:
+        raise DesignError(f"platform.mass_kg: must be >= 0, got {mass:g}")
+    com = _get(platform, "center_of_mass_mm", "vec3", "platform", False, np.zeros(3)) * 1e-3
+    inertia = platform.get("inertia_kg_m2", [0.0, 0.0, 0.0])
+    try:
+        inertia = np.array(inertia, dtype=float)
+        if inertia.shape not in ((3,), (3, 3)):
+            raise ValueError
+    except (TypeError, ValueError):
+        raise DesignError("platform.inertia_kg_m2: expected 3 numbers (the diagonal) or a "
+                          f"3 x 3 matrix, got {platform.get('inertia_kg_m2')!r}") from None
+    held = platform.get("held", [])
+    if not isinstance(held, list) or not all(isinstance(h, str) for h in held):
+        raise DesignError(f"platform.held: expected a list of coordinate names, got {held!r}")
+    gravity_t = data.get("gravity", {})
+    _check_keys(gravity_t, _GRAVITY_KEYS, "gravity")
+    gravity = _get(gravity_t, "vector_m_s2", "vec3", "gravity", False, np.zeros(3))
+    nominal = data.get("nominal", {})
+    _check_keys(nominal, _NOMINAL_KEYS, "nominal")
+    nom_p = _get(nominal, "position_mm", "vec3", "nominal", False)
+    nom_r = _get(nominal, "rotation_deg", "vec3", "nominal", False, np.zeros(3))
+    nom_l = None
+    if "lengths_mm" in nominal:
+        v = nominal["lengths_mm"]
+        if not isinstance(v, list):
+            raise DesignError(f"nominal.lengths_mm: expected a list of numbers, got {v!r}")
+        nom_l = np.array([_number(x, f"nominal.lengths_mm[{i}]") for i, x in enumerate(v)])
+        if np.any(nom_l <= 0):
+            raise DesignError("nominal.lengths_mm: lengths must be > 0")
+        nom_l = nom_l * 1e-3
+    legs_t = data.get("leg")
+    if legs_t is None:
+        raise DesignError("leg: missing; give at least one [[leg]] table")
+    if not isinstance(legs_t, list) or not all(isinstance(t, dict) for t in legs_t):
+        raise DesignError("leg: must be an array of tables ([[leg]])")
+
+    legs = []
+    for i, t in enumerate(legs_t):
+        where = f"leg[{i + 1}]"
+        _check_keys(t, _LEG_KEYS, where)
+        base = _get(t, "base_mm", "vec3", where, True) * 1e-3
+        plat = _get(t, "platform_mm", "vec3", where, True) * 1e-3
+        bj = _get(t, "base_joint", "string", where, True)
+        if bj not in BASE_JOINTS:
+            raise DesignError(f"{where}.base_joint: unknown joint {bj!r}; expected one of "
+                              f"{', '.join(repr(j) for j in BASE_JOINTS)}")
+        pj = _get(t, "platform_joint", "string", where, True)
+        if pj not in PLATFORM_JOINTS:
+            raise DesignError(f"{where}.platform_joint: unknown joint {pj!r}; expected one of "
+                              f"{', '.join(repr(j) for j in PLATFORM_JOINTS)}")
+        brot = np.radians(_get(t, "base_rotation_deg", "vec3", where, False, np.zeros(3)))
+        prot = np.radians(_get(t, "platform_rotation_deg", "vec3", where, False, np.zeros(3)))
+        values = dict(rod_defaults)
+        if "rod" in t:
+            values.update(_rod_values(t["rod"], f"{where}.rod", False))
+        rod = _make_rod(values, f"{where}.rod" if "rod" in t else "rod")
+        legs.append(Leg(base=base, platform=plat, rod=rod, base_joint=bj, platform_joint=pj,
+                        base_rotation=brot, platform_rotation=prot))
+    return Design(name=name, legs=tuple(legs), platform_mass=mass, platform_com=com,
+                  platform_inertia=inertia, gravity=gravity,
+                  nominal_position=None if nom_p is None else nom_p * 1e-3,
+                  nominal_rotation=np.radians(nom_r), nominal_lengths=nom_l,
+                  platform_held=tuple(held), description=description, source=source)
+
+
+def load_design(path: str | Path | None = None) -> Design:
+    """Load a design file (TOML). Without a path: the paper's prototype, shipped with pcm."""
+    if path is None:
+        text = resources.files("pcm.model.designs").joinpath("prototype.toml").read_text()
+        source = "prototype (built in)"
+    else:
+        p = Path(path)
+        try:
+            text = p.read_text()
+        except OSError as e:
+            raise DesignError(f"{path}: cannot read design file ({e.strerror})") from None
+        except UnicodeDecodeError:
+            raise DesignError(f"{path}: not a text (UTF-8) file") from None
+        source = str(p)
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise DesignError(f"{source}: not valid TOML: {e}") from None
+    try:
+        return design_from_dict(data, source=source)
+    except DesignError as e:
+        raise DesignError(f"{source}: {e}") from None
