@@ -5,6 +5,7 @@ import concurrent.futures as cf
 import numpy as np
 import pytest
 
+import pcm
 from pcm.analysis.sweep import solve_path, sweep
 
 
@@ -198,3 +199,26 @@ def test_sweep_without_verdicts_equals_single_solves(prototype, kind):
         assert np.abs(res.lengths[i] - ref.lengths).max() * 1e3 < 1e-9, i
         assert np.abs(res.position[i] - ref.position).max() * 1e3 < 1e-9, i
         assert np.abs(res.tensions[i] - ref.tensions).max() < 1e-9, i
+
+
+def test_a_path_takes_the_solve_options(tmp_path, capsys):
+    """`pcm ik --poses P.csv --scheme rk4 --steps 30`: the options reach every row's
+    solve. Each row equals a single cold inverse solve with the same options (both to
+    tol 1e-10: 4e-8 mm of a leg, so within 2e-7 mm), and differs from the default
+    RK6/20 answer by the schemes' discretisation difference (well above that)."""
+    import json
+
+    from pcm.app.cli import main
+    poses_mm = np.array([[0, 0, 400, 0, 0, 0], [3, -2, 395, 2, 0, 5], [6, -4, 390, 4, 0, 10]])
+    path = tmp_path / "P.csv"
+    path.write_text("x_mm,y_mm,z_mm,rx_deg,ry_deg,rz_deg\n" +
+                    "\n".join(",".join(map(str, r)) for r in poses_mm) + "\n")
+    assert main(["ik", "--poses", str(path), "--scheme", "rk4", "--steps", "30",
+                 "--start", "straight", "--json"]) == 0
+    got = np.array(json.loads(capsys.readouterr().out)["lengths_mm"])
+    d = pcm.load_design()
+    for row, p in zip(got, poses_mm):
+        one = d.inverse(p[:3] * 1e-3, np.radians(p[3:]), scheme="rk4", steps=30).check()
+        rk6 = d.inverse(p[:3] * 1e-3, np.radians(p[3:])).check()
+        assert np.abs(row - one.lengths * 1e3).max() < 2e-7
+        assert np.abs(row - rk6.lengths * 1e3).max() > 1e-6

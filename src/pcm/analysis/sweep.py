@@ -33,7 +33,7 @@ from ..model import so3
 from ..solver import statics
 from ..model.design import Design
 from ..io.progress import as_callback
-from ..solver.results import DEFAULT_TOL, noise_floors
+from ..solver.results import DEFAULT_TOL, SolveOptions, noise_floors
 from ..solver.statics import forward, inverse
 from ..solver.verdicts import assess_chain
 
@@ -281,7 +281,8 @@ def _items(design: Design, poses, lengths) -> tuple[str, np.ndarray]:
 
 def solve_path(design: Design, poses=None, lengths=None, *, free=(), fixed_lengths=None,
          force=None, moment=None, steps: int | None = None, tol: float | None = None,
-         progress: bool | Callable[[int, int], None] | None = None) -> SweepResult:
+         progress: bool | Callable[[int, int], None] | None = None,
+         options: SolveOptions | None = None) -> SweepResult:
     """Solve a path of points in order, each continued from the last good point (a
     warm start: :func:`pcm.solver.statics.inverse` / :func:`~pcm.solver.statics.forward` with
     ``guess=``), with every point's verdicts; any design (n < 6 legs: ``free``; n > 6:
@@ -295,12 +296,16 @@ def solve_path(design: Design, poses=None, lengths=None, *, free=(), fixed_lengt
     out of the path), not converged (NaN) if not; either way the path goes on from the
     last good point. Good: converged, and on the branch (for the first, any converged).
     force, moment (N, N m, base frame, at the platform origin), steps, tol: as for a
-    single solve. progress: as for :func:`sweep`, called after every point.
+    single solve. options: a :class:`~pcm.solver.results.SolveOptions` for every point's
+    solve (cold start, scheme, steps, tolerances); ``steps`` and ``tol``, where given,
+    take precedence over its own. progress: as for :func:`sweep`, called after every
+    point.
     """
     kind, items = _items(design, poses, lengths)
     N = items.shape[0]
     progress = as_callback(progress, f"{kind} path: points")
-    opts = dict(force=force, moment=moment, steps=steps, tol=tol)
+    opts = dict((options or SolveOptions()).kwargs(), force=force, moment=moment)
+    opts.update({k: v for k, v in (("steps", steps), ("tol", tol)) if v is not None})
     out = _empty(N, design.n_legs)
     last = None
     for i, item in enumerate(items):

@@ -22,7 +22,7 @@ from .extras import MissingExtra
 from ..io import json_text
 from ..io.progress import Progress
 from ..model.poses import POSE_NAMES
-from ..solver.results import ConvergenceError, Solution
+from ..solver.results import ConvergenceError, Solution, SolveOptions
 from ..solver.statics import forward, inverse
 
 __all__ = ["EXIT_BAD_INPUT", "EXIT_FLAGGED", "EXIT_INTERNAL", "EXIT_NOT_CONVERGED", "EXIT_OK",
@@ -590,12 +590,10 @@ def _path(args, design) -> int:
     from ..io import POSE_COLUMNS, read_csv
     from ..analysis.sweep import solve_path
     _check_steps(args.steps)
-    if args.start != "beam" or args.scheme != "rk6":
-        raise BadInput(f"{'--poses' if args.command == 'ik' else '--lengths-file'}: a path "
-                       f"takes the default --start and --scheme")
     _output_folders_exist(args, ("--csv",))
     kw = dict(force=args.force, moment=None if args.moment is None
-              else np.array(args.moment) * 1e-3, steps=args.steps,
+              else np.array(args.moment) * 1e-3,
+              options=SolveOptions(start=args.start, steps=args.steps, scheme=args.scheme),
               progress=Progress(not args.json, label=f"{args.command}: path points"))
     try:
         if args.command == "ik":

@@ -8,6 +8,7 @@ frame; ``rotvec`` is the rotation vector, R = exp(hat(rotvec)).
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 import functools
 from dataclasses import dataclass, field
@@ -21,8 +22,8 @@ from ..model import so3
 from ..model.design import Design
 from .verdicts import Flag, Geometry, StabilityReport, flags_of
 
-__all__ = ["Status", "ConvergenceError", "State", "Drawing", "Solution", "DEFAULT_SCHEME",
-           "DEFAULT_STEPS", "DEFAULT_TOL", "DEFAULT_MAX_ITER"]
+__all__ = ["Status", "ConvergenceError", "State", "Drawing", "Solution", "SolveOptions",
+           "DEFAULT_SCHEME", "DEFAULT_STEPS", "DEFAULT_TOL", "DEFAULT_MAX_ITER"]
 
 #: Integration scheme: Butcher's sixth-order RK6 ("rk6") or classical RK4 ("rk4").
 #: At equal cost (20 RK6 steps = 140 right-hand sides, 40 RK4 steps = 160) RK6 is 4x more
@@ -41,6 +42,30 @@ NOISE_TOLS = 10.0
 #: moments / (EI / l), angles in rad). On the prototype: 4e-8 mm, 2e-11 N, 7e-9 N mm.
 DEFAULT_TOL = 1e-10
 DEFAULT_MAX_ITER = 60
+
+
+@dataclass(frozen=True)
+class SolveOptions:
+    """How a solve runs, as one value that travels with a path of solves
+    (:func:`pcm.analysis.sweep.solve_path`, ``pcm ik --poses``): the keyword arguments of
+    :func:`pcm.solver.statics.solve` of the same names, checked there. None means the
+    default (``DEFAULT_STEPS`` RK steps per leg, ``DEFAULT_SCHEME``, ``DEFAULT_TOL``,
+    ``DEFAULT_MAX_ITER``).
+
+    start : cold start, "beam" or "straight"; steps : integration steps per leg; scheme :
+    "rk6" or "rk4"; tol : largest scaled residual accepted; max_iter : Newton iterations;
+    fallback : whether a failed start tries the others and continuation.
+    """
+    start: str = "beam"
+    steps: int | None = None
+    scheme: str | None = None
+    tol: float | None = None
+    max_iter: int | None = None
+    fallback: bool = True
+
+    def kwargs(self) -> dict:
+        """The options as keyword arguments of forward, inverse and solve."""
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
 
 
 def noise_floors(design, lengths, tol: float) -> tuple:
