@@ -258,14 +258,14 @@ def _choose() -> tuple[str, str]:
         mod = importlib.import_module(AOT_MODULE)
     except ImportError:
         why = "the kernels compiled ahead of time are not installed"
-        fix = ("Install pcm from a wheel for this platform, or build it from source "
-               "with a C compiler and the Python headers (Debian: apt install "
+        fix = ("Install pcm-robotics from a wheel for this platform, or build it from "
+               "source with a C compiler and the Python headers (Debian: apt install "
                "build-essential python3-dev), then reinstall.")
     else:
         stamp = getattr(mod, FINGERPRINT)()
         if stamp == fingerprint("portable"):
             model, needed = baseline()
-            missing = sorted(needed - cpu_features())
+            missing = sorted(needed - cpu_features()) if needed else []
             if missing:
                 why = (f"this CPU lacks {', '.join(missing)} of the {model} baseline "
                        "the installed kernels were compiled for")
