@@ -72,8 +72,8 @@ def __dir__():
 
 
 class _Package(types.ModuleType):
-    """pcm itself. ``pcm.sweep`` is a function and also the name of its module: loading the
-    module (``from pcm.sweep import ...`` anywhere) makes the import system set the
+    """pcm itself. ``pcm.sweep`` is a function and also 0.1's path of its module: loading
+    that path (``from pcm.sweep import ...``, pcm._moved) makes the import system set the
     package's attribute to the module; the public function is kept instead."""
 
     def __setattr__(self, name, value):

@@ -1,7 +1,7 @@
-"""Optional parts of pcm and the pip command that adds each (pyproject.toml's extras).
-
-``serve``: the live view (``pcm serve``, :mod:`pcm.app.serve`): starlette, uvicorn and
-websockets. ``dask``: Dask's distributed executor for :func:`pcm.sweep`.
+"""Optional parts of pcm that a feature checks for, and the pip command that adds each
+(pyproject.toml's extras): ``serve``, the live view (``pcm serve``,
+:mod:`pcm.app.serve`): starlette, uvicorn and websockets. (The ``dask`` extra has no
+check here: a Dask executor is the caller's, passed to :func:`pcm.sweep`.)
 """
 
 from __future__ import annotations
@@ -13,8 +13,8 @@ __all__ = ["DISTRIBUTION", "EXTRAS", "MissingExtra", "require"]
 #: pcm's name on the package index (the import name is ``pcm``).
 DISTRIBUTION = "pcm-robotics"
 
-#: Each extra and the modules it brings.
-EXTRAS = {"serve": ("starlette", "uvicorn", "websockets"), "dask": ("dask", "distributed")}
+#: Each extra a feature checks for, and the modules it brings.
+EXTRAS = {"serve": ("starlette", "uvicorn", "websockets")}
 
 
 class MissingExtra(ImportError):

@@ -236,23 +236,25 @@ def backend() -> tuple[str, str]:
     answers for another reason than PCM_KERNELS=jit, it says so once, on stderr (the
     ``pcm`` logger, WARNING): why, what it costs and how to fix it."""
     if "backend" not in _state:
-        _state["backend"] = _choose()
-        kind, why = _state["backend"]
-        if kind == "jit" and why != "PCM_KERNELS=jit":
+        kind, why, fix = _choose()
+        _state["backend"] = kind, why
+        if fix:
             log.warning("pcm: %s. The statics therefore run on numba's JIT: the first "
                         "solve on an empty cache compiles them (about a minute on 2 "
                         "cores) and each later process loads them in about 1.5 s, where "
                         "the compiled module answers in 0.2 s. %s",
-                        why[0].upper() + why[1:], _state.pop("fix"))
+                        why[0].upper() + why[1:], fix)
     return _state["backend"]
 
 
-def _choose() -> tuple[str, str]:
+def _choose() -> tuple[str, str, str]:
+    """(kind, why, fix): the backend, why, and for a JIT taken in place of the AOT
+    module the fix to tell the user ("" otherwise)."""
     want = os.environ.get("PCM_KERNELS", "auto").strip().lower() or "auto"
     if want not in ("auto", "aot", "jit"):
         raise ValueError(f"PCM_KERNELS={want!r}: use auto, aot or jit")
     if want == "jit":
-        return "jit", "PCM_KERNELS=jit"
+        return "jit", "PCM_KERNELS=jit", ""
     why, fix, how = None, "", ""
     try:
         mod = importlib.import_module(AOT_MODULE)
@@ -281,11 +283,10 @@ def _choose() -> tuple[str, str]:
             fix = "Rebuild them: pip install -e . (or python -m pcm.engine.kernels.aot)."
         if why is None:
             _state["module"] = mod
-            return "aot", how
+            return "aot", how, ""
     if want == "aot":
         raise AotUnavailable(f"PCM_KERNELS=aot, but {why}")
-    _state["fix"] = fix
-    return "jit", why
+    return "jit", why, fix
 
 
 def jit_function(name: str):
