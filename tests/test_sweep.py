@@ -222,3 +222,43 @@ def test_a_path_takes_the_solve_options(tmp_path, capsys):
         rk6 = d.inverse(p[:3] * 1e-3, np.radians(p[3:])).check()
         assert np.abs(row - one.lengths * 1e3).max() < 2e-7
         assert np.abs(row - rk6.lengths * 1e3).max() > 1e-6
+
+
+def test_solve_options_reach_forward_inverse_sweep_and_tracker(prototype):
+    """One SolveOptions value runs a single solve, a sweep and a tracker as the keywords
+    of the same names do: an RK4/30 inverse solve from options equals the keyword solve
+    (the same solve: to 1e-12 mm), and differs from the default RK6/20 answer by more
+    than the 4e-8 mm of the tolerance (the schemes' discretisation difference); a keyword
+    given beside options wins; a sweep's points equal single solves with those options
+    (both to tol 1e-10, so within 2e-7 mm); a tracker refuses options on another grid
+    than its start's."""
+    opts = pcm.SolveOptions(scheme="rk4", steps=30, start="straight")
+    pose = (np.array([0.004, -0.002, 0.395]), np.radians([2.0, 0.0, 5.0]))
+    a = prototype.inverse(*pose, options=opts).check()
+    b = prototype.inverse(*pose, scheme="rk4", steps=30, start="straight").check()
+    assert (a.steps, a.scheme) == (30, "rk4") and a.strategy_record.method == "straight start"
+    assert np.abs(a.lengths - b.lengths).max() * 1e3 < 1e-12
+    assert np.abs(a.lengths - prototype.inverse(*pose).lengths).max() * 1e3 > 1e-6
+    assert prototype.inverse(*pose, options=opts, steps=10).steps == 10
+    poses = np.array([[0, 0, 0.4, 0, 0, 0], [0.003, 0.001, 0.398, 0.01, 0, 0.02]])
+    res = sweep(prototype, poses=poses, options=opts, executor=cf.ThreadPoolExecutor(1))
+    for row, p in zip(res.lengths, poses):
+        one = prototype.inverse(p[:3], p[3:], scheme="rk4", steps=30).check()
+        assert np.abs(row - one.lengths).max() * 1e3 < 2e-7
+    tr = pcm.Tracker(a, options=pcm.SolveOptions(tol=1e-11))
+    assert tr.tol == 1e-11
+    with pytest.raises(ValueError, match="options.steps"):
+        pcm.Tracker(a, options=pcm.SolveOptions(steps=20))
+
+
+def test_the_strategy_is_a_record_whose_sentence_is_the_message(prototype):
+    """How a solve started is data (Solution.strategy_record, JSON strategy_record) and
+    the sentence of Solution.strategy is made from it: a warm solve far from its guess
+    is continued in several steps, which the record counts."""
+    s = prototype.inverse([0, 0, 0.4]).check()
+    far = prototype.inverse([0.1, 0.05, 0.45], np.radians([0, 8, 0]), guess=s).check()
+    r = far.strategy_record
+    assert r.method == "continuation from the guess" and r.steps > 1
+    assert far.strategy == f"continuation from the guess in {r.steps} steps"
+    assert far.to_dict()["strategy_record"]["steps"] == r.steps
+    assert s.to_dict()["strategy_record"] == pcm.Strategy("beam start").to_dict()

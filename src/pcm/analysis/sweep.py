@@ -21,6 +21,7 @@ Units are SI: poses are rows [x, y, z, rx, ry, rz] (m; rotation vector in rad).
 from __future__ import annotations
 
 import concurrent.futures as cf
+import dataclasses
 import os
 from dataclasses import dataclass
 from typing import Callable
@@ -33,7 +34,7 @@ from ..model import so3
 from ..solver import statics
 from ..model.design import Design
 from ..io.progress import as_callback
-from ..solver.results import DEFAULT_TOL, SolveOptions, noise_floors
+from ..solver.results import DEFAULT_MAX_ITER, SolveOptions, noise_floors
 from ..solver.statics import forward, inverse
 from ..solver.verdicts import assess_chain
 
@@ -208,7 +209,7 @@ def _solve_chunk(design: Design, kind: str, items: np.ndarray, opts: dict):
     k = items.shape[0]
     verdicts = opts["verdicts"]
     out = _empty(k, n)
-    solve_opts = {key: opts[key] for key in ("force", "moment", "steps", "verdicts", "tol")}
+    solve_opts = {key: opts[key] for key in ("force", "moment", "verdicts", "options")}
 
     def single(i):
         item = items[i]
@@ -229,7 +230,10 @@ def _solve_chunk(design: Design, kind: str, items: np.ndarray, opts: dict):
         given[:, n:] = items
     else:
         given[:, :n] = items
-    c = statics.chain(first, given, tol=opts["tol"], verdicts=verdicts)
+    o = opts["options"]
+    c = statics.chain(first, given, tol=first.tol,
+                      max_iter=DEFAULT_MAX_ITER if o.max_iter is None else o.max_iter,
+                      verdicts=verdicts)
     ok = c.converged.copy()
     ok[0] = False
     for j in np.nonzero(~c.converged)[0]:
@@ -279,6 +283,13 @@ def _items(design: Design, poses, lengths) -> tuple[str, np.ndarray]:
     return kind, items
 
 
+def _with(options: SolveOptions | None, **given) -> SolveOptions:
+    """``options`` (default: the defaults) with the keywords given (not None) in place of
+    its fields."""
+    return dataclasses.replace(options or SolveOptions(),
+                               **{k: v for k, v in given.items() if v is not None})
+
+
 def solve_path(design: Design, poses=None, lengths=None, *, free=(), fixed_lengths=None,
          force=None, moment=None, steps: int | None = None, tol: float | None = None,
          progress: bool | Callable[[int, int], None] | None = None,
@@ -304,8 +315,7 @@ def solve_path(design: Design, poses=None, lengths=None, *, free=(), fixed_lengt
     kind, items = _items(design, poses, lengths)
     N = items.shape[0]
     progress = as_callback(progress, f"{kind} path: points")
-    opts = dict((options or SolveOptions()).kwargs(), force=force, moment=moment)
-    opts.update({k: v for k, v in (("steps", steps), ("tol", tol)) if v is not None})
+    opts = dict(options=_with(options, steps=steps, tol=tol), force=force, moment=moment)
     out = _empty(N, design.n_legs)
     last = None
     for i, item in enumerate(items):
@@ -325,7 +335,8 @@ def solve_path(design: Design, poses=None, lengths=None, *, free=(), fixed_lengt
 def sweep(design: Design, poses=None, lengths=None, *, executor: cf.Executor | None = None,
           chunk_size: int | None = None, force=None, moment=None, steps: int | None = None,
           tol: float | None = None, verdicts: bool = True,
-          progress: bool | Callable[[int, int], None] | None = None) -> SweepResult:
+          progress: bool | Callable[[int, int], None] | None = None,
+          options: SolveOptions | None = None) -> SweepResult:
     """Solve many points, on ``executor`` (default: a local process pool on all cores).
 
     poses : (N, 6) [x, y, z, rx, ry, rz] (m, rad) for inverse kinematics, or
@@ -347,12 +358,16 @@ def sweep(design: Design, poses=None, lengths=None, *, executor: cf.Executor | N
     progress : True draws a bar on stderr (points done, rate, time left) when stderr is
         a terminal; a callable is called as progress(points done, total) when a chunk
         finishes.
+    options : a :class:`~pcm.solver.results.SolveOptions` for every point (the cold
+        solves take all of it; the chains continued from them its tol and max_iter, and
+        their first point's steps and scheme); ``steps`` and ``tol``, where given, take
+        precedence over its own.
     """
     kind, items = _items(design, poses, lengths)
     N = items.shape[0]
     progress = as_callback(progress, f"{kind} sweep: points")
-    opts = {"force": force, "moment": moment, "steps": steps, "verdicts": bool(verdicts),
-            "tol": DEFAULT_TOL if tol is None else float(tol)}
+    opts = {"force": force, "moment": moment, "verdicts": bool(verdicts),
+            "options": _with(options, steps=steps, tol=tol)}
     own = executor is None
     workers = os.cpu_count() or 1
     if chunk_size is None:

@@ -23,6 +23,7 @@ from ..model.design import Design
 from .verdicts import Flag, Geometry, StabilityReport, flags_of
 
 __all__ = ["Status", "ConvergenceError", "State", "Drawing", "Solution", "SolveOptions",
+           "Strategy",
            "DEFAULT_SCHEME", "DEFAULT_STEPS", "DEFAULT_TOL", "DEFAULT_MAX_ITER"]
 
 #: Integration scheme: Butcher's sixth-order RK6 ("rk6") or classical RK4 ("rk4").
@@ -66,6 +67,74 @@ class SolveOptions:
     def kwargs(self) -> dict:
         """The options as keyword arguments of forward, inverse and solve."""
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+
+@dataclass(frozen=True)
+class Strategy:
+    """How a solve found its answer, as a record (``Solution.strategy_record``); its
+    ``str`` is the sentence ``Solution.strategy`` and the messages show.
+
+    method : how the answer was reached: "beam start" or "straight start" (Newton from a
+        cold start), "continuation from the reference configuration", "warm start",
+        "continuation from the guess", "continuation from an easy configuration", "from
+        the given start" (Newton from a State given as guess), or a caller's own
+        ("tracking", "continuation").
+    steps : continuation steps taken (the methods that continue; 0 otherwise).
+    cold : for a warm method that fell back to the cold plan, that plan's record.
+    start_elsewhere : the cold start ("beam" or "straight") that had converged to another
+        equilibrium (method "continuation from the reference configuration"), or None.
+    given_failed : Newton from the given start did not converge (the answer is ``cold``'s).
+    reference_failed : the reference configuration did not converge (branch not verified).
+    reference_ends : where the reference configuration's branch ends (a fold), as the
+        fraction of the way to the target; None when it reaches it or was not followed.
+    guess_ends : the same for the path from the guess.
+    unverified : the branch was not verified (a given start without a reference).
+    """
+
+    method: str
+    steps: int = 0
+    cold: "Strategy | None" = None
+    start_elsewhere: str | None = None
+    given_failed: bool = False
+    reference_failed: bool = False
+    reference_ends: float | None = None
+    guess_ends: float | None = None
+    unverified: bool = False
+
+    def __str__(self) -> str:
+        if self.cold is not None:
+            text = str(self.cold)
+            if self.guess_ends is not None:
+                text += (f"; the path from the guess ends (a fold) "
+                         f"{100 * self.guess_ends:.0f}% of the way to this target")
+            if self.given_failed:
+                text += "; Newton from the given start did not converge"
+            return text
+        if self.guess_ends is not None:   # fallback=False: where the path ended
+            return (f"the path from the guess ends (a fold) {100 * self.guess_ends:.0f}% of "
+                    f"the way to this target")
+        text = self.method
+        if self.method == "continuation from the guess" or (
+                self.method == "continuation from the reference configuration"):
+            text += f" in {self.steps} steps"
+        elif self.method == "continuation from an easy configuration":
+            text = f"continuation in {self.steps} steps from an easy configuration"
+        if self.start_elsewhere:
+            text += f"; the {self.start_elsewhere} start had converged to another equilibrium"
+        if self.reference_failed:
+            text += "; branch not verified: the reference configuration did not converge"
+        if self.reference_ends is not None:
+            text += (f"; not the branch of the reference configuration, which ends (a fold) "
+                     f"{100 * self.reference_ends:.0f}% of the way to this target")
+        if self.unverified:
+            text += "; branch not verified"
+        return text
+
+    def to_dict(self) -> dict:
+        """JSON-ready: every field (``cold`` nested)."""
+        out = dataclasses.asdict(self)
+        out["cold"] = None if self.cold is None else self.cold.to_dict()
+        return out
 
 
 def noise_floors(design, lengths, tol: float) -> tuple:
@@ -213,7 +282,7 @@ class Solution(State):
     residual_blocks: dict
     tol: float
     jacobian_evaluations: int = 0
-    strategy: str = ""
+    strategy_record: Strategy | None = None
     stability: StabilityReport | None = None
     geometry: Geometry | None = None
     on_branch: bool | None = None
@@ -232,6 +301,12 @@ class Solution(State):
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state, residual_blocks=MappingProxyType(
             dict(state["residual_blocks"])))
+
+    @property
+    def strategy(self) -> str:
+        """How the solve found its answer, as a sentence (``strategy_record`` has the
+        fields); "" when the caller gave none."""
+        return "" if self.strategy_record is None else str(self.strategy_record)
 
     @property
     def converged(self) -> bool:
@@ -360,6 +435,8 @@ class Solution(State):
             "residual_blocks": dict(self.residual_blocks),
             "iterations": self.iterations,
             "strategy": self.strategy,
+            "strategy_record": (None if self.strategy_record is None
+                                else self.strategy_record.to_dict()),
             "steps_per_leg": self.steps,
             "stable": self.stable,
             "admissible": self.admissible,

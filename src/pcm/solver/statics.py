@@ -30,7 +30,7 @@ from ..model import so3
 from ..model.design import Design
 from ..model.poses import POSE_NAMES, check_pose_names
 from .results import (DEFAULT_MAX_ITER, DEFAULT_SCHEME, DEFAULT_STEPS, DEFAULT_TOL,
-                      Solution, State, Status, _STATUS)
+                      Solution, SolveOptions, State, Status, Strategy, _STATUS)
 from .verdicts import Assessment, assess
 
 __all__ = ["forward", "inverse", "solve", "equilibrium", "jacobian", "moved", "beam_state",
@@ -358,7 +358,7 @@ def _from_target(pb: _Problem, raw: _Raw, gref) -> _Raw:
     return out
 
 
-def _cold(pb: _Problem) -> tuple[_Raw, bool | None, str]:
+def _cold(pb: _Problem) -> tuple[_Raw, bool | None, Strategy]:
     """The cold plan: (state, on the reference's branch?, strategy).
 
     A direct Newton solve from ``start`` (beam or straight); its answer is on the branch
@@ -372,37 +372,36 @@ def _cold(pb: _Problem) -> tuple[_Raw, bool | None, str]:
     """
     gref, ref = _reference(pb)
     first = _direct(pb, pb.start)
-    note = ""
-    if ref is None:
-        note = "; branch not verified: the reference configuration did not converge"
-    elif first.converged:
+    branch = {"reference_failed": ref is None}
+    if ref is not None and first.converged:
         back = _from_target(pb, first, gref)
         if back.converged and _same_state(pb, back, ref):
-            return first, True, f"{pb.start} start"
+            return first, True, Strategy(f"{pb.start} start")
     if ref is not None:
         path = _to_target(pb, ref, gref)
         if path.converged:
-            how = (f"continuation from the reference configuration in {path.steps} steps")
-            if first.converged:
-                how += f"; the {pb.start} start had converged to another equilibrium"
-            return path, True, how
-        note = (f"; not the branch of the reference configuration, which ends (a fold) "
-                f"{100 * path.t:.0f}% of the way to this target")
+            return path, True, Strategy(
+                "continuation from the reference configuration", steps=path.steps,
+                start_elsewhere=pb.start if first.converged else None)
+        branch = {"reference_ends": path.t}
+    on = None if ref is None else False
     if first.converged:
-        return first, None if ref is None else False, f"{pb.start} start" + note
+        return first, on, Strategy(f"{pb.start} start", **branch)
     other = _other(pb.start)
-    for attempt, how in ((lambda: _direct(pb, other), f"{other} start"),
+    for attempt, how in ((lambda: _direct(pb, other), Strategy(f"{other} start", **branch)),
                          (lambda: _home_continuation(pb, 4, pb.start),
-                          "continuation in 4 steps from an easy configuration"),
+                          Strategy("continuation from an easy configuration", steps=4,
+                                   **branch)),
                          (lambda: _home_continuation(pb, 16, pb.start),
-                          "continuation in 16 steps from an easy configuration")):
+                          Strategy("continuation from an easy configuration", steps=16,
+                                   **branch))):
         raw = attempt()
         if raw.converged:
-            return raw, None if ref is None else False, how + note
-    return first, None, f"{pb.start} start" + note
+            return raw, on, how
+    return first, None, Strategy(f"{pb.start} start", **branch)
 
 
-def _warm(pb: _Problem, guess: State, fallback: bool) -> tuple[_Raw, bool | None, str]:
+def _warm(pb: _Problem, guess: State, fallback: bool) -> tuple[_Raw, bool | None, Strategy]:
     """The warm plan: (state, on the guess's branch?, strategy). A converged Solution of
     the same design is continued along the straight path from its values and load to the
     target's; if that path ends first, the cold plan's answer is returned, not on the
@@ -414,29 +413,31 @@ def _warm(pb: _Problem, guess: State, fallback: bool) -> tuple[_Raw, bool | None
         load0 = packing.load_vector(pb.design, guess.force, guess.moment)
         path = _follow(pb, _Raw.of(guess), g0, load0, pb.g, pb.load)
         if path.converged:
-            how = ("warm start" if path.steps <= 1 else
-                   f"continuation from the guess in {path.steps} steps")
-            return path, True, how
-        ended = (f"the path from the guess ends (a fold) {100 * path.t:.0f}% of the way "
-                 f"to this target")
+            return path, True, (Strategy("warm start", steps=path.steps) if path.steps <= 1
+                                else Strategy("continuation from the guess",
+                                              steps=path.steps))
         if not fallback:
-            return path, None, ended
+            return path, None, Strategy("continuation from the guess", steps=path.steps,
+                                        guess_ends=path.t)
         raw, _, how = _cold(pb)
-        return raw, False if raw.converged else None, f"{how}; {ended}"
+        return raw, False if raw.converged else None, Strategy(
+            "continuation from the guess", steps=path.steps, cold=how, guess_ends=path.t)
     raw = _newton(pb, _Raw.of(guess))
     if not raw.converged:
         if not fallback:
-            return raw, None, "from the given start"
+            return raw, None, Strategy("from the given start")
         cold, on, how = _cold(pb)
-        return cold, on, f"{how}; Newton from the given start did not converge"
+        return cold, on, Strategy("from the given start", cold=how, given_failed=True)
     gref, ref = _reference(pb)
     if ref is None:
-        return raw, None, "from the given start; branch not verified"
+        return raw, None, Strategy("from the given start", unverified=True)
     back = _from_target(pb, raw, gref)
-    return raw, bool(back.converged and _same_state(pb, back, ref)), "from the given start"
+    return raw, bool(back.converged and _same_state(pb, back, ref)), Strategy(
+        "from the given start")
 
 
-def _finish(pb: _Problem, raw: _Raw, on_branch, strategy: str, verdicts: bool) -> Solution:
+def _finish(pb: _Problem, raw: _Raw, on_branch, strategy: Strategy | None,
+            verdicts: bool) -> Solution:
     """The Solution of a solver state, with its residuals and (when converged and
     ``verdicts``) its stability and geometry."""
     o = pb.opts
@@ -454,16 +455,17 @@ def _finish(pb: _Problem, raw: _Raw, on_branch, strategy: str, verdicts: bool) -
                     lengths=raw.L, position=raw.pc, R=raw.Rp, _x=raw.X,
                     force=pb.F, moment=pb.M, steps=o["steps"], tol=o["tol"],
                     jacobian_evaluations=int(raw.info[kernels.I_JACOBIANS]),
-                    strategy=strategy,
+                    strategy_record=strategy,
                     scheme=o["scheme"], stability=stab, geometry=geom,
                     on_branch=on_branch if status is Status.CONVERGED else None,
                     _jacobian=J)
 
 
 def solve(design: Design, lengths, position, rotvec, free_mask, *, force=None, moment=None,
-          guess: State | None = None, start: str = "beam", steps: int | None = None,
+          guess: State | None = None, start: str | None = None, steps: int | None = None,
           scheme: str | None = None, tol: float | None = None, max_iter: int | None = None,
-          kind: str = "solve", verdicts: bool = True, fallback: bool = True) -> Solution:
+          kind: str = "solve", verdicts: bool = True, fallback: bool | None = None,
+          options: SolveOptions | None = None) -> Solution:
     """General coupled solve. ``free_mask`` (n + 6 bools) marks which of
     [L_1..L_n, x, y, z, rx, ry, rz] are unknowns; exactly 6 must be. Given values are
     taken from ``lengths`` (m) and ``position`` (m) / ``rotvec`` (rotation vector, rad);
@@ -483,7 +485,16 @@ def solve(design: Design, lengths, position, rotvec, free_mask, *, force=None, m
     fallback : when the path from ``guess`` ends before the target, try the cold plan
         (default; its answer is then flagged distant); False returns status
         BRANCH_ENDED instead, the state where the path ended (load sweeps, tracking).
+    options : a :class:`~pcm.solver.results.SolveOptions` holding start, steps, scheme,
+        tol, max_iter and fallback as one value; a keyword given here as well (not None)
+        takes precedence over its field.
     """
+    o = (options or SolveOptions()).kwargs()
+    o.update({k: v for k, v in dict(start=start, steps=steps, scheme=scheme, tol=tol,
+                                    max_iter=max_iter, fallback=fallback).items()
+              if v is not None})
+    start, steps, scheme, tol, max_iter, fallback = (
+        o[k] for k in ("start", "steps", "scheme", "tol", "max_iter", "fallback"))
     n = design.n_legs
     free = np.asarray(free_mask, dtype=bool)
     if free.shape != (n + 6,) or free.sum() != 6:
@@ -518,7 +529,8 @@ def solve(design: Design, lengths, position, rotvec, free_mask, *, force=None, m
 
 
 def equilibrium(design: Design, state: State, *, free=None, kind: str = "forward kinematics",
-                strategy: str = "", on_branch: bool | None = None, tol: float | None = None,
+                strategy: str | Strategy = "", on_branch: bool | None = None,
+                tol: float | None = None,
                 verdicts: bool = True) -> Solution:
     """The Solution of an equilibrium the caller found itself (continuation, tracking):
     ``state`` at its lengths and load, polished by Newton (no iterations when it already
@@ -534,7 +546,9 @@ def equilibrium(design: Design, state: State, *, free=None, kind: str = "forward
                 tol=DEFAULT_TOL if tol is None else float(tol), max_iter=DEFAULT_MAX_ITER)
     g = np.concatenate([state.lengths, state.position, state.rotvec])
     pb = _Problem(design, free, g, state.force, state.moment, opts, kind, "beam")
-    return _finish(pb, _newton(pb, _Raw.of(state)), on_branch, strategy, verdicts)
+    record = (strategy if isinstance(strategy, Strategy) or not strategy
+              else Strategy(strategy)) or None
+    return _finish(pb, _newton(pb, _Raw.of(state)), on_branch, record, verdicts)
 
 
 def _residual_blocks(design: Design, Fl, r_all, bal, scales) -> dict:
@@ -558,9 +572,10 @@ def _residual_blocks(design: Design, Fl, r_all, bal, scales) -> dict:
 
 
 def forward(design: Design, lengths, *, force=None, moment=None, guess: State | None = None,
-            start: str = "beam", steps: int | None = None, scheme: str | None = None,
+            start: str | None = None, steps: int | None = None, scheme: str | None = None,
             tol: float | None = None, max_iter: int | None = None,
-            verdicts: bool = True, fallback: bool = True) -> Solution:
+            verdicts: bool = True, fallback: bool | None = None,
+            options: SolveOptions | None = None) -> Solution:
     """Forward kinematics: the equilibrium pose for given leg lengths and platform load.
 
     lengths : (n,) leg lengths (m) between base holes and platform.
@@ -572,7 +587,8 @@ def forward(design: Design, lengths, *, force=None, moment=None, guess: State | 
         platform above the base, the paper's zero guess). See :func:`solve` for the
         branch a cold solve follows and its fallbacks.
     steps, scheme : integration steps per leg and scheme (defaults :data:`DEFAULT_STEPS`,
-        :data:`DEFAULT_SCHEME`); tol : see :data:`DEFAULT_TOL`; verdicts, fallback : see
+        :data:`DEFAULT_SCHEME`); tol : see :data:`DEFAULT_TOL`; verdicts, fallback,
+        options (all of these as one :class:`~pcm.solver.results.SolveOptions`) : see
         :func:`solve`.
 
     Returns a :class:`Solution`; check ``.converged`` (or call ``.check()``) and its
@@ -586,14 +602,15 @@ def forward(design: Design, lengths, *, force=None, moment=None, guess: State | 
     free[n:] = True
     return solve(design, L, pc, so3.log(Rp), free, force=force, moment=moment, guess=guess,
                  start=start, steps=steps, scheme=scheme, tol=tol, max_iter=max_iter,
-                 kind="forward kinematics", verdicts=verdicts, fallback=fallback)
+                 kind="forward kinematics", verdicts=verdicts, fallback=fallback,
+                 options=options)
 
 
 def inverse(design: Design, position, rotvec=(0.0, 0.0, 0.0), *, force=None, moment=None,
-            free=(), lengths=None, guess: State | None = None, start: str = "beam",
+            free=(), lengths=None, guess: State | None = None, start: str | None = None,
             steps: int | None = None, scheme: str | None = None, tol: float | None = None,
             max_iter: int | None = None, verdicts: bool = True,
-            fallback: bool = True) -> Solution:
+            fallback: bool | None = None, options: SolveOptions | None = None) -> Solution:
     """Inverse kinematics: leg lengths and base wrenches that hold a given platform pose.
 
     position : (3,) platform-frame origin (m, base frame); rotvec : rotation vector (rad),
@@ -607,7 +624,7 @@ def inverse(design: Design, position, rotvec=(0.0, 0.0, 0.0), *, force=None, mom
         remaining six legs form a well-conditioned hexapod (for the paired patterns:
         prescribe both legs of a pair), or nearby poses need wildly different lengths.
     guess : an earlier Solution to continue from, or a State to start from; start : cold
-        start; verdicts, fallback: see :func:`forward`.
+        start; verdicts, fallback, options: see :func:`forward`.
 
     Returns a :class:`Solution` (its ``lengths`` are the answer; ``tensions`` the
     actuator forces); check ``.converged`` (or call ``.check()``). Refused (ValueError)
@@ -650,7 +667,8 @@ def inverse(design: Design, position, rotvec=(0.0, 0.0, 0.0), *, force=None, mom
         mask[leg - 1] = False
     return solve(design, L, p, rv, mask, force=force, moment=moment, guess=guess, start=start,
                  steps=steps, scheme=scheme, tol=tol, max_iter=max_iter,
-                 kind="inverse kinematics", verdicts=verdicts, fallback=fallback)
+                 kind="inverse kinematics", verdicts=verdicts, fallback=fallback,
+                 options=options)
 
 
 # ----------------------------------------------------------- the boundary for analyses

@@ -14,7 +14,8 @@ from __future__ import annotations
 import numpy as np
 
 from . import statics
-from .results import DEFAULT_MAX_ITER, DEFAULT_TOL, ConvergenceError, Solution, Status
+from .results import (DEFAULT_MAX_ITER, DEFAULT_TOL, ConvergenceError, Solution,
+                      SolveOptions, Status)
 
 __all__ = ["Tracker", "MODES"]
 
@@ -36,11 +37,27 @@ class Tracker:
     cannot reach on it raises :class:`ConvergenceError` (the tracker keeps its last
     state, so the caller may retry with a smaller step). Steps skip the verdicts
     (stability, geometry) for speed; :meth:`solution` computes them.
+
+    tol, max_iter : the solves' tolerance and iteration limit (defaults DEFAULT_TOL,
+    DEFAULT_MAX_ITER); options : a :class:`~pcm.solver.results.SolveOptions` giving them
+    instead (tol and max_iter, where given, take precedence); its steps and scheme, if
+    set, must be the starting solution's, which every step keeps, and its start and
+    fallback do not apply (a step never leaves the branch).
     """
 
     def __init__(self, start: Solution, tol: float | None = None,
-                 max_iter: int | None = None, mode: str | None = None):
+                 max_iter: int | None = None, mode: str | None = None,
+                 options: SolveOptions | None = None):
         start.check()
+        if options is not None:
+            grid = {"steps": start.steps, "scheme": start.scheme}
+            for name, value in grid.items():
+                if getattr(options, name) not in (None, value):
+                    raise ValueError(f"options.{name}: a tracker keeps its starting "
+                                     f"solution's {name} ({value!r}), got "
+                                     f"{getattr(options, name)!r}")
+            tol = options.tol if tol is None else tol
+            max_iter = options.max_iter if max_iter is None else max_iter
         d = start.design
         if mode is None:
             mode = "inverse" if start.kind == "inverse kinematics" else "forward"
