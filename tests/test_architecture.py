@@ -83,7 +83,7 @@ WINGS = ["model", "io", "engine", "solver", "analysis", "app"]
 #: into the solver wing). The list may only shrink: a module that stops needing its
 #: entry fails the test until the entry goes.
 KNOWN_ENGINE = {"pcm.analysis.continuation", "pcm.analysis.sensitivity",
-                "pcm.analysis.stability", "pcm.analysis.sweep"}
+                "pcm.analysis.stability"}
 KNOWN_PRIVATE = {"pcm.analysis.continuation", "pcm.analysis.stability"}
 
 

@@ -262,3 +262,26 @@ def test_the_strategy_is_a_record_whose_sentence_is_the_message(prototype):
     assert far.strategy == f"continuation from the guess in {r.steps} steps"
     assert far.to_dict()["strategy_record"]["steps"] == r.steps
     assert s.to_dict()["strategy_record"] == pcm.Strategy("beam start").to_dict()
+
+
+def test_one_batched_result_serves_sweeps_paths_and_maps(prototype):
+    """A workspace slice, a path and a sweep over the same four poses are one class
+    (pcm.solver.batch.Batch), with the same per-point values: lengths within 2e-7 mm
+    (each solved to tol 1e-10, about 4e-8 mm), the IK pose reached (within 1e-7 mm of
+    the input), the same JSON keys but the slice's axes, and counts made once."""
+    from pcm.analysis.workspace import workspace_slice
+    from pcm.solver.batch import Batch
+    ws = workspace_slice(prototype, ("x", "y"), (-0.01, 0.01), (-0.01, 0.01), grid=2)
+    poses = ws.inputs.reshape(-1, 6)
+    path = solve_path(prototype, poses=poses)
+    sw = sweep(prototype, poses=poses, executor=cf.ThreadPoolExecutor(1))
+    assert type(ws) is type(path) is type(sw) is Batch is pcm.SweepResult
+    assert ws.shape == (2, 2) and path.shape == sw.shape == (4,)
+    for other in (path, sw):
+        assert np.abs(ws.lengths.reshape(-1, 6) - other.lengths).max() * 1e3 < 2e-7
+    assert np.abs(ws.position - ws.inputs[..., :3]).max() * 1e3 < 1e-7
+    keys = set(ws.to_dict()) - {"vary", "a_values_mm", "b_values_mm"}
+    assert keys == set(path.to_dict()) == set(sw.to_dict())
+    assert (ws.n_failed, ws.n_flagged, path.n_failed) == (0, 0, 0)
+    with pytest.raises(AttributeError, match="no grid"):
+        path.vary
