@@ -60,8 +60,8 @@ def main():
         scheme = kernels.SCHEME_NAMES.index(s.scheme)
 
         def verdict():
-            return assess(robot, s.lengths, s._x, s.position, s.R, load, scales,
-                          s.steps, scheme)
+            return assess(packing.pack(robot), s.lengths, s._x, s.position, s.R, load,
+                          scales, s.steps, scheme)
 
         t_verdict += _time(verdict, args.runs)
         a = verdict()

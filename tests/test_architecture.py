@@ -79,12 +79,11 @@ def test_no_import_cycle():
 #: The wings, lowest first: a module may import its own wing and those below it only.
 WINGS = ["model", "io", "engine", "solver", "analysis", "app"]
 #: Analyses that still reach under the solver wing into the engine's packing, or into a
-#: State's private fields (issue 31: continuation's corrector and these helpers move
-#: into the solver wing). The list may only shrink: a module that stops needing its
-#: entry fails the test until the entry goes.
-KNOWN_ENGINE = {"pcm.analysis.continuation", "pcm.analysis.sensitivity",
-                "pcm.analysis.stability"}
-KNOWN_PRIVATE = {"pcm.analysis.continuation", "pcm.analysis.stability"}
+#: State's private fields. Empty since issue 31 moved continuation's corrector
+#: (pcm.solver.arclength) and the scales and unknown sizes (pcm.solver.statics) into the
+#: solver wing; kept so that a new exception has to be named here.
+KNOWN_ENGINE: set = set()
+KNOWN_PRIVATE: set = set()
 
 
 def _wing(mod: str) -> str | None:
@@ -204,3 +203,20 @@ def test_type_checkers_see_every_lazy_export():
                 seen.update({a.name: imp.module for a in imp.names})
     assert seen == pcm._HOME
     assert (SRC / "py.typed").exists()
+
+
+def test_the_design_is_packed_once_on_the_way_through_a_critical_load():
+    """Issue 31: walking critical_load's design argument through the code (each call
+    site that hands the design on, benchmarks/design_walk.py) enters the engine's
+    packing at most 3 times: the design is packed once (pcm.engine.packing.pack) and the
+    packed arrays travel below the solver instead of the design (it entered 12 times
+    before)."""
+    import importlib.util
+
+    import pcm
+    spec = importlib.util.spec_from_file_location(
+        "design_walk", SRC.parents[1] / "benchmarks" / "design_walk.py")
+    walk = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(walk)
+    s = walk.summary(walk.walk(pcm.load_design()))
+    assert s["packing_entries"] <= 3, s["walk"]

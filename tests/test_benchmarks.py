@@ -60,7 +60,9 @@ def test_benchmark_quick_json(quick, name):
 
 def test_every_benchmark_is_covered():
     scripts = {p.stem for p in BENCH.glob("*.py") if not p.stem.startswith("_")}
-    assert scripts == set(FIGURES) | {"fuzz", "readme_table"}
+    # design_walk measures the code's structure, not its speed (test_architecture.py
+    # runs it)
+    assert scripts == set(FIGURES) | {"fuzz", "readme_table", "design_walk"}
 
 
 def test_readme_table_from_the_benchmarks_json(quick):

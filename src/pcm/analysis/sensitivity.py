@@ -20,7 +20,6 @@ import numpy as np
 import scipy.linalg
 
 from .. import io
-from ..engine import packing
 from ..solver import statics
 from ..solver.statics import Solution
 from ..solver.verdicts import compliance_from_jacobian
@@ -58,7 +57,7 @@ def linearise(sol: Solution) -> Linearisation:
     cols = np.r_[0:nx, nx + n:nx + n + 6]
     Jx = J[:, cols]
     return Linearisation(sol, Jx, scipy.linalg.lu_factor(Jx), J[:, nx:nx + n], nx,
-                         packing.scales(d, sol.lengths), J)
+                         statics.scales(sol), J)
 
 
 def _pose_rows(lin: Linearisation, dx: np.ndarray):

@@ -13,7 +13,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..engine import packing
 from ..model import so3
 from ..solver import statics
 from ..solver.results import Drawing, Solution, State
@@ -42,8 +41,8 @@ def platform_modes(sol: Solution) -> tuple[np.ndarray, np.ndarray]:
     positive."""
     _, J = _assessed(sol)
     d = sol.design
-    return platform_modes_from_jacobian(J, d.n_legs, d.held_mask,
-                                        packing.scales(d, sol.lengths), sol.R)
+    return platform_modes_from_jacobian(J, d.n_legs, d.held_mask, statics.scales(sol),
+                                        sol.R)
 
 
 def platform_eigenvalues(sol: Solution) -> np.ndarray:
@@ -85,8 +84,7 @@ class BucklingMode:
     def dp(self) -> np.ndarray:
         """(3,) platform-origin displacement per unit amplitude (m, base frame)."""
         nx = self.du.size - 6
-        return self.du[nx:nx + 3] * packing.scales(self.solution.design,
-                                                   self.solution.lengths)[0]
+        return self.du[nx:nx + 3] * statics.scales(self.solution)[0]
 
     @property
     def dpsi(self) -> np.ndarray:
@@ -111,10 +109,8 @@ class BucklingMode:
         s = self.solution
         states = tuple(dict(st, p=st["p"] + amplitude * dp)
                        for st, dp in zip(s.rod_states(), self.rod_displacements()))
-        return Drawing(design=s.design, lengths=s.lengths, force=s.force, moment=s.moment,
-                       _x=s._x, position=s.position + amplitude * self.dp,
-                       R=s.R @ so3.exp(amplitude * self.dpsi), steps=s.steps,
-                       scheme=s.scheme, shapes=states)
+        return Drawing.of(s, states, position=s.position + amplitude * self.dp,
+                          R=s.R @ so3.exp(amplitude * self.dpsi))
 
 
 def buckling_mode(sol: Solution, leg: int | None = None) -> BucklingMode:
@@ -122,7 +118,7 @@ def buckling_mode(sol: Solution, leg: int | None = None) -> BucklingMode:
     (a leg number from 1) that leg's own mode with its ends held."""
     lin = linearise(sol)
     d = sol.design
-    ks = packing.leg_sizes(d)
+    ks = statics.unknown_sizes(d)
     nx = sum(ks)
     u = np.zeros(nx + 6)
     if leg is None:

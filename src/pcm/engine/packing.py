@@ -8,6 +8,9 @@ unknowns (base force and moment, the base tangent, the tension). SI units, base 
 
 from __future__ import annotations
 
+import weakref
+from dataclasses import dataclass, field
+
 import numpy as np
 
 from . import kernels
@@ -16,7 +19,7 @@ from ..model.design import BASE_JOINTS, Design
 from .kernels import layout as K
 from ..model.rod import AIR_DENSITY
 
-__all__ = ["packed", "load_vector", "leg_inertia", "leg_damping", "platform_array",
+__all__ = ["Packed", "pack", "packed", "load_vector", "leg_inertia", "leg_damping", "platform_array",
            "set_platform_load", "step_unknown_scales", "step_options", "platform_motion",
            "perturbation_positions", "step_tensions", "rod_points",
            "scales", "leg_sizes", "unknown_scales", "frames", "plate_geometry", "base_forces",
@@ -24,19 +27,169 @@ __all__ = ["packed", "load_vector", "leg_inertia", "leg_damping", "platform_arra
            "base_tangents", "tensions"]
 
 
+@dataclass(frozen=True, eq=False)
+class Packed:
+    """A design in the kernels' arrays, packed once (:func:`pack`): what the solver asks
+    of a design, so that the design itself need not travel below the solver. Holds no
+    reference to the design. Arrays read-only; SI units, base frame.
+
+    P (n, NP) leg parameters; flags (n, NFLAGS) int64 leg flags (joints, spin); weight
+    (3,) platform weight (N); load0 (NLOAD,) the load array with no applied load
+    (:meth:`load`); sizes each leg's number of base unknowns (= residuals), nx their
+    sum; EI the mean bending stiffness (N m^2) of the force scale; Rb, Ra (n, 3, 3) each
+    leg's base and tip frames (see :func:`frames`); plates the plate and contact
+    geometry (radii (n,) m, base points, hole axes, attachment points and axes in the
+    platform frame); held (6,) bool, the pose coordinates a guide holds; spherical (n,)
+    bool, the spherical bases; memo: the solver's own per-design results (its reference
+    configurations), kept as long as the design lives.
+    """
+
+    P: np.ndarray
+    flags: np.ndarray
+    weight: np.ndarray
+    load0: np.ndarray
+    sizes: tuple
+    EI: float
+    Rb: np.ndarray
+    Ra: np.ndarray
+    plates: tuple
+    held: np.ndarray
+    spherical: np.ndarray
+    memo: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def n(self) -> int:
+        """Number of legs."""
+        return self.P.shape[0]
+
+    @property
+    def nx(self) -> int:
+        """Number of leg unknowns (the sum of ``sizes``)."""
+        return sum(self.sizes)
+
+    @property
+    def arrays(self) -> tuple:
+        """(P, flags, weight), as the kernels take them."""
+        return self.P, self.flags, self.weight
+
+    def load(self, force=(0.0, 0.0, 0.0), moment=(0.0, 0.0, 0.0)) -> np.ndarray:
+        """The kernels' platform-load array (NLOAD,) with the applied force (N) and
+        moment (N m) at the platform-frame origin, base frame (see :func:`load_vector`)."""
+        a = self.load0.copy()
+        a[K.LD_FORCE:K.LD_FORCE + 3] = force
+        a[K.LD_MOMENT:K.LD_MOMENT + 3] = moment
+        return a
+
+    def scales(self, lengths) -> np.ndarray:
+        """The solver's scales [ls, fs, ms] (..., 3) of leg lengths (..., n): length (the
+        mean leg length, m), force (mean EI / ls^2, N) and moment (fs ls, N m). Residuals
+        and unknowns are divided by them, so that every block is O(1); tolerances refer
+        to them (kernels.sweeps._scales_of computes them the same way)."""
+        ls = np.mean(np.asarray(lengths, dtype=float), axis=-1)
+        fs = self.EI / ls**2
+        return np.stack([ls, fs, fs * ls], axis=-1)
+
+    def unknown_scales(self, lengths) -> np.ndarray:
+        """(nx,) scale of each leg unknown in the solver's scaled vector (legs in order,
+        each its ``sizes`` slots): force, moment or angle units of :meth:`scales`."""
+        sc = self.scales(lengths)
+        return np.array([kernels.unknown_scale(j, self.flags[i, K.FL_BASE], sc)
+                         for i, k in enumerate(self.sizes) for j in range(k)])
+
+    def step_unknown_scales(self, sc) -> np.ndarray:
+        """(n, NX) scale of each leg unknown of the time-stepping kernels (all NX slots
+        are unknowns there, the spin included), from the scales [ls, fs, ms]."""
+        return np.array([[kernels.unknown_scale(j, self.flags[i, K.FL_BASE], sc)
+                          for j in range(K.NX)] for i in range(self.n)])
+
+    def base_moments(self, unknowns) -> np.ndarray:
+        """(n, 3) internal moment m(0) at each leg's base (N m, base frame); zero about
+        the tangent of a torsion-free base and zero for a spherical one."""
+        X = np.asarray(unknowns, dtype=float)
+        out = np.zeros((self.n, 3))
+        for i in range(self.n):
+            base = self.flags[i, K.FL_BASE]
+            if base == K.SPHERICAL:
+                continue
+            mu = X[i, K.X_MU:K.X_MU + 3].copy()
+            if base != K.CLAMPED:
+                mu[2] = 0.0
+            out[i] = self.Rb[i] @ mu
+        return out
+
+    def base_tangents(self, unknowns) -> np.ndarray:
+        """(..., n, 3) unit tangent of each rod at its base (base frame) from leg unknowns
+        (..., n, NX): the hole's axis, or for a spherical base the tilted one."""
+        X = np.asarray(unknowns, dtype=float)
+        out = np.zeros(X.shape[:-1] + (3,))
+        for i in range(self.n):
+            if self.spherical[i]:
+                for idx in np.ndindex(X.shape[:-2]):
+                    a = X[idx + (i,)]
+                    tilt = np.array([a[K.X_TILT], a[K.X_TILT + 1], 0.0])
+                    out[idx + (i,)] = (self.Rb[i] @ so3.exp(tilt))[:, 2]
+            else:
+                out[..., i, :] = self.Rb[i][:, 2]
+        return out
+
+    def tensions(self, unknowns) -> np.ndarray:
+        """(..., n) axial force at each leg's base, n(0) . tangent (N, positive =
+        tension), from leg unknowns in the kernels' layout (..., n, NX): the one place it
+        is computed."""
+        return np.einsum("...j,...j->...", base_forces(unknowns),
+                         self.base_tangents(unknowns))
+
+
+#: The packed designs, by the design's identity, while the design lives.
+_PACKED: dict = {}
+
+
+def pack(design: Design) -> Packed:
+    """The design in the kernels' arrays (:class:`Packed`), computed once per design (it
+    is immutable) and kept while the design lives."""
+    key = id(design)
+    hit = _PACKED.get(key)
+    if hit is not None and hit[0]() is design:
+        return hit[1]
+    out = _packed(design)
+    _PACKED[key] = (weakref.ref(design, lambda _, key=key: _PACKED.pop(key, None)), out)
+    return out
+
+
 def packed(design: Design):
     """Kernel arrays of a design: (P (n, NP) leg parameters, flags (n, NFLAGS) int64,
-    platform weight (3,) N). Computed once per design (it is immutable) and read-only."""
-    cached = design.__dict__.get("_packed")
-    if cached is None:
-        cached = _pack(design)
-        design.__dict__["_packed"] = cached
-    for a in cached:
-        # read-only always: a design unpickled in a worker process brings its arrays
-        # back writable, and numba would compile every kernel again for that type
+    platform weight (3,) N); :attr:`Packed.arrays` of :func:`pack`."""
+    return pack(design).arrays
+
+
+def _packed(design: Design) -> Packed:
+    P, F, weight = _pack(design)
+    n = design.n_legs
+    # read-only always: numba compiles a kernel once per array type, and a writable
+    # array is another type (the compiled module declares read-only ones)
+    for a in (P, F, weight):
+        a.setflags(write=False)
+    Rb = P[:, K.P_RB:K.P_RB + 9].reshape(n, 3, 3)
+    Ra = P[:, K.P_RA:K.P_RA + 9].reshape(n, 3, 3)
+    plates = (np.array([leg.rod.diameter / 2 for leg in design.legs]),
+              np.ascontiguousarray(design.base_points), np.ascontiguousarray(Rb[:, :, 2]),
+              np.ascontiguousarray(design.platform_points),
+              np.ascontiguousarray(Ra[:, :, 2]))
+    load0 = np.zeros(K.NLOAD)
+    load0[K.LD_WEIGHT:K.LD_WEIGHT + 3] = design.platform_mass * design.gravity
+    load0[K.LD_COM:K.LD_COM + 3] = design.platform_com
+    load0[K.LD_HELD:K.LD_HELD + 6] = design.held_mask
+    load0[K.LD_HELD_POS:K.LD_HELD_POS + 3] = design.held_pose[:3]
+    load0[K.LD_HELD_R:K.LD_HELD_R + 9] = so3.exp(design.held_pose[3:]).ravel()
+    out = Packed(P=P, flags=F, weight=weight, load0=load0,
+                 sizes=tuple(int(kernels.leg_size(F[i])) for i in range(n)),
+                 EI=design.bending_stiffness, Rb=Rb, Ra=Ra, plates=plates,
+                 held=np.array(design.held_mask, dtype=bool),
+                 spherical=np.array([leg.base_joint == "spherical" for leg in design.legs]))
+    for a in (load0, Rb, Ra, out.held, out.spherical, *plates):
         if a.flags.writeable:
             a.setflags(write=False)
-    return cached
+    return out
 
 
 def _pack(design: Design):
@@ -67,15 +220,7 @@ def load_vector(design: Design, force=(0.0, 0.0, 0.0), moment=(0.0, 0.0, 0.0)) -
     at the platform-frame origin (base frame), the platform weight (N, base frame) and
     its point of application (m, platform frame), then the guide: a held mask over the
     pose coordinates and the pose it holds (nominal position, rotation matrix)."""
-    a = np.zeros(K.NLOAD)
-    a[K.LD_FORCE:K.LD_FORCE + 3] = force
-    a[K.LD_MOMENT:K.LD_MOMENT + 3] = moment
-    a[K.LD_WEIGHT:K.LD_WEIGHT + 3] = design.platform_mass * design.gravity
-    a[K.LD_COM:K.LD_COM + 3] = design.platform_com
-    a[K.LD_HELD:K.LD_HELD + 6] = design.held_mask
-    a[K.LD_HELD_POS:K.LD_HELD_POS + 3] = design.held_pose[:3]
-    a[K.LD_HELD_R:K.LD_HELD_R + 9] = so3.exp(design.held_pose[3:]).ravel()
-    return a
+    return pack(design).load(force, moment)
 
 
 def leg_inertia(design: Design) -> np.ndarray:
@@ -125,11 +270,8 @@ def set_platform_load(plat: np.ndarray, force, moment) -> None:
 
 
 def step_unknown_scales(design: Design, sc) -> np.ndarray:
-    """(n, NX) scale of each leg unknown of the time-stepping kernels (all NX slots are
-    unknowns there, the spin included), from the scales [ls, fs, ms]."""
-    _, F, _ = packed(design)
-    return np.array([[kernels.unknown_scale(j, F[i, K.FL_BASE], sc) for j in range(K.NX)]
-                     for i in range(design.n_legs)])
+    """:meth:`Packed.step_unknown_scales` of the design."""
+    return pack(design).step_unknown_scales(sc)
 
 
 def platform_motion(zq) -> tuple:
@@ -183,28 +325,18 @@ def rod_points(Y) -> np.ndarray:
 
 
 def scales(design: Design, lengths) -> np.ndarray:
-    """The solver's scales [ls, fs, ms] (..., 3) of leg lengths (..., n): length (the
-    mean leg length, m), force (mean EI / ls^2, N) and moment (fs ls, N m). Residuals and
-    unknowns are divided by them, so that every block is O(1); tolerances refer to them
-    (kernels.sweeps._scales_of computes them the same way)."""
-    ls = np.mean(np.asarray(lengths, dtype=float), axis=-1)
-    fs = design.bending_stiffness / ls**2
-    return np.stack([ls, fs, fs * ls], axis=-1)
+    """:meth:`Packed.scales` of the design: [ls, fs, ms] (..., 3) of lengths (..., n)."""
+    return pack(design).scales(lengths)
 
 
 def leg_sizes(design: Design) -> list[int]:
     """Number of base unknowns of each leg (equal to its number of residuals)."""
-    _, F, _ = packed(design)
-    return [int(kernels.leg_size(F[i])) for i in range(design.n_legs)]
+    return list(pack(design).sizes)
 
 
 def unknown_scales(design: Design, lengths) -> np.ndarray:
-    """(nx,) scale of each leg unknown in the solver's scaled vector (legs in order, each
-    its leg_sizes() slots): force, moment or angle units of :func:`scales`."""
-    _, F, _ = packed(design)
-    sc = scales(design, lengths)
-    return np.array([kernels.unknown_scale(j, F[i, K.FL_BASE], sc)
-                     for i, k in enumerate(leg_sizes(design)) for j in range(k)])
+    """:meth:`Packed.unknown_scales` of the design."""
+    return pack(design).unknown_scales(lengths)
 
 
 def base_forces(unknowns) -> np.ndarray:
@@ -214,66 +346,31 @@ def base_forces(unknowns) -> np.ndarray:
 
 
 def base_moments(design: Design, unknowns) -> np.ndarray:
-    """(n, 3) internal moment m(0) at each leg's base (N m, base frame); zero about the
-    tangent of a torsion-free base and zero for a spherical one."""
-    X = np.asarray(unknowns, dtype=float)
-    Rb = frames(design)[0]
-    out = np.zeros((design.n_legs, 3))
-    for i, leg in enumerate(design.legs):
-        if leg.base_joint == "spherical":
-            continue
-        mu = X[i, K.X_MU:K.X_MU + 3].copy()
-        if leg.base_joint != "clamped":
-            mu[2] = 0.0
-        out[i] = Rb[i] @ mu
-    return out
+    """:meth:`Packed.base_moments` of the design."""
+    return pack(design).base_moments(unknowns)
 
 
 def frames(design: Design) -> tuple[np.ndarray, np.ndarray]:
     """(n, 3, 3) each leg's base frame Rb and tip frame Ra (platform frame): the rod
-    leaves its hole along Rb e3 and meets the platform along Ra e3. Read-only, from
-    :func:`packed`."""
-    P, _, _ = packed(design)
-    n = design.n_legs
-    return (P[:, K.P_RB:K.P_RB + 9].reshape(n, 3, 3), P[:, K.P_RA:K.P_RA + 9].reshape(n, 3, 3))
+    leaves its hole along Rb e3 and meets the platform along Ra e3. Read-only."""
+    p = pack(design)
+    return p.Rb, p.Ra
 
 
 def plate_geometry(design: Design) -> tuple:
-    """(radii (n,) m, base points (n, 3), hole axes (n, 3), attachment points (n, 3,
-    platform frame), attachment axes (n, 3, platform frame)): what the plate and contact
-    verdicts read, computed once per design (it is immutable)."""
-    cached = design.__dict__.get("_plate_geometry")
-    if cached is None:
-        Rb, Ra = frames(design)
-        cached = (np.array([leg.rod.diameter / 2 for leg in design.legs]),
-                  np.ascontiguousarray(design.base_points),
-                  np.ascontiguousarray(Rb[:, :, 2]),
-                  np.ascontiguousarray(design.platform_points),
-                  np.ascontiguousarray(Ra[:, :, 2]))
-        for a in cached:
-            a.setflags(write=False)
-        design.__dict__["_plate_geometry"] = cached
-    return cached
+    """:attr:`Packed.plates` of the design: (radii (n,) m, base points (n, 3), hole axes
+    (n, 3), attachment points (n, 3, platform frame), attachment axes (n, 3, platform
+    frame)), what the plate and contact verdicts read."""
+    return pack(design).plates
 
 
 def base_tangents(design: Design, unknowns) -> np.ndarray:
-    """(..., n, 3) unit tangent of each rod at its base (base frame) from leg unknowns
-    (..., n, NX): the hole's axis, or for a spherical base the tilted one."""
-    X = np.asarray(unknowns, dtype=float)
-    Rb = frames(design)[0]
-    out = np.zeros(X.shape[:-1] + (3,))
-    for i, leg in enumerate(design.legs):
-        if leg.base_joint == "spherical":
-            for idx in np.ndindex(X.shape[:-2]):
-                a = X[idx + (i,)]
-                tilt = np.array([a[K.X_TILT], a[K.X_TILT + 1], 0.0])
-                out[idx + (i,)] = (Rb[i] @ so3.exp(tilt))[:, 2]
-        else:
-            out[..., i, :] = Rb[i][:, 2]
-    return out
+    """:meth:`Packed.base_tangents` of the design."""
+    return pack(design).base_tangents(unknowns)
 
 
 def tensions(design: Design, unknowns) -> np.ndarray:
-    """(..., n) axial force at each leg's base, n(0) . tangent (N, positive = tension),
-    from leg unknowns in the kernels' layout (..., n, NX): the one place it is computed."""
-    return np.einsum("...j,...j->...", base_forces(unknowns), base_tangents(design, unknowns))
+    """:meth:`Packed.tensions` of the design."""
+    return pack(design).tensions(unknowns)
+
+

@@ -18,7 +18,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import io
-from ..engine import packing
 from ..io import POSE_UNITS
 from ..model import so3
 from .results import noise_floors
@@ -343,19 +342,19 @@ def put_chain(out: dict, c, ok, verdicts: bool, on_branch: bool) -> None:
     as 0), on_branch that of the chain's first point."""
     if not ok.any():
         return
-    design = c.first.design
+    model = c.first.packed
     L, X = c.lengths[ok], c.X[ok]
-    ls, fs, _, angle = noise_floors(design, L, c.first.tol)
+    ls, fs, _, angle = noise_floors(model, L, c.first.tol)
     out["converged"][ok] = True
     out["residual"][ok] = c.residual[ok]
     out["iterations"][ok] = c.iterations[ok]
     out["lengths"][ok] = L
-    out["tensions"][ok] = io.zero_noise(packing.tensions(design, X), fs[:, None])
+    out["tensions"][ok] = io.zero_noise(model.tensions(X), fs[:, None])
     out["position"][ok] = io.zero_noise(c.position[ok], ls[:, None])
     out["rotvec"][ok] = io.zero_noise(so3.log(c.R[ok]), angle)
     out["on_branch"][ok] = on_branch
     if verdicts:
-        v = assess_chain(design, c, on_branch)
+        v = assess_chain(model, c, on_branch)
         out["stable"][ok] = v["stable"][ok]
         out["admissible"][ok] = v["admissible"][ok]
         out["clearance"][ok] = v["clearance"][ok]

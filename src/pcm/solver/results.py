@@ -137,12 +137,12 @@ class Strategy:
         return out
 
 
-def noise_floors(design, lengths, tol: float) -> tuple:
+def noise_floors(model, lengths, tol: float) -> tuple:
     """(length m, force N, moment N m, angle rad): the resolution of a solve at
-    tolerance ``tol``, NOISE_TOLS x tol times the scales of :func:`pcm.engine.packing.scales`
-    (each (...,) for lengths (..., n); radians as they are); values below it are noise
-    (shown as 0)."""
-    ls, fs, ms = np.moveaxis(packing.scales(design, lengths) * (NOISE_TOLS * tol), -1, 0)
+    tolerance ``tol``, NOISE_TOLS x tol times the scales of the packed design ``model``
+    (:meth:`pcm.engine.packing.Packed.scales`; each (...,) for lengths (..., n); radians
+    as they are); values below it are noise (shown as 0)."""
+    ls, fs, ms = np.moveaxis(model.scales(lengths) * (NOISE_TOLS * tol), -1, 0)
     return ls, fs, ms, NOISE_TOLS * tol
 
 
@@ -214,6 +214,19 @@ class State:
         for name in ("lengths", "position", "R", "_x", "force", "moment"):
             object.__setattr__(self, name, _frozen(getattr(self, name)))
 
+    def __getstate__(self) -> dict:
+        """For pickle: the fields, without the packed design (looked up again where
+        the state is unpickled)."""
+        out = dict(self.__dict__)
+        out.pop("packed", None)
+        return out
+
+    @functools.cached_property
+    def packed(self) -> packing.Packed:
+        """The design in the kernels' arrays (:func:`pcm.engine.packing.pack`), looked up
+        once per state: what the solver asks of the design."""
+        return packing.pack(self.design)
+
     @functools.cached_property
     def rotvec(self) -> np.ndarray:
         """(3,) rotation vector (rad) of ``R``: R = exp(hat(rotvec)). Read-only, computed
@@ -227,7 +240,7 @@ class State:
         in the base frame."""
         steps = self.steps if steps is None else int(steps)
         if steps not in self._states:
-            P, F, _ = packing.packed(self.design)
+            P, F = self.packed.P, self.packed.flags
             out = []
             for i in range(self.design.n_legs):
                 a = kernels.rod_states(P[i], F[i], float(self.lengths[i]),
@@ -246,6 +259,17 @@ class Drawing(State):
     integrated (a buckling or vibration mode displaced, for the figures)."""
 
     shapes: tuple = ()
+
+    @classmethod
+    def of(cls, state: State, shapes, position=None, R=None) -> "Drawing":
+        """``state`` drawn with the rod centrelines ``shapes`` (per leg a dict as
+        :meth:`State.rod_states` returns) and, where given, another platform pose
+        (position m, R platform to base frame)."""
+        return cls(design=state.design, lengths=state.lengths, force=state.force,
+                   moment=state.moment, _x=state._x,
+                   position=state.position if position is None else position,
+                   R=state.R if R is None else R, steps=state.steps, scheme=state.scheme,
+                   shapes=tuple(shapes))
 
     def rod_states(self, steps: int | None = None) -> list[dict]:
         """The given shapes (``steps`` is ignored)."""
@@ -296,7 +320,7 @@ class Solution(State):
     def __getstate__(self) -> dict:
         """For pickle (a result sent back by a worker process): the read-only view of
         the residual blocks as a plain dict."""
-        return dict(self.__dict__, residual_blocks=dict(self.residual_blocks))
+        return dict(super().__getstate__(), residual_blocks=dict(self.residual_blocks))
 
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state, residual_blocks=MappingProxyType(
@@ -408,7 +432,7 @@ class Solution(State):
         """Pose, tensions and base wrenches in user units, the values below the solve's
         resolution (NOISE_TOLS x its tolerance times the length, force and moment scales
         of :func:`pcm.engine.packing.scales`; radians for the rotation) set to 0."""
-        ls, fs, ms, angle = noise_floors(self.design, self.lengths, self.tol)
+        ls, fs, ms, angle = noise_floors(self.packed, self.lengths, self.tol)
         z = io.zero_noise
         return {"position_mm": z(self.position, ls) * io.MM,
                 "rotation_deg": z(self.rotvec, angle) * io.DEG,
@@ -482,19 +506,19 @@ class Solution(State):
     def base_moment(self) -> np.ndarray:
         """(n, 3) internal moment m(0) at each leg's base (N m, base frame); zero about the
         tangent of a torsion-free base and zero for a spherical one."""
-        return packing.base_moments(self.design, self._x)
+        return self.packed.base_moments(self._x)
 
     @property
     def base_tangents(self) -> np.ndarray:
         """(n, 3) unit tangent of each rod at its base (base frame): the hole's axis, or
         for a spherical base the tilted one."""
-        return packing.base_tangents(self.design, self._x)
+        return self.packed.base_tangents(self._x)
 
     @property
     def tensions(self) -> np.ndarray:
         """(n,) axial force at each base, n(0) . tangent (N, positive = tension): the
         actuator force."""
-        return packing.tensions(self.design, self._x)
+        return self.packed.tensions(self._x)
 
     @property
     def tip_force(self) -> np.ndarray:

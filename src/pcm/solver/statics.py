@@ -33,7 +33,8 @@ from .results import (DEFAULT_MAX_ITER, DEFAULT_SCHEME, DEFAULT_STEPS, DEFAULT_T
                       Solution, SolveOptions, State, Status, Strategy, _STATUS)
 from .verdicts import Assessment, assess
 
-__all__ = ["forward", "inverse", "solve", "equilibrium", "jacobian", "moved", "beam_state",
+__all__ = ["forward", "inverse", "solve", "equilibrium", "jacobian", "moved", "scales",
+           "unknown_sizes", "beam_state",
            "beam_lengths", "assessment", "TrackState", "chain", "START_METHODS", "LIMITS"]
 
 
@@ -78,7 +79,7 @@ def _cold_pose(design: Design, L: np.ndarray):
 START_METHODS = ("beam", "straight")
 
 
-def _start(design: Design, L, pose, free, method):
+def _start(design: Design, model, L, pose, free, method):
     """Initial leg unknowns, lengths and pose for a cold start.
 
     In both methods the free pose coordinates are first fitted so that linear
@@ -90,7 +91,7 @@ def _start(design: Design, L, pose, free, method):
     start for IK: a length change then alters only axial forces.)
     """
     n = design.n_legs
-    P, Fl, _ = packing.packed(design)
+    P, Fl = model.P, model.flags
     L = np.array(L, dtype=float)
     pose = np.array(pose, dtype=float)
     held = design.held_mask
@@ -115,19 +116,21 @@ class _Problem:
     rotation vector] are unknown (``free``), the values ``g`` of the given ones (and a
     seed for the others), the load, the options."""
 
-    def __init__(self, design, free, g, F, M, opts, kind, start):
+    def __init__(self, design, free, g, F, M, opts, kind, start, model=None):
         n = design.n_legs
         self.design, self.free, self.g = design, free, g
         self.F, self.M, self.opts, self.kind, self.start = F, M, opts, kind, start
-        self.P, self.Fl, _ = packing.packed(design)
-        self.load = packing.load_vector(design, F, M)
-        self.load0 = packing.load_vector(design)
+        self.model = packing.pack(design) if model is None else model
+        self.P, self.Fl = self.model.P, self.model.flags
+        self.load = self.model.load(F, M)
+        self.load0 = self.model.load()
         self.rot_chart = bool(free[n + 3:].any() and not free[n + 3:].all())
         self.scheme = kernels.SCHEME_NAMES.index(opts["scheme"])
 
     def with_values(self, g, F, M) -> "_Problem":
         """The same problem at other given values and load."""
-        return _Problem(self.design, self.free, g, F, M, self.opts, self.kind, self.start)
+        return _Problem(self.design, self.free, g, F, M, self.opts, self.kind, self.start,
+                        self.model)
 
 
 class _Raw:
@@ -191,7 +194,7 @@ def _newton(pb: _Problem, raw: _Raw, theta_stop: float = np.inf) -> _Raw:
         if not pb.rot_chart:
             raw.Rp = so3.exp(raw.rv)
     o = pb.opts
-    raw.scales = packing.scales(pb.design, raw.L)  # from the start, as every solve's tolerance
+    raw.scales = pb.model.scales(raw.L)  # from the start, as every solve's tolerance
     raw.code = int(kernels.newton(
         (pb.P, pb.Fl, pb.load, raw.scales, o["steps"], pb.scheme), (pb.free, pb.rot_chart),
         (raw.X, raw.L, raw.pc, raw.Rp, raw.rv), (o["tol"], o["max_iter"], float(theta_stop)),
@@ -208,7 +211,7 @@ def _follow(pb: _Problem, raw: _Raw, g0, load0, g1, load1, coarse: bool = False)
     solved to kernels.FOLLOW_TOL only (a branch check, not an answer)."""
     out = raw.copy()
     o = pb.opts
-    out.scales = packing.scales(pb.design, raw.L)
+    out.scales = pb.model.scales(raw.L)
     steps = _coarse(o["steps"]) if coarse else o["steps"]
     tol = max(o["tol"], kernels.FOLLOW_TOL) if coarse else o["tol"]
     code = kernels.follow((pb.P, pb.Fl, load0, out.scales, steps, pb.scheme),
@@ -226,7 +229,7 @@ def _follow(pb: _Problem, raw: _Raw, g0, load0, g1, load1, coarse: bool = False)
 def _start_raw(pb: _Problem, method: str) -> _Raw:
     """A cold start for pb (see :func:`_start`)."""
     n = pb.design.n_legs
-    X, L, pose = _start(pb.design, pb.g[:n], pb.g[n:], pb.free, method)
+    X, L, pose = _start(pb.design, pb.model, pb.g[:n], pb.g[n:], pb.free, method)
     return _Raw(X, L, pose[:3].copy(), so3.exp(pose[3:]), pose[3:].copy())
 
 
@@ -270,9 +273,8 @@ def _reference_values(pb: _Problem) -> np.ndarray:
         ref[:n] = d.nominal_lengths if d.nominal_lengths is not None else g[:n].mean()
         return ref
     if given_L.any():
-        P, Fl, _ = packing.packed(d)
         X, Lb = np.zeros((n, 6)), np.zeros(n)
-        kernels.beam_guess(P, Fl, np.array(g[n:], dtype=float), X, Lb)
+        kernels.beam_guess(pb.P, pb.Fl, np.array(g[n:], dtype=float), X, Lb)
         ref[:n][given_L] = Lb[given_L]
         return ref
     if d.nominal_position is not None:
@@ -293,10 +295,10 @@ def _reference(pb: _Problem):
     o = dict(pb.opts, steps=_coarse(pb.opts["steps"]))
     key = (pb.free.tobytes(), gref[~pb.free].tobytes(), o["steps"], o["scheme"], o["tol"],
            o["max_iter"], pb.start)
-    cache = pb.design.__dict__.setdefault("_references", {})
+    cache = pb.model.memo.setdefault("references", {})
     if key not in cache:
         rp = _Problem(pb.design, pb.free, gref, np.zeros(3), np.zeros(3), o, pb.kind,
-                      pb.start)
+                      pb.start, pb.model)
         raw = None
         for attempt in (lambda: _direct(rp, pb.start), lambda: _direct(rp, _other(pb.start)),
                         lambda: _home_continuation(rp, 4, pb.start)):
@@ -410,7 +412,7 @@ def _warm(pb: _Problem, guess: State, fallback: bool) -> tuple[_Raw, bool | None
     False no cold plan is tried."""
     if isinstance(guess, Solution) and guess.converged and guess.design is pb.design:
         g0 = np.concatenate([guess.lengths, guess.position, guess.rotvec])
-        load0 = packing.load_vector(pb.design, guess.force, guess.moment)
+        load0 = pb.model.load(guess.force, guess.moment)
         path = _follow(pb, _Raw.of(guess), g0, load0, pb.g, pb.load)
         if path.converged:
             return path, True, (Strategy("warm start", steps=path.steps) if path.steps <= 1
@@ -444,7 +446,7 @@ def _finish(pb: _Problem, raw: _Raw, on_branch, strategy: Strategy | None,
     status = _STATUS[int(raw.code)]
     stab = geom = J = None
     if status is Status.CONVERGED and verdicts:
-        a = assess(pb.design, raw.L, raw.X, raw.pc, raw.Rp, pb.load, raw.scales, o["steps"],
+        a = assess(pb.model, raw.L, raw.X, raw.pc, raw.Rp, pb.load, raw.scales, o["steps"],
                    pb.scheme)
         stab, geom, J = a.stability, a.geometry, a.jacobian
     return Solution(design=pb.design, kind=pb.kind, status=status,
@@ -545,7 +547,8 @@ def equilibrium(design: Design, state: State, *, free=None, kind: str = "forward
     opts = dict(steps=state.steps, scheme=state.scheme,
                 tol=DEFAULT_TOL if tol is None else float(tol), max_iter=DEFAULT_MAX_ITER)
     g = np.concatenate([state.lengths, state.position, state.rotvec])
-    pb = _Problem(design, free, g, state.force, state.moment, opts, kind, "beam")
+    pb = _Problem(design, free, g, state.force, state.moment, opts, kind, "beam",
+                  state.packed)
     record = (strategy if isinstance(strategy, Strategy) or not strategy
               else Strategy(strategy)) or None
     return _finish(pb, _newton(pb, _Raw.of(state)), on_branch, record, verdicts)
@@ -675,20 +678,19 @@ def inverse(design: Design, position, rotvec=(0.0, 0.0, 0.0), *, force=None, mom
 
 def jacobian(state: State) -> tuple[np.ndarray, np.ndarray]:
     """Residual r (m,) and Jacobian J (m, nx + n + 6) of the coupled problem at a state,
-    both scaled by :func:`pcm.engine.packing.scales` of its lengths: rows each leg's residuals
-    (:func:`pcm.engine.packing.leg_sizes`), then the platform balance (6); columns each leg's
+    both scaled by :func:`scales` of its lengths: rows each leg's residuals
+    (:func:`unknown_sizes`), then the platform balance (6); columns each leg's
     unknowns (nx in all), the n lengths, the platform position (3) and psi (3), a
     body-frame rotation increment (R <- R exp(hat(psi))). At a converged solution the
     Jacobian computed with its verdicts is returned (r then None)."""
     J = getattr(state, "_jacobian", None)
     if J is not None:
         return None, J
-    d = state.design
-    P, F, _ = packing.packed(d)
-    return kernels.jacobian_dense(P, F, state.lengths.copy(), state._x.copy(),
+    m = state.packed
+    return kernels.jacobian_dense(m.P, m.flags, state.lengths.copy(), state._x.copy(),
                                   state.position.copy(), state.R.copy(),
-                                  packing.load_vector(d, state.force, state.moment),
-                                  packing.scales(d, state.lengths), state.steps,
+                                  m.load(state.force, state.moment),
+                                  m.scales(state.lengths), state.steps,
                                   kernels.SCHEME_NAMES.index(state.scheme))
 
 
@@ -699,20 +701,34 @@ def moved(state: State, du, force=None, moment=None) -> State:
     State, not an equilibrium."""
     d = state.design
     du = np.asarray(du, dtype=float)
-    nx = sum(packing.leg_sizes(d))
+    m = state.packed
+    nx = m.nx
     X = state._x.copy()
-    u = du[:nx] * packing.unknown_scales(d, state.lengths)
+    u = du[:nx] * m.unknown_scales(state.lengths)
     off = 0
-    for i, k in enumerate(packing.leg_sizes(d)):
+    for i, k in enumerate(m.sizes):
         X[i, :k] += u[off:off + k]
         off += k
-    ls = packing.scales(d, state.lengths)[0]
+    ls = m.scales(state.lengths)[0]
     return State(design=d, lengths=state.lengths, _x=X,
                  position=state.position + du[nx:nx + 3] * ls,
                  R=state.R @ so3.exp(du[nx + 3:nx + 6]),
                  force=state.force if force is None else force,
                  moment=state.moment if moment is None else moment,
                  steps=state.steps, scheme=state.scheme)
+
+
+def scales(state: State) -> np.ndarray:
+    """(3,) the scales [length m, force N, moment N m] of :func:`jacobian`'s scaled rows
+    and columns at this state's lengths (the mean leg length, mean EI over its square,
+    and their product)."""
+    return state.packed.scales(state.lengths)
+
+
+def unknown_sizes(design: Design) -> tuple[int, ...]:
+    """Number of base unknowns of each leg (equal to its number of residuals): the
+    blocks of :func:`jacobian`'s leg rows and columns, legs in order."""
+    return packing.pack(design).sizes
 
 
 def beam_state(design: Design, lengths, position, rotvec, *, force=None, moment=None,
@@ -759,9 +775,9 @@ class TrackState:
             self.free[:n] = True
         else:
             self.free[n:] = True
-        P, F, _ = packing.packed(d)
-        self.model = (P, F, packing.load_vector(d, start.force, start.moment),
-                      packing.scales(d, start.lengths), start.steps,
+        m = start.packed
+        self.model = (m.P, m.flags, m.load(start.force, start.moment),
+                      m.scales(start.lengths), start.steps,
                       kernels.SCHEME_NAMES.index(start.scheme))
         self.L = start.lengths.copy()
         self.X = start._x.copy()
@@ -775,8 +791,8 @@ class TrackState:
         self.hist_R = np.zeros((depth, 3, 3))
         self.nhist = np.array([0], dtype=np.int64)
         self.push()
-        m = sum(packing.leg_sizes(d)) + 6
-        self.H = np.zeros((m, m))  # approximate inverse Jacobian (scaled)
+        size = m.nx + 6
+        self.H = np.zeros((size, size))  # approximate inverse Jacobian (scaled)
         self.H_state = np.zeros(1, dtype=np.int64)
         self.info = np.zeros(kernels.INFO)
         # the kernel's bundles, built once (their arrays are updated in place), and its
@@ -882,14 +898,14 @@ def chain(first: Solution, given: np.ndarray, tol: float = DEFAULT_TOL,
         free[:n] = True
     else:
         free[n:] = True
-    P, F, _ = packing.packed(d)
+    m = first.packed
     k = given.shape[0]
     oX, oL = np.zeros((k, n, kernels.NX)), np.zeros((k, n))
     opc, oR = np.zeros((k, 3)), np.zeros((k, 3, 3))
     code, res, its = np.zeros(k, dtype=np.int64), np.zeros(k), np.zeros(k, dtype=np.int64)
     steps = first.steps
-    model = (P, F, packing.load_vector(d, first.force, first.moment),
-             packing.scales(d, first.lengths), steps, kernels.SCHEME_NAMES.index(first.scheme))
+    model = (m.P, m.flags, m.load(first.force, first.moment), m.scales(first.lengths), steps,
+             kernels.SCHEME_NAMES.index(first.scheme))
     kv = k if verdicts else 0
     vout = {"schur": np.full((kv, 6, 6), np.nan), "ncp": np.zeros((kv, n), dtype=np.int64),
             "base_depth": np.zeros((kv, n)), "platform_depth": np.zeros((kv, n)),
@@ -900,7 +916,7 @@ def chain(first: Solution, given: np.ndarray, tol: float = DEFAULT_TOL,
                         (first._x.copy(), first.lengths.copy(), first.position.copy(),
                          first.R.copy()),
                         (oX, oL, opc, oR, code, res, its), bool(verdicts),
-                        packing.plate_geometry(d), tuple(vout.values()))
+                        m.plates, tuple(vout.values()))
     return Chain(first, oX, oL, opc, oR, code, res, its, vout if verdicts else None)
 
 
@@ -916,10 +932,9 @@ def assessment(state: State):
     State the caller knows to be an equilibrium)."""
     if getattr(state, "stability", None) is not None and state._jacobian is not None:
         return Assessment(state.stability, state.geometry, state._jacobian)
-    d = state.design
-    return assess(d, state.lengths, state._x, state.position, state.R,
-                  packing.load_vector(d, state.force, state.moment),
-                  packing.scales(d, state.lengths), state.steps,
+    m = state.packed
+    return assess(m, state.lengths, state._x, state.position, state.R,
+                  m.load(state.force, state.moment), m.scales(state.lengths), state.steps,
                   kernels.SCHEME_NAMES.index(state.scheme))
 
 

@@ -237,23 +237,24 @@ def stability_of_schur(S, ncp, held, scales, R) -> tuple[np.ndarray, np.ndarray]
     return stable, eig
 
 
-def _refined_gap(design, lengths, X, steps, scheme, i, j) -> float:
-    """Surface gap of rods i and j on a grid CONTACT_REFINE times finer."""
-    P, F, _ = packing.packed(design)
+def _refined_gap(model, lengths, X, steps, scheme, i, j) -> float:
+    """Surface gap of rods i and j on a grid CONTACT_REFINE times finer (model: the
+    design packed, :class:`pcm.engine.packing.Packed`)."""
+    P, F = model.P, model.flags
     fine = steps * CONTACT_REFINE
     c = np.array([kernels.rod_states(P[q], F[q], float(lengths[q]), X[q].copy(), fine,
                                      scheme)[:, 1:4] for q in (i, j)])
-    radii = np.array([design.legs[q].rod.diameter / 2 for q in (i, j)])
+    radii = model.plates[0][[i, j]]
     gaps = np.zeros((2, 2))
     kernels.rod_gaps(c, radii, gaps, np.zeros((2, 2, 2), dtype=np.int64))
     return float(gaps[0, 1])
 
 
-def _plates(design, pc, Rp, centres):
+def _plates(model, pc, Rp, centres):
     """(base_depth, plat_depth, gaps or None) of rod centrelines (n, k, 3): how far each
     rod reaches beyond its plates, and (two rods or more) the polylines' surface gaps."""
-    n = design.n_legs
-    radii, base, axes, attach, attach_axes = packing.plate_geometry(design)
+    n = model.n
+    radii, base, axes, attach, attach_axes = model.plates
     base_depth, plat_depth = np.zeros(n), np.zeros(n)
     kernels.plate_depths(np.ascontiguousarray(centres), base, axes, pc + attach @ Rp.T,
                          attach_axes @ Rp.T, base_depth, plat_depth)
@@ -325,9 +326,10 @@ def frames_flags(design, rods, pc, Rp) -> list:
             for b, p, t in zip(through_base, through_plat, touch)]
 
 
-def geometry_of_scan(design, lengths, X, steps, scheme, base_depth, plat_depth, gaps,
+def geometry_of_scan(model, lengths, X, steps, scheme, base_depth, plat_depth, gaps,
                      curvature) -> tuple[list, np.ndarray, np.ndarray]:
-    """The admissibility of k equilibria from their scans: lengths (k, n) m, leg
+    """The admissibility of k equilibria of the packed design ``model``
+    (:class:`pcm.engine.packing.Packed`) from their scans: lengths (k, n) m, leg
     unknowns X (k, n, NX), the grid, each rod's depth beyond its plates (k, n) m, the
     polylines' surface gaps (k, n, n) m (updated where refined) and the rods' largest
     curvatures (k, n) 1/m. A pair whose polyline gap is within the polylines' chord error
@@ -335,9 +337,9 @@ def geometry_of_scan(design, lengths, X, steps, scheme, base_depth, plat_depth, 
     c h^2 / 8) is re-integrated on a grid CONTACT_REFINE times finer. Returns (flags: k
     tuples of Flags, clearance (k,) m, contact (k, 2) leg numbers from 1 of the closest
     pair; inf and (0, 0) with one leg)."""
-    n = design.n_legs
+    n = model.n
     k = len(base_depth)
-    radii = packing.plate_geometry(design)[0]
+    radii = model.plates[0]
     through = _through(base_depth, plat_depth, radii)
     clearance = np.full(k, np.inf)
     contact = np.zeros((k, 2), dtype=int)
@@ -345,7 +347,7 @@ def geometry_of_scan(design, lengths, X, steps, scheme, base_depth, plat_depth, 
         sag = np.asarray(curvature) * (np.asarray(lengths) / steps) ** 2 / 8.0
         near = np.abs(gaps) <= sag[:, :, None] + sag[:, None, :]
         for p, i, j in zip(*np.nonzero(np.triu(near, 1))):
-            gaps[p, i, j] = gaps[p, j, i] = _refined_gap(design, lengths[p], X[p], steps,
+            gaps[p, i, j] = gaps[p, j, i] = _refined_gap(model, lengths[p], X[p], steps,
                                                          scheme, i, j)
         flat = gaps.reshape(k, n * n)
         at = np.argmin(flat, axis=1)
@@ -357,18 +359,18 @@ def geometry_of_scan(design, lengths, X, steps, scheme, base_depth, plat_depth, 
     return flags, clearance, contact
 
 
-def _geometry(design, lengths, X, pc, Rp, steps, scheme, centres, curvature) -> Geometry:
-    base_depth, plat_depth, gaps = _plates(design, pc, Rp, centres)
+def _geometry(model, lengths, X, pc, Rp, steps, scheme, centres, curvature) -> Geometry:
+    base_depth, plat_depth, gaps = _plates(model, pc, Rp, centres)
     if gaps is None:
         gaps = np.full((1, 1), np.inf)
     (found,), (clearance,), (pair,) = geometry_of_scan(
-        design, lengths[None], np.asarray(X)[None], steps, scheme, base_depth[None],
+        model, lengths[None], np.asarray(X)[None], steps, scheme, base_depth[None],
         plat_depth[None], gaps[None], np.asarray(curvature)[None])
-    pair = (int(pair[0]), int(pair[1])) if design.n_legs > 1 else None
+    pair = (int(pair[0]), int(pair[1])) if model.n > 1 else None
     return Geometry(float(clearance), pair, base_depth, plat_depth, found)
 
 
-def assess_chain(design, chain, on_branch: bool | None) -> dict:
+def assess_chain(model, chain, on_branch: bool | None) -> dict:
     """Every converged point's verdicts of a :func:`pcm.solver.statics.chain` run with
     verdicts (its compiled data; point 0 excepted): per point (N,) stable, admissible,
     clearance (m), and flags (N tuples, with the branch's verdict ``on_branch``, the
@@ -383,9 +385,9 @@ def assess_chain(design, chain, on_branch: bool | None) -> dict:
     clearance = np.full(N, np.nan)
     flags = [()] * N
     if ok.any():
-        st, _ = stability_of_schur(v["schur"][ok], v["ncp"][ok], design.held_mask,
+        st, _ = stability_of_schur(v["schur"][ok], v["ncp"][ok], model.held,
                                    v["scales"][ok], chain.R[ok])
-        geo, clr, _ = geometry_of_scan(design, chain.lengths[ok], chain.X[ok],
+        geo, clr, _ = geometry_of_scan(model, chain.lengths[ok], chain.X[ok],
                                        chain.first.steps,
                                        kernels.SCHEME_NAMES.index(chain.first.scheme),
                                        v["base_depth"][ok], v["platform_depth"][ok],
@@ -399,13 +401,14 @@ def assess_chain(design, chain, on_branch: bool | None) -> dict:
             "flags": flags}
 
 
-def assess(design, lengths, X, pc, Rp, load, scales, steps: int, scheme: int) -> Assessment:
+def assess(model, lengths, X, pc, Rp, load, scales, steps: int, scheme: int) -> Assessment:
     """Stability and geometry of the equilibrium (lengths m, kernel leg unknowns X,
     platform origin pc m and rotation Rp, kernels' load array and scales, integration
-    steps and scheme code) of ``design``."""
-    P, F, _ = packing.packed(design)
-    n = design.n_legs
-    nx = sum(packing.leg_sizes(design))
+    steps and scheme code) of the packed design ``model``
+    (:class:`pcm.engine.packing.Packed`)."""
+    P, F = model.P, model.flags
+    n = model.n
+    nx = model.nx
     J = np.zeros((nx + 6, nx + n + 6))
     r = np.zeros(nx + 6)
     cps = np.zeros((n, kernels.MAXCP))
@@ -421,8 +424,8 @@ def assess(design, lengths, X, pc, Rp, load, scales, steps: int, scheme: int) ->
         S = schur_from_jacobian(J, n)
     except np.linalg.LinAlgError:            # singular: a neutral mode, never stable
         S = np.full((6, 6), np.nan)
-    stable, eig = stability_of_schur(S, ncp, design.held_mask, scales, Rp)
+    stable, eig = stability_of_schur(S, ncp, model.held, scales, Rp)
     stable = bool(stable)
-    geometry = _geometry(design, lengths, X, pc, Rp, steps, scheme, centres, curvature)
+    geometry = _geometry(model, lengths, X, pc, Rp, steps, scheme, centres, curvature)
     J.setflags(write=False)
     return Assessment(StabilityReport(stable, eig, points), geometry, J)
