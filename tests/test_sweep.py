@@ -285,3 +285,19 @@ def test_one_batched_result_serves_sweeps_paths_and_maps(prototype):
     assert (ws.n_failed, ws.n_flagged, path.n_failed) == (0, 0, 0)
     with pytest.raises(AttributeError, match="no grid"):
         path.vary
+
+
+def test_the_results_share_one_protocol(prototype):
+    """Every result a command prints is a pcm.solver.results.Result (to_dict, text,
+    to_csv), so the CLI prints and writes them one way."""
+    from pcm.analysis import loading, sensitivity
+    from pcm.analysis.continuation import Branch
+    from pcm.solver.dynamics import Simulation
+    from pcm.solver.results import Result
+    sol = prototype.forward([0.406] * 6).check()
+    made = [sol, solve_path(prototype, lengths=[[0.406] * 6]),
+            sensitivity.stiffness(sol), sensitivity.manipulator_jacobian(sol),
+            loading.load_sweep(prototype, [0.406] * 6, [0, 0, -1], 1.0, 2)]
+    assert all(isinstance(r, Result) for r in made)
+    for cls in (Branch, Simulation):
+        assert all(callable(getattr(cls, m, None)) for m in ("to_dict", "text", "to_csv"))

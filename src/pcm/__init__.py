@@ -26,8 +26,8 @@ _moved.install()            # pcm 0.1's module paths, deprecated (pcm._moved)
 
 if TYPE_CHECKING:
     from .model.design import Design, DesignError, Leg, load_design
-    from .solver.results import (ConvergenceError, Solution, SolveOptions, State, Status,
-                                 Strategy)
+    from .solver.results import (ConvergenceError, Result, Solution, SolveOptions, State,
+                                 Status, Strategy)
     from .model.rod import Rod
     from .solver.statics import forward, inverse, solve
     from .analysis.sweep import SweepResult, solve_path, sweep
@@ -41,7 +41,7 @@ _HOME = {
     "Rod": "model.rod",
     "ConvergenceError": "solver.results", "Solution": "solver.results",
     "SolveOptions": "solver.results", "State": "solver.results", "Status": "solver.results",
-    "Strategy": "solver.results",
+    "Strategy": "solver.results", "Result": "solver.results",
     "forward": "solver.statics", "inverse": "solver.statics", "solve": "solver.statics",
     "SweepResult": "analysis.sweep", "solve_path": "analysis.sweep", "sweep": "analysis.sweep",
     "Tracker": "solver.tracking",

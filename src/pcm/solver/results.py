@@ -13,6 +13,7 @@ import enum
 import functools
 from dataclasses import dataclass, field
 from types import MappingProxyType
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
@@ -22,8 +23,8 @@ from ..model import so3
 from ..model.design import Design
 from .verdicts import Flag, Geometry, StabilityReport, flags_of
 
-__all__ = ["Status", "ConvergenceError", "State", "Drawing", "Solution", "SolveOptions",
-           "Strategy",
+__all__ = ["Result", "Status", "ConvergenceError", "State", "Drawing", "Solution",
+           "SolveOptions", "Strategy",
            "DEFAULT_SCHEME", "DEFAULT_STEPS", "DEFAULT_TOL", "DEFAULT_MAX_ITER"]
 
 #: Integration scheme: Butcher's sixth-order RK6 ("rk6") or classical RK4 ("rk4").
@@ -43,6 +44,21 @@ NOISE_TOLS = 10.0
 #: moments / (EI / l), angles in rad). On the prototype: 4e-8 mm, 2e-11 N, 7e-9 N mm.
 DEFAULT_TOL = 1e-10
 DEFAULT_MAX_ITER = 60
+
+
+@runtime_checkable
+class Result(Protocol):
+    """What a result of pcm offers its reader (a Solution, a Batch of solves, a load
+    sweep, a traced branch, stiffness, the Jacobian, modes, a simulation): ``to_dict()``
+    JSON-ready in user units (mm, degrees, N, N mm), ``text()`` for people, and
+    ``to_csv(path)`` a table with the units in its column names (OSError if the path
+    cannot be written). The CLI prints and writes nothing else."""
+
+    def to_dict(self) -> dict: ...
+
+    def text(self) -> str: ...
+
+    def to_csv(self, path) -> None: ...
 
 
 @dataclass(frozen=True)
@@ -483,6 +499,10 @@ class Solution(State):
         rows = [[i + 1, self.lengths[i] * io.MM, v["tensions_N"][i], *v["base_force_N"][i],
                  *v["base_moment_Nmm"][i], *pose] for i in range(self.design.n_legs)]
         io.write_csv(path, self.CSV_HEADER, rows)
+
+    def text(self) -> str:
+        """The solution for people (:meth:`table`): the :class:`Result` protocol's text."""
+        return self.table()
 
     def table(self) -> str:
         """The solution for people: message, verdict, pose and one line per leg."""
