@@ -30,6 +30,7 @@ from .. import io
 from ..engine import packing
 from ..solver import statics
 from ..model.design import Design
+from ..model.limits import check_range
 from ..solver.results import ConvergenceError, Solution, State
 from ..solver.statics import forward
 from .stability import stability
@@ -65,6 +66,11 @@ class Branch:
     stability_changes: list
     jump: Solution | None
     message: str
+
+    @property
+    def n_flagged(self) -> int:
+        """How many points are flagged (converged, but suspect)."""
+        return sum(bool(r["flags"]) for r in self.rows())
 
     def rows(self) -> list[dict]:
         """The path's points as :func:`path_rows` (displacements from its first point)."""
@@ -285,6 +291,10 @@ def _correct(path, state, t, ds, tol, max_iter=8):
     return None
 
 
+#: Most points of a traced path.
+MAX_POINTS = 100_000
+
+
 def continuation(design: Design, lengths, direction, max_load: float, *,
                  moment_direction=None, ds: float = 0.25, ds_max: float = 4.0,
                  max_points: int = 400, start: Solution | None = None,
@@ -299,6 +309,7 @@ def continuation(design: Design, lengths, direction, max_load: float, *,
     :attr:`BucklingMode.vector`) the path should start along; default: larger loads."""
     if not (np.isfinite(max_load) and max_load > 0):
         raise ValueError(f"max_load: must be finite and > 0, got {max_load!r}")
+    check_range("max_points", max_points, 2, MAX_POINTS)
     direction, mdir = load_directions(direction, moment_direction)
     if start is None:
         start = forward(design, lengths, moment=None)

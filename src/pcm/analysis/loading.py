@@ -24,6 +24,7 @@ from typing import Callable
 import numpy as np
 
 from ..model.design import Design
+from ..model.limits import check_range
 from ..solver.results import ConvergenceError, Solution
 from ..solver.statics import forward
 from ..solver.verdicts import StabilityReport
@@ -72,10 +73,27 @@ class LoadSweep:
         Raises OSError."""
         write_path_csv(self.rows(), path)
 
-    def text(self, title: str = "load sweep") -> str:
-        """The steps for people (:func:`pcm.analysis.continuation.path_table`)."""
-        return (f"{title} along {np.round(self.direction, 4).tolist()}\n"
-                + path_table(self.rows()))
+    @property
+    def n_failed(self) -> int:
+        """How many steps did not converge."""
+        return int(np.count_nonzero(~self.converged))
+
+    @property
+    def n_flagged(self) -> int:
+        """How many steps are flagged or jumps (converged, but suspect)."""
+        return sum(bool(r["flags"] or r["jump"]) for r in self.rows())
+
+    def text(self, title: str = "load sweep", critical: CriticalLoad | None = None) -> str:
+        """The steps for people (:func:`pcm.analysis.continuation.path_table`), and with
+        ``critical`` (:func:`critical_load` of this sweep) a line on the critical load."""
+        text = f"{title} along {np.round(self.direction, 4).tolist()}\n" + path_table(self.rows())
+        crit = None if critical is None else critical.to_dict()["critical_load_N"]
+        if critical is not None and crit is None:
+            text += f"\nstable up to {self.loads[-1]:g} N"
+        elif critical is not None:
+            text += (f"\ncritical load {crit:.4f} N ({critical.kind}): the stability "
+                     f"boundary of the branch followed from zero load")
+        return text
 
 
 def _solve(design, lengths, lam, direction, mdir, guess, fallback=True):
@@ -83,6 +101,10 @@ def _solve(design, lengths, lam, direction, mdir, guess, fallback=True):
     M = None if mdir is None else lam * mdir
     return forward(design, lengths, force=lam * direction, moment=M, guess=guess,
                    fallback=fallback)
+
+
+#: Most load steps of a sweep (a mistyped huge count would run for hours).
+MAX_LOAD_STEPS = 10_000
 
 
 def load_sweep(design: Design, lengths, direction, max_load: float, steps: int = 20,
@@ -100,8 +122,7 @@ def load_sweep(design: Design, lengths, direction, max_load: float, steps: int =
     equilibrium is not found."""
     if not (np.isfinite(max_load) and max_load > 0):
         raise ValueError(f"max_load: must be finite and > 0, got {max_load!r}")
-    if steps < 1:
-        raise ValueError(f"steps: must be >= 1, got {steps}")
+    check_range("steps", steps, 1, MAX_LOAD_STEPS)
     direction, mdir = load_directions(direction, moment_direction)
     lengths = np.asarray(lengths, dtype=float)
     n = design.n_legs
@@ -217,6 +238,7 @@ def critical_load(design: Design, lengths, direction, max_load: float, steps: in
     brackets it, bisection with warm solves refines it to ``tol`` relative, and a short
     continuation through it tells a limit point from a bifurcation. progress: called as
     progress(done, total) over the sweep steps and the bisection."""
+    check_range("steps", steps, 1, MAX_LOAD_STEPS)
     n_bis = int(np.ceil(np.log2(1.0 / tol))) + 2
     total = (0 if sweep is not None else steps + 1) + n_bis
 

@@ -16,6 +16,7 @@ from typing import Callable
 import numpy as np
 
 from ..model.design import Design
+from ..model.limits import ParameterError, check_range, check_steps
 from .. import io
 from ..io import POSE_UNITS
 from ..model.poses import POSE_NAMES
@@ -128,6 +129,10 @@ class WorkspaceSlice:
         io.write_csv(path, head, rows)
 
 
+#: Most points per coordinate of a slice.
+MAX_GRID = 201
+
+
 def workspace_slice(design: Design, vary: tuple[str, str], a_range, b_range, grid: int = 9,
                     nominal=None, steps: int | None = None, free=(), fixed_lengths=None,
                     progress: Callable[[int, int], None] | None = None) -> WorkspaceSlice:
@@ -146,11 +151,12 @@ def workspace_slice(design: Design, vary: tuple[str, str], a_range, b_range, gri
     """
     if len(vary) != 2 or vary[0] == vary[1] or any(v not in POSE_NAMES for v in vary):
         raise ValueError(f"vary: two distinct names from {', '.join(POSE_NAMES)}, got {vary}")
-    if grid < 2:
-        raise ValueError(f"grid must be >= 2, got {grid}")
+    check_range("grid", grid, 2, MAX_GRID, " points")
+    check_steps(steps)
     if set(vary) & set(free):
-        raise ValueError(f"vary: {', '.join(sorted(set(vary) & set(free)))} is left free "
-                         f"(free=...): a slice varies prescribed coordinates")
+        raise ParameterError("vary", f"{' '.join(vary)}: inverse kinematics of the "
+                             f"{design.n_legs}-leg design leaves {' '.join(free)} free; vary "
+                             f"prescribed coordinates (or leave others free)")
     if nominal is None:
         if design.nominal_position is None:
             raise ValueError("nominal: the design has no [nominal] position; give one")

@@ -9,80 +9,20 @@ forward kinematics at its nominal lengths (SI :class:`~pcm.solver.statics.Soluti
 from __future__ import annotations
 
 import math
-from itertools import combinations
 
 import numpy as np
 
 from .. import io
 from ..model import so3
-from ..analysis.sensitivity import body_jacobian
+from ..analysis.freesets import (FREE_CONDITION_MAX, FREE_ORDER, free_sets, ik_free,
+                                  straight_lengths)
 from ..model.design import Design
-from ..model.poses import POSE_NAMES
 from ..solver.results import Solution
-from ..solver.statics import beam_lengths
+from ..model.limits import ParameterError
+from ..solver.statics import beam_lengths, forward
 
-__all__ = ["summary", "nominal_solutions", "mismatch", "check", "check_text", "ik_free",
-           "free_sets", "FREE_ORDER", "FREE_CONDITION_MAX"]
-
-#: Pose coordinates in the order of preference for leaving them free (a tie in the
-#: conditioning below goes to the earlier set).
-FREE_ORDER = ("x", "y", "rz", "z", "rx", "ry")
-#: A set of free coordinates is valid when the remaining n pose coordinates are
-#: controlled by the n lengths with a condition number below this (the n x n block of
-#: the rate map, lengths and rotations made dimensionless by the mean leg length).
-FREE_CONDITION_MAX = 1e4
-
-
-def free_sets(design: Design) -> list[dict]:
-    """Which 6 - n pose coordinates inverse kinematics of a design with n < 6 legs can
-    leave free: every set, in the order of preference of FREE_ORDER, with the condition
-    number of the n x n map from the n length rates to the prescribed coordinates' rates
-    at the nominal configuration (FK at the [nominal] lengths, or at the straight lengths
-    of the nominal pose); those below FREE_CONDITION_MAX are valid. Empty for 6 legs or more, or when the design has
-    no nominal configuration or its FK does not converge."""
-    n = design.n_legs
-    L = design.nominal_lengths if design.nominal_lengths is not None else _straight_lengths(design)
-    if n >= 6 or L is None:
-        return []
-    fk = design.forward(L, verdicts=False)
-    if not fk.converged:
-        return []
-    Jb = body_jacobian(fk)
-    ls = float(np.mean(fk.lengths))
-    # coordinate rates per unit length rate: dp = R v, d(rotvec) = Jr(rotvec)^-1 w
-    G = np.vstack([fk.R @ Jb[:3], ls * np.linalg.solve(so3.right_jacobian(fk.rotvec), Jb[3:])])
-    if not np.all(np.isfinite(G)):           # a singular linearisation: no set is valid
-        G = np.zeros_like(G)
-    out = []
-    order = sorted(POSE_NAMES, key=FREE_ORDER.index)
-    for free in combinations(order, 6 - n):
-        rows = [POSE_NAMES.index(c) for c in POSE_NAMES if c not in free]
-        sv = np.linalg.svd(G[rows], compute_uv=False)
-        cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf")
-        out.append({"free": list(free), "condition": cond,
-                    "valid": bool(cond < FREE_CONDITION_MAX)})
-    return out
-
-
-def ik_free(design: Design) -> tuple[str, ...]:
-    """The pose coordinates inverse kinematics leaves free by default for ``design``: for
-    fewer than six legs, the first valid set of :func:`free_sets` (the first 6 - n of
-    :data:`FREE_ORDER` when none can be computed); none for six or more legs. ``pcm ik``
-    and ``pcm design check`` both use it."""
-    n = design.n_legs
-    if n >= 6:
-        return ()
-    sets = [f for f in free_sets(design) if f["valid"]]
-    return tuple(sets[0]["free"]) if sets else FREE_ORDER[:6 - n]
-
-
-def _straight_lengths(design: Design) -> np.ndarray | None:
-    """Base-to-attachment distances (m) at the nominal pose, or None without one."""
-    if design.nominal_position is None:
-        return None
-    R = so3.exp(design.nominal_rotation)
-    tips = design.nominal_position + design.platform_points @ R.T
-    return np.linalg.norm(tips - design.base_points, axis=1)
+__all__ = ["summary", "nominal_solutions", "mismatch", "check", "check_text", "show", "ik_free",
+           "free_sets", "FREE_ORDER", "FREE_CONDITION_MAX"]   # the last four: pcm.analysis.freesets
 
 
 def summary(design: Design) -> dict:
@@ -97,7 +37,7 @@ def summary(design: Design) -> dict:
     lengths = design.nominal_lengths
     length_source = "nominal lengths_mm"
     if lengths is None:
-        lengths = _straight_lengths(design)
+        lengths = straight_lengths(design)
         length_source = "straight distance at the nominal pose"
     if lengths is None:
         length_source = None
@@ -222,6 +162,17 @@ def check(design: Design) -> tuple[dict, dict]:
     info.update(mismatch(design, sols))
     info["converged"] = all(s.converged for s in sols.values() if s is not None)
     return info, sols
+
+
+def show(design: Design, lengths=None) -> tuple[Solution, str]:
+    """What ``pcm design show`` draws: forward kinematics at ``lengths`` (m) or, without
+    them, at the design's [nominal] lengths (ParameterError ``lengths`` if it has none),
+    and which ("given" or "nominal")."""
+    if lengths is None and design.nominal_lengths is None:
+        raise ParameterError("lengths", f"the design {design.name!r} has no [nominal] "
+                             f"lengths_mm; give {design.n_legs} leg lengths (mm)")
+    which = "nominal" if lengths is None else "given"
+    return forward(design, design.nominal_lengths if lengths is None else lengths), which
 
 
 def _opt(x, fmt) -> str:

@@ -572,3 +572,21 @@ def save(fig: Figure, path) -> None:
               or getattr(fig, FIXED_LAYOUT, False))
     fig.savefig(path, dpi=120, bbox_inches=None if fitted else "tight")
 
+
+
+def figure_sweep(sweep, critical_N=None, title=None) -> Figure:
+    """:func:`figure_load_sweep` of a :class:`pcm.analysis.loading.LoadSweep` (flagged
+    steps: unstable dashed, jumps, inadmissible ones marked)."""
+    return figure_load_sweep(sweep.loads, sweep.displacement * 1e3, sweep.converged,
+                             stable=sweep.stable, jump=sweep.jump, critical_N=critical_N,
+                             title=title,
+                             inadmissible=[s.admissible is False for s in sweep.solutions])
+
+
+def figure_modes(modes, fraction: float = 0.1) -> Figure:
+    """:func:`figure_vibration_modes` of a :class:`pcm.solver.modes.Modes`: every mode
+    drawn displaced by ``fraction`` of the mean leg length."""
+    amp = fraction * float(np.mean(modes.solution.lengths))
+    return figure_vibration_modes([modes.displaced(k, amp)
+                                   for k in range(modes.frequencies_Hz.size)],
+                                  modes.frequencies_Hz, amp * 1e3)

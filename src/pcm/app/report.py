@@ -22,7 +22,9 @@ from ..analysis.loading import critical_load, load_sweep
 from ..analysis.sensitivity import manipulator_jacobian, stiffness
 from ..analysis.stability import buckling_mode
 from ..analysis.workspace import workspace_slice
+from ..analysis.loading import MAX_LOAD_STEPS
 from ..model.design import Design, load_design
+from ..model.limits import check_range
 from .report_writer import ReportWriter, md_matrix, report_date, worker_pool
 from ..solver.results import DEFAULT_SCHEME, DEFAULT_STEPS, Solution
 
@@ -74,11 +76,13 @@ def build_report(out: str | Path, design: Design | None = None,
     loads while the other sections run (None or 1: none, all in this process; "auto":
     the cores, at most four, as ``pcm report`` does); the report is the same.
     """
+    check_range("grid", grid, 2)
+    check_range("load_steps", load_steps, 1, MAX_LOAD_STEPS)
+    if isinstance(jobs, int):
+        check_range("jobs", jobs, 1)
     if design is not None:
         return design_report.build_design_report(out, design, progress, grid, load_steps,
                                                  jobs)
-    if grid < 2:
-        raise ValueError(f"grid must be >= 2, got {grid}")
     with worker_pool(jobs) as pool:
         return _paper_report(ReportWriter.start(out, load_design(), progress, pool), grid,
                              load_steps)

@@ -21,6 +21,7 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 
 from ..model.design import Design
+from ..model.limits import check_range
 from .extras import require
 from .live import LiveSession
 from ..io.progress import REDRAW_S
@@ -104,7 +105,12 @@ def run(design: Design, host: str = "127.0.0.1", port: int = 8000) -> int:
     """Serve ``design`` on ``host``:``port`` (0: a free port) until Ctrl-C; prints the
     address on stdout when it listens. Returns 0 after a clean stop. Raises OSError if
     the address cannot be bound, :class:`pcm.app.extras.MissingExtra` without the ``serve``
-    extra."""
+    extra; ParameterError for a port outside 0..65535. An address other than this
+    machine's own is warned about on stderr."""
+    check_range("port", port, 0, 65535)
+    if host not in ("127.0.0.1", "localhost", "::1"):
+        print(f"pcm serve: listening on {host}: whoever reaches this machine can use the "
+              f"page", file=sys.stderr)
     require("serve", "pcm serve (the live view)")
     import uvicorn
     print("pcm serve: solving the start state...", file=sys.stderr, flush=True)

@@ -45,6 +45,7 @@ import numpy as np
 from .. import io
 from ..engine import packing
 from ..model.design import Design
+from ..model.limits import check_steps
 from ..engine.kernels import dynamics as kd
 from ..engine.kernels.jit import announce
 from ..engine.kernels.layout import NPZ, NSINFO, NY_DYN, NZ_DYN, SI_ITER, SI_JAC, SI_OK, SI_RES
@@ -494,8 +495,7 @@ def simulate(design: Design, lengths, dt: float, duration: float | None = None, 
     Ls = _series(lengths, times, n, "lengths")
     Fs = _series(np.zeros(6) if load is None else load, times, 6, "load")
     steps = grid_steps(design, Ls[0], dt, alpha) if steps is None else int(steps)
-    if steps < 2 or steps % 2:
-        raise ValueError(f"steps: must be even and >= 2, got {steps}")
+    check_steps(steps, even=True)
     corner = _corners(Ls) | _corners(Fs)
     st = _Stepper(design, Ls[0], Fs[0], steps, alpha, dt)
     frames = []

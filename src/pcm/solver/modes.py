@@ -22,8 +22,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import io
 from ..engine import kernels, packing
 from ..model import so3
+from ..model.limits import check_range
 from .results import Drawing, Solution
 
 __all__ = ["Modes", "modes"]
@@ -39,6 +41,8 @@ SINGULAR = 1e-9
 NEAR = 1e-3
 #: Convergence of the successive linear problems: |mu| <= MODE_TOL * lambda.
 MODE_TOL = 1e-11
+#: Most modes searched for.
+MAX_COUNT = 24
 
 
 @dataclass(frozen=True)
@@ -77,6 +81,25 @@ class Modes:
         return {"frequencies_Hz": self.frequencies_Hz.tolist(),
                 "platform_mode_mm_deg": plat,
                 "relative_singular_value": self.residuals.tolist()}
+
+    def _rows(self) -> list[list]:
+        return [[k + 1, f, *p] for k, (f, p) in enumerate(zip(
+            self.frequencies_Hz, self.to_dict()["platform_mode_mm_deg"]))]
+
+    def text(self) -> str:
+        """The table for people: each mode's frequency (Hz) and platform motion (mm, deg
+        per mm of largest displacement), under a title naming the equilibrium."""
+        sol = self.solution
+        return "\n".join([f"{sol.design.name}: natural modes about the FK equilibrium "
+                          f"({sol.verdict})", "  mode  frequency (Hz)   platform motion "
+                          "[x y z mm, rx ry rz deg] per mm of largest displacement"]
+                         + [f"  {r[0]:4d}  {r[1]:14.5g}   " + " ".join(f"{v:8.4f}" for v in r[2:])
+                            for r in self._rows()])
+
+    def to_csv(self, path) -> None:
+        """One row per mode: mode, frequency_Hz, dx_mm .. drz_deg (as :meth:`to_dict`)."""
+        io.write_csv(path, ["mode", "frequency_Hz"] + [f"d{c}" for c in io.POSE_COLUMNS],
+                     self._rows())
 
     def rod_displacements(self, k: int) -> list[np.ndarray]:
         """Mode k's displacement of each rod's centreline, (steps + 1, 3) per leg (m,
@@ -174,8 +197,7 @@ def modes(sol: Solution, count: int = 6, steps: int | None = None) -> Modes:
     no eigenvalue can be found."""
     sol.check()
     d = sol.design
-    if count < 1:
-        raise ValueError(f"count: must be >= 1, got {count}")
+    check_range("count", count, 1, MAX_COUNT)
     for i, leg in enumerate(d.legs):
         if not leg.rod.density > 0.0:
             raise ValueError(f"leg {i + 1}: modes need the rod's density (density_kg_m3 > 0)")

@@ -28,6 +28,7 @@ import numpy as np
 from ..engine import kernels, packing
 from ..model import so3
 from ..model.design import Design
+from ..model.limits import ParameterError, check_steps
 from ..model.poses import POSE_NAMES, check_pose_names
 from .results import (DEFAULT_MAX_ITER, DEFAULT_SCHEME, DEFAULT_STEPS, DEFAULT_TOL,
                       Solution, State, Status, _STATUS)
@@ -498,8 +499,7 @@ def solve(design: Design, lengths, position, rotvec, free_mask, *, force=None, m
     opts = dict(steps=DEFAULT_STEPS if steps is None else int(steps), scheme=scheme,
                 tol=DEFAULT_TOL if tol is None else float(tol),
                 max_iter=DEFAULT_MAX_ITER if max_iter is None else int(max_iter))
-    if opts["steps"] < 1:
-        raise ValueError(f"steps must be >= 1, got {opts['steps']}")
+    check_steps(opts["steps"])
     F = np.zeros(3) if force is None else _as_vec(force, 3, "force", "force")
     M = np.zeros(3) if moment is None else _as_vec(moment, 3, "moment", "moment")
     L = np.array(lengths, dtype=float)
@@ -579,6 +579,9 @@ def forward(design: Design, lengths, *, force=None, moment=None, guess: State | 
     verdicts (``.flags`` empty: stable, admissible, on the branch followed).
     """
     n = design.n_legs
+    if np.shape(lengths) != (n,):
+        raise ParameterError("lengths", f"the design {design.name!r} has {n} legs, got "
+                             f"{np.size(lengths)} lengths")
     L = _as_vec(lengths, n, "lengths")
     _check_lengths(design, L)
     pc, Rp = _cold_pose(design, L)  # held coordinates: _start puts them at the guide's
@@ -603,7 +606,7 @@ def inverse(design: Design, position, rotvec=(0.0, 0.0, 0.0), *, force=None, mom
         ``x, y, z, rx, ry, rz``) that are outputs rather than prescribed; the given values
         of those coordinates serve as the initial guess.
     lengths : for designs with more than 6 legs, a dict {leg number (from 1): length (m)}
-        prescribing n - 6 lengths; the others are solved for. Choose them so that the
+        (or (leg, length) pairs) prescribing n - 6 lengths; the others are solved for. Choose them so that the
         remaining six legs form a well-conditioned hexapod (for the paired patterns:
         prescribe both legs of a pair), or nearby poses need wildly different lengths.
     guess : an earlier Solution to continue from, or a State to start from; start : cold
@@ -621,18 +624,19 @@ def inverse(design: Design, position, rotvec=(0.0, 0.0, 0.0), *, force=None, mom
     p = _as_vec(position, 3, "position", "length")
     rv = _as_vec(rotvec, 3, "rotvec", "rotation")
     free = check_pose_names(free, "free")
-    lengths = {} if lengths is None else dict(lengths)
-    need_free = max(0, 6 - n)
-    need_lengths = max(0, n - 6)
-    if len(free) != need_free:
-        raise ValueError(
-            f"a {n}-leg design has {n} actuated lengths: inverse kinematics can prescribe "
-            f"only {min(n, 6)} of the 6 pose coordinates, so exactly {need_free} must be "
-            f"left free (free=...), got {len(free)}")
-    if len(lengths) != need_lengths:
-        raise ValueError(
-            f"a {n}-leg design is redundantly actuated: give {need_lengths} leg lengths "
-            f"(lengths={{leg: length}}) to make inverse kinematics unique, got {len(lengths)}")
+    pairs = list(lengths.items() if isinstance(lengths, dict) else lengths or ())
+    if n >= 6 and free:
+        raise ParameterError("free", f"the design {design.name!r} has {n} legs, so inverse "
+                             f"kinematics prescribes all six pose coordinates; {{param}} is "
+                             f"for designs with fewer than 6 legs")
+    if len(free) != max(0, 6 - n):
+        raise ParameterError("free", f"the {n}-leg design {design.name!r} has {n} actuated "
+                             f"lengths: exactly {6 - n} pose coordinates must be left free, "
+                             f"got {' '.join(free) or 'none'}")
+    if n <= 6 and pairs:
+        raise ParameterError("lengths", f"the design {design.name!r} has {n} legs, so "
+                             f"inverse kinematics finds every length; {{param}} is for "
+                             f"designs with more than 6 legs")
     mask = np.ones(n + 6, dtype=bool)
     mask[n:] = False
     for name in free:
@@ -640,14 +644,21 @@ def inverse(design: Design, position, rotvec=(0.0, 0.0, 0.0), *, force=None, mom
     Rd = so3.exp(rv)
     targets = p + design.platform_points @ Rd.T
     L = np.linalg.norm(targets - design.base_points, axis=1)
-    for leg, value in lengths.items():
+    for leg, value in pairs:
         if not (isinstance(leg, (int, np.integer)) and 1 <= leg <= n):
-            raise ValueError(f"lengths: leg numbers run from 1 to {n}, got {leg!r}")
+            raise ParameterError("lengths", f"legs are numbered 1..{n}, got {leg!r}")
+        if not mask[leg - 1]:
+            raise ParameterError("lengths", f"leg {leg} given twice")
         v = float(value)
         if not (np.isfinite(v) and v > 0):
-            raise ValueError(f"lengths: leg {leg} length must be finite and > 0, got {value!r}")
+            raise ParameterError("lengths", f"leg {leg} length must be finite and > 0, got "
+                                 f"{value!r}")
         L[leg - 1] = v
         mask[leg - 1] = False
+    if len(pairs) != max(0, n - 6):
+        raise ParameterError("lengths", f"the {n}-leg design {design.name!r} is redundantly "
+                             f"actuated: give {n - 6} {{param}} (legs numbered 1..{n}; the "
+                             f"others are found), got {len(pairs)}")
     return solve(design, L, p, rv, mask, force=force, moment=moment, guess=guess, start=start,
                  steps=steps, scheme=scheme, tol=tol, max_iter=max_iter,
                  kind="inverse kinematics", verdicts=verdicts, fallback=fallback)
