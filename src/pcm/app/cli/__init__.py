@@ -1,0 +1,241 @@
+"""The ``pcm`` command: it parses, calls the library and prints what results say of
+themselves. The commands, their help texts and options are data (``commands.toml``); a
+command's handler is ``run(args)`` of a module here (``solve``, ``loading``, ...).
+
+Exit codes: 0 converged and not flagged; 3 converged but flagged (the result is still
+printed); 1 a solve or an analysis did not converge (stderr says which); 2 bad input (one
+line on stderr, no traceback; a library ParameterError or PcmWarning names the option
+its parameter came from); 4 an internal error (a bug: the traceback). Exception classes
+decide them, never message texts.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import re
+import sys
+import tomllib
+import warnings
+from importlib import resources
+
+import numpy as np
+
+from ... import __version__
+from ...io import files, json_text
+from ...model.design import DesignError
+from ...model.limits import ParameterError, PcmWarning
+from ...model.poses import POSE_NAMES
+from ...solver.results import ConvergenceError
+from ..extras import MissingExtra
+
+__all__ = ["EXIT_BAD_INPUT", "EXIT_FLAGGED", "EXIT_INTERNAL", "EXIT_NOT_CONVERGED", "EXIT_OK",
+           "JSON_SCHEMAS", "BadInput", "build_parser", "main", "schema_of"]
+
+EXIT_OK, EXIT_NOT_CONVERGED, EXIT_BAD_INPUT, EXIT_FLAGGED, EXIT_INTERNAL = 0, 1, 2, 3, 4
+#: The command table (commands.toml): help texts, descriptions, epilogs and options.
+TABLE = tomllib.loads(resources.files(__name__).joinpath("commands.toml").read_text("utf-8"))
+#: What every command's --help says about the verdicts and exit codes.
+VERDICTS_HELP = TABLE["pcm"]["verdicts_help"]
+#: The version of each command's JSON object, by schema name (commands.toml says when
+#: it changes; docs/json.md lists each one's keys, tests/test_json_schema.py pins them).
+JSON_SCHEMAS = TABLE["json_schemas"]
+
+
+class BadInput(Exception):
+    """Input the CLI refuses; printed as one line, exit code 2."""
+
+
+def _one_line(message) -> str:
+    """An error message on one line (argv tokens or file names may hold line breaks)."""
+    return str(message).replace("\r", "\\r").replace("\n", "\\n")
+
+
+class _Version(argparse.Action):
+    """--version: pcm's version, and which compiled kernels it runs (imports the solver
+    only when asked)."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, **kw):
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, **kw)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from ...solver.statics import kernels_in_use
+        print(f"pcm {__version__}\nkernels: {kernels_in_use()}")
+        parser.exit()
+
+
+class _Parser(argparse.ArgumentParser):
+    def __init__(self, *args, **kw):
+        super().__init__(*args, **kw)
+        # negative numbers in exponent notation (--force 0 0 -1e3) are numbers, not options
+        self._negative_number_matcher = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
+
+    def error(self, message):
+        self.print_usage(sys.stderr)
+        print(f"pcm: error: {_one_line(message)}", file=sys.stderr)
+        raise SystemExit(EXIT_BAD_INPUT)
+
+
+def _argument(spec: dict, **override) -> tuple[list, dict]:
+    """A table entry as add_argument's flags and keywords (``like``: a shared option's)."""
+    kw = dict(TABLE["options"][spec["like"]]) if "like" in spec else {}
+    kw.update({k: v for k, v in spec.items() if k != "like"}, **override)
+    flags = kw.pop("flags")
+    if "type" in kw:
+        kw["type"] = {"float": float, "int": int}[kw["type"]]
+    if kw.get("choices") == "POSE_NAMES":
+        kw["choices"] = POSE_NAMES
+    if isinstance(kw.get("metavar"), list):
+        kw["metavar"] = tuple(kw["metavar"])
+    return flags, kw
+
+
+def _command(sub, spec: dict) -> None:
+    """One sub-parser from its table entry (and its own sub-commands, ``actions``)."""
+    p = sub.add_parser(spec["name"], help=spec["help"], description=spec.get("description"),
+                       epilog=spec.get("epilog"), formatter_class=argparse.RawDescriptionHelpFormatter
+                       if spec.get("raw", True) else argparse.HelpFormatter)
+    if "either" in spec:  # exactly one of two inputs
+        where = p.add_mutually_exclusive_group(required=True)
+        for name in spec["either"]:
+            flags, kw = _argument({"like": name}, required=False)
+            where.add_argument(*flags, **kw)
+    for spec_ in spec.get("arguments", []) + [{"like": name} for name in
+                                               spec.get("options", ())] + spec.get("extra", []):
+        flags, kw = _argument(spec_)
+        p.add_argument(*flags, **kw)
+    if "actions" in spec:
+        act = p.add_subparsers(dest="action", required=True, parser_class=_Parser,
+                               metavar=spec["metavar"])
+        for a in spec["actions"]:
+            _command(act, a)
+    p.set_defaults(_aliases=dict(spec.get("aliases", {})), _removed=spec.get("removed"),
+                   _flags={a.dest: a.option_strings[0] for a in p._actions if a.option_strings},
+                   **({"_module": spec["module"]} if "module" in spec else {}))
+    if spec.get("verdicts", True):
+        p.epilog = (p.epilog or "") + VERDICTS_HELP
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of every sub-command (its --help texts carry the units, an
+    example, the verdicts and the exit codes), from the command table."""
+    parser = _Parser(prog="pcm", description=TABLE["pcm"]["description"])
+    parser.add_argument("--version", action=_Version, help=TABLE["pcm"]["version_help"])
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    for spec in TABLE["commands"]:
+        _command(sub, spec)
+    return parser
+
+
+def flag(args, param: str) -> str:
+    """The option of this command a library parameter name stands for (``steps`` ->
+    ``--steps``; ``load``'s ``steps`` -> ``--load-steps``); the name itself if none."""
+    dest = args._aliases.get(param, param)
+    return args._flags.get(dest, param)
+
+
+def schema_of(args, variant: str | None = None) -> str:
+    """The ``schema`` value of this command's JSON (``variant``: ``path`` or ``all``)."""
+    name = args.command + (f".{args.action}" if args.command == "design" else "") + \
+        (f".{variant}" if variant else "")
+    return f"pcm.{name}/{JSON_SCHEMAS[name]}"
+
+
+def done(args, out: dict, text: str, written: dict | None = None, variant=None, *,
+         failed=None, flagged=False) -> int:
+    """Print the JSON (its schema first, then the files written) or the text, then on
+    stderr what did not converge (``failed``: a message or a list of them); the exit
+    code: 1 when something failed, else 3 when flagged, else 0."""
+    written = written or {}
+    if args.json:
+        print(json_text({"schema": schema_of(args, variant), **out, **written}))
+    else:
+        print(text + "".join(f"\n{key}: {path}" for key, path in written.items()))
+    for message in [failed] if isinstance(failed, str) else failed or []:
+        print(f"pcm: {_one_line(message)}", file=sys.stderr)
+    return EXIT_NOT_CONVERGED if failed else (EXIT_FLAGGED if flagged else EXIT_OK)
+
+
+def outcome(sol) -> dict:
+    """``done``'s failed and flagged for one Solution."""
+    return dict(failed=None if sol.converged else sol.message, flagged=bool(sol.flags))
+
+
+#: The key of the JSON (and line of the text) that lists a file written, by option dest.
+WRITTEN = {"out": "figure", "html": "html", "csv": "table", "branch": "branch_figure"}
+
+
+def writing(param: str, path, write) -> dict:
+    """write(path) (pcm.io.files.writing); the key the file is listed under."""
+    files.writing(param, path, write)
+    return {WRITTEN[param]: str(path)}
+
+
+def figure(param: str, path, fig) -> dict:
+    from .. import plot
+    return writing(param, path, lambda p: plot.save(fig, p))
+
+
+def check_view_outputs(args) -> None:
+    if not (args.out or args.html):
+        raise BadInput(f"{'design show' if args.command == 'design' else args.command}: "
+                       f"nothing to write: give --out FIG.png and/or --html FILE.html")
+
+
+def views(args, sol, title: str, color_by=None) -> dict:
+    """Write the PNG (--out) and/or HTML view (--html) of ``sol``."""
+    from ..html_view import write_views
+    return {WRITTEN[k]: path for k, path in write_views(sol, title, args.out, args.html,
+                                                        color_by).items()}
+
+
+def output_folders_exist(args, params) -> None:
+    """Refuse, before a long computation, output paths whose folder does not exist."""
+    files.check_folders({p: getattr(args, p, None) for p in params})
+
+
+def _show(args, shown):
+    """warnings.showwarning: a PcmWarning on one line naming the option, others as ever."""
+    def show(message, category, *rest, **kw):
+        if not isinstance(message, PcmWarning):
+            return shown(message, category, *rest, **kw)
+        text = _one_line(message.named(flag(args, message.param)))
+        print(f"pcm: {message.kind}: {text}", file=sys.stderr)
+    return show
+
+
+def main(argv=None) -> int:
+    """Entry point of the ``pcm`` console script; returns the exit code."""
+    args = build_parser().parse_args(argv)
+    with warnings.catch_warnings():
+        warnings.simplefilter("always", PcmWarning)
+        warnings.showwarning = _show(args, warnings.showwarning)
+        try:
+            if args._removed:
+                raise BadInput(args._removed)
+            module, _, handler = args._module.partition(":")
+            return getattr(importlib.import_module(f"{__name__}.{module}"), handler or "run")(args)
+        except ConvergenceError as e:
+            print(f"pcm: {_one_line(e)}", file=sys.stderr)
+            return EXIT_NOT_CONVERGED
+        except np.linalg.LinAlgError:  # a ValueError, but never the user's input: a bug
+            return _internal_error()
+        except (BadInput, DesignError, ValueError, MissingExtra) as e:
+            text = e.named(flag(args, e.param)) if isinstance(e, ParameterError) else e
+            print(f"pcm: error: {_one_line(text)}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        except BrokenPipeError:  # the reader (e.g. `| head`) went away: not an error of ours
+            import os
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            return EXIT_OK
+        except Exception:
+            return _internal_error()
+
+
+def _internal_error() -> int:
+    """Print the traceback of an unexpected exception as the bug it is; exit code 4."""
+    import traceback
+    traceback.print_exc()
+    print("pcm: internal error (a bug in pcm, not in your input): please report it with "
+          "the command line and the traceback above", file=sys.stderr)
+    return EXIT_INTERNAL

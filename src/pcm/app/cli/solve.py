@@ -1,0 +1,82 @@
+"""``pcm fk``, ``ik``, ``jacobian``, ``stiffness``, ``render``: a solve (or a path of them,
+``--lengths-file`` / ``--poses``; every equilibrium, ``fk --all``) and what the command
+adds to it."""
+
+from __future__ import annotations
+
+from ...analysis.freesets import ik_free
+from ...io import POSE_COLUMNS, files, read_csv, units
+from ...io.progress import Progress
+from ...model.design import load_design
+from ...solver.results import SolveOptions
+from ...solver.statics import forward, inverse
+from . import BadInput, check_view_outputs, done, outcome, output_folders_exist, views, writing
+
+
+def _ik(args, design) -> tuple:
+    """IK's free coordinates and prescribed lengths (the library checks them)."""
+    args._aliases = dict(args._aliases, lengths="fixed_length", fixed_lengths="fixed_length")
+    return ik_free(design, args.free), units.fixed_lengths_from_mm(args.fixed_length)
+
+
+def run(args) -> int:
+    design = load_design(args.design)
+    load = dict(force=args.force, moment=units.moment_from_Nmm(args.moment))
+    if getattr(args, "poses", None) or getattr(args, "lengths_file", None):
+        return _path(args, design, load)
+    if args.command == "render":
+        check_view_outputs(args)
+    if args.command == "fk" and args.all:
+        from ...analysis.equilibria import equilibria, equilibria_text
+        if args.start != "beam" or args.scheme != "rk6" or args.csv:
+            raise BadInput("--all: takes the default --start and --scheme, and no --csv")
+        eqs = equilibria(design, units.lengths_from_mm(args.lengths, design), **load,
+                         steps=args.steps)
+        return done(args, {"equilibria": [e.to_dict() for e in eqs]},   # 0: one is good
+                    equilibria_text(eqs, design.name), {}, "all",
+                    flagged=all(e.solution.flags for e in eqs))
+    kw = dict(load, steps=args.steps, start=args.start, scheme=args.scheme)
+    if getattr(args, "lengths", None) is not None:
+        sol = forward(design, units.lengths_from_mm(args.lengths, design), **kw)
+    else:
+        free, fixed = _ik(args, design)
+        sol = inverse(design, units.position_from_mm(args.position, design),
+                      units.rad_from_deg(args.rotation), free=free, lengths=fixed, **kw)
+    out, text, written, result = sol.to_dict(), sol.table(), {}, sol
+    if sol.converged and args.command in ("jacobian", "stiffness"):
+        from ...analysis import sensitivity
+        result = (sensitivity.manipulator_jacobian if args.command == "jacobian"
+                  else sensitivity.stiffness)(sol)
+        out.update(result.to_dict())
+        text += "\n\n" + result.text()
+    if sol.converged and args.command == "render":
+        written = views(args, sol, f"{design.name}: {sol.kind}", color_by=args.color_by)
+    if sol.converged and getattr(args, "csv", None) is not None:
+        written |= writing("csv", args.csv, result.to_csv)
+    return done(args, out, text, written, **outcome(sol))
+
+
+def _path(args, design, load) -> int:
+    """fk --lengths-file, ik --poses: a path solved in order (pcm.analysis.sweep.solve_path)."""
+    from ...analysis.sweep import solve_path
+    output_folders_exist(args, ("csv",))
+    kw = dict(load, options=SolveOptions(start=args.start, steps=args.steps, scheme=args.scheme),
+              progress=Progress(not args.json, label=f"{args.command}: path points"))
+    if args.command == "ik":
+        rows = files.reading("poses", lambda: read_csv(args.poses, POSE_COLUMNS))
+        free, fixed = _ik(args, design)
+        res = solve_path(design, poses=units.poses_from_mm_deg(rows, design), free=free,
+                         fixed_lengths=fixed, **kw)
+    else:
+        rows = files.reading("lengths_file", lambda: read_csv(
+            args.lengths_file, [f"L{i + 1}_mm" for i in range(design.n_legs)]))
+        res = solve_path(design, lengths=units.lengths_from_mm(rows, design, "lengths_file"),
+                         **kw)
+    written = writing("csv", args.csv, res.to_csv) if args.csv else {}
+    bad = ", ".join(str(i + 1) for i in (~res.converged).nonzero()[0][:20])
+    failed = res.n_failed and (
+        f"{res.n_failed} of {res.converged.size} rows did not converge (rows {bad}"
+        f"{', ...' if res.n_failed > 20 else ''}; marked in the output, the path went on "
+        f"from the last good row)")
+    return done(args, res.to_dict(), res.text(f"{design.name}: {args.command} path"), written,
+                "path", failed=failed or None, flagged=bool(res.n_flagged))
