@@ -250,19 +250,3 @@ def write_html(solution, path, color_by=None, title=None) -> None:
     with open(path, "w", encoding="utf-8") as f:
         f.write(text)
 
-
-def write_views(sol, title: str, out=None, html=None, color_by=None) -> dict:
-    """Write a PNG figure (``out``) and/or the interactive page (``html``) of ``sol``;
-    returns {"out": path, "html": path} of those written. An OSError is a
-    :class:`pcm.model.limits.ParameterError` naming ``out`` or ``html``."""
-    from ..io import files
-    written = {}
-    if out:
-        fig = plot.figure_robot(sol, title, color_by=color_by)
-        files.writing("out", out, lambda p: plot.save(fig, p))
-        written["out"] = str(out)
-    if html:
-        files.writing("html", html, lambda p: write_html(sol, p, color_by=color_by,
-                                                         title=title))
-        written["html"] = str(html)
-    return written

@@ -40,13 +40,13 @@ import time
 import numpy as np
 
 from . import html_view
+from ..io import MM, units
 from ..model.design import Design
 from ..solver.results import ConvergenceError, Solution
 from ..solver.tracking import Tracker
 
 __all__ = ["LiveSession", "BadMessage", "jacobian_condition"]
 
-MM, DEG = 1e3, 180.0 / math.pi
 MAX_CSV = 2_000_000          # characters of CSV a simulate message may carry
 MAX_FRAMES = 5_000           # time steps a simulate message may ask for
 
@@ -157,7 +157,7 @@ class LiveSession:
     def _wrench(self, msg) -> tuple[np.ndarray, np.ndarray]:
         """The message's platform force (N) and moment (N m), base frame."""
         force = _vector(msg, "force_N", 3, (0.0, 0.0, 0.0))
-        moment = _vector(msg, "moment_Nmm", 3, (0.0, 0.0, 0.0)) / MM
+        moment = units.moment_from_Nmm(_vector(msg, "moment_Nmm", 3, (0.0, 0.0, 0.0)))
         return force, moment
 
     def _ik(self, msg) -> dict:
@@ -165,14 +165,14 @@ class LiveSession:
             raise BadMessage(f"ik: the design {self.design.name!r} has "
                              f"{self.design.n_legs} legs; inverse kinematics needs 6 "
                              f"(drive the lengths: type fk)")
-        position = _vector(msg, "position_mm", 3) / MM
-        rotvec = _vector(msg, "rotation_deg", 3) / DEG
+        position = units.m_from_mm(_vector(msg, "position_mm", 3))
+        rotvec = units.rad_from_deg(_vector(msg, "rotation_deg", 3))
         return self._solve("inverse", *self._wrench(msg),
                            lambda tr: tr.inverse(position, rotvec),
                            lambda kw: self.design.inverse(position, rotvec, **kw))
 
     def _fk(self, msg) -> dict:
-        L = _vector(msg, "lengths_mm", self.design.n_legs) / MM
+        L = units.m_from_mm(_vector(msg, "lengths_mm", self.design.n_legs))
         if np.any(L <= 0):
             raise BadMessage("lengths_mm: every length must be positive")
         return self._solve("forward", *self._wrench(msg), lambda tr: tr.forward(L),
@@ -239,14 +239,14 @@ class LiveSession:
         dt = _number(msg, "dt_s")
         n = self.design.n_legs
         if kind == "lengths":
-            columns, scale = [f"L{i + 1}_mm" for i in range(n)], 1e-3
+            columns, to_si = [f"L{i + 1}_mm" for i in range(n)], units.m_from_mm
         else:
             if not self.ik_ok:
                 raise BadMessage("kind: poses need a 6-leg design; give lengths")
-            columns, scale = POSE_COLUMNS, np.r_[np.full(3, 1e-3), np.full(3, np.pi / 180)]
+            columns, to_si = POSE_COLUMNS, units.pose_from_mm_deg
         try:
             rows = read_csv(_stdio.StringIO(text), ["time_s"] + columns)
-            table = dynamics.Table(rows[:, 0], rows[:, 1:] * scale)
+            table = dynamics.Table(rows[:, 0], to_si(rows[:, 1:]))
         except ValueError as e:
             raise BadMessage(f"csv: {e}") from None
         duration = _number(msg, "duration_s", default=float(table.times[-1]))

@@ -16,9 +16,9 @@ import math
 
 import numpy as np
 
-__all__ = ["MM", "DEG", "NMM", "POSE_COLUMNS", "TWIST_ROWS", "WRENCH_ROWS", "POSE_UNITS",
+__all__ = ["MM", "DEG", "NMM", "POSE_COLUMNS", "LOAD_COLUMNS", "TWIST_ROWS", "WRENCH_ROWS", "POSE_UNITS",
            "SIGNIFICANT", "pose_user", "to_list", "json_text", "read_csv", "write_csv", "cell", "fixed", "vector",
-           "zero_noise"]
+           "zero_noise", "not_converged"]
 
 #: SI -> user units: m -> mm, rad -> deg, N m -> N mm.
 MM = 1e3
@@ -27,6 +27,8 @@ NMM = 1e3
 
 #: Pose coordinates as columns (the platform-frame origin, mm; the rotation vector, deg).
 POSE_COLUMNS = ["x_mm", "y_mm", "z_mm", "rx_deg", "ry_deg", "rz_deg"]
+#: A platform load as columns (N at the platform origin, N mm; base frame).
+LOAD_COLUMNS = ["fx_N", "fy_N", "fz_N", "mx_Nmm", "my_Nmm", "mz_Nmm"]
 #: Body-twist rows of the manipulator Jacobian (per mm of leg length: mm/mm, deg/mm).
 TWIST_ROWS = ["vx_mm", "vy_mm", "vz_mm", "wx_deg", "wy_deg", "wz_deg"]
 #: Wrench rows of a stiffness (N, N mm).
@@ -157,3 +159,16 @@ def write_csv(path, header: list, rows: list) -> None:
         w = csv.writer(f, lineterminator="\n")
         w.writerow(header)
         w.writerows([cell(x) for x in row] for row in rows)
+
+
+def not_converged(converged, what: str, listed: bool = False, note: str = "") -> str | None:
+    """For people: how many of a batch's points did not converge ("3 of 40 WHAT did not
+    converge (marked in the output)"; ``listed``: their numbers from 1, the first 20;
+    ``note`` added in the brackets), or None when all did."""
+    bad = np.flatnonzero(~np.asarray(converged, dtype=bool))
+    if bad.size == 0:
+        return None
+    which = (f"{what} {', '.join(str(i + 1) for i in bad[:20])}{', ...' if bad.size > 20 else ''}"
+             f"; " if listed else "")
+    return (f"{bad.size} of {np.size(converged)} {what} did not converge ({which}marked in "
+            f"the output{', ' + note if note else ''})")

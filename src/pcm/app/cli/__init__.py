@@ -1,13 +1,10 @@
 """The ``pcm`` command: it parses, calls the library and prints what results say of
-themselves. The commands, their help texts and options are data (``commands.toml``); a
-command's handler is ``run(args)`` of a module here (``solve``, ``loading``, ...).
-
+themselves. The commands, help texts and options are data (``commands.toml``); each
+command's handler is a function of a module here (``solve.run``, ``loading.run``, ...).
 Exit codes: 0 converged and not flagged; 3 converged but flagged (the result is still
-printed); 1 a solve or an analysis did not converge (stderr says which); 2 bad input (one
-line on stderr, no traceback; a library ParameterError or PcmWarning names the option
-its parameter came from); 4 an internal error (a bug: the traceback). Exception classes
-decide them, never message texts.
-"""
+printed); 1 not converged (stderr says what); 2 bad input (one line on stderr; a library
+ParameterError or PcmWarning names the option its parameter came from); 4 an internal
+error (a bug: the traceback). Exception classes decide them, never message texts."""
 
 from __future__ import annotations
 
@@ -22,7 +19,7 @@ from importlib import resources
 import numpy as np
 
 from ... import __version__
-from ...io import files, json_text
+from ...io import files as io_files, json_text
 from ...model.design import DesignError
 from ...model.limits import ParameterError, PcmWarning
 from ...model.poses import POSE_NAMES
@@ -52,13 +49,12 @@ def _one_line(message) -> str:
 
 
 class _Version(argparse.Action):
-    """--version: pcm's version, and which compiled kernels it runs (imports the solver
+    """--version: pcm's version and the compiled kernels it runs (the solver imported
     only when asked)."""
-
     def __init__(self, option_strings, dest=argparse.SUPPRESS, **kw):
         super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, **kw)
 
-    def __call__(self, parser, namespace, values, option_string=None):
+    def __call__(self, parser, *_):
         from ...solver.statics import kernels_in_use
         print(f"pcm {__version__}\nkernels: {kernels_in_use()}")
         parser.exit()
@@ -76,18 +72,17 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(EXIT_BAD_INPUT)
 
 
+#: The table's spelling of argparse values that TOML cannot hold.
+_VALUES = {"type": {"float": float, "int": int}.get,
+           "choices": lambda c: POSE_NAMES if c == "POSE_NAMES" else c,
+           "metavar": lambda m: tuple(m) if isinstance(m, list) else m}
+
+
 def _argument(spec: dict, **override) -> tuple[list, dict]:
     """A table entry as add_argument's flags and keywords (``like``: a shared option's)."""
-    kw = dict(TABLE["options"][spec["like"]]) if "like" in spec else {}
-    kw.update({k: v for k, v in spec.items() if k != "like"}, **override)
-    flags = kw.pop("flags")
-    if "type" in kw:
-        kw["type"] = {"float": float, "int": int}[kw["type"]]
-    if kw.get("choices") == "POSE_NAMES":
-        kw["choices"] = POSE_NAMES
-    if isinstance(kw.get("metavar"), list):
-        kw["metavar"] = tuple(kw["metavar"])
-    return flags, kw
+    kw = {**TABLE["options"].get(spec.get("like"), {}), **spec, **override}
+    kw.pop("like", None)
+    return kw.pop("flags"), {k: _VALUES.get(k, lambda v: v)(v) for k, v in kw.items()}
 
 
 def _command(sub, spec: dict) -> None:
@@ -111,14 +106,13 @@ def _command(sub, spec: dict) -> None:
             _command(act, a)
     p.set_defaults(_aliases=dict(spec.get("aliases", {})), _removed=spec.get("removed"),
                    _flags={a.dest: a.option_strings[0] for a in p._actions if a.option_strings},
-                   **({"_module": spec["module"]} if "module" in spec else {}))
+                   _module=spec.get("module"))
     if spec.get("verdicts", True):
         p.epilog = (p.epilog or "") + VERDICTS_HELP
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of every sub-command (its --help texts carry the units, an
-    example, the verdicts and the exit codes), from the command table."""
+    """Every sub-command's parser, from the command table (help with units, examples)."""
     parser = _Parser(prog="pcm", description=TABLE["pcm"]["description"])
     parser.add_argument("--version", action=_Version, help=TABLE["pcm"]["version_help"])
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -128,10 +122,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def flag(args, param: str) -> str:
-    """The option of this command a library parameter name stands for (``steps`` ->
-    ``--steps``; ``load``'s ``steps`` -> ``--load-steps``); the name itself if none."""
-    dest = args._aliases.get(param, param)
-    return args._flags.get(dest, param)
+    """The option a library parameter name stands for: ``steps`` -> ``--steps``; where the
+    command has an alias and no option of that name given, its alias (``load``'s
+    ``steps`` -> ``--load-steps``, ``ik``'s ``lengths`` -> ``--fixed-length``)."""
+    alias = args._aliases.get(param) if getattr(args, param, None) is None else None
+    return args._flags.get(alias or param, param)
 
 
 def schema_of(args, variant: str | None = None) -> str:
@@ -141,12 +136,23 @@ def schema_of(args, variant: str | None = None) -> str:
     return f"pcm.{name}/{JSON_SCHEMAS[name]}"
 
 
-def done(args, out: dict, text: str, written: dict | None = None, variant=None, *,
-         failed=None, flagged=False) -> int:
-    """Print the JSON (its schema first, then the files written) or the text, then on
-    stderr what did not converge (``failed``: a message or a list of them); the exit
-    code: 1 when something failed, else 3 when flagged, else 0."""
-    written = written or {}
+#: The key of the JSON (and line of the text) that lists a file written, by option dest.
+WRITTEN = {"out": "figure", "html": "html", "csv": "table", "branch": "branch_figure"}
+
+
+def done(args, out: dict, text: str, files: dict | None = None, variant=None, *,
+         failed=None, flagged=False, sol=None) -> int:
+    """Write the files asked for (``files``: option dest -> write(path), for those given),
+    print the JSON (its schema first, then the files written) or the text, then on
+    stderr what did not converge (``failed``: a message or a list of them; ``sol``: a
+    Solution's); the exit code: 1 when something failed, else 3 when flagged, else 0."""
+    if sol is not None:
+        failed, flagged = None if sol.converged else sol.message, bool(sol.flags)
+    written = {}
+    for param, write in (files or {}).items():
+        if getattr(args, param, None):
+            io_files.writing(param, getattr(args, param), write)
+            written[WRITTEN[param]] = str(getattr(args, param))
     if args.json:
         print(json_text({"schema": schema_of(args, variant), **out, **written}))
     else:
@@ -156,60 +162,43 @@ def done(args, out: dict, text: str, written: dict | None = None, variant=None, 
     return EXIT_NOT_CONVERGED if failed else (EXIT_FLAGGED if flagged else EXIT_OK)
 
 
-def outcome(sol) -> dict:
-    """``done``'s failed and flagged for one Solution."""
-    return dict(failed=None if sol.converged else sol.message, flagged=bool(sol.flags))
+def later(module: str, name: str, *a, **kw):
+    """A write(path): ``pcm.app.MODULE.NAME(*a, path, **kw)``, imported when written."""
+    return lambda path: getattr(importlib.import_module(f"pcm.app.{module}"), name)(*a, path, **kw)
 
 
-#: The key of the JSON (and line of the text) that lists a file written, by option dest.
-WRITTEN = {"out": "figure", "html": "html", "csv": "table", "branch": "branch_figure"}
-
-
-def writing(param: str, path, write) -> dict:
-    """write(path) (pcm.io.files.writing); the key the file is listed under."""
-    files.writing(param, path, write)
-    return {WRITTEN[param]: str(path)}
-
-
-def figure(param: str, path, fig) -> dict:
-    from .. import plot
-    return writing(param, path, lambda p: plot.save(fig, p))
-
-
-def check_view_outputs(args) -> None:
-    if not (args.out or args.html):
-        raise BadInput(f"{'design show' if args.command == 'design' else args.command}: "
-                       f"nothing to write: give --out FIG.png and/or --html FILE.html")
+def figure(name: str, *a, **kw):
+    """A write(path) of ``pcm.app.plot.NAME(*a, **kw)``'s figure, made when written."""
+    def write(path):
+        from .. import plot
+        plot.save(getattr(plot, name)(*a, **kw), path)
+    return write
 
 
 def views(args, sol, title: str, color_by=None) -> dict:
-    """Write the PNG (--out) and/or HTML view (--html) of ``sol``."""
-    from ..html_view import write_views
-    return {WRITTEN[k]: path for k, path in write_views(sol, title, args.out, args.html,
-                                                        color_by).items()}
+    """``done``'s files for the PNG (--out) and the HTML view (--html) of ``sol``; one
+    of them must be asked for (``sol`` None: only check that)."""
+    if not (args.out or args.html):
+        raise BadInput(f"{'design show' if args.command == 'design' else args.command}: "
+                       f"nothing to write: give --out FIG.png and/or --html FILE.html")
+    return {"out": figure("figure_robot", sol, title, color_by=color_by),
+            "html": later("html_view", "write_html", sol, color_by=color_by, title=title)}
 
 
 def output_folders_exist(args, params) -> None:
     """Refuse, before a long computation, output paths whose folder does not exist."""
-    files.check_folders({p: getattr(args, p, None) for p in params})
-
-
-def _show(args, shown):
-    """warnings.showwarning: a PcmWarning on one line naming the option, others as ever."""
-    def show(message, category, *rest, **kw):
-        if not isinstance(message, PcmWarning):
-            return shown(message, category, *rest, **kw)
-        text = _one_line(message.named(flag(args, message.param)))
-        print(f"pcm: {message.kind}: {text}", file=sys.stderr)
-    return show
+    io_files.check_folders({p: getattr(args, p, None) for p in params})
 
 
 def main(argv=None) -> int:
     """Entry point of the ``pcm`` console script; returns the exit code."""
     args = build_parser().parse_args(argv)
-    with warnings.catch_warnings():
+    with warnings.catch_warnings():   # a PcmWarning on one line naming the option
+        shown = warnings.showwarning
+        warnings.showwarning = lambda m, *a, **k: print(
+            f"pcm: {m.kind}: {_one_line(m.named(flag(args, m.param)))}", file=sys.stderr) \
+            if isinstance(m, PcmWarning) else shown(m, *a, **k)
         warnings.simplefilter("always", PcmWarning)
-        warnings.showwarning = _show(args, warnings.showwarning)
         try:
             if args._removed:
                 raise BadInput(args._removed)

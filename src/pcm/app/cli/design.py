@@ -4,20 +4,22 @@ from __future__ import annotations
 
 from ...io import units
 from ...model.design import load_design
-from . import check_view_outputs, done, outcome, views
+from . import done, views
 
 
-def run(args) -> int:
-    from .. import designinfo
+def check(args) -> int:
+    from ..designinfo import check, check_text
+    info, sols = check(load_design(args.file))
+    sols = [s for s in sols.values() if s is not None]
+    return done(args, info, check_text(info), {}, failed=[s.message for s in sols
+                                                          if not s.converged],
+                flagged=any(s.flags for s in sols))
+
+
+def show(args) -> int:
+    from ..designinfo import show
     design = load_design(args.file)
-    if args.action == "check":
-        info, sols = designinfo.check(design)
-        sols = [s for s in sols.values() if s is not None]
-        return done(args, info, designinfo.check_text(info), {},
-                    failed=[s.message for s in sols if not s.converged],
-                    flagged=any(s.flags for s in sols))
-    check_view_outputs(args)
-    sol, which = designinfo.show(design, units.lengths_from_mm(args.lengths, design))
-    written = views(args, sol, f"{design.name}: FK at the {which} lengths") if sol.converged \
-        else {}
-    return done(args, sol.to_dict(), sol.table(), written, **outcome(sol))
+    views(args, None, "")
+    sol, which = show(design, units.lengths_from_mm(args.lengths, design))
+    return done(args, sol.to_dict(), sol.table(), sol.converged and views(
+        args, sol, f"{design.name}: FK at the {which} lengths"), sol=sol)

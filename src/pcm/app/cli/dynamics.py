@@ -3,15 +3,12 @@
 
 from __future__ import annotations
 
-from ...io import POSE_COLUMNS, files, read_csv, units
+from ...io import LOAD_COLUMNS, POSE_COLUMNS, files, read_csv, units
 from ...io.progress import Progress
 from ...model.design import load_design
 from ...model.limits import check_steps
 from ...solver.statics import forward
-from . import done, figure, outcome, output_folders_exist, writing
-
-#: The platform load's columns (N, N mm) in --force-file.
-LOAD_COLUMNS = ["fx_N", "fy_N", "fz_N", "mx_Nmm", "my_Nmm", "mz_Nmm"]
+from . import done, figure, later, output_folders_exist
 
 
 def modes(args) -> int:
@@ -21,16 +18,10 @@ def modes(args) -> int:
     sol = forward(design, units.lengths_from_mm(args.lengths, design), force=args.force,
                   moment=units.moment_from_Nmm(args.moment), steps=args.steps)
     if not sol.converged:
-        return done(args, sol.to_dict(), sol.table(), **outcome(sol))
+        return done(args, sol.to_dict(), sol.table(), sol=sol)
     m = modes(sol, count=args.count)
-    written = {}
-    if args.out:
-        from .. import plot
-        written |= figure("out", args.out, plot.figure_modes(m))
-    if args.csv:
-        written |= writing("csv", args.csv, m.to_csv)
-    return done(args, dict(m.to_dict(), equilibrium=sol.to_dict()), m.text(), written,
-                **outcome(sol))
+    return done(args, dict(m.to_dict(), equilibrium=sol.to_dict()), m.text(),
+                {"out": figure("figure_modes", m), "csv": m.to_csv}, sol=sol)
 
 
 def simulate(args) -> int:
@@ -54,17 +45,9 @@ def simulate(args) -> int:
                                         not args.json, label="simulate: IK of the target"))
     sim = dynamics.simulate(design, lengths, args.dt, args.duration, alpha=args.alpha,
                             load=table("force_file", LOAD_COLUMNS, units.load_from_N_Nmm)
-                            if args.force_file else None,
-                            steps=args.steps,
+                            if args.force_file else None, steps=args.steps,
                             progress=Progress(not args.json, label="simulate: time steps"))
-    written = {}
-    if args.out:
-        from .. import plot
-        written |= figure("out", args.out, plot.figure_simulation(sim))
-    if args.html:
-        from ..html_view import write_animation
-        written |= writing("html", args.html, lambda p: write_animation(sim, p))
-    if args.csv:
-        written |= writing("csv", args.csv, sim.to_csv)
-    return done(args, sim.to_dict(), sim.text(), written,
+    return done(args, sim.to_dict(), sim.text(), {
+        "out": figure("figure_simulation", sim),
+        "html": later("html_view", "write_animation", sim), "csv": sim.to_csv},
                 failed=None if sim.completed else sim.message, flagged=any(sim.flags))

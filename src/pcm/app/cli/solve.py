@@ -5,17 +5,16 @@ adds to it."""
 from __future__ import annotations
 
 from ...analysis.freesets import ik_free
-from ...io import POSE_COLUMNS, files, read_csv, units
+from ...io import POSE_COLUMNS, files, not_converged, read_csv, units
 from ...io.progress import Progress
 from ...model.design import load_design
 from ...solver.results import SolveOptions
 from ...solver.statics import forward, inverse
-from . import BadInput, check_view_outputs, done, outcome, output_folders_exist, views, writing
+from . import BadInput, done, output_folders_exist, views
 
 
 def _ik(args, design) -> tuple:
     """IK's free coordinates and prescribed lengths (the library checks them)."""
-    args._aliases = dict(args._aliases, lengths="fixed_length", fixed_lengths="fixed_length")
     return ik_free(design, args.free), units.fixed_lengths_from_mm(args.fixed_length)
 
 
@@ -25,7 +24,7 @@ def run(args) -> int:
     if getattr(args, "poses", None) or getattr(args, "lengths_file", None):
         return _path(args, design, load)
     if args.command == "render":
-        check_view_outputs(args)
+        views(args, None, "")
     if args.command == "fk" and args.all:
         from ...analysis.equilibria import equilibria, equilibria_text
         if args.start != "beam" or args.scheme != "rk6" or args.csv:
@@ -42,18 +41,16 @@ def run(args) -> int:
         free, fixed = _ik(args, design)
         sol = inverse(design, units.position_from_mm(args.position, design),
                       units.rad_from_deg(args.rotation), free=free, lengths=fixed, **kw)
-    out, text, written, result = sol.to_dict(), sol.table(), {}, sol
+    out, text, result = sol.to_dict(), sol.table(), sol
     if sol.converged and args.command in ("jacobian", "stiffness"):
         from ...analysis import sensitivity
         result = (sensitivity.manipulator_jacobian if args.command == "jacobian"
                   else sensitivity.stiffness)(sol)
         out.update(result.to_dict())
         text += "\n\n" + result.text()
-    if sol.converged and args.command == "render":
-        written = views(args, sol, f"{design.name}: {sol.kind}", color_by=args.color_by)
-    if sol.converged and getattr(args, "csv", None) is not None:
-        written |= writing("csv", args.csv, result.to_csv)
-    return done(args, out, text, written, **outcome(sol))
+    files_ = dict(views(args, sol, f"{design.name}: {sol.kind}", args.color_by)
+                  if args.command == "render" else {}, csv=result.to_csv)
+    return done(args, out, text, files_ if sol.converged else {}, sol=sol)
 
 
 def _path(args, design, load) -> int:
@@ -72,11 +69,6 @@ def _path(args, design, load) -> int:
             args.lengths_file, [f"L{i + 1}_mm" for i in range(design.n_legs)]))
         res = solve_path(design, lengths=units.lengths_from_mm(rows, design, "lengths_file"),
                          **kw)
-    written = writing("csv", args.csv, res.to_csv) if args.csv else {}
-    bad = ", ".join(str(i + 1) for i in (~res.converged).nonzero()[0][:20])
-    failed = res.n_failed and (
-        f"{res.n_failed} of {res.converged.size} rows did not converge (rows {bad}"
-        f"{', ...' if res.n_failed > 20 else ''}; marked in the output, the path went on "
-        f"from the last good row)")
-    return done(args, res.to_dict(), res.text(f"{design.name}: {args.command} path"), written,
-                "path", failed=failed or None, flagged=bool(res.n_flagged))
+    failed = not_converged(res.converged, "rows", True, "the path went on from the last good row")
+    return done(args, res.to_dict(), res.text(f"{design.name}: {args.command} path"),
+                {"csv": res.to_csv}, "path", failed=failed, flagged=bool(res.n_flagged))
