@@ -204,3 +204,19 @@ def test_type_checkers_see_every_lazy_export():
                 seen.update({a.name: imp.module for a in imp.names})
     assert seen == pcm._HOME
     assert (SRC / "py.typed").exists()
+
+
+def test_the_cli_only_parses_and_prints():
+    """pcm.app.cli is at most 500 lines of Python (its help texts and options are data,
+    commands.toml) and converts no unit itself: no mm or degree factor, no numpy (the
+    conversions are pcm.io.units', the checks the library's; issue 31 item 4)."""
+    cli = SRC / "app" / "cli"
+    sources = {p.name: p.read_text() for p in cli.glob("*.py")}
+    assert sum(t.count("\n") for t in sources.values()) <= 500
+    factor = re.compile(r"\b1e-?3\b|\b1000\b|\bradians\b|\bdegrees\b|\bpi\b|\bMM\b|\bDEG\b|"
+                        r"\bNMM\b|\bimport numpy\b")
+    hits = [f"{name}:{i}: {line.strip()}" for name, text in sources.items()
+            for i, line in enumerate(text.splitlines(), 1)
+            if factor.search(line.split("#", 1)[0])]
+    assert not hits, "unit conversions in the CLI:\n" + "\n".join(hits)
+    assert (cli / "commands.toml").exists()

@@ -16,12 +16,12 @@ import tomllib
 import warnings
 from importlib import resources
 
-import numpy as np
+from numpy.linalg import LinAlgError
 
 from ... import __version__
 from ...io import files as io_files, json_text
 from ...model.design import DesignError
-from ...model.limits import ParameterError, PcmWarning
+from ...model.limits import MAX_STEPS as _MAX_STEPS, ParameterError, PcmWarning
 from ...model.poses import POSE_NAMES
 from ...solver.results import ConvergenceError
 from ..extras import MissingExtra
@@ -49,8 +49,7 @@ def _one_line(message) -> str:
 
 
 class _Version(argparse.Action):
-    """--version: pcm's version and the compiled kernels it runs (the solver imported
-    only when asked)."""
+    """--version: pcm's version and its compiled kernels (the solver imported if asked)."""
     def __init__(self, option_strings, dest=argparse.SUPPRESS, **kw):
         super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, **kw)
 
@@ -87,9 +86,9 @@ def _argument(spec: dict, **override) -> tuple[list, dict]:
 
 def _command(sub, spec: dict) -> None:
     """One sub-parser from its table entry (and its own sub-commands, ``actions``)."""
+    raw = argparse.RawDescriptionHelpFormatter if spec.get("raw", True) else None
     p = sub.add_parser(spec["name"], help=spec["help"], description=spec.get("description"),
-                       epilog=spec.get("epilog"), formatter_class=argparse.RawDescriptionHelpFormatter
-                       if spec.get("raw", True) else argparse.HelpFormatter)
+                       epilog=spec.get("epilog"), formatter_class=raw or argparse.HelpFormatter)
     if "either" in spec:  # exactly one of two inputs
         where = p.add_mutually_exclusive_group(required=True)
         for name in spec["either"]:
@@ -122,9 +121,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def flag(args, param: str) -> str:
-    """The option a library parameter name stands for: ``steps`` -> ``--steps``; where the
-    command has an alias and no option of that name given, its alias (``load``'s
-    ``steps`` -> ``--load-steps``, ``ik``'s ``lengths`` -> ``--fixed-length``)."""
+    """The option a library parameter stands for (``steps``: ``--steps``), or where that
+    is not given the command's alias (``load``'s ``steps``: ``--load-steps``)."""
     alias = args._aliases.get(param) if getattr(args, param, None) is None else None
     return args._flags.get(alias or param, param)
 
@@ -142,10 +140,9 @@ WRITTEN = {"out": "figure", "html": "html", "csv": "table", "branch": "branch_fi
 
 def done(args, out: dict, text: str, files: dict | None = None, variant=None, *,
          failed=None, flagged=False, sol=None) -> int:
-    """Write the files asked for (``files``: option dest -> write(path), for those given),
-    print the JSON (its schema first, then the files written) or the text, then on
-    stderr what did not converge (``failed``: a message or a list of them; ``sol``: a
-    Solution's); the exit code: 1 when something failed, else 3 when flagged, else 0."""
+    """Write the ``files`` asked for (option dest -> write(path)), print the JSON (schema
+    first, files written last) or the text, then on stderr what did not converge
+    (``failed``: messages; ``sol``: a Solution's); exit code 1 if failed, 3 if flagged."""
     if sol is not None:
         failed, flagged = None if sol.converged else sol.message, bool(sol.flags)
     written = {}
@@ -176,8 +173,7 @@ def figure(name: str, *a, **kw):
 
 
 def views(args, sol, title: str, color_by=None) -> dict:
-    """``done``'s files for the PNG (--out) and the HTML view (--html) of ``sol``; one
-    of them must be asked for (``sol`` None: only check that)."""
+    """``done``'s files for --out (PNG) and --html of ``sol``, one asked for (None: check)."""
     if not (args.out or args.html):
         raise BadInput(f"{'design show' if args.command == 'design' else args.command}: "
                        f"nothing to write: give --out FIG.png and/or --html FILE.html")
@@ -207,7 +203,7 @@ def main(argv=None) -> int:
         except ConvergenceError as e:
             print(f"pcm: {_one_line(e)}", file=sys.stderr)
             return EXIT_NOT_CONVERGED
-        except np.linalg.LinAlgError:  # a ValueError, but never the user's input: a bug
+        except LinAlgError:  # a ValueError, but never the user's input: a bug
             return _internal_error()
         except (BadInput, DesignError, ValueError, MissingExtra) as e:
             text = e.named(flag(args, e.param)) if isinstance(e, ParameterError) else e
@@ -219,6 +215,13 @@ def main(argv=None) -> int:
             return EXIT_OK
         except Exception:
             return _internal_error()
+
+
+def __getattr__(name):  # cli.py's MAX_STEPS, until 0.3 (CHANGELOG.md)
+    if name != "MAX_STEPS":
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    warnings.warn("pcm.app.cli.MAX_STEPS moved to pcm.model.limits", DeprecationWarning, 2)
+    return _MAX_STEPS
 
 
 def _internal_error() -> int:

@@ -11,8 +11,7 @@ def check(args) -> int:
     from ..designinfo import check, check_text
     info, sols = check(load_design(args.file))
     sols = [s for s in sols.values() if s is not None]
-    return done(args, info, check_text(info), {}, failed=[s.message for s in sols
-                                                          if not s.converged],
+    return done(args, info, check_text(info), failed=[s.message for s in sols if not s.converged],
                 flagged=any(s.flags for s in sols))
 
 

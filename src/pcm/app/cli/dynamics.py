@@ -20,8 +20,8 @@ def modes(args) -> int:
     if not sol.converged:
         return done(args, sol.to_dict(), sol.table(), sol=sol)
     m = modes(sol, count=args.count)
-    return done(args, dict(m.to_dict(), equilibrium=sol.to_dict()), m.text(),
-                {"out": figure("figure_modes", m), "csv": m.to_csv}, sol=sol)
+    return done(args, dict(m.to_dict(), equilibrium=sol.to_dict()), m.text(), {
+        "out": figure("figure_modes", m), "csv": m.to_csv}, sol=sol)
 
 
 def simulate(args) -> int:

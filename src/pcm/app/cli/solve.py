@@ -13,11 +13,6 @@ from ...solver.statics import forward, inverse
 from . import BadInput, done, output_folders_exist, views
 
 
-def _ik(args, design) -> tuple:
-    """IK's free coordinates and prescribed lengths (the library checks them)."""
-    return ik_free(design, args.free), units.fixed_lengths_from_mm(args.fixed_length)
-
-
 def run(args) -> int:
     design = load_design(args.design)
     load = dict(force=args.force, moment=units.moment_from_Nmm(args.moment))
@@ -38,7 +33,7 @@ def run(args) -> int:
     if getattr(args, "lengths", None) is not None:
         sol = forward(design, units.lengths_from_mm(args.lengths, design), **kw)
     else:
-        free, fixed = _ik(args, design)
+        free, fixed = ik_free(design, args.free), units.fixed_lengths_from_mm(args.fixed_length)
         sol = inverse(design, units.position_from_mm(args.position, design),
                       units.rad_from_deg(args.rotation), free=free, lengths=fixed, **kw)
     out, text, result = sol.to_dict(), sol.table(), sol
@@ -61,7 +56,7 @@ def _path(args, design, load) -> int:
               progress=Progress(not args.json, label=f"{args.command}: path points"))
     if args.command == "ik":
         rows = files.reading("poses", lambda: read_csv(args.poses, POSE_COLUMNS))
-        free, fixed = _ik(args, design)
+        free, fixed = ik_free(design, args.free), units.fixed_lengths_from_mm(args.fixed_length)
         res = solve_path(design, poses=units.poses_from_mm_deg(rows, design), free=free,
                          fixed_lengths=fixed, **kw)
     else:
