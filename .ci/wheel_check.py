@@ -6,6 +6,7 @@ only the wheel installed (no extras) and no C compiler on PATH:
   stderr, `pcm --version` names the compiled kernels);
 - the wheel's kernel module holds no AVX-512 instruction (no zmm register in
   `objdump -d`, $OBJDUMP or objdump on PATH; on x86-64 under CI=true it must run);
+- the wheel holds pcm/app/cli/commands.toml (the CLI's table; `pcm ik` reads it);
 - neither starlette, uvicorn, websockets nor dask is installed, and `pcm serve` exits 2
   naming the pip command that adds the extra.
 
@@ -61,6 +62,8 @@ def main(wheel):
                            text=True, env=env, timeout=600)
         check("kernels: ahead-of-time" in v.stdout, f"pcm --version: {v.stdout.strip()!r}")
     with zipfile.ZipFile(wheel) as z, tempfile.TemporaryDirectory() as out:
+        check("pcm/app/cli/commands.toml" in z.namelist(),
+              "the wheel holds the CLI's command table (pcm/app/cli/commands.toml)")
         names = [n for n in z.namelist() if "/kernels/_compiled" in n]
         check(len(names) == 1, f"the wheel holds the kernel module ({names})")
         path = z.extract(names[0], out)
