@@ -249,3 +249,4 @@ def write_html(solution, path, color_by=None, title=None) -> None:
     text = html_string(solution, color_by=color_by, title=title)
     with open(path, "w", encoding="utf-8") as f:
         f.write(text)
+
