@@ -293,11 +293,12 @@ def test_the_results_share_one_protocol(prototype):
     from pcm.analysis import loading, sensitivity
     from pcm.analysis.continuation import Branch
     from pcm.solver.dynamics import Simulation
+    from pcm.solver.modes import Modes
     from pcm.solver.results import Result
     sol = prototype.forward([0.406] * 6).check()
     made = [sol, solve_path(prototype, lengths=[[0.406] * 6]),
             sensitivity.stiffness(sol), sensitivity.manipulator_jacobian(sol),
             loading.load_sweep(prototype, [0.406] * 6, [0, 0, -1], 1.0, 2)]
     assert all(isinstance(r, Result) for r in made)
-    for cls in (Branch, Simulation):
+    for cls in (Branch, Simulation, Modes):
         assert all(callable(getattr(cls, m, None)) for m in ("to_dict", "text", "to_csv"))
