@@ -169,10 +169,10 @@ def test_the_old_module_paths_are_the_new_modules_with_a_warning():
 
 
 #: Indexing of the kernels' arrays by a literal slot: P[24], P[i, 3], x[3], X[leg, 5],
-#: unknowns[:, 0:3], load[12], flags[0], F[i, 0], info[3] (a solver's counters).
+#: unknowns[:, 0:3], load[12], flags[0], leg_flags[i, 0], info[3] (a solver's counters).
 LITERAL_SLOT = re.compile(
     r"\b(?:P|Pm|x|load)\[\s*\d"
-    r"|\b(?:P|Pm|X|Fm|F|flags|unknowns|load)\[[^\]\n]*,\s*\d+\s*[\]:]"
+    r"|\b(?:P|Pm|X|Fm|F|leg_flags|flags|unknowns|load)\[[^\]\n]*,\s*\d+\s*[\]:]"
     r"|\b(?:flags)\[\s*\d"
     r"|\bunknowns\[[^\]\n]*\d+\s*:"
     r"|\binfo\[\s*\d")

@@ -42,7 +42,8 @@ def packed(design: Design):
 def _pack(design: Design):
     n = design.n_legs
     P = np.zeros((n, K.NP))
-    F = np.zeros((n, K.NFLAGS), dtype=np.int64)
+    # leg_flags (n, NFLAGS) int64: per leg its base joint code, spherical tip, spin unknown
+    leg_flags = np.zeros((n, K.NFLAGS), dtype=np.int64)
     for i, leg in enumerate(design.legs):
         rod = leg.rod
         P[i, K.P_BASE:K.P_BASE + 3] = leg.base
@@ -55,11 +56,11 @@ def _pack(design: Design):
         P[i, K.P_USTAR:K.P_USTAR + 3] = rod.precurvature
         P[i, K.P_FORCE:K.P_FORCE + 3] = rod.line_force(design.gravity)
         P[i, K.P_MOMENT:K.P_MOMENT + 3] = rod.distributed_moment
-        F[i, K.FL_BASE] = (K.TORSION_FREE, K.CLAMPED, K.SPHERICAL)[
+        leg_flags[i, K.FL_BASE] = (K.TORSION_FREE, K.CLAMPED, K.SPHERICAL)[
             BASE_JOINTS.index(leg.base_joint)]
-        F[i, K.FL_TIP] = leg.platform_joint == "spherical"
-        F[i, K.FL_SPIN] = leg.spin_unknown
-    return P, F, np.array(design.platform_mass * design.gravity)
+        leg_flags[i, K.FL_TIP] = leg.platform_joint == "spherical"
+        leg_flags[i, K.FL_SPIN] = leg.spin_unknown
+    return P, leg_flags, np.array(design.platform_mass * design.gravity)
 
 
 def load_vector(design: Design, force=(0.0, 0.0, 0.0), moment=(0.0, 0.0, 0.0)) -> np.ndarray:
@@ -127,8 +128,8 @@ def set_platform_load(plat: np.ndarray, force, moment) -> None:
 def step_unknown_scales(design: Design, sc) -> np.ndarray:
     """(n, NX) scale of each leg unknown of the time-stepping kernels (all NX slots are
     unknowns there, the spin included), from the scales [ls, fs, ms]."""
-    _, F, _ = packed(design)
-    return np.array([[kernels.unknown_scale(j, F[i, K.FL_BASE], sc) for j in range(K.NX)]
+    _, leg_flags, _ = packed(design)
+    return np.array([[kernels.unknown_scale(j, leg_flags[i, K.FL_BASE], sc) for j in range(K.NX)]
                      for i in range(design.n_legs)])
 
 
@@ -194,16 +195,16 @@ def scales(design: Design, lengths) -> np.ndarray:
 
 def leg_sizes(design: Design) -> list[int]:
     """Number of base unknowns of each leg (equal to its number of residuals)."""
-    _, F, _ = packed(design)
-    return [int(kernels.leg_size(F[i])) for i in range(design.n_legs)]
+    _, leg_flags, _ = packed(design)
+    return [int(kernels.leg_size(leg_flags[i])) for i in range(design.n_legs)]
 
 
 def unknown_scales(design: Design, lengths) -> np.ndarray:
     """(nx,) scale of each leg unknown in the solver's scaled vector (legs in order, each
     its leg_sizes() slots): force, moment or angle units of :func:`scales`."""
-    _, F, _ = packed(design)
+    _, leg_flags, _ = packed(design)
     sc = scales(design, lengths)
-    return np.array([kernels.unknown_scale(j, F[i, K.FL_BASE], sc)
+    return np.array([kernels.unknown_scale(j, leg_flags[i, K.FL_BASE], sc)
                      for i, k in enumerate(leg_sizes(design)) for j in range(k)])
 
 

@@ -294,7 +294,7 @@ class _Stepper:
         n = design.n_legs
         self.n = n
         self.N = steps
-        self.P, self.F, _ = packing.packed(design)
+        self.P, self.leg_flags, _ = packing.packed(design)
         self.B = packing.leg_damping(design)
         self.I = packing.leg_inertia(design)
         self.coef = bdf_alpha(dt, alpha)
@@ -361,7 +361,7 @@ class _Stepper:
         with Broyden updates, refreshed by differences when a step contracts by less
         than SLOW): (z, largest scaled residual, iterations, converged)."""
         z = z.copy()
-        kd.step_solve(self.P, self.F, self.B, self.I, self.L, self.Lt, self.G, self.H,
+        kd.step_solve(self.P, self.leg_flags, self.B, self.I, self.L, self.Lt, self.G, self.H,
                       self.plat, self.ph, self.c0, self.sc, self.N, z, self.Jinv, self.have,
                       self.opt, self.info, self.Y, self.Z, self.g)
         self.jacobians += int(self.info[SI_JAC])

@@ -84,7 +84,7 @@ class Modes:
         mode vector (see :meth:`_unit` for a normalised one)."""
         sol = self.solution
         d = sol.design
-        P, F, _ = packing.packed(d)
+        P, leg_flags, _ = packing.packed(d)
         inertia = packing.leg_inertia(d)
         lam = (2.0 * np.pi * self.frequencies_Hz[k]) ** 2
         usc = packing.step_unknown_scales(d, packing.scales(d, sol.lengths))
@@ -92,7 +92,7 @@ class Modes:
         out = []
         for i in range(d.n_legs):
             rec = np.zeros((self.steps + 1, kernels.NZ, 6))
-            kernels.leg_transfer(P[i], F[i], float(sol.lengths[i]), sol._x[i].copy(),
+            kernels.leg_transfer(P[i], leg_flags[i], float(sol.lengths[i]), sol._x[i].copy(),
                                  inertia[i], lam, self.steps, scheme,
                                  np.zeros((kernels.NZ, 6)), rec)
             a = self.vectors[k, 6 * i:6 * i + 6] * usc[i]
@@ -124,8 +124,8 @@ class _Problem:
 
     def __init__(self, sol: Solution, steps: int):
         d = sol.design
-        P, F, _ = packing.packed(d)
-        self.args = (P, F, sol.lengths, sol._x, sol.position, sol.R,
+        P, leg_flags, _ = packing.packed(d)
+        self.args = (P, leg_flags, sol.lengths, sol._x, sol.position, sol.R,
                      packing.load_vector(d, sol.force, sol.moment), packing.leg_inertia(d),
                      float(d.platform_mass), np.asarray(d.platform_inertia, dtype=float),
                      packing.scales(d, sol.lengths))

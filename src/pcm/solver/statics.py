@@ -90,17 +90,17 @@ def _start(design: Design, L, pose, free, method):
     start for IK: a length change then alters only axial forces.)
     """
     n = design.n_legs
-    P, Fl, _ = packing.packed(design)
+    P, leg_flags, _ = packing.packed(design)
     L = np.array(L, dtype=float)
     pose = np.array(pose, dtype=float)
     held = design.held_mask
     pose[held] = design.held_pose[held]
     fit = free.copy()
     fit[n:] &= ~held
-    kernels.beam_pose(P, Fl, L, pose, fit)
+    kernels.beam_pose(P, leg_flags, L, pose, fit)
     X = np.zeros((n, 6))
     Lb = np.zeros(n)
-    kernels.beam_guess(P, Fl, pose, X, Lb)
+    kernels.beam_guess(P, leg_flags, pose, X, Lb)
     if method == "straight":
         X[:] = 0.0
         Rp = so3.exp(pose[3:])
@@ -119,7 +119,7 @@ class _Problem:
         n = design.n_legs
         self.design, self.free, self.g = design, free, g
         self.F, self.M, self.opts, self.kind, self.start = F, M, opts, kind, start
-        self.P, self.Fl, _ = packing.packed(design)
+        self.P, self.leg_flags, _ = packing.packed(design)
         self.load = packing.load_vector(design, F, M)
         self.load0 = packing.load_vector(design)
         self.rot_chart = bool(free[n + 3:].any() and not free[n + 3:].all())
@@ -193,7 +193,7 @@ def _newton(pb: _Problem, raw: _Raw, theta_stop: float = np.inf) -> _Raw:
     o = pb.opts
     raw.scales = packing.scales(pb.design, raw.L)  # from the start, as every solve's tolerance
     raw.code = int(kernels.newton(
-        (pb.P, pb.Fl, pb.load, raw.scales, o["steps"], pb.scheme), (pb.free, pb.rot_chart),
+        (pb.P, pb.leg_flags, pb.load, raw.scales, o["steps"], pb.scheme), (pb.free, pb.rot_chart),
         (raw.X, raw.L, raw.pc, raw.Rp, raw.rv), (o["tol"], o["max_iter"], float(theta_stop)),
         (raw.info, raw.r_all, raw.bal)))
     if pb.rot_chart:
@@ -211,7 +211,7 @@ def _follow(pb: _Problem, raw: _Raw, g0, load0, g1, load1, coarse: bool = False)
     out.scales = packing.scales(pb.design, raw.L)
     steps = _coarse(o["steps"]) if coarse else o["steps"]
     tol = max(o["tol"], kernels.FOLLOW_TOL) if coarse else o["tol"]
-    code = kernels.follow((pb.P, pb.Fl, load0, out.scales, steps, pb.scheme),
+    code = kernels.follow((pb.P, pb.leg_flags, load0, out.scales, steps, pb.scheme),
                           (pb.free, pb.rot_chart), (out.X, out.L, out.pc, out.Rp, out.rv),
                           (np.asarray(g0, float), np.asarray(g1, float), load0, load1),
                           (tol, o["max_iter"]), (out.info, out.r_all, out.bal))
@@ -270,9 +270,9 @@ def _reference_values(pb: _Problem) -> np.ndarray:
         ref[:n] = d.nominal_lengths if d.nominal_lengths is not None else g[:n].mean()
         return ref
     if given_L.any():
-        P, Fl, _ = packing.packed(d)
+        P, leg_flags, _ = packing.packed(d)
         X, Lb = np.zeros((n, 6)), np.zeros(n)
-        kernels.beam_guess(P, Fl, np.array(g[n:], dtype=float), X, Lb)
+        kernels.beam_guess(P, leg_flags, np.array(g[n:], dtype=float), X, Lb)
         ref[:n][given_L] = Lb[given_L]
         return ref
     if d.nominal_position is not None:
@@ -315,11 +315,11 @@ def _same_state(pb: _Problem, a: _Raw, b: _Raw) -> bool:
     """Whether two converged states are the same equilibrium: unknowns equal to
     SAME_STATE in the scaled units (base forces with SAME_FORCE_SLACK)."""
     sc = a.scales
-    Fl = pb.Fl
+    leg_flags = pb.leg_flags
     for i, leg in enumerate(pb.design.legs):
         force_slack = SAME_FORCE_SLACK * pb.opts["tol"] * leg.rod.EA
-        for j in range(kernels.leg_size(Fl[i])):
-            u = kernels.unknown_scale(j, Fl[i, 0], sc)
+        for j in range(kernels.leg_size(leg_flags[i])):
+            u = kernels.unknown_scale(j, leg_flags[i, kernels.layout.FL_BASE], sc)
             slack = force_slack if j < kernels.layout.X_MU else 0.0  # n(0) slots
             if abs(a.X[i, j] - b.X[i, j]) > SAME_STATE * u + slack:
                 return False
@@ -449,7 +449,7 @@ def _finish(pb: _Problem, raw: _Raw, on_branch, strategy: str, verdicts: bool) -
     return Solution(design=pb.design, kind=pb.kind, status=status,
                     iterations=int(raw.info[kernels.I_ITER]),
                     residual=float(raw.info[kernels.I_RESIDUAL]),
-                    residual_blocks=_residual_blocks(pb.design, pb.Fl, raw.r_all, raw.bal,
+                    residual_blocks=_residual_blocks(pb.design, pb.leg_flags, raw.r_all, raw.bal,
                                                raw.scales),
                     lengths=raw.L, position=raw.pc, R=raw.Rp, _x=raw.X,
                     force=pb.F, moment=pb.M, steps=o["steps"], tol=o["tol"],
@@ -537,12 +537,12 @@ def equilibrium(design: Design, state: State, *, free=None, kind: str = "forward
     return _finish(pb, _newton(pb, _Raw.of(state)), on_branch, strategy, verdicts)
 
 
-def _residual_blocks(design: Design, Fl, r_all, bal, scales) -> dict:
+def _residual_blocks(design: Design, leg_flags, r_all, bal, scales) -> dict:
     """Largest residual of each block in user units, from the kernel's scaled residuals."""
     ls, fs, ms = scales
     pos = ori = tipm = 0.0
     for i, leg in enumerate(design.legs):
-        k = kernels.leg_size(Fl[i])
+        k = kernels.leg_size(leg_flags[i])
         pos = max(pos, np.abs(r_all[i, :3]).max() * ls)
         if leg.platform_joint == "clamped":
             ori = max(ori, np.abs(r_all[i, 3:k]).max())
@@ -666,8 +666,8 @@ def jacobian(state: State) -> tuple[np.ndarray, np.ndarray]:
     if J is not None:
         return None, J
     d = state.design
-    P, F, _ = packing.packed(d)
-    return kernels.jacobian_dense(P, F, state.lengths.copy(), state._x.copy(),
+    P, leg_flags, _ = packing.packed(d)
+    return kernels.jacobian_dense(P, leg_flags, state.lengths.copy(), state._x.copy(),
                                   state.position.copy(), state.R.copy(),
                                   packing.load_vector(d, state.force, state.moment),
                                   packing.scales(d, state.lengths), state.steps,
@@ -703,9 +703,9 @@ def beam_state(design: Design, lengths, position, rotvec, *, force=None, moment=
     reach the platform pose (position m, rotation vector rad; base frame), at the given
     lengths (m) and load (N, N m)."""
     n = design.n_legs
-    P, F, _ = packing.packed(design)
+    P, leg_flags, _ = packing.packed(design)
     X = np.zeros((n, kernels.NX))
-    kernels.beam_guess(P, F, np.concatenate([position, rotvec]).astype(float), X,
+    kernels.beam_guess(P, leg_flags, np.concatenate([position, rotvec]).astype(float), X,
                        np.zeros(n))
     return State(design=design, lengths=lengths, _x=X, position=position,
                  R=so3.exp(rotvec), force=np.zeros(3) if force is None else force,
@@ -718,9 +718,9 @@ def beam_lengths(design: Design, position, rotvec) -> np.ndarray:
     rad; base frame) as unloaded linear (Euler-Bernoulli) beams, the arc lengths of their
     beam shapes: lengths that set no self-stress to first order, unlike the straight
     distances where a leg's ends are not aligned with its chord."""
-    P, F, _ = packing.packed(design)
+    P, leg_flags, _ = packing.packed(design)
     X, L = np.zeros((design.n_legs, kernels.NX)), np.zeros(design.n_legs)
-    kernels.beam_guess(P, F, np.concatenate([np.asarray(position, float),
+    kernels.beam_guess(P, leg_flags, np.concatenate([np.asarray(position, float),
                                              np.asarray(rotvec, float)]), X, L)
     return L
 
@@ -741,8 +741,8 @@ class TrackState:
             self.free[:n] = True
         else:
             self.free[n:] = True
-        P, F, _ = packing.packed(d)
-        self.model = (P, F, packing.load_vector(d, start.force, start.moment),
+        P, leg_flags, _ = packing.packed(d)
+        self.model = (P, leg_flags, packing.load_vector(d, start.force, start.moment),
                       packing.scales(d, start.lengths), start.steps,
                       kernels.SCHEME_NAMES.index(start.scheme))
         self.L = start.lengths.copy()
@@ -864,13 +864,13 @@ def chain(first: Solution, given: np.ndarray, tol: float = DEFAULT_TOL,
         free[:n] = True
     else:
         free[n:] = True
-    P, F, _ = packing.packed(d)
+    P, leg_flags, _ = packing.packed(d)
     k = given.shape[0]
     oX, oL = np.zeros((k, n, kernels.NX)), np.zeros((k, n))
     opc, oR = np.zeros((k, 3)), np.zeros((k, 3, 3))
     code, res, its = np.zeros(k, dtype=np.int64), np.zeros(k), np.zeros(k, dtype=np.int64)
     steps = first.steps
-    model = (P, F, packing.load_vector(d, first.force, first.moment),
+    model = (P, leg_flags, packing.load_vector(d, first.force, first.moment),
              packing.scales(d, first.lengths), steps, kernels.SCHEME_NAMES.index(first.scheme))
     kv = k if verdicts else 0
     vout = {"schur": np.full((kv, 6, 6), np.nan), "ncp": np.zeros((kv, n), dtype=np.int64),

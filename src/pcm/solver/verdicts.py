@@ -239,9 +239,9 @@ def stability_of_schur(S, ncp, held, scales, R) -> tuple[np.ndarray, np.ndarray]
 
 def _refined_gap(design, lengths, X, steps, scheme, i, j) -> float:
     """Surface gap of rods i and j on a grid CONTACT_REFINE times finer."""
-    P, F, _ = packing.packed(design)
+    P, leg_flags, _ = packing.packed(design)
     fine = steps * CONTACT_REFINE
-    c = np.array([kernels.rod_states(P[q], F[q], float(lengths[q]), X[q].copy(), fine,
+    c = np.array([kernels.rod_states(P[q], leg_flags[q], float(lengths[q]), X[q].copy(), fine,
                                      scheme)[:, 1:4] for q in (i, j)])
     radii = np.array([design.legs[q].rod.diameter / 2 for q in (i, j)])
     gaps = np.zeros((2, 2))
@@ -403,7 +403,7 @@ def assess(design, lengths, X, pc, Rp, load, scales, steps: int, scheme: int) ->
     """Stability and geometry of the equilibrium (lengths m, kernel leg unknowns X,
     platform origin pc m and rotation Rp, kernels' load array and scales, integration
     steps and scheme code) of ``design``."""
-    P, F, _ = packing.packed(design)
+    P, leg_flags, _ = packing.packed(design)
     n = design.n_legs
     nx = sum(packing.leg_sizes(design))
     J = np.zeros((nx + 6, nx + n + 6))
@@ -412,7 +412,7 @@ def assess(design, lengths, X, pc, Rp, load, scales, steps: int, scheme: int) ->
     ncp = np.zeros(n, dtype=np.int64)
     centres = np.zeros((n, steps + 1, 3))
     curvature = np.zeros(n)
-    kernels.verdict_scan(P, F, np.array(lengths, dtype=float), np.array(X, dtype=float),
+    kernels.verdict_scan(P, leg_flags, np.array(lengths, dtype=float), np.array(X, dtype=float),
                          np.array(pc, dtype=float), np.array(Rp, dtype=float), load,
                          np.asarray(scales, dtype=float), steps, scheme, J, r, cps, ncp,
                          centres, curvature)

@@ -28,7 +28,7 @@ def _refresh_inverse(model, gfree, gidx, state, inverse, work):
     (rod.coarse_steps: H only steers the quasi-Newton iterations, whose residuals, and so
     the answer, are on the full grid); inverse = (H, H_state), work = (r_all, A_all,
     B_all, C_all, D_all, Y, W) (see evaluate)."""
-    Pm, Fm, load, scales, nsteps, scheme = model
+    Pm, leg_flags, load, scales, nsteps, scheme = model
     nsteps = coarse_steps(nsteps)
     X, L, pc, Rp, _ = state
     r_all, A_all, B_all, C_all, D_all, Y, W = work
@@ -37,13 +37,13 @@ def _refresh_inverse(model, gfree, gidx, state, inverse, work):
     for i in range(n):
         if gfree[i]:
             want_L = True
-    bal = evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, np.bool_(True),
+    bal = evaluate(Pm, leg_flags, L, X, pc, Rp, load, scales, nsteps, scheme, np.bool_(True),
                    want_L, r_all, A_all, B_all, C_all, D_all, Y, W)
-    _invert_free(Fm, gidx, work, bal, inverse)
+    _invert_free(leg_flags, gidx, work, bal, inverse)
 
 
 @njit(cache=True)
-def _invert_free(Fm, gidx, work, bal, inverse):
+def _invert_free(leg_flags, gidx, work, bal, inverse):
     """H <- the inverse of the square Jacobian in the free unknowns (dense layout, see
     _dense_free) from the blocks in work (as evaluate leaves them, with the balance
     residual bal); H_state[0] <- 1, or 0 when it is singular. inverse = (H, H_state)."""
@@ -53,7 +53,7 @@ def _invert_free(Fm, gidx, work, bal, inverse):
     Jr = np.zeros((3, 3))
     J = np.zeros((m, m))
     r = np.zeros(m)
-    _dense_free(Fm, r_all, bal, A_all, B_all, C_all, D_all, gidx, False, Jr, J, r)
+    _dense_free(leg_flags, r_all, bal, A_all, B_all, C_all, D_all, gidx, False, Jr, J, r)
     for i in range(m):
         for j in range(m):
             H[i, j] = 1.0 if i == j else 0.0
@@ -81,7 +81,7 @@ def _broyden(model, gidx, state, tol, H, r, res, work):
     largest ratio of consecutive steps' lengths (scaled unknowns, 2-norm), the
     quasi-Newton analogue of newton()'s contraction monitor (0 with fewer than two
     steps)."""
-    Pm, Fm, load, scales, nsteps, scheme = model
+    Pm, leg_flags, load, scales, nsteps, scheme = model
     X, L, pc, Rp, rotvec = state
     r_all, A_all, B_all, C_all, D_all, Y, W = work
     n = Pm.shape[0]
@@ -109,19 +109,19 @@ def _broyden(model, gidx, state, tol, H, r, res, work):
         if k > 0:
             theta = max(theta, size / max(last, 1e-300))
         last = size
-        _unpack_step(Fm, step, dX, dy)
-        if not _trial(1.0, Fm, X, L, pc, Rp, rotvec, False, dX, dy, gidx, scales,
+        _unpack_step(leg_flags, step, dX, dy)
+        if not _trial(1.0, leg_flags, X, L, pc, Rp, rotvec, False, dX, dy, gidx, scales,
                       Xt, Lt, pct, Rpt, rvt):
             break
-        balt = evaluate(Pm, Fm, Lt, Xt, pct, Rpt, load, scales, nsteps, scheme,
+        balt = evaluate(Pm, leg_flags, Lt, Xt, pct, Rpt, load, scales, nsteps, scheme,
                         np.bool_(False), np.bool_(False), r_all, A_all, B_all, C_all,
                         D_all, Y, W)
-        new = _max_residual(Fm, r_all, balt)
+        new = _max_residual(leg_flags, r_all, balt)
         k += 1
         if not np.isfinite(new) or new >= res:
             break
-        _commit(Fm, Xt, Lt, pct, Rpt, rvt, X, L, pc, Rp, rotvec)
-        _pack_residual(Fm, r_all, balt, r_new)
+        _commit(leg_flags, Xt, Lt, pct, Rpt, rvt, X, L, pc, Rp, rotvec)
+        _pack_residual(leg_flags, r_all, balt, r_new)
         # good Broyden: H <- H + (s - H y) s^T H / (s^T H y), y = r_new - r
         for i in range(m):
             v = 0.0
@@ -309,23 +309,23 @@ def _predict(gfree, history, X, L, pc, Rp):
 
 
 @njit(cache=True)
-def _polish(Fm, gidx, scales, H, r, X, L, pc, Rp, rotvec, Xs, Ls, pcs, Rs):
+def _polish(leg_flags, gidx, scales, H, r, X, L, pc, Rp, rotvec, Xs, Ls, pcs, Rs):
     """(Xs, Ls, pcs, Rs) <- the state after the quasi-Newton step -H r (left as they are
     if that step makes a length non-positive)."""
-    n = Fm.shape[0]
+    n = leg_flags.shape[0]
     step = np.zeros(H.shape[0])
     _qn_step(H, r, step)
     dX = np.zeros((n, 6))
     dy = np.zeros(6)
-    _unpack_step(Fm, step, dX, dy)
+    _unpack_step(leg_flags, step, dX, dy)
     Xt = np.zeros((n, 6))
     Lt = np.zeros(n)
     pct = np.zeros(3)
     Rpt = np.zeros((3, 3))
     rvt = np.zeros(3)
-    if _trial(1.0, Fm, X, L, pc, Rp, rotvec, False, dX, dy, gidx, scales, Xt, Lt, pct, Rpt,
+    if _trial(1.0, leg_flags, X, L, pc, Rp, rotvec, False, dX, dy, gidx, scales, Xt, Lt, pct, Rpt,
               rvt):
-        _commit(Fm, Xt, Lt, pct, Rpt, rvt, Xs, Ls, pcs, Rs, rvt)
+        _commit(leg_flags, Xt, Lt, pct, Rpt, rvt, Xs, Ls, pcs, Rs, rvt)
 
 
 @njit(cache=True)
@@ -355,7 +355,7 @@ def track_step(model, gfree, state, tol, history, inverse, info):
     H_state[0] = 1 when valid. info (5,): [quasi-Newton iterations, final max |scaled
     residual|, -, Jacobian evaluations, quasi-Newton iterations]. Returns a status code.
     """
-    Pm, Fm, load, scales, nsteps, scheme = model
+    Pm, leg_flags, load, scales, nsteps, scheme = model
     X, L, pc, Rp, rotvec = state
     hist_X, hist_L, hist_pc, hist_R, nhist = history
     H, H_state = inverse
@@ -373,10 +373,10 @@ def track_step(model, gfree, state, tol, history, inverse, info):
     r_all, A_all, B_all, C_all, D_all, Y, W = work
     m = H.shape[0]
     r = np.zeros(m)
-    bal = evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, np.bool_(False),
+    bal = evaluate(Pm, leg_flags, L, X, pc, Rp, load, scales, nsteps, scheme, np.bool_(False),
                    np.bool_(False), r_all, A_all, B_all, C_all, D_all, Y, W)
-    res = _max_residual(Fm, r_all, bal)
-    _pack_residual(Fm, r_all, bal, r)
+    res = _max_residual(leg_flags, r_all, bal)
+    _pack_residual(leg_flags, r_all, bal, r)
     qn = 0
     njac = 0
     status = MAX_ITER
@@ -394,7 +394,7 @@ def track_step(model, gfree, state, tol, history, inverse, info):
         # (2) quasi-Newton (Broyden) iterations
         k, res, status, _ = _broyden(model, gidx, state, tol, H, r, res, work)
         qn += k
-    if status == CONVERGED and _flipped(Fm, r_all, load, Rp):
+    if status == CONVERGED and _flipped(leg_flags, r_all, load, Rp):
         status = FLIPPED
     if status != CONVERGED:
         # the caller falls back to continuation from the last solution (hist slot 0),
@@ -419,7 +419,7 @@ def track_step(model, gfree, state, tol, history, inverse, info):
         pcs = pc.copy()
         Rs = Rp.copy()
         if H_state[0] == 1:
-            _polish(Fm, gidx, scales, H, r, X, L, pc, Rp, rotvec, Xs, Ls, pcs, Rs)
+            _polish(leg_flags, gidx, scales, H, r, X, L, pc, Rp, rotvec, Xs, Ls, pcs, Rs)
         # a target equal to the latest one replaces it (two solutions at one place
         # would leave the predictor no direction)
         same = nhist[0] > 0

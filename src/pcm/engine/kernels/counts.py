@@ -18,12 +18,12 @@ def leg_size(flags):
 
 
 @njit(cache=True)
-def leg_unknowns(Fm):
+def leg_unknowns(leg_flags):
     """Number of leg unknowns of the whole robot (the sum of leg_size over the legs of
-    the flag array Fm (n, NF)), equal to its number of leg residuals."""
+    the flag array leg_flags (n, NF)), equal to its number of leg residuals."""
     nx = 0
-    for leg in range(Fm.shape[0]):
-        nx += leg_size(Fm[leg])
+    for leg in range(leg_flags.shape[0]):
+        nx += leg_size(leg_flags[leg])
     return nx
 
 

@@ -281,7 +281,7 @@ def _leg_x(flags, xs, scales, x):
 
 
 @njit(cache=True)
-def _assemble(P, flags, tips, zp, plat, ph, c0, scales, r):
+def _assemble(P, leg_flags, tips, zp, plat, ph, c0, scales, r):
     """Residual rows r (6 n + 6) from the legs' tip states tips (n, NY_DYN) and the
     scaled platform unknowns zp (6: origin / ls, psi)."""
     n = P.shape[0]
@@ -347,7 +347,7 @@ def _assemble(P, flags, tips, zp, plat, ph, c0, scales, r):
             for c in range(3):
                 t += Rp[i, c] * P[leg, P_TIP + c]
             r[o + i] = (y[i] - t) / ls
-        if flags[leg, FL_TIP] == 1:
+        if leg_flags[leg, FL_TIP] == 1:
             for i in range(3):
                 r[o + 3 + i] = y[15 + i] / ms
         else:
@@ -379,7 +379,7 @@ def _assemble(P, flags, tips, zp, plat, ph, c0, scales, r):
 
 
 @njit(cache=True)
-def step_residual(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, z, r,
+def step_residual(P, leg_flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, z, r,
                   tips, Y=np.zeros((0, 1, NY_DYN)), Z=np.zeros((0, 1, NZ_DYN)),
                   g=np.zeros((0, 3))):
     """Residual r (6 n + 6) of one time step at the scaled unknowns z (6 n + 6: the
@@ -395,15 +395,15 @@ def step_residual(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nstep
     record = Y.shape[0] == n
     y0 = np.zeros(NY_DYN)
     for leg in range(n):
-        _leg_x(flags[leg], z[6 * leg:6 * leg + 6], scales, x)
+        _leg_x(leg_flags[leg], z[6 * leg:6 * leg + 6], scales, x)
         if record:
-            integrate_leg(P[leg], flags[leg], B[leg], inertia[leg], L[leg], Lt[leg], x,
+            integrate_leg(P[leg], leg_flags[leg], B[leg], inertia[leg], L[leg], Lt[leg], x,
                           G[leg], H[leg], nsteps, c0, tips[leg], Y[leg], Z[leg])
-            _base(P[leg], flags[leg], x, Lt[leg], G[leg], c0, y0, g[leg])
+            _base(P[leg], leg_flags[leg], x, Lt[leg], G[leg], c0, y0, g[leg])
         else:
-            integrate_leg(P[leg], flags[leg], B[leg], inertia[leg], L[leg], Lt[leg], x,
+            integrate_leg(P[leg], leg_flags[leg], B[leg], inertia[leg], L[leg], Lt[leg], x,
                           G[leg], H[leg], nsteps, c0, tips[leg], empty_y, empty_z)
-    _assemble(P, flags, tips, z[6 * n:], plat, ph, c0, scales, r)
+    _assemble(P, leg_flags, tips, z[6 * n:], plat, ph, c0, scales, r)
 
 
 @njit(cache=True)
@@ -427,7 +427,7 @@ def coarse_history(H, nsteps):
 
 
 @njit(cache=True)
-def step_jacobian(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, z, J,
+def step_jacobian(P, leg_flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, z, J,
                   eps, central):
     """J <- d(residual)/d(z) by differences of step eps (scaled units), central or
     forward: twelve or six integrations per leg, each leg's tip depending on its own
@@ -439,7 +439,7 @@ def step_jacobian(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nstep
     r0 = np.zeros(m)
     r1 = np.zeros(m)
     r2 = np.zeros(m)
-    step_residual(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, z, r0,
+    step_residual(P, leg_flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, z, r0,
                   tips, np.zeros((0, 1, NY_DYN)), np.zeros((0, 1, NZ_DYN)),
                   np.zeros((0, 3)))
     x = np.zeros(6)
@@ -454,10 +454,10 @@ def step_jacobian(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nstep
             col = 6 * leg + j
             for side in range(2 if central else 1):
                 zz[col] = z[col] + (eps if side == 0 else -eps)
-                _leg_x(flags[leg], zz[6 * leg:6 * leg + 6], scales, x)
-                integrate_leg(P[leg], flags[leg], B[leg], inertia[leg], L[leg], Lt[leg], x,
+                _leg_x(leg_flags[leg], zz[6 * leg:6 * leg + 6], scales, x)
+                integrate_leg(P[leg], leg_flags[leg], B[leg], inertia[leg], L[leg], Lt[leg], x,
                               G[leg], H[leg], nsteps, c0, tips[leg], empty_y, empty_z)
-                _assemble(P, flags, tips, zz[6 * n:], plat, ph, c0, scales,
+                _assemble(P, leg_flags, tips, zz[6 * n:], plat, ph, c0, scales,
                           r1 if side == 0 else r2)
             if central:
                 for i in range(m):
@@ -471,9 +471,9 @@ def step_jacobian(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nstep
     for j in range(6):
         col = 6 * n + j
         zz[col] = z[col] + eps
-        _assemble(P, flags, tips, zz[6 * n:], plat, ph, c0, scales, r1)
+        _assemble(P, leg_flags, tips, zz[6 * n:], plat, ph, c0, scales, r1)
         zz[col] = z[col] - eps
-        _assemble(P, flags, tips, zz[6 * n:], plat, ph, c0, scales, r2)
+        _assemble(P, leg_flags, tips, zz[6 * n:], plat, ph, c0, scales, r2)
         for i in range(m):
             J[i, col] = (r1[i] - r2[i]) / (2.0 * eps)  # no integration: always central
         zz[col] = z[col]
@@ -518,7 +518,7 @@ def _maxabs(r, wf, wm):
 
 
 @njit(cache=True)
-def step_solve(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, z, Jinv,
+def step_solve(P, leg_flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, z, Jinv,
                fresh_J, opt, info, Y, Z, g):
     """Quasi-Newton on one time step from z (updated in place): the inverse Jacobian
     Jinv (in place; recomputed by differences when fresh_J[0] is 0, which it sets to 1)
@@ -539,7 +539,7 @@ def step_solve(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, 
     J = np.zeros((m, m))
     wf = opt[SO_WF]
     wm = opt[SO_WM]
-    step_residual(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, z, r, tips,
+    step_residual(P, leg_flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, z, r, tips,
                   Y, Z, g)
     res = _maxabs(r, 1.0, 1.0)  # the merit: the largest scaled residual
     conv = _maxabs(r, wf, wm)  # the convergence measure
@@ -553,11 +553,11 @@ def step_solve(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, 
     while conv > tol and it < maxit:
         if fresh_J[0] == 0:
             if COARSE_J and nsteps % 2 == 0:
-                step_jacobian(P, flags, B, inertia, L, Lt, G, coarse_history(H, nsteps),
+                step_jacobian(P, leg_flags, B, inertia, L, Lt, G, coarse_history(H, nsteps),
                               plat, ph, c0, scales, nsteps // 2, z, J, opt[SO_EPS],
                               opt[SO_CENTRAL] != 0.0)
             else:
-                step_jacobian(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales,
+                step_jacobian(P, leg_flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales,
                               nsteps, z, J, opt[SO_EPS], opt[SO_CENTRAL] != 0.0)
             Jinv[:, :] = np.linalg.inv(J)
             fresh_J[0] = 1
@@ -569,7 +569,7 @@ def step_solve(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, 
         it += 1
         for i in range(m):
             zt[i] = z[i] - dz[i]
-        step_residual(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, zt,
+        step_residual(P, leg_flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, zt,
                       r_new, tips, Y, Z, g)
         new = _maxabs(r_new, 1.0, 1.0)
         if not new <= max(res, opt[SO_LOOSE]):
@@ -581,7 +581,7 @@ def step_solve(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, 
                 for i in range(m):
                     dz[i] *= 0.5
                     zt[i] = z[i] - dz[i]
-                step_residual(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales,
+                step_residual(P, leg_flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales,
                               nsteps, zt, r_new, tips, Y, Z, g)
                 new = _maxabs(r_new, 1.0, 1.0)
                 if new <= res:

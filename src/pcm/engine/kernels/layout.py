@@ -2,9 +2,9 @@
 written (SI units, base frame unless said otherwise), and the bundles the entry points
 take (tuples of what travels together):
 
-    model = (Pm, Fm, load, scales, nsteps, scheme): the design's parameter vectors and
-        flags (n, NP) and (n, NFLAGS), the platform load (NLOAD), the scales [ls, fs, ms],
-        the steps per leg and the scheme code;
+    model = (Pm, leg_flags, load, scales, nsteps, scheme): the design's parameter
+        vectors (n, NP) and leg flags (n, NFLAGS), the platform load (NLOAD), the scales
+        [ls, fs, ms], the steps per leg and the scheme code;
     free = (gfree, rot_chart): which of [L_1..L_n, pc, rotation] are unknowns (n + 6
         bools), and whether the rotation unknowns are rotation-vector components;
     state = (X, L, pc, Rp, rotvec): leg unknowns (n, NX), lengths, platform position and
@@ -24,9 +24,10 @@ Leg parameter vector ``P`` (NP floats), one per leg:
     P_FORCE (3)     distributed force f (N/m), global
     P_MOMENT (3)    distributed moment l (N m / m), global
 
-Leg flags (NFLAGS int64): FL_BASE the base joint code (TORSION_FREE, CLAMPED or
-SPHERICAL), FL_TIP 1 for a spherical tip, FL_SPIN 1 when the spin about the tangent is an
-unknown.
+Leg flags (NFLAGS int64 per leg; ``leg_flags`` (n, NFLAGS) for the robot, ``flags`` for
+one leg's row, in the kernels, packing and the solver alike): FL_BASE the base joint code
+(TORSION_FREE, CLAMPED or SPHERICAL), FL_TIP 1 for a spherical tip, FL_SPIN 1 when the
+spin about the tangent is an unknown.
 
 Leg unknowns ``x`` (NX floats, physical units): X_N (3) n(0) (N, global), then
     clamped base: m(0) = Rb mu with mu = x[X_MU:X_MU + 3] (N m, hole frame), R(0) = Rb;

@@ -119,28 +119,28 @@ def _balance_col(i, c, gidx, n, rot_chart, Jr, D_all):
 
 
 @njit(cache=True)
-def _schur_factor(Fm, A_all, B_all, C_all, D_all, gidx, rot_chart, Jr, Af_all, piv_all,
+def _schur_factor(leg_flags, A_all, B_all, C_all, D_all, gidx, rot_chart, Jr, Af_all, piv_all,
                   Z_all, S, Spiv):
     """Factor the structured Jacobian: LU of each leg block A_i, Z_i = A_i^-1 B_i, and the
     LU of the 6 x 6 Schur complement S = D - sum C_i Z_i. False if any is singular."""
-    if not _schur_complement(Fm, A_all, B_all, C_all, D_all, gidx, rot_chart, Jr, Af_all,
+    if not _schur_complement(leg_flags, A_all, B_all, C_all, D_all, gidx, rot_chart, Jr, Af_all,
                              piv_all, Z_all, S):
         return False
     return _lu_factor(S, np.int64(6), Spiv)
 
 
 @njit(cache=True)
-def _schur_complement(Fm, A_all, B_all, C_all, D_all, gidx, rot_chart, Jr, Af_all,
+def _schur_complement(leg_flags, A_all, B_all, C_all, D_all, gidx, rot_chart, Jr, Af_all,
                       piv_all, Z_all, S):
     """S <- the 6 x 6 Schur complement D - sum C_i A_i^-1 B_i of the structured Jacobian
     in the free globals gidx (Af_all, piv_all: the legs' LU factors; Z_i = A_i^-1 B_i).
     False if a leg block is singular."""
-    n = Fm.shape[0]
+    n = leg_flags.shape[0]
     for i in range(6):
         for c in range(6):
             S[i, c] = _balance_col(i, c, gidx, n, rot_chart, Jr, D_all)
     for leg in range(n):
-        k = leg_size(Fm[leg])
+        k = leg_size(leg_flags[leg])
         Af = Af_all[leg]
         Z = Z_all[leg]
         for i in range(k):
@@ -161,16 +161,16 @@ def _schur_complement(Fm, A_all, B_all, C_all, D_all, gidx, rot_chart, Jr, Af_al
 
 
 @njit(cache=True)
-def _schur_apply(Fm, r_all, bal, C_all, Af_all, piv_all, Z_all, S, Spiv, dX, dy):
+def _schur_apply(leg_flags, r_all, bal, C_all, Af_all, piv_all, Z_all, S, Spiv, dX, dy):
     """Newton correction -J^-1 r from the factors of _schur_factor. Returns its 2-norm
     (scaled unknowns)."""
-    n = Fm.shape[0]
+    n = leg_flags.shape[0]
     z0 = np.zeros((6, 1))
     rhs = np.zeros((6, 1))
     for i in range(6):
         rhs[i, 0] = -bal[i]
     for leg in range(n):
-        k = leg_size(Fm[leg])
+        k = leg_size(leg_flags[leg])
         for i in range(k):
             z0[i, 0] = r_all[leg, i]
         _lu_apply(Af_all[leg], k, piv_all[leg], z0, np.int64(1))
@@ -185,7 +185,7 @@ def _schur_apply(Fm, r_all, bal, C_all, Af_all, piv_all, Z_all, S, Spiv, dX, dy)
         dy[c] = rhs[c, 0]
         norm2 += dy[c] * dy[c]
     for leg in range(n):
-        k = leg_size(Fm[leg])
+        k = leg_size(leg_flags[leg])
         Z = Z_all[leg]
         for i in range(k):
             v = -dX[leg, i]
@@ -197,18 +197,18 @@ def _schur_apply(Fm, r_all, bal, C_all, Af_all, piv_all, Z_all, S, Spiv, dX, dy)
 
 
 @njit(cache=True)
-def _dense_free(Fm, r_all, bal, A_all, B_all, C_all, D_all, gidx, rot_chart, Jr, J, r):
+def _dense_free(leg_flags, r_all, bal, A_all, B_all, C_all, D_all, gidx, rot_chart, Jr, J, r):
     """Square Jacobian in the free unknowns: rows leg residuals then balance, columns
     leg unknowns then the 6 free globals. Returns its size."""
-    n = Fm.shape[0]
-    nx = leg_unknowns(Fm)
+    n = leg_flags.shape[0]
+    nx = leg_unknowns(leg_flags)
     m = nx + 6
     for i in range(m):
         for c in range(m):
             J[i, c] = 0.0
     off = 0
     for leg in range(n):
-        k = leg_size(Fm[leg])
+        k = leg_size(leg_flags[leg])
         for i in range(k):
             for c in range(k):
                 J[off + i, off + c] = A_all[leg, i, c]
@@ -221,12 +221,12 @@ def _dense_free(Fm, r_all, bal, A_all, B_all, C_all, D_all, gidx, rot_chart, Jr,
     for i in range(6):
         for c in range(6):
             J[nx + i, nx + c] = _balance_col(i, c, gidx, n, rot_chart, Jr, D_all)
-    _pack_residual(Fm, r_all, bal, r)
+    _pack_residual(leg_flags, r_all, bal, r)
     return m
 
 
 @njit(cache=True)
-def _lm_step(Fm, J, r, m, lam, dX, dy):
+def _lm_step(leg_flags, J, r, m, lam, dX, dy):
     """Levenberg step (J^T J + lam I) d = -J^T r in the scaled unknowns. False if singular."""
     G = np.zeros((m, m))
     g = np.zeros((m, 1))
@@ -244,16 +244,16 @@ def _lm_step(Fm, J, r, m, lam, dX, dy):
         G[i, i] += lam
     if not _lu_solve(G, g, m, np.int64(1)):
         return False
-    _unpack_step(Fm, g[:, 0], dX, dy)
+    _unpack_step(leg_flags, g[:, 0], dX, dy)
     return True
 
 
 @njit(cache=True)
-def _pack_residual(Fm, r_all, bal, r):
+def _pack_residual(leg_flags, r_all, bal, r):
     """Dense residual vector in the layout of _dense_free: leg residuals, then balance."""
     off = 0
-    for leg in range(Fm.shape[0]):
-        k = leg_size(Fm[leg])
+    for leg in range(leg_flags.shape[0]):
+        k = leg_size(leg_flags[leg])
         for i in range(k):
             r[off + i] = r_all[leg, i]
         off += k
@@ -263,10 +263,10 @@ def _pack_residual(Fm, r_all, bal, r):
 
 
 @njit(cache=True)
-def _unpack_step(Fm, u, dX, dy):
+def _unpack_step(leg_flags, u, dX, dy):
     off = 0
-    for leg in range(Fm.shape[0]):
-        k = leg_size(Fm[leg])
+    for leg in range(leg_flags.shape[0]):
+        k = leg_size(leg_flags[leg])
         for i in range(k):
             dX[leg, i] = u[off + i]
         off += k

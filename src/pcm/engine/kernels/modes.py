@@ -201,7 +201,7 @@ def _hat_into(w, Z, r0, c0, sign):
 
 
 @njit(cache=True)
-def modal_matrix(Pm, Fm, L, X, pc, Rp, load, inertia, mass, Ic, scales, lam, nsteps,
+def modal_matrix(Pm, leg_flags, L, X, pc, Rp, load, inertia, mass, Ic, scales, lam, nsteps,
                  scheme):
     """The (6n + 6) square matrix Z(lam) of the robot's harmonic perturbation problem:
     Z a = 0 for a nonzero a = [each leg's six base unknowns, dpc (3), dpsi (3)] exactly
@@ -243,11 +243,11 @@ def modal_matrix(Pm, Fm, L, X, pc, Rp, load, inertia, mass, Ic, scales, lam, nst
     rf = 6 * n  # platform force rows, then moment rows
     for leg in range(n):
         P = Pm[leg]
-        y = leg_transfer(P, Fm[leg], L[leg], X[leg], inertia[leg], lam, nsteps, scheme,
+        y = leg_transfer(P, leg_flags[leg], L[leg], X[leg], inertia[leg], lam, nsteps, scheme,
                          tip)
         for c in range(6):
             # the base columns are force, moment or angle, as the statics' unknowns are
-            colscale[c] = unknown_scale(c, Fm[leg, FL_BASE], scales)
+            colscale[c] = unknown_scale(c, leg_flags[leg, FL_BASE], scales)
         r0 = 6 * leg
         c0 = 6 * leg
         nL = np.zeros(3)
@@ -264,7 +264,7 @@ def modal_matrix(Pm, Fm, L, X, pc, Rp, load, inertia, mass, Ic, scales, lam, nst
             sc = colscale[c]
             for i in range(3):
                 Z[r0 + i, c0 + c] = tip[i, c] * sc / ls
-                if Fm[leg, FL_TIP] == 0:
+                if leg_flags[leg, FL_TIP] == 0:
                     Z[r0 + 3 + i, c0 + c] = tip[3 + i, c] * sc
                 else:
                     Z[r0 + 3 + i, c0 + c] = tip[9 + i, c] * sc / ms
@@ -283,7 +283,7 @@ def modal_matrix(Pm, Fm, L, X, pc, Rp, load, inertia, mass, Ic, scales, lam, nst
         for i in range(3):
             Z[r0 + i, ip + i] = -1.0
         _hat_into(rr / ls, Z, r0, ip + 3, 1.0)
-        if Fm[leg, FL_TIP] == 0:
+        if leg_flags[leg, FL_TIP] == 0:
             for i in range(3):
                 Z[r0 + 3 + i, ip + 3 + i] = -1.0
         # moment about p_c of n(L) as p_c moves: -dp_c x n = hat(n) dp_c,

@@ -302,7 +302,7 @@ def eval_work(n):
 
 
 @njit(cache=True)
-def evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, want_jac, want_L,
+def evaluate(Pm, leg_flags, L, X, pc, Rp, load, scales, nsteps, scheme, want_jac, want_L,
              r_all, A_all, B_all, C_all, D_all, Y, W):
     """Residual of the whole robot and, when want_jac, all Jacobian blocks.
 
@@ -320,8 +320,8 @@ def evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, want_jac, want_
             for c in range(n + 6):
                 D_all[i, c] = 0.0
     for leg in range(n):
-        k = leg_size(Fm[leg])
-        _eval_leg(Pm[leg], Fm[leg], L[leg], X[leg], pc, Rp, scales, nsteps, scheme, want_jac,
+        k = leg_size(leg_flags[leg])
+        _eval_leg(Pm[leg], leg_flags[leg], L[leg], X[leg], pc, Rp, scales, nsteps, scheme, want_jac,
                   want_L, Y, W, rec, r_all[leg], A_all[leg], B_all[leg], C_all[leg], Dc,
                   np.zeros((0, 1, 1)))
         for i in range(6):
@@ -385,14 +385,14 @@ def _hold(load, pc, Rp, scales, bal, C_all, D_all, want_jac, n):
 
 
 @njit(cache=True)
-def _norms(Fm, r_all, bal):
+def _norms(leg_flags, r_all, bal):
     """(largest |scaled residual| (inf if any is not finite), sum of squares)."""
-    n = Fm.shape[0]
+    n = leg_flags.shape[0]
     worst = 0.0
     ssq = 0.0
     for leg in range(n + 1):
         if leg < n:
-            k = leg_size(Fm[leg])
+            k = leg_size(leg_flags[leg])
         else:
             k = 6
         for i in range(k):
@@ -405,10 +405,10 @@ def _norms(Fm, r_all, bal):
 
 
 @njit(cache=True)
-def _flipped(Fm, r_all, load, Rp):
+def _flipped(leg_flags, r_all, load, Rp):
     """True when a clamped tip, or the guide's held rotation, sits at the spurious root
     of its orientation residual: the frames (or tangents) at 90 degrees or more apart."""
-    for leg in range(Fm.shape[0]):
+    for leg in range(leg_flags.shape[0]):
         if r_all[leg, ALIGN] <= 0.0:
             return True
     if load[LD_HELD + 3] != 0.0:
@@ -422,45 +422,45 @@ def _flipped(Fm, r_all, load, Rp):
 
 
 @njit(cache=True)
-def _max_residual(Fm, r_all, bal):
-    return _norms(Fm, r_all, bal)[0]
+def _max_residual(leg_flags, r_all, bal):
+    return _norms(leg_flags, r_all, bal)[0]
 
 
 @njit(cache=True)
-def _merit(Fm, r_all, bal):
-    return _norms(Fm, r_all, bal)[1]
+def _merit(leg_flags, r_all, bal):
+    return _norms(leg_flags, r_all, bal)[1]
 
 
 @njit(cache=True)
-def jacobian_dense(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme):
+def jacobian_dense(Pm, leg_flags, L, X, pc, Rp, load, scales, nsteps, scheme):
     """Residual and full Jacobian of the coupled problem (scaled), for analysis.
 
     Rows: each leg's residual (k_i), then the balance (6). Columns: each leg's unknowns
     (k_i), then [L_1..L_n], then pc (3), psi (3) (body-frame rotation increment).
     """
     n = Pm.shape[0]
-    nx = leg_unknowns(Fm)
+    nx = leg_unknowns(leg_flags)
     r_all, A_all, B_all, C_all, D_all, Y, W = eval_work(n)
-    bal = evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, np.bool_(True),
+    bal = evaluate(Pm, leg_flags, L, X, pc, Rp, load, scales, nsteps, scheme, np.bool_(True),
                    np.bool_(True), r_all, A_all, B_all, C_all, D_all, Y, W)
     rows = nx + 6
     cols = nx + n + 6
     J = np.zeros((rows, cols))
     r = np.zeros(rows)
-    _assemble_dense(Fm, nx, r_all, A_all, B_all, C_all, D_all, bal, r, J)
+    _assemble_dense(leg_flags, nx, r_all, A_all, B_all, C_all, D_all, bal, r, J)
     return r, J
 
 
 @njit(cache=True)
-def _assemble_dense(Fm, nx, r_all, A_all, B_all, C_all, D_all, bal, r, J):
+def _assemble_dense(leg_flags, nx, r_all, A_all, B_all, C_all, D_all, bal, r, J):
     """Scatter the legs' residuals and blocks (A: own unknowns, B: length and pose, C:
     their share of the balance) and the balance rows (bal, D) into the dense residual r
     (nx + 6) and Jacobian J (nx + 6, nx + n + 6) in the layout of jacobian_dense; the
     entries it does not set are left as they are (zero on entry)."""
-    n = Fm.shape[0]
+    n = leg_flags.shape[0]
     off = 0
     for leg in range(n):
-        k = leg_size(Fm[leg])
+        k = leg_size(leg_flags[leg])
         for i in range(k):
             r[off + i] = r_all[leg, i]
             for c in range(k):

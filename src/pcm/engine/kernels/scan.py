@@ -167,7 +167,7 @@ def _leg_conjugate_points(P, flags, L, x, nsteps, scheme, scales, rec_all, out):
 
 
 @njit(cache=True)
-def scan_state(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, work, cps, ncp, centres,
+def scan_state(Pm, leg_flags, L, X, pc, Rp, load, scales, nsteps, scheme, work, cps, ncp, centres,
                curvature):
     """The Jacobian blocks and what the verdicts need of one equilibrium, from one
     integration per leg: work = (r_all, A_all, B_all, C_all, D_all, Y, W) gets what
@@ -185,10 +185,10 @@ def scan_state(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, work, cps, nc
         for c in range(n + 6):
             D_all[i, c] = 0.0
     for leg in range(n):
-        k = leg_size(Fm[leg])
+        k = leg_size(leg_flags[leg])
         rec_all = np.zeros((nsteps + 1, k + 2, ST))
         P = Pm[leg]
-        _eval_leg(P, Fm[leg], L[leg], X[leg], pc, Rp, scales, nsteps, scheme, np.bool_(True),
+        _eval_leg(P, leg_flags[leg], L[leg], X[leg], pc, Rp, scales, nsteps, scheme, np.bool_(True),
                   np.bool_(True), Y, W, rec, r_all[leg], A_all[leg], B_all[leg], C_all[leg],
                   Dc, rec_all)
         for i in range(6):
@@ -196,7 +196,7 @@ def scan_state(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, work, cps, nc
             D_all[i, leg] = Dc[i, 0]
             for c in range(6):
                 D_all[i, n + c] += Dc[i, 1 + c]
-        ncp[leg] = _leg_conjugate_points(P, Fm[leg], L[leg], X[leg], nsteps, scheme,
+        ncp[leg] = _leg_conjugate_points(P, leg_flags[leg], L[leg], X[leg], nsteps, scheme,
                                          scales, rec_all, cps[leg])
         kmax = 0.0
         for q in range(nsteps + 1):
@@ -220,7 +220,7 @@ def scan_state(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, work, cps, nc
 
 
 @njit(cache=True)
-def verdict_scan(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, J, r, cps, ncp,
+def verdict_scan(Pm, leg_flags, L, X, pc, Rp, load, scales, nsteps, scheme, J, r, cps, ncp,
                  centres, curvature):
     """Everything the verdicts on an equilibrium need, from one integration per leg
     (scan_state), with the Jacobian dense: J, r the residual and full Jacobian as
@@ -228,9 +228,9 @@ def verdict_scan(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, J, r, cps, 
     [L_1..L_n], pc, psi); cps, ncp, centres, curvature as scan_state's."""
     work = eval_work(Pm.shape[0])
     r_all, A_all, B_all, C_all, D_all, _, _ = work
-    bal = scan_state(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, work, cps, ncp,
+    bal = scan_state(Pm, leg_flags, L, X, pc, Rp, load, scales, nsteps, scheme, work, cps, ncp,
                      centres, curvature)
-    _assemble_dense(Fm, leg_unknowns(Fm), r_all, A_all, B_all, C_all, D_all, bal, r, J)
+    _assemble_dense(leg_flags, leg_unknowns(leg_flags), r_all, A_all, B_all, C_all, D_all, bal, r, J)
 
 
 @njit(cache=True)

@@ -28,17 +28,17 @@ def _set_rotation(rot_chart, rotvec, Rbase, Rp):
 
 
 @njit(cache=True)
-def _trial(alpha, Fm, X, L, pc, Rp, rotvec, rot_chart, dX, dy, gidx, scales,
+def _trial(alpha, leg_flags, X, L, pc, Rp, rotvec, rot_chart, dX, dy, gidx, scales,
            Xt, Lt, pct, Rpt, rvt):
     """State after a step alpha * (dX, dy) in scaled unknowns. False if a length <= 0."""
-    n = Fm.shape[0]
+    n = leg_flags.shape[0]
     ls = scales[0]
     for leg in range(n):
-        k = leg_size(Fm[leg])
+        k = leg_size(leg_flags[leg])
         for i in range(6):
             Xt[leg, i] = X[leg, i]
         for i in range(k):
-            Xt[leg, i] = X[leg, i] + alpha * dX[leg, i] * unknown_scale(i, Fm[leg, FL_BASE],
+            Xt[leg, i] = X[leg, i] + alpha * dX[leg, i] * unknown_scale(i, leg_flags[leg, FL_BASE],
                                                                           scales)
         Lt[leg] = L[leg]
     dpsi = np.zeros(3)
@@ -87,8 +87,8 @@ def _free_index(gfree, gidx):
 
 
 @njit(cache=True)
-def _commit(Fm, Xt, Lt, pct, Rpt, rvt, X, L, pc, Rp, rotvec):
-    n = Fm.shape[0]
+def _commit(leg_flags, Xt, Lt, pct, Rpt, rvt, X, L, pc, Rp, rotvec):
+    n = leg_flags.shape[0]
     for leg in range(n):
         for i in range(6):
             X[leg, i] = Xt[leg, i]
@@ -111,7 +111,7 @@ def newton(model, free, state, opts, out):
 def newton_in(model, free, state, opts, out, work):
     """Solve the coupled boundary-value problem in place.
 
-    The arguments are the bundles of :mod:`pcm.engine.kernels.layout`: model = (Pm, Fm, load,
+    The arguments are the bundles of :mod:`pcm.engine.kernels.layout`: model = (Pm, leg_flags, load,
     scales, nsteps, scheme), free = (gfree, rot_chart), state = (X, L, pc, Rp, rotvec),
     opts = (tol, maxit, theta_stop), out = (info, r_out, bal_out).
 
@@ -141,7 +141,7 @@ def newton_in(model, free, state, opts, out, work):
     work = (r_all, A_all, B_all, C_all, D_all, Y, W) (see evaluate): on return A_all ..
     D_all hold the blocks of the last Jacobian evaluated (unchanged when none was).
     """
-    Pm, Fm, load, scales, nsteps, scheme = model
+    Pm, leg_flags, load, scales, nsteps, scheme = model
     gfree, rot_chart = free
     X, L, pc, Rp, rotvec = state
     tol, maxit, theta_stop = opts
@@ -187,22 +187,22 @@ def newton_in(model, free, state, opts, out, work):
     balt = np.zeros(6)
     # the residual alone first: a start that already meets the tolerance (a polish of a
     # tracked or continued solution) needs no Jacobian
-    bal = evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, np.bool_(False),
+    bal = evaluate(Pm, leg_flags, L, X, pc, Rp, load, scales, nsteps, scheme, np.bool_(False),
                    np.bool_(False), r_all, A_all, B_all, C_all, D_all, Y, W)
-    res = _max_residual(Fm, r_all, bal)
+    res = _max_residual(leg_flags, r_all, bal)
     if np.isfinite(res) and res > tol and maxit > 0:
-        bal = evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, np.bool_(True),
+        bal = evaluate(Pm, leg_flags, L, X, pc, Rp, load, scales, nsteps, scheme, np.bool_(True),
                        want_L, r_all, A_all, B_all, C_all, D_all, Y, W)
         njac += 1
-        res = _max_residual(Fm, r_all, bal)
-    phi = _merit(Fm, r_all, bal)
+        res = _max_residual(leg_flags, r_all, bal)
+    phi = _merit(leg_flags, r_all, bal)
     theta = 0.0
     while True:
         if not np.isfinite(res):
             status = NONFINITE
             break
         if res <= tol:
-            status = FLIPPED if _flipped(Fm, r_all, load, Rp) else CONVERGED
+            status = FLIPPED if _flipped(leg_flags, r_all, load, Rp) else CONVERGED
             break
         if it >= maxit:
             status = MAX_ITER
@@ -211,26 +211,26 @@ def newton_in(model, free, state, opts, out, work):
         if rot_chart:
             _right_jacobian(rotvec, Jr)
         accepted = False
-        ok = _schur_factor(Fm, A_all, B_all, C_all, D_all, gidx, rot_chart, Jr, Af_all,
+        ok = _schur_factor(leg_flags, A_all, B_all, C_all, D_all, gidx, rot_chart, Jr, Af_all,
                            piv_all, Z_all, S, Spiv)
         if ok:
-            nrm = _schur_apply(Fm, r_all, bal, C_all, Af_all, piv_all, Z_all, S, Spiv, dX, dy)
+            nrm = _schur_apply(leg_flags, r_all, bal, C_all, Af_all, piv_all, Z_all, S, Spiv, dX, dy)
             lam = 1.0 if lam_prev >= 1.0 else min(1.0, 4.0 * lam_prev)
             for c in range(6):
                 if abs(dy[c]) * lam > GLOBAL_STEP_MAX:
                     lam = GLOBAL_STEP_MAX / abs(dy[c])
             while lam >= LAMBDA_MIN:
-                if _trial(lam, Fm, X, L, pc, Rp, rotvec, rot_chart, dX, dy, gidx, scales,
+                if _trial(lam, leg_flags, X, L, pc, Rp, rotvec, rot_chart, dX, dy, gidx, scales,
                           Xt, Lt, pct, Rpt, rvt):
-                    balt = evaluate(Pm, Fm, Lt, Xt, pct, Rpt, load, scales, nsteps,
+                    balt = evaluate(Pm, leg_flags, Lt, Xt, pct, Rpt, load, scales, nsteps,
                                     scheme, np.bool_(False), np.bool_(False), rt_all,
                                     A_all, B_all, C_all, D_all, Y, W)
-                    rest = _max_residual(Fm, rt_all, balt)
+                    rest = _max_residual(leg_flags, rt_all, balt)
                     if np.isfinite(rest):
                         if rest <= tol:
                             accepted = True
                             break
-                        nrmb = _schur_apply(Fm, rt_all, balt, C_all, Af_all, piv_all, Z_all,
+                        nrmb = _schur_apply(leg_flags, rt_all, balt, C_all, Af_all, piv_all, Z_all,
                                             S, Spiv, dXb, dyb)
                         if nrmb <= (1.0 - 0.25 * lam) * nrm:
                             accepted = True
@@ -267,7 +267,7 @@ def newton_in(model, free, state, opts, out, work):
             if Jd.shape[0] == 1:
                 Jd = np.zeros((6 * n + 6, 6 * n + 6))
                 rd = np.zeros(6 * n + 6)
-            msz = _dense_free(Fm, r_all, bal, A_all, B_all, C_all, D_all, gidx, rot_chart,
+            msz = _dense_free(leg_flags, r_all, bal, A_all, B_all, C_all, D_all, gidx, rot_chart,
                               Jr, Jd, rd)
             if mu < 0.0:
                 dmax = 0.0
@@ -278,13 +278,13 @@ def newton_in(model, free, state, opts, out, work):
                     dmax = max(dmax, v)
                 mu = 1e-3 * dmax
             for _ in range(40):
-                if _lm_step(Fm, Jd, rd, msz, mu, dX, dy) and _trial(
-                        1.0, Fm, X, L, pc, Rp, rotvec, rot_chart, dX, dy, gidx, scales,
+                if _lm_step(leg_flags, Jd, rd, msz, mu, dX, dy) and _trial(
+                        1.0, leg_flags, X, L, pc, Rp, rotvec, rot_chart, dX, dy, gidx, scales,
                         Xt, Lt, pct, Rpt, rvt):
-                    balt = evaluate(Pm, Fm, Lt, Xt, pct, Rpt, load, scales, nsteps, scheme,
+                    balt = evaluate(Pm, leg_flags, Lt, Xt, pct, Rpt, load, scales, nsteps, scheme,
                                     np.bool_(False), np.bool_(False), rt_all, A_all,
                                     B_all, C_all, D_all, Y, W)
-                    phit = _merit(Fm, rt_all, balt)
+                    phit = _merit(leg_flags, rt_all, balt)
                     if np.isfinite(phit) and phit < phi:
                         accepted = True
                         mu = mu / 3.0
@@ -300,23 +300,23 @@ def newton_in(model, free, state, opts, out, work):
                     step = max(step, abs(dX[leg, i]))
             for c in range(6):
                 step = max(step, abs(dy[c]))
-        _commit(Fm, Xt, Lt, pct, Rpt, rvt, X, L, pc, Rp, rotvec)
+        _commit(leg_flags, Xt, Lt, pct, Rpt, rvt, X, L, pc, Rp, rotvec)
         # the accepted trial's residual is known: stop there if it passes, without the
         # Jacobian at the solution
-        rest = _max_residual(Fm, rt_all, balt)
+        rest = _max_residual(leg_flags, rt_all, balt)
         if rest <= tol:
             for leg in range(n):
                 for i in range(RW):
                     r_all[leg, i] = rt_all[leg, i]
             bal = balt
             res = rest
-            status = FLIPPED if _flipped(Fm, r_all, load, Rp) else CONVERGED
+            status = FLIPPED if _flipped(leg_flags, r_all, load, Rp) else CONVERGED
             break
-        bal = evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, np.bool_(True),
+        bal = evaluate(Pm, leg_flags, L, X, pc, Rp, load, scales, nsteps, scheme, np.bool_(True),
                        want_L, r_all, A_all, B_all, C_all, D_all, Y, W)
         njac += 1
-        res = _max_residual(Fm, r_all, bal)
-        phi = _merit(Fm, r_all, bal)
+        res = _max_residual(leg_flags, r_all, bal)
+        phi = _merit(leg_flags, r_all, bal)
     info[I_ITER] = it
     info[I_RESIDUAL] = res
     info[I_STEP] = step
@@ -354,16 +354,16 @@ def _set_given(gfree, g0, g1, t, L, pc, rotvec, Rp, rot_chart, n):
 
 
 @njit(cache=True)
-def _state_gap(Fm, gfree, rot_chart, scales, X1, L1, pc1, Rp1, rv1, X2, L2, pc2, Rp2, rv2):
+def _state_gap(leg_flags, gfree, rot_chart, scales, X1, L1, pc1, Rp1, rv1, X2, L2, pc2, Rp2, rv2):
     """Distance between two states in the scaled unknowns (leg unknowns by their scales,
     free lengths and position by ls, free rotation in rad)."""
-    n = Fm.shape[0]
+    n = leg_flags.shape[0]
     ls = scales[0]
     d2 = 0.0
     for leg in range(n):
-        k = leg_size(Fm[leg])
+        k = leg_size(leg_flags[leg])
         for i in range(k):
-            v = (X1[leg, i] - X2[leg, i]) / unknown_scale(i, Fm[leg, FL_BASE], scales)
+            v = (X1[leg, i] - X2[leg, i]) / unknown_scale(i, leg_flags[leg, FL_BASE], scales)
             d2 += v * v
         if gfree[leg]:
             v = (L1[leg] - L2[leg]) / ls
@@ -421,7 +421,7 @@ def follow_tangent(model, free, state, path, opts, out, tangent, work):
     its correction is no longer than the tangent's move, as the secant steps are. work:
     the Newton solves' work arrays (see newton_in: they end with the blocks of the last
     Jacobian evaluated)."""
-    Pm, Fm, _, scales, nsteps, scheme = model
+    Pm, leg_flags, _, scales, nsteps, scheme = model
     gfree, rot_chart = free
     X, L, pc, Rp, rotvec = state
     g0, g1, load0, load1 = path
@@ -430,7 +430,7 @@ def follow_tangent(model, free, state, path, opts, out, tangent, work):
     n = Pm.shape[0]
     sub = np.zeros(INFO)
     load = load0.copy()
-    step_model = (Pm, Fm, load, scales, nsteps, scheme)  # load: interpolated in place
+    step_model = (Pm, leg_flags, load, scales, nsteps, scheme)  # load: interpolated in place
     # the last accepted equilibrium (s) and the one before it (q), at t and t_q
     Xs = X.copy()
     Ls = L.copy()
@@ -506,9 +506,9 @@ def follow_tangent(model, free, state, path, opts, out, tangent, work):
         njac += int(sub[I_JACOBIANS])
         ok = code == CONVERGED and sub[I_THETA] <= THETA_MAX
         if ok and (a != 0.0 or b != 0.0):
-            moved = _state_gap(Fm, gfree, rot_chart, scales, Xp, Lp, pcp, Rpp, rvp, Xs, Ls,
+            moved = _state_gap(leg_flags, gfree, rot_chart, scales, Xp, Lp, pcp, Rpp, rvp, Xs, Ls,
                                pcs, Rps, rvs)
-            fixed = _state_gap(Fm, gfree, rot_chart, scales, X, L, pc, Rp, rotvec, Xp, Lp,
+            fixed = _state_gap(leg_flags, gfree, rot_chart, scales, X, L, pc, Rp, rotvec, Xp, Lp,
                                pcp, Rpp, rvp)
             ok = fixed <= moved
         if ok:

@@ -20,7 +20,7 @@ _GL_W = np.array([0.3478548451374538, 0.6521451548625461, 0.6521451548625461,
 
 
 @njit(cache=True)
-def beam_guess(Pm, Fm, pose, X, L):
+def beam_guess(Pm, leg_flags, pose, X, L):
     """Linear (Euler-Bernoulli) beam estimate of every leg for a platform pose.
 
     pose = [pc (3), rotation vector (3)]. Each leg is bent from its hole to its
@@ -56,7 +56,7 @@ def beam_guess(Pm, Fm, pose, X, L):
         h = d[2] if d[2] > 0.05 * dn else dn
         EIy = 1.0 / P[P_KBT_INV + 1]  # bending in the x-z plane turns about y
         EIx = 1.0 / P[P_KBT_INV]
-        if Fm[leg, FL_TIP] != 0:
+        if leg_flags[leg, FL_TIP] != 0:
             fx = 3.0 * EIy * d[0] / h**3
             fy = 3.0 * EIx * d[1] / h**3
             a = -h * fy
@@ -76,7 +76,7 @@ def beam_guess(Pm, Fm, pose, X, L):
             sy = -(a * s + fy * s * s / 2.0) / EIx
             acc += _GL_W[g] * (sx * sx + sy * sy)
         L[leg] = h + 0.25 * h * acc
-        if Fm[leg, FL_BASE] == SPHERICAL and Fm[leg, FL_TIP] == 0:
+        if leg_flags[leg, FL_BASE] == SPHERICAL and leg_flags[leg, FL_TIP] == 0:
             # pinned base, clamped tip: y = a1 s + a3 s^3 per plane (no base moment),
             # y(h) = d, y'(h) = t; lateral force -6 EI a3, base tilt the slope a1
             tz = tb[2] if abs(tb[2]) > 1e-3 else 1e-3
@@ -95,7 +95,7 @@ def beam_guess(Pm, Fm, pose, X, L):
                 sy = a1y + 3.0 * a3y * s * s
                 acc += _GL_W[g] * (sx * sx + sy * sy)
             L[leg] = h + 0.25 * h * acc
-        elif Fm[leg, FL_BASE] == SPHERICAL:
+        elif leg_flags[leg, FL_BASE] == SPHERICAL:
             # a pin-ended strut: straight along the chord, no lateral base force; the tilt
             # a takes e3 to the chord direction (hole frame)
             fx = 0.0
@@ -147,7 +147,7 @@ def _least_squares(J, r, nl, nf, out):
 
 
 @njit(cache=True)
-def beam_pose(Pm, Fm, L, pose, free):
+def beam_pose(Pm, leg_flags, L, pose, free):
     """Fit the free pose coordinates (free: n + 6 mask as in newton) so that the beam
     lengths of the legs with given lengths match them: Gauss-Newton with a
     finite-difference Jacobian, least squares when the counts differ. In place; returns
@@ -175,7 +175,7 @@ def beam_pose(Pm, Fm, L, pose, free):
     qe = np.zeros(6)
     dq = np.zeros(nf)
     for it in range(20):
-        beam_guess(Pm, Fm, q, X, Lb)
+        beam_guess(Pm, leg_flags, q, X, Lb)
         worst = 0.0
         for j in range(nl):
             r[j] = Lb[rows[j]] - L[rows[j]]
@@ -188,7 +188,7 @@ def beam_pose(Pm, Fm, L, pose, free):
             for i in range(6):
                 qe[i] = q[i]
             qe[fp[c]] += 1e-7
-            beam_guess(Pm, Fm, qe, X, Lb)
+            beam_guess(Pm, leg_flags, qe, X, Lb)
             for j in range(nl):
                 J[j, c] = (Lb[rows[j]] - L[rows[j]] - r[j]) / 1e-7
         if not _least_squares(J, r, nl, nf, dq):

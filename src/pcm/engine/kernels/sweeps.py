@@ -42,18 +42,18 @@ def _polish_fine(model, gfree, state, tol, H, Hs, work, r_out, bal_out, have_H):
     taken here on the coarse grid (_refresh_inverse). Returns (iterations, status);
     r_out, bal_out get the final residuals (CONVERGED also rules out a half-turn root,
     as newton does)."""
-    Pm, Fm, load, scales, nsteps, scheme = model
+    Pm, leg_flags, load, scales, nsteps, scheme = model
     X, L, pc, Rp, rotvec = state
     r_all, A_all, B_all, C_all, D_all, Y, W = work
     n = Pm.shape[0]
     gidx = np.zeros(6, dtype=np.int64)
     if _free_index(gfree, gidx) != 6:
         return 0, SINGULAR
-    bal = evaluate(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, np.bool_(False),
+    bal = evaluate(Pm, leg_flags, L, X, pc, Rp, load, scales, nsteps, scheme, np.bool_(False),
                    np.bool_(False), r_all, A_all, B_all, C_all, D_all, Y, W)
-    res = _max_residual(Fm, r_all, bal)
+    res = _max_residual(leg_flags, r_all, bal)
     r = np.zeros(H.shape[0])
-    _pack_residual(Fm, r_all, bal, r)
+    _pack_residual(leg_flags, r_all, bal, r)
     k = 0
     status = CONVERGED if res <= tol else MAX_ITER
     if status != CONVERGED and np.isfinite(res):
@@ -68,7 +68,7 @@ def _polish_fine(model, gfree, state, tol, H, Hs, work, r_out, bal_out, have_H):
         m = r.shape[0]
         for i in range(6):
             bal[i] = r[m - 6 + i]
-        if _flipped(Fm, r_all, load, Rp):
+        if _flipped(leg_flags, r_all, load, Rp):
             status = FLIPPED
     for leg in range(n):
         for i in range(RW):
@@ -93,7 +93,7 @@ def _scales_of(L, ei, out):
 
 
 @njit(cache=True)
-def _tangent_step(Fm, gfree, gidx, scales, jwork, jbal, state, last, dX, dy):
+def _tangent_step(leg_flags, gfree, gidx, scales, jwork, jbal, state, last, dX, dy):
     """(dX, dy) <- the first-order change of the unknowns (scaled, as newton's steps)
     that keeps the residual at zero when the given values move from ``last`` = (L0,
     pc0, R0) to those in ``state``: -J^-1 (r0 + J_given dg), with J, r0 and J_given the
@@ -105,7 +105,7 @@ def _tangent_step(Fm, gfree, gidx, scales, jwork, jbal, state, last, dX, dy):
     X, L, pc, Rp, _ = state
     L0, pc0, R0 = last
     r_all, A_all, B_all, C_all, D_all, _, _ = jwork
-    n = Fm.shape[0]
+    n = leg_flags.shape[0]
     ls = scales[0]
     dg = np.zeros(n + 6)
     for i in range(n):
@@ -125,7 +125,7 @@ def _tangent_step(Fm, gfree, gidx, scales, jwork, jbal, state, last, dX, dy):
     rhs = np.zeros((n, RW))
     rbal = np.zeros(6)
     for leg in range(n):
-        for i in range(leg_size(Fm[leg])):
+        for i in range(leg_size(leg_flags[leg])):
             v = r_all[leg, i]
             for g in range(n + 6):
                 if dg[g] != 0.0:
@@ -141,23 +141,23 @@ def _tangent_step(Fm, gfree, gidx, scales, jwork, jbal, state, last, dX, dy):
     Z_all = np.zeros((n, 6, 6))
     S = np.zeros((6, 6))
     Spiv = np.zeros(6, dtype=np.int64)
-    if not _schur_factor(Fm, A_all, B_all, C_all, D_all, gidx, False, Jr, Af_all, piv_all,
+    if not _schur_factor(leg_flags, A_all, B_all, C_all, D_all, gidx, False, Jr, Af_all, piv_all,
                          Z_all, S, Spiv):
         return -1.0
-    return _schur_apply(Fm, rhs, rbal, C_all, Af_all, piv_all, Z_all, S, Spiv, dX, dy)
+    return _schur_apply(leg_flags, rhs, rbal, C_all, Af_all, piv_all, Z_all, S, Spiv, dX, dy)
 
 
 @njit(cache=True)
-def _physical(Fm, gidx, scales, dX, dy, tangent):
+def _physical(leg_flags, gidx, scales, dX, dy, tangent):
     """tangent = (tX, tL, tpc, tpsi) <- the scaled step (dX, dy) in physical units (see
     solvers.follow_tangent)."""
     tX, tL, tpc, tpsi = tangent
-    n = Fm.shape[0]
+    n = leg_flags.shape[0]
     for leg in range(n):
         for i in range(6):
             tX[leg, i] = 0.0
-        for i in range(leg_size(Fm[leg])):
-            tX[leg, i] = dX[leg, i] * unknown_scale(i, Fm[leg, FL_BASE], scales)
+        for i in range(leg_size(leg_flags[leg])):
+            tX[leg, i] = dX[leg, i] * unknown_scale(i, leg_flags[leg, FL_BASE], scales)
         tL[leg] = 0.0
     for i in range(3):
         tpc[i] = 0.0
@@ -173,7 +173,7 @@ def _physical(Fm, gidx, scales, dX, dy, tangent):
 
 
 @njit(cache=True)
-def _verdict_data(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, geometry, work, k,
+def _verdict_data(Pm, leg_flags, L, X, pc, Rp, load, scales, nsteps, scheme, geometry, work, k,
                   vout):
     """Row k of the verdict outputs vout = (S, ncp, base_depth, plat_depth, gaps,
     curvature, scales) at the equilibrium (L, X, pc, Rp), from one scan (scan_state):
@@ -188,14 +188,14 @@ def _verdict_data(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, geometry, 
     n = Pm.shape[0]
     cps = np.zeros((n, MAXCP))
     centres = np.zeros((n, nsteps + 1, 3))
-    bal = scan_state(Pm, Fm, L, X, pc, Rp, load, scales, nsteps, scheme, work, cps,
+    bal = scan_state(Pm, leg_flags, L, X, pc, Rp, load, scales, nsteps, scheme, work, cps,
                      out_ncp[k], centres, out_curv[k])
     r_all, A_all, B_all, C_all, D_all, _, _ = work
     gpose = np.zeros(6, dtype=np.int64)
     for c in range(6):
         gpose[c] = n + c
     S = np.zeros((6, 6))
-    ok = _schur_complement(Fm, A_all, B_all, C_all, D_all, gpose, False, np.zeros((3, 3)),
+    ok = _schur_complement(leg_flags, A_all, B_all, C_all, D_all, gpose, False, np.zeros((3, 3)),
                            np.zeros((n, 6, 6)), np.zeros((n, 6), dtype=np.int64),
                            np.zeros((n, 6, 6)), S)
     for i in range(6):
@@ -258,7 +258,7 @@ def solve_chain(model, gfree, given, coarse, opts, state, outputs, verdicts, geo
     lengths, platform position, rotation matrix, status code, residual (in the scales
     its solve started from), iterations (quasi-Newton, or follow's and the polish's).
     """
-    Pm, Fm, load, scales0, nsteps, scheme = model
+    Pm, leg_flags, load, scales0, nsteps, scheme = model
     X, L, pc, Rp = state
     tol, maxit, ei = opts
     out_X, out_L, out_pose, out_R, status, residual, iters = outputs
@@ -274,7 +274,7 @@ def solve_chain(model, gfree, given, coarse, opts, state, outputs, verdicts, geo
     for i in range(n):
         if not gfree[i]:
             lengths_free = False
-    pmodel = (Pm, Fm, load, sc, nsteps, scheme)
+    pmodel = (Pm, leg_flags, load, sc, nsteps, scheme)
     info = np.zeros(INFO)
     rout = np.zeros((n, RW))
     bout = np.zeros(6)
@@ -296,7 +296,7 @@ def solve_chain(model, gfree, given, coarse, opts, state, outputs, verdicts, geo
     dX = np.zeros((n, 6))
     dy = np.zeros(6)
     last = 0
-    m = leg_unknowns(Fm) + 6
+    m = leg_unknowns(leg_flags) + 6
     H = np.zeros((m, m))
     Hs = np.zeros(1, dtype=np.int64)
     r = np.zeros(m)
@@ -306,7 +306,7 @@ def solve_chain(model, gfree, given, coarse, opts, state, outputs, verdicts, geo
     jwork = eval_work(n)  # the blocks at the last converged point
     r_all = work[0]
     want_L = np.bool_(True)
-    jbal = evaluate(Pm, Fm, L, X, pc, Rp, load, sc, nsteps, scheme, np.bool_(True), want_L,
+    jbal = evaluate(Pm, leg_flags, L, X, pc, Rp, load, sc, nsteps, scheme, np.bool_(True), want_L,
                     jwork[0], jwork[1], jwork[2], jwork[3], jwork[4], jwork[5], jwork[6])
     for k in range(N):
         if k == 0:
@@ -323,37 +323,37 @@ def solve_chain(model, gfree, given, coarse, opts, state, outputs, verdicts, geo
             size = -1.0
             if nfree == 6:
                 _set_given(gfree, given[k], given[k], 1.0, L, pc, rv, Rp, False, n)
-                size = _tangent_step(Fm, gfree, gidx, jsc, jwork, jbal, (X, L, pc, Rp, rv),
+                size = _tangent_step(leg_flags, gfree, gidx, jsc, jwork, jbal, (X, L, pc, Rp, rv),
                                      (L0, pc0, R0), dX, dy)
             if size >= 0.0:
-                _physical(Fm, gidx, jsc, dX, dy, tangent)
+                _physical(leg_flags, gidx, jsc, dX, dy, tangent)
                 # (quasi-Newton needs the exact inverse in the scales it iterates in)
-                if exact and size <= QN_STEP and _trial(1.0, Fm, X, L, pc, Rp, rv, False,
+                if exact and size <= QN_STEP and _trial(1.0, leg_flags, X, L, pc, Rp, rv, False,
                                                         dX, dy, gidx, sc, Xt, Lt, pct, Rpt,
                                                         rvt):
-                    _commit(Fm, Xt, Lt, pct, Rpt, rvt, X, L, pc, Rp, rv)
+                    _commit(leg_flags, Xt, Lt, pct, Rpt, rvt, X, L, pc, Rp, rv)
                     _copy_state(X, L, pc, Rp, Xp, Lp, pcp, Rpp)
-                    bal = evaluate(Pm, Fm, L, X, pc, Rp, load, sc, nsteps, scheme,
+                    bal = evaluate(Pm, leg_flags, L, X, pc, Rp, load, sc, nsteps, scheme,
                                    np.bool_(False), np.bool_(False), work[0], work[1],
                                    work[2], work[3], work[4], work[5], work[6])
-                    res = _max_residual(Fm, r_all, bal)
+                    res = _max_residual(leg_flags, r_all, bal)
                     theta = 0.0
                     if res <= tol:
                         code = CONVERGED
                     elif res <= QN_RESIDUAL:
-                        _invert_free(Fm, gidx, jwork, jbal, (H, Hs))
+                        _invert_free(leg_flags, gidx, jwork, jbal, (H, Hs))
                         if Hs[0] == 1:
-                            _pack_residual(Fm, r_all, bal, r)
+                            _pack_residual(leg_flags, r_all, bal, r)
                             its, res, code, theta = _broyden(pmodel, gidx,
                                                              (X, L, pc, Rp, rv), tol, H, r,
                                                              res, work)
                     if code == CONVERGED:
-                        moved = _state_gap(Fm, gfree, False, sc, Xp, Lp, pcp, Rpp, rv, X0,
+                        moved = _state_gap(leg_flags, gfree, False, sc, Xp, Lp, pcp, Rpp, rv, X0,
                                            L0, pc0, R0, rv)
-                        fixed = _state_gap(Fm, gfree, False, sc, X, L, pc, Rp, rv, Xp, Lp,
+                        fixed = _state_gap(leg_flags, gfree, False, sc, X, L, pc, Rp, rv, Xp, Lp,
                                            pcp, Rpp, rv)
                         if (theta > THETA_MAX or fixed > moved
-                                or _flipped(Fm, r_all, load, Rp)):
+                                or _flipped(leg_flags, r_all, load, Rp)):
                             code = MAX_ITER
                         else:
                             info[I_RESIDUAL] = res
@@ -370,7 +370,7 @@ def solve_chain(model, gfree, given, coarse, opts, state, outputs, verdicts, geo
                 for i in range(3):
                     rv[i] = given[last, n + 3 + i]
                 fine = nsteps if coarse <= 0 else coarse
-                code = follow_tangent((Pm, Fm, load, sc, fine, scheme), (gfree, False),
+                code = follow_tangent((Pm, leg_flags, load, sc, fine, scheme), (gfree, False),
                                       (X, L, pc, Rp, rv), (given[last], given[k], load, load),
                                       (tol if coarse <= 0 else max(tol, COARSE_TOL), maxit),
                                       (info, rout, bout), tangent, work)
@@ -380,7 +380,7 @@ def solve_chain(model, gfree, given, coarse, opts, state, outputs, verdicts, geo
                     # its grid, at the last Newton iterate but one) when it took one
                     Hs[0] = 0
                     if info[I_JACOBIANS] > 0:
-                        _invert_free(Fm, gidx, work, bout, (H, Hs))
+                        _invert_free(leg_flags, gidx, work, bout, (H, Hs))
                     qn, code = _polish_fine(pmodel, gfree, (X, L, pc, Rp, rv), tol, H, Hs,
                                             work, rout, bout, Hs[0] == 1)
                     its += qn
@@ -389,7 +389,7 @@ def solve_chain(model, gfree, given, coarse, opts, state, outputs, verdicts, geo
                                       (tol, maxit, THETA_MAX), (info, rout, bout))
                         its += int(info[I_ITER])
                     else:
-                        info[I_RESIDUAL] = _max_residual(Fm, rout, bout)
+                        info[I_RESIDUAL] = _max_residual(leg_flags, rout, bout)
                         took = Hs[0] == 1
             status[k] = code
             residual[k] = info[I_RESIDUAL]
@@ -416,10 +416,10 @@ def solve_chain(model, gfree, given, coarse, opts, state, outputs, verdicts, geo
             # the exact Jacobian here, in the scales of these lengths: the next solve's
             _scales_of(L, ei, sc)
             if verdicts:
-                jbal = _verdict_data(Pm, Fm, L, X, pc, Rp, load, sc, nsteps, scheme,
+                jbal = _verdict_data(Pm, leg_flags, L, X, pc, Rp, load, sc, nsteps, scheme,
                                      geometry, jwork, k, vout)
             elif exact:
-                jbal = evaluate(Pm, Fm, L, X, pc, Rp, load, sc, nsteps, scheme,
+                jbal = evaluate(Pm, leg_flags, L, X, pc, Rp, load, sc, nsteps, scheme,
                                 np.bool_(True), want_L, jwork[0], jwork[1], jwork[2],
                                 jwork[3], jwork[4], jwork[5], jwork[6])
             if exact:
