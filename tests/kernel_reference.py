@@ -13,6 +13,7 @@ compares. Each case goes through the public API only:
     fk_spherical  forward kinematics of examples/designs/spherical.toml (clamped bases,
                 spherical tips: another unknown layout)
     fk_precurved  forward kinematics of examples/designs/precurved.toml (u* != 0)
+    modes       the prototype's four lowest natural frequencies (modes.py's rod)
     shape       the rod states along one leg of the fk solution (rod.integrate)
     track       five tracked FK solves along a length path (track_step: predictor and
                 Broyden iterations)
@@ -87,6 +88,9 @@ def cases() -> dict:
         force=[0.1, 0.2, -0.5]))
     pre = pcm.load_design(examples / "precurved.toml")
     out["fk_precurved"] = _solution(pre.forward(pre.nominal_lengths, force=[0.0, 0.1, -0.3]))
+    from pcm.solver.modes import modes
+    md = modes(d.forward(np.full(6, 0.406)).check(), count=4)
+    out["modes"] = {k: np.asarray(getattr(md, k)) for k in ("frequencies_Hz", "residuals")}
     rs = fk.rod_states()[1]
     out["shape"] = {k: np.asarray(v) for k, v in rs.items()
                     if np.asarray(v).dtype.kind == "f"}

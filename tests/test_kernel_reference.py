@@ -40,7 +40,7 @@ def now():
 def test_fixture_is_the_reference_commits():
     assert REFERENCE["commit"] == kernel_reference.REFERENCE_COMMIT
     assert set(REFERENCE["cases"]) == {"fk", "ik", "fk_spherical", "fk_precurved", "shape",
-                                       "track", "map", "follow", "dynamics",
+                                       "track", "map", "follow", "modes", "dynamics",
                                        "dynamics_prototype"}
 
 
@@ -58,7 +58,7 @@ def test_outputs_equal_the_pre_refactor_code(now, case):
         want = np.asarray(want, dtype=float)
         have = np.asarray(have, dtype=float)
         assert have.shape == want.shape, (case, key)
-        if key == "residual":
+        if key.startswith("residual"):
             # a converged residual is round-off itself: it must stay round-off
             assert np.all(have <= np.maximum(10 * want, 1e-12)), (case, key, have, want)
             continue
