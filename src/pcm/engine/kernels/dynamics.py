@@ -44,13 +44,13 @@ import numpy as np
 from .jit import njit
 from .layout import (
     RK4, CLAMPED, DA_BBT, DA_BSE, DA_DRAG, FL_BASE, FL_TIP, IN_RHOA, IN_RHOJ, NY_DYN,
-    NZ_DYN, P_BASE, P_FORCE, P_KBT_INV, P_KSE_INV, P_MOMENT, P_RA, P_RB, P_TIP,
+    NZ_DYN, P_BASE, P_FORCE, P_KBT_INV, P_KSE_INV, P_RA, P_RB, P_TIP,
     P_USTAR, P_VSTAR, PL_COM, PL_FORCE, PL_INERTIA, PL_MASS, PL_MOMENT, PL_RREF,
     PL_WEIGHT, SI_ITER, SI_JAC, SI_OK, SI_RES, SO_BACKTRACK, SO_CENTRAL, SO_EPS,
     SO_LOOSE, SO_MAXIT, SO_SLOW, SO_STEP_TOL, SO_WF, SO_WM, SO_TOL, SPHERICAL, X_MU,
     X_SPIN, X_TILT)
 from .counts import unknown_scale
-from .rod import _TAB_B, _TAB_C, _TAB_STAGES, _kinematics
+from .rod import _TAB_B, _TAB_C, _TAB_STAGES, _rod_slope
 from .rotations import _log_so3, _mul33, _right_jacobian, _rodrigues
 
 
@@ -71,7 +71,10 @@ def _coefficients(P, B, c0, cf):
 @njit(cache=True, inline="always")
 def _rhs(y, hz, P, B, inertia, c0, cf, k, z):
     """k <- d/ds y and z <- (v, u, q, w) at one rod point with history hz (NZ_DYN); cf
-    from _coefficients."""
+    from _coefficients. The rod equations are the statics' (rod._rod_slope: p', R', and
+    n' = -f, m' = n x p' - l with the distributed loads); this adds only what moves: the
+    Kelvin-Voigt constitutive law (v, u from n, m and the strain rates), the inertial
+    terms of n' and m', the air drag, and the compatibility equations of q and w."""
     r00 = y[3]
     r01 = y[4]
     r02 = y[5]
@@ -123,28 +126,29 @@ def _rhs(y, hz, P, B, inertia, c0, cf, k, z):
     wt0 = c0 * w0 + hz[9]
     wt1 = c0 * w1 + hz[10]
     wt2 = c0 * w2 + hz[11]
-    # p' = R v, R' = R hat(u)
-    dp0, dp1, dp2 = _kinematics(y, v0, v1, v2, u0, u1, u2, k)
-    # n' = rhoA R (w x q + q_t) - f - f_drag, f_drag = -c |q_n| R q_n (air drag on the
+    # the statics' rod: p' = R v, R' = R hat(u), and at rest n' = -f, m' = n x p' - l
+    dp0, dp1, dp2, dn0, dn1, dn2, dm0, dm1, dm2 = _rod_slope(y, n0, n1, n2, v0, v1, v2,
+                                                             u0, u1, u2, P, k)
+    # n' += rhoA R (w x q + q_t) - f_drag, f_drag = -c |q_n| R q_n (air drag on the
     # velocity across the rod, q_n = (q0, q1, 0) in the rod frame)
     rhoA = inertia[IN_RHOA]
     dq = B[DA_DRAG] * np.sqrt(q0 * q0 + q1 * q1)
     a0 = rhoA * (w1 * q2 - w2 * q1 + qt0) + dq * q0
     a1 = rhoA * (w2 * q0 - w0 * q2 + qt1) + dq * q1
     a2 = rhoA * (w0 * q1 - w1 * q0 + qt2)
-    k[12] = r00 * a0 + r01 * a1 + r02 * a2 - P[P_FORCE]
-    k[13] = r10 * a0 + r11 * a1 + r12 * a2 - P[P_FORCE + 1]
-    k[14] = r20 * a0 + r21 * a1 + r22 * a2 - P[P_FORCE + 2]
-    # m' = R (w x rhoJ w + rhoJ w_t) - p' x n - l
+    k[12] = r00 * a0 + r01 * a1 + r02 * a2 + dn0
+    k[13] = r10 * a0 + r11 * a1 + r12 * a2 + dn1
+    k[14] = r20 * a0 + r21 * a1 + r22 * a2 + dn2
+    # m' += R (w x rhoJ w + rhoJ w_t)
     j0 = inertia[IN_RHOJ] * w0
     j1 = inertia[IN_RHOJ + 1] * w1
     j2 = inertia[IN_RHOJ + 2] * w2
     b0 = w1 * j2 - w2 * j1 + inertia[IN_RHOJ] * wt0
     b1 = w2 * j0 - w0 * j2 + inertia[IN_RHOJ + 1] * wt1
     b2 = w0 * j1 - w1 * j0 + inertia[IN_RHOJ + 2] * wt2
-    k[15] = r00 * b0 + r01 * b1 + r02 * b2 - (dp1 * n2 - dp2 * n1) - P[P_MOMENT]
-    k[16] = r10 * b0 + r11 * b1 + r12 * b2 - (dp2 * n0 - dp0 * n2) - P[P_MOMENT + 1]
-    k[17] = r20 * b0 + r21 * b1 + r22 * b2 - (dp0 * n1 - dp1 * n0) - P[P_MOMENT + 2]
+    k[15] = r00 * b0 + r01 * b1 + r02 * b2 + dm0
+    k[16] = r10 * b0 + r11 * b1 + r12 * b2 + dm1
+    k[17] = r20 * b0 + r21 * b1 + r22 * b2 + dm2
     # q' = v_t - u x q + w x v,  w' = u_t - u x w
     k[18] = vt0 - (u1 * q2 - u2 * q1) + (w1 * v2 - w2 * v1)
     k[19] = vt1 - (u2 * q0 - u0 * q2) + (w2 * v0 - w0 * v2)

@@ -25,10 +25,10 @@ import numpy as np
 from .jit import njit
 from .layout import (
     CLAMPED, FL_BASE, FL_TIP, IN_RHOA, IN_RHOJ, LD_COM, LD_FORCE, MAXDIR, P_FORCE,
-    P_KBT_INV, P_KSE_INV, P_MOMENT, P_RB, P_TIP, P_USTAR, P_VSTAR, SPHERICAL, ST,
+    P_KBT_INV, P_KSE_INV, P_RB, P_TIP, SPHERICAL, ST,
     X_N, NZ)
 from .counts import unknown_scale
-from .rod import _TAB_A, _TAB_B, _TAB_C, _TAB_STAGES, _leg_init
+from .rod import _TAB_A, _TAB_B, _TAB_C, _TAB_STAGES, _leg_init, _state_rhs
 
 #: Flat state: the static state (ST) then six columns of NZ.
 NFLAT = ST + 6 * NZ
@@ -43,34 +43,20 @@ def _cross(a0, a1, a2, b0, b1, b2):
 @njit(cache=True)
 def _rhs_modes(s, y, P, inertia, n0, lam, k, wk):
     """k <- d/ds of the flat state y (static state, then six perturbation columns); wk
-    (NWORK,) scratch."""
-    nx = n0[0] - P[P_FORCE] * s
-    ny = n0[1] - P[P_FORCE + 1] * s
-    nz = n0[2] - P[P_FORCE + 2] * s
+    (NWORK,) scratch. The static state's slope is rod._state_rhs's (the one rod
+    right-hand side), so it is the statics' discrete rod."""
+    # the static state: the statics' right-hand side itself
+    nx, ny, nz, v0, v1, v2, u0, u1, u2, dp0, dp1, dp2 = _state_rhs(s, y, P, n0, k)
     R = y[3:12].reshape((3, 3))
     m0 = y[12]
     m1 = y[13]
     m2 = y[14]
     kse = P[P_KSE_INV:P_KSE_INV + 3]
     kbt = P[P_KBT_INV:P_KBT_INV + 3]
-    # static: v, u, p' = R v, R' = R hat(u), m' = n x p' - l
-    v = wk[0:3]
-    u = wk[3:6]
-    for a in range(3):
-        v[a] = kse[a] * (R[0, a] * nx + R[1, a] * ny + R[2, a] * nz) + P[P_VSTAR + a]
-        u[a] = kbt[a] * (R[0, a] * m0 + R[1, a] * m1 + R[2, a] * m2) + P[P_USTAR + a]
     dp = wk[6:9]
-    for i in range(3):
-        dp[i] = R[i, 0] * v[0] + R[i, 1] * v[1] + R[i, 2] * v[2]
-        k[i] = dp[i]
-    for i in range(3):
-        k[3 + 3 * i] = R[i, 1] * u[2] - R[i, 2] * u[1]
-        k[4 + 3 * i] = R[i, 2] * u[0] - R[i, 0] * u[2]
-        k[5 + 3 * i] = R[i, 0] * u[1] - R[i, 1] * u[0]
-    c0, c1, c2 = _cross(nx, ny, nz, dp[0], dp[1], dp[2])
-    k[12] = c0 - P[P_MOMENT]
-    k[13] = c1 - P[P_MOMENT + 1]
-    k[14] = c2 - P[P_MOMENT + 2]
+    dp[0] = dp0
+    dp[1] = dp1
+    dp[2] = dp2
     rhoA = inertia[IN_RHOA]
     w = wk[9:12]
     e = wk[12:15]

@@ -30,7 +30,7 @@ from .counts import leg_size
 @njit(cache=True, inline="always")
 def _kinematics(y, v0, v1, v2, u0, u1, u2, k):
     """k[0:12] <- p' = R v and R' = R hat(u) for a rod state y with R at y[3:12]
-    (row-major; the statics' and the dynamics' layouts); returns p' as three floats."""
+    (row-major); returns p' as three floats. Part of _rod_slope."""
     r00 = y[3]
     r01 = y[4]
     r02 = y[5]
@@ -59,9 +59,32 @@ def _kinematics(y, v0, v1, v2, u0, u1, u2, k):
 
 
 @njit(cache=True, inline="always")
+def _rod_slope(y, nx, ny, nz, v0, v1, v2, u0, u1, u2, P, k):
+    """The rod's equations (1)-(4) at one point, the one right-hand side of the statics
+    (_state_rhs) and of the dynamics (dynamics._rhs, which adds its inertial terms).
+
+    From the state y (p at y[0:3], R row-major at y[3:12]; both layouts), the internal
+    force n = (nx, ny, nz) (N, base frame) and the strains v, u (rod frame, u in 1/m):
+    k[0:12] <- p' = R v and R' = R hat(u). Returns p' (three floats), then the slopes of
+    the internal force and moment at rest, n' = -f and m' = n x p' - l (N/m, N m/m; base
+    frame), for the caller to store where its layout keeps them (the statics keep n in
+    closed form, n(s) = n(0) - f s, and store m' only). The distributed loads f and l
+    (P_FORCE, P_MOMENT) enter the rod equations here: a new distributed load goes here
+    (see docs/architecture.md)."""
+    dp0, dp1, dp2 = _kinematics(y, v0, v1, v2, u0, u1, u2, k)
+    dm0 = ny * dp2 - nz * dp1 - P[P_MOMENT]
+    dm1 = nz * dp0 - nx * dp2 - P[P_MOMENT + 1]
+    dm2 = nx * dp1 - ny * dp0 - P[P_MOMENT + 2]
+    return (dp0, dp1, dp2, -P[P_FORCE], -P[P_FORCE + 1], -P[P_FORCE + 2], dm0, dm1,
+            dm2)
+
+
+@njit(cache=True, inline="always")
 def _state_rhs(s, y, P, n0, k):
-    """k[0:15] <- the slope of the rod state y (p, R row-major, m) at arc length s.
-    Returns (n, v, u, p') as twelve floats, for the tangent rows."""
+    """k[0:15] <- the slope of the rod state y (p, R row-major, m) at arc length s: the
+    constitutive law of the statics, n in closed form (n(s) = n(0) - f s, the integral
+    of _rod_slope's n' = -f), and _rod_slope. Returns (n, v, u, p') as twelve floats, for
+    the tangent rows."""
     f0 = P[P_FORCE]
     f1 = P[P_FORCE + 1]
     f2 = P[P_FORCE + 2]
@@ -77,6 +100,7 @@ def _state_rhs(s, y, P, n0, k):
     m0 = y[12]
     m1 = y[13]
     m2 = y[14]
+    # n' = -f (_rod_slope), integrated in closed form
     nx = n0[0] - f0 * s
     ny = n0[1] - f1 * s
     nz = n0[2] - f2 * s
@@ -87,11 +111,11 @@ def _state_rhs(s, y, P, n0, k):
     u0 = P[P_KBT_INV] * (r00 * m0 + r10 * m1 + r20 * m2) + P[P_USTAR]
     u1 = P[P_KBT_INV + 1] * (r01 * m0 + r11 * m1 + r21 * m2) + P[P_USTAR + 1]
     u2 = P[P_KBT_INV + 2] * (r02 * m0 + r12 * m1 + r22 * m2) + P[P_USTAR + 2]
-    dp0, dp1, dp2 = _kinematics(y, v0, v1, v2, u0, u1, u2, k)
-    # m' = n x p' - l
-    k[12] = ny * dp2 - nz * dp1 - P[P_MOMENT]
-    k[13] = nz * dp0 - nx * dp2 - P[P_MOMENT + 1]
-    k[14] = nx * dp1 - ny * dp0 - P[P_MOMENT + 2]
+    dp0, dp1, dp2, _, _, _, dm0, dm1, dm2 = _rod_slope(y, nx, ny, nz, v0, v1, v2, u0,
+                                                       u1, u2, P, k)
+    k[12] = dm0
+    k[13] = dm1
+    k[14] = dm2
     return nx, ny, nz, v0, v1, v2, u0, u1, u2, dp0, dp1, dp2
 
 
