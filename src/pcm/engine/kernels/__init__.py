@@ -2,8 +2,9 @@
 concern: ``layout`` names every array slot and code; ``counts`` the legs' unknowns;
 ``rod`` integrates one rod with its sensitivities; ``residuals`` forms the
 boundary-value residual and its structured Jacobian blocks; ``linalg`` factorises them
-(per-leg LU and a Schur complement); ``solvers`` solves (damped Newton,
-Levenberg-Marquardt, natural-parameter continuation); ``starts`` gives linear-beam cold
+(per-leg LU and a Schur complement); ``iteration`` holds what the Newton-like loops
+share (Broyden's update, the contraction monitor, their counters); ``solvers`` solves
+(damped Newton, Levenberg-Marquardt, natural-parameter continuation); ``starts`` gives linear-beam cold
 starts; ``chains`` tracks trajectories; ``sweeps`` solves sequences with their verdicts'
 data; ``scan`` gives the verdicts' compiled part (conjugate points, rod distances);
 ``modes`` carries small harmonic vibrations along the legs (pcm.solver.modes); ``dynamics``

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .iteration import broyden_update, contraction, report
 from .jit import njit
 from .linalg import _dense_free, _lu_solve, _pack_residual, _unpack_step
 from .solvers import _commit, _free_index, _trial
@@ -13,7 +14,7 @@ from .residuals import _flipped, _max_residual, eval_work, evaluate
 from .rod import coarse_steps
 from .rotations import _rodrigues
 from .layout import (
-    CONVERGED, FLIPPED, I_ITER, I_JACOBIANS, I_QN, I_RESIDUAL, MAX_ITER, SINGULAR)
+    CONVERGED, FLIPPED, I_QN, MAX_ITER, SINGULAR)
 
 
 #: Quasi-Newton iterations tried per tracked solve, and the residual reduction each must
@@ -73,9 +74,9 @@ def _qn_step(H, r, step):
 
 @njit(cache=True)
 def _broyden(model, gidx, state, tol, H, r, res, work):
-    """Quasi-Newton iterations x <- x - H r with good-Broyden updates of H, from the
-    residual r (dense layout, max norm res) at the current state (model, state, work:
-    see _refresh_inverse). Stops at the tolerance, after CHORD_MAX iterations, at a step
+    """Quasi-Newton iterations x <- x - H r with good-Broyden updates of H
+    (iteration.broyden_update), from the residual r (dense layout, max norm res) at the
+    current state (model, state, work: see _refresh_inverse). Stops at the tolerance, after CHORD_MAX iterations, at a step
     that does not reduce the residual (rejected), or after one that reduces it by less
     than CHORD_CONTRACTION. Returns (iterations, residual, status, theta): theta is the
     largest ratio of consecutive steps' lengths (scaled unknowns, 2-norm), the
@@ -88,6 +89,7 @@ def _broyden(model, gidx, state, tol, H, r, res, work):
     m = H.shape[0]
     step = np.zeros(m)
     r_new = np.zeros(m)
+    dr = np.zeros(m)
     Hy = np.zeros(m)
     sH = np.zeros(m)
     dX = np.zeros((n, 6))
@@ -107,7 +109,7 @@ def _broyden(model, gidx, state, tol, H, r, res, work):
             size += step[i] * step[i]
         size = np.sqrt(size)
         if k > 0:
-            theta = max(theta, size / max(last, 1e-300))
+            theta = contraction(theta, size, last)
         last = size
         _unpack_step(leg_flags, step, dX, dy)
         if not _trial(1.0, leg_flags, X, L, pc, Rp, rotvec, False, dX, dy, gidx, scales,
@@ -122,25 +124,9 @@ def _broyden(model, gidx, state, tol, H, r, res, work):
             break
         _commit(leg_flags, Xt, Lt, pct, Rpt, rvt, X, L, pc, Rp, rotvec)
         _pack_residual(leg_flags, r_all, balt, r_new)
-        # good Broyden: H <- H + (s - H y) s^T H / (s^T H y), y = r_new - r
         for i in range(m):
-            v = 0.0
-            for j in range(m):
-                v += H[i, j] * (r_new[j] - r[j])
-            Hy[i] = v
-        den = 0.0
-        for i in range(m):
-            den += step[i] * Hy[i]
-        if den != 0.0:
-            for j in range(m):
-                v = 0.0
-                for i in range(m):
-                    v += step[i] * H[i, j]
-                sH[j] = v
-            for i in range(m):
-                f = (step[i] - Hy[i]) / den
-                for j in range(m):
-                    H[i, j] += f * sH[j]
+            dr[i] = r_new[i] - r[i]
+        broyden_update(H, step, dr, Hy, sH)
         ok = new < CHORD_CONTRACTION * res
         res = new
         for i in range(m):
@@ -449,8 +435,6 @@ def track_step(model, gfree, state, tol, history, inverse, info):
             hist_pc[0, i] = pcs[i]
             for j in range(3):
                 hist_R[0, i, j] = Rs[i, j]
-    info[I_ITER] = qn
-    info[I_RESIDUAL] = res
-    info[I_JACOBIANS] = njac
+    report(info, qn, res, njac)
     info[I_QN] = qn
     return status

@@ -41,12 +41,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from .iteration import broyden_update, report
 from .jit import njit
 from .layout import (
     RK4, CLAMPED, DA_BBT, DA_BSE, DA_DRAG, FL_BASE, FL_TIP, IN_RHOA, IN_RHOJ, NY_DYN,
     NZ_DYN, P_BASE, P_FORCE, P_KBT_INV, P_KSE_INV, P_RA, P_RB, P_TIP,
     P_USTAR, P_VSTAR, PL_COM, PL_FORCE, PL_INERTIA, PL_MASS, PL_MOMENT, PL_RREF,
-    PL_WEIGHT, SI_ITER, SI_JAC, SI_OK, SI_RES, SO_BACKTRACK, SO_CENTRAL, SO_EPS,
+    PL_WEIGHT, SI_OK, SO_BACKTRACK, SO_CENTRAL, SO_EPS,
     SO_LOOSE, SO_MAXIT, SO_SLOW, SO_STEP_TOL, SO_WF, SO_WM, SO_TOL, SPHERICAL, X_MU,
     X_SPIN, X_TILT)
 from .counts import unknown_scale
@@ -484,27 +485,6 @@ def step_jacobian(P, leg_flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, n
 
 
 @njit(cache=True)
-def _broyden(Jinv, dz, dr):
-    """Broyden's "good" update of the inverse Jacobian for the step s = -dz that changed
-    the residual by dr: Jinv += (s - Jinv dr) (s^T Jinv) / (s^T Jinv dr)."""
-    m = dz.size
-    Hy = Jinv @ dr
-    den = 0.0
-    for i in range(m):
-        den -= dz[i] * Hy[i]
-    if den == 0.0:
-        return
-    sH = np.zeros(m)
-    for i in range(m):
-        for j in range(m):
-            sH[j] -= dz[i] * Jinv[i, j]
-    for i in range(m):
-        a = (-dz[i] - Hy[i]) / den
-        for j in range(m):
-            Jinv[i, j] += a * sH[j]
-
-
-@njit(cache=True)
 def _maxabs(r, wf, wm):
     """The largest |r_i| with the platform's force rows (the last six but three) divided
     by wf and its moment rows (the last three) by wm; NaN propagates."""
@@ -551,9 +531,12 @@ def step_solve(P, leg_flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nste
     jac = 0
     fresh = False
     zt = np.zeros(m)
+    s = np.zeros(m)
+    Hy = np.zeros(m)
+    sH = np.zeros(m)
+    settled = False
     tol = opt[SO_TOL]
     maxit = int(opt[SO_MAXIT])
-    info[SI_OK] = 0.0
     while conv > tol and it < maxit:
         if fresh_J[0] == 0:
             if COARSE_J and nsteps % 2 == 0:
@@ -597,25 +580,22 @@ def step_solve(P, leg_flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nste
         for i in range(m):
             z[i] = zt[i]
         if _maxabs(dz, 1.0, 1.0) <= opt[SO_STEP_TOL] and conv <= opt[SO_LOOSE]:
-            info[SI_RES] = conv
-            info[SI_ITER] = it
-            info[SI_JAC] = jac
-            info[SI_OK] = 1.0
-            return
+            settled = True  # the correction is round-off: converged
+            break
         if new > opt[SO_SLOW] * res and not fresh:
             fresh_J[0] = 0
         else:
+            # the step s = -dz changed the residual by r_new - r
             for i in range(m):
+                s[i] = -dz[i]
                 r[i] = r_new[i] - r[i]
-            _broyden(Jinv, dz, r)
+            broyden_update(Jinv, s, r, Hy, sH)
         fresh = False
         for i in range(m):
             r[i] = r_new[i]
         res = new
-    info[SI_RES] = conv
-    info[SI_ITER] = it
-    info[SI_JAC] = jac
-    info[SI_OK] = 1.0 if conv <= tol else 0.0
+    report(info, it, conv, jac)
+    info[SI_OK] = 1.0 if settled or conv <= tol else 0.0
 
 
 @njit(cache=True)

@@ -151,8 +151,9 @@ NPZ = 12
 # Jacobian is refreshed, the iteration limit, the difference step and kind (1: central),
 # the halvings of a step that raises the residual, and the factors the platform's force
 # and moment rows are divided by in the residual measure (see dynamics.residual_weights).
-# Its info (NSINFO floats): that residual, iterations, Jacobians taken, converged (1) or
-# not (0).
+# Its info (NSINFO floats): iterations, that residual, converged (1) or not (0),
+# Jacobians taken; the iterations, the residual and the Jacobians in INFO's slots
+# (I_ITER, I_RESIDUAL, I_JACOBIANS: iteration.report writes them for every loop).
 NSOPT = 10
 SO_TOL = 0
 SO_STEP_TOL = 1
@@ -165,10 +166,7 @@ SO_BACKTRACK = 7
 SO_WF = 8
 SO_WM = 9
 NSINFO = 4
-SI_RES = 0
-SI_ITER = 1
-SI_JAC = 2
-SI_OK = 3
+SI_OK = 2  # (SI_ITER, SI_RES and SI_JAC: after INFO's slots below)
 
 INFO = 6
 I_ITER = 0
@@ -180,6 +178,9 @@ I_LM = 4
 I_ACCEPTED = 4
 I_QN = 4  # track_step(): quasi-Newton iterations
 I_THETA = 5
+SI_ITER = I_ITER
+SI_RES = I_RESIDUAL
+SI_JAC = I_JACOBIANS
 
 #: Solutions kept for track_step()'s predictor (its history bundle). On the trajectory
 #: benchmark's 1.4 mm steps the predictor's median residual was 3e-5 with 3 solutions

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .iteration import contraction, report
 from .jit import njit
 from .linalg import _dense_free, _lm_step, _schur_apply, _schur_factor
 from .residuals import _flipped, _max_residual, _merit, eval_work, evaluate
@@ -163,8 +164,7 @@ def newton_in(model, free, state, opts, out, work):
     dyb = np.zeros(6)
     gidx = np.zeros(6, dtype=np.int64)
     if _free_index(gfree, gidx) != 6:
-        info[I_ITER] = 0
-        info[I_RESIDUAL] = np.inf
+        report(info, 0, np.inf, 0)
         return SINGULAR
     Xt = np.zeros((n, 6))
     Lt = np.zeros(n)
@@ -234,7 +234,7 @@ def newton_in(model, free, state, opts, out, work):
                                             S, Spiv, dXb, dyb)
                         if nrmb <= (1.0 - 0.25 * lam) * nrm:
                             accepted = True
-                            theta = max(theta, nrmb / max(nrm, 1e-300))
+                            theta = contraction(theta, nrmb, nrm)
                             break
                         # Kantorovich estimate of a better damping factor
                         d2 = 0.0
@@ -317,10 +317,8 @@ def newton_in(model, free, state, opts, out, work):
         njac += 1
         res = _max_residual(leg_flags, r_all, bal)
         phi = _merit(leg_flags, r_all, bal)
-    info[I_ITER] = it
-    info[I_RESIDUAL] = res
+    report(info, it, res, njac)
     info[I_STEP] = step
-    info[I_JACOBIANS] = njac
     info[I_LM] = nlm
     info[I_THETA] = theta
     for leg in range(n):
@@ -539,10 +537,8 @@ def follow_tangent(model, free, state, path, opts, out, tangent, work):
         newton_in(step_model, free, state, (tol, maxit, np.inf), (sub, r_out, bal_out),
                   work)
         res = sub[I_RESIDUAL]
-    info[I_ITER] = its
-    info[I_RESIDUAL] = res
+    report(info, its, res, njac)
     info[I_T] = t
-    info[I_JACOBIANS] = njac
     info[I_ACCEPTED] = acc
     info[I_THETA] = worst
     return status
