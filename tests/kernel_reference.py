@@ -2,10 +2,10 @@
 of the kernels (issue 31 item 5: one rod right-hand side, one Broyden update, one name
 for the leg flags) that must not change the numbers.
 
-``python tests/kernel_reference.py`` (with ``PYTHONPATH=src``) writes
-tests/data/kernels_1380cc2.json. That file was written by this script run on the code of
-commit 1380cc2, before the refactor: the kernels' outputs then, not a truth of
-physics. tests/test_kernel_reference.py reruns :func:`cases` on the current code and
+``python tests/kernel_reference.py`` (with ``PYTHONPATH`` at a tree's ``src``) writes
+tests/data/kernels_1380cc2.json. That file was written by this script with PYTHONPATH at
+a checkout of commit 1380cc2 (its compiled module current), before the refactor: the
+kernels' outputs then, not a truth of physics. Do not regenerate it from later code. tests/test_kernel_reference.py reruns :func:`cases` on the current code and
 compares. Each case goes through the public API only:
 
     fk          cold forward kinematics of the prototype under a platform load (newton)

@@ -1,21 +1,21 @@
 """Regression check of the kernels' refactor (issue 31 item 5): the outputs of fixed cases
 equal those of the code before it.
 
-tests/data/kernels_1380cc2.json was written by tests/kernel_reference.py run on commit
-1380cc2, the code before the refactor (one rod right-hand side for the statics and the
+tests/data/kernels_1380cc2.json was written by tests/kernel_reference.py run on the
+package of commit 1380cc2 (PYTHONPATH at a checkout of it), the code before the refactor (one rod right-hand side for the statics and the
 dynamics, one Broyden update, one name for the leg flags). It is that code's output, not
 an independent truth: the independent checks of the physics are elsewhere in the suite
 (test_independent, test_statics, test_dynamics); this test only says that the refactor
 changed no result beyond round-off.
 
 Tolerances: the statics' arithmetic is unchanged in order, so their floats are expected
-bit for bit and held to 1e-12 of each quantity's scale (room for a compiler's
-reassociation, none for a changed formula); the counts (iterations, Jacobians, the
-strategy) must be equal. The dynamics sum the rod's moment slope and the Broyden update's
-products in another order than before (round-off, ~1e-16 relative per evaluation), which
-the time steps' quasi-Newton iterations carry into their results; those are held to 1e-9
-of each quantity's scale, far below the steps' own tolerance (the step's residual
-tolerance dynamics.TOL on scaled rows), with equal iteration counts.
+bit for bit (measured: equal) and held to 1e-12 of each quantity's scale (room for a
+compiler's reassociation, none for a changed formula); the counts (iterations,
+Jacobians, the strategy) must be equal. The dynamics now sum Broyden's H y in index order
+(numpy's matmul before) and the rod's moment slope as R b + (n x p' - l) (the same bits
+when l = 0): round-off, which the time steps' quasi-Newton iterations carry into their
+results (measured: 6e-12 of each quantity's scale). They are held to 1e-9, far below
+the steps' own tolerance, with equal iteration counts.
 """
 
 import json
