@@ -33,7 +33,7 @@ class Packed:
     of a design, so that the design itself need not travel below the solver. Holds no
     reference to the design. Arrays read-only; SI units, base frame.
 
-    P (n, NP) leg parameters; flags (n, NFLAGS) int64 leg flags (joints, spin); weight
+    P (n, NP) leg parameters; leg_flags (n, NFLAGS) int64 (joints, spin); weight
     (3,) platform weight (N); load0 (NLOAD,) the load array with no applied load
     (:meth:`load`); sizes each leg's number of base unknowns (= residuals), nx their
     sum; EI the mean bending stiffness (N m^2) of the force scale; Rb, Ra (n, 3, 3) each
@@ -45,7 +45,7 @@ class Packed:
     """
 
     P: np.ndarray
-    flags: np.ndarray
+    leg_flags: np.ndarray
     weight: np.ndarray
     load0: np.ndarray
     sizes: tuple
@@ -69,8 +69,8 @@ class Packed:
 
     @property
     def arrays(self) -> tuple:
-        """(P, flags, weight), as the kernels take them."""
-        return self.P, self.flags, self.weight
+        """(P, leg_flags, weight), as the kernels take them."""
+        return self.P, self.leg_flags, self.weight
 
     def load(self, force=(0.0, 0.0, 0.0), moment=(0.0, 0.0, 0.0)) -> np.ndarray:
         """The kernels' platform-load array (NLOAD,) with the applied force (N) and
@@ -93,13 +93,13 @@ class Packed:
         """(nx,) scale of each leg unknown in the solver's scaled vector (legs in order,
         each its ``sizes`` slots): force, moment or angle units of :meth:`scales`."""
         sc = self.scales(lengths)
-        return np.array([kernels.unknown_scale(j, self.flags[i, K.FL_BASE], sc)
+        return np.array([kernels.unknown_scale(j, self.leg_flags[i, K.FL_BASE], sc)
                          for i, k in enumerate(self.sizes) for j in range(k)])
 
     def step_unknown_scales(self, sc) -> np.ndarray:
         """(n, NX) scale of each leg unknown of the time-stepping kernels (all NX slots
         are unknowns there, the spin included), from the scales [ls, fs, ms]."""
-        return np.array([[kernels.unknown_scale(j, self.flags[i, K.FL_BASE], sc)
+        return np.array([[kernels.unknown_scale(j, self.leg_flags[i, K.FL_BASE], sc)
                           for j in range(K.NX)] for i in range(self.n)])
 
     def base_moments(self, unknowns) -> np.ndarray:
@@ -108,7 +108,7 @@ class Packed:
         X = np.asarray(unknowns, dtype=float)
         out = np.zeros((self.n, 3))
         for i in range(self.n):
-            base = self.flags[i, K.FL_BASE]
+            base = self.leg_flags[i, K.FL_BASE]
             if base == K.SPHERICAL:
                 continue
             mu = X[i, K.X_MU:K.X_MU + 3].copy()
@@ -157,17 +157,17 @@ def pack(design: Design) -> Packed:
 
 
 def packed(design: Design):
-    """Kernel arrays of a design: (P (n, NP) leg parameters, flags (n, NFLAGS) int64,
+    """Kernel arrays of a design: (P (n, NP) leg parameters, leg_flags (n, NFLAGS) int64,
     platform weight (3,) N); :attr:`Packed.arrays` of :func:`pack`."""
     return pack(design).arrays
 
 
 def _packed(design: Design) -> Packed:
-    P, F, weight = _pack(design)
+    P, leg_flags, weight = _pack(design)
     n = design.n_legs
     # read-only always: numba compiles a kernel once per array type, and a writable
     # array is another type (the compiled module declares read-only ones)
-    for a in (P, F, weight):
+    for a in (P, leg_flags, weight):
         a.setflags(write=False)
     Rb = P[:, K.P_RB:K.P_RB + 9].reshape(n, 3, 3)
     Ra = P[:, K.P_RA:K.P_RA + 9].reshape(n, 3, 3)
@@ -181,8 +181,8 @@ def _packed(design: Design) -> Packed:
     load0[K.LD_HELD:K.LD_HELD + 6] = design.held_mask
     load0[K.LD_HELD_POS:K.LD_HELD_POS + 3] = design.held_pose[:3]
     load0[K.LD_HELD_R:K.LD_HELD_R + 9] = so3.exp(design.held_pose[3:]).ravel()
-    out = Packed(P=P, flags=F, weight=weight, load0=load0,
-                 sizes=tuple(int(kernels.leg_size(F[i])) for i in range(n)),
+    out = Packed(P=P, leg_flags=leg_flags, weight=weight, load0=load0,
+                 sizes=tuple(int(kernels.leg_size(leg_flags[i])) for i in range(n)),
                  EI=design.bending_stiffness, Rb=Rb, Ra=Ra, plates=plates,
                  held=np.array(design.held_mask, dtype=bool),
                  spherical=np.array([leg.base_joint == "spherical" for leg in design.legs]))
@@ -195,7 +195,8 @@ def _packed(design: Design) -> Packed:
 def _pack(design: Design):
     n = design.n_legs
     P = np.zeros((n, K.NP))
-    F = np.zeros((n, K.NFLAGS), dtype=np.int64)
+    # leg_flags (n, NFLAGS) int64: per leg its base joint code, spherical tip, spin unknown
+    leg_flags = np.zeros((n, K.NFLAGS), dtype=np.int64)
     for i, leg in enumerate(design.legs):
         rod = leg.rod
         P[i, K.P_BASE:K.P_BASE + 3] = leg.base
@@ -208,11 +209,11 @@ def _pack(design: Design):
         P[i, K.P_USTAR:K.P_USTAR + 3] = rod.precurvature
         P[i, K.P_FORCE:K.P_FORCE + 3] = rod.line_force(design.gravity)
         P[i, K.P_MOMENT:K.P_MOMENT + 3] = rod.distributed_moment
-        F[i, K.FL_BASE] = (K.TORSION_FREE, K.CLAMPED, K.SPHERICAL)[
+        leg_flags[i, K.FL_BASE] = (K.TORSION_FREE, K.CLAMPED, K.SPHERICAL)[
             BASE_JOINTS.index(leg.base_joint)]
-        F[i, K.FL_TIP] = leg.platform_joint == "spherical"
-        F[i, K.FL_SPIN] = leg.spin_unknown
-    return P, F, np.array(design.platform_mass * design.gravity)
+        leg_flags[i, K.FL_TIP] = leg.platform_joint == "spherical"
+        leg_flags[i, K.FL_SPIN] = leg.spin_unknown
+    return P, leg_flags, np.array(design.platform_mass * design.gravity)
 
 
 def load_vector(design: Design, force=(0.0, 0.0, 0.0), moment=(0.0, 0.0, 0.0)) -> np.ndarray:

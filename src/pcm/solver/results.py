@@ -256,10 +256,10 @@ class State:
         in the base frame."""
         steps = self.steps if steps is None else int(steps)
         if steps not in self._states:
-            P, F = self.packed.P, self.packed.flags
+            P, leg_flags = self.packed.P, self.packed.leg_flags
             out = []
             for i in range(self.design.n_legs):
-                a = kernels.rod_states(P[i], F[i], float(self.lengths[i]),
+                a = kernels.rod_states(P[i], leg_flags[i], float(self.lengths[i]),
                                        self._x[i].copy(), steps,
                                        kernels.SCHEME_NAMES.index(self.scheme))
                 out.append({"s": a[:, 0], "p": a[:, 1:4], "R": a[:, 4:13].reshape(-1, 3, 3),

@@ -92,17 +92,17 @@ def _start(design: Design, model, L, pose, free, method):
     start for IK: a length change then alters only axial forces.)
     """
     n = design.n_legs
-    P, Fl = model.P, model.flags
+    P, leg_flags = model.P, model.leg_flags
     L = np.array(L, dtype=float)
     pose = np.array(pose, dtype=float)
     held = design.held_mask
     pose[held] = design.held_pose[held]
     fit = free.copy()
     fit[n:] &= ~held
-    kernels.beam_pose(P, Fl, L, pose, fit)
+    kernels.beam_pose(P, leg_flags, L, pose, fit)
     X = np.zeros((n, 6))
     Lb = np.zeros(n)
-    kernels.beam_guess(P, Fl, pose, X, Lb)
+    kernels.beam_guess(P, leg_flags, pose, X, Lb)
     if method == "straight":
         X[:] = 0.0
         Rp = so3.exp(pose[3:])
@@ -122,7 +122,7 @@ class _Problem:
         self.design, self.free, self.g = design, free, g
         self.F, self.M, self.opts, self.kind, self.start = F, M, opts, kind, start
         self.model = packing.pack(design) if model is None else model
-        self.P, self.Fl = self.model.P, self.model.flags
+        self.P, self.leg_flags = self.model.P, self.model.leg_flags
         self.load = self.model.load(F, M)
         self.load0 = self.model.load()
         self.rot_chart = bool(free[n + 3:].any() and not free[n + 3:].all())
@@ -197,7 +197,7 @@ def _newton(pb: _Problem, raw: _Raw, theta_stop: float = np.inf) -> _Raw:
     o = pb.opts
     raw.scales = pb.model.scales(raw.L)  # from the start, as every solve's tolerance
     raw.code = int(kernels.newton(
-        (pb.P, pb.Fl, pb.load, raw.scales, o["steps"], pb.scheme), (pb.free, pb.rot_chart),
+        (pb.P, pb.leg_flags, pb.load, raw.scales, o["steps"], pb.scheme), (pb.free, pb.rot_chart),
         (raw.X, raw.L, raw.pc, raw.Rp, raw.rv), (o["tol"], o["max_iter"], float(theta_stop)),
         (raw.info, raw.r_all, raw.bal)))
     if pb.rot_chart:
@@ -215,7 +215,7 @@ def _follow(pb: _Problem, raw: _Raw, g0, load0, g1, load1, coarse: bool = False)
     out.scales = pb.model.scales(raw.L)
     steps = _coarse(o["steps"]) if coarse else o["steps"]
     tol = max(o["tol"], kernels.FOLLOW_TOL) if coarse else o["tol"]
-    code = kernels.follow((pb.P, pb.Fl, load0, out.scales, steps, pb.scheme),
+    code = kernels.follow((pb.P, pb.leg_flags, load0, out.scales, steps, pb.scheme),
                           (pb.free, pb.rot_chart), (out.X, out.L, out.pc, out.Rp, out.rv),
                           (np.asarray(g0, float), np.asarray(g1, float), load0, load1),
                           (tol, o["max_iter"]), (out.info, out.r_all, out.bal))
@@ -275,7 +275,7 @@ def _reference_values(pb: _Problem) -> np.ndarray:
         return ref
     if given_L.any():
         X, Lb = np.zeros((n, 6)), np.zeros(n)
-        kernels.beam_guess(pb.P, pb.Fl, np.array(g[n:], dtype=float), X, Lb)
+        kernels.beam_guess(pb.P, pb.leg_flags, np.array(g[n:], dtype=float), X, Lb)
         ref[:n][given_L] = Lb[given_L]
         return ref
     if d.nominal_position is not None:
@@ -318,11 +318,11 @@ def _same_state(pb: _Problem, a: _Raw, b: _Raw) -> bool:
     """Whether two converged states are the same equilibrium: unknowns equal to
     SAME_STATE in the scaled units (base forces with SAME_FORCE_SLACK)."""
     sc = a.scales
-    Fl = pb.Fl
+    leg_flags = pb.leg_flags
     for i, leg in enumerate(pb.design.legs):
         force_slack = SAME_FORCE_SLACK * pb.opts["tol"] * leg.rod.EA
-        for j in range(kernels.leg_size(Fl[i])):
-            u = kernels.unknown_scale(j, Fl[i, 0], sc)
+        for j in range(kernels.leg_size(leg_flags[i])):
+            u = kernels.unknown_scale(j, leg_flags[i, kernels.layout.FL_BASE], sc)
             slack = force_slack if j < kernels.layout.X_MU else 0.0  # n(0) slots
             if abs(a.X[i, j] - b.X[i, j]) > SAME_STATE * u + slack:
                 return False
@@ -453,7 +453,7 @@ def _finish(pb: _Problem, raw: _Raw, on_branch, strategy: Strategy | None,
     return Solution(design=pb.design, kind=pb.kind, status=status,
                     iterations=int(raw.info[kernels.I_ITER]),
                     residual=float(raw.info[kernels.I_RESIDUAL]),
-                    residual_blocks=_residual_blocks(pb.design, pb.Fl, raw.r_all, raw.bal,
+                    residual_blocks=_residual_blocks(pb.design, pb.leg_flags, raw.r_all, raw.bal,
                                                raw.scales),
                     lengths=raw.L, position=raw.pc, R=raw.Rp, _x=raw.X,
                     force=pb.F, moment=pb.M, steps=o["steps"], tol=o["tol"],
@@ -554,12 +554,12 @@ def equilibrium(design: Design, state: State, *, free=None, kind: str = "forward
     return _finish(pb, _newton(pb, _Raw.of(state)), on_branch, record, verdicts)
 
 
-def _residual_blocks(design: Design, Fl, r_all, bal, scales) -> dict:
+def _residual_blocks(design: Design, leg_flags, r_all, bal, scales) -> dict:
     """Largest residual of each block in user units, from the kernel's scaled residuals."""
     ls, fs, ms = scales
     pos = ori = tipm = 0.0
     for i, leg in enumerate(design.legs):
-        k = kernels.leg_size(Fl[i])
+        k = kernels.leg_size(leg_flags[i])
         pos = max(pos, np.abs(r_all[i, :3]).max() * ls)
         if leg.platform_joint == "clamped":
             ori = max(ori, np.abs(r_all[i, 3:k]).max())
@@ -698,7 +698,7 @@ def jacobian(state: State) -> tuple[np.ndarray, np.ndarray]:
     if J is not None:
         return None, J
     m = state.packed
-    return kernels.jacobian_dense(m.P, m.flags, state.lengths.copy(), state._x.copy(),
+    return kernels.jacobian_dense(m.P, m.leg_flags, state.lengths.copy(), state._x.copy(),
                                   state.position.copy(), state.R.copy(),
                                   m.load(state.force, state.moment),
                                   m.scales(state.lengths), state.steps,
@@ -748,9 +748,9 @@ def beam_state(design: Design, lengths, position, rotvec, *, force=None, moment=
     reach the platform pose (position m, rotation vector rad; base frame), at the given
     lengths (m) and load (N, N m)."""
     n = design.n_legs
-    P, F, _ = packing.packed(design)
+    P, leg_flags, _ = packing.packed(design)
     X = np.zeros((n, kernels.NX))
-    kernels.beam_guess(P, F, np.concatenate([position, rotvec]).astype(float), X,
+    kernels.beam_guess(P, leg_flags, np.concatenate([position, rotvec]).astype(float), X,
                        np.zeros(n))
     return State(design=design, lengths=lengths, _x=X, position=position,
                  R=so3.exp(rotvec), force=np.zeros(3) if force is None else force,
@@ -763,9 +763,9 @@ def beam_lengths(design: Design, position, rotvec) -> np.ndarray:
     rad; base frame) as unloaded linear (Euler-Bernoulli) beams, the arc lengths of their
     beam shapes: lengths that set no self-stress to first order, unlike the straight
     distances where a leg's ends are not aligned with its chord."""
-    P, F, _ = packing.packed(design)
+    P, leg_flags, _ = packing.packed(design)
     X, L = np.zeros((design.n_legs, kernels.NX)), np.zeros(design.n_legs)
-    kernels.beam_guess(P, F, np.concatenate([np.asarray(position, float),
+    kernels.beam_guess(P, leg_flags, np.concatenate([np.asarray(position, float),
                                              np.asarray(rotvec, float)]), X, L)
     return L
 
@@ -787,7 +787,7 @@ class TrackState:
         else:
             self.free[n:] = True
         m = start.packed
-        self.model = (m.P, m.flags, m.load(start.force, start.moment),
+        self.model = (m.P, m.leg_flags, m.load(start.force, start.moment),
                       m.scales(start.lengths), start.steps,
                       kernels.SCHEME_NAMES.index(start.scheme))
         self.L = start.lengths.copy()
@@ -915,7 +915,7 @@ def chain(first: Solution, given: np.ndarray, tol: float = DEFAULT_TOL,
     opc, oR = np.zeros((k, 3)), np.zeros((k, 3, 3))
     code, res, its = np.zeros(k, dtype=np.int64), np.zeros(k), np.zeros(k, dtype=np.int64)
     steps = first.steps
-    model = (m.P, m.flags, m.load(first.force, first.moment), m.scales(first.lengths), steps,
+    model = (m.P, m.leg_flags, m.load(first.force, first.moment), m.scales(first.lengths), steps,
              kernels.SCHEME_NAMES.index(first.scheme))
     kv = k if verdicts else 0
     vout = {"schur": np.full((kv, 6, 6), np.nan), "ncp": np.zeros((kv, n), dtype=np.int64),

@@ -240,9 +240,9 @@ def stability_of_schur(S, ncp, held, scales, R) -> tuple[np.ndarray, np.ndarray]
 def _refined_gap(model, lengths, X, steps, scheme, i, j) -> float:
     """Surface gap of rods i and j on a grid CONTACT_REFINE times finer (model: the
     design packed, :class:`pcm.engine.packing.Packed`)."""
-    P, F = model.P, model.flags
+    P, leg_flags = model.P, model.leg_flags
     fine = steps * CONTACT_REFINE
-    c = np.array([kernels.rod_states(P[q], F[q], float(lengths[q]), X[q].copy(), fine,
+    c = np.array([kernels.rod_states(P[q], leg_flags[q], float(lengths[q]), X[q].copy(), fine,
                                      scheme)[:, 1:4] for q in (i, j)])
     radii = model.plates[0][[i, j]]
     gaps = np.zeros((2, 2))
@@ -406,7 +406,7 @@ def assess(model, lengths, X, pc, Rp, load, scales, steps: int, scheme: int) -> 
     platform origin pc m and rotation Rp, kernels' load array and scales, integration
     steps and scheme code) of the packed design ``model``
     (:class:`pcm.engine.packing.Packed`)."""
-    P, F = model.P, model.flags
+    P, leg_flags = model.P, model.leg_flags
     n = model.n
     nx = model.nx
     J = np.zeros((nx + 6, nx + n + 6))
@@ -415,7 +415,7 @@ def assess(model, lengths, X, pc, Rp, load, scales, steps: int, scheme: int) -> 
     ncp = np.zeros(n, dtype=np.int64)
     centres = np.zeros((n, steps + 1, 3))
     curvature = np.zeros(n)
-    kernels.verdict_scan(P, F, np.array(lengths, dtype=float), np.array(X, dtype=float),
+    kernels.verdict_scan(P, leg_flags, np.array(lengths, dtype=float), np.array(X, dtype=float),
                          np.array(pc, dtype=float), np.array(Rp, dtype=float), load,
                          np.asarray(scales, dtype=float), steps, scheme, J, r, cps, ncp,
                          centres, curvature)

@@ -41,16 +41,17 @@ from __future__ import annotations
 
 import numpy as np
 
+from .iteration import broyden_update, report
 from .jit import njit
 from .layout import (
     RK4, CLAMPED, DA_BBT, DA_BSE, DA_DRAG, FL_BASE, FL_TIP, IN_RHOA, IN_RHOJ, NY_DYN,
-    NZ_DYN, P_BASE, P_FORCE, P_KBT_INV, P_KSE_INV, P_MOMENT, P_RA, P_RB, P_TIP,
+    NZ_DYN, P_BASE, P_FORCE, P_KBT_INV, P_KSE_INV, P_RA, P_RB, P_TIP,
     P_USTAR, P_VSTAR, PL_COM, PL_FORCE, PL_INERTIA, PL_MASS, PL_MOMENT, PL_RREF,
-    PL_WEIGHT, SI_ITER, SI_JAC, SI_OK, SI_RES, SO_BACKTRACK, SO_CENTRAL, SO_EPS,
+    PL_WEIGHT, SI_OK, SO_BACKTRACK, SO_CENTRAL, SO_EPS,
     SO_LOOSE, SO_MAXIT, SO_SLOW, SO_STEP_TOL, SO_WF, SO_WM, SO_TOL, SPHERICAL, X_MU,
     X_SPIN, X_TILT)
 from .counts import unknown_scale
-from .rod import _TAB_B, _TAB_C, _TAB_STAGES, _kinematics
+from .rod import _TAB_B, _TAB_C, _TAB_STAGES, _rod_slope
 from .rotations import _log_so3, _mul33, _right_jacobian, _rodrigues
 
 
@@ -71,7 +72,10 @@ def _coefficients(P, B, c0, cf):
 @njit(cache=True, inline="always")
 def _rhs(y, hz, P, B, inertia, c0, cf, k, z):
     """k <- d/ds y and z <- (v, u, q, w) at one rod point with history hz (NZ_DYN); cf
-    from _coefficients."""
+    from _coefficients. The rod equations are the statics' (rod._rod_slope: p', R', and
+    n' = -f, m' = n x p' - l with the distributed loads); this adds only what moves: the
+    Kelvin-Voigt constitutive law (v, u from n, m and the strain rates), the inertial
+    terms of n' and m', the air drag, and the compatibility equations of q and w."""
     r00 = y[3]
     r01 = y[4]
     r02 = y[5]
@@ -123,28 +127,29 @@ def _rhs(y, hz, P, B, inertia, c0, cf, k, z):
     wt0 = c0 * w0 + hz[9]
     wt1 = c0 * w1 + hz[10]
     wt2 = c0 * w2 + hz[11]
-    # p' = R v, R' = R hat(u)
-    dp0, dp1, dp2 = _kinematics(y, v0, v1, v2, u0, u1, u2, k)
-    # n' = rhoA R (w x q + q_t) - f - f_drag, f_drag = -c |q_n| R q_n (air drag on the
+    # the statics' rod: p' = R v, R' = R hat(u), and at rest n' = -f, m' = n x p' - l
+    dp0, dp1, dp2, dn0, dn1, dn2, dm0, dm1, dm2 = _rod_slope(y, n0, n1, n2, v0, v1, v2,
+                                                             u0, u1, u2, P, k)
+    # n' += rhoA R (w x q + q_t) - f_drag, f_drag = -c |q_n| R q_n (air drag on the
     # velocity across the rod, q_n = (q0, q1, 0) in the rod frame)
     rhoA = inertia[IN_RHOA]
     dq = B[DA_DRAG] * np.sqrt(q0 * q0 + q1 * q1)
     a0 = rhoA * (w1 * q2 - w2 * q1 + qt0) + dq * q0
     a1 = rhoA * (w2 * q0 - w0 * q2 + qt1) + dq * q1
     a2 = rhoA * (w0 * q1 - w1 * q0 + qt2)
-    k[12] = r00 * a0 + r01 * a1 + r02 * a2 - P[P_FORCE]
-    k[13] = r10 * a0 + r11 * a1 + r12 * a2 - P[P_FORCE + 1]
-    k[14] = r20 * a0 + r21 * a1 + r22 * a2 - P[P_FORCE + 2]
-    # m' = R (w x rhoJ w + rhoJ w_t) - p' x n - l
+    k[12] = r00 * a0 + r01 * a1 + r02 * a2 + dn0
+    k[13] = r10 * a0 + r11 * a1 + r12 * a2 + dn1
+    k[14] = r20 * a0 + r21 * a1 + r22 * a2 + dn2
+    # m' += R (w x rhoJ w + rhoJ w_t)
     j0 = inertia[IN_RHOJ] * w0
     j1 = inertia[IN_RHOJ + 1] * w1
     j2 = inertia[IN_RHOJ + 2] * w2
     b0 = w1 * j2 - w2 * j1 + inertia[IN_RHOJ] * wt0
     b1 = w2 * j0 - w0 * j2 + inertia[IN_RHOJ + 1] * wt1
     b2 = w0 * j1 - w1 * j0 + inertia[IN_RHOJ + 2] * wt2
-    k[15] = r00 * b0 + r01 * b1 + r02 * b2 - (dp1 * n2 - dp2 * n1) - P[P_MOMENT]
-    k[16] = r10 * b0 + r11 * b1 + r12 * b2 - (dp2 * n0 - dp0 * n2) - P[P_MOMENT + 1]
-    k[17] = r20 * b0 + r21 * b1 + r22 * b2 - (dp0 * n1 - dp1 * n0) - P[P_MOMENT + 2]
+    k[15] = r00 * b0 + r01 * b1 + r02 * b2 + dm0
+    k[16] = r10 * b0 + r11 * b1 + r12 * b2 + dm1
+    k[17] = r20 * b0 + r21 * b1 + r22 * b2 + dm2
     # q' = v_t - u x q + w x v,  w' = u_t - u x w
     k[18] = vt0 - (u1 * q2 - u2 * q1) + (w1 * v2 - w2 * v1)
     k[19] = vt1 - (u2 * q0 - u0 * q2) + (w2 * v0 - w0 * v2)
@@ -281,7 +286,7 @@ def _leg_x(flags, xs, scales, x):
 
 
 @njit(cache=True)
-def _assemble(P, flags, tips, zp, plat, ph, c0, scales, r):
+def _assemble(P, leg_flags, tips, zp, plat, ph, c0, scales, r):
     """Residual rows r (6 n + 6) from the legs' tip states tips (n, NY_DYN) and the
     scaled platform unknowns zp (6: origin / ls, psi)."""
     n = P.shape[0]
@@ -347,7 +352,7 @@ def _assemble(P, flags, tips, zp, plat, ph, c0, scales, r):
             for c in range(3):
                 t += Rp[i, c] * P[leg, P_TIP + c]
             r[o + i] = (y[i] - t) / ls
-        if flags[leg, FL_TIP] == 1:
+        if leg_flags[leg, FL_TIP] == 1:
             for i in range(3):
                 r[o + 3 + i] = y[15 + i] / ms
         else:
@@ -379,7 +384,7 @@ def _assemble(P, flags, tips, zp, plat, ph, c0, scales, r):
 
 
 @njit(cache=True)
-def step_residual(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, z, r,
+def step_residual(P, leg_flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, z, r,
                   tips, Y=np.zeros((0, 1, NY_DYN)), Z=np.zeros((0, 1, NZ_DYN)),
                   g=np.zeros((0, 3))):
     """Residual r (6 n + 6) of one time step at the scaled unknowns z (6 n + 6: the
@@ -395,15 +400,15 @@ def step_residual(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nstep
     record = Y.shape[0] == n
     y0 = np.zeros(NY_DYN)
     for leg in range(n):
-        _leg_x(flags[leg], z[6 * leg:6 * leg + 6], scales, x)
+        _leg_x(leg_flags[leg], z[6 * leg:6 * leg + 6], scales, x)
         if record:
-            integrate_leg(P[leg], flags[leg], B[leg], inertia[leg], L[leg], Lt[leg], x,
+            integrate_leg(P[leg], leg_flags[leg], B[leg], inertia[leg], L[leg], Lt[leg], x,
                           G[leg], H[leg], nsteps, c0, tips[leg], Y[leg], Z[leg])
-            _base(P[leg], flags[leg], x, Lt[leg], G[leg], c0, y0, g[leg])
+            _base(P[leg], leg_flags[leg], x, Lt[leg], G[leg], c0, y0, g[leg])
         else:
-            integrate_leg(P[leg], flags[leg], B[leg], inertia[leg], L[leg], Lt[leg], x,
+            integrate_leg(P[leg], leg_flags[leg], B[leg], inertia[leg], L[leg], Lt[leg], x,
                           G[leg], H[leg], nsteps, c0, tips[leg], empty_y, empty_z)
-    _assemble(P, flags, tips, z[6 * n:], plat, ph, c0, scales, r)
+    _assemble(P, leg_flags, tips, z[6 * n:], plat, ph, c0, scales, r)
 
 
 @njit(cache=True)
@@ -427,7 +432,7 @@ def coarse_history(H, nsteps):
 
 
 @njit(cache=True)
-def step_jacobian(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, z, J,
+def step_jacobian(P, leg_flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, z, J,
                   eps, central):
     """J <- d(residual)/d(z) by differences of step eps (scaled units), central or
     forward: twelve or six integrations per leg, each leg's tip depending on its own
@@ -439,7 +444,7 @@ def step_jacobian(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nstep
     r0 = np.zeros(m)
     r1 = np.zeros(m)
     r2 = np.zeros(m)
-    step_residual(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, z, r0,
+    step_residual(P, leg_flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, z, r0,
                   tips, np.zeros((0, 1, NY_DYN)), np.zeros((0, 1, NZ_DYN)),
                   np.zeros((0, 3)))
     x = np.zeros(6)
@@ -454,10 +459,10 @@ def step_jacobian(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nstep
             col = 6 * leg + j
             for side in range(2 if central else 1):
                 zz[col] = z[col] + (eps if side == 0 else -eps)
-                _leg_x(flags[leg], zz[6 * leg:6 * leg + 6], scales, x)
-                integrate_leg(P[leg], flags[leg], B[leg], inertia[leg], L[leg], Lt[leg], x,
+                _leg_x(leg_flags[leg], zz[6 * leg:6 * leg + 6], scales, x)
+                integrate_leg(P[leg], leg_flags[leg], B[leg], inertia[leg], L[leg], Lt[leg], x,
                               G[leg], H[leg], nsteps, c0, tips[leg], empty_y, empty_z)
-                _assemble(P, flags, tips, zz[6 * n:], plat, ph, c0, scales,
+                _assemble(P, leg_flags, tips, zz[6 * n:], plat, ph, c0, scales,
                           r1 if side == 0 else r2)
             if central:
                 for i in range(m):
@@ -471,33 +476,12 @@ def step_jacobian(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nstep
     for j in range(6):
         col = 6 * n + j
         zz[col] = z[col] + eps
-        _assemble(P, flags, tips, zz[6 * n:], plat, ph, c0, scales, r1)
+        _assemble(P, leg_flags, tips, zz[6 * n:], plat, ph, c0, scales, r1)
         zz[col] = z[col] - eps
-        _assemble(P, flags, tips, zz[6 * n:], plat, ph, c0, scales, r2)
+        _assemble(P, leg_flags, tips, zz[6 * n:], plat, ph, c0, scales, r2)
         for i in range(m):
             J[i, col] = (r1[i] - r2[i]) / (2.0 * eps)  # no integration: always central
         zz[col] = z[col]
-
-
-@njit(cache=True)
-def _broyden(Jinv, dz, dr):
-    """Broyden's "good" update of the inverse Jacobian for the step s = -dz that changed
-    the residual by dr: Jinv += (s - Jinv dr) (s^T Jinv) / (s^T Jinv dr)."""
-    m = dz.size
-    Hy = Jinv @ dr
-    den = 0.0
-    for i in range(m):
-        den -= dz[i] * Hy[i]
-    if den == 0.0:
-        return
-    sH = np.zeros(m)
-    for i in range(m):
-        for j in range(m):
-            sH[j] -= dz[i] * Jinv[i, j]
-    for i in range(m):
-        a = (-dz[i] - Hy[i]) / den
-        for j in range(m):
-            Jinv[i, j] += a * sH[j]
 
 
 @njit(cache=True)
@@ -518,7 +502,7 @@ def _maxabs(r, wf, wm):
 
 
 @njit(cache=True)
-def step_solve(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, z, Jinv,
+def step_solve(P, leg_flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, z, Jinv,
                fresh_J, opt, info, Y, Z, g):
     """Quasi-Newton on one time step from z (updated in place): the inverse Jacobian
     Jinv (in place; recomputed by differences when fresh_J[0] is 0, which it sets to 1)
@@ -539,7 +523,7 @@ def step_solve(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, 
     J = np.zeros((m, m))
     wf = opt[SO_WF]
     wm = opt[SO_WM]
-    step_residual(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, z, r, tips,
+    step_residual(P, leg_flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, z, r, tips,
                   Y, Z, g)
     res = _maxabs(r, 1.0, 1.0)  # the merit: the largest scaled residual
     conv = _maxabs(r, wf, wm)  # the convergence measure
@@ -547,17 +531,20 @@ def step_solve(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, 
     jac = 0
     fresh = False
     zt = np.zeros(m)
+    s = np.zeros(m)
+    Hy = np.zeros(m)
+    sH = np.zeros(m)
+    settled = False
     tol = opt[SO_TOL]
     maxit = int(opt[SO_MAXIT])
-    info[SI_OK] = 0.0
     while conv > tol and it < maxit:
         if fresh_J[0] == 0:
             if COARSE_J and nsteps % 2 == 0:
-                step_jacobian(P, flags, B, inertia, L, Lt, G, coarse_history(H, nsteps),
+                step_jacobian(P, leg_flags, B, inertia, L, Lt, G, coarse_history(H, nsteps),
                               plat, ph, c0, scales, nsteps // 2, z, J, opt[SO_EPS],
                               opt[SO_CENTRAL] != 0.0)
             else:
-                step_jacobian(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales,
+                step_jacobian(P, leg_flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales,
                               nsteps, z, J, opt[SO_EPS], opt[SO_CENTRAL] != 0.0)
             Jinv[:, :] = np.linalg.inv(J)
             fresh_J[0] = 1
@@ -569,7 +556,7 @@ def step_solve(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, 
         it += 1
         for i in range(m):
             zt[i] = z[i] - dz[i]
-        step_residual(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, zt,
+        step_residual(P, leg_flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, zt,
                       r_new, tips, Y, Z, g)
         new = _maxabs(r_new, 1.0, 1.0)
         if not new <= max(res, opt[SO_LOOSE]):
@@ -581,7 +568,7 @@ def step_solve(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, 
                 for i in range(m):
                     dz[i] *= 0.5
                     zt[i] = z[i] - dz[i]
-                step_residual(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales,
+                step_residual(P, leg_flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales,
                               nsteps, zt, r_new, tips, Y, Z, g)
                 new = _maxabs(r_new, 1.0, 1.0)
                 if new <= res:
@@ -593,25 +580,22 @@ def step_solve(P, flags, B, inertia, L, Lt, G, H, plat, ph, c0, scales, nsteps, 
         for i in range(m):
             z[i] = zt[i]
         if _maxabs(dz, 1.0, 1.0) <= opt[SO_STEP_TOL] and conv <= opt[SO_LOOSE]:
-            info[SI_RES] = conv
-            info[SI_ITER] = it
-            info[SI_JAC] = jac
-            info[SI_OK] = 1.0
-            return
+            settled = True  # the correction is round-off: converged
+            break
         if new > opt[SO_SLOW] * res and not fresh:
             fresh_J[0] = 0
         else:
+            # the step s = -dz changed the residual by r_new - r
             for i in range(m):
+                s[i] = -dz[i]
                 r[i] = r_new[i] - r[i]
-            _broyden(Jinv, dz, r)
+            broyden_update(Jinv, s, r, Hy, sH)
         fresh = False
         for i in range(m):
             r[i] = r_new[i]
         res = new
-    info[SI_RES] = conv
-    info[SI_ITER] = it
-    info[SI_JAC] = jac
-    info[SI_OK] = 1.0 if conv <= tol else 0.0
+    report(info, it, conv, jac)
+    info[SI_OK] = 1.0 if settled or conv <= tol else 0.0
 
 
 @njit(cache=True)

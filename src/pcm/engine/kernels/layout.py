@@ -2,9 +2,9 @@
 written (SI units, base frame unless said otherwise), and the bundles the entry points
 take (tuples of what travels together):
 
-    model = (Pm, Fm, load, scales, nsteps, scheme): the design's parameter vectors and
-        flags (n, NP) and (n, NFLAGS), the platform load (NLOAD), the scales [ls, fs, ms],
-        the steps per leg and the scheme code;
+    model = (Pm, leg_flags, load, scales, nsteps, scheme): the design's parameter
+        vectors (n, NP) and leg flags (n, NFLAGS), the platform load (NLOAD), the scales
+        [ls, fs, ms], the steps per leg and the scheme code;
     free = (gfree, rot_chart): which of [L_1..L_n, pc, rotation] are unknowns (n + 6
         bools), and whether the rotation unknowns are rotation-vector components;
     state = (X, L, pc, Rp, rotvec): leg unknowns (n, NX), lengths, platform position and
@@ -24,9 +24,10 @@ Leg parameter vector ``P`` (NP floats), one per leg:
     P_FORCE (3)     distributed force f (N/m), global
     P_MOMENT (3)    distributed moment l (N m / m), global
 
-Leg flags (NFLAGS int64): FL_BASE the base joint code (TORSION_FREE, CLAMPED or
-SPHERICAL), FL_TIP 1 for a spherical tip, FL_SPIN 1 when the spin about the tangent is an
-unknown.
+Leg flags (NFLAGS int64 per leg; ``leg_flags`` (n, NFLAGS) for the robot, ``flags`` for
+one leg's row, in the kernels, packing and the solver alike): FL_BASE the base joint code
+(TORSION_FREE, CLAMPED or SPHERICAL), FL_TIP 1 for a spherical tip, FL_SPIN 1 when the
+spin about the tangent is an unknown.
 
 Leg unknowns ``x`` (NX floats, physical units): X_N (3) n(0) (N, global), then
     clamped base: m(0) = Rb mu with mu = x[X_MU:X_MU + 3] (N m, hole frame), R(0) = Rb;
@@ -150,8 +151,9 @@ NPZ = 12
 # Jacobian is refreshed, the iteration limit, the difference step and kind (1: central),
 # the halvings of a step that raises the residual, and the factors the platform's force
 # and moment rows are divided by in the residual measure (see dynamics.residual_weights).
-# Its info (NSINFO floats): that residual, iterations, Jacobians taken, converged (1) or
-# not (0).
+# Its info (NSINFO floats): iterations, that residual, converged (1) or not (0),
+# Jacobians taken; the iterations, the residual and the Jacobians in INFO's slots
+# (I_ITER, I_RESIDUAL, I_JACOBIANS: iteration.report writes them for every loop).
 NSOPT = 10
 SO_TOL = 0
 SO_STEP_TOL = 1
@@ -164,10 +166,7 @@ SO_BACKTRACK = 7
 SO_WF = 8
 SO_WM = 9
 NSINFO = 4
-SI_RES = 0
-SI_ITER = 1
-SI_JAC = 2
-SI_OK = 3
+SI_OK = 2  # (SI_ITER, SI_RES and SI_JAC: after INFO's slots below)
 
 INFO = 6
 I_ITER = 0
@@ -179,6 +178,9 @@ I_LM = 4
 I_ACCEPTED = 4
 I_QN = 4  # track_step(): quasi-Newton iterations
 I_THETA = 5
+SI_ITER = I_ITER
+SI_RES = I_RESIDUAL
+SI_JAC = I_JACOBIANS
 
 #: Solutions kept for track_step()'s predictor (its history bundle). On the trajectory
 #: benchmark's 1.4 mm steps the predictor's median residual was 3e-5 with 3 solutions

@@ -25,10 +25,10 @@ import numpy as np
 from .jit import njit
 from .layout import (
     CLAMPED, FL_BASE, FL_TIP, IN_RHOA, IN_RHOJ, LD_COM, LD_FORCE, MAXDIR, P_FORCE,
-    P_KBT_INV, P_KSE_INV, P_MOMENT, P_RB, P_TIP, P_USTAR, P_VSTAR, SPHERICAL, ST,
+    P_KBT_INV, P_KSE_INV, P_RB, P_TIP, SPHERICAL, ST,
     X_N, NZ)
 from .counts import unknown_scale
-from .rod import _TAB_A, _TAB_B, _TAB_C, _TAB_STAGES, _leg_init
+from .rod import _TAB_A, _TAB_B, _TAB_C, _TAB_STAGES, _leg_init, _state_rhs
 
 #: Flat state: the static state (ST) then six columns of NZ.
 NFLAT = ST + 6 * NZ
@@ -43,34 +43,20 @@ def _cross(a0, a1, a2, b0, b1, b2):
 @njit(cache=True)
 def _rhs_modes(s, y, P, inertia, n0, lam, k, wk):
     """k <- d/ds of the flat state y (static state, then six perturbation columns); wk
-    (NWORK,) scratch."""
-    nx = n0[0] - P[P_FORCE] * s
-    ny = n0[1] - P[P_FORCE + 1] * s
-    nz = n0[2] - P[P_FORCE + 2] * s
+    (NWORK,) scratch. The static state's slope is rod._state_rhs's (the one rod
+    right-hand side), so it is the statics' discrete rod."""
+    # the static state: the statics' right-hand side itself
+    nx, ny, nz, v0, v1, v2, u0, u1, u2, dp0, dp1, dp2 = _state_rhs(s, y, P, n0, k)
     R = y[3:12].reshape((3, 3))
     m0 = y[12]
     m1 = y[13]
     m2 = y[14]
     kse = P[P_KSE_INV:P_KSE_INV + 3]
     kbt = P[P_KBT_INV:P_KBT_INV + 3]
-    # static: v, u, p' = R v, R' = R hat(u), m' = n x p' - l
-    v = wk[0:3]
-    u = wk[3:6]
-    for a in range(3):
-        v[a] = kse[a] * (R[0, a] * nx + R[1, a] * ny + R[2, a] * nz) + P[P_VSTAR + a]
-        u[a] = kbt[a] * (R[0, a] * m0 + R[1, a] * m1 + R[2, a] * m2) + P[P_USTAR + a]
     dp = wk[6:9]
-    for i in range(3):
-        dp[i] = R[i, 0] * v[0] + R[i, 1] * v[1] + R[i, 2] * v[2]
-        k[i] = dp[i]
-    for i in range(3):
-        k[3 + 3 * i] = R[i, 1] * u[2] - R[i, 2] * u[1]
-        k[4 + 3 * i] = R[i, 2] * u[0] - R[i, 0] * u[2]
-        k[5 + 3 * i] = R[i, 0] * u[1] - R[i, 1] * u[0]
-    c0, c1, c2 = _cross(nx, ny, nz, dp[0], dp[1], dp[2])
-    k[12] = c0 - P[P_MOMENT]
-    k[13] = c1 - P[P_MOMENT + 1]
-    k[14] = c2 - P[P_MOMENT + 2]
+    dp[0] = dp0
+    dp[1] = dp1
+    dp[2] = dp2
     rhoA = inertia[IN_RHOA]
     w = wk[9:12]
     e = wk[12:15]
@@ -201,7 +187,7 @@ def _hat_into(w, Z, r0, c0, sign):
 
 
 @njit(cache=True)
-def modal_matrix(Pm, Fm, L, X, pc, Rp, load, inertia, mass, Ic, scales, lam, nsteps,
+def modal_matrix(Pm, leg_flags, L, X, pc, Rp, load, inertia, mass, Ic, scales, lam, nsteps,
                  scheme):
     """The (6n + 6) square matrix Z(lam) of the robot's harmonic perturbation problem:
     Z a = 0 for a nonzero a = [each leg's six base unknowns, dpc (3), dpsi (3)] exactly
@@ -243,11 +229,11 @@ def modal_matrix(Pm, Fm, L, X, pc, Rp, load, inertia, mass, Ic, scales, lam, nst
     rf = 6 * n  # platform force rows, then moment rows
     for leg in range(n):
         P = Pm[leg]
-        y = leg_transfer(P, Fm[leg], L[leg], X[leg], inertia[leg], lam, nsteps, scheme,
+        y = leg_transfer(P, leg_flags[leg], L[leg], X[leg], inertia[leg], lam, nsteps, scheme,
                          tip)
         for c in range(6):
             # the base columns are force, moment or angle, as the statics' unknowns are
-            colscale[c] = unknown_scale(c, Fm[leg, FL_BASE], scales)
+            colscale[c] = unknown_scale(c, leg_flags[leg, FL_BASE], scales)
         r0 = 6 * leg
         c0 = 6 * leg
         nL = np.zeros(3)
@@ -264,7 +250,7 @@ def modal_matrix(Pm, Fm, L, X, pc, Rp, load, inertia, mass, Ic, scales, lam, nst
             sc = colscale[c]
             for i in range(3):
                 Z[r0 + i, c0 + c] = tip[i, c] * sc / ls
-                if Fm[leg, FL_TIP] == 0:
+                if leg_flags[leg, FL_TIP] == 0:
                     Z[r0 + 3 + i, c0 + c] = tip[3 + i, c] * sc
                 else:
                     Z[r0 + 3 + i, c0 + c] = tip[9 + i, c] * sc / ms
@@ -283,7 +269,7 @@ def modal_matrix(Pm, Fm, L, X, pc, Rp, load, inertia, mass, Ic, scales, lam, nst
         for i in range(3):
             Z[r0 + i, ip + i] = -1.0
         _hat_into(rr / ls, Z, r0, ip + 3, 1.0)
-        if Fm[leg, FL_TIP] == 0:
+        if leg_flags[leg, FL_TIP] == 0:
             for i in range(3):
                 Z[r0 + 3 + i, ip + 3 + i] = -1.0
         # moment about p_c of n(L) as p_c moves: -dp_c x n = hat(n) dp_c,
