@@ -302,3 +302,21 @@ def test_the_results_share_one_protocol(prototype):
     assert all(isinstance(r, Result) for r in made)
     for cls in (Branch, Simulation, Modes):
         assert all(callable(getattr(cls, m, None)) for m in ("to_dict", "text", "to_csv"))
+
+
+def test_a_design_sent_to_a_worker_takes_its_packed_arrays_and_references():
+    """A design pickled (to a sweep's or a report's worker process) after a solve takes
+    its packed arrays, read-only as the compiled kernels take them, and the solver's
+    reference configurations with it, so a worker's first solve does not solve the
+    reference again; its answer equals the original's to the bit (the same arithmetic)."""
+    import pickle
+
+    from pcm.engine import packing
+    d = pcm.load_design()
+    s = d.inverse([0.0, 0.01, 0.4])
+    copy = pickle.loads(pickle.dumps(d))
+    p = packing.pack(copy)
+    assert p is not packing.pack(d) and not p.P.flags.writeable
+    assert p.memo.keys() == packing.pack(d).memo.keys() and p.memo["references"]
+    again = copy.inverse([0.0, 0.01, 0.4])
+    assert np.array_equal(again.lengths, s.lengths) and again.strategy == s.strategy

@@ -8,6 +8,7 @@ unknowns (base force and moment, the base tangent, the tension). SI units, base 
 
 from __future__ import annotations
 
+import copyreg
 import weakref
 from dataclasses import dataclass, field
 
@@ -156,6 +157,29 @@ def pack(design: Design) -> Packed:
     return out
 
 
+def _reduce_design(design: Design):
+    """Pickle a Design with its packed arrays and the solver's memo (its reference
+    configurations) once they exist, so that a design sent to a worker process (a
+    sweep's chunks, a report's jobs) is not packed and its references not solved again
+    for every task, as when they were cached in the design's own ``__dict__``."""
+    hit = _PACKED.get(id(design))
+    known = hit[1] if hit is not None and hit[0]() is design else None
+    return _restore_design, (type(design), dict(design.__dict__), known)
+
+
+def _restore_design(cls, state: dict, known: Packed | None) -> Design:
+    design = cls.__new__(cls)
+    design.__dict__.update(state)
+    if known is not None:
+        _read_only(known)   # arrays come back from pickle writable
+        key = id(design)
+        _PACKED[key] = (weakref.ref(design, lambda _, key=key: _PACKED.pop(key, None)), known)
+    return design
+
+
+copyreg.pickle(Design, _reduce_design)
+
+
 def packed(design: Design):
     """Kernel arrays of a design: (P (n, NP) leg parameters, leg_flags (n, NFLAGS) int64,
     platform weight (3,) N); :attr:`Packed.arrays` of :func:`pack`."""
@@ -186,10 +210,18 @@ def _packed(design: Design) -> Packed:
                  EI=design.bending_stiffness, Rb=Rb, Ra=Ra, plates=plates,
                  held=np.array(design.held_mask, dtype=bool),
                  spherical=np.array([leg.base_joint == "spherical" for leg in design.legs]))
-    for a in (load0, Rb, Ra, out.held, out.spherical, *plates):
+    _read_only(out)
+    return out
+
+
+def _read_only(p: Packed) -> None:
+    """Make the arrays of ``p`` read-only (numba compiles a kernel once per array type,
+    a writable array being another type, and the compiled module declares read-only
+    ones)."""
+    for a in (p.P, p.leg_flags, p.weight, p.load0, p.Rb, p.Ra, p.held, p.spherical,
+              *p.plates):
         if a.flags.writeable:
             a.setflags(write=False)
-    return out
 
 
 def _pack(design: Design):
