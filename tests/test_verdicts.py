@@ -182,8 +182,9 @@ def test_neutral_pose_exits_0_unflagged(capsys):
 
 
 def test_flags_are_an_enum_with_string_values():
+    # the vocabulary is an interface: a value is only ever added (overstrained: 0.2.0)
     assert {f.value for f in Flag} == {"unstable", "through_base", "through_platform",
-                                       "rod_contact", "distant_branch"}
+                                       "rod_contact", "distant_branch", "overstrained"}
     assert Flag("unstable") is Flag.UNSTABLE and str(Flag.ROD_CONTACT) == "rod_contact"
 
 

@@ -247,6 +247,7 @@ _ROD_KEYS = {
     "precurvature_per_m": ("vec3", False, 1.0),
     "distributed_force_N_per_m": ("vec3", False, 1.0),
     "distributed_moment_Nm_per_m": ("vec3", False, 1.0),
+    "yield_strain": ("number", False, 1.0),
 }
 _ROD_FIELDS = {
     "diameter_mm": "diameter", "inner_diameter_mm": "inner_diameter",
@@ -256,6 +257,7 @@ _ROD_FIELDS = {
     "precurvature_per_m": "precurvature",
     "distributed_force_N_per_m": "distributed_force",
     "distributed_moment_Nm_per_m": "distributed_moment",
+    "yield_strain": "yield_strain",
 }
 _TOP_KEYS = {"name", "description", "rod", "platform", "gravity", "nominal", "leg"}
 _PLATFORM_KEYS = {"mass_kg", "center_of_mass_mm", "inertia_kg_m2", "held"}
@@ -330,6 +332,7 @@ def _make_rod(values: dict, where: str) -> Rod:
         ("viscosity_Pa_s", lambda x: x >= 0, "must be >= 0"),
         ("drag_coefficient", lambda x: x >= 0, "must be >= 0"),
         ("inner_diameter_mm", lambda x: x >= 0, "must be >= 0"),
+        ("yield_strain", lambda x: 0 < x < 1, "must be in (0, 1)"),
     ]
     for key, ok, msg in checks:
         if key in values and not ok(values[key]):

@@ -54,6 +54,7 @@ class Rod:
     precurvature: tuple[float, float, float] = (0.0, 0.0, 0.0)
     distributed_force: tuple[float, float, float] = (0.0, 0.0, 0.0)
     distributed_moment: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    yield_strain: float | None = None
 
     def __post_init__(self):
         for name in ("precurvature", "distributed_force", "distributed_moment"):
@@ -78,6 +79,10 @@ class Rod:
             raise ValueError(f"density must be >= 0, got {self.density!r} kg/m^3")
         if not self.viscosity >= 0.0:
             raise ValueError(f"viscosity must be >= 0, got {self.viscosity!r} Pa s")
+        if self.yield_strain is not None:
+            object.__setattr__(self, "yield_strain", float(self.yield_strain))
+            if not 0.0 < self.yield_strain < 1.0:
+                raise ValueError(f"yield strain must be in (0, 1), got {self.yield_strain!r}")
         if not self.drag_coefficient >= 0.0:
             raise ValueError(f"drag coefficient must be >= 0, got {self.drag_coefficient!r}")
         for name in ("precurvature", "distributed_force", "distributed_moment"):

@@ -21,6 +21,7 @@ from .. import io
 from ..engine import kernels, packing
 from ..model import so3
 from ..model.design import Design
+from .strain import strain_of
 from .verdicts import Flag, Geometry, StabilityReport, flags_of
 
 __all__ = ["Result", "Status", "ConvergenceError", "State", "Drawing", "Solution",
@@ -348,6 +349,13 @@ class Solution(State):
         fields); "" when the caller gave none."""
         return "" if self.strategy_record is None else str(self.strategy_record)
 
+    @functools.cached_property
+    def strain(self):
+        """The largest strains along each leg (:class:`pcm.solver.strain.Strain`:
+        bending, axial, torsional shear, von Mises equivalent at the outer surface, and
+        where along the leg), from its rod states; computed once."""
+        return strain_of(self)
+
     @property
     def converged(self) -> bool:
         """True when the residual met the tolerance (``status`` is CONVERGED)."""
@@ -376,7 +384,17 @@ class Solution(State):
         order; empty when it is stable, admissible and on the branch followed (or when
         those were not tested)."""
         return flags_of(self.stable, () if self.geometry is None else self.geometry.flags,
-                        self.on_branch)
+                        self.on_branch, self.overstrained)
+
+    @property
+    def overstrained(self) -> bool | None:
+        """Whether a leg's equivalent strain (:attr:`strain`) exceeds its rod's
+        ``yield_strain``; None where no leg's rod sets one, or not converged."""
+        limits = [leg.rod.yield_strain for leg in self.design.legs]
+        if not self.converged or all(y is None for y in limits):
+            return None
+        return bool(any(y is not None and e > y
+                        for e, y in zip(self.strain.equivalent, limits)))
 
     @property
     def verdict(self) -> str:
@@ -413,6 +431,13 @@ class Solution(State):
                 if Flag.ROD_CONTACT in g.flags:
                     bits.append(gap)
                 parts.append("inadmissible: " + "; ".join(bits))
+        if self.overstrained:
+            worst = [(e / y, i) for i, (e, y) in enumerate(zip(
+                self.strain.equivalent, (leg.rod.yield_strain for leg in self.design.legs)))
+                if y is not None]
+            ratio, i = max(worst)
+            parts.append(f"overstrained: leg {i + 1} strained to {100 * self.strain.equivalent[i]:.3g}% "
+                         f"({ratio:.3g} times its yield strain)")
         if self.on_branch is None:
             parts.append("branch not verified")
         else:
@@ -485,6 +510,8 @@ class Solution(State):
             "clearance_mm": (None if self.clearance is None
                              else io.to_list(self.clearance * io.MM)),
             "verdict": self.verdict,
+            **(self.strain.to_dict() if self.converged
+               else {"strain": None, "strain_at_mm": None}),
         }
 
     CSV_HEADER = (["leg", "length_mm", "tension_N", "base_fx_N", "base_fy_N", "base_fz_N",

@@ -66,6 +66,8 @@ class Flag(str, enum.Enum):
     ROD_CONTACT = "rod_contact"  #: two rods interpenetrate
     DISTANT_BRANCH = "distant_branch"  #: not connected to the branch followed (the
     #: reference configuration, or the guess), by continuation along the straight path
+    OVERSTRAINED = "overstrained"  #: a leg's equivalent strain exceeds its rod's
+    #: yield_strain (pcm.solver.strain; only where the design sets one)
 
     def __str__(self) -> str:
         return self.value
@@ -278,11 +280,13 @@ def _gaps(centres, radii):
     return g
 
 
-def flags_of(stable, geometry_flags, on_branch) -> tuple:
+def flags_of(stable, geometry_flags, on_branch, overstrained=None) -> tuple:
     """The flags of a converged equilibrium, in the vocabulary's order: UNSTABLE when
     ``stable`` is False, the geometry's flags, DISTANT_BRANCH when ``on_branch`` is
-    False (None: not tested, no flag)."""
+    False, OVERSTRAINED when ``overstrained`` is True (None: not tested, no flag)."""
     out = set(geometry_flags)
+    if overstrained:
+        out.add(Flag.OVERSTRAINED)
     if stable is False:
         out.add(Flag.UNSTABLE)
     if on_branch is False:
