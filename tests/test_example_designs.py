@@ -19,7 +19,8 @@ from pcm.app.cli import main
 from pcm.app.designinfo import ik_free
 
 EXAMPLES = Path(__file__).parents[1] / "examples" / "designs"
-NAMES = ["prototype", "tripod", "spherical", "precurved", "tube", "miniature", "quad", "octo"]
+NAMES = ["prototype", "tripod", "spherical", "precurved", "tube", "miniature", "quad", "octo",
+         "pattern_hexapod"]
 
 
 def check_json(capsys, path):

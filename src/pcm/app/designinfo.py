@@ -28,11 +28,12 @@ __all__ = ["summary", "nominal_solutions", "mismatch", "check", "check_text", "s
 def summary(design: Design) -> dict:
     """Derived quantities of ``design`` (no solve), in CLI units.
 
-    Per leg: joints, diameters (mm), EA and GA (N), EI and GJ (N*mm^2), area (mm^2),
-    radius of gyration r = sqrt(I / A) (mm) and slenderness L / r, with L the nominal
-    length (``[nominal] lengths_mm``, else the straight base-to-platform distance at the
-    nominal pose; ``slenderness`` is None without either). Platform mass (kg), its weight
-    (N) and gravity (m/s^2); the nominal configuration if the design has one.
+    Per leg: hole and attachment points (``base_mm``, ``platform_mm``), joints, diameters
+    (mm), EA and GA (N), EI and GJ (N*mm^2), area (mm^2), radius of gyration
+    r = sqrt(I / A) (mm) and slenderness L / r, with L the nominal length (``[nominal]
+    lengths_mm``, else the straight base-to-platform distance at the nominal pose; ``slenderness`` is None without either). Platform mass (kg), its weight
+    (N) and gravity (m/s^2); the nominal configuration if the design has one; ``pattern``:
+    the ``[pattern]`` section the legs were made from (None without one).
     """
     lengths = design.nominal_lengths
     length_source = "nominal lengths_mm"
@@ -48,6 +49,8 @@ def summary(design: Design) -> dict:
         L = None if lengths is None else float(lengths[i])
         legs.append({
             "leg": i + 1,
+            "base_mm": (leg.base * 1e3).tolist(),
+            "platform_mm": (leg.platform * 1e3).tolist(),
             "base_joint": leg.base_joint,
             "platform_joint": leg.platform_joint,
             "diameter_mm": rod.diameter * 1e3,
@@ -81,6 +84,7 @@ def summary(design: Design) -> dict:
         "n_legs": design.n_legs,
         "base_joints": sorted({leg.base_joint for leg in design.legs}),
         "platform_joints": sorted({leg.platform_joint for leg in design.legs}),
+        "pattern": None if design.pattern is None else dict(design.pattern),
         "ik_free": list(ik_free(design)),
         "ik_free_sets": free_sets(design),
         "legs": legs,
@@ -193,6 +197,18 @@ def check_text(info: dict) -> str:
         valid = [" ".join(f["free"]) for f in info["ik_free_sets"] if f["valid"]]
         rows.append(f"inverse kinematics leaves {', '.join(info['ik_free'])} free by default "
                     f"(valid --free sets: {'; '.join(valid) or 'none found'})")
+    pat = info.get("pattern")
+    if pat is not None:
+        major = ("evenly spaced" if pat["major_angle_deg"] is None
+                 else f"major angle {pat['major_angle_deg']:g} deg")
+        over = pat["overridden_legs"]
+        rows += ["", f"pattern: {pat['legs']} legs, base radius {pat['base_radius_mm']:g} mm, "
+                 f"platform radius {pat['platform_radius_mm']:g} mm, {major}, platform "
+                 f"rotation {pat['platform_rotation_deg']:g} deg"
+                 + (f"; overridden: leg {', '.join(map(str, over))}" if over else ""),
+                 " leg  base (mm)                                   platform (mm)"]
+        rows += [f"{g['leg']:4d}  {io.vector(g['base_mm']):42s}  {io.vector(g['platform_mm'])}"
+                 for g in info["legs"]]
     rows += ["", " leg  base / platform joint    d (mm)      EA (N)      GA (N)  EI (N*mm^2)"
                  "  GJ (N*mm^2)  r_g (mm)    L (mm)  L/r_g"]
     for g in info["legs"]:

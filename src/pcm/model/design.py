@@ -23,7 +23,7 @@ from .poses import POSE_NAMES, check_pose_names
 from .rod import Rod
 
 __all__ = ["Leg", "Design", "DesignError", "load_design", "design_from_dict",
-           "BASE_JOINTS", "PLATFORM_JOINTS"]
+           "pattern_points", "BASE_JOINTS", "PLATFORM_JOINTS"]
 
 #: Base joints (the kernels have a code for each: pcm.engine.packing maps them).
 BASE_JOINTS = ("torsion-free", "clamped", "spherical")
@@ -110,6 +110,9 @@ class Design:
         guide holds at the nominal pose, as a test rig's linear bearing does; the guide's
         reaction takes up the balance in those directions. Forward kinematics and load
         sweeps honour it; inverse kinematics refuses such a design.
+    pattern : the ``[pattern]`` section the legs were generated from (file units: mm,
+        deg; with ``overridden_legs``, the legs a ``[[leg]]`` table changed), or None.
+        Only reports read it; the legs are the design.
     """
 
     name: str
@@ -124,6 +127,7 @@ class Design:
     platform_held: tuple = ()
     description: str = ""
     source: str | None = None
+    pattern: dict | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "legs", tuple(self.legs))
@@ -257,7 +261,10 @@ _ROD_FIELDS = {
     "distributed_force_N_per_m": "distributed_force",
     "distributed_moment_Nm_per_m": "distributed_moment",
 }
-_TOP_KEYS = {"name", "description", "rod", "platform", "gravity", "nominal", "leg"}
+_TOP_KEYS = {"name", "description", "rod", "platform", "gravity", "nominal", "leg",
+             "pattern"}
+_PATTERN_KEYS = {"legs", "base_radius_mm", "platform_radius_mm", "major_angle_deg",
+                 "platform_rotation_deg", "base_joint", "platform_joint"}
 _PLATFORM_KEYS = {"mass_kg", "center_of_mass_mm", "inertia_kg_m2", "held"}
 _GRAVITY_KEYS = {"vector_m_s2"}
 _NOMINAL_KEYS = {"position_mm", "rotation_deg", "lengths_mm"}
@@ -345,6 +352,100 @@ def _make_rod(values: dict, where: str) -> Rod:
         raise DesignError(f"{where}: {e}") from None
 
 
+def pattern_points(legs: int, base_radius: float, platform_radius: float,
+                   major_angle_deg: float | None = None,
+                   platform_rotation_deg: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """The hole pattern of a ``[pattern]`` section: (base, platform) points, each (legs, 3)
+    in the unit of the radii (z = 0).
+
+    Even ``legs`` = 2m: legs 2k-1 and 2k (k = 1..m) are pair k, centred at
+    phi_k = (k - 1) P with P = 360/m deg. Its base holes sit at phi_k -+ (P - a)/2 (the
+    minor angle P - a apart), its platform points at phi_k -+ a/2 + platform_rotation (the
+    major angle a apart); a = ``major_angle_deg`` in (0, P), default P/2 (evenly spaced).
+    The prototype is legs = 6, a = 100 deg (Bryson and Rucker 2014; Till et al. 2019).
+    Odd ``legs``: evenly spaced, leg k at (k - 1) 360/legs deg on the base and that plus
+    ``platform_rotation_deg`` on the platform (``major_angle_deg`` must be None).
+    """
+    if legs % 2 == 0:
+        P = 720.0 / legs
+        a = P / 2 if major_angle_deg is None else float(major_angle_deg)
+        centre = [(k // 2) * P for k in range(legs)]
+        sign = [-1.0 if k % 2 == 0 else 1.0 for k in range(legs)]
+        tb = [c + s * (P - a) / 2 for c, s in zip(centre, sign)]
+        tp = [c + s * a / 2 + platform_rotation_deg for c, s in zip(centre, sign)]
+    else:
+        if major_angle_deg is not None:
+            raise ValueError("major_angle_deg: only for an even number of legs")
+        tb = [k * 360.0 / legs for k in range(legs)]
+        tp = [t + platform_rotation_deg for t in tb]
+
+    def ring(radius, angles):
+        return np.array([[radius * math.cos(math.radians(t)),
+                          radius * math.sin(math.radians(t)), 0.0] for t in angles])
+    return ring(base_radius, tb), ring(platform_radius, tp)
+
+
+def _joint(t, key, where, allowed):
+    j = _get(t, key, "string", where, True)
+    if j not in allowed:
+        raise DesignError(f"{where}.{key}: unknown joint {j!r}; expected one of "
+                          f"{', '.join(repr(x) for x in allowed)}")
+    return j
+
+
+def _pattern(data: dict, legs_t: list | None) -> tuple[list, dict]:
+    """[pattern] and its [[leg]] overrides -> (one leg table per leg, the pattern as
+    reported). Each override table names its leg (``leg = k``); its keys replace the
+    generated ones."""
+    t = data["pattern"]
+    _check_keys(t, _PATTERN_KEYS, "pattern")
+    n = t.get("legs")
+    if n is None:
+        raise DesignError("pattern.legs: missing required key")
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise DesignError(f"pattern.legs: must be an integer >= 1, got {n!r}")
+    rb = _get(t, "base_radius_mm", "number", "pattern", True)
+    rp = _get(t, "platform_radius_mm", "number", "pattern", False, rb)
+    for key, r in (("base_radius_mm", rb), ("platform_radius_mm", rp)):
+        if r <= 0:
+            raise DesignError(f"pattern.{key}: must be > 0, got {r:g}")
+    a = _get(t, "major_angle_deg", "number", "pattern", False)
+    if a is not None:
+        if n % 2:
+            raise DesignError(f"pattern.major_angle_deg: only for an even number of legs "
+                              f"(pairs); {n} legs are evenly spaced")
+        if not 0.0 < a < 720.0 / n:
+            raise DesignError(f"pattern.major_angle_deg: must be in (0, {720.0 / n:g}) for "
+                              f"{n} legs (360 / {n // 2} pairs), got {a:g}")
+    rot = _get(t, "platform_rotation_deg", "number", "pattern", False, 0.0)
+    bj = _joint(t, "base_joint", "pattern", BASE_JOINTS)
+    pj = _joint(t, "platform_joint", "pattern", PLATFORM_JOINTS)
+    base, plat = pattern_points(n, rb, rp, a, rot)
+    tables = [{"base_mm": list(base[k]), "platform_mm": list(plat[k]), "base_joint": bj,
+               "platform_joint": pj} for k in range(n)]
+    owner: dict[int, int] = {}
+    for i, o in enumerate(legs_t or []):
+        where = f"leg[{i + 1}]"
+        _check_keys(o, _LEG_KEYS | {"leg"}, where)
+        k = o.get("leg")
+        if k is None:
+            raise DesignError(f"{where}.leg: missing; with [pattern], a [[leg]] table "
+                              f"overrides pattern leg k and says so with leg = k")
+        if isinstance(k, bool) or not isinstance(k, int) or not 1 <= k <= n:
+            raise DesignError(f"{where}.leg: must be a leg of the pattern, 1 to {n}, "
+                              f"got {k!r}")
+        if k in owner:
+            raise DesignError(f"{where}.leg: leg {k} is already overridden by "
+                              f"leg[{owner[k]}]; give each leg's overrides in one table")
+        owner[k] = i + 1
+        tables[k - 1].update({key: v for key, v in o.items() if key != "leg"})
+    info = {"legs": n, "base_radius_mm": rb, "platform_radius_mm": rp,
+            "major_angle_deg": None if n % 2 else (360.0 / n if a is None else a),
+            "platform_rotation_deg": rot, "base_joint": bj, "platform_joint": pj,
+            "overridden_legs": sorted(owner)}
+    return tables, info
+
+
 def design_from_dict(data: dict, source: str | None = None) -> Design:
     """Build a :class:`Design` from the parsed contents of a design file.
 
@@ -393,10 +494,14 @@ def design_from_dict(data: dict, source: str | None = None) -> Design:
             raise DesignError("nominal.lengths_mm: lengths must be > 0")
         nom_l = nom_l * 1e-3
     legs_t = data.get("leg")
-    if legs_t is None:
-        raise DesignError("leg: missing; give at least one [[leg]] table")
-    if not isinstance(legs_t, list) or not all(isinstance(t, dict) for t in legs_t):
+    if legs_t is None and "pattern" not in data:
+        raise DesignError("leg: missing; give at least one [[leg]] table or a [pattern]")
+    if legs_t is not None and (not isinstance(legs_t, list)
+                               or not all(isinstance(t, dict) for t in legs_t)):
         raise DesignError("leg: must be an array of tables ([[leg]])")
+    pattern = None
+    if "pattern" in data:
+        legs_t, pattern = _pattern(data, legs_t)
 
     legs = []
     for i, t in enumerate(legs_t):
@@ -424,7 +529,8 @@ def design_from_dict(data: dict, source: str | None = None) -> Design:
                   platform_inertia=inertia, gravity=gravity,
                   nominal_position=None if nom_p is None else nom_p * 1e-3,
                   nominal_rotation=np.radians(nom_r), nominal_lengths=nom_l,
-                  platform_held=tuple(held), description=description, source=source)
+                  platform_held=tuple(held), description=description, source=source,
+                  pattern=pattern)
 
 
 def load_design(path: str | Path | None = None) -> Design:
