@@ -177,5 +177,5 @@ def test_an_override_replaces_only_its_keys():
 def test_a_leg_number_without_a_pattern_is_refused():
     data = tomllib.loads(PROTOTYPE.read_text())
     data["leg"][0]["leg"] = 1
-    with pytest.raises(DesignError, match=r"leg\[1\]\.leg"):
+    with pytest.raises(DesignError, match=r"leg\[1\]\.leg: only beside a \[pattern\]"):
         design_from_dict(data)

@@ -506,6 +506,9 @@ def design_from_dict(data: dict, source: str | None = None) -> Design:
     legs = []
     for i, t in enumerate(legs_t):
         where = f"leg[{i + 1}]"
+        if "leg" in t and pattern is None:
+            raise DesignError(f"{where}.leg: only beside a [pattern] section (it names the "
+                              f"pattern leg the table overrides)")
         _check_keys(t, _LEG_KEYS, where)
         base = _get(t, "base_mm", "vec3", where, True) * 1e-3
         plat = _get(t, "platform_mm", "vec3", where, True) * 1e-3
