@@ -31,9 +31,10 @@ def summary(design: Design) -> dict:
     Per leg: hole and attachment points (``base_mm``, ``platform_mm``), joints, diameters
     (mm), EA and GA (N), EI and GJ (N*mm^2), area (mm^2), radius of gyration
     r = sqrt(I / A) (mm) and slenderness L / r, with L the nominal length (``[nominal]
-    lengths_mm``, else the straight base-to-platform distance at the nominal pose; ``slenderness`` is None without either). Platform mass (kg), its weight
-    (N) and gravity (m/s^2); the nominal configuration if the design has one; ``pattern``:
-    the ``[pattern]`` section the legs were made from (None without one).
+    lengths_mm``, else the straight base-to-platform distance at the nominal pose;
+    ``slenderness`` is None without either). Platform mass (kg), its weight (N) and
+    gravity (m/s^2); the nominal configuration if the design has one; ``pattern``: the
+    ``[pattern]`` section the legs were made from (None without one).
     """
     lengths = design.nominal_lengths
     length_source = "nominal lengths_mm"
