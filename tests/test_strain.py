@@ -119,3 +119,21 @@ def test_a_yield_strain_outside_0_1_is_refused(tmp_path):
                                               "poisson_ratio = 0.3\nyield_strain = 1.5"))
     with pytest.raises(pcm.DesignError, match="yield_strain: must be in"):
         pcm.load_design(bad)
+
+
+def test_rod_states_are_records_that_read_as_dicts_too(prototype):
+    """rod_states() gives records with attributes (s, p, R, n, m, strain), read as
+    0.1's dicts as well; the largest of a record's equivalent strains is the leg's
+    (Solution.strain), and its arc length ends at the leg's length."""
+    sol = prototype.inverse([0, 0, 0.4]).check()
+    st = sol.rod_states()[0]
+    assert st.p is st["p"] and set(dict(st)) == {"s", "p", "R", "n", "m"}
+    assert st.p.shape == (sol.steps + 1, 3) and st.s[-1] == pytest.approx(sol.lengths[0])
+    assert st.strain["equivalent"].max() == sol.strain.equivalent[0]
+
+
+def test_reprs_are_one_line(prototype):
+    sol = prototype.inverse([0, 0, 0.4]).check()
+    for r in (repr(sol), repr(prototype), repr(sol.rod_states()[0])):
+        assert "\n" not in r and len(r) < 300
+    assert "lengths_mm=[405.282" in repr(sol) and "6 legs" in repr(prototype)

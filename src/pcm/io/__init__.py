@@ -46,6 +46,11 @@ def pose_user(position, rotvec) -> list:
     return to_list(np.r_[np.asarray(position, float) * MM, np.asarray(rotvec, float) * DEG])
 
 
+def count(k: int, noun: str, plural: str | None = None) -> str:
+    """``k`` and the noun in the number it takes: "1 step", "2 steps"."""
+    return f"{k} {noun if k == 1 else (plural or noun + 's')}"
+
+
 def _round(v: float) -> float:
     return float(f"{v:.{SIGNIFICANT}g}") + 0.0  # + 0.0: no -0.0
 

@@ -147,6 +147,14 @@ class Design:
             object.__setattr__(self, "nominal_lengths", a)
         _check_design(self)
 
+    def __repr__(self) -> str:
+        """One line (the fields are many): name, legs, joints, plate mass, reference."""
+        joints = sorted({f"{leg.base_joint}-{leg.platform_joint}" for leg in self.legs})
+        nominal = "no [nominal]" if self.nominal_position is None and \
+            self.nominal_lengths is None else "with [nominal]"
+        return (f"Design({self.name!r}: {self.n_legs} legs ({', '.join(joints)}), platform "
+                f"{self.platform_mass:g} kg, {nominal})")
+
     @property
     def n_legs(self) -> int:
         """Number of legs (numbered 1..n_legs in everything a user sees)."""

@@ -256,7 +256,7 @@ class Simulation:
         """A summary: frames, the platform at the start and the end, the extremes of the
         tensions, the worst residual, the frames flagged, and how the run ended."""
         n_flag = sum(1 for f in self.flags if f)
-        lines = [f"{self.design.name}: simulated {len(self.times) - 1} steps of "
+        lines = [f"{self.design.name}: simulated {io.count(len(self.times) - 1, 'step')} of "
                  f"{self.dt:g} s ({self.realtime:g} s), alpha {self.alpha:g}, "
                  f"{self.steps} RK4 steps per rod",
                  f"platform origin at t = 0: {io.vector(self.position[0] * 1e3, 3)} mm",

@@ -21,7 +21,7 @@ from .. import io
 from ..engine import kernels, packing
 from ..model import so3
 from ..model.design import Design
-from .strain import strain_of
+from .strain import RodState, strain_of
 from .verdicts import Flag, Geometry, StabilityReport, flags_of
 
 __all__ = ["Result", "Status", "ConvergenceError", "State", "Drawing", "Solution",
@@ -133,9 +133,9 @@ class Strategy:
         text = self.method
         if self.method == "continuation from the guess" or (
                 self.method == "continuation from the reference configuration"):
-            text += f" in {self.steps} steps"
+            text += f" in {io.count(self.steps, 'step')}"
         elif self.method == "continuation from an easy configuration":
-            text = f"continuation in {self.steps} steps from an easy configuration"
+            text = f"continuation in {io.count(self.steps, 'step')} from an easy configuration"
         if self.start_elsewhere:
             text += f"; the {self.start_elsewhere} start had converged to another equilibrium"
         if self.reference_failed:
@@ -250,11 +250,12 @@ class State:
         once (a state is immutable)."""
         return _frozen(so3.log(self.R))
 
-    def rod_states(self, steps: int | None = None) -> list[dict]:
+    def rod_states(self, steps: int | None = None) -> list[RodState]:
         """Each leg's state along its arc length, integrated with the solve's grid
-        (``steps`` equal steps of its scheme, or as many as given): a list of dicts with
-        ``s`` (m), ``p`` (k, 3) m, ``R`` (k, 3, 3), ``n`` (k, 3) N, ``m`` (k, 3) N m, all
-        in the base frame."""
+        (``steps`` equal steps of its scheme, or as many as given): a list of
+        :class:`~pcm.solver.strain.RodState` records with ``s`` (m), ``p`` (k, 3) m, ``R``
+        (k, 3, 3), ``n`` (k, 3) N, ``m`` (k, 3) N m, all in the base frame, and
+        ``strain`` at the outer surface; they read as dicts too (``st["p"]``)."""
         steps = self.steps if steps is None else int(steps)
         if steps not in self._states:
             P, leg_flags = self.packed.P, self.packed.leg_flags
@@ -263,8 +264,8 @@ class State:
                 a = kernels.rod_states(P[i], leg_flags[i], float(self.lengths[i]),
                                        self._x[i].copy(), steps,
                                        kernels.SCHEME_NAMES.index(self.scheme))
-                out.append({"s": a[:, 0], "p": a[:, 1:4], "R": a[:, 4:13].reshape(-1, 3, 3),
-                            "n": a[:, 13:16], "m": a[:, 16:19]})
+                out.append(RodState(a[:, 0], a[:, 1:4], a[:, 4:13].reshape(-1, 3, 3),
+                                    a[:, 13:16], a[:, 16:19], self.design.legs[i].rod))
             self._states[steps] = out
         return self._states[steps]
 
@@ -348,6 +349,21 @@ class Solution(State):
         """How the solve found its answer, as a sentence (``strategy_record`` has the
         fields); "" when the caller gave none."""
         return "" if self.strategy_record is None else str(self.strategy_record)
+
+    def __repr__(self) -> str:
+        """One line: kind, outcome, lengths and pose in mm and degrees, flags (the full
+        design and arrays are its attributes)."""
+        if not self.converged:
+            return f"Solution({self.kind} of {self.design.name!r}: {self.status.value})"
+        v = self.shown_values()
+
+        def fmt(a):
+            return "[" + ", ".join(f"{x:.6g}" for x in a) + "]"
+
+        flags = ", ".join(f.value for f in self.flags) or "none"
+        return (f"Solution({self.kind} of {self.design.name!r}: converged; lengths_mm="
+                f"{fmt(self.lengths * io.MM)}, position_mm={fmt(v['position_mm'])}, "
+                f"rotation_deg={fmt(v['rotation_deg'])}, flags: {flags})")
 
     @functools.cached_property
     def strain(self):

@@ -20,13 +20,14 @@ largest and is O(r / L) smaller for slender legs. Dimensionless; arc length s in
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 
 from .. import io
 
-__all__ = ["Strain", "strain_of", "KINDS"]
+__all__ = ["Strain", "RodState", "strain_of", "along", "KINDS"]
 
 #: The strains reported, in the order of Strain's fields (and of the JSON's ``strain``).
 KINDS = ("bending", "axial", "shear", "equivalent")
@@ -52,6 +53,47 @@ class Strain:
                 "strain_at_mm": io.to_list(self.at * io.MM)}
 
 
+class RodState(Mapping):
+    """One leg's state along its arc length, at k grid points (SI units, base frame):
+    ``s`` (k,) arc length from the base (m), ``p`` (k, 3) the centreline (m), ``R`` (k,
+    3, 3) the rod frames, ``n`` (k, 3) the internal force (N) and ``m`` (k, 3) the
+    internal moment (N m; the paper's eq. 3: what the material beyond s exerts on the
+    material before it), and ``strain``: {kind: (k,)} of :data:`KINDS` at the outer
+    surface (dimensionless), computed on first use. Read as attributes (``st.p``) or, as
+    in pcm 0.1, as a mapping of s, p, R, n, m (``st["p"]``, ``dict(st)``)."""
+
+    __slots__ = ("s", "p", "R", "n", "m", "_rod", "_strain")
+    KEYS = ("s", "p", "R", "n", "m")
+
+    def __init__(self, s, p, R, n, m, rod=None):
+        self.s, self.p, self.R, self.n, self.m = s, p, R, n, m
+        self._rod, self._strain = rod, None
+
+    @property
+    def strain(self) -> dict:
+        """{kind: (k,)} the strains at each grid point (:func:`along`)."""
+        if self._strain is None:
+            if self._rod is None:
+                raise AttributeError("strain: this rod state has no rod (a drawn shape)")
+            self._strain = along(self._rod, self.R, self.n, self.m)
+        return self._strain
+
+    def __getitem__(self, key):
+        if key not in self.KEYS:
+            raise KeyError(key)
+        return getattr(self, key)
+
+    def __iter__(self):
+        return iter(self.KEYS)
+
+    def __len__(self) -> int:
+        return len(self.KEYS)
+
+    def __repr__(self) -> str:
+        return (f"RodState({len(self.s)} points, s 0..{self.s[-1] * 1e3:.4g} mm; "
+                f"attributes s, p, R, n, m, strain)")
+
+
 def along(rod, R, n, m) -> dict:
     """The strains of one leg at each of its k grid points: rod its
     :class:`pcm.model.rod.Rod`, R (k, 3, 3) the rod frames, n and m (k, 3) the internal
@@ -73,7 +115,8 @@ def strain_of(state, steps: int | None = None) -> Strain:
     out = {k: [] for k in KINDS}
     at = []
     for leg, st in zip(state.design.legs, state.rod_states(steps)):
-        e = along(leg.rod, st["R"], st["n"], st["m"])
+        e = st.strain if isinstance(st, RodState) and st._rod is not None else \
+            along(leg.rod, st["R"], st["n"], st["m"])
         for k in KINDS:
             out[k].append(float(e[k].max()))
         at.append(float(st["s"][int(np.argmax(e["equivalent"]))]))
