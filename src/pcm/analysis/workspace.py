@@ -18,6 +18,7 @@ from ..model.limits import ParameterError, check_range, check_steps
 from ..io import POSE_UNITS
 from ..model.design import Design
 from ..model.poses import POSE_NAMES
+from .reference import reference_pose
 from ..solver.batch import Batch, Grid, blank, put
 from ..solver.statics import inverse
 
@@ -43,7 +44,8 @@ def workspace_slice(design: Design, vary: tuple[str, str], a_range, b_range, gri
     a_range, b_range : (min, max) of the varied coordinates (m for x, y, z; rad for
         rotation-vector components).
     nominal : the 6 pose coordinates [x, y, z, rx, ry, rz] (m, rad) held by the others;
-        default the design's nominal pose (a design without one needs ``nominal``).
+        default the design's reference pose (:func:`pcm.analysis.reference.reference_pose`:
+        its nominal pose, or that of its nominal lengths; without either, a DesignError).
     free : for designs with n < 6 legs, the 6 - n pose coordinates inverse kinematics
         leaves free (as in :func:`pcm.solver.statics.inverse`; ``vary`` must be prescribed ones,
         and the free ones' nominal values only seed the solves); fixed_lengths : for
@@ -59,9 +61,7 @@ def workspace_slice(design: Design, vary: tuple[str, str], a_range, b_range, gri
                              f"{design.n_legs}-leg design leaves {' '.join(free)} free; vary "
                              f"prescribed coordinates (or leave others free)")
     if nominal is None:
-        if design.nominal_position is None:
-            raise ValueError("nominal: the design has no [nominal] position; give one")
-        nominal = np.r_[design.nominal_position, design.nominal_rotation]
+        nominal = reference_pose(design)
     nominal = np.asarray(nominal, dtype=float)
     for name, rng in (("a_range", a_range), ("b_range", b_range)):
         if len(rng) != 2 or not np.all(np.isfinite(rng)) or not rng[0] < rng[1]:

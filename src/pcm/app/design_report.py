@@ -7,7 +7,8 @@ directions with their kinds; a summary whose every number is computed for the de
 A section the design does not allow says so and why, and the report goes on.
 
 Every study runs at the *reference lengths*: the nominal lengths (``[nominal]
-lengths_mm``), or those inverse kinematics gives at the nominal pose, rounded to the
+lengths_mm``, or those given in its place: :func:`pcm.analysis.reference.with_reference`),
+or those inverse kinematics gives at the nominal pose, rounded to the
 1e-6 mm the report prints, so that the ``pcm`` commands it quotes reproduce its numbers.
 Orchestration and formatting only: every number comes from the library.
 """
@@ -26,6 +27,7 @@ from . import designinfo, plot
 from ..analysis.loading import critical_load
 from ..analysis.sensitivity import manipulator_jacobian, stiffness
 from ..analysis.stability import buckling_mode
+from ..analysis.reference import with_reference
 from ..analysis.workspace import workspace_slice
 from ..model.design import Design
 from ..model.poses import POSE_NAMES
@@ -453,7 +455,10 @@ def run_design_sections(r: ReportWriter) -> None:
 
 def build_design_report(out, design: Design, progress=None, grid: int = GRID,
                         load_steps: int = LOAD_STEPS, jobs: int | str | None = None):
-    """Write ``out/report.md`` (and its PNG figures) for ``design``; returns its path.
+    """Write ``out/report.md`` (and its PNG figures) for ``design``; returns its path (a
+    :class:`pcm.app.report_writer.ReportPath`: ``not_computed`` lists the sections that
+    could not be). The design needs a reference (``[nominal]`` or
+    :func:`pcm.analysis.reference.with_reference`'s): a DesignError without one.
     grid : points per coordinate of the workspace maps; load_steps : steps of each load
     sweep. progress : as for :meth:`ReportWriter.start`. jobs : worker processes that
     compute the workspace maps and the critical loads while the other sections run (None
@@ -461,6 +466,7 @@ def build_design_report(out, design: Design, progress=None, grid: int = GRID,
     same either way."""
     if grid < 2:
         raise ValueError(f"grid must be >= 2, got {grid}")
+    design = with_reference(design, pose=True)
     with worker_pool(jobs) as pool:
         r = ReportWriter.start(out, design, progress, pool)
         r.shared.update(grid=grid, load_steps=load_steps)

@@ -40,6 +40,7 @@ import time
 import numpy as np
 
 from . import html_view
+from ..analysis.reference import with_reference
 from ..io import MM, units
 from ..model.design import Design
 from ..solver.results import ConvergenceError, Solution
@@ -276,9 +277,9 @@ def _reason(e: ConvergenceError) -> str:
 
 def _nominal(design: Design) -> Solution:
     from .designinfo import nominal_solutions
-    sols = nominal_solutions(design)
+    sols = nominal_solutions(with_reference(design))
     for key in ("fk", "ik"):
         if sols[key] is not None and sols[key].converged:
             return sols[key]
-    raise ValueError(f"design {design.name!r}: no converged nominal state to start from "
-                     f"(give [nominal] lengths_mm or position_mm)")
+    raise ValueError(f"design {design.name!r}: no converged reference state to start from "
+                     f"(give other reference lengths or another pose)")

@@ -19,12 +19,13 @@ from .. import __version__
 from . import design_report, paper, plot
 from ..analysis.continuation import continuation
 from ..analysis.loading import critical_load, load_sweep
+from ..analysis.reference import with_reference
 from ..analysis.sensitivity import manipulator_jacobian, stiffness
 from ..analysis.stability import buckling_mode
 from ..analysis.workspace import workspace_slice
 from ..analysis.loading import MAX_LOAD_STEPS
 from ..model.design import Design, load_design
-from ..model.limits import check_range
+from ..model.limits import ParameterError, check_range
 from .report_writer import ReportWriter, md_matrix, report_date, worker_pool
 from ..solver.results import DEFAULT_SCHEME, DEFAULT_STEPS, Solution
 
@@ -62,7 +63,8 @@ def build_report(out: str | Path, design: Design | None = None,
                  progress: bool | Callable[[str], None] | None = None,
                  grid: int = design_report.GRID,
                  load_steps: int = design_report.LOAD_STEPS,
-                 jobs: int | str | None = None) -> Path:
+                 jobs: int | str | None = None, *, position=None, rotation=None,
+                 lengths=None) -> Path:
     """Write ``out/report.md`` with its figures (PNG) beside it; returns its path.
 
     design : None (default) for the paper reproduction on the built-in prototype followed
@@ -75,14 +77,24 @@ def build_report(out: str | Path, design: Design | None = None,
     jobs : worker processes that compute the workspace slices and maps and the critical
     loads while the other sections run (None or 1: none, all in this process; "auto":
     the cores, at most four, as ``pcm report`` does); the report is the same.
+    position, rotation, lengths : the design report's reference configuration (m, rad,
+    m) in place of the design's ``[nominal]`` (:func:`pcm.analysis.reference.with_reference`;
+    a design without either is a DesignError). Returns a
+    :class:`pcm.app.report_writer.ReportPath`, whose ``not_computed`` lists the sections
+    that could not be computed and why.
     """
     check_range("grid", grid, 2)
     check_range("load_steps", load_steps, 1, MAX_LOAD_STEPS)
     if isinstance(jobs, int):
         check_range("jobs", jobs, 1)
     if design is not None:
+        design = with_reference(design, position, rotation, lengths, pose=True)
         return design_report.build_design_report(out, design, progress, grid, load_steps,
                                                  jobs)
+    if position is not None or lengths is not None:
+        raise ParameterError("position" if lengths is None else "lengths",
+                             "{param}: the paper's report is of the prototype at its own "
+                             "nominal pose; a reference goes with a design (--design)")
     with worker_pool(jobs) as pool:
         return _paper_report(ReportWriter.start(out, load_design(), progress, pool), grid,
                              load_steps)

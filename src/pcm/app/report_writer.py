@@ -23,7 +23,7 @@ from ..model.design import Design
 from ..io.progress import Progress
 from ..solver.results import ConvergenceError
 
-__all__ = ["ReportWriter", "NotComputed", "md_matrix", "md_table", "report_date"]
+__all__ = ["ReportWriter", "ReportPath", "NotComputed", "md_matrix", "md_table", "report_date"]
 
 
 def report_date() -> str:
@@ -181,12 +181,22 @@ class ReportWriter:
             self.w(f"Not computed: {reason}\n")
             self.skipped.append((number, title, reason))
 
-    def write(self, name: str = "report.md") -> Path:
-        """Write the markdown, ending with the list of figures; returns its path."""
+    def write(self, name: str = "report.md") -> "ReportPath":
+        """Write the markdown, ending with the list of figures; returns its path, which
+        says which sections were not computed and why (:class:`ReportPath`)."""
         self.w(f"Figures: {len(self.figs)} ({', '.join(self.figs)}).\n")
-        path = self.out / name
+        path = ReportPath(self.out / name)
         path.write_text("\n".join(self.md))
+        path.not_computed = [f"section {number} ({title}) not computed: {reason}"
+                             for number, title, reason in self.skipped]
         return path
+
+
+class ReportPath(type(Path())):
+    """The path of a report written; ``not_computed``: one line per section that could
+    not be computed, saying why (empty: every section was)."""
+
+    not_computed: list = []
 
 
 def not_computed_reason(e: Exception) -> str:

@@ -20,8 +20,9 @@ import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
 
+from ..analysis.reference import with_reference
 from ..model.design import Design
-from ..model.limits import check_range
+from ..model.limits import ParameterError, check_range
 from .extras import require
 from .live import LiveSession
 from ..io.progress import REDRAW_S
@@ -101,13 +102,17 @@ def create_app(design: Design):
                              WebSocketRoute("/ws", session)])
 
 
-def run(design: Design, host: str = "127.0.0.1", port: int = 8000) -> int:
+def run(design: Design, host: str = "127.0.0.1", port: int = 8000, *, position=None,
+        rotation=None, lengths=None) -> int:
     """Serve ``design`` on ``host``:``port`` (0: a free port) until Ctrl-C; prints the
-    address on stdout when it listens. Returns 0 after a clean stop. Raises OSError if
-    the address cannot be bound, :class:`pcm.app.extras.MissingExtra` without the ``serve``
-    extra; ParameterError for a port outside 0..65535. An address other than this
-    machine's own is warned about on stderr."""
+    address on stdout when it listens. Returns 0 after a clean stop. Raises
+    :class:`pcm.app.extras.MissingExtra` without the ``serve`` extra; ParameterError for a
+    port outside 0..65535 or an address that cannot be bound (``host`` or ``port``). An address other than this
+    machine's own is warned about on stderr. position, rotation, lengths : the start
+    state's reference (m, rad, m) in place of ``[nominal]``
+    (:func:`pcm.analysis.reference.with_reference`; a DesignError without either)."""
     check_range("port", port, 0, 65535)
+    design = with_reference(design, position, rotation, lengths)
     if host not in ("127.0.0.1", "localhost", "::1"):
         print(f"pcm serve: listening on {host}: whoever reaches this machine can use the "
               f"page", file=sys.stderr)
@@ -121,9 +126,14 @@ def run(design: Design, host: str = "127.0.0.1", port: int = 8000) -> int:
         return 0
     family = socket.AF_INET6 if ":" in host else socket.AF_INET
     sock = socket.socket(family, socket.SOCK_STREAM)
-    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-    sock.bind((host, port))
-    sock.listen(128)          # connections wait in the backlog until uvicorn takes them
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        sock.bind((host, port))
+        sock.listen(128)      # connections wait in the backlog until uvicorn takes them
+    except OSError as e:
+        sock.close()
+        raise ParameterError("host" if isinstance(e, socket.gaierror) else "port",
+                             f"cannot listen on {host}:{port} ({e.strerror or e})") from None
     shown = f"[{host}]" if family == socket.AF_INET6 else host
     print(f"pcm serve: {design.name} on http://{shown}:{sock.getsockname()[1]}/ "
           f"(Ctrl-C stops)", flush=True)

@@ -17,7 +17,7 @@ from ..model.limits import ParameterError, UnitsHint
 
 __all__ = ["mm_from_m", "m_from_mm", "moment_from_Nmm", "rad_from_deg", "pose_from_mm_deg", "poses_from_mm_deg",
            "load_from_N_Nmm", "pose_coordinate_from_user", "lengths_from_mm",
-           "position_from_mm", "fixed_lengths_from_mm", "metres_hint", "warn_metres"]
+           "position_from_mm", "fixed_lengths_from_mm", "reference_from_user", "metres_hint", "warn_metres"]
 
 
 def mm_from_m(values):
@@ -109,6 +109,17 @@ def position_from_mm(values_mm, design, param: str = "position"):
     """A platform position (mm) as metres, warning when it looks like metres already."""
     warn_metres(param, values_mm, design)
     return m_from_mm(values_mm)
+
+
+def reference_from_user(position_mm, rotation_deg, lengths_mm, design) -> dict:
+    """A reference configuration given in mm and degrees (each None if not given) as
+    :func:`pcm.analysis.reference.with_reference`'s keywords (m, rad), with the hint
+    when the mm look like metres (``design`` None: no hint)."""
+    for param, values in (("position", position_mm), ("lengths", lengths_mm)):
+        if values is not None and design is not None:
+            warn_metres(param, values, design)
+    return {"position": m_from_mm(position_mm), "rotation": rad_from_deg(rotation_deg),
+            "lengths": m_from_mm(lengths_mm)}
 
 
 def fixed_lengths_from_mm(pairs, param: str = "lengths"):

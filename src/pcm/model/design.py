@@ -10,6 +10,7 @@ attachment points' centroid in the built-in designs).
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 import tomllib
@@ -168,6 +169,14 @@ class Design:
     def held_mask(self) -> np.ndarray:
         """(6,) bool over POSE_NAMES: the coordinates the platform guide holds."""
         return np.array([name in self.platform_held for name in POSE_NAMES])
+
+    def with_nominal(self, position=None, rotation=None, lengths=None) -> "Design":
+        """A copy of this design whose reference configuration (``[nominal]``) is the one
+        given, in place of its own: position (3,) m, rotation (3,) rotation vector (rad;
+        default 0), lengths (n,) m; what is not given is not set. Checked as a design."""
+        return dataclasses.replace(self, nominal_position=position, nominal_lengths=lengths,
+                                   nominal_rotation=np.zeros(3) if rotation is None
+                                   else rotation)
 
     @property
     def held_pose(self) -> np.ndarray:

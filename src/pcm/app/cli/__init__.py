@@ -142,7 +142,8 @@ def done(args, out: dict, text: str, files: dict | None = None, variant=None, *,
          failed=None, flagged=False, sol=None) -> int:
     """Write the ``files`` asked for (option dest -> write(path)), print the JSON (schema
     first, files written last) or the text, then on stderr what did not converge
-    (``failed``: messages; ``sol``: a Solution's); exit code 1 if failed, 3 if flagged."""
+    (``failed``: messages; ``sol``: a Solution's) or was flagged (``flagged``: a bool or
+    messages); exit code 1 if failed, 3 if flagged."""
     if sol is not None:
         failed, flagged = None if sol.converged else sol.message, bool(sol.flags)
     written = {}
@@ -150,11 +151,12 @@ def done(args, out: dict, text: str, files: dict | None = None, variant=None, *,
         if getattr(args, param, None):
             io_files.writing(param, getattr(args, param), write)
             written[WRITTEN[param]] = str(getattr(args, param))
-    if args.json:
+    if getattr(args, "json", False):
         print(json_text({"schema": schema_of(args, variant), **out, **written}))
     else:
         print(text + "".join(f"\n{key}: {path}" for key, path in written.items()))
-    for message in [failed] if isinstance(failed, str) else failed or []:
+    said = [failed] if isinstance(failed, str) else list(failed or [])
+    for message in said + (flagged if isinstance(flagged, list) else []):
         print(f"pcm: {_one_line(message)}", file=sys.stderr)
     return EXIT_NOT_CONVERGED if failed else (EXIT_FLAGGED if flagged else EXIT_OK)
 

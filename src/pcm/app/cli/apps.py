@@ -3,22 +3,22 @@ live view until Ctrl-C)."""
 
 from __future__ import annotations
 
+from ...io.units import reference_from_user as reference
 from ...model.design import load_design
-from . import EXIT_OK, BadInput
+from . import done
 
 
 def report(args) -> int:
     from ..report import build_report
     design = None if args.design is None else load_design(args.design)
     jobs = "auto" if args.jobs is None else args.jobs
-    print(f"report: {build_report(args.out, design, True, args.grid, args.load_steps, jobs)}")
-    return EXIT_OK
+    path = build_report(args.out, design, True, args.grid, args.load_steps, jobs,
+                        **reference(args.position, args.rotation, args.lengths, design))
+    return done(args, {}, f"report: {path}", flagged=path.not_computed)
 
 
 def serve(args) -> int:
     from .. import serve
-    try:
-        return serve.run(load_design(args.design), host=args.host, port=args.port)
-    except OSError as e:
-        raise BadInput(f"--host/--port: cannot listen on {args.host}:{args.port} "
-                       f"({e.strerror or e})") from None
+    design = load_design(args.design)
+    return serve.run(design, host=args.host, port=args.port,
+                     **reference(args.position, args.rotation, args.lengths, design))
