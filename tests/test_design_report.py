@@ -70,13 +70,17 @@ def reports(tmp_path_factory):
 
 @pytest.mark.parametrize("name", NAMES)
 def test_report_exits_0_with_every_section(reports, name):
+    """Exit 0 when every section is computed; else exit 3 with each section not computed
+    and why on stderr (issue 32)."""
     code, stderr, md, out, design = reports[name]
-    assert code == 0 and "Traceback" not in stderr, stderr
     headings = re.findall(r"^## (\d+)\. (.+)$", md, flags=re.M)
     assert headings == [(str(i + 1), t) for i, t in enumerate(SECTIONS)]
     for fig in re.findall(r"!\[[^\]]*\]\(([^)]+\.png)\)", md):
         assert (out / fig).stat().st_size > 5_000
     missing = re.findall(r"^Not computed: (.+)$", md, flags=re.M)
+    assert code == (3 if missing else 0) and "Traceback" not in stderr, stderr
+    for m in missing:
+        assert f"not computed: {m}" in stderr, stderr
     if name in RANDOM or design.parent.name == "designs":
         assert not missing, missing
         assert "design_nominal.png" in md and "design_workspace_" in md
