@@ -135,3 +135,12 @@ def test_serve_takes_the_reference_and_refuses_none(bare, capsys, monkeypatch):
     assert s.good.lengths.tolist() == pytest.approx([0.406] * 6)
     with pytest.raises(DesignError, match="no reference configuration"):
         LiveSession(pcm.load_design(bare))
+
+
+def test_lengths_alone_keep_the_pose_a_platform_guide_holds():
+    arch = pcm.load_design(Path(__file__).resolve().parents[1] / "examples" / "buckling"
+                           / "snap_arch.toml")
+    assert arch.platform_held
+    r = with_reference(arch, lengths=arch.nominal_lengths * 1.001)
+    assert r.nominal_position.tolist() == arch.nominal_position.tolist()
+    assert r.nominal_lengths == pytest.approx(arch.nominal_lengths * 1.001)

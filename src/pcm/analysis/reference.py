@@ -28,12 +28,15 @@ def with_reference(design: Design, position=None, rotation=None, lengths=None, *
                    pose: bool = False) -> Design:
     """``design`` with its reference configuration: the one given (position (3,) m,
     rotation (3,) rotation vector in rad, only with a position; lengths (n,) m), which
-    replaces ``[nominal]``, else the design's own ``[nominal]``. DesignError
+    replaces ``[nominal]`` (but for the pose a platform guide holds, which lengths alone
+    keep), else the design's own ``[nominal]``. DesignError
     (:data:`NO_REFERENCE`) without either. pose : the reference must hold a pose: from
     lengths alone, the pose forward kinematics reaches at them (ConvergenceError if it
     does not converge)."""
     if position is None and rotation is not None and np.any(np.asarray(rotation) != 0):
         raise ParameterError("rotation", "{param} needs a position (the pose it turns)")
+    if position is None and lengths is not None and design.platform_held:
+        position, rotation = design.nominal_position, design.nominal_rotation  # the guide's
     if position is not None or lengths is not None:
         design = design.with_nominal(position, rotation, lengths)
     elif design.nominal_position is None and design.nominal_lengths is None:
