@@ -25,9 +25,9 @@ import numpy as np
 from .. import __version__, io
 from . import designinfo, plot
 from ..analysis.loading import critical_load
+from ..analysis.reference import with_reference
 from ..analysis.sensitivity import manipulator_jacobian, stiffness
 from ..analysis.stability import buckling_mode
-from ..analysis.reference import with_reference
 from ..analysis.workspace import workspace_slice
 from ..model.design import Design
 from ..model.poses import POSE_NAMES

@@ -17,7 +17,8 @@ from ..model.limits import ParameterError, UnitsHint
 
 __all__ = ["mm_from_m", "m_from_mm", "moment_from_Nmm", "rad_from_deg", "pose_from_mm_deg", "poses_from_mm_deg",
            "load_from_N_Nmm", "pose_coordinate_from_user", "lengths_from_mm",
-           "position_from_mm", "fixed_lengths_from_mm", "reference_from_user", "metres_hint", "warn_metres"]
+           "position_from_mm", "fixed_lengths_from_mm", "reference_from_user", "metres_hint",
+           "warn_metres"]
 
 
 def mm_from_m(values):
