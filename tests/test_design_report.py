@@ -117,7 +117,7 @@ def test_report_numbers_are_the_commands_numbers(reports, name, capsys):
     """Nominal IK lengths, J^b, K3 and the -z critical load of the report against the
     CLI's JSON for the same inputs, within the report's printed digits."""
     code, _, md, _, path = reports[name]
-    assert code == 0
+    assert code == (3 if "\nNot computed: " in md else 0)    # 3: a section left out
     d = load_design(path)
     design = ["--design", str(path)]
     lengths = re.search(r"forward kinematics at the lengths ([0-9. ]+) mm, unloaded", md)
