@@ -137,3 +137,19 @@ def test_reprs_are_one_line(prototype):
     for r in (repr(sol), repr(prototype), repr(sol.rod_states()[0])):
         assert "\n" not in r and len(r) < 300
     assert "lengths_mm=[405.282" in repr(sol) and "6 legs" in repr(prototype)
+
+
+def test_design_check_notes_a_plate_without_inertia_and_no_strain_limit(tmp_path):
+    """The NiTi robot's 30 g plate has no inertia and its rods no yield strain: design
+    check says both (text and JSON notes); with a yield strain and an inertia, neither."""
+    from pcm.app import designinfo
+    d = pcm.load_design(_niti(tmp_path))
+    notes = designinfo.notes(d)
+    assert len(notes) == 2 and "no inertia" in notes[0] and "yield_strain" in notes[1]
+    info, _ = designinfo.check(d)
+    assert info["notes"] == notes and "note: the platform has a mass" in \
+        designinfo.check_text(info)
+    path = _niti(tmp_path, 0.03)
+    path.write_text(path.read_text().replace("mass_kg = 0.03", "mass_kg = 0.03\n"
+                    "inertia_kg_m2 = [[1e-5, 0, 0], [0, 1e-5, 0], [0, 0, 2e-5]]"))
+    assert designinfo.notes(pcm.load_design(path)) == []

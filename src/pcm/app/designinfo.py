@@ -95,7 +95,25 @@ def summary(design: Design) -> dict:
         "gravity_m_s2": design.gravity.tolist(),
         "platform_weight_N": float(design.platform_mass * np.linalg.norm(design.gravity)),
         "nominal": nominal,
+        "notes": notes(design),
     }
+
+
+def notes(design: Design) -> list[str]:
+    """What a careful reader of the design should know and the file does not say: a
+    plate with mass but no rotational inertia (it then decides nothing of the rotational
+    modes and sway, which it would in a real robot), and rods without a strain limit
+    (strain is reported, but no equilibrium can be flagged overstrained)."""
+    out = []
+    if design.platform_mass > 0 and not np.any(design.platform_inertia):
+        out.append(f"the platform has a mass ({design.platform_mass:g} kg) but no inertia "
+                   f"([platform] inertia_kg_m2 is zero): its rotational modes and sway in "
+                   f"pcm modes and pcm simulate lack the plate's inertia")
+    if all(leg.rod.yield_strain is None for leg in design.legs):
+        out.append("no rod sets yield_strain: the strain along the legs is reported, but "
+                   "no equilibrium is flagged overstrained (typical elastic limits: "
+                   "spring steel 0.5-1%, superelastic NiTi 4-6%)")
+    return out
 
 
 def nominal_solutions(design: Design, *, steps: int | None = None,
@@ -194,6 +212,7 @@ def check_text(info: dict) -> str:
              f"platform: mass {info['platform_mass_kg']:g} kg, weight "
              f"{info['platform_weight_N']:.6g} N; gravity "
              f"[{', '.join(f'{g:g}' for g in info['gravity_m_s2'])}] m/s^2"]
+    rows += [f"note: {n}" for n in info["notes"]]
     if info["ik_free"]:
         valid = [" ".join(f["free"]) for f in info["ik_free_sets"] if f["valid"]]
         rows.append(f"inverse kinematics leaves {', '.join(info['ik_free'])} free by default "
