@@ -151,5 +151,16 @@ def test_report_numbers_are_the_commands_numbers(reports, name, capsys):
     code, c = cli_json(capsys, shlex.split(commands[0])[1:])
     kind = row[2] if not row[2].startswith("stable up to") else "none"
     assert c["kind"] == kind
+    # issue 32: the torsion's moment in its own N mm column (load x the platform radius
+    # its intro states), and whether the loads come on top of gravity, in words
+    table = table_after(md, "| load | critical load (N)")
+    r_mm = float(re.search(r"moment about \+z of ([0-9.e+-]+) N mm per N", md).group(1))
+    for r in table:
+        if r[0] == "torsion about +z" and r[1] not in ("-",):
+            assert float(r[5]) == pytest.approx(float(r[1]) * r_mm, rel=1e-3)
+        elif r[0] != "torsion about +z":
+            assert r[-1] == "-"
+    heavy = d.platform_mass > 0 or any(leg.rod.density > 0 for leg in d.legs)
+    assert ("comes on top of gravity" in md) == bool(heavy and np.any(d.gravity))
     if kind != "none":
         assert abs(c["critical_load_N"] - float(row[1])) <= 5.1e-5

@@ -365,11 +365,12 @@ def _critical_loads(r: ReportWriter) -> None:
         f"stability, bisection refines the first loss to 1e-4 relative, and a short "
         f"continuation tells a limit point (fold: the robot snaps) from a bifurcation. The "
         f"torsion is a moment about +z of {r_mm:g} N mm per N of load (the load applied "
-        f"tangentially at the platform radius).\n")
+        f"tangentially at the platform radius); its row gives that load in N and the "
+        f"moment in N mm. {_gravity_words(d)}\n")
     rows, commands, found = [], [], []
     for label, direction, torsion in LOAD_DIRECTIONS:
         if _HELD_BY[label] in d.platform_held:
-            rows.append([label, "-", "held by the platform guide", "-", "-"])
+            rows.append([label, "-", "held by the platform guide", "-", "-", "-"])
             continue
         mdir_mm = (0.0, 0.0, r_mm) if torsion else None
         r.say(f"critical load, {label}")
@@ -377,9 +378,10 @@ def _critical_loads(r: ReportWriter) -> None:
         c = r.result(("load", label), critical_load, *args,
                      progress=r.counter("  load steps"), **kw)
         value = "-" if c.kind == "none" else f"{c.critical_load:.4f}"
+        moment = f"{c.critical_load * r_mm:.4g}" if torsion and c.kind != "none" else "-"
         rows.append([label, value, c.kind if c.kind != "none" else f"stable up to {fmax:g} N",
                      ", ".join(map(str, c.legs_buckled)) or "-",
-                     "-" if c.mode is None else io.vector(c.mode, 3)])
+                     "-" if c.mode is None else io.vector(c.mode, 3), moment])
         moment = f" --moment-direction {io.vector(mdir_mm, 3)[1:-1].replace(',', '')}" \
             if torsion else ""
         commands.append(f"pcm buckle {_design_option(d)}--lengths {_fmt_mm(lengths)} "
@@ -388,7 +390,8 @@ def _critical_loads(r: ReportWriter) -> None:
         if c.kind != "none":
             found.append((c.critical_load, label, c))
     r.w(md_table(["load", "critical load (N)", "kind", "legs buckling with ends held",
-                  "platform mode [dp / L; dphi (rad)]"], rows) + "\n")
+                  "platform mode [dp / L; dphi (rad)]", "critical moment (N mm)"], rows)
+        + "\n")
     if commands:
         r.w("Each row is reproduced by:\n\n```\n" + "\n".join(commands) + "\n```\n")
     r.shared["critical"] = (sorted(found, key=lambda t: t[0]), fmax)
@@ -407,6 +410,18 @@ def _critical_loads(r: ReportWriter) -> None:
                                           f" ({c.kind}, {load:.3g} N)"),
                          "design_buckling_mode.png")
             r.w(f"![buckling mode, {label}]({name})\n")
+
+
+def _gravity_words(d: Design) -> str:
+    """Whether the loads come on top of gravity, in words."""
+    weight = float(d.platform_mass * np.linalg.norm(d.gravity))
+    legs = any(leg.rod.density > 0 for leg in d.legs) and np.any(d.gravity)
+    if weight > 0 or legs:
+        parts = ([f"the platform's weight ({weight:.4g} N)"] if weight > 0 else []) + \
+            (["the legs' own weight"] if legs else [])
+        return (f"Every load comes on top of gravity: {' and '.join(parts)} stay applied, "
+                f"and a critical load is the load added to them.")
+    return "The design has no weight (no gravity, or no mass): the load is the only one."
 
 
 def _summary(r: ReportWriter) -> None:
