@@ -21,7 +21,6 @@ Units are SI: poses are rows [x, y, z, rx, ry, rz] (m; rotation vector in rad).
 from __future__ import annotations
 
 import concurrent.futures as cf
-import dataclasses
 import os
 from typing import Callable
 
@@ -104,13 +103,6 @@ def _items(design: Design, poses, lengths) -> tuple[str, np.ndarray]:
     return kind, items
 
 
-def _with(options: SolveOptions | None, **given) -> SolveOptions:
-    """``options`` (default: the defaults) with the keywords given (not None) in place of
-    its fields."""
-    return dataclasses.replace(options or SolveOptions(),
-                               **{k: v for k, v in given.items() if v is not None})
-
-
 def solve_path(design: Design, poses=None, lengths=None, *, free=(), fixed_lengths=None,
          force=None, moment=None, steps: int | None = None, tol: float | None = None,
          progress: bool | Callable[[int, int], None] | None = None,
@@ -136,7 +128,8 @@ def solve_path(design: Design, poses=None, lengths=None, *, free=(), fixed_lengt
     kind, items = _items(design, poses, lengths)
     N = items.shape[0]
     progress = as_callback(progress, f"{kind} path: points")
-    opts = dict(options=_with(options, steps=steps, tol=tol), force=force, moment=moment)
+    opts = dict(options=(options or SolveOptions()).replaced(steps=steps, tol=tol),
+                force=force, moment=moment)
     out = blank(N, design.n_legs)
     last = None
     for i, item in enumerate(items):
@@ -188,7 +181,7 @@ def sweep(design: Design, poses=None, lengths=None, *, executor: cf.Executor | N
     N = items.shape[0]
     progress = as_callback(progress, f"{kind} sweep: points")
     opts = {"force": force, "moment": moment, "verdicts": bool(verdicts),
-            "options": _with(options, steps=steps, tol=tol)}
+            "options": (options or SolveOptions()).replaced(steps=steps, tol=tol)}
     own = executor is None
     workers = os.cpu_count() or 1
     if chunk_size is None:

@@ -20,12 +20,10 @@ from ..model.design import BASE_JOINTS, Design
 from .kernels import layout as K
 from ..model.rod import AIR_DENSITY
 
-__all__ = ["Packed", "pack", "packed", "load_vector", "leg_inertia", "leg_damping", "platform_array",
-           "set_platform_load", "step_unknown_scales", "step_options", "platform_motion",
-           "perturbation_positions", "step_tensions", "rod_points",
-           "scales", "leg_sizes", "unknown_scales", "frames", "plate_geometry", "base_forces",
-           "base_moments",
-           "base_tangents", "tensions"]
+__all__ = ["Packed", "pack", "packed", "load_vector", "leg_inertia", "leg_damping",
+           "platform_array", "set_platform_load", "step_unknown_scales", "step_options",
+           "platform_motion", "perturbation_positions", "step_tensions", "rod_points",
+           "scales", "leg_sizes", "plate_geometry", "base_forces"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -38,11 +36,12 @@ class Packed:
     (3,) platform weight (N); load0 (NLOAD,) the load array with no applied load
     (:meth:`load`); sizes each leg's number of base unknowns (= residuals), nx their
     sum; EI the mean bending stiffness (N m^2) of the force scale; Rb, Ra (n, 3, 3) each
-    leg's base and tip frames (see :func:`frames`); plates the plate and contact
+    leg's base and tip frames (platform frame for Ra: the rod leaves its hole along
+    Rb e3 and meets the platform along Ra e3); plates the plate and contact
     geometry (radii (n,) m, base points, hole axes, attachment points and axes in the
-    platform frame); held (6,) bool, the pose coordinates a guide holds; spherical (n,)
-    bool, the spherical bases; memo: the solver's own per-design results (its reference
-    configurations), kept as long as the design lives.
+    platform frame); held (6,) bool, the pose coordinates a guide holds; memo: the
+    solver's own per-design results (its reference configurations), kept as long as the
+    design lives.
     """
 
     P: np.ndarray
@@ -55,7 +54,6 @@ class Packed:
     Ra: np.ndarray
     plates: tuple
     held: np.ndarray
-    spherical: np.ndarray
     memo: dict = field(default_factory=dict, repr=False)
 
     @property
@@ -67,6 +65,11 @@ class Packed:
     def nx(self) -> int:
         """Number of leg unknowns (the sum of ``sizes``)."""
         return sum(self.sizes)
+
+    @property
+    def spherical(self) -> np.ndarray:
+        """(n,) bool: the legs with a spherical base joint."""
+        return self.leg_flags[:, K.FL_BASE] == K.SPHERICAL
 
     @property
     def arrays(self) -> tuple:
@@ -208,8 +211,7 @@ def _packed(design: Design) -> Packed:
     out = Packed(P=P, leg_flags=leg_flags, weight=weight, load0=load0,
                  sizes=tuple(int(kernels.leg_size(leg_flags[i])) for i in range(n)),
                  EI=design.bending_stiffness, Rb=Rb, Ra=Ra, plates=plates,
-                 held=np.array(design.held_mask, dtype=bool),
-                 spherical=np.array([leg.base_joint == "spherical" for leg in design.legs]))
+                 held=np.array(design.held_mask, dtype=bool))
     _read_only(out)
     return out
 
@@ -218,8 +220,7 @@ def _read_only(p: Packed) -> None:
     """Make the arrays of ``p`` read-only (numba compiles a kernel once per array type,
     a writable array being another type, and the compiled module declares read-only
     ones)."""
-    for a in (p.P, p.leg_flags, p.weight, p.load0, p.Rb, p.Ra, p.held, p.spherical,
-              *p.plates):
+    for a in (p.P, p.leg_flags, p.weight, p.load0, p.Rb, p.Ra, p.held, *p.plates):
         if a.flags.writeable:
             a.setflags(write=False)
 
@@ -367,27 +368,10 @@ def leg_sizes(design: Design) -> list[int]:
     return list(pack(design).sizes)
 
 
-def unknown_scales(design: Design, lengths) -> np.ndarray:
-    """:meth:`Packed.unknown_scales` of the design."""
-    return pack(design).unknown_scales(lengths)
-
-
 def base_forces(unknowns) -> np.ndarray:
     """(..., n, 3) internal force n(0) at each leg's base (N, base frame), from leg
     unknowns in the kernels' layout (..., n, NX)."""
     return np.array(unknowns)[..., K.X_N:K.X_N + 3].copy()
-
-
-def base_moments(design: Design, unknowns) -> np.ndarray:
-    """:meth:`Packed.base_moments` of the design."""
-    return pack(design).base_moments(unknowns)
-
-
-def frames(design: Design) -> tuple[np.ndarray, np.ndarray]:
-    """(n, 3, 3) each leg's base frame Rb and tip frame Ra (platform frame): the rod
-    leaves its hole along Rb e3 and meets the platform along Ra e3. Read-only."""
-    p = pack(design)
-    return p.Rb, p.Ra
 
 
 def plate_geometry(design: Design) -> tuple:
@@ -395,15 +379,3 @@ def plate_geometry(design: Design) -> tuple:
     (n, 3), attachment points (n, 3, platform frame), attachment axes (n, 3, platform
     frame)), what the plate and contact verdicts read."""
     return pack(design).plates
-
-
-def base_tangents(design: Design, unknowns) -> np.ndarray:
-    """:meth:`Packed.base_tangents` of the design."""
-    return pack(design).base_tangents(unknowns)
-
-
-def tensions(design: Design, unknowns) -> np.ndarray:
-    """:meth:`Packed.tensions` of the design."""
-    return pack(design).tensions(unknowns)
-
-

@@ -85,6 +85,11 @@ class SolveOptions:
         """The options as keyword arguments of forward, inverse and solve."""
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
 
+    def replaced(self, **given) -> "SolveOptions":
+        """These options with each keyword given (not None) in its field's place: how a
+        keyword beside ``options=`` takes precedence, everywhere one does."""
+        return dataclasses.replace(self, **{k: v for k, v in given.items() if v is not None})
+
 
 @dataclass(frozen=True)
 class Strategy:
@@ -119,20 +124,19 @@ class Strategy:
     unverified: bool = False
 
     def __str__(self) -> str:
+        ended = None if self.guess_ends is None else (
+            f"the path from the guess ends (a fold) {100 * self.guess_ends:.0f}% of the way "
+            f"to this target")
         if self.cold is not None:
-            text = str(self.cold)
-            if self.guess_ends is not None:
-                text += (f"; the path from the guess ends (a fold) "
-                         f"{100 * self.guess_ends:.0f}% of the way to this target")
+            text = str(self.cold) + ("" if ended is None else f"; {ended}")
             if self.given_failed:
                 text += "; Newton from the given start did not converge"
             return text
-        if self.guess_ends is not None:   # fallback=False: where the path ended
-            return (f"the path from the guess ends (a fold) {100 * self.guess_ends:.0f}% of "
-                    f"the way to this target")
+        if ended is not None:   # fallback=False: where the path ended
+            return ended
         text = self.method
-        if self.method == "continuation from the guess" or (
-                self.method == "continuation from the reference configuration"):
+        if self.method in ("continuation from the guess",
+                           "continuation from the reference configuration"):
             text += f" in {io.count(self.steps, 'step')}"
         elif self.method == "continuation from an easy configuration":
             text = f"continuation in {io.count(self.steps, 'step')} from an easy configuration"

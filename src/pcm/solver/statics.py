@@ -492,12 +492,10 @@ def solve(design: Design, lengths, position, rotvec, free_mask, *, force=None, m
         tol, max_iter and fallback as one value; a keyword given here as well (not None)
         takes precedence over its field.
     """
-    o = (options or SolveOptions()).kwargs()
-    o.update({k: v for k, v in dict(start=start, steps=steps, scheme=scheme, tol=tol,
-                                    max_iter=max_iter, fallback=fallback).items()
-              if v is not None})
+    o = (options or SolveOptions()).replaced(start=start, steps=steps, scheme=scheme,
+                                             tol=tol, max_iter=max_iter, fallback=fallback)
     start, steps, scheme, tol, max_iter, fallback = (
-        o[k] for k in ("start", "steps", "scheme", "tol", "max_iter", "fallback"))
+        o.start, o.steps, o.scheme, o.tol, o.max_iter, o.fallback)
     n = design.n_legs
     free = np.asarray(free_mask, dtype=bool)
     if free.shape != (n + 6,) or free.sum() != 6:

@@ -115,8 +115,7 @@ def strain_of(state, steps: int | None = None) -> Strain:
     out = {k: [] for k in KINDS}
     at = []
     for leg, st in zip(state.design.legs, state.rod_states(steps)):
-        e = st.strain if isinstance(st, RodState) and st._rod is not None else \
-            along(leg.rod, st["R"], st["n"], st["m"])
+        e = along(leg.rod, st["R"], st["n"], st["m"])
         for k in KINDS:
             out[k].append(float(e[k].max()))
         at.append(float(st["s"][int(np.argmax(e["equivalent"]))]))
