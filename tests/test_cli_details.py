@@ -118,7 +118,7 @@ def test_json_floats_have_meaningful_digits(capsys):
 VOCABULARY = re.compile(
     r"(d?(x|y|z)_mm|(rx|ry|rz)_deg|L\d+_mm|T\d+_N|leg|length_mm|tension_N|"
     r"base_f[xyz]_N|base_m[xyz]_Nmm|converged|residual|stable|admissible|clearance_mm|"
-    r"flags|on_branch|jump|load_N)$")
+    r"flags|on_branch|jump|load_N|strain\d+)$")
 
 
 def test_one_name_per_quantity(tmp_path, capsys):

@@ -39,7 +39,8 @@ class Packed:
     leg's base and tip frames (platform frame for Ra: the rod leaves its hole along
     Rb e3 and meets the platform along Ra e3); plates the plate and contact
     geometry (radii (n,) m, base points, hole axes, attachment points and axes in the
-    platform frame); held (6,) bool, the pose coordinates a guide holds; memo: the
+    platform frame); held (6,) bool, the pose coordinates a guide holds; yield_strain
+    (n,) each leg's rod's yield strain (NaN where its rod sets none); memo: the
     solver's own per-design results (its reference configurations), kept as long as the
     design lives.
     """
@@ -54,6 +55,7 @@ class Packed:
     Ra: np.ndarray
     plates: tuple
     held: np.ndarray
+    yield_strain: np.ndarray
     memo: dict = field(default_factory=dict, repr=False)
 
     @property
@@ -70,6 +72,16 @@ class Packed:
     def spherical(self) -> np.ndarray:
         """(n,) bool: the legs with a spherical base joint."""
         return self.leg_flags[:, K.FL_BASE] == K.SPHERICAL
+
+    def overstrained(self, equivalent) -> list:
+        """Per equilibrium, whether a leg's equivalent strain (..., n) exceeds its rod's
+        yield strain (a list over the leading axis, or one value): None where no rod
+        sets one (not tested), else a bool."""
+        eq = np.asarray(equivalent, dtype=float)
+        if np.isnan(self.yield_strain).all():
+            return [None] * len(eq) if eq.ndim > 1 else None
+        over = (eq > self.yield_strain).any(axis=-1)     # NaN limits compare False
+        return [bool(o) for o in over] if eq.ndim > 1 else bool(over)
 
     @property
     def arrays(self) -> tuple:
@@ -211,7 +223,9 @@ def _packed(design: Design) -> Packed:
     out = Packed(P=P, leg_flags=leg_flags, weight=weight, load0=load0,
                  sizes=tuple(int(kernels.leg_size(leg_flags[i])) for i in range(n)),
                  EI=design.bending_stiffness, Rb=Rb, Ra=Ra, plates=plates,
-                 held=np.array(design.held_mask, dtype=bool))
+                 held=np.array(design.held_mask, dtype=bool),
+                 yield_strain=np.array([np.nan if leg.rod.yield_strain is None
+                                        else leg.rod.yield_strain for leg in design.legs]))
     _read_only(out)
     return out
 
@@ -220,7 +234,8 @@ def _read_only(p: Packed) -> None:
     """Make the arrays of ``p`` read-only (numba compiles a kernel once per array type,
     a writable array being another type, and the compiled module declares read-only
     ones)."""
-    for a in (p.P, p.leg_flags, p.weight, p.load0, p.Rb, p.Ra, p.held, *p.plates):
+    for a in (p.P, p.leg_flags, p.weight, p.load0, p.Rb, p.Ra, p.held, p.yield_strain,
+              *p.plates):
         if a.flags.writeable:
             a.setflags(write=False)
 
@@ -242,6 +257,8 @@ def _pack(design: Design):
         P[i, K.P_USTAR:K.P_USTAR + 3] = rod.precurvature
         P[i, K.P_FORCE:K.P_FORCE + 3] = rod.line_force(design.gravity)
         P[i, K.P_MOMENT:K.P_MOMENT + 3] = rod.distributed_moment
+        P[i, K.P_RADIUS] = rod.diameter / 2.0
+        P[i, K.P_G_OVER_E] = rod.shear_modulus / rod.youngs_modulus
         leg_flags[i, K.FL_BASE] = (K.TORSION_FREE, K.CLAMPED, K.SPHERICAL)[
             BASE_JOINTS.index(leg.base_joint)]
         leg_flags[i, K.FL_TIP] = leg.platform_joint == "spherical"

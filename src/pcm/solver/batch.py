@@ -20,14 +20,19 @@ import numpy as np
 from .. import io
 from ..io import POSE_UNITS
 from ..model import so3
+from ..engine import kernels as K
 from .results import noise_floors
+from .strain import KINDS
 from .verdicts import assess_chain
 
 __all__ = ["Batch", "Grid", "blank", "put", "put_chain", "merge"]
 
 #: The per-point arrays of a batch, in the order of its fields.
 ARRAYS = ("lengths", "tensions", "position", "rotvec", "converged", "residual",
-          "iterations", "stable", "admissible", "on_branch", "clearance")
+          "iterations", "stable", "admissible", "on_branch", "clearance", "strain",
+          "strain_at")
+#: The arrays computed with the verdicts (None without them).
+VERDICT_ARRAYS = ("stable", "admissible", "clearance", "flags", "strain", "strain_at")
 
 
 @dataclass(frozen=True, eq=False)
@@ -61,7 +66,10 @@ class Batch:
     Verdicts (see :class:`pcm.solver.results.Solution`), computed when ``verdicts`` is
     True: stable, admissible, on_branch : shape, bool (False where not converged); clearance :
     shape, smallest rod-rod gap (m, NaN where not tested); flags : nested lists of shape
-    ``shape`` whose items are tuples of flag names. path : True for a path solved in
+    ``shape`` whose items are tuples of flag names; strain : shape + (n, 4) each leg's
+    largest strains at the outer surface (dimensionless; bending, axial, shear,
+    equivalent: :data:`pcm.solver.strain.KINDS`), strain_at : shape + (n,) the arc length
+    (m, from the base) where the equivalent is largest (NaN where not converged). path : True for a path solved in
     order (each point's on_branch: on the path's branch). grid : the axes of a 2-D batch
     (a workspace slice), else None. strategies : {how a solve started: points}, where
     counted. design_name : the design's name.
@@ -83,6 +91,8 @@ class Batch:
     on_branch: np.ndarray | None = None
     clearance: np.ndarray | None = None
     flags: list | None = None
+    strain: np.ndarray | None = None
+    strain_at: np.ndarray | None = None
     grid: Grid | None = None
     strategies: dict = field(default_factory=dict)
     design_name: str = ""
@@ -101,7 +111,7 @@ class Batch:
             flags = [flags[i * shape[1]:(i + 1) * shape[1]] for i in range(shape[0])]
         out["flags"] = flags
         if not verdicts:
-            for key in ("stable", "admissible", "clearance", "flags"):
+            for key in VERDICT_ARRAYS:
                 out[key] = None
         return cls(kind=kind, inputs=inputs, verdicts=verdicts, grid=grid, **out, **kw)
 
@@ -119,7 +129,8 @@ class Batch:
 
     @property
     def n_flagged(self) -> int:
-        """Number of converged points with a flag (unstable, inadmissible, distant)."""
+        """Number of converged points with a flag (unstable, inadmissible, distant,
+        overstrained)."""
         return 0 if self.flags is None else sum(1 for f in self._flat_flags() if f)
 
     def _flat_flags(self) -> list:
@@ -186,7 +197,7 @@ class Batch:
             return (f"workspace slice {self.vary[0]} ({ua}) x {self.vary[1]} ({ub}), "
                     f"{self.a.size} x {self.b.size} points: {n - self.n_failed} converged, "
                     f"{self.n_failed} failed, {self.n_flagged} flagged (unstable, "
-                    f"inadmissible or on a distant branch)")
+                    f"inadmissible, overstrained or on a distant branch)")
         text = (f"{self.kind} {'path' if self.path else 'sweep'}: {n - self.n_failed} of {n} "
                 f"points converged, {self.n_failed} failed")
         return text + (f", {self.n_flagged} flagged" if self.verdicts
@@ -220,7 +231,8 @@ class Batch:
         """JSON-ready, user units, every list shaped as the batch: kind, (a grid:) vary
         and its axes a_values_<unit>, b_values_<unit>; the pose position_mm and
         rotation_deg, lengths_mm, tensions_N, converged, residual, verdicts, with
-        verdicts stable, admissible, on_branch, clearance_mm and flags (null where not
+        verdicts stable, admissible, on_branch, clearance_mm, flags, strain {bending,
+        axial, shear, equivalent: shaped as lengths_mm} and strain_at_mm (null where not
         converged), and the counts points, failed, flagged."""
         out = {"kind": self.kind}
         if self.grid is not None:
@@ -240,7 +252,10 @@ class Batch:
             out.update(stable=self.stable.tolist(), admissible=self.admissible.tolist(),
                        on_branch=self.on_branch.tolist(),
                        clearance_mm=io.to_list(self.clearance * io.MM),
-                       flags=nest(self.flags))
+                       flags=nest(self.flags),
+                       strain={k: io.to_list(self.strain[..., j])
+                               for j, k in enumerate(KINDS)},
+                       strain_at_mm=io.to_list(self.strain_at * io.MM))
         out.update(points=int(self.converged.size), failed=self.n_failed,
                    flagged=self.n_flagged)
         return out
@@ -252,6 +267,7 @@ class Batch:
         if self.verdicts:
             extra = dict(stable=self.stable, admissible=self.admissible,
                          on_branch=self.on_branch, clearance=self.clearance,
+                         strain=self.strain, strain_at=self.strain_at,
                          flags=np.array(["+".join(f) for f in self._flat_flags()]
                                         ).reshape(self.shape))
         if self.grid is not None:
@@ -266,30 +282,35 @@ class Batch:
         """Write one row per point in user units. A list: the pose x_mm .. rz_deg (mm,
         rotation vector in deg), converged, residual, the lengths L1_mm .. Ln_mm and the
         tensions T1_N .. Tn_N, then (with verdicts) stable, admissible, clearance_mm,
-        flags (names joined by '+'), on_branch; the pose and length columns have the
+        flags (names joined by '+'), on_branch and each leg's largest equivalent strain
+        strain1 .. strainn (dimensionless); the pose and length columns have the
         names of the CLI's path inputs (pcm ik --poses, pcm fk --lengths-file), so a
         path's output is the next one's input. A grid: its two coordinates (their units
         in the names), converged, residual, L1_mm .. Ln_mm, T1_N .. Tn_N, stable,
-        admissible, flags. Failed points hold nan. Raises OSError."""
+        admissible, flags, strain1 .. strainn. Failed points hold nan. Raises OSError."""
         n = self.lengths.shape[-1]
         LT = [f"L{i + 1}_mm" for i in range(n)] + [f"T{i + 1}_N" for i in range(n)]
         flat = {k: getattr(self, k).reshape(self.converged.size, *getattr(self, k).shape[
             len(self.shape):]) for k in ("lengths", "tensions", "position", "rotvec",
                                          "converged", "residual")}
         flags = self._flat_flags()
+        eps = [f"strain{i + 1}" for i in range(n)]
+        if self.strain is not None:
+            flat["strain"] = self.strain[..., KINDS.index("equivalent")].reshape(-1, n)
         if self.grid is not None:
             head = list(self.grid.columns()) + ["converged", "residual"] + LT + [
-                "stable", "admissible", "flags"]
+                "stable", "admissible", "flags"] + eps
             st, ad = self.stable.ravel(), self.admissible.ravel()
             coords = [(a, b) for a in self.a_values for b in self.b_values]
             rows = [[*coords[k], bool(flat["converged"][k]), flat["residual"][k],
                      *(flat["lengths"][k] * io.MM), *flat["tensions"][k], bool(st[k]),
-                     bool(ad[k]), "+".join(flags[k])] for k in range(len(coords))]
+                     bool(ad[k]), "+".join(flags[k]), *flat["strain"][k]]
+                    for k in range(len(coords))]
             io.write_csv(path, head, rows)
             return
         head = io.POSE_COLUMNS + ["converged", "residual"] + LT
         if self.verdicts:
-            head += ["stable", "admissible", "clearance_mm", "flags", "on_branch"]
+            head += ["stable", "admissible", "clearance_mm", "flags", "on_branch"] + eps
         rows = []
         for i in range(self.converged.size):
             row = [*io.pose_user(flat["position"][i], flat["rotvec"][i]),
@@ -298,7 +319,7 @@ class Batch:
             if self.verdicts:
                 row += [bool(self.stable[i]), bool(self.admissible[i]),
                         self.clearance[i] * io.MM, "+".join(flags[i]),
-                        bool(self.on_branch[i])]
+                        bool(self.on_branch[i]), *flat["strain"][i]]
             rows.append(row)
         io.write_csv(path, head, rows)
 
@@ -313,7 +334,8 @@ def blank(k: int, n: int) -> dict:
             "converged": np.zeros(k, dtype=bool), "residual": np.full(k, np.nan),
             "iterations": np.zeros(k, dtype=int), "stable": np.zeros(k, dtype=bool),
             "admissible": np.zeros(k, dtype=bool), "on_branch": np.zeros(k, dtype=bool),
-            "clearance": np.full(k, np.nan), "flags": [()] * k}
+            "clearance": np.full(k, np.nan), "flags": [()] * k,
+            "strain": np.full((k, n, len(KINDS)), np.nan), "strain_at": np.full((k, n), np.nan)}
 
 
 def put(out: dict, i: int, s, verdicts: bool) -> None:
@@ -334,6 +356,9 @@ def put(out: dict, i: int, s, verdicts: bool) -> None:
             out["admissible"][i] = bool(s.admissible)
             out["clearance"][i] = s.clearance
             out["flags"][i] = tuple(f.value for f in s.flags)
+            e = s.strain
+            out["strain"][i] = np.stack([getattr(e, k) for k in KINDS], axis=-1)
+            out["strain_at"][i] = e.at
 
 
 def put_chain(out: dict, c, ok, verdicts: bool, on_branch: bool) -> None:
@@ -358,6 +383,10 @@ def put_chain(out: dict, c, ok, verdicts: bool, on_branch: bool) -> None:
         out["stable"][ok] = v["stable"][ok]
         out["admissible"][ok] = v["admissible"][ok]
         out["clearance"][ok] = v["clearance"][ok]
+        peaks = c.verdicts["peaks"][ok]
+        out["strain"][ok] = peaks[..., [K.PK_BENDING, K.PK_AXIAL, K.PK_SHEAR,
+                                        K.PK_EQUIVALENT]]
+        out["strain_at"][ok] = peaks[..., K.PK_AT]
         for j in np.nonzero(ok)[0]:
             out["flags"][j] = tuple(f.value for f in v["flags"][j])
 

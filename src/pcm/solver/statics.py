@@ -865,8 +865,9 @@ class Chain:
     kernel status codes, residual (N,) (scaled, in the scales its solve started from),
     iterations (N,); with verdicts, their compiled data (pcm.engine.kernels.sweeps:
     _verdict_data): schur (N, 6, 6), ncp (N, n), base_depth, platform_depth,
-    curvature (N, n), gaps (N, n, n), scales (N, 3), valid where converged (point 0
-    excepted: ``first`` has its own)."""
+    peaks (N, n, NPEAK: curvatures and strains, the kernel layout's PK_ slots), gaps
+    (N, n, n), scales (N, 3), valid where converged (point 0 excepted: ``first`` has its
+    own)."""
 
     first: Solution
     X: np.ndarray
@@ -918,7 +919,8 @@ def chain(first: Solution, given: np.ndarray, tol: float = DEFAULT_TOL,
     kv = k if verdicts else 0
     vout = {"schur": np.full((kv, 6, 6), np.nan), "ncp": np.zeros((kv, n), dtype=np.int64),
             "base_depth": np.zeros((kv, n)), "platform_depth": np.zeros((kv, n)),
-            "gaps": np.full((kv, n, n), np.inf), "curvature": np.zeros((kv, n)),
+            "gaps": np.full((kv, n, n), np.inf),
+            "peaks": np.zeros((kv, n, kernels.NPEAK)),
             "scales": np.zeros((kv, 3))}
     kernels.solve_chain(model, free, np.ascontiguousarray(given, float), _coarse(steps),
                         (float(tol), int(max_iter), float(d.bending_stiffness)),

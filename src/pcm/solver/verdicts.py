@@ -378,8 +378,9 @@ def assess_chain(model, chain, on_branch: bool | None) -> dict:
     """Every converged point's verdicts of a :func:`pcm.solver.statics.chain` run with
     verdicts (its compiled data; point 0 excepted): per point (N,) stable, admissible,
     clearance (m), and flags (N tuples, with the branch's verdict ``on_branch``, the
-    caller's, for every point). Points that did not converge, and point 0, hold False,
-    NaN and ()."""
+    caller's, for every point; OVERSTRAINED where a leg's equivalent strain from the
+    scan exceeds its rod's yield_strain). Points that did not converge, and point 0,
+    hold False, NaN and ()."""
     v = chain.verdicts
     N = chain.status.size
     ok = chain.converged.copy()
@@ -395,12 +396,14 @@ def assess_chain(model, chain, on_branch: bool | None) -> dict:
                                        chain.first.steps,
                                        kernels.SCHEME_NAMES.index(chain.first.scheme),
                                        v["base_depth"][ok], v["platform_depth"][ok],
-                                       v["gaps"][ok], v["curvature"][ok])
+                                       v["gaps"][ok],
+                                       v["peaks"][ok][..., kernels.PK_CURVATURE])
         stable[ok] = st
         admissible[ok] = [not g for g in geo]
         clearance[ok] = clr
-        for j, s_, g in zip(np.nonzero(ok)[0], st, geo):
-            flags[j] = flags_of(bool(s_), g, on_branch)
+        over = model.overstrained(v["peaks"][ok][..., kernels.PK_EQUIVALENT])
+        for j, s_, g, o in zip(np.nonzero(ok)[0], st, geo, over):
+            flags[j] = flags_of(bool(s_), g, on_branch, o)
     return {"stable": stable, "admissible": admissible, "clearance": clearance,
             "flags": flags}
 
@@ -418,11 +421,12 @@ def assess(model, lengths, X, pc, Rp, load, scales, steps: int, scheme: int) -> 
     cps = np.zeros((n, kernels.MAXCP))
     ncp = np.zeros(n, dtype=np.int64)
     centres = np.zeros((n, steps + 1, 3))
-    curvature = np.zeros(n)
+    peaks = np.zeros((n, kernels.NPEAK))
     kernels.verdict_scan(P, leg_flags, np.array(lengths, dtype=float), np.array(X, dtype=float),
                          np.array(pc, dtype=float), np.array(Rp, dtype=float), load,
                          np.asarray(scales, dtype=float), steps, scheme, J, r, cps, ncp,
-                         centres, curvature)
+                         centres, peaks)
+    curvature = peaks[:, kernels.PK_CURVATURE]
     points = [[float(v) for v in cps[i, :min(int(ncp[i]), kernels.MAXCP)]] for i in range(n)]
     try:
         S = schur_from_jacobian(J, n)

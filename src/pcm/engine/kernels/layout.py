@@ -23,6 +23,8 @@ Leg parameter vector ``P`` (NP floats), one per leg:
     P_USTAR (3)     u*, rod frame (1/m)
     P_FORCE (3)     distributed force f (N/m), global
     P_MOMENT (3)    distributed moment l (N m / m), global
+    P_RADIUS (1)    the outer radius r (m): the surface where the strains are largest
+    P_G_OVER_E (1)  G / E, the shear modulus over Young's modulus
 
 Leg flags (NFLAGS int64 per leg; ``leg_flags`` (n, NFLAGS) for the robot, ``flags`` for
 one leg's row, in the kernels, packing and the solver alike): FL_BASE the base joint code
@@ -60,7 +62,7 @@ track_step() puts its quasi-Newton iterations in I_QN.
 
 from __future__ import annotations
 
-NP = 42
+NP = 44
 P_BASE = 0
 P_RB = 3
 P_TIP = 12
@@ -71,6 +73,8 @@ P_VSTAR = 30
 P_USTAR = 33
 P_FORCE = 36
 P_MOMENT = 39
+P_RADIUS = 42
+P_G_OVER_E = 43
 
 NFLAGS = 3
 FL_BASE = 0
@@ -218,6 +222,20 @@ SCHEME_NAMES = ("rk4", "rk6")
 
 #: Conjugate points stored per leg by verdict_scan (more are counted, not stored).
 MAXCP = 8
+
+# Per-leg peaks recorded by the verdicts' scan (NPEAK floats per leg, ``peaks``): the
+# largest bending curvature |u_x, u_y| (1/m, PK_CURVATURE: the polylines' chord error),
+# the largest strains at the outer surface (dimensionless; pcm.solver.strain defines
+# them): PK_BENDING r |m_x, m_y| / EI, PK_AXIAL |n_z| / EA, PK_SHEAR r |m_z| / GJ and
+# PK_EQUIVALENT the von Mises equivalent, and PK_AT the arc length (m, from the base)
+# where the equivalent is largest; moment and force in the rod frame.
+NPEAK = 6
+PK_CURVATURE = 0
+PK_BENDING = 1
+PK_AXIAL = 2
+PK_SHEAR = 3
+PK_EQUIVALENT = 4
+PK_AT = 5
 
 #: Largest contraction THETA accepted by follow(): a step whose Newton iteration takes
 #: full steps, each contracting by at least 4x, starts inside the Newton-Kantorovich ball

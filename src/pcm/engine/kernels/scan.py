@@ -11,7 +11,8 @@ from .linalg import _det
 from .residuals import _assemble_dense, _eval_leg, _hold, _platform_terms, eval_work
 from .rod import WORK_SHAPE, integrate
 from .layout import (
-    FL_BASE, FL_TIP, MAXDIR, P_KBT_INV, P_USTAR, ST)
+    FL_BASE, FL_TIP, MAXDIR, NPEAK, P_FORCE, P_G_OVER_E, P_KBT_INV, P_KSE_INV, P_RADIUS,
+    P_USTAR, PK_AT, PK_AXIAL, PK_BENDING, PK_CURVATURE, PK_EQUIVALENT, PK_SHEAR, ST, X_N)
 from .counts import leg_size, leg_unknowns, unknown_scale
 
 
@@ -167,15 +168,54 @@ def _leg_conjugate_points(P, flags, L, x, nsteps, scheme, scales, rec_all, out):
 
 
 @njit(cache=True)
+def _leg_peaks(P, L, x, nsteps, rec_all, centres, peaks):
+    """One leg's centreline (nsteps + 1, 3) at the grid points and its peaks (NPEAK,
+    layout's PK_ slots) from its recorded states rec_all[:, 0] (p, R row-major, m; n(s)
+    = n(0) - f s with n(0) = x[X_N:X_N + 3]): the strains of pcm.solver.strain at the
+    outer surface, from the rod-frame force R^T n and moment R^T m."""
+    r = P[P_RADIUS]
+    ge = P[P_G_OVER_E]
+    for c in range(NPEAK):
+        peaks[c] = 0.0
+    for q in range(nsteps + 1):
+        y = rec_all[q, 0]
+        s = L * q / nsteps
+        for i in range(3):
+            centres[q, i] = y[i]
+        m0 = y[12]
+        m1 = y[13]
+        m2 = y[14]
+        n0 = x[X_N] - P[P_FORCE] * s
+        n1 = x[X_N + 1] - P[P_FORCE + 1] * s
+        n2 = x[X_N + 2] - P[P_FORCE + 2] * s
+        k0 = P[P_KBT_INV] * (y[3] * m0 + y[6] * m1 + y[9] * m2)      # u - u*, rod frame
+        k1 = P[P_KBT_INV + 1] * (y[4] * m0 + y[7] * m1 + y[10] * m2)
+        k2 = P[P_KBT_INV + 2] * (y[5] * m0 + y[8] * m1 + y[11] * m2)
+        u0 = k0 + P[P_USTAR]
+        u1 = k1 + P[P_USTAR + 1]
+        peaks[PK_CURVATURE] = max(peaks[PK_CURVATURE], np.sqrt(u0 * u0 + u1 * u1))
+        bending = r * np.sqrt(k0 * k0 + k1 * k1)
+        axial = abs(P[P_KSE_INV + 2] * (y[5] * n0 + y[8] * n1 + y[11] * n2))
+        shear = r * abs(k2)
+        eq = np.sqrt((axial + bending) ** 2 + 3.0 * (ge * shear) ** 2)
+        peaks[PK_BENDING] = max(peaks[PK_BENDING], bending)
+        peaks[PK_AXIAL] = max(peaks[PK_AXIAL], axial)
+        peaks[PK_SHEAR] = max(peaks[PK_SHEAR], shear)
+        if q == 0 or eq > peaks[PK_EQUIVALENT]:
+            peaks[PK_EQUIVALENT] = eq
+            peaks[PK_AT] = s
+
+
+@njit(cache=True)
 def scan_state(Pm, leg_flags, L, X, pc, Rp, load, scales, nsteps, scheme, work, cps, ncp, centres,
-               curvature):
+               peaks):
     """The Jacobian blocks and what the verdicts need of one equilibrium, from one
     integration per leg: work = (r_all, A_all, B_all, C_all, D_all, Y, W) gets what
     evaluate(want_jac=True, want_L=True) gives (the same arithmetic); cps (n, MAXCP),
     ncp (n,): each leg's conjugate points with its ends held (_leg_conjugate_points);
     centres (n, nsteps + 1, 3): the centrelines at the grid points (m, base frame);
-    curvature (n,): the largest bending curvature |u_x, u_y| of each leg on the grid
-    (1/m). Returns the balance residual (6,)."""
+    peaks (n, NPEAK): each leg's largest bending curvature and strains on the grid, and
+    where (layout's PK_ slots). Returns the balance residual (6,)."""
     n = Pm.shape[0]
     r_all, A_all, B_all, C_all, D_all, Y, W = work
     Dc = np.zeros((6, 7))
@@ -198,18 +238,7 @@ def scan_state(Pm, leg_flags, L, X, pc, Rp, load, scales, nsteps, scheme, work, 
                 D_all[i, n + c] += Dc[i, 1 + c]
         ncp[leg] = _leg_conjugate_points(P, leg_flags[leg], L[leg], X[leg], nsteps, scheme,
                                          scales, rec_all, cps[leg])
-        kmax = 0.0
-        for q in range(nsteps + 1):
-            y = rec_all[q, 0]
-            for i in range(3):
-                centres[leg, q, i] = y[i]
-            m0 = y[12]
-            m1 = y[13]
-            m2 = y[14]
-            u0 = P[P_KBT_INV] * (y[3] * m0 + y[6] * m1 + y[9] * m2) + P[P_USTAR]
-            u1 = P[P_KBT_INV + 1] * (y[4] * m0 + y[7] * m1 + y[10] * m2) + P[P_USTAR + 1]
-            kmax = max(kmax, np.sqrt(u0 * u0 + u1 * u1))
-        curvature[leg] = kmax
+        _leg_peaks(P, L[leg], X[leg], nsteps, rec_all, centres[leg], peaks[leg])
     Dp = np.zeros((6, 6))
     _platform_terms(load, pc, Rp, scales, bal, Dp)
     for i in range(6):
@@ -221,15 +250,15 @@ def scan_state(Pm, leg_flags, L, X, pc, Rp, load, scales, nsteps, scheme, work, 
 
 @njit(cache=True)
 def verdict_scan(Pm, leg_flags, L, X, pc, Rp, load, scales, nsteps, scheme, J, r, cps, ncp,
-                 centres, curvature):
+                 centres, peaks):
     """Everything the verdicts on an equilibrium need, from one integration per leg
     (scan_state), with the Jacobian dense: J, r the residual and full Jacobian as
     jacobian_dense (rows: leg residuals, then the balance; columns: leg unknowns, then
-    [L_1..L_n], pc, psi); cps, ncp, centres, curvature as scan_state's."""
+    [L_1..L_n], pc, psi); cps, ncp, centres, peaks as scan_state's."""
     work = eval_work(Pm.shape[0])
     r_all, A_all, B_all, C_all, D_all, _, _ = work
     bal = scan_state(Pm, leg_flags, L, X, pc, Rp, load, scales, nsteps, scheme, work, cps, ncp,
-                     centres, curvature)
+                     centres, peaks)
     _assemble_dense(leg_flags, leg_unknowns(leg_flags), r_all, A_all, B_all, C_all, D_all, bal, r, J)
 
 

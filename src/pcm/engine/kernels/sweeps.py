@@ -176,20 +176,21 @@ def _physical(leg_flags, gidx, scales, dX, dy, tangent):
 def _verdict_data(Pm, leg_flags, L, X, pc, Rp, load, scales, nsteps, scheme, geometry, work, k,
                   vout):
     """Row k of the verdict outputs vout = (S, ncp, base_depth, plat_depth, gaps,
-    curvature, scales) at the equilibrium (L, X, pc, Rp), from one scan (scan_state):
+    peaks, scales) at the equilibrium (L, X, pc, Rp), from one scan (scan_state):
     the platform's 6 x 6 Schur complement in the pose (lengths held; NaN when a leg
     block is singular), the legs' conjugate-point counts, the rods' depths beyond their
-    plates, their polylines' surface gaps, their largest curvatures, and the scales
+    plates, their polylines' surface gaps, their peaks (curvatures, strains: layout's
+    PK_ slots), and the scales
     they refer to. geometry = (radii, base points, hole axes, attachment points,
     attachment axes), as packing.plate_geometry. Leaves the blocks in work and returns
     the balance residual."""
     radii, base, axes, attach, attach_axes = geometry
-    out_S, out_ncp, out_base, out_plat, out_gaps, out_curv, out_scales = vout
+    out_S, out_ncp, out_base, out_plat, out_gaps, out_peaks, out_scales = vout
     n = Pm.shape[0]
     cps = np.zeros((n, MAXCP))
     centres = np.zeros((n, nsteps + 1, 3))
     bal = scan_state(Pm, leg_flags, L, X, pc, Rp, load, scales, nsteps, scheme, work, cps,
-                     out_ncp[k], centres, out_curv[k])
+                     out_ncp[k], centres, out_peaks[k])
     r_all, A_all, B_all, C_all, D_all, _, _ = work
     gpose = np.zeros(6, dtype=np.int64)
     for c in range(6):
