@@ -164,3 +164,18 @@ def test_report_numbers_are_the_commands_numbers(reports, name, capsys):
     assert ("comes on top of gravity" in md) == bool(heavy and np.any(d.gravity))
     if kind != "none":
         assert abs(c["critical_load_N"] - float(row[1])) <= 5.1e-5
+    # issue 32: the safe payload (-z) is the smaller of the stability and strain limits
+    # and names the one that binds; with no yield_strain set it is the stability limit
+    payload = re.search(r"^\*\*Largest safe payload\*\* .*$", md, flags=re.M)
+    assert payload is not None
+    payload = payload.group(0)
+    limited = any(leg.rod.yield_strain for leg in d.legs)
+    if kind == "none":
+        assert "none below" in payload
+    elif not limited:
+        shown = float(re.search(r"\): ([0-9.e+-]+) N, set by the stability limit",
+                                payload).group(1))
+        assert shown == pytest.approx(float(row[1]), rel=1e-3)      # 4 digits
+        assert "No yield_strain is set" in payload
+    else:
+        assert "set by the stability limit" in payload or "set by the strain limit" in payload

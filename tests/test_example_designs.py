@@ -20,7 +20,7 @@ from pcm.app.designinfo import ik_free
 
 EXAMPLES = Path(__file__).parents[1] / "examples" / "designs"
 NAMES = ["prototype", "tripod", "spherical", "precurved", "tube", "miniature", "quad", "octo",
-         "pattern_hexapod"]
+         "pattern_hexapod", "niti_pattern"]
 
 
 def check_json(capsys, path):

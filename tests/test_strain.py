@@ -153,3 +153,116 @@ def test_design_check_notes_a_plate_without_inertia_and_no_strain_limit(tmp_path
     path.write_text(path.read_text().replace("mass_kg = 0.03", "mass_kg = 0.03\n"
                     "inertia_kg_m2 = [[1e-5, 0, 0], [0, 1e-5, 0], [0, 0, 2e-5]]"))
     assert designinfo.notes(pcm.load_design(path)) == []
+
+
+NITI = Path(__file__).resolve().parents[1] / "examples" / "designs" / "niti_pattern.toml"
+#: The low pose of issue 32's NiTi robot (examples/designs/niti_pattern.toml: its
+#: [pattern] with major angle 90 deg, yield_strain = 0.04): z = 22 mm, rx = 10 deg,
+#: stable and admissible with its legs bent to about 4.7% equivalent strain.
+LOW = ([0.0, 0.0, 0.022], np.radians([10.0, 0.0, 0.0]))
+
+
+def test_the_niti_robot_low_is_overstrained_and_exits_3(capsys):
+    """Issue 32's robot written as a pattern with yield_strain = 0.04: at its low pose
+    (stable, admissible) the only flag is overstrained, and pcm ik exits 3 with it in
+    the JSON; at its nominal pose (z = 60 mm, 0.86%) it exits 0."""
+    import json
+
+    from pcm.app.cli import main
+    d = pcm.load_design(NITI)
+    sol = d.inverse(*LOW).check()
+    assert sol.stable and sol.admissible and sol.strain.equivalent.max() > 0.04
+    assert [f.value for f in sol.flags] == ["overstrained"]
+    code = main(["ik", "--design", str(NITI), "--position", "0", "0", "22",
+                 "--rotation", "10", "0", "0", "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert code == 3 and out["flags"] == ["overstrained"]
+    assert main(["ik", "--design", str(NITI), "--position", "0", "0", "60"]) == 0
+
+
+def _strain_rows(e) -> np.ndarray:
+    return np.stack([getattr(e, k) for k in pcm.solver.strain.KINDS], axis=-1)
+
+
+def test_a_paths_strain_is_each_points_own(prototype):
+    """A path's strains come from the compiled scan of its verdicts (kernels.scan
+    _leg_peaks), a Solution's from its rod states in NumPy (pcm.solver.strain.along):
+    two codings of the same definitions on the same grid, equal to round-off (1e-10
+    relative; the shear, ~1e-14 here, to 1e-15 absolute), and where along each leg the
+    equivalent is largest, to 1e-9 mm."""
+    poses = np.array([[0.02 * t, 0.01, 0.38, 0.12 * t, 0.05, -0.1 * t]
+                      for t in np.linspace(0.0, 1.0, 4)])
+    path = pcm.solve_path(prototype, poses=poses)
+    assert path.converged.all()
+    d = path.to_dict()
+    assert set(d["strain"]) == set(pcm.solver.strain.KINDS)
+    assert np.shape(d["strain"]["equivalent"]) == (4, 6)
+    for j, pose in enumerate(poses):
+        own = prototype.inverse(pose[:3], pose[3:]).check().strain
+        np.testing.assert_allclose(path.strain[j], _strain_rows(own), rtol=1e-10, atol=1e-15)
+        np.testing.assert_allclose(path.strain_at[j], own.at, rtol=0, atol=1e-12)
+
+
+def test_a_path_flags_overstrained_where_single_solves_do():
+    """The NiTi robot lowered from its nominal pose to its low one in a path: each
+    point's flags are those of the same pose solved alone (overstrained from about
+    z = 25 mm down), the last point's being overstrained only."""
+    d = pcm.load_design(NITI)
+    t = np.linspace(0.0, 1.0, 7)
+    poses = np.c_[np.zeros((7, 2)), 0.06 - 0.038 * t, np.radians(10.0) * t, np.zeros((7, 2))]
+    path = pcm.solve_path(d, poses=poses)
+    assert path.converged.all()
+    alone = [tuple(f.value for f in d.inverse(p[:3], p[3:]).check().flags) for p in poses]
+    assert [tuple(f) for f in path.flags] == alone
+    assert alone[0] == () and alone[-1] == ("overstrained",)
+
+
+def test_the_strain_limit_of_a_cantilever_is_yield_EI_over_L_r(tmp_path):
+    """The column (clamped base, free top, 300 mm) with yield_strain = 1e-5 under a
+    growing lateral tip force: its root strain reaches the limit at F = y EI / (L r)
+    (5.2 mN; small deflection, 0.3 mm: the moment arm's shortening is ~1e-6 relative),
+    found by strain_limit to 1e-5 relative; the column never buckles, so the safe load
+    is the strain limit."""
+    from pcm.analysis.loading import critical_load, load_sweep, safe_load, strain_limit
+    path = tmp_path / "column.toml"
+    path.write_text(COLUMN.read_text().replace("poisson_ratio = 0.3",
+                                               "poisson_ratio = 0.3\nyield_strain = 1e-5"))
+    column = pcm.load_design(path)
+    rod = column.legs[0].rod
+    expected = 1e-5 * rod.EI / (L * rod.diameter / 2)
+    sweep = load_sweep(column, [L], [1.0, 0.0, 0.0], 4 * expected, steps=8)
+    limit = strain_limit(sweep, tol=1e-7)
+    assert limit.reached and limit.leg == 1
+    assert limit.load_N == pytest.approx(expected, rel=1e-5)
+    assert limit.strain == pytest.approx(1e-5, rel=1e-5)
+    crit = critical_load(column, [L], [1.0, 0.0, 0.0], 4 * expected, steps=8, sweep=sweep)
+    assert safe_load(crit, limit) == (pytest.approx(limit.load_N), "strain")
+
+
+def test_the_safe_payload_is_the_smaller_limit_and_says_which(tmp_path):
+    """The NiTi robot under a load along -z at its nominal lengths: its legs carry 0.85%
+    unloaded, less at first (the load straightens them), and 1.01% at the critical load
+    (a bifurcation at 11.8 N, with the steps of 4.2 N: the limit lies between the last
+    stable step and the critical state). With yield_strain = 0.04 stability binds; with
+    0.0095 (between the two) the strain does, at a load below the
+    critical one where a solve of its own finds the strain at the limit (1e-3 relative);
+    the design report's payload sentence names the binding limit."""
+    from pcm.analysis.loading import critical_load, safe_load, strain_limit
+    from pcm.app.design_report import _payload
+    d = pcm.load_design(NITI)
+    L = d.inverse([0, 0, 0.06]).check().lengths
+    crit = critical_load(d, L, [0, 0, -1], 100.0, steps=24)
+    assert crit.kind == "bifurcation"
+    load, binds = safe_load(crit, strain_limit(crit.sweep, critical=crit))
+    assert binds == "stability" and load == crit.critical_load
+    assert "set by the stability limit" in _payload(d, crit, 100.0)
+    path = tmp_path / "tight.toml"
+    path.write_text(NITI.read_text().replace("yield_strain = 0.04", "yield_strain = 0.0095"))
+    tight = pcm.load_design(path)
+    crit = critical_load(tight, L, [0, 0, -1], 100.0, steps=24)
+    limit = strain_limit(crit.sweep, critical=crit)
+    load, binds = safe_load(crit, limit)
+    assert binds == "strain" and 0.0 < load < crit.critical_load
+    at = tight.forward(L, force=[0, 0, -load]).check()
+    assert at.strain.equivalent.max() == pytest.approx(0.0095, rel=1e-3)
+    assert "set by the strain limit" in _payload(tight, crit, 100.0)

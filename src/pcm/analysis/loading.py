@@ -33,7 +33,8 @@ from .continuation import (continuation, jump_dict, load_derivative, path_rows, 
                            turns_back, load_directions, write_path_csv)
 from .stability import linearise, platform_modes
 
-__all__ = ["LoadSweep", "load_sweep", "CriticalLoad", "critical_load"]
+__all__ = ["LoadSweep", "load_sweep", "CriticalLoad", "critical_load", "StrainLimit",
+           "strain_limit", "safe_load"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -43,8 +44,8 @@ class LoadSweep:
     jump (k,) bool: the step is not connected to the branch followed up to the step
     before (the robot would snap); flags: k tuples of flag names (empty where not
     converged); min_eigenvalue (k,) of the scaled platform stiffness; solutions: the k
-    Solutions. NaN where not converged. Its critical load: :func:`critical_load` with
-    ``sweep=``."""
+    Solutions; moment_direction (3,) N m per N of load, or None. NaN where not
+    converged. Its critical load: :func:`critical_load` with ``sweep=``."""
 
     direction: np.ndarray
     loads: np.ndarray
@@ -58,6 +59,7 @@ class LoadSweep:
     flags: list
     min_eigenvalue: np.ndarray
     solutions: list
+    moment_direction: np.ndarray | None = None
 
     def rows(self) -> list[dict]:
         """The steps as :func:`pcm.analysis.continuation.path_rows` (user units)."""
@@ -161,7 +163,7 @@ def load_sweep(design: Design, lengths, direction, max_load: float, steps: int =
             break
     disp = pos[:k] - pos[0]
     return LoadSweep(direction, loads[:k], pos[:k], disp, rot[:k], ten[:k], conv[:k],
-                     stab[:k], jump[:k], flags[:k], emin[:k], sols[:k])
+                     stab[:k], jump[:k], flags[:k], emin[:k], sols[:k], mdir)
 
 
 @dataclass(frozen=True, eq=False)
@@ -306,3 +308,107 @@ def _kind(design, lengths, direction, mdir, good, hi) -> str:
     r_lam = load_derivative(good, direction, mdir)
     return "limit point" if abs(U[:, -1] @ r_lam) > 1e-3 * np.linalg.norm(r_lam) \
         else "bifurcation"
+
+
+@dataclass(frozen=True, eq=False)
+class StrainLimit:
+    """The load at which the material's limit is reached along a load sweep's branch.
+
+    load_N: the smallest load (N, along the sweep's direction) at which a leg's largest
+    equivalent strain (:mod:`pcm.solver.strain`) reaches its rod's ``yield_strain``,
+    within the bisection's tolerance (0: the unloaded state is already beyond it; inf:
+    no step of the sweep reaches it, or no rod sets a limit); leg: that leg (from 1, or
+    None); strain, yield_strain: its equivalent strain there and its limit
+    (dimensionless); solution: the equilibrium found at load_N (None with inf)."""
+
+    load_N: float
+    leg: int | None
+    strain: float
+    yield_strain: float
+    solution: Solution | None
+
+    @property
+    def reached(self) -> bool:
+        """True when the limit is reached along the sweep."""
+        return bool(np.isfinite(self.load_N))
+
+
+def _strain_ratio(s: Solution, limits: np.ndarray) -> tuple[float, int]:
+    """(largest equivalent strain / yield strain over the legs that set a limit, the
+    leg index) of a converged solution."""
+    q = np.where(np.isnan(limits), -np.inf, s.strain.equivalent / np.where(
+        np.isnan(limits), 1.0, limits))
+    i = int(np.argmax(q))
+    return float(q[i]), i
+
+
+def strain_limit(sweep: LoadSweep, tol: float = 1e-4,
+                 critical: CriticalLoad | None = None) -> StrainLimit:
+    """Where the legs along a load sweep's branch first reach their rods' yield_strain.
+
+    The branch: the sweep's steps followed from zero load up to the first that is
+    unstable, not converged or a jump, that step too when it converged on the branch
+    (past a bifurcation the branch goes on, unstable), and ``critical``'s last stable
+    state (:func:`critical_load` of this sweep) where given. The first of these whose
+    strain reaches the limit brackets it with the one before, and bisection with warm
+    solves continued from the lower one refines it to ``tol`` relative. Rods without a
+    limit are not tested. A strain limit past the critical load is still returned:
+    :func:`safe_load` takes the smaller."""
+    s0 = sweep.solutions[0]
+    design, lengths = s0.design, s0.lengths
+    limits = np.array([np.nan if leg.rod.yield_strain is None else leg.rod.yield_strain
+                       for leg in design.legs])
+    none = StrainLimit(float("inf"), None, float("nan"), float("nan"), None)
+    if np.isnan(limits).all():
+        return none
+    ok = sweep.converged & sweep.stable & ~sweep.jump
+    end = len(ok) if ok.all() else int(np.argmin(ok))
+    points = [(float(sweep.loads[j]), sweep.solutions[j]) for j in range(end)]
+    if end < len(ok) and sweep.converged[end] and not sweep.jump[end]:
+        points.append((float(sweep.loads[end]), sweep.solutions[end]))
+    if critical is not None and critical.solution is not None:
+        points.append((_load_of(critical.solution, sweep), critical.solution))
+    points.sort(key=lambda t: t[0])
+    for j, (lam, s) in enumerate(points):
+        q, i = _strain_ratio(s, limits)
+        if q >= 1.0:
+            break
+    else:
+        return none
+    if j == 0:
+        return StrainLimit(0.0, i + 1, float(s.strain.equivalent[i]), float(limits[i]), s)
+    (lo, good), (hi, top) = points[j - 1], points[j]
+    mdir = sweep.moment_direction
+    while hi - lo > tol * hi:
+        mid = 0.5 * (lo + hi)
+        s = _solve(design, lengths, mid, sweep.direction, mdir, good, fallback=False)
+        if s.converged and s.on_branch and _strain_ratio(s, limits)[0] < 1.0:
+            lo, good = mid, s
+        else:
+            hi = mid
+            if s.converged:
+                top = s
+    q, i = _strain_ratio(top, limits)
+    return StrainLimit(0.5 * (lo + hi), i + 1, float(top.strain.equivalent[i]),
+                       float(limits[i]), top)
+
+
+def _load_of(s: Solution, sweep: LoadSweep) -> float:
+    """The load (N) of a solution along the sweep's direction: its applied force along
+    the direction, or for a pure moment its moment along the moment direction."""
+    if np.any(sweep.direction):
+        return float(np.dot(s.force, sweep.direction))
+    m = sweep.moment_direction
+    return float(np.dot(s.moment, m) / np.dot(m, m))
+
+
+def safe_load(critical: CriticalLoad, strain: StrainLimit) -> tuple[float, str]:
+    """The largest load of a direction that is both stable and within the material's
+    limit (N): the smaller of the critical load and the strain limit, and which binds
+    ("stability", "strain"; "none" when neither is reached: inf)."""
+    if not strain.reached and critical.kind == "none":
+        return float("inf"), "none"
+    if strain.load_N < critical.critical_load:
+        return float(strain.load_N), "strain"
+    return float(critical.critical_load), "stability"
+

@@ -24,7 +24,7 @@ import numpy as np
 
 from .. import __version__, io
 from . import designinfo, plot
-from ..analysis.loading import critical_load
+from ..analysis.loading import critical_load, safe_load, strain_limit
 from ..analysis.reference import with_reference
 from ..analysis.sensitivity import manipulator_jacobian, stiffness
 from ..analysis.stability import buckling_mode
@@ -34,6 +34,7 @@ from ..model.poses import POSE_NAMES
 from .report_writer import (NotComputed, ReportWriter, md_matrix, md_table, report_date,
                             worker_pool)
 from ..solver.results import DEFAULT_SCHEME, DEFAULT_STEPS
+from ..solver.strain import typical_limits_text
 
 __all__ = ["build_design_report", "run_design_sections", "DESIGN_SECTIONS", "SLICE_PAIRS",
            "LOAD_DIRECTIONS", "GRID", "LOAD_STEPS"]
@@ -157,9 +158,13 @@ def _nominal(r: ReportWriter) -> None:
             f"{io.vector(v['position_mm'], 4)} mm, rotation {io.vector(v['rotation_deg'], 4)} "
             f"deg.\n")
         if s.converged:
-            r.w(md_table(["leg", "length (mm)", "tension (N)"],
-                         [[i + 1, f"{L * io.MM:.6f}", io.fixed(T, 6)]
+            e = s.strain
+            r.w(md_table(["leg", "length (mm)", "tension (N)", "largest strain (%)",
+                          "at (mm from the base)"],
+                         [[i + 1, f"{L * io.MM:.6f}", io.fixed(T, 6),
+                           f"{100 * e.equivalent[i]:.3g}", f"{e.at[i] * io.MM:.1f}"]
                           for i, (L, T) in enumerate(zip(s.lengths, v["tensions_N"]))]) + "\n")
+    r.w(_strain_words(d) + "\n")
     if d.nominal_position is not None and sols["ik"] is None:
         r.w("Inverse kinematics is not solved: the platform guide holds coordinates.\n")
     source = sols["fk"] if sols["fk"] is not None else sols["ik"]
@@ -179,6 +184,20 @@ def _nominal(r: ReportWriter) -> None:
     name = r.fig(plot.figure_robot(ref, f"{d.name}: nominal equilibrium, axial force",
                                    color_by="axial"), "design_nominal.png")
     r.w(f"![nominal equilibrium]({name})\n")
+
+
+def _strain_words(d: Design) -> str:
+    """What the strain column is and what it is held against."""
+    limits = sorted({leg.rod.yield_strain for leg in d.legs if leg.rod.yield_strain})
+    what = ("Largest strain: the von Mises equivalent strain at the rods' outer surface "
+            "(bending, axial and torsional shear combined; `pcm ik --json` gives each "
+            "kind).")
+    if limits:
+        return (f"{what} Yield strain of the rods ([rod] yield_strain): "
+                f"{', '.join(f'{100 * y:g}%' for y in limits)}; an equilibrium beyond it "
+                f"is flagged overstrained.")
+    return (f"{what} No yield_strain is set, so no equilibrium is held against a limit; "
+            f"typical elastic limits: {typical_limits_text()}.")
 
 
 def _reference(r: ReportWriter):
@@ -367,7 +386,7 @@ def _critical_loads(r: ReportWriter) -> None:
         f"torsion is a moment about +z of {r_mm:g} N mm per N of load (the load applied "
         f"tangentially at the platform radius); its row gives that load in N and the "
         f"moment in N mm. {_gravity_words(d)}\n")
-    rows, commands, found = [], [], []
+    rows, commands, found, results = [], [], [], {}
     for label, direction, torsion in LOAD_DIRECTIONS:
         if _HELD_BY[label] in d.platform_held:
             rows.append([label, "-", "held by the platform guide", "-", "-", "-"])
@@ -377,6 +396,7 @@ def _critical_loads(r: ReportWriter) -> None:
         args, kw = _load_args(d, lengths, fmax, r_mm, steps, direction, torsion)
         c = r.result(("load", label), critical_load, *args,
                      progress=r.counter("  load steps"), **kw)
+        results[label] = c
         value = "-" if c.kind == "none" else f"{c.critical_load:.4f}"
         moment = f"{c.critical_load * r_mm:.4g}" if torsion and c.kind != "none" else "-"
         rows.append([label, value, c.kind if c.kind != "none" else f"stable up to {fmax:g} N",
@@ -395,6 +415,10 @@ def _critical_loads(r: ReportWriter) -> None:
     if commands:
         r.w("Each row is reproduced by:\n\n```\n" + "\n".join(commands) + "\n```\n")
     r.shared["critical"] = (sorted(found, key=lambda t: t[0]), fmax)
+    if "-z" in results:
+        r.shared["payload"] = _payload(d, results["-z"], fmax)
+        r.w(f"**Largest safe payload** (a load along -z"
+            f"{', on top of gravity' if _heavy(d) else ''}): {r.shared['payload']}\n")
     if found:
         load, label, c = min(found, key=lambda t: t[0])
         sw = c.sweep
@@ -412,11 +436,43 @@ def _critical_loads(r: ReportWriter) -> None:
             r.w(f"![buckling mode, {label}]({name})\n")
 
 
+def _payload(d: Design, c, fmax: float) -> str:
+    """The largest load along -z that is both stable and within the rods' yield strain
+    (the smaller of the critical load and the strain limit along the same branch),
+    which limit binds, and the other, in words."""
+    limited = any(leg.rod.yield_strain for leg in d.legs)
+    sl = strain_limit(c.sweep, critical=c)
+    load, binds = safe_load(c, sl)
+    stability = (f"the stability limit is {c.critical_load:.4g} N ({c.kind})"
+                 if c.kind != "none" else f"the branch is stable up to {fmax:g} N")
+    if binds == "none":
+        if limited:
+            return f"none below {fmax:g} N: {stability} and no leg reaches its yield strain."
+        return (f"none below {fmax:g} N: {stability}; no yield_strain is set (typical "
+                f"elastic limits: {typical_limits_text()}).")
+    if binds == "strain":
+        return (f"{load:.4g} N, set by the strain limit: leg {sl.leg} reaches its yield "
+                f"strain ({100 * sl.yield_strain:g}%) there; {stability}.")
+    e = c.solution.strain.equivalent.max() if c.solution is not None else float("nan")
+    if limited:
+        return (f"{load:.4g} N, set by the stability limit ({c.kind}); the legs' largest "
+                f"strain there is {100 * e:.3g}%, within their yield strain.")
+    return (f"{load:.4g} N, set by the stability limit ({c.kind}); the legs' largest "
+            f"strain there is {100 * e:.3g}%. No yield_strain is set, so strain is not "
+            f"held against a limit (typical elastic limits: {typical_limits_text()}).")
+
+
+def _heavy(d: Design) -> bool:
+    """Whether gravity acts on the design (a platform or legs with mass)."""
+    return bool(np.any(d.gravity)) and (d.platform_mass > 0 or any(
+        leg.rod.density > 0 for leg in d.legs))
+
+
 def _gravity_words(d: Design) -> str:
     """Whether the loads come on top of gravity, in words."""
     weight = float(d.platform_mass * np.linalg.norm(d.gravity))
     legs = any(leg.rod.density > 0 for leg in d.legs) and np.any(d.gravity)
-    if weight > 0 or legs:
+    if _heavy(d):
         parts = ([f"the platform's weight ({weight:.4g} N)"] if weight > 0 else []) + \
             (["the legs' own weight"] if legs else [])
         return (f"Every load comes on top of gravity: {' and '.join(parts)} stay applied, "
@@ -448,6 +504,8 @@ def _summary(r: ReportWriter) -> None:
                             else f"no other below {fmax:g} N."))
         else:
             lines.append(f"- No critical load below {fmax:g} N in any direction studied.")
+    if "payload" in s:
+        lines.append(f"- Largest safe payload along -z: {s['payload']}")
     for number, title, reason in r.skipped:
         lines.append(f"- Section {number} ({title}) not computed: {reason}.")
     r.w("\n".join(lines) + "\n" if lines else f"Nothing could be computed for {d.name}.\n")

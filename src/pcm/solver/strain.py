@@ -27,10 +27,24 @@ import numpy as np
 
 from .. import io
 
-__all__ = ["Strain", "RodState", "strain_of", "along", "KINDS"]
+__all__ = ["Strain", "RodState", "strain_of", "along", "KINDS", "TYPICAL_LIMITS",
+           "typical_limits_text"]
 
 #: The strains reported, in the order of Strain's fields (and of the JSON's ``strain``).
 KINDS = ("bending", "axial", "shear", "equivalent")
+
+#: Typical elastic limits of the equivalent strain, (material, low, high), as context
+#: where a design sets no ``yield_strain``: spring steel (music wire, ASTM A228: a
+#: tensile yield of about 1,300 to 1,800 MPa at E = 207 GPa) and superelastic NiTi (the
+#: end of its recoverable plateau, about 4 to 8%; less for a long fatigue life). Not
+#: applied to any design: a design's own limit is its ``[rod] yield_strain``.
+TYPICAL_LIMITS = (("spring steel", 0.006, 0.009), ("superelastic NiTi", 0.04, 0.08))
+
+
+def typical_limits_text() -> str:
+    """:data:`TYPICAL_LIMITS` in words, in percent."""
+    return ", ".join(f"{name} about {100 * lo:g} to {100 * hi:g}%"
+                     for name, lo, hi in TYPICAL_LIMITS)
 
 
 @dataclass(frozen=True, eq=False)
