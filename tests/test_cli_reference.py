@@ -144,3 +144,25 @@ def test_lengths_alone_keep_the_pose_a_platform_guide_holds():
     r = with_reference(arch, lengths=arch.nominal_lengths * 1.001)
     assert r.nominal_position.tolist() == arch.nominal_position.tolist()
     assert r.nominal_lengths == pytest.approx(arch.nominal_lengths * 1.001)
+
+
+@pytest.mark.parametrize("command", ["buckle", "load"])
+def test_load_studies_hold_the_reference_lengths(bare, capsys, command):
+    """pcm buckle and pcm load hold --lengths, else the lengths inverse kinematics gives
+    at --position (the prototype at z = 400 mm: 405.282388 mm each), else [nominal]'s
+    lengths_mm (the built-in prototype's: 406 mm each); without any, exit 2 naming both
+    ways. The critical load (-z) is the same whichever way the same lengths come."""
+    study = [command, "--direction", "0", "0", "-1", "--max", "80", "--load-steps", "8",
+             "--json"]
+    assert main(study + ["--design", str(bare)]) == 2
+    _names_both_ways(capsys.readouterr().err)
+
+    def critical(given):   # pcm load: steps past the critical load may not converge (1)
+        assert main(study + given) in ((0,) if command == "buckle" else (0, 1, 3))
+        return json.loads(capsys.readouterr().out)["critical_load_N"]
+
+    at_400 = critical(["--lengths"] + ["405.282388"] * 6)
+    assert at_400 is not None
+    assert critical(["--design", str(bare), "--position", "0", "0", "400"]) == \
+        pytest.approx(at_400, rel=1e-4)
+    assert critical([]) == pytest.approx(critical(["--lengths"] + ["406"] * 6), rel=1e-9)

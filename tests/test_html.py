@@ -98,7 +98,22 @@ def test_color_by_axial_embeds_segment_forces(ik):
     d = embedded(html_view.html_string(ik, color_by="moment"))
     assert d["colorbar"]["label"].endswith("(N mm)")
     with pytest.raises(ValueError, match="color_by"):
-        html_view.html_string(ik, color_by="strain")
+        html_view.html_string(ik, color_by="stress")
+
+
+def test_color_by_strain_is_the_equivalent_strain_on_a_fixed_scale(ik):
+    """Coloured by strain: each segment's value is the mean of its ends' equivalent
+    strain (%, pcm.solver.strain.along from the rod states), the scale 0 to 1% for the
+    prototype (no yield_strain set: pcm.app.plot.STRAIN_SCALE_PCT), and a frame of the
+    live view carries the same colours as the scene."""
+    d = embedded(html_view.html_string(ik, color_by="strain"))
+    for rod, st in zip(d["rods"], ik.rod_states()):
+        eq = 100 * st.strain["equivalent"]
+        assert rod["segment_values"] == pytest.approx(0.5 * (eq[:-1] + eq[1:]), rel=1e-12)
+    assert (d["colorbar"]["lo"], d["colorbar"]["hi"]) == (0.0, 1.0)
+    assert "strain (%)" in d["colorbar"]["label"]
+    frame = html_view.frame_data(ik, color_by="strain")
+    assert frame["segment_colors"] == [rod["segment_colors"] for rod in d["rods"]]
 
 
 def test_title_cannot_break_out_of_the_page(fk):

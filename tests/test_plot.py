@@ -105,7 +105,7 @@ def test_color_by_adds_a_colorbar_with_unit(ik, tmp_path, color_by, unit):
 
 def test_color_by_unknown_is_refused(ik):
     with pytest.raises(ValueError, match="color_by"):
-        plot.figure_robot(ik, color_by="strain")
+        plot.figure_robot(ik, color_by="stress")
 
 
 def test_figure_configurations_shares_limits(fk, ik, tmp_path):

@@ -66,6 +66,20 @@ def test_tracked_answers_equal_fresh_inverse_kinematics(prototype, session_start
         assert len(r["frame"]["rods"]) == 6 and len(r["frame"]["platform"]) >= 3
 
 
+def test_the_live_view_colours_the_rods_by_strain(prototype, session_start):
+    """The scene and every good move carry the rods' colours by equivalent strain
+    (pcm.app.live.COLOR_BY), on the scale the scene's colour bar states (0 to 1%, the
+    prototype setting no yield_strain)."""
+    s = LiveSession(prototype, session_start)
+    hello = s.handle({"type": "hello"})
+    bar = hello["scene"]["colorbar"]
+    assert "strain" in bar["label"] and (bar["lo"], bar["hi"]) == (0.0, 1.0)
+    r = s.handle(ik((10, 0, 400), (0, 5, 0)))
+    assert r["status"] == "ok"
+    colors = r["frame"]["segment_colors"]
+    assert len(colors) == 6 and all(len(c) == s.good.steps for c in colors)  # per segment
+
+
 def test_platform_force_and_forward_mode(prototype, session_start):
     """A platform force moves the IK answer to that of a loaded fresh IK; FK mode
     answers with the pose of a fresh FK at the slider lengths (both within 1e-6 mm)."""

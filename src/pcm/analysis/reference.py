@@ -5,7 +5,8 @@ It is given (``position``, ``rotation``, ``lengths``: on the command line ``--po
 ``--rotation``, ``--lengths``) or the design's ``[nominal]`` section; a given reference
 replaces ``[nominal]`` whole. Without either, :func:`with_reference` raises a DesignError
 that names both ways. A study that needs a pose (the workspace maps) gets, from lengths
-alone, the forward kinematics pose of those lengths.
+alone, the forward kinematics pose of those lengths; a study at fixed lengths (a load
+sweep, a critical load) gets, from a pose alone, the inverse kinematics lengths there.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import numpy as np
 from ..model.design import Design, DesignError
 from ..model.limits import ParameterError
 
-__all__ = ["NO_REFERENCE", "with_reference", "reference_pose"]
+__all__ = ["NO_REFERENCE", "with_reference", "reference_pose", "reference_lengths"]
 
 #: Why a study has no reference, and the two ways of giving one.
 NO_REFERENCE = ("no reference configuration: give a pose (--position X Y Z in mm, "
@@ -52,3 +53,17 @@ def reference_pose(design: Design) -> np.ndarray:
     (:func:`with_reference` with ``pose=True``)."""
     d = with_reference(design, pose=True)
     return np.r_[d.nominal_position, d.nominal_rotation]
+
+
+def reference_lengths(design: Design, position=None, rotation=None, lengths=None):
+    """(n,) the reference leg lengths (m) of ``design`` with the reference given as for
+    :func:`with_reference` (else its ``[nominal]``): the lengths given or nominal, else
+    those inverse kinematics holds the reference pose with (the coordinates a design of
+    fewer than six legs leaves free: :func:`pcm.analysis.freesets.ik_free`;
+    ConvergenceError if it does not converge)."""
+    from .freesets import ik_free
+    d = with_reference(design, position, rotation, lengths)
+    if d.nominal_lengths is not None:
+        return np.asarray(d.nominal_lengths, dtype=float)
+    return d.inverse(d.nominal_position, d.nominal_rotation, free=ik_free(d)).check().lengths
+

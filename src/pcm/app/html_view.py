@@ -95,25 +95,40 @@ def _solution_pose(solution) -> dict:
                  solution.converged, flags)
 
 
-def frame_data(solution) -> dict:
+def frame_data(solution, color_by=None) -> dict:
     """What changes from one state of a robot to the next, as the page's ``show`` takes
     it (JSON-ready, mm, base frame): ``rods`` (list of (k, 3) centrelines, 0.001 mm
     rounding), ``platform`` (the plate polygon), ``origin`` (platform frame origin) and
     ``pose`` (position mm, rotation vector deg, lengths mm, tensions N, converged,
-    flags)."""
+    flags); with ``color_by`` (as :func:`scene_data`'s) ``segment_colors``, per rod its
+    segments' colours."""
     rods = plot.rod_centrelines(solution)
-    return {"rods": [np.round(r, 3).tolist() for r in rods],
-            "platform": np.round(plot.platform_plate(rods), 3).tolist(),
-            "origin": (np.asarray(solution.position) * plot.MM).tolist(),
-            "pose": _solution_pose(solution)}
+    out = {"rods": [np.round(r, 3).tolist() for r in rods],
+           "platform": np.round(plot.platform_plate(rods), 3).tolist(),
+           "origin": (np.asarray(solution.position) * plot.MM).tolist(),
+           "pose": _solution_pose(solution)}
+    if color_by is not None:
+        out["segment_colors"] = [c for _, c in _segment_colors(solution, color_by)[0]]
+    return out
+
+
+def _segment_colors(solution, color_by) -> tuple[list, dict]:
+    """([(values, colours)] per rod, the colorbar) of :func:`plot.rod_segment_values`."""
+    label, cmap_name, seg_vals, (vmin, vmax) = plot.rod_segment_values(solution, color_by)
+    cmap, norm = colormaps[cmap_name], Normalize(vmin, vmax)
+    rods = [(v.tolist(), [to_hex(c) for c in cmap(norm(v))]) for v in seg_vals]
+    bar = {"label": label, "lo": vmin, "hi": vmax,
+           "colors": [to_hex(c) for c in cmap(np.linspace(0, 1, COLORBAR_STOPS))]}
+    return rods, bar
 
 
 def scene_data(solution, color_by=None, title=None) -> dict:
     """The scene the page draws, as a JSON-ready dict; lengths in mm, base frame.
 
     ``rods``: one entry per leg with ``leg`` (1-based), ``points`` (k, 3) the centreline
-    from base to tip, ``color`` (the leg colour) and, with ``color_by`` = ``"axial"`` (N)
-    or ``"moment"`` (N mm), ``segment_values`` (k - 1,) and ``segment_colors``, as in
+    from base to tip, ``color`` (the leg colour) and, with ``color_by`` = ``"axial"`` (N),
+    ``"moment"`` (N mm) or ``"strain"`` (%), ``segment_values`` (k - 1,) and
+    ``segment_colors``, as in
     :func:`pcm.app.plot.rod_segment_values`; ``colorbar`` then gives the label, range and
     colours. ``plates`` (base, platform), ``labels`` (leg numbers), ``origin`` (platform
     frame origin), ``bounds``, ``ticks`` (per axis), ``view`` (degrees) and ``pose``
@@ -126,14 +141,10 @@ def scene_data(solution, color_by=None, title=None) -> dict:
                    np.asarray(solution.position) * plot.MM, _solution_pose(solution),
                    f"{design.name}: {solution.kind}" if title is None else title)
     if color_by is not None:
-        label, cmap_name, seg_vals, (vmin, vmax) = plot.rod_segment_values(solution, color_by)
-        cmap, norm = colormaps[cmap_name], Normalize(vmin, vmax)
-        for entry, v in zip(scene["rods"], seg_vals):
-            entry["segment_values"] = v.tolist()
-            entry["segment_colors"] = [to_hex(c) for c in cmap(norm(v))]
-        scene["colorbar"] = {"label": label, "lo": vmin, "hi": vmax,
-                             "colors": [to_hex(c) for c in
-                                        cmap(np.linspace(0, 1, COLORBAR_STOPS))]}
+        rods, scene["colorbar"] = _segment_colors(solution, color_by)
+        for entry, (values, colors) in zip(scene["rods"], rods):
+            entry["segment_values"] = values
+            entry["segment_colors"] = colors
     return scene
 
 

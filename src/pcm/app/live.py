@@ -23,7 +23,8 @@ Messages (``type`` selects; ``id``, any JSON value, is echoed):
 
 A solve's reply is ``{"type": "state", "ok": ..., "status": ..., ...}``: ``status`` is
 ``"ok"`` (converged, stable, admissible, on the branch followed: ``frame`` holds the new
-rods, platform and pose, and the robot moves there), ``"flagged"`` (converged but with
+rods, platform, pose and the rods' colours by strain, :data:`COLOR_BY`, and the robot
+moves there), ``"flagged"`` (converged but with
 ``flags``: the robot stays at the last good state, ``frame`` is absent) or
 ``"unreachable"`` (no equilibrium on the branch followed; the robot stays). Every state
 reply has ``verdict`` (one line), ``jacobian_condition`` (see :func:`jacobian_condition`)
@@ -50,6 +51,10 @@ __all__ = ["LiveSession", "BadMessage", "jacobian_condition"]
 
 MAX_CSV = 2_000_000          # characters of CSV a simulate message may carry
 MAX_FRAMES = 5_000           # time steps a simulate message may ask for
+#: What the rods are coloured by (pcm.app.plot.COLOR_BY): the equivalent strain (%), on
+#: a scale from 0 to the rods' yield strain (or 1% where none is set), the same for
+#: every state, so a leg nearing its limit shows it.
+COLOR_BY = "strain"
 
 
 class BadMessage(ValueError):
@@ -151,7 +156,8 @@ class LiveSession:
         state = self._state(sol, "ok", 0.0)
         if sol.flags:                   # a start that is itself flagged says so
             state.update(ok=False, status="flagged", flags=[f.value for f in sol.flags])
-        return {"type": "scene", "scene": html_view.scene_data(sol, title=d.name),
+        return {"type": "scene",
+                "scene": html_view.scene_data(sol, color_by=COLOR_BY, title=d.name),
                 "modes": ["ik", "fk", "simulate"] if self.ik_ok else ["fk", "simulate"],
                 "ranges": ranges, "state": state}
 
@@ -217,7 +223,7 @@ class LiveSession:
                "jacobian_condition": _finite(self._condition[1]),
                "stable": shown.stable, "admissible": shown.admissible}
         if status == "ok":
-            out["frame"] = html_view.frame_data(shown)
+            out["frame"] = html_view.frame_data(shown, color_by=COLOR_BY)
             out["verdict"] = shown.verdict
         elif status == "flagged":
             out["flags"] = [f.value for f in flagged.flags]

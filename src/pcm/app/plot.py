@@ -43,7 +43,19 @@ COLOR_BY = {
               lambda st: np.einsum("kj,kj->k", st["R"][:, :, 2], st["n"])),
     "moment": ("bending/torsion moment |m| (N mm)", "viridis",
                lambda st: np.linalg.norm(st["m"], axis=1) * MM),
+    "strain": ("equivalent strain (%)", "inferno",
+               lambda st: 100.0 * st.strain["equivalent"]),
 }
+#: The strain colour scale's top (%) where no rod sets a yield_strain.
+STRAIN_SCALE_PCT = 1.0
+
+
+def strain_scale(design) -> float:
+    """The top of the strain colour scale (%): the smallest yield_strain of the design's
+    rods, or STRAIN_SCALE_PCT where none sets one (a strain beyond it shows as the top
+    colour)."""
+    limits = [leg.rod.yield_strain for leg in design.legs if leg.rod.yield_strain]
+    return 100.0 * min(limits) if limits else STRAIN_SCALE_PCT
 
 
 def leg_color(i: int):
@@ -160,15 +172,18 @@ def leg_label_points(solution) -> np.ndarray:
 def rod_segment_values(solution, color_by):
     """Values to colour the rods by, one per centreline segment.
 
-    ``color_by``: ``"axial"`` (axial force n · tangent, N, positive = tension) or
-    ``"moment"`` (|m|, N mm). Returns ``(label, cmap, values, (lo, hi))``: the colorbar
-    label with its unit, the colormap name, a list with one (k - 1,) array per rod (the
-    mean of the two end points' values of each segment of :func:`robot_geometry`'s
-    centreline) and the colour range, symmetric about 0 for the axial force (so that
-    white is no force).
+    ``color_by``: ``"axial"`` (axial force n · tangent, N, positive = tension),
+    ``"moment"`` (|m|, N mm) or ``"strain"`` (the von Mises equivalent strain at the
+    outer surface, %: :mod:`pcm.solver.strain`). Returns ``(label, cmap, values, (lo,
+    hi))``: the colorbar label with its unit, the colormap name, a list with one (k - 1,)
+    array per rod (the mean of the two end points' values of each segment of
+    :func:`robot_geometry`'s centreline) and the colour range: symmetric about 0 for the
+    axial force (so that white is no force), 0 to :func:`strain_scale` for the strain
+    (the same for every state of a design, so that colours compare).
     """
     if color_by not in COLOR_BY:
-        raise ValueError(f"color_by must be None, 'axial' or 'moment', got {color_by!r}")
+        raise ValueError(f"color_by must be None or one of {', '.join(COLOR_BY)}, got "
+                         f"{color_by!r}")
     label, cmap, value = COLOR_BY[color_by]
     vals = [value(st) for st in solution.rod_states()]
     seg_vals = [0.5 * (v[:-1] + v[1:]) for v in vals]
@@ -176,6 +191,10 @@ def rod_segment_values(solution, color_by):
     lo, hi = float(allv.min()), float(allv.max())
     if color_by == "axial":
         lo, hi = -max(abs(lo), abs(hi), 1e-12), max(abs(lo), abs(hi), 1e-12)
+    elif color_by == "strain":
+        lo, hi = 0.0, strain_scale(solution.design)
+        limited = any(leg.rod.yield_strain for leg in solution.design.legs)
+        label += f", 0 to {'the yield strain' if limited else 'the scale'} ({hi:g}%)"
     return label, cmap, seg_vals, (lo, hi)
 
 

@@ -11,8 +11,8 @@ from . import done
 def report(args) -> int:
     from ..report import build_report
     design = None if args.design is None else load_design(args.design)
-    jobs = "auto" if args.jobs is None else args.jobs
-    path = build_report(args.out, design, True, args.grid, args.load_steps, jobs,
+    path = build_report(args.out, design, True, args.grid, args.load_steps,
+                        "auto" if args.jobs is None else args.jobs,
                         **reference(args.position, args.rotation, args.lengths, design))
     return done(args, {}, f"report: {path}", flagged=path.not_computed)
 

@@ -5,8 +5,7 @@ from __future__ import annotations
 
 import sys
 
-from ...analysis import continuation as cont
-from ...analysis.loading import critical_load, load_sweep
+from ...analysis import continuation as cont, loading, reference
 from ...io import not_converged, units
 from ...io.progress import Progress
 from ...model.design import load_design
@@ -16,7 +15,8 @@ from . import done, figure, output_folders_exist
 def run(args) -> int:
     design = load_design(args.design)
     output_folders_exist(args, ("out", "csv", "branch"))
-    L = units.lengths_from_mm(args.lengths, design)
+    L = reference.reference_lengths(design, **units.reference_from_user(
+        args.position, args.rotation, args.lengths, design))
     d, mdir = cont.load_directions(args.direction, units.moment_from_Nmm(args.moment_direction),
                                    "--direction")
     if args.command == "buckle":
@@ -30,9 +30,9 @@ def run(args) -> int:
         out, text, failed = res.to_dict(), res.text(f"{design.name}: path of equilibria"), None
         fig = figure("figure_branch", res, title=title)
     else:
-        res = load_sweep(design, L, d, args.max_load, args.load_steps, mdir,
+        res = loading.load_sweep(design, L, d, args.max_load, args.load_steps, mdir,
                          progress=lambda i, k: bar.count(i, k, "load: steps"))
-        c = critical_load(design, L, d, args.max_load, moment_direction=mdir, sweep=res)
+        c = loading.critical_load(design, L, d, args.max_load, moment_direction=mdir, sweep=res)
         out = dict(res.to_dict(), critical_load_N=c.to_dict()["critical_load_N"],
                    critical_kind=c.kind)
         text = res.text(f"{design.name}: load sweep", critical=c)
@@ -43,8 +43,8 @@ def run(args) -> int:
 
 
 def _buckle(args, design, L, d, mdir) -> int:
-    c = critical_load(design, L, d, args.max_load, args.load_steps, moment_direction=mdir,
-                      progress=Progress(not args.json, label="buckle: steps"))
+    c = loading.critical_load(design, L, d, args.max_load, args.load_steps, moment_direction=mdir,
+                              progress=Progress(not args.json, label="buckle: steps"))
     out = dict(c.to_dict(), branch=None, max_load_N=args.max_load)
     text, leg, files = c.text(f"{design.name}: "), (c.legs_buckled or [None])[0], {}
     if c.solution is not None:
