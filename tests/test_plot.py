@@ -15,6 +15,9 @@ from matplotlib.colors import to_rgb
 from mpl_toolkits.mplot3d import proj3d
 
 from pcm.app import plot
+from pcm.solver import dynamics
+
+from .test_dynamics import one_leg, pulse
 
 CONFIG_4_MM = np.array([406, 406, 426, 406, 406, 426])
 
@@ -232,7 +235,18 @@ def assert_no_text_overlap(fig):
             assert not box_a.overlaps(shrunk), f"{a!r} overlaps {b!r}"
 
 
-def test_no_text_overlaps_in_any_figure(fk, ik):
+@pytest.fixture(scope="module")
+def swaying_leg():
+    """A real short run (about 0.2 s of computing): the single 250 mm wire of
+    tests/test_dynamics.py under a 20 g platform, pushed sideways by a 0.05 s load pulse
+    (0.05 N along x, 0.02 N along y), 0.1 s at dt = 1/400 s, no gravity."""
+    sim = dynamics.simulate(one_leg(), [0.25], 1 / 400, 0.1, alpha=-0.5,
+                            load=pulse([0.05, 0.02, 0, 0, 0, 0], 0.05))
+    assert sim.completed, sim.message
+    return sim
+
+
+def test_no_text_overlaps_in_any_figure(fk, ik, swaying_leg):
     loads = np.linspace(0.0, 3.0, 31)
     disp = np.c_[0.1 * loads, 0.0 * loads, -2.0 * loads**2]
     figures = [plot.figure_robot(fk, title="configuration 4"),
@@ -241,7 +255,8 @@ def test_no_text_overlaps_in_any_figure(fk, ik):
                plot.figure_load_sweep(loads, disp, np.ones(31, bool), critical_N=2.2,
                                       title="sweep"),
                plot.figure_lines(loads, {"a (mm)": loads, "b (mm)": loads ** 2},
-                                 "load (N)", "length (mm)", title="lines")]
+                                 "load (N)", "length (mm)", title="lines"),
+               plot.figure_simulation(swaying_leg)]
     ws = workspace(np.ones((3, 3), bool))
     ws.lengths_mm = ws.lengths_mm[..., [0, 1, 2, 3, 4, 5, 0, 1]]
     ws.tensions_N = ws.tensions_N[..., [0, 1, 2, 3, 4, 5, 0, 1]]
@@ -300,3 +315,62 @@ def test_robot_view_leaves_out_the_labels_that_meet_at_the_front_corner(fk):
     y = [t.get_text() for t in drawn_tick_labels(ax.yaxis, ax.get_ylim())]
     assert x[-1] == "" and y[0] == "" and all(x[:-1]) and all(y[1:])
     assert x[0] == "\N{MINUS SIGN}50" and y[-1] == "100"
+
+
+def test_figure_simulation_plots_each_coordinate_from_the_start(swaying_leg):
+    """One axes each for x, y and z, sharing the time axis with the tensions: the curve
+    is the simulation's own position - position at t = 0 (mm), and the panel's title
+    gives the start. z(0) = 250.000 mm is the wire's length (clamped upright, no gravity,
+    no load at t = 0); the sway is millimetres (x about 1.5 mm by 0.1 s), so an axis
+    autoscaled to the change, not to 0-250 mm, spans less than 10 mm."""
+    sim = swaying_leg
+    fig = plot.figure_simulation(sim)
+    tension_ax = next(ax for ax in fig.axes if ax.get_ylabel() == "tension (N)")
+    moved = (sim.position - sim.position[0]) * 1e3
+    starts = {}
+    for k, name in enumerate("xyz"):
+        (ax,) = [a for a in fig.axes if a.get_ylabel() == f"{name} - {name}(0) (mm)"]
+        (line,) = ax.get_lines()
+        assert np.array_equal(line.get_xdata(), sim.times)
+        assert np.allclose(line.get_ydata(), moved[:, k], rtol=0, atol=1e-12)
+        assert ax.get_shared_x_axes().joined(ax, tension_ax)
+        lo, hi = ax.get_ylim()
+        assert lo <= moved[:, k].min() and moved[:, k].max() <= hi and hi - lo < 10.0
+        starts[name] = ax.get_title(loc="right")
+    assert starts["z"] == "z(0) = 250.000 mm"
+    assert starts["x"] == starts["x"].replace("-", "") == "x(0) = 0.000 mm"   # no -0.000
+    assert np.ptp(moved[:, 0]) > 1.0                     # it did sway: the check bites
+    for i, line in enumerate(tension_ax.get_lines()):
+        assert np.array_equal(line.get_ydata(), sim.tensions[:, i])
+    (rot_ax,) = [a for a in fig.axes if a.get_ylabel() == "rotation since t = 0 (deg)"]
+    assert [t.get_text() for t in rot_ax.get_legend().get_texts()] == \
+        ["about x", "about y", "about z"]
+    turned = np.c_[[line.get_ydata() for line in rot_ax.get_lines()]].T
+    assert np.allclose(turned, np.degrees(sim.rotvec - sim.rotvec[0]), rtol=0, atol=1e-9)
+
+
+def test_rotation_from_start_is_the_rotation_since_frame_0():
+    """From a tilted start the change of rotation vector is not the rotation since the
+    start: the expected value is scipy's composition R(t) R(0)^-1, as a rotation vector
+    in degrees (an implementation independent of pcm.model.so3)."""
+    from scipy.spatial.transform import Rotation
+    rng = np.random.default_rng(3)
+    rotvec = np.radians([5.0, 0.0, 10.0]) + 0.05 * rng.standard_normal((7, 3))
+    want = (Rotation.from_rotvec(rotvec) * Rotation.from_rotvec(rotvec[0]).inv()).as_rotvec(
+        degrees=True)
+    got = plot.rotation_from_start(rotvec)
+    assert np.allclose(got, want, rtol=0, atol=1e-10) and np.all(got[0] == 0)
+    assert np.abs(np.degrees(rotvec - rotvec[0]) - want).max() > 0.01   # they differ
+
+
+def test_figure_simulation_draws_a_still_coordinate_flat(swaying_leg):
+    """A coordinate that moves only by round-off (here y set to 1e-13 m of noise) is
+    drawn on +-SIM_MIN_HALF_SPAN = 0.001 mm, not autoscaled into a band of noise; a
+    moving one (x) keeps its autoscaled limits."""
+    import dataclasses
+    noise = 1e-13 * np.sin(np.arange(len(swaying_leg.times)))
+    sim = dataclasses.replace(swaying_leg, position=swaying_leg.position * [1, 0, 1]
+                              + np.c_[0 * noise, noise, 0 * noise])
+    axes = {ax.get_ylabel(): ax for ax in plot.figure_simulation(sim).axes}
+    assert axes["y - y(0) (mm)"].get_ylim() == pytest.approx((-1e-3, 1e-3), rel=1e-9)
+    assert axes["x - x(0) (mm)"].get_ylim()[1] > 1.0

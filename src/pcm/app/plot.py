@@ -4,7 +4,7 @@ Object-oriented matplotlib only (``matplotlib.figure.Figure``, never pyplot), so
 function works headless and never opens a window. Inputs are the library's SI objects
 (:class:`pcm.solver.statics.Solution`) or arrays already in plot units; plots are in mm,
 degrees and N, and every axis label says its unit. Nothing here computes beyond reading
-the data.
+the data (and, for a simulation, taking its change from the start).
 """
 
 from __future__ import annotations
@@ -20,11 +20,13 @@ from matplotlib.patches import Patch
 from matplotlib.ticker import FuncFormatter, MaxNLocator
 from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
 
+from ..model import so3
+
 __all__ = ["draw_robot", "figure_robot", "figure_configurations", "figure_workspace",
            "figure_load_sweep", "figure_branch", "figure_mode", "save", "leg_color",
            "robot_geometry", "robot_bounds", "leg_label_points", "rod_segment_values",
            "plates", "figure_simulation", "figure_vibration_modes", "COLOR_BY",
-           "AXIS_TICKS"]
+           "AXIS_TICKS", "rotation_from_start", "SIM_MIN_HALF_SPAN"]
 
 MM = 1e3                 # m -> mm
 ROD_WIDTH = 2.5          # points
@@ -515,28 +517,82 @@ def figure_lines(x, series: dict, xlabel: str, ylabel: str, title=None, logy=Fal
     return fig
 
 
+#: The least half-span (mm, deg) of a simulation's change-from-start axis: a coordinate
+#: that does not move (round-off, ~1e-10 mm) is drawn flat, not magnified into noise.
+SIM_MIN_HALF_SPAN = 1e-3
+
+
+def _floor_span(ax, values, least: float) -> None:
+    """Autoscaled y limits of ``ax``, widened about the data's middle to at least
+    +-``least`` (the data's unit)."""
+    values = np.asarray(values, float)
+    values = values[np.isfinite(values)]
+    if values.size == 0:
+        return
+    mid, half = 0.5 * (values.max() + values.min()), 0.5 * (values.max() - values.min())
+    if half < least:
+        ax.set_ylim(mid - least, mid + least)
+
+
+#: A legend in the title row of its axes, at the left (clear of the curves).
+_LEGEND_ABOVE = dict(fontsize=7, loc="lower left", bbox_to_anchor=(0.0, 1.0), frameon=False,
+                     borderaxespad=0.1, handlelength=1.5, columnspacing=1.0)
+
+
+def _fixed3(v: float) -> str:
+    """``v`` with 3 decimals, never '-0.000'."""
+    return f"{round(float(v), 3) + 0.0:.3f}"
+
+
+def rotation_from_start(rotvec) -> np.ndarray:
+    """(k, 3) deg: the rotation vector of R(t) R(0)^T for each frame's platform rotation
+    R(t) = exp(hat(rotvec[t])) (rotvec (k, 3), rad): the rotation since frame 0, about
+    the base frame's axes. It is rotvec - rotvec[0] when the start is not rotated."""
+    R = np.array([so3.exp(r) for r in np.asarray(rotvec, float)])
+    return np.degrees(so3.log(R @ R[0].T))
+
+
 def figure_simulation(sim) -> Figure:
-    """A simulated motion (:class:`pcm.solver.dynamics.Simulation`): the platform origin's x, y,
-    z (mm) and each leg's tension (N, leg colours) against time (s); a run that stopped
-    early says where."""
-    fig = Figure(figsize=(7, 6))
-    ax1, ax2 = fig.subplots(2, 1, sharex=True)
+    """A simulated motion (:class:`pcm.solver.dynamics.Simulation`) against time (s),
+    one panel each, sharing the time axis: the platform-frame origin's x, y and z moves
+    from the start (position - position at t = 0, mm, base frame; the start position in
+    each panel's title), the platform's rotation since the start (the rotation vector of
+    R(t) R(0)^T about the base x, y, z axes, deg; see :func:`rotation_from_start`; the
+    start's rotation vector in its title), and each leg's base tension (N, leg colours).
+    Each panel is autoscaled, to at least +-SIM_MIN_HALF_SPAN (mm or deg). A run that
+    stopped early says where."""
+    fig = Figure(figsize=(7, 10), layout="constrained")
+    axes = fig.subplots(5, 1, sharex=True, height_ratios=[1, 1, 1, 1.2, 1.5])
     t = sim.times
+    position = np.asarray(sim.position, float) * MM
+    for k, (ax, name) in enumerate(zip(axes, "xyz")):
+        moved = position[:, k] - position[0, k]
+        ax.plot(t, moved, color=f"C{k}")
+        ax.set_ylabel(f"{name} - {name}(0) (mm)")
+        ax.set_title(f"{name}(0) = {_fixed3(position[0, k])} mm", loc="right", fontsize=8)
+        _floor_span(ax, moved, SIM_MIN_HALF_SPAN)
+    ax = axes[3]
+    turned = rotation_from_start(sim.rotvec)
     for k, name in enumerate("xyz"):
-        ax1.plot(t, sim.position[:, k] * MM, label=f"{name} (mm)")
-    ax1.set_ylabel("platform origin (mm)")
-    ax1.legend(fontsize=8, ncol=3)
+        ax.plot(t, turned[:, k], label=f"about {name}")
+    ax.set_ylabel("rotation since t = 0 (deg)")
+    r0 = ", ".join(_fixed3(v) for v in np.degrees(np.asarray(sim.rotvec[0], float)))
+    ax.set_title(f"(rx, ry, rz)(0) = ({r0}) deg", loc="right", fontsize=8)
+    ax.legend(**_LEGEND_ABOVE, ncol=3)
+    _floor_span(ax, turned, SIM_MIN_HALF_SPAN)
+    ax = axes[4]
     for i in range(sim.tensions.shape[1]):
-        ax2.plot(t, sim.tensions[:, i], color=leg_color(i), label=f"leg {i + 1}")
-    ax2.set_ylabel("tension (N)")
-    ax2.set_xlabel("time (s)")
-    ax2.legend(fontsize=7, ncol=min(6, sim.tensions.shape[1]))
-    for ax in (ax1, ax2):
+        ax.plot(t, sim.tensions[:, i], color=leg_color(i), label=f"leg {i + 1}")
+    ax.set_ylabel("tension (N)")
+    ax.set_xlabel("time (s)")
+    ax.legend(**_LEGEND_ABOVE, ncol=min(6, sim.tensions.shape[1]))
+    for ax in axes:
         ax.grid(alpha=0.3)
+    fig.align_ylabels(axes)
     title = f"{sim.design.name}: simulated, dt = {sim.dt:g} s, alpha = {sim.alpha:g}"
     if not sim.completed:
         title += f"\nstopped at t = {t[-1]:.4g} s (a step did not converge)"
-    ax1.set_title(title, fontsize=10)
+    fig.suptitle(title, fontsize=10)
     return fig
 
 
