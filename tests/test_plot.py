@@ -374,3 +374,78 @@ def test_figure_simulation_draws_a_still_coordinate_flat(swaying_leg):
     axes = {ax.get_ylabel(): ax for ax in plot.figure_simulation(sim).axes}
     assert axes["y - y(0) (mm)"].get_ylim() == pytest.approx((-1e-3, 1e-3), rel=1e-9)
     assert axes["x - x(0) (mm)"].get_ylim()[1] > 1.0
+
+
+def drawn_3d_labels(fig, renderer):
+    """(text, window extent) of every axis label and drawn tick label of the 3-D axes of
+    ``fig``, as placed by the last draw. The tick labels are read off ``axis.majorTicks``
+    for the ticks inside the view limits: ``get_majorticklabels`` would first reset
+    their positions to the tick values (2-D placement), not the projected ones."""
+    out = []
+    for ax in fig.axes:
+        if ax.name != "3d":
+            continue
+        for axis, limits in ((ax.xaxis, ax.get_xlim()), (ax.yaxis, ax.get_ylim()),
+                             (ax.zaxis, ax.get_zlim())):
+            lo, hi = sorted(limits)
+            span = 1e-9 * (hi - lo)
+            texts = [axis.label] + [t.label1 for t in axis.majorTicks
+                                    if lo - span <= t.get_loc() <= hi + span]
+            out += [(t.get_text(), t.get_window_extent(renderer)) for t in texts
+                    if t.get_visible() and t.get_text().strip()]
+    return out
+
+
+def titles_and_captions(fig):
+    """The suptitle, every axes title (any of its three places) and 2-D texts placed in
+    axes coordinates (captions), non-empty."""
+    texts = [fig._suptitle] if fig._suptitle else []
+    for ax in fig.axes:
+        texts += [ax.title, ax._left_title, ax._right_title]
+        texts += [t for t in ax.texts if t.get_transform() == ax.transAxes]
+    return [t for t in texts if t.get_visible() and t.get_text().strip()]
+
+
+def overlaps_with_3d_labels(fig):
+    """Render ``fig`` with Agg; the (caption, label) pairs whose window extents meet
+    (touching edges are not overlaps), and how many labels were measured."""
+    FigureCanvasAgg(fig).draw()
+    renderer = fig.canvas.get_renderer()
+    labels = drawn_3d_labels(fig, renderer)
+    hits = [(t.get_text(), name) for t in titles_and_captions(fig)
+            for name, box in labels
+            if t.get_window_extent(renderer).overlaps(box.expanded(0.98, 0.98))]
+    return hits, len(labels)
+
+
+def test_mode_caption_clears_the_axis_labels(fk):
+    """figure_mode's caption (the amplitude, what the dashes are) and title, rendered, do
+    not meet any projected axis label or tick label: geometry of the drawn picture. And
+    the check bites: a caption where it used to be (axes corner 0.02, 0.02) sat on the
+    x tick labels."""
+    from pcm.analysis.stability import buckling_mode
+    title = "Table I #4: buckling mode (limit, 2.47 N)"
+    fig = plot.figure_mode(buckling_mode(fk), title=title)
+    captions = [t.get_text() for t in titles_and_captions(fig)]
+    assert any(c.startswith("mode x ") and "dashed: equilibrium" in c for c in captions)
+    assert title in captions
+    hits, measured = overlaps_with_3d_labels(fig)
+    assert measured >= 12 and hits == []
+    ax = fig.axes[0]
+    ax.text2D(0.02, 0.02, "mode x 61.9 mm (dashed: equilibrium)", transform=ax.transAxes,
+              fontsize=8)
+    hits, _ = overlaps_with_3d_labels(fig)
+    assert hits and all(c == "mode x 61.9 mm (dashed: equilibrium)" for c, _ in hits)
+
+
+def test_grid_titles_clear_the_labels_of_the_row_above(fk, ik):
+    """In the 3-D grids (natural modes, configurations) with two rows, no cell's title
+    nor the suptitle meets any cell's projected axis or tick labels (before, the second
+    row's titles sat on the first row's 'x (mm)' and 'y (mm)')."""
+    from pcm.solver.modes import modes
+    long = [f"Table I #{k}: configuration {k}" for k in range(1, 5)]
+    for fig in (plot.figure_modes(modes(fk, count=4)),
+                plot.figure_configurations([fk, ik, fk, ik], long)):
+        assert len(fig.axes) == 4
+        hits, measured = overlaps_with_3d_labels(fig)
+        assert measured >= 4 * 12 and hits == []

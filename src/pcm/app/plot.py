@@ -238,21 +238,44 @@ def figure_robot(solution, title=None, color_by=None) -> Figure:
 def figure_mode(mode, amplitude_mm: float | None = None, title=None) -> Figure:
     """The buckling mode (:class:`pcm.analysis.stability.BucklingMode`): the robot moved
     by ``amplitude_mm`` (largest rod displacement, mm; default 15% of the mean leg
-    length) along the mode, in leg colours, over the equilibrium's rods in dashed grey."""
+    length) along the mode, in leg colours, over the equilibrium's rods in dashed grey.
+
+    ``title`` is the figure's title; the caption (the amplitude, what the dashes are) is
+    the axes' title beneath it, above the 3-D box, where the projected axis and tick
+    labels cannot reach."""
     sol = mode.solution
     a = 0.15 * float(np.mean(sol.lengths)) * 1e3 if amplitude_mm is None else amplitude_mm
-    fig = Figure(figsize=(6, 6))
+    fig = Figure(figsize=(6, 6.3))
     ax = fig.add_subplot(projection="3d")
     moved = mode.displaced(a * 1e-3)
-    draw_robot(ax, moved, title=title)
+    draw_robot(ax, moved)
     for p in robot_geometry(sol)[0]:
         ax.plot(p[:, 0], p[:, 1], p[:, 2], color="0.55", lw=1.0, ls="--")
     lo = np.minimum(robot_bounds(sol)[0], robot_bounds(moved)[0])
     hi = np.maximum(robot_bounds(sol)[1], robot_bounds(moved)[1])
     _set_limits(ax, lo, hi)
-    ax.text2D(0.02, 0.02, f"mode x {a:.3g} mm (dashed: equilibrium)", transform=ax.transAxes,
-              fontsize=8)
+    ax.set_title(f"mode x {a:.3g} mm (dashed: equilibrium)", fontsize=9)
+    if title:
+        fig.suptitle(title, fontsize=12, y=0.97)
     return fig
+
+
+def _grid_3d(count: int, titled: bool = False) -> tuple[Figure, list]:
+    """A figure with ``count`` 3-D axes in a grid of up to 3 columns, 4.2 in a cell,
+    spaced in inches so that a cell's title clears the projected axis labels of the cell
+    above (they reach about half an inch below a 3-D box); ``titled`` leaves room on top
+    for a suptitle. save crops the figure to what is drawn."""
+    ncols = min(3, count)
+    nrows = math.ceil(count / ncols)
+    cell, gap, top, bottom = 4.2, 0.9, 0.45 + 0.35 * titled, 0.75   # inches
+    width, height = cell * ncols, nrows * cell + (nrows - 1) * gap + top + bottom
+    fig = Figure(figsize=(width, height))
+    grid = fig.add_gridspec(nrows, ncols, left=0.15 / width, right=1.0 - 0.45 / width,
+                            bottom=bottom / height, top=1.0 - top / height,
+                            hspace=gap / cell, wspace=0.6 / cell)
+    axes = [fig.add_subplot(grid[k // ncols, k % ncols], projection="3d")
+            for k in range(count)]
+    return fig, axes
 
 
 def figure_configurations(solutions, titles=None) -> Figure:
@@ -262,13 +285,10 @@ def figure_configurations(solutions, titles=None) -> Figure:
     titles = [None] * len(solutions) if titles is None else list(titles)
     if len(titles) != len(solutions):
         raise ValueError(f"{len(solutions)} solutions but {len(titles)} titles")
-    ncols = min(3, len(solutions))
-    nrows = math.ceil(len(solutions) / ncols)
-    fig = Figure(figsize=(4.2 * ncols, 4.2 * nrows))
+    fig, axes = _grid_3d(len(solutions))
     bounds = np.array([robot_bounds(s) for s in solutions])     # (k, 2, 3)
     lo, hi = bounds[:, 0].min(axis=0), bounds[:, 1].max(axis=0)
-    for k, (sol, title) in enumerate(zip(solutions, titles)):
-        ax = fig.add_subplot(nrows, ncols, k + 1, projection="3d")
+    for ax, sol, title in zip(axes, solutions, titles):
         draw_robot(ax, sol, title=title)
         _set_limits(ax, lo, hi)
     return fig
@@ -535,8 +555,8 @@ def _floor_span(ax, values, least: float) -> None:
 
 
 #: A legend in the title row of its axes, at the left (clear of the curves).
-_LEGEND_ABOVE = dict(fontsize=7, loc="lower left", bbox_to_anchor=(0.0, 1.0), frameon=False,
-                     borderaxespad=0.1, handlelength=1.5, columnspacing=1.0)
+_LEGEND_ABOVE = dict(fontsize=7, loc="lower left", bbox_to_anchor=(0.0, 1.0),
+                     frameon=False, borderaxespad=0.1, handlelength=1.5, columnspacing=1.0)
 
 
 def _fixed3(v: float) -> str:
@@ -601,17 +621,14 @@ def figure_vibration_modes(drawings, frequencies_Hz, amplitude_mm) -> Figure:
     along the mode (``drawings``, each a State to draw, e.g. pcm.solver.modes.Modes.displaced)
     with its frequency (Hz) in the title, over shared axis limits (mm)."""
     drawings = list(drawings)
-    ncols = min(3, len(drawings))
-    nrows = math.ceil(len(drawings) / ncols)
-    fig = Figure(figsize=(4.2 * ncols, 4.2 * nrows))
+    fig, axes = _grid_3d(len(drawings), titled=True)
     bounds = np.array([robot_bounds(s) for s in drawings])
     lo, hi = bounds[:, 0].min(axis=0), bounds[:, 1].max(axis=0)
-    for k, (dr, f) in enumerate(zip(drawings, frequencies_Hz)):
-        ax = fig.add_subplot(nrows, ncols, k + 1, projection="3d")
+    for k, (ax, dr, f) in enumerate(zip(axes, drawings, frequencies_Hz)):
         draw_robot(ax, dr, title=f"mode {k + 1}: {f:.4g} Hz", label_legs=False)
         _set_limits(ax, lo, hi)
     fig.suptitle(f"natural modes (largest rod displacement {amplitude_mm:.3g} mm)",
-                 fontsize=10)
+                 fontsize=10, y=1.0 - 0.15 / fig.get_figheight(), va="top")
     return fig
 
 
