@@ -15,6 +15,9 @@ from matplotlib.colors import to_rgb
 from mpl_toolkits.mplot3d import proj3d
 
 from pcm.app import plot
+from pcm.solver import dynamics
+
+from .test_dynamics import one_leg, pulse
 
 CONFIG_4_MM = np.array([406, 406, 426, 406, 406, 426])
 
@@ -232,7 +235,18 @@ def assert_no_text_overlap(fig):
             assert not box_a.overlaps(shrunk), f"{a!r} overlaps {b!r}"
 
 
-def test_no_text_overlaps_in_any_figure(fk, ik):
+@pytest.fixture(scope="module")
+def swaying_leg():
+    """A real short run (about 0.2 s of computing): the single 250 mm wire of
+    tests/test_dynamics.py under a 20 g platform, pushed sideways by a 0.05 s load pulse
+    (0.05 N along x, 0.02 N along y), 0.1 s at dt = 1/400 s, no gravity."""
+    sim = dynamics.simulate(one_leg(), [0.25], 1 / 400, 0.1, alpha=-0.5,
+                            load=pulse([0.05, 0.02, 0, 0, 0, 0], 0.05))
+    assert sim.completed, sim.message
+    return sim
+
+
+def test_no_text_overlaps_in_any_figure(fk, ik, swaying_leg):
     loads = np.linspace(0.0, 3.0, 31)
     disp = np.c_[0.1 * loads, 0.0 * loads, -2.0 * loads**2]
     figures = [plot.figure_robot(fk, title="configuration 4"),
@@ -241,7 +255,8 @@ def test_no_text_overlaps_in_any_figure(fk, ik):
                plot.figure_load_sweep(loads, disp, np.ones(31, bool), critical_N=2.2,
                                       title="sweep"),
                plot.figure_lines(loads, {"a (mm)": loads, "b (mm)": loads ** 2},
-                                 "load (N)", "length (mm)", title="lines")]
+                                 "load (N)", "length (mm)", title="lines"),
+               plot.figure_simulation(swaying_leg)]
     ws = workspace(np.ones((3, 3), bool))
     ws.lengths_mm = ws.lengths_mm[..., [0, 1, 2, 3, 4, 5, 0, 1]]
     ws.tensions_N = ws.tensions_N[..., [0, 1, 2, 3, 4, 5, 0, 1]]
@@ -300,3 +315,137 @@ def test_robot_view_leaves_out_the_labels_that_meet_at_the_front_corner(fk):
     y = [t.get_text() for t in drawn_tick_labels(ax.yaxis, ax.get_ylim())]
     assert x[-1] == "" and y[0] == "" and all(x[:-1]) and all(y[1:])
     assert x[0] == "\N{MINUS SIGN}50" and y[-1] == "100"
+
+
+def test_figure_simulation_plots_each_coordinate_from_the_start(swaying_leg):
+    """One axes each for x, y and z, sharing the time axis with the tensions: the curve
+    is the simulation's own position - position at t = 0 (mm), and the panel's title
+    gives the start. z(0) = 250.000 mm is the wire's length (clamped upright, no gravity,
+    no load at t = 0); the sway is millimetres (x about 1.5 mm by 0.1 s), so an axis
+    autoscaled to the change, not to 0-250 mm, spans less than 10 mm."""
+    sim = swaying_leg
+    fig = plot.figure_simulation(sim)
+    tension_ax = next(ax for ax in fig.axes if ax.get_ylabel() == "tension (N)")
+    moved = (sim.position - sim.position[0]) * 1e3
+    starts = {}
+    for k, name in enumerate("xyz"):
+        (ax,) = [a for a in fig.axes if a.get_ylabel() == f"{name} - {name}(0) (mm)"]
+        (line,) = ax.get_lines()
+        assert np.array_equal(line.get_xdata(), sim.times)
+        assert np.allclose(line.get_ydata(), moved[:, k], rtol=0, atol=1e-12)
+        assert ax.get_shared_x_axes().joined(ax, tension_ax)
+        lo, hi = ax.get_ylim()
+        assert lo <= moved[:, k].min() and moved[:, k].max() <= hi and hi - lo < 10.0
+        starts[name] = ax.get_title(loc="right")
+    assert starts["z"] == "z(0) = 250.000 mm"
+    assert starts["x"] == starts["x"].replace("-", "") == "x(0) = 0.000 mm"   # no -0.000
+    assert np.ptp(moved[:, 0]) > 1.0                     # it did sway: the check bites
+    for i, line in enumerate(tension_ax.get_lines()):
+        assert np.array_equal(line.get_ydata(), sim.tensions[:, i])
+    (rot_ax,) = [a for a in fig.axes if a.get_ylabel() == "rotation since t = 0 (deg)"]
+    assert [t.get_text() for t in rot_ax.get_legend().get_texts()] == \
+        ["about x", "about y", "about z"]
+    turned = np.c_[[line.get_ydata() for line in rot_ax.get_lines()]].T
+    assert np.allclose(turned, np.degrees(sim.rotvec - sim.rotvec[0]), rtol=0, atol=1e-9)
+
+
+def test_rotation_from_start_is_the_rotation_since_frame_0():
+    """From a tilted start the change of rotation vector is not the rotation since the
+    start: the expected value is scipy's composition R(t) R(0)^-1, as a rotation vector
+    in degrees (an implementation independent of pcm.model.so3)."""
+    from scipy.spatial.transform import Rotation
+    rng = np.random.default_rng(3)
+    rotvec = np.radians([5.0, 0.0, 10.0]) + 0.05 * rng.standard_normal((7, 3))
+    want = (Rotation.from_rotvec(rotvec) * Rotation.from_rotvec(rotvec[0]).inv()).as_rotvec(
+        degrees=True)
+    got = plot.rotation_from_start(rotvec)
+    assert np.allclose(got, want, rtol=0, atol=1e-10) and np.all(got[0] == 0)
+    assert np.abs(np.degrees(rotvec - rotvec[0]) - want).max() > 0.01   # they differ
+
+
+def test_figure_simulation_draws_a_still_coordinate_flat(swaying_leg):
+    """A coordinate that moves only by round-off (here y set to 1e-13 m of noise) is
+    drawn on +-SIM_MIN_HALF_SPAN = 0.001 mm, not autoscaled into a band of noise; a
+    moving one (x) keeps its autoscaled limits."""
+    import dataclasses
+    noise = 1e-13 * np.sin(np.arange(len(swaying_leg.times)))
+    sim = dataclasses.replace(swaying_leg, position=swaying_leg.position * [1, 0, 1]
+                              + np.c_[0 * noise, noise, 0 * noise])
+    axes = {ax.get_ylabel(): ax for ax in plot.figure_simulation(sim).axes}
+    assert axes["y - y(0) (mm)"].get_ylim() == pytest.approx((-1e-3, 1e-3), rel=1e-9)
+    assert axes["x - x(0) (mm)"].get_ylim()[1] > 1.0
+
+
+def drawn_3d_labels(fig, renderer):
+    """(text, window extent) of every axis label and drawn tick label of the 3-D axes of
+    ``fig``, as placed by the last draw. The tick labels are read off ``axis.majorTicks``
+    for the ticks inside the view limits: ``get_majorticklabels`` would first reset
+    their positions to the tick values (2-D placement), not the projected ones."""
+    out = []
+    for ax in fig.axes:
+        if ax.name != "3d":
+            continue
+        for axis, limits in ((ax.xaxis, ax.get_xlim()), (ax.yaxis, ax.get_ylim()),
+                             (ax.zaxis, ax.get_zlim())):
+            lo, hi = sorted(limits)
+            span = 1e-9 * (hi - lo)
+            texts = [axis.label] + [t.label1 for t in axis.majorTicks
+                                    if lo - span <= t.get_loc() <= hi + span]
+            out += [(t.get_text(), t.get_window_extent(renderer)) for t in texts
+                    if t.get_visible() and t.get_text().strip()]
+    return out
+
+
+def titles_and_captions(fig):
+    """The suptitle, every axes title (any of its three places) and 2-D texts placed in
+    axes coordinates (captions), non-empty."""
+    texts = [fig._suptitle] if fig._suptitle else []
+    for ax in fig.axes:
+        texts += [ax.title, ax._left_title, ax._right_title]
+        texts += [t for t in ax.texts if t.get_transform() == ax.transAxes]
+    return [t for t in texts if t.get_visible() and t.get_text().strip()]
+
+
+def overlaps_with_3d_labels(fig):
+    """Render ``fig`` with Agg; the (caption, label) pairs whose window extents meet
+    (touching edges are not overlaps), and how many labels were measured."""
+    FigureCanvasAgg(fig).draw()
+    renderer = fig.canvas.get_renderer()
+    labels = drawn_3d_labels(fig, renderer)
+    hits = [(t.get_text(), name) for t in titles_and_captions(fig)
+            for name, box in labels
+            if t.get_window_extent(renderer).overlaps(box.expanded(0.98, 0.98))]
+    return hits, len(labels)
+
+
+def test_mode_caption_clears_the_axis_labels(fk):
+    """figure_mode's caption (the amplitude, what the dashes are) and title, rendered, do
+    not meet any projected axis label or tick label: geometry of the drawn picture. And
+    the check bites: a caption where it used to be (axes corner 0.02, 0.02) sat on the
+    x tick labels."""
+    from pcm.analysis.stability import buckling_mode
+    title = "Table I #4: buckling mode (limit, 2.47 N)"
+    fig = plot.figure_mode(buckling_mode(fk), title=title)
+    captions = [t.get_text() for t in titles_and_captions(fig)]
+    assert any(c.startswith("mode x ") and "dashed: equilibrium" in c for c in captions)
+    assert title in captions
+    hits, measured = overlaps_with_3d_labels(fig)
+    assert measured >= 12 and hits == []
+    ax = fig.axes[0]
+    ax.text2D(0.02, 0.02, "mode x 61.9 mm (dashed: equilibrium)", transform=ax.transAxes,
+              fontsize=8)
+    hits, _ = overlaps_with_3d_labels(fig)
+    assert hits and all(c == "mode x 61.9 mm (dashed: equilibrium)" for c, _ in hits)
+
+
+def test_grid_titles_clear_the_labels_of_the_row_above(fk, ik):
+    """In the 3-D grids (natural modes, configurations) with two rows, no cell's title
+    nor the suptitle meets any cell's projected axis or tick labels (before, the second
+    row's titles sat on the first row's 'x (mm)' and 'y (mm)')."""
+    from pcm.solver.modes import modes
+    long = [f"Table I #{k}: configuration {k}" for k in range(1, 5)]
+    for fig in (plot.figure_modes(modes(fk, count=4)),
+                plot.figure_configurations([fk, ik, fk, ik], long)):
+        assert len(fig.axes) == 4
+        hits, measured = overlaps_with_3d_labels(fig)
+        assert measured >= 4 * 12 and hits == []
