@@ -144,7 +144,8 @@ def test_figure_workspace_masks_unconverged_points(tmp_path):
     assert [ax.get_ylabel() for ax in bars] == ["leg length (mm)", "tension (N)"]
     assert bars[0].get_ylim()[1] < 500 and bars[1].get_ylim()[0] > -100   # masked out
     assert (maps[0].get_xlabel(), maps[0].get_ylabel()) == ("x (mm)", "rz (deg)")
-    assert [t.get_text() for t in fig.legends[0].get_texts()] == ["not converged"]
+    assert [t.get_text() for t in fig.legends[0].get_texts()] == ["not converged",
+                                                                   "workspace boundary"]
     plot.save(fig, tmp_path / "ws.png")
     assert_picture(tmp_path / "ws.png")
 
@@ -157,7 +158,8 @@ def test_figure_workspace_hatches_flagged_regions(tmp_path):
     ws.flags[1][2] = ["through_base"]
     fig = plot.figure_workspace(ws)
     labels = [t.get_text() for t in fig.legends[0].get_texts()]
-    assert labels == ["unstable", "inadmissible (through a plate, rods in contact)"]
+    assert labels == ["unstable", "inadmissible (through a plate, rods in contact)",
+                      "workspace boundary"]
     hatches = {h for ax in fig.axes for c in ax.collections
                for h in getattr(c, "hatches", [None]) if h}
     assert hatches == {"////", "xx"}

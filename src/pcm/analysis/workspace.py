@@ -22,7 +22,8 @@ from .reference import reference_pose
 from ..solver.batch import Batch, Grid, blank, put
 from ..solver.statics import inverse
 
-__all__ = ["WorkspaceSlice", "workspace_slice", "POSE_UNITS"]
+__all__ = ["WorkspaceSlice", "workspace_slice", "workspace_slice_to_boundary", "usable",
+           "open_coordinates", "POSE_UNITS", "MAX_GROWTHS"]
 
 
 
@@ -33,6 +34,8 @@ WorkspaceSlice = Batch
 
 #: Most points per coordinate of a slice.
 MAX_GRID = 201
+#: Most growths of :func:`workspace_slice_to_boundary` (each a slice solved anew).
+MAX_GROWTHS = 16
 
 
 def workspace_slice(design: Design, vary: tuple[str, str], a_range, b_range, grid: int = 9,
@@ -98,6 +101,73 @@ def workspace_slice(design: Design, vary: tuple[str, str], a_range, b_range, gri
     return Batch.of("inverse", inputs, out, verdicts=True,
                     grid=Grid(tuple(vary), nominal, a, b), strategies=strategies,
                     design_name=design.name)
+
+
+def usable(ws: Batch) -> np.ndarray:
+    """(na, nb) bool: the points of the slice ``ws`` in the workspace proper, converged and
+    carrying no flag at all (stable, admissible, on the branch followed, not overstrained:
+    :class:`pcm.solver.verdicts.Flag`). A slice without verdicts: the converged points."""
+    ok = np.asarray(ws.converged, bool)
+    if ws.flags is None:
+        return ok
+    return ok & np.array([[not f for f in row] for row in ws.flags], bool).reshape(ok.shape)
+
+
+def open_coordinates(ws: Batch) -> tuple[bool, bool]:
+    """For each of the slice's two varied coordinates, True when the slice has not met the
+    workspace's boundary along it: every point on its two edges (the grid lines at its
+    least and greatest value) is :func:`usable`. The four corners lie on both coordinates'
+    edges and say nothing of which one bounds the workspace, so with 3 or more points
+    along the edge they are left out (with 2, an edge is its two corners)."""
+    good = usable(ws)
+    out = []
+    for edges in (good[[0, -1], :], good[:, [0, -1]].T):
+        inner = edges[:, 1:-1] if edges.shape[1] >= 3 else edges
+        out.append(bool(inner.all()))
+    return tuple(out)
+
+
+def workspace_slice_to_boundary(design: Design, vary: tuple[str, str], a_range, b_range,
+                                grid: int = 9, *, limits, growths: int = 4, nominal=None,
+                                steps: int | None = None, free=(), fixed_lengths=None,
+                                progress: Callable[[int, int], None] | None = None) -> Batch:
+    """A workspace slice (:func:`workspace_slice`) grown until the boundary of the
+    workspace (the :func:`usable` points) lies inside it.
+
+    The slice is solved over a_range x b_range; then, while a varied coordinate is open
+    (:func:`open_coordinates`: its edges all usable) and its half-range below its limit,
+    that half-range is doubled about the range's centre (to the limit at most; a closed
+    coordinate keeps its range) and the slice solved anew, at most ``growths`` times.
+    Returns the last slice; its ``a``, ``b`` say the ranges reached and
+    :func:`open_coordinates` whether the boundary was met along each coordinate.
+
+    limits : (a_limit, b_limit), the largest half-range of each coordinate (m for x, y,
+        z; rad for rotation-vector components), > 0; a range already wider keeps its own.
+    growths : 0..MAX_GROWTHS. progress : called as progress(done, total) after each
+        point of each slice (total: the points of one slice).
+    The other arguments are :func:`workspace_slice`'s.
+    """
+    check_range("growths", growths, 0, MAX_GROWTHS)
+    limits = tuple(float(x) for x in limits)
+    if len(limits) != 2 or not all(np.isfinite(limits)) or min(limits) <= 0:
+        raise ValueError(f"limits: expected two half-ranges > 0, got {limits}")
+    ranges = [tuple(float(x) for x in a_range), tuple(float(x) for x in b_range)]
+    kw = dict(nominal=nominal, steps=steps, free=free, fixed_lengths=fixed_lengths,
+              progress=progress)
+    ws = workspace_slice(design, vary, *ranges, grid, **kw)
+    for _ in range(growths):
+        grown = False
+        for k, is_open in enumerate(open_coordinates(ws)):
+            lo, hi = ranges[k]
+            centre, half = (lo + hi) / 2, (hi - lo) / 2
+            new = min(2 * half, limits[k])
+            if is_open and new > half * (1 + 1e-9):
+                ranges[k] = (centre - new, centre + new)
+                grown = True
+        if not grown:
+            break
+        ws = workspace_slice(design, vary, *ranges, grid, **kw)
+    return ws
 
 
 def _with_branch(s, on_branch):

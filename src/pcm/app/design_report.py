@@ -2,7 +2,8 @@
 
 Sections: the design's parameters; its nominal equilibrium with verdicts; stiffness and
 the Jacobian's conditioning there; workspace maps (2-D contour maps of reachability,
-leg lengths, tensions, stability and admissibility); critical loads along the principal
+leg lengths, tensions, stability and admissibility, grown until the workspace's boundary
+lies inside them, and that boundary drawn); critical loads along the principal
 directions with their kinds; a summary whose every number is computed for the design.
 A section the design does not allow says so and why, and the report goes on.
 
@@ -28,7 +29,8 @@ from ..analysis.loading import critical_load
 from ..analysis.reference import with_reference
 from ..analysis.sensitivity import manipulator_jacobian, stiffness
 from ..analysis.stability import buckling_mode
-from ..analysis.workspace import workspace_slice
+from ..analysis.workspace import open_coordinates, usable, workspace_slice_to_boundary
+from ..model import so3
 from ..model.design import Design
 from ..model.poses import POSE_NAMES
 from .report_writer import (NotComputed, ReportWriter, md_matrix, md_table, report_date,
@@ -48,6 +50,11 @@ GRID = 9                 # points per coordinate of a map
 SHIFT = 0.5              # x, y range: +- this x the platform radius
 HEIGHT = 0.15            # z range: +- this x the nominal height
 TILT_DEG = 15.0          # rotation range: +- this (deg)
+#: A map's half-range along a coordinate doubles while the map has not met the
+#: workspace's boundary along it, at most MAP_GROWTHS times (each a map solved anew),
+#: to MAX_TILT_DEG for a rotation and about a leg's length for a position (_map_limits).
+MAP_GROWTHS = 4
+MAX_TILT_DEG = 90.0
 LOAD_STEPS = 24          # steps of the load sweep that brackets each critical load
 #: Critical loads are searched up to this many times n x 4 pi^2 EI / L^2 (n clamped-
 #: clamped Euler columns of the mean EI and reference length).
@@ -264,6 +271,66 @@ def _map_plan(d: Design) -> tuple[tuple, list]:
     return free, pairs
 
 
+def _round_down(value: float) -> float:
+    """``value`` > 0 rounded down to 2 significant digits (a round limit that the value
+    it stands for does not exceed)."""
+    step = 10.0 ** (math.floor(math.log10(value)) - 1)
+    return math.floor(value / step * (1 + 1e-12)) * step
+
+
+def _chord(design: Design) -> float:
+    """The legs' mean chord (m): the straight distance from each base point to its
+    platform point at the nominal pose (base frame), a leg's length to a few percent."""
+    R = so3.exp(design.nominal_rotation)
+    tips = design.nominal_position + design.platform_points @ R.T
+    return float(np.linalg.norm(tips - design.base_points, axis=1).mean())
+
+
+def _map_limits(design: Design, vary) -> tuple[float, float]:
+    """The largest half-range (m, rad) a map may grow to along each varied coordinate,
+    rounded down to 2 significant digits of mm or deg: MAX_TILT_DEG for a rotation, the
+    legs' mean chord (:func:`_chord`) for x and y, and for z the smaller of the chord and
+    the nominal height (the map stays above the base plane); never below the starting
+    half-range (:func:`_slice_ranges`)."""
+    out = []
+    chord, height = _chord(design), abs(float(design.nominal_position[2]))
+    for name, ((lo, hi), _) in zip(vary, _slice_ranges(design, vary)):
+        unit, scale = io.POSE_UNITS[name]
+        limit = math.radians(MAX_TILT_DEG) if unit == "deg" else \
+            min(chord, height or chord) if name == "z" else chord
+        out.append(max(_round_down(limit * scale) / scale, (hi - lo) / 2))
+    return tuple(out)
+
+
+def _map_args(d: Design, vary, grid: int, free, fixed) -> tuple[tuple, dict]:
+    """The arguments of :func:`pcm.analysis.workspace.workspace_slice_to_boundary` for
+    the map over ``vary`` (the same computed ahead and in the section)."""
+    (ra, _), (rb, _) = _slice_ranges(d, vary)
+    return (d, vary, ra, rb, grid), dict(limits=_map_limits(d, vary), growths=MAP_GROWTHS,
+                                         free=free, fixed_lengths=fixed)
+
+
+def _half(values, name: str) -> str:
+    """The half-range of a map's axis ``values`` (m or rad) in user units: '+-86 mm'."""
+    unit, scale = io.POSE_UNITS[name]
+    return f"±{round((values[-1] - values[0]) / 2 * scale, 3):g} {unit}"
+
+
+def _boundary(ws) -> str:
+    """Where the map met the workspace's boundary, in words: inside the map, or not along
+    a coordinate (its edges all usable: within its half-range)."""
+    good = usable(ws)
+    if not good.any():
+        return "no point of the map is in the workspace"
+    ring = np.concatenate([good[0], good[-1], good[1:-1, 0], good[1:-1, -1]])
+    if ring.all():
+        return f"none within {_half(ws.a, ws.vary[0])} x {_half(ws.b, ws.vary[1])}"
+    misses = [f"none along {name} within {_half(values, name)}"
+              for name, values, is_open in zip(ws.vary, (ws.a, ws.b), open_coordinates(ws))
+              if is_open]
+    return "; ".join(["inside the map"] + misses)
+
+
 def maps_ahead(r: ReportWriter, grid: int) -> None:
     """Start the workspace maps on the report's pool (designs of up to 6 legs: with more,
     the maps hold legs at lengths the nominal section solves for)."""
@@ -275,13 +342,13 @@ def maps_ahead(r: ReportWriter, grid: int) -> None:
     if d.n_legs > 6:
         return
     for vary in pairs:
-        (ra, _), (rb, _) = _slice_ranges(d, vary)
-        r.ahead(("map", vary), workspace_slice, d, vary, ra, rb, grid, free=free,
-                fixed_lengths=None)
+        args, kw = _map_args(d, vary, grid, free, None)
+        r.ahead(("map", vary), workspace_slice_to_boundary, *args, **kw)
 
 
 def _workspace_maps(r: ReportWriter) -> None:
-    """Workspace maps over MAPS pairs of prescribed coordinates around the nominal pose."""
+    """Workspace maps over MAPS pairs of prescribed coordinates around the nominal pose,
+    each grown until the workspace's boundary lies inside it (or to its limits)."""
     d = r.design
     free, pairs = _map_plan(d)
     fixed = None
@@ -295,33 +362,46 @@ def _workspace_maps(r: ReportWriter) -> None:
         f"warm-started from its neighbour"
         + (f", leaving {' '.join(free)} free" if free else "")
         + ". Grey: not reachable (no converged solution); hatched: unstable (////), "
-        "inadmissible, rods through a plate or each other (xx), or on a distant branch (..).\n")
-    rows, totals = [], np.zeros(4, int)
+        "inadmissible, rods through a plate or each other (xx), or on a distant branch (..)."
+        " The workspace is the set of poses reachable, stable, admissible and unflagged; its"
+        " boundary is the black line. Each map starts at "
+        f"±{SHIFT:g} platform radii in x and y, ±{HEIGHT:g} of the nominal height in z and "
+        f"±{TILT_DEG:g} deg in a rotation; while a coordinate's two edges are all in the "
+        f"workspace (corners aside), its half-range doubles, up to {MAP_GROWTHS} times, to "
+        f"at most ±{MAX_TILT_DEG:g} deg in a rotation, the legs' mean chord "
+        f"({_round_down(_chord(d) * io.MM):g} mm) in x and y and the smaller of the chord and "
+        f"the nominal height in z; the map is solved anew at each growth.\n")
+    rows, totals = [], np.zeros(5, int)
     for vary in pairs:
-        (ra, ua), (rb, ub) = _slice_ranges(d, vary)
         r.say(f"workspace map {vary[0]}-{vary[1]}")
+        args, kw = _map_args(d, vary, grid, free, fixed)
         try:
-            ws = r.result(("map", vary), workspace_slice, d, vary, ra, rb, grid,
-                          free=free, fixed_lengths=fixed, progress=r.counter("  grid points"))
+            ws = r.result(("map", vary), workspace_slice_to_boundary, *args,
+                          progress=r.counter("  grid points"), **kw)
         except ValueError as e:
-            rows.append([f"{vary[0]}-{vary[1]}", "-", f"not computed: {e}", "", "", "", ""])
+            rows.append([f"{vary[0]}-{vary[1]}", "-", f"not computed: {e}", "", "", "", "",
+                         ""])
             continue
         ok = ws.converged
         stable = ok & ws.stable
-        admissible = ok & ws.admissible
-        good = stable & admissible & np.array([[not f for f in row] for row in ws.flags])
-        totals += [ok.size, ok.sum(), stable.sum(), good.sum()]
+        good = usable(ws)
+        boundary = _boundary(ws)
+        totals += [ok.size, ok.sum(), stable.sum(), good.sum(),
+                   boundary.startswith("inside")]
         L, T = ws.lengths_mm[ok], ws.tensions_N[ok]
+        (ua, sa), (ub, sb) = (io.POSE_UNITS[v] for v in vary)
         rows.append([f"{vary[0]}-{vary[1]}",
-                     f"{ua[0]:g} to {ua[1]:g} {ua[2]} x {ub[0]:g} to {ub[1]:g} {ub[2]}",
+                     f"{round(ws.a[0] * sa, 3):g} to {round(ws.a[-1] * sa, 3):g} {ua} x "
+                     f"{round(ws.b[0] * sb, 3):g} to {round(ws.b[-1] * sb, 3):g} {ub}",
                      f"{ok.sum()} of {ok.size}", f"{stable.sum()}", f"{good.sum()}",
+                     boundary,
                      f"{L.min():.2f} to {L.max():.2f}" if ok.any() else "-",
                      f"{T.min():.3g} to {T.max():.3g}" if ok.any() else "-"])
         name = r.fig(plot.figure_workspace(ws), f"design_workspace_{vary[0]}_{vary[1]}.png")
         r.shared.setdefault("map_figures", []).append(name)
     r.shared["maps"] = totals
     r.w(md_table(["map", "range", "reachable", "stable", "stable, admissible, unflagged",
-                  "leg lengths (mm)", "tensions (N)"], rows) + "\n")
+                  "workspace boundary", "leg lengths (mm)", "tensions (N)"], rows) + "\n")
     for name in r.shared.get("map_figures", []):
         r.w(f"![workspace map]({name})\n")
 
@@ -436,9 +516,10 @@ def _summary(r: ReportWriter) -> None:
                      f"{io.vector(vec[:, 0], 3)}) to {eig[-1]:.4g} N/mm; J^b condition "
                      f"number {s['condition']:.4g}.")
     if "maps" in s:
-        n, ok, stable, good = s["maps"]
+        n, ok, stable, good, inside = s["maps"]
         lines.append(f"- Workspace maps: {ok} of {n} poses reachable, {stable} stable, "
-                     f"{good} stable, admissible and unflagged.")
+                     f"{good} stable, admissible and unflagged; the workspace's boundary "
+                     f"inside {inside} of {len(s.get('map_figures', []))} maps.")
     if "critical" in s:
         found, fmax = s["critical"]
         if found:

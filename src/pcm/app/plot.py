@@ -286,7 +286,10 @@ def figure_workspace(ws) -> Figure:
     paper's Fig. 5) as 2-D contour maps: one column per leg, lengths on the top row and
     tensions below, each row on one colour scale; the regions where the solve did not
     converge are grey, and hatching marks the unstable, inadmissible (through a plate,
-    rods in contact) and distant-branch points' regions.
+    rods in contact) and distant-branch points' regions. A black line on every panel, the
+    "workspace boundary", is the 0.5 contour between the points in the workspace
+    (converged and unflagged: :func:`pcm.analysis.workspace.usable`) and the others; it is
+    drawn when the slice has both.
 
     ``ws`` has ``vary`` (two names of x, y, z, rx, ry, rz), ``a_values``, ``b_values``
     (1-D; mm for x, y, z, degrees for rx, ry, rz), ``lengths_mm`` and ``tensions_N``
@@ -304,9 +307,14 @@ def figure_workspace(ws) -> Figure:
     # times (2 s of a report's map figure on a 2-core VM, against 0.8 s)
     width, height = 3.1 * cols + 1.6, 2.7 * rows + 1.1
     marks = _flag_marks(ws, ok)
+    good = _workspace_mask(ws, ok)
+    edge = bool(good.any() and not good.all())
     handles = [Patch(facecolor="0.75", label="not converged")] if (~ok).any() else []
     handles += [Patch(facecolor="none", edgecolor="k", hatch=h, label=lab)
                 for (mask, h, _), lab in zip(marks, _FLAG_LABELS) if mask.any()]
+    if edge:
+        handles.append(Line2D([], [], color="k", lw=BOUNDARY_WIDTH,
+                              label="workspace boundary"))
     legend = bool(handles)
     fig = Figure(figsize=(width, height))
     setattr(fig, FIXED_LAYOUT, True)
@@ -332,6 +340,9 @@ def figure_workspace(ws) -> Figure:
                 if mask.any():
                     ax.contourf(A, B, mask.astype(float), levels=[0.5, 1.5], colors="none",
                                 hatches=[hatch])
+            if edge:
+                ax.contour(A, B, good.astype(float), levels=[0.5], colors="k",
+                           linewidths=BOUNDARY_WIDTH)
             ax.set_title(f"leg {i + 1}", fontsize=9)
             ax.set_xlabel(_coord_label(a_name), fontsize=8)
             ax.set_ylabel(_coord_label(b_name), fontsize=8)
@@ -351,6 +362,19 @@ def figure_workspace(ws) -> Figure:
 
 _FLAG_LABELS = ("unstable", "inadmissible (through a plate, rods in contact)",
                 "distant branch")
+
+
+#: Line width (points) of the workspace boundary on a workspace map.
+BOUNDARY_WIDTH = 1.5
+
+
+def _workspace_mask(ws, ok):
+    """(na, nb) bool: the converged points without a flag (any flag, ``ws.flags`` when
+    the slice has them), as :func:`pcm.analysis.workspace.usable`."""
+    flags = getattr(ws, "flags", None)
+    if flags is None:
+        return ok
+    return ok & np.array([[not f for f in row] for row in flags], bool).reshape(ok.shape)
 
 
 def _flag_marks(ws, ok):
