@@ -181,3 +181,20 @@ def test_the_figure_draws_the_boundary_on_every_panel(prototype_maps):
     assert not fig.legends
     assert not any(isinstance(c, ContourSet) and not c.filled
                    for ax in fig.axes for c in ax.collections)
+
+
+def test_every_usable_point_is_the_cold_solution_at_its_pose(prototype):
+    """A slice continues each point only from the grid neighbour visited just before it:
+    on the prototype's rx-ry slice over +-30 deg (a third of it unreachable), every
+    usable point's lengths are those of a cold inverse kinematics at its pose, to
+    1e-6 mm. Continued from the last point that converged, beyond a gap, a point there
+    followed another branch round the gap (rx = -22.5, ry = -15 deg: leg 1 at 1426 mm,
+    unflagged, where the robot's own answer is 459.8 mm)."""
+    ws = workspace.workspace_slice(prototype, ("rx", "ry"), np.radians([-30, 30]),
+                                   np.radians([-30, 30]), 9)
+    good = usable(ws)
+    assert 0 < good.sum() < good.size
+    for i, j in zip(*np.nonzero(good)):
+        pose = ws.inputs[i, j]
+        cold = prototype.inverse(pose[:3], pose[3:]).check()
+        assert np.abs(ws.lengths_mm[i, j] - cold.lengths * 1e3).max() <= 1e-6

@@ -2,8 +2,9 @@
 
 Two of the six pose coordinates (x, y, z in m; rx, ry, rz the rotation-vector components
 in rad, R = exp(hat(theta))) vary over a grid, the others stay at a nominal pose. Points
-are visited row by row in a serpentine order, each continued from the last (so on its
-branch); a point the neighbour's branch does not reach is solved cold. Every point keeps
+are visited row by row in a serpentine order, each continued from the grid neighbour
+visited just before it (so on its branch); a point the neighbour's branch does not
+reach, or whose neighbour did not converge, is solved cold. Every point keeps
 its convergence status and verdicts, and a failed point never stops the slice.
 """
 
@@ -84,17 +85,21 @@ def workspace_slice(design: Design, vary: tuple[str, str], a_range, b_range, gri
         cols = range(grid) if i % 2 == 0 else range(grid - 1, -1, -1)
         for j in cols:
             pose = inputs[i, j]
-            s = inverse(design, pose[:3], pose[3:], guess=prev, fallback=False, **kw)
-            if prev is not None and not (s.converged and prev.on_branch):
-                # the neighbour's branch ends here, or the neighbour was not on the
-                # reference's: a cold solve, judged against the reference
+            s = None
+            if prev is not None:
+                s = inverse(design, pose[:3], pose[3:], guess=prev, fallback=False, **kw)
+                s = _with_branch(s, prev.on_branch) if s.converged and prev.on_branch \
+                    else None
+            if s is None:
+                # no neighbour to continue from, the neighbour's branch ends here, or the
+                # neighbour was not on the reference's: a cold solve, judged against
+                # the reference
                 s = inverse(design, pose[:3], pose[3:], **kw)
-            elif prev is not None:
-                s = _with_branch(s, prev.on_branch)
             put(out, i * grid + j, s, True)
             strategies[s.strategy] = strategies.get(s.strategy, 0) + 1
-            if s.converged:
-                prev = s
+            # a warm start only from the grid neighbour just visited: continued from a
+            # point beyond a gap, a solve can follow another branch round the gap
+            prev = s if s.converged else None
             done += 1
             if progress is not None:
                 progress(done, grid * grid)
