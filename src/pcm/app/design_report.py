@@ -381,7 +381,8 @@ def _workspace_maps(r: ReportWriter) -> None:
         f"warm-started from its neighbour"
         + (f", leaving {' '.join(free)} free" if free else "")
         + ". Grey: not reachable (no converged solution); hatched: unstable (////), "
-        "inadmissible, rods through a plate or each other (xx), or on a distant branch (..)."
+        "inadmissible, rods through a plate or each other (xx), on a distant branch (..), "
+        "or overstrained, beyond the rods' yield strain (\\\\)."
         " The workspace is the set of poses reachable, stable, admissible and unflagged; its"
         " boundary is the black line. Each map starts at "
         f"±{SHIFT:g} platform radii in x and y, ±{HEIGHT:g} of the nominal height in z and "

@@ -402,7 +402,7 @@ def figure_workspace(ws) -> Figure:
 
 
 _FLAG_LABELS = ("unstable", "inadmissible (through a plate, rods in contact)",
-                "distant branch")
+                "distant branch", "overstrained (beyond the yield strain)")
 
 
 #: Line width (points) of the workspace boundary on a workspace map.
@@ -431,7 +431,8 @@ def _flag_marks(ws, ok):
 
     return [(mask({"unstable"}), "////", "k"),
             (mask({"through_base", "through_platform", "rod_contact"}), "xx", "C3"),
-            (mask({"distant_branch"}), "..", "C4")]
+            (mask({"distant_branch"}), "..", "C4"),
+            (mask({"overstrained"}), "\\\\", "C1")]
 
 
 def figure_load_sweep(loads_N, displacement_mm, converged, stable=None, critical_N=None,
