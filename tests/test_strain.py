@@ -129,7 +129,8 @@ def test_rod_states_are_records_that_read_as_dicts_too(prototype):
     st = sol.rod_states()[0]
     assert st.p is st["p"] and set(dict(st)) == {"s", "p", "R", "n", "m"}
     assert st.p.shape == (sol.steps + 1, 3) and st.s[-1] == pytest.approx(sol.lengths[0])
-    assert st.strain["equivalent"].max() == sol.strain.equivalent[0]
+    assert st.strain["equivalent"].max() == pytest.approx(sol.strain.equivalent[0],
+                                                         rel=1e-12)   # NumPy vs kernel
 
 
 def test_reprs_are_one_line(prototype):
@@ -185,11 +186,12 @@ def _strain_rows(e) -> np.ndarray:
 
 
 def test_a_paths_strain_is_each_points_own(prototype):
-    """A path's strains come from the compiled scan of its verdicts (kernels.scan
-    _leg_peaks), a Solution's from its rod states in NumPy (pcm.solver.strain.along):
-    two codings of the same definitions on the same grid, equal to round-off (1e-10
-    relative; the shear, ~1e-14 here, to 1e-15 absolute), and where along each leg the
-    equivalent is largest, to 1e-9 mm."""
+    """A path's strains, as a Solution's, come from the compiled scan of its verdicts
+    (kernels.scan _leg_peaks); strain_of takes them from the rod states in NumPy
+    (pcm.solver.strain.along): two codings of the same definitions on the same grid,
+    equal to round-off (1e-10 relative; the shear, ~1e-14 here, to 1e-15 absolute), and
+    where along each leg the equivalent is largest, to 1e-9 mm."""
+    from pcm.solver.strain import strain_of
     poses = np.array([[0.02 * t, 0.01, 0.38, 0.12 * t, 0.05, -0.1 * t]
                       for t in np.linspace(0.0, 1.0, 4)])
     path = pcm.solve_path(prototype, poses=poses)
@@ -198,9 +200,12 @@ def test_a_paths_strain_is_each_points_own(prototype):
     assert set(d["strain"]) == set(pcm.solver.strain.KINDS)
     assert np.shape(d["strain"]["equivalent"]) == (4, 6)
     for j, pose in enumerate(poses):
-        own = prototype.inverse(pose[:3], pose[3:]).check().strain
-        np.testing.assert_allclose(path.strain[j], _strain_rows(own), rtol=1e-10, atol=1e-15)
+        sol = prototype.inverse(pose[:3], pose[3:]).check()
+        own = strain_of(sol)                                   # NumPy, from rod_states
+        for kernel in (path.strain[j], _strain_rows(sol.strain)):
+            np.testing.assert_allclose(kernel, _strain_rows(own), rtol=1e-10, atol=1e-15)
         np.testing.assert_allclose(path.strain_at[j], own.at, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(sol.strain.at, own.at, rtol=0, atol=1e-12)
 
 
 def test_a_path_flags_overstrained_where_single_solves_do():

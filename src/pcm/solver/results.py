@@ -21,7 +21,7 @@ from .. import io
 from ..engine import kernels, packing
 from ..model import so3
 from ..model.design import Design
-from .strain import RodState, strain_of
+from .strain import RodState, Strain, strain_of
 from .verdicts import Flag, Geometry, StabilityReport, flags_of
 
 __all__ = ["Result", "Status", "ConvergenceError", "State", "Drawing", "Solution",
@@ -333,6 +333,7 @@ class Solution(State):
     geometry: Geometry | None = None
     on_branch: bool | None = None
     _jacobian: np.ndarray | None = field(default=None, repr=False)
+    _peaks: np.ndarray | None = field(default=None, repr=False)
 
     def __post_init__(self):
         super().__post_init__()
@@ -373,7 +374,11 @@ class Solution(State):
     def strain(self):
         """The largest strains along each leg (:class:`pcm.solver.strain.Strain`:
         bending, axial, torsional shear, von Mises equivalent at the outer surface, and
-        where along the leg), from its rod states; computed once."""
+        where along the leg): from the verdicts' compiled scan of each rod where the
+        solve made them, else from its rod states (:func:`pcm.solver.strain.strain_of`,
+        the same definitions in NumPy); computed once."""
+        if self._peaks is not None:
+            return Strain.of_peaks(self._peaks)
         return strain_of(self)
 
     @property

@@ -445,11 +445,11 @@ def _finish(pb: _Problem, raw: _Raw, on_branch, strategy: Strategy | None,
     ``verdicts``) its stability and geometry."""
     o = pb.opts
     status = _STATUS[int(raw.code)]
-    stab = geom = J = None
+    stab = geom = J = peaks = None
     if status is Status.CONVERGED and verdicts:
         a = assess(pb.model, raw.L, raw.X, raw.pc, raw.Rp, pb.load, raw.scales, o["steps"],
                    pb.scheme)
-        stab, geom, J = a.stability, a.geometry, a.jacobian
+        stab, geom, J, peaks = a.stability, a.geometry, a.jacobian, a.peaks
     return Solution(design=pb.design, kind=pb.kind, status=status,
                     iterations=int(raw.info[kernels.I_ITER]),
                     residual=float(raw.info[kernels.I_RESIDUAL]),
@@ -461,7 +461,7 @@ def _finish(pb: _Problem, raw: _Raw, on_branch, strategy: Strategy | None,
                     strategy_record=strategy,
                     scheme=o["scheme"], stability=stab, geometry=geom,
                     on_branch=on_branch if status is Status.CONVERGED else None,
-                    _jacobian=J)
+                    _jacobian=J, _peaks=peaks)
 
 
 def solve(design: Design, lengths, position, rotvec, free_mask, *, force=None, moment=None,
@@ -942,7 +942,8 @@ def assessment(state: State):
     Solution was made with, or computed now (a Solution made with ``verdicts=False``, or a
     State the caller knows to be an equilibrium)."""
     if getattr(state, "stability", None) is not None and state._jacobian is not None:
-        return Assessment(state.stability, state.geometry, state._jacobian)
+        return Assessment(state.stability, state.geometry, state._jacobian,
+                          getattr(state, "_peaks", None))
     m = state.packed
     return assess(m, state.lengths, state._x, state.position, state.R,
                   m.load(state.force, state.moment), m.scales(state.lengths), state.steps,

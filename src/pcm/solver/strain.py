@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import io
+from ..engine import kernels as K
 
 __all__ = ["Strain", "RodState", "strain_of", "along", "KINDS", "TYPICAL_LIMITS",
            "typical_limits_text"]
@@ -59,6 +60,14 @@ class Strain:
     shear: np.ndarray
     equivalent: np.ndarray
     at: np.ndarray
+
+    @classmethod
+    def of_peaks(cls, peaks) -> "Strain":
+        """From the verdicts' scan (peaks (n, NPEAK), the kernel layout's PK_ slots)."""
+        p = np.asarray(peaks)
+        return cls(bending=p[:, K.PK_BENDING], axial=p[:, K.PK_AXIAL],
+                   shear=p[:, K.PK_SHEAR], equivalent=p[:, K.PK_EQUIVALENT],
+                   at=p[:, K.PK_AT])
 
     def to_dict(self) -> dict:
         """JSON-ready: ``strain`` {bending, axial, shear, equivalent: a list over legs}

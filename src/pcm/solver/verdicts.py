@@ -129,11 +129,13 @@ class Geometry:
 class Assessment:
     """The verdicts of one equilibrium: stability, geometry, and the scaled Jacobian
     (rows: leg residuals, balance; columns: leg unknowns, lengths, pc, psi) they came
-    from, kept for the sensitivities."""
+    from, kept for the sensitivities; peaks (n, NPEAK): each leg's largest curvature and
+    strains from the same scan (the kernel layout's PK_ slots), or None."""
 
     stability: StabilityReport
     geometry: Geometry
     jacobian: np.ndarray
+    peaks: np.ndarray | None = None
 
 
 def schur_from_jacobian(J: np.ndarray, n: int) -> np.ndarray:
@@ -436,4 +438,5 @@ def assess(model, lengths, X, pc, Rp, load, scales, steps: int, scheme: int) -> 
     stable = bool(stable)
     geometry = _geometry(model, lengths, X, pc, Rp, steps, scheme, centres, curvature)
     J.setflags(write=False)
-    return Assessment(StabilityReport(stable, eig, points), geometry, J)
+    peaks.setflags(write=False)
+    return Assessment(StabilityReport(stable, eig, points), geometry, J, peaks)
