@@ -310,7 +310,7 @@ def test_design_show_html(capsys, tmp_path):
 
 
 @pytest.mark.parametrize("argv, text", [
-    (["render", "--position", "0", "0", "400"], "give --out FIG.png and/or --html"),
+    (["render", "--position", "0", "0", "400"], "give --out FIG.png, --html FILE.html or --mesh"),
     (["design", "show", "examples/designs/tripod.toml"], "design show: nothing to write"),
     (["render", "--position", "0", "0", "400", "--html", "/no/such/dir/v.html"],
      "--html: cannot write /no/such/dir/v.html"),

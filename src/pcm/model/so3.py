@@ -13,7 +13,12 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["hat", "vee", "exp", "log", "right_jacobian", "rot_z"]
+__all__ = ["hat", "vee", "exp", "log", "right_jacobian", "rot_z", "transform",
+           "as_rotation_vector"]
+
+#: How far from orthonormal (largest entry of R^T R - I) a rotation matrix given by a
+#: caller may be (a matrix rounded to 1e-9 passes).
+ORTHONORMAL_TOL = 1e-6
 
 
 def hat(a) -> np.ndarray:
@@ -100,3 +105,35 @@ def rot_z(angle: float) -> np.ndarray:
     """Rotation about z by ``angle`` radians (paper eq. 5)."""
     c, s = np.cos(angle), np.sin(angle)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def transform(position, R) -> np.ndarray:
+    """The (4, 4) homogeneous transform [[R, p], [0, 0, 0, 1]] of a position (3,) and a
+    rotation matrix (3, 3) (a frame's pose: frame to base)."""
+    T = np.eye(4)
+    T[:3, :3] = R
+    T[:3, 3] = position
+    return T
+
+
+def as_rotation_vector(rotation, name: str = "rotation") -> np.ndarray:
+    """(3,) rotation vector (rad) of ``rotation`` given as a rotation vector (3,), a
+    rotation matrix (3, 3) (orthonormal with determinant +1, to ORTHONORMAL_TOL) or a
+    ``scipy.spatial.transform.Rotation`` (one rotation); ValueError naming ``name``
+    otherwise."""
+    if hasattr(rotation, "as_rotvec") and hasattr(rotation, "as_matrix"):
+        rv = np.asarray(rotation.as_rotvec(), dtype=float)
+        if rv.shape != (3,):
+            raise ValueError(f"{name}: expected one rotation, got a stack of {len(rv)}")
+        return rv
+    a = np.asarray(rotation, dtype=float)
+    if a.shape == (3,):
+        return a
+    if a.shape != (3, 3) or not np.all(np.isfinite(a)):
+        raise ValueError(f"{name}: expected a rotation vector (3,), a rotation matrix "
+                         f"(3, 3) or a scipy Rotation, got shape {a.shape}")
+    if np.abs(a.T @ a - np.eye(3)).max() > ORTHONORMAL_TOL or np.linalg.det(a) < 0:
+        raise ValueError(f"{name}: the 3 x 3 matrix is not a rotation (orthonormal, "
+                         f"determinant +1, to {ORTHONORMAL_TOL:g})")
+    return log(a)
+

@@ -254,6 +254,20 @@ class State:
         once (a state is immutable)."""
         return _frozen(so3.log(self.R))
 
+    @property
+    def transform(self) -> np.ndarray:
+        """(4, 4) homogeneous transform of the platform frame, platform to base (metres):
+        [[R, position], [0, 0, 0, 1]]; a new array each time."""
+        return so3.transform(self.position, self.R)
+
+    @property
+    def rotation(self):
+        """The platform orientation as a ``scipy.spatial.transform.Rotation`` (platform
+        to base: ``rotation.apply(v)`` is ``R @ v``; ``as_quat()`` gives the quaternion,
+        scalar last)."""
+        from scipy.spatial.transform import Rotation
+        return Rotation.from_matrix(self.R)
+
     def rod_states(self, steps: int | None = None) -> list[RodState]:
         """Each leg's state along its arc length, integrated with the solve's grid
         (``steps`` equal steps of its scheme, or as many as given): a list of

@@ -29,7 +29,7 @@ from ..engine import kernels, packing
 from ..model import so3
 from ..model.design import Design
 from ..model.limits import ParameterError, check_steps
-from ..model.poses import POSE_NAMES, check_pose_names
+from ..model.poses import POSE_NAMES, as_pose, check_pose_names
 from .results import (DEFAULT_MAX_ITER, DEFAULT_SCHEME, DEFAULT_STEPS, DEFAULT_TOL,
                       Solution, SolveOptions, State, Status, Strategy, _STATUS)
 from .verdicts import Assessment, assess
@@ -610,7 +610,7 @@ def forward(design: Design, lengths, *, force=None, moment=None, guess: State | 
                  options=options)
 
 
-def inverse(design: Design, position, rotvec=(0.0, 0.0, 0.0), *, force=None, moment=None,
+def inverse(design: Design, position, rotvec=None, *, force=None, moment=None,
             free=(), lengths=None, guess: State | None = None, start: str | None = None,
             steps: int | None = None, scheme: str | None = None, tol: float | None = None,
             max_iter: int | None = None, verdicts: bool = True,
@@ -618,7 +618,10 @@ def inverse(design: Design, position, rotvec=(0.0, 0.0, 0.0), *, force=None, mom
     """Inverse kinematics: leg lengths and base wrenches that hold a given platform pose.
 
     position : (3,) platform-frame origin (m, base frame); rotvec : rotation vector (rad),
-        R = exp(hat(rotvec)).
+        R = exp(hat(rotvec)), or a 3 x 3 rotation matrix or a scipy Rotation (default:
+        none). The pose may also be one (4, 4) homogeneous transform given as
+        ``position`` (platform to base, metres: :attr:`Solution.transform`'s form), with
+        no rotvec (:func:`pcm.model.poses.as_pose`).
     force, moment : applied at the platform-frame origin, base frame (N, N m).
     free : for designs with fewer than 6 legs, the 6 - n pose coordinates (names from
         ``x, y, z, rx, ry, rz``) that are outputs rather than prescribed; the given values
@@ -639,6 +642,7 @@ def inverse(design: Design, position, rotvec=(0.0, 0.0, 0.0), *, force=None, mom
         raise ValueError(f"inverse kinematics: the design's platform guide holds "
                          f"{', '.join(design.platform_held)} (platform.held), so the pose "
                          f"is not the actuators' to set; use forward kinematics")
+    position, rotvec = as_pose(position, rotvec)
     p = _as_vec(position, 3, "position", "length")
     rv = _as_vec(rotvec, 3, "rotvec", "rotation")
     free = check_pose_names(free, "free")

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..model.poses import as_pose
 from . import statics
 from .results import (DEFAULT_MAX_ITER, DEFAULT_TOL, ConvergenceError, Solution,
                       SolveOptions, Status)
@@ -106,14 +107,15 @@ class Tracker:
         self.status = Status.CONVERGED
         self._track.adopt(sol)
 
-    def inverse(self, position, rotvec=(0.0, 0.0, 0.0)) -> np.ndarray:
+    def inverse(self, position, rotvec=None) -> np.ndarray:
         """Leg lengths (m) holding the platform-frame origin at ``position`` (m, base frame)
-        with rotation vector ``rotvec`` (rad), continued from the previous call. Returns a
-        new array."""
+        with rotation vector ``rotvec`` (rad; or a rotation matrix, a scipy Rotation, or
+        the pose as one 4 x 4 transform in ``position``: :func:`pcm.model.poses.as_pose`),
+        continued from the previous call. Returns a new array."""
         if self.mode != "inverse":
             raise ValueError("this tracker follows leg lengths: use forward()")
-        self._step(position=np.array(position, dtype=float),
-                   rotvec=np.array(rotvec, dtype=float))
+        position, rotvec = as_pose(position, rotvec)
+        self._step(position=position, rotvec=np.array(rotvec, dtype=float))
         return self._track.L.copy()
 
     def forward(self, lengths) -> tuple[np.ndarray, np.ndarray]:

@@ -121,8 +121,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def flag(args, param: str) -> str:
-    """The option a library parameter stands for (``steps``: ``--steps``), or where that
-    is not given the command's alias (``load``'s ``steps``: ``--load-steps``)."""
+    """The option of a library parameter (``steps``: ``--steps``, else an alias's)."""
     alias = args._aliases.get(param) if getattr(args, param, None) is None else None
     return args._flags.get(alias or param, param)
 
@@ -135,7 +134,7 @@ def schema_of(args, variant: str | None = None) -> str:
 
 
 #: The key of the JSON (and line of the text) that lists a file written, by option dest.
-WRITTEN = {"out": "figure", "html": "html", "csv": "table", "branch": "branch_figure"}
+WRITTEN = TABLE["written"]
 
 
 def done(args, out: dict, text: str, files: dict | None = None, variant=None, *,
@@ -175,12 +174,13 @@ def figure(name: str, *a, **kw):
 
 
 def views(args, sol, title: str, color_by=None) -> dict:
-    """``done``'s files for --out (PNG) and --html of ``sol``, one asked for (None: check)."""
-    if not (args.out or args.html):
+    """``done``'s files for --out (PNG), --html and --mesh of ``sol`` (None: a check)."""
+    if not (args.out or args.html or getattr(args, "mesh", None)):
         raise BadInput(f"{'design show' if args.command == 'design' else args.command}: "
-                       f"nothing to write: give --out FIG.png and/or --html FILE.html")
-    return {"out": figure("figure_robot", sol, title, color_by=color_by),
-            "html": later("html_view", "write_html", sol, color_by=color_by, title=title)}
+                       f"nothing to write: give --out FIG.png, --html FILE.html or --mesh F")
+    return {"out": figure("figure_robot", sol, title, color_by=color_by), "mesh": later(
+        "mesh", "export_mesh", sol), "html": later("html_view", "write_html", sol,
+                                                  color_by=color_by, title=title)}
 
 
 def output_folders_exist(args, params) -> None:
