@@ -156,6 +156,18 @@ class Design:
         return (f"Design({self.name!r}: {self.n_legs} legs ({', '.join(joints)}), platform "
                 f"{self.platform_mass:g} kg, {nominal})")
 
+    def _repr_html_(self) -> str:
+        """The design in a notebook: one row per leg (holes mm, joints, rod)."""
+        from .display import table
+        rows = [[i + 1, _mm3(leg.base), _mm3(leg.platform),
+                 f"{leg.base_joint} / {leg.platform_joint}",
+                 f"{leg.rod.diameter * 1e3:g}", f"{leg.rod.youngs_modulus / 1e9:g}",
+                 "-" if leg.rod.yield_strain is None else f"{100 * leg.rod.yield_strain:g}%"]
+                for i, leg in enumerate(self.legs)]
+        return table(repr(self), ["leg", "base point (mm)", "platform point (mm)",
+                                  "joints (base / platform)", "d (mm)", "E (GPa)",
+                                  "yield strain"], rows, self.description or None)
+
     @property
     def n_legs(self) -> int:
         """Number of legs (numbered 1..n_legs in everything a user sees)."""
@@ -578,3 +590,9 @@ def load_design(path: str | Path | None = None) -> Design:
         return design_from_dict(data, source=source)
     except DesignError as e:
         raise DesignError(f"{source}: {e}") from None
+
+
+def _mm3(v) -> str:
+    """A point (m) as [x, y, z] in mm, three decimals (for people)."""
+    return "[" + ", ".join(f"{x * 1e3:.3f}" for x in v) + "]"
+

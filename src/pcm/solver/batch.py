@@ -227,6 +227,29 @@ class Batch:
                         + "".join(io.fixed(v, 6, 12) for v in self.lengths[i] * io.MM))
         return "\n".join(rows)
 
+    #: Rows a notebook shows of a list of points (the first ones; to_csv has them all).
+    HTML_ROWS = 20
+
+    def _repr_html_(self) -> str:
+        """The batch in a notebook: its summary, and for a list of points the first
+        HTML_ROWS rows (converged, flags, pose mm and deg, lengths mm)."""
+        from ..model.display import table
+        if self.grid is not None:
+            return table(self.summary(), [], [], self.text().split("\n", 1)[1])
+        n = self.lengths.shape[-1]
+        rows = []
+        for i, f in enumerate(self._flat_flags()[:self.HTML_ROWS]):
+            rows.append([i + 1, bool(self.converged[i]),
+                         "-" if f is None else ("+".join(f) or "ok"),
+                         *(io.fixed(x, 3, 0).strip() for x in
+                           io.pose_user(self.position[i], self.rotvec[i])),
+                         *(io.fixed(x, 6, 0).strip() for x in self.lengths[i] * io.MM)])
+        more = self.converged.size - len(rows)
+        return table(f"{self.design_name}: {self.summary()}",
+                     ["row", "converged", "flags", *io.POSE_COLUMNS,
+                      *(f"L{i + 1}_mm" for i in range(n))], rows,
+                     f"{more} more rows (to_csv writes them all)" if more > 0 else None)
+
     def to_dict(self) -> dict:
         """JSON-ready, user units, every list shaped as the batch: kind, (a grid:) vary
         and its axes a_values_<unit>, b_values_<unit>; the pose position_mm and

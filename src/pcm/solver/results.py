@@ -384,6 +384,21 @@ class Solution(State):
                 f"{fmt(self.lengths * io.MM)}, position_mm={fmt(v['position_mm'])}, "
                 f"rotation_deg={fmt(v['rotation_deg'])}, flags: {flags})")
 
+    def _repr_html_(self) -> str:
+        """The solution in a notebook: its verdict, pose and one row per leg (length
+        mm, tension N, largest strain %)."""
+        from ..model.display import table
+        if not self.converged:
+            return table(repr(self), [], [], self.message)
+        v = self.shown_values()
+        e = self.strain.equivalent
+        rows = [[i + 1, f"{L * io.MM:.6f}", f"{T:.6f}", f"{100 * e[i]:.3g}"]
+                for i, (L, T) in enumerate(zip(self.lengths, v["tensions_N"]))]
+        pose = (f"position {io.vector(v['position_mm'], 4)} mm, rotation "
+                f"{io.vector(v['rotation_deg'], 4)} deg")
+        return table(f"{self.design.name}: {self.kind}, {self.verdict}",
+                     ["leg", "length (mm)", "tension (N)", "largest strain (%)"], rows, pose)
+
     @functools.cached_property
     def strain(self):
         """The largest strains along each leg (:class:`pcm.solver.strain.Strain`:
