@@ -31,6 +31,7 @@ if TYPE_CHECKING:
     from .model.rod import Rod
     from .solver.statics import forward, inverse, solve
     from .analysis.sweep import SweepResult, solve_path, sweep
+    from .analysis.sensing import Sensing, SensingRows, sense, sense_rows
     from .solver.tracking import Tracker
     from .solver.verdicts import Flag
 
@@ -44,6 +45,8 @@ _HOME = {
     "Strategy": "solver.results", "Result": "solver.results",
     "forward": "solver.statics", "inverse": "solver.statics", "solve": "solver.statics",
     "SweepResult": "analysis.sweep", "solve_path": "analysis.sweep", "sweep": "analysis.sweep",
+    "Sensing": "analysis.sensing", "SensingRows": "analysis.sensing",
+    "sense": "analysis.sensing", "sense_rows": "analysis.sensing",
     "Tracker": "solver.tracking",
     "Flag": "solver.verdicts",
 }

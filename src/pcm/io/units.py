@@ -18,7 +18,11 @@ from ..model.limits import ParameterError, UnitsHint
 __all__ = ["mm_from_m", "m_from_mm", "moment_from_Nmm", "rad_from_deg", "pose_from_mm_deg", "poses_from_mm_deg",
            "load_from_N_Nmm", "pose_coordinate_from_user", "lengths_from_mm",
            "position_from_mm", "fixed_lengths_from_mm", "reference_from_user", "metres_hint",
-           "warn_metres"]
+           "warn_metres", "WRENCH_COMPONENTS", "wrench_components_from_user"]
+
+#: The wrench components by name, in the order of every wrench vector: force (N) at the
+#: platform-frame origin, then moment (N m; N mm for users), base frame.
+WRENCH_COMPONENTS = ("FX", "FY", "FZ", "MX", "MY", "MZ")
 
 
 def mm_from_m(values):
@@ -137,3 +141,28 @@ def fixed_lengths_from_mm(pairs, param: str = "lengths"):
             raise ParameterError(param, f"leg {leg:g} length must be > 0 mm, got {mm:g}")
         out.append((leg, mm / MM))
     return out
+
+
+def wrench_components_from_user(pairs, param: str = "held"):
+    """(name, value) pairs, FX FY FZ in N and MX MY MZ in N mm (names in any case; values
+    numbers or their text), as {NAME: value (N, N m)}; None or no pairs: None. An unknown
+    name, a value that is not a finite number or a name given twice is a ParameterError."""
+    if not pairs:
+        return None
+    out = {}
+    for name, value in pairs:
+        key = str(name).upper()
+        if key not in WRENCH_COMPONENTS:
+            raise ParameterError(param, f"wrench components are {' '.join(WRENCH_COMPONENTS)}, "
+                                 f"got {name!r}")
+        try:
+            v = float(value)
+        except ValueError:
+            v = float("nan")
+        if not np.isfinite(v):
+            raise ParameterError(param, f"{key}: expected a finite number, got {value!r}")
+        if key in out:
+            raise ParameterError(param, f"{key} given twice")
+        out[key] = v / NMM if key.startswith("M") else v
+    return out
+

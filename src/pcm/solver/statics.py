@@ -35,7 +35,7 @@ from .results import (DEFAULT_MAX_ITER, DEFAULT_SCHEME, DEFAULT_STEPS, DEFAULT_T
 from .verdicts import Assessment, assess
 
 __all__ = ["forward", "inverse", "solve", "equilibrium", "jacobian", "moved", "scales",
-           "unknown_sizes", "beam_state",
+           "tension_gradient", "unknown_sizes", "beam_state",
            "beam_lengths", "assessment", "TrackState", "chain", "START_METHODS", "LIMITS"]
 
 
@@ -732,6 +732,32 @@ def scales(state: State) -> np.ndarray:
     and columns at this state's lengths (the mean leg length, mean EI over its square,
     and their product)."""
     return state.packed.scales(state.lengths)
+
+
+def tension_gradient(state: State) -> np.ndarray:
+    """(n, nx) d(tensions)/d(leg unknowns): N per unit of each leg unknown in the scaled
+    columns of :func:`jacobian` (the tension n(0) . t(0) of a leg depends on its own base
+    unknowns alone). Exact: the tangent for the base-force slots and, for a spherical
+    base, n(0) . d t / d tilt from the right Jacobian of SO(3)."""
+    m = state.packed
+    X = np.asarray(state._x, dtype=float)
+    us = m.unknown_scales(state.lengths)
+    t = m.base_tangents(X)
+    G = np.zeros((m.n, m.nx))
+    off = 0
+    for i, k in enumerate(m.sizes):
+        row = np.zeros(k)
+        row[kernels.layout.X_N:kernels.layout.X_N + 3] = t[i]
+        if m.spherical[i]:
+            tilt = np.array([X[i, kernels.layout.X_TILT], X[i, kernels.layout.X_TILT + 1], 0.0])
+            Rt, Jr = m.Rb[i] @ so3.exp(tilt), so3.right_jacobian(tilt)
+            nb = X[i, kernels.layout.X_N:kernels.layout.X_N + 3]
+            for j in range(2):  # d(R exp(tilt) e3) = R exp(tilt) ((Jr e_j) x e3)
+                dt = Rt @ np.cross(Jr[:, j], [0.0, 0.0, 1.0])
+                row[kernels.layout.X_TILT + j] = nb @ dt
+        G[i, off:off + k] = row * us[off:off + k]
+        off += k
+    return G
 
 
 def unknown_sizes(design: Design) -> tuple[int, ...]:
