@@ -20,15 +20,20 @@ N = ["406"] * 6
 TILL = str(ROOT / "examples" / "dynamics" / "till_dynamics.toml")
 TILL_L = ["572.352", "572.352", "521.737", "573.505", "573.505", "521.737"]
 TRIPOD = str(ROOT / "examples" / "designs" / "tripod.toml")
+#: Tensions (N) of the prototype at 406 mm under 1 N down (pcm fk, rounded).
+SENSE_T = ["-0.1666666667"] * 6
 
 
 def _files(tmp: Path) -> dict:
     (tmp / "P.csv").write_text("x_mm,y_mm,z_mm,rx_deg,ry_deg,rz_deg\n0,0,400,0,0,0\n"
                                "0,1,400,0,0,0\n")
     (tmp / "L.csv").write_text("L1_mm,L2_mm,L3_mm,L4_mm,L5_mm,L6_mm\n" + ",".join(N) + "\n")
+    (tmp / "S.csv").write_text(",".join([f"L{i}_mm" for i in range(1, 7)]
+                                        + [f"T{i}_N" for i in range(1, 7)]) + "\n"
+                               + ",".join(N + SENSE_T) + "\n")
     (tmp / "T.csv").write_text("time_s,L1_mm,L2_mm,L3_mm,L4_mm,L5_mm,L6_mm\n"
                                f"0,{','.join(TILL_L)}\n0.05,{','.join(TILL_L)}\n")
-    return {k: str(tmp / f"{k}.csv") for k in ("P", "L", "T")}
+    return {k: str(tmp / f"{k}.csv") for k in ("P", "L", "T", "S")}
 
 
 def _commands(f: dict, tmp: Path) -> dict:
@@ -51,6 +56,8 @@ def _commands(f: dict, tmp: Path) -> dict:
         "buckle": ["buckle", "--lengths", *N, "--direction", "0", "0", "-1", "--max", "60",
                    "--load-steps", "4"],
         "modes": ["modes", "--design", TILL, "--lengths", *TILL_L, "--count", "2"],
+        "sense": ["sense", "--lengths", *N, "--forces", *SENSE_T],
+        "sense.file": ["sense", "--file", f["S"]],
         "simulate": ["simulate", "--design", TILL, "--lengths-file", f["T"], "--dt", "0.025"],
     }
 
