@@ -70,7 +70,9 @@ def wrench_maps(sol: Solution):
     dr_dW[nx + 3:, 3:6] = -np.eye(3) / ms     # (sum moments - M) / ms
     held = sol.design.held_mask
     dr_dW[nx:][held] = 0.0                     # a guide's rows hold the pose instead
-    dx = lin.solve(np.hstack([dr_dW, lin.J_lengths / ls]))
+    # -(dr/dx)^-1 [dr/dW, dr/dL]; numpy's solve, not lin.solve: scipy's lu_solve with
+    # many right-hand sides ran 12-15 ms (its threaded OpenBLAS on a busy machine), 8 us here
+    dx = -np.linalg.solve(lin.J, np.hstack([dr_dW, lin.J_lengths / ls]))
     dx_dW, dx_dL = dx[:, :6], dx[:, 6:]
     G = tension_gradient(sol)
     Jr_inv = np.linalg.inv(so3.right_jacobian(sol.rotvec))
