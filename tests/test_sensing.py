@@ -164,6 +164,20 @@ def test_three_legs_report_what_they_cannot_see(tripod):
     assert s.std[2] == pytest.approx(np.sqrt(3) * 0.01, rel=1e-3)
     d = s.to_dict()
     assert d["force_N"][0] is None and d["unobservable"] == list(s.unobservable)
+    assert d["position_mm"] == [None] * 3     # the unobservable components move the pose
+
+
+def test_eight_legs_least_squares(robot):
+    """More legs than wrench components: Gauss-Newton on consistent measurements finds the
+    applied wrench (the floor: the redundant design's self-stress, which a solve fixes to
+    about tol * EA, gives a 5e-9 N residual here)."""
+    d = pcm.load_design(ROOT / "examples" / "designs" / "octo.toml")
+    w = np.array([0.1, -0.1, -0.5, 3e-3, -2e-3, 1e-3])
+    ref = pcm.forward(d, d.nominal_lengths, force=w[:3], moment=w[3:]).check()
+    s = sense(d, d.nominal_lengths, ref.tensions, sigma_force=0.01)
+    assert s.converged and not s.unobservable and s.singular_values.shape == (6,)
+    rp = float(np.linalg.norm(d.platform_points - d.platform_points.mean(0), axis=1).max())
+    assert _scaled_error(s.wrench, w, rp) < 1e-6
 
 
 @pytest.fixture(scope="module")

@@ -195,16 +195,22 @@ class Sensing:
         ps = self.pose_std * np.r_[io.MM, io.MM, io.MM, io.DEG, io.DEG, io.DEG]
         return w, sd, ps
 
+    def _pose(self) -> np.ndarray:
+        """[x, y, z (mm), rx, ry, rz (deg)], NaN where the unobservable components move it
+        (the solution's pose is then that of the minimum-norm wrench)."""
+        sol = self.solution
+        return np.where(np.isnan(self.pose_std), np.nan, io.pose_user(sol.position, sol.rotvec))
+
     def to_dict(self) -> dict:
         """JSON-ready, user units: force_N, moment_Nmm (null where unobservable),
-        position_mm, rotation_deg, std (the same keys, standard deviations), covariance
+        position_mm, rotation_deg (null where the unobservable components move it), std (the same keys, standard deviations), covariance
         (6 x 6: FX FY FZ in N, MX MY MZ in N mm), singular_values (N per N, moments per
         moment_radius_mm), weakest_direction (a name) and weakest_vector, unobservable,
         held, residual_N, iterations, converged, message and the solution's verdicts."""
         w, sd, ps = self._user()
         u = np.r_[1, 1, 1, io.NMM, io.NMM, io.NMM]
         sol = self.solution
-        pose = io.pose_user(sol.position, sol.rotvec)
+        pose = io.to_list(self._pose())
         v = sol.to_dict()
         return {
             "design": sol.design.name, "converged": self.converged, "message": self.message,
@@ -233,7 +239,7 @@ class Sensing:
         """For people: the wrench with its standard deviations, the pose, observability."""
         w, sd, ps = self._user()
         sol = self.solution
-        pose = io.pose_user(sol.position, sol.rotvec)
+        pose = self._pose()
         units = ["N"] * 3 + ["N*mm"] * 3
         rows = [f"{sol.design.name}: {self.message}", f"verdict: {sol.verdict}", "",
                 " component        value         std"]
@@ -263,9 +269,10 @@ class Sensing:
                   + ["converged", "stable", "admissible", "on_branch", "flags"])
 
     def csv_row(self) -> list:
+        """This sample's row of CSV_HEADER (user units; NaN where unobservable)."""
         w, sd, ps = self._user()
         sol = self.solution
-        return [*w, *sd, *io.pose_user(sol.position, sol.rotvec), *ps, self.converged,
+        return [*w, *sd, *self._pose(), *ps, self.converged,
                 sol.stable, sol.admissible, sol.on_branch, " ".join(self.flags)]
 
     def to_csv(self, path) -> None:
@@ -372,8 +379,9 @@ def _newton(design, L, Tm, sT, sL, hold, free, W, sol, o, rp, max_iter) -> Sensi
     PT, PLt = PW @ K, PL + PW @ KL
     cov_pose = PT @ np.diag(sT ** 2) @ PT.T + PLt @ np.diag(sL ** 2) @ PLt.T
     pose_std = np.sqrt(np.clip(np.diag(cov_pose), 0.0, None))
-    if bad.any():
-        pose_std = np.where(np.abs(PW[:, bad]).max(axis=1) > 0, np.nan, pose_std)
+    if bad.any():   # pose coordinates that move along the unobservable directions
+        along = np.abs(PW @ (null * scale[:, None])).max(axis=1)
+        pose_std = np.where(along > NULL_TOL * (np.abs(PW) @ scale), np.nan, pose_std)
     As = A * (scale / fs)[None, :]
     U, s, Vt = np.linalg.svd(As)
     weakest = Vt[len(s) - 1] if len(s) else np.full(6, np.nan)
