@@ -37,7 +37,7 @@ from ..io.units import WRENCH_COMPONENTS
 from ..model import so3
 from ..model.design import Design
 from ..model.limits import ParameterError
-from ..solver.results import DEFAULT_TOL, ConvergenceError, SolveOptions, Solution
+from ..solver.results import ConvergenceError, SolveOptions, Solution
 from ..solver.statics import equilibrium, forward, scales as solver_scales, tension_gradient
 from .sensitivity import linearise
 
@@ -91,16 +91,20 @@ def _sigma(value, n: int, name: str) -> np.ndarray:
     return np.full(n, a[0]) if a.size == 1 else a
 
 
-def _held(held, n: int) -> dict:
+def _held(held) -> dict:
     out = {}
     for name, value in dict(held or {}).items():
         key = str(name).upper()
         if key not in WRENCH_NAMES:
             raise ParameterError("held", f"wrench components are {' '.join(WRENCH_NAMES)}, "
                                  f"got {name!r}")
-        if not np.isfinite(value):
-            raise ParameterError("held", f"{key} must be finite, got {value!r}")
-        out[WRENCH_NAMES.index(key)] = float(value)
+        try:
+            v = float(value)
+        except (TypeError, ValueError):
+            v = float("nan")
+        if not np.isfinite(v):
+            raise ParameterError("held", f"{key} must be a finite number, got {value!r}")
+        out[WRENCH_NAMES.index(key)] = v
     if len(out) == 6:
         raise ParameterError("held", "all six components held: nothing left to sense")
     return out
@@ -312,7 +316,7 @@ def sense(design: Design, lengths, forces, *, sigma_force=0.0, sigma_length=0.0,
         ``Sensing.solution``): the first forward solve is warm-started from it, and its
         load is the wrench's first guess unless ``wrench_guess`` (6,) [N, N m] is given.
     options : the forward solves' :class:`~pcm.SolveOptions`; tol : theirs (default
-        :data:`pcm.solver.results.DEFAULT_TOL`); max_iter : Newton steps on the wrench.
+        pcm.solver.results.DEFAULT_TOL); max_iter : Newton steps on the wrench.
 
     Returns a :class:`Sensing` (check ``converged``); ConvergenceError when the first
     forward solve fails."""
@@ -320,10 +324,15 @@ def sense(design: Design, lengths, forces, *, sigma_force=0.0, sigma_length=0.0,
     L = _measured(design, lengths, "lengths", True)
     Tm = _measured(design, forces, "forces", False)
     sT, sL = _sigma(sigma_force, n, "sigma_force"), _sigma(sigma_length, n, "sigma_length")
-    hold = _held(held, n)
+    hold = _held(held)
     free = np.array([k not in hold for k in range(6)])
+    if not (isinstance(max_iter, (int, np.integer)) and max_iter >= 1):
+        raise ParameterError("max_iter", f"expected an integer >= 1, got {max_iter!r}")
     if wrench_guess is not None:
         W = np.array(wrench_guess, dtype=float)
+        if W.shape != (6,) or not np.all(np.isfinite(W)):
+            raise ParameterError("wrench_guess", f"expected 6 finite values [N, N m], got "
+                                 f"{np.asarray(wrench_guess).tolist()!r}")
     elif guess is not None:
         W = np.r_[guess.force, guess.moment]
     else:
