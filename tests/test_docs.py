@@ -88,12 +88,11 @@ def test_readme_console_examples_print_what_the_readme_shows(capsys):
                 assert g == e
 
 
-def test_readme_cli_tour_lists_every_option():
-    """Every option of every command appears in README.md's "Command line" section, on
-    a line of that command's synopsis or in its prose."""
+def test_the_cli_tour_lists_every_option():
+    """Every option of every command appears in docs/cli.md (README.md's command line
+    section links it), on a line of that command's synopsis or in its prose."""
     from pathlib import Path
-    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
-    tour = text.split("## Command line", 1)[1].split("\n## ", 1)[0]
+    tour = (Path(__file__).resolve().parents[1] / "docs" / "cli.md").read_text()
     missing = []
     for sub in _subparsers(build_parser()):
         for action in sub._actions:
