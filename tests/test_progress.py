@@ -18,19 +18,43 @@ class FakeTTY(io.StringIO):
 
 
 def test_bar_draws_count_rate_and_eta_then_ends_the_line(monkeypatch):
-    clock = iter(np.arange(0.0, 100.0, 1.0))  # one second per call of time.monotonic
-    monkeypatch.setattr("pcm.io.progress.time.monotonic", lambda: next(clock))
+    """tqdm's bar on a terminal: the label, the count and, at the end, one line with
+    the total (the rate and time left in tqdm's format)."""
     tty = FakeTTY()
     bar = Progress(stream=tty, label="points")
     for done in range(1, 5):
         bar.count(done, 4, "points")
     text = tty.getvalue()
-    frames = text.split("\r")[1:]
-    assert len(frames) == 4 and text.endswith("\n") and text.count("\n") == 1
-    assert frames[0].rstrip() == "points [" + "#" * 6 + "-" * 18 + "] 1/4"  # no rate yet
-    # second call: 1 point per second since the first, 2 left
-    assert "2/4  1/s  ETA 2.0 s" in frames[1]
-    assert frames[3].startswith("points [" + "#" * 24 + "] 4/4  1/s  in 4.0 s")
+    assert text.startswith("\rpoints:") and "4/4" in text
+    assert text.endswith("\n") and text.count("\n") == 1 and "it/s" in text
+
+
+def test_in_a_notebook_the_bar_is_tqdms_widget(monkeypatch):
+    """In a Jupyter kernel (faked: IPython's ZMQ shell) with ipywidgets, the default
+    stream's bar is tqdm.notebook's widget; on a terminal, tqdm's text bar."""
+    import types
+
+    import tqdm
+    import tqdm.notebook
+
+    from pcm.io import progress
+    made = []
+
+    class Widget(tqdm.tqdm):       # stands in for the widget (no browser here)
+        def __init__(self, *a, **kw):
+            made.append(kw)
+            super().__init__(*a, file=io.StringIO(), **kw)
+
+    shell = type("ZMQInteractiveShell", (), {})()
+    monkeypatch.setitem(sys.modules, "IPython", types.SimpleNamespace(get_ipython=lambda: shell))
+    monkeypatch.setattr(tqdm.notebook, "tqdm", Widget)
+    monkeypatch.setattr(progress.importlib.util, "find_spec",
+                        lambda name: object() if name == "ipywidgets" else None)
+    assert progress.in_notebook()
+    bar = Progress(label="points")          # stderr is no terminal here: the notebook counts
+    assert bar.enabled
+    bar.count(2, 2, "points")
+    assert made and made[0]["desc"] == "points" and made[0]["total"] == 2
 
 
 def test_bar_is_silent_off_a_terminal_or_when_disabled():
@@ -50,7 +74,7 @@ def test_stage_lines_and_an_unfinished_bar_keeps_its_line():
     bar.stage("second")
     lines = tty.getvalue().split("\n")
     assert lines[0].startswith("pcm: [") and lines[0].endswith("] first ...")
-    assert lines[1].startswith("\r[") and "1/3" in lines[1]
+    assert "1/3" in lines[1]
     assert lines[2].endswith("] second ...") and lines[3] == ""
 
 
@@ -78,7 +102,7 @@ def test_sweep_progress_true_draws_on_a_terminal_only(prototype, monkeypatch):
         res = sweep(prototype, poses=_poses(), executor=ex, chunk_size=2, progress=True)
     assert res.n_failed == 0
     text = tty.getvalue()
-    assert "inverse sweep: points [" in text and "5/5" in text and text.endswith("\n")
+    assert "inverse sweep: points:" in text and "5/5" in text and text.endswith("\n")
     assert text.count("\n") == 1
     pipe = io.StringIO()
     monkeypatch.setattr(sys, "stderr", pipe)
@@ -103,7 +127,7 @@ def test_cli_workspace_bar_on_a_terminal_quiet_under_json(monkeypatch, capsys):
     monkeypatch.setattr(sys, "stderr", tty)
     assert main(WORKSPACE) == 0
     text = tty.getvalue()
-    assert text.startswith("\rworkspace: points [") and "4/4" in text
+    assert text.startswith("\rworkspace: points:") and "4/4" in text
     assert text.endswith("\n") and text.count("\n") == 1
     tty2 = FakeTTY()
     monkeypatch.setattr(sys, "stderr", tty2)

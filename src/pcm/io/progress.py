@@ -1,19 +1,21 @@
-"""Progress on stderr for long runs: a one-line bar with count, rate and time left.
+"""Progress for long runs: tqdm's bar (count, rate, time left), one mechanism for the CLI
+and the library.
 
-Drawn only when the stream is a terminal, so pipes, files, CI logs and ``--json`` output
-stay clean. Used by the CLI (workspace maps, load sweeps, the report) and by
-``pcm.sweep(..., progress=True)``.
+On a terminal it is tqdm's text bar on stderr; in a Jupyter notebook, tqdm's widget
+(where ipywidgets is installed; its text bar otherwise); anywhere else (pipes, files,
+CI logs, ``--json`` output) nothing. Used by the CLI (workspace maps, load sweeps, the
+report, paths, simulations) and by ``progress=True`` in the library (``pcm.sweep``, ...).
 """
 
 from __future__ import annotations
 
+import importlib.util
 import sys
 import time
 from collections.abc import Callable
 
-__all__ = ["Progress", "as_callback"]
+__all__ = ["Progress", "as_callback", "in_notebook"]
 
-BAR_WIDTH = 24
 #: Least time (s) between two redraws of the bar; the last step is always drawn.
 REDRAW_S = 0.1
 
@@ -27,28 +29,44 @@ def _duration(s: float) -> str:
     return f"{m} min {s:02d} s" if m < 60 else f"{m // 60} h {m % 60:02d} min"
 
 
-class Progress:
-    """A progress bar on one line of ``stream`` (default: ``sys.stderr``).
+def in_notebook() -> bool:
+    """True inside a Jupyter kernel (IPython's ZMQ shell), where a bar is a widget."""
+    shell = sys.modules.get("IPython")
+    get = getattr(shell, "get_ipython", None)
+    return get is not None and type(get()).__name__ == "ZMQInteractiveShell"
 
-    ``count(done, total, label)`` redraws ``label [#####-----] done/total  rate/s  ETA``
-    in place and ends the line when done == total with the time taken (rate in items
-    per second since the first call; the time taken since the construction, the last
-    ``stage`` or the end of the previous bar).
-    ``stage(text)`` prints one line per stage of a multi-stage job, with the elapsed
-    time. A Progress is also a ``progress(done, total)`` callback, drawn with the
-    ``label`` given here. Nothing is printed unless ``enabled`` and the stream is a
-    terminal (``isatty()``).
+
+def _bar_class(notebook: bool):
+    """tqdm's notebook widget bar in a notebook with ipywidgets, else its text bar."""
+    if notebook and importlib.util.find_spec("ipywidgets") is not None:
+        from tqdm.notebook import tqdm
+        return tqdm
+    from tqdm import tqdm
+    return tqdm
+
+
+class Progress:
+    """A progress bar (tqdm) on ``stream`` (default: ``sys.stderr``, or a widget in a
+    notebook).
+
+    ``count(done, total, label)`` moves the bar to ``done`` of ``total`` (a new bar when
+    the total or the label changes) and closes it when done == total, leaving its line
+    with the time taken. ``stage(text)`` prints one line per stage of a multi-stage job,
+    with the time since the Progress was made. A Progress is also a ``progress(done,
+    total)`` callback, drawn with the ``label`` given here. Nothing is shown unless
+    ``enabled`` and the stream is a terminal (``isatty()``) or, with the default stream,
+    the code runs in a notebook (:func:`in_notebook`).
     """
 
     def __init__(self, enabled: bool = True, stream=None, label: str = ""):
+        self.notebook = stream is None and in_notebook()
         self.stream = sys.stderr if stream is None else stream
         isatty = getattr(self.stream, "isatty", None)
-        self.enabled = bool(enabled and isatty is not None and isatty())
+        self.enabled = bool(enabled and (self.notebook or (isatty is not None and isatty())))
         self.label = label
         self._start = time.monotonic()
-        self._restart(self._start)
-        self._drawn = -float("inf")  # time of the last redraw
-        self._width = 0  # length of the line on screen, to blank a longer old one
+        self._bar = None
+        self._key = None
 
     def __call__(self, done: int, total: int) -> None:
         self.count(done, total, self.label)
@@ -57,48 +75,32 @@ class Progress:
         """Show that ``done`` of ``total`` items are finished."""
         if not self.enabled:
             return
-        now = time.monotonic()
-        if self._first is None:
-            self._first = (now, done)
-        last = done >= total
-        if not last and now - self._drawn < REDRAW_S:
-            return
-        self._drawn = now
-        # the rate is measured from the first report on, so that set-up before the first
-        # item (a compile, a pool start, an earlier computation) does not skew the ETA
-        t1, d1 = self._first
-        rate = (done - d1) / (now - t1) if done > d1 and now > t1 else None
-        filled = BAR_WIDTH * done // total if total > 0 else BAR_WIDTH
-        bar = "#" * filled + "-" * (BAR_WIDTH - filled)
-        line = f"{label} [{bar}] {done}/{total}" if label else f"[{bar}] {done}/{total}"
-        if rate is not None:
-            line += f"  {rate:.0f}/s" if rate >= 10 else f"  {rate:.2g}/s"
-        if last:
-            line += f"  in {_duration(now - self._t0)}"
-        elif rate is not None:
-            line += f"  ETA {_duration((total - done) / rate)}"
-        self._write("\r" + line.ljust(self._width), end="\n" if last else "")
-        self._width = 0 if last else len(line)
-        if last:
-            self._restart(now)
+        if self._bar is None or self._key != (total, label):
+            self._close()
+            kw = {} if self.notebook else {"file": self.stream}
+            self._bar = _bar_class(self.notebook)(total=total, desc=label or None,
+                                                  mininterval=REDRAW_S, leave=True,
+                                                  dynamic_ncols=True, **kw)
+            self._key = (total, label)
+        self._bar.update(max(0, done - self._bar.n))
+        if done >= total:
+            self._close()
 
     def stage(self, text: str) -> None:
         """Announce the next stage of a multi-stage job, on its own line."""
         if not self.enabled:
             return
-        if self._width:  # a bar left unfinished: keep it, start a new line
-            self._write("", end="\n")
-            self._width = 0
-        now = time.monotonic()
-        self._write(f"pcm: [{_duration(now - self._start)}] {text} ...", end="\n")
-        self._restart(now)
+        self._close()
+        line = f"pcm: [{_duration(time.monotonic() - self._start)}] {text} ..."
+        if self.notebook:
+            print(line, file=sys.stderr, flush=True)
+        else:
+            print(line, file=self.stream, flush=True)
 
-    def _restart(self, now: float) -> None:
-        """The next bar's clock starts now."""
-        self._t0, self._first = now, None
-
-    def _write(self, text: str, end: str) -> None:
-        print(text, end=end, file=self.stream, flush=True)
+    def _close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+            self._bar, self._key = None, None
 
 
 def as_callback(progress, label: str = "") -> Callable[[int, int], None] | None:
