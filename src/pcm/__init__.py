@@ -33,6 +33,7 @@ if TYPE_CHECKING:
     from .analysis.sweep import SweepResult, solve_path, sweep
     from .solver.tracking import Tracker
     from .solver.verdicts import Flag
+    from .analysis.calibration import calibrate
 
 #: Each public name and the module that defines it.
 _HOME = {
@@ -46,6 +47,7 @@ _HOME = {
     "SweepResult": "analysis.sweep", "solve_path": "analysis.sweep", "sweep": "analysis.sweep",
     "Tracker": "solver.tracking",
     "Flag": "solver.verdicts",
+    "calibrate": "analysis.calibration",
 }
 
 __all__ = list(_HOME)

@@ -23,7 +23,7 @@ import numpy as np
 from .poses import POSE_NAMES, check_pose_names
 from .rod import Rod
 
-__all__ = ["Leg", "Design", "DesignError", "load_design", "design_from_dict",
+__all__ = ["Leg", "Design", "DesignError", "load_design", "design_from_dict", "design_to_toml",
            "pattern_points", "BASE_JOINTS", "PLATFORM_JOINTS"]
 
 #: Base joints (the kernels have a code for each: pcm.engine.packing maps them).
@@ -578,3 +578,68 @@ def load_design(path: str | Path | None = None) -> Design:
         return design_from_dict(data, source=source)
     except DesignError as e:
         raise DesignError(f"{source}: {e}") from None
+
+
+# ----------------------------------------------------------------------------- writing
+
+def _toml_value(v) -> str:
+    """A TOML value: strings quoted (JSON's escapes are TOML's), floats exact (repr)."""
+    if isinstance(v, str):
+        import json
+        return json.dumps(v)
+    if isinstance(v, (list, tuple, np.ndarray)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    return repr(float(v))
+
+
+def _rod_lines(rod: Rod, base: Rod | None = None) -> list[str]:
+    """The rod's keys in file units; with ``base``, only those that differ from it."""
+    lines = []
+    for key, fieldname in _ROD_FIELDS.items():
+        v = getattr(rod, fieldname)
+        if v is None or (base is not None and v == getattr(base, fieldname)):
+            continue
+        scale = _ROD_KEYS[key][2]
+        v = [x / scale for x in v] if isinstance(v, tuple) else v / scale
+        lines.append(f"{key} = {_toml_value(v)}")
+    return lines
+
+
+def design_to_toml(design: Design, header: str = "") -> str:
+    """A complete design file (TOML, file units) that :func:`load_design` reads back as
+    this design: every leg written out as a [[leg]] table (a ``[pattern]`` the design came
+    from is not kept: its legs are the design), the first leg's rod as [rod] and each
+    other leg's differences as its [leg.rod]. ``header``: comment lines put first."""
+    out = [f"# {line}" if line else "#" for line in header.splitlines()]
+    out += [f"name = {_toml_value(design.name)}"]
+    if design.description:
+        out.append(f"description = {_toml_value(design.description)}")
+    rod0 = design.legs[0].rod
+    out += ["", "[rod]", *_rod_lines(rod0), "", "[platform]",
+            f"mass_kg = {_toml_value(design.platform_mass)}",
+            f"center_of_mass_mm = {_toml_value(design.platform_com * 1e3)}",
+            f"inertia_kg_m2 = {_toml_value([list(r) for r in design.platform_inertia])}"]
+    if design.platform_held:
+        out.append(f"held = {_toml_value(list(design.platform_held))}")
+    out += ["", "[gravity]", f"vector_m_s2 = {_toml_value(design.gravity)}"]
+    if design.nominal_position is not None or design.nominal_lengths is not None:
+        out += ["", "[nominal]", f"rotation_deg = {_toml_value(np.degrees(design.nominal_rotation))}"]
+        if design.nominal_position is not None:
+            out.append(f"position_mm = {_toml_value(design.nominal_position * 1e3)}")
+        if design.nominal_lengths is not None:
+            out.append(f"lengths_mm = {_toml_value(design.nominal_lengths * 1e3)}")
+    for i, leg in enumerate(design.legs):
+        out += ["", f"[[leg]]                         # leg {i + 1}",
+                f"base_mm = {_toml_value(leg.base * 1e3)}",
+                f"platform_mm = {_toml_value(leg.platform * 1e3)}",
+                f"base_joint = {_toml_value(leg.base_joint)}",
+                f"platform_joint = {_toml_value(leg.platform_joint)}"]
+        if np.any(leg.base_rotation):
+            out.append(f"base_rotation_deg = {_toml_value(np.degrees(leg.base_rotation))}")
+        if np.any(leg.platform_rotation):
+            out.append(f"platform_rotation_deg = "
+                       f"{_toml_value(np.degrees(leg.platform_rotation))}")
+        differs = _rod_lines(leg.rod, rod0)
+        if differs:
+            out += [f"[leg.rod]", *differs]
+    return "\n".join(out) + "\n"

@@ -34,7 +34,8 @@ from .results import (DEFAULT_MAX_ITER, DEFAULT_SCHEME, DEFAULT_STEPS, DEFAULT_T
                       Solution, SolveOptions, State, Status, Strategy, _STATUS)
 from .verdicts import Assessment, assess
 
-__all__ = ["forward", "inverse", "solve", "equilibrium", "jacobian", "moved", "scales",
+__all__ = ["forward", "inverse", "solve", "equilibrium", "jacobian", "moved", "rebased",
+           "scales",
            "unknown_sizes", "beam_state",
            "beam_lengths", "assessment", "TrackState", "chain", "START_METHODS", "LIMITS"]
 
@@ -725,6 +726,19 @@ def moved(state: State, du, force=None, moment=None) -> State:
                  force=state.force if force is None else force,
                  moment=state.moment if moment is None else moment,
                  steps=state.steps, scheme=state.scheme)
+
+
+def rebased(state: State, design: Design, lengths=None) -> State:
+    """The state's unknowns, pose and load as a start for another design of the same
+    legs and joints (a calibration's perturbed parameters: moduli, holes, diameter), at
+    ``lengths`` (m) if given: a State, not an equilibrium; polish it with
+    :func:`equilibrium`. ValueError if the designs' unknowns differ in layout."""
+    if unknown_sizes(design) != unknown_sizes(state.design):
+        raise ValueError("rebased: the designs' legs have different unknowns (joints)")
+    return State(design=design, lengths=state.lengths if lengths is None else
+                 np.asarray(lengths, dtype=float), _x=state._x, position=state.position,
+                 R=state.R, force=state.force, moment=state.moment, steps=state.steps,
+                 scheme=state.scheme)
 
 
 def scales(state: State) -> np.ndarray:
