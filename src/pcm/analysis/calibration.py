@@ -42,7 +42,7 @@ from ..model.rod import Rod
 from ..solver import statics
 
 __all__ = ["KEYS", "Measurements", "CalibrationResult", "calibrate", "read_measurements",
-           "simulate_measurements", "apply_parameters"]
+           "simulate_measurements", "apply_parameters", "check_output"]
 
 #: The parameters a calibration can fit (``fit=``), with what each stands for.
 KEYS = {
@@ -600,19 +600,26 @@ class CalibrationResult:
         return design_to_toml(self.design, "\n".join(head))
 
     def write_design(self, path, nominal=None, force: bool = False) -> None:
-        """Write :meth:`toml` to path atomically; never over ``nominal`` (the design file
-        calibrated) or an existing file unless ``force``."""
-        if not force and os.path.exists(path):
-            same = nominal is not None and os.path.exists(nominal) and os.path.samefile(
-                path, nominal)
-            raise ParameterError("out", f"{path} exists{' (it is the nominal design)' if same else ''}; "
-                                 f"give force=True (--force) to replace it")
+        """Write :meth:`toml` to path atomically (a temporary file in its folder, then
+        os.replace); never over ``nominal`` (the design file calibrated) or another
+        existing file unless ``force`` (:func:`check_output`)."""
+        check_output(path, nominal, force)
         text = self.toml()
 
         def write(p):
             with open(p, "w") as f:
                 f.write(text)
         _atomic(path, write)
+
+
+def check_output(path, nominal=None, force: bool = False) -> None:
+    """ParameterError("out") when ``path`` exists (and, saying so, is the ``nominal``
+    design file) and ``force`` is not given."""
+    if path is None or force or not os.path.exists(path):
+        return
+    same = nominal is not None and os.path.exists(nominal) and os.path.samefile(path, nominal)
+    raise ParameterError("out", f"{path} exists{' and is the nominal design' if same else ''}; "
+                         f"it is replaced only when forced (--force)")
 
 
 # ------------------------------------------------------------------ calibrate

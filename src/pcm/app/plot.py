@@ -707,3 +707,37 @@ def figure_modes(modes, fraction: float = 0.1) -> Figure:
     return figure_vibration_modes([modes.displaced(k, amp)
                                    for k in range(modes.frequencies_Hz.size)],
                                   modes.frequencies_Hz, amp * 1e3)
+
+
+def figure_calibration(result, title=None) -> Figure:
+    """Residuals of a :class:`pcm.analysis.calibration.CalibrationResult` per measurement
+    (file row), before and after the fit: position error (mm) above, orientation error
+    (deg) below; held-out rows hollow, outliers circled, failed rows marked on the axis."""
+    rows = result.rows
+    fig = Figure(figsize=(8, 5.5))
+    axes = fig.subplots(2, 1, sharex=True)
+    x = np.array([r["row"] for r in rows])
+    for ax, what, unit in ((axes[0], "position", "mm"), (axes[1], "orientation", "deg")):
+        for when, color in (("before", "tab:gray"), ("after", "tab:blue")):
+            y = np.array([r[f"{what}_{when}_{unit}"] for r in rows], dtype=float)
+            for use, face in (("fit", color), ("holdout", "none")):
+                m = np.array([r["use"] == use for r in rows])
+                if m.any():
+                    ax.scatter(x[m], y[m], s=18, facecolors=face, edgecolors=color,
+                               label=f"{when}{' (held out)' if use == 'holdout' else ''}")
+        out = [r["row"] for r in rows if r["outlier"]]
+        if out:
+            y = [r[f"{what}_after_{unit}"] for r in rows if r["outlier"]]
+            ax.scatter(out, y, s=90, facecolors="none", edgecolors="tab:red", label="outlier")
+        bad = [r["row"] for r in rows if r["use"] == "failed"]
+        if bad:
+            ax.plot(bad, [0.03] * len(bad), "x", color="tab:red", label="no equilibrium",
+                    transform=ax.get_xaxis_transform())
+        ax.set_yscale("log")
+        ax.set_ylabel(f"{what} error ({unit})")
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(fontsize=8, ncol=3)
+    axes[1].set_xlabel("measurement (row of the file)")
+    fig.suptitle(title or f"{result.design.name}: calibration residuals")
+    fig.tight_layout()
+    return fig
