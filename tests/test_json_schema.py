@@ -52,6 +52,9 @@ def _commands(f: dict, tmp: Path) -> dict:
                    "--load-steps", "4"],
         "modes": ["modes", "--design", TILL, "--lengths", *TILL_L, "--count", "2"],
         "simulate": ["simulate", "--design", TILL, "--lengths-file", f["T"], "--dt", "0.025"],
+        "calibrate.simulate": ["calibrate", "--simulate", str(tmp / "M.csv"), "--poses", "8"],
+        "calibrate": ["calibrate", "--measurements", str(tmp / "M.csv"), "--fit",
+                      "length_offsets", "--out", str(tmp / "cal.toml"), "--holdout", "0.25"],
     }
 
 

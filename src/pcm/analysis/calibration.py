@@ -300,8 +300,10 @@ class _Model:
         self.failed: dict[int, str] = {}
         self.evaluations = 0
 
-    def solve(self, z, keep: bool = True, start: dict | None = None):
-        """{row: Solution or None} at z (warm from ``start``, default the kept ones)."""
+    def solve(self, z, keep: bool = True, start: dict | None = None, verdicts: bool = False):
+        """{row: Solution or None} at z (warm from ``start``, default the kept ones).
+        verdicts: judge each equilibrium, and fail the rows flagged (outside the
+        workspace: rods through a plate, unstable, off the branch)."""
         try:
             design, off, _ = self.space.model(z)
         except (ValueError, DesignError):
@@ -322,9 +324,13 @@ class _Model:
                     sol = statics.forward(design, L, force=F, moment=M, steps=self.steps,
                                           guess=prev if prev is not None and
                                           prev.design is design else None,
-                                          tol=_SOLVE_TOL, verdicts=False)
+                                          tol=_SOLVE_TOL, verdicts=verdicts)
                     if not sol.converged:
                         why, sol = sol.message, None
+                    elif sol.flags:
+                        why = ("outside the workspace: its equilibrium is flagged " +
+                               ", ".join(f.value for f in sol.flags))
+                        sol = None
             except ValueError as e:
                 why = str(e)
             if sol is not None:
@@ -679,7 +685,7 @@ def calibrate(design: Design, measurements: Measurements, fit, *, sigma_mm: floa
     allrows = np.arange(N)
     model = _Model(space, measurements, allrows, steps, sig)
     z0 = np.zeros(p)
-    before = model.solve(z0)
+    before = model.solve(z0, verdicts=True)
     failed = dict(model.failed)
     good = np.array([i for i in fitrows if i not in failed], dtype=int)
     if len(good) < p:
@@ -756,6 +762,10 @@ def calibrate(design: Design, measurements: Measurements, fit, *, sigma_mm: floa
                  "holdout": _summary(ea[held & (use != "failed")]) if held.any() else None}
     if held.any():
         residuals["holdout_before"] = _summary(eb[held & (use != "failed")])
+    for i in good:
+        if after_fit.get(int(i)) is None:
+            failed[int(i)] = "no equilibrium for the calibrated design"
+            use[i] = "failed"
     rows_failed = [{"row": int(measurements.rows[i]), "reason": why}
                    for i, why in sorted(failed.items())]
     return CalibrationResult(
