@@ -17,9 +17,10 @@ from pcm.model.design import design_from_dict, design_to_toml
 
 FIT = ["youngs_modulus", "length_offsets", "base_points"]
 OFFSETS_MM = np.array([1.5, -2.0, 0.7, 2.0, -1.2, 0.3])
-#: The Done-when case's bounds on the standard errors (measured: 1.03 GPa, 0.049 mm,
-#: 0.21 mm with seed 1).
-MAX_SE = {"youngs_modulus": 1.5, "length_offsets": 0.08, "base_points": 0.3}
+#: The Done-when case's bounds on the standard errors: 1% of E, 0.1 mm, 0.3 mm (measured
+#: with seed 1: 1.03 GPa, 0.049 mm, 0.21 mm; E's from 0.94 to 1.63 GPa over seeds 10-17,
+#: whose 152 z-scores have a standard deviation of 1.04 and a mean of 0.06).
+MAX_SE = {"youngs_modulus": 2.07, "length_offsets": 0.1, "base_points": 0.3}
 
 
 def _truth():
