@@ -193,3 +193,38 @@ def test_a_row_outside_the_workspace_is_reported_and_the_rest_go_on(tmp_path, ca
     off = np.array(d["parameters"]["length_offsets"]["value"])
     se = np.array(d["parameters"]["length_offsets"]["std_error"])
     assert np.all(np.abs(off - OFFSETS_MM) < 3 * se + 0.05)
+
+
+def _with_gravity(d):
+    import dataclasses
+    return dataclasses.replace(d, gravity=np.array([0.0, 0.0, -9.81]), platform_mass=0.05)
+
+
+@pytest.mark.parametrize("key, true_values, rows", [
+    ("shear_modulus", [79.3 * 0.9], 10),
+    ("platform_points", None, 18),
+    ("platform_mass", [0.08], 10),
+    ("force_offsets", [0.05, -0.1, 0.02, 0.0, 0.08, -0.03], 12),
+])
+def test_each_other_key_is_recovered_from_noise_free_data(key, true_values, rows):
+    """The keys the Done-when case leaves out, alone beside the length offsets: the
+    platform's mass on a design with gravity, the load-cell zeros from measured forces,
+    the platform points with one moved."""
+    d = _with_gravity(pcm.load_design()) if key == "platform_mass" else pcm.load_design()
+    if key == "platform_points":
+        true_values = C._nominal_values(d, key).copy()
+        true_values[7] -= 0.8
+    values = {key: np.array(true_values)} if key != "force_offsets" else {}
+    true, _, _ = C.apply_parameters(d, values)
+    m = C.simulate_measurements(true, rows, length_offsets=OFFSETS_MM * 1e-3, noise_mm=0.0,
+                                noise_deg=0.0, noise_N=0.0 if key == "force_offsets" else None,
+                                seed=7)
+    if key == "force_offsets":
+        m = C.Measurements(m.lengths, m.poses, tensions=m.tensions + np.array(true_values),
+                           loads=m.loads)
+    r = C.calibrate(d, m, [key, "length_offsets"])
+    got = r.parameters()
+    assert np.allclose(got[key]["value"], np.reshape(true_values, np.shape(got[key]["value"])),
+                       rtol=1e-6, atol=1e-6), (got[key]["value"], true_values)
+    assert np.allclose(got["length_offsets"]["value"], OFFSETS_MM, atol=1e-6)
+    assert not r.unidentifiable
