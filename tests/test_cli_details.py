@@ -62,6 +62,8 @@ CSV_COMMANDS = {
     "modes": NEUTRAL + ["--count", "2"],
     "simulate": ["--design", str(DYN / "till_dynamics.toml"), "--poses-file",
                  str(DYN / "move_x.csv"), "--dt", "0.05", "--duration", "0.1"],
+    "calibrate": ["--measurements", str(DYN.parent / "calibration" / "measurements.csv"),
+                  "--fit", "youngs_modulus", "length_offsets"],
 }
 
 
