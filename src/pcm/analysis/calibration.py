@@ -762,9 +762,9 @@ def calibrate(design: Design, measurements: Measurements, fit, *, sigma_mm: floa
                      "orientation_after_deg": ea[i, 1], "outlier": out})
     fitmask = use == "fit"
     residuals = {"before": _summary(eb[fitmask]), "after": _summary(ea[fitmask]),
-                 "holdout": _summary(ea[held & (use != "failed")]) if held.any() else None}
-    if held.any():
-        residuals["holdout_before"] = _summary(eb[held & (use != "failed")])
+                 "holdout": _summary(ea[held & (use != "failed")]) if held.any() else None,
+                 "holdout_before": _summary(eb[held & (use != "failed")]) if held.any()
+                 else None}
     for i in good:
         if after_fit.get(int(i)) is None:
             failed[int(i)] = "no equilibrium for the calibrated design"
@@ -801,6 +801,10 @@ def simulate_measurements(design: Design, poses: int = 60, *, length_offsets=Non
                              "[nominal] lengths_mm (the centre of the commanded lengths)")
     if poses < 1:
         raise ParameterError("poses", f"must be >= 1, got {poses!r}")
+    for name, v in (("noise_mm", noise_mm), ("noise_deg", noise_deg), ("noise_N", noise_N),
+                    ("load", load), ("spread", spread)):
+        if v is not None and not (math.isfinite(v) and v >= 0):
+            raise ParameterError(name, f"must be finite and >= 0, got {v!r}")
     rng = np.random.default_rng(seed)
     off = np.zeros(n) if length_offsets is None else np.asarray(length_offsets, float)
     L0 = design.nominal_lengths

@@ -19,9 +19,9 @@ def run(args) -> int:
                        "--simulate M.csv to make measurements)")
     cal.check_output(args.out, args.design, args.overwrite)
     meas = cal.read_measurements(args.measurements, design)
-    res = cal.calibrate(design, meas, args.fit, sigma_mm=args.sigma_mm,
-                        sigma_deg=args.sigma_deg, sigma_N=args.sigma_N, loss=args.loss,
-                        holdout=args.holdout, seed=args.seed)
+    sigma = dict(zip(("sigma_mm", "sigma_deg", "sigma_N"), args.sigma or ()))
+    res = cal.calibrate(design, meas, args.fit, loss=args.loss, holdout=args.holdout,
+                        seed=args.seed, **sigma)
     out, text = res.to_dict(), res.text()
     if args.out:
         io_files.writing("out", args.out,
@@ -38,11 +38,10 @@ def run(args) -> int:
 
 
 def _simulate(args, design) -> int:
+    noise = dict(zip(("noise_mm", "noise_deg", "noise_N"), args.noise or ()))
     m = cal.simulate_measurements(design, args.poses_count,
                                   length_offsets=units.m_from_mm(args.offsets),
-                                  noise_mm=args.noise_mm, noise_deg=args.noise_deg,
-                                  noise_N=args.noise_N, load=args.load_N,
-                                  spread=units.m_from_mm(args.spread_mm), seed=args.seed)
+                                  load=args.load_N, seed=args.seed, **noise)
     io_files.writing("simulate", args.simulate, m.to_csv)
     out = {"measurements": args.simulate, "rows": len(m), "legs": design.n_legs}
     return done(args, out, f"{len(m)} simulated measurements of {design.name} written to "
