@@ -167,6 +167,7 @@ ROW = "406,406,406,406,406,406,0,0,400,0,0,0\n"
     (HEAD6 + ROW * 3, ["length_offsets"], "3 measurements for 6 parameters"),
     (HEAD6 + ROW * 8, ["youngs_modulus", "stiffness"],
      "valid ones are youngs_modulus, shear_modulus, length_offsets"),
+    (HEAD6 + ROW * 30, ["base_points", "base_pattern"], "move the same holes"),
 ])
 def test_bad_input_exits_2_with_a_clear_message(tmp_path, capsys, text, fit, words):
     code, _, err = _run(capsys, ["calibrate", "--measurements", _csv(tmp_path, text),
@@ -205,6 +206,7 @@ def _with_gravity(d):
     ("platform_points", None, 18),
     ("platform_mass", [0.08], 10),
     ("force_offsets", [0.05, -0.1, 0.02, 0.0, 0.08, -0.03], 12),
+    ("base_pattern", [87.6, 0.3], 10),
 ])
 def test_each_other_key_is_recovered_from_noise_free_data(key, true_values, rows):
     """The keys the Done-when case leaves out, alone beside the length offsets: the
@@ -215,6 +217,8 @@ def test_each_other_key_is_recovered_from_noise_free_data(key, true_values, rows
         true_values = C._nominal_values(d, key).copy()
         true_values[7] -= 0.8
     values = {key: np.array(true_values)} if key != "force_offsets" else {}
+    if key == "base_pattern":  # about the centroid: the prototype's is the base centre
+        assert C._nominal_values(d, key) == pytest.approx([87.0, 0.0])
     true, _, _ = C.apply_parameters(d, values)
     m = C.simulate_measurements(true, rows, length_offsets=OFFSETS_MM * 1e-3, noise_mm=0.0,
                                 noise_deg=0.0, noise_N=0.0 if key == "force_offsets" else None,

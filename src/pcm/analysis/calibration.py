@@ -53,6 +53,9 @@ KEYS = {
     "length_offsets": "one per leg (mm): true length = commanded length + offset",
     "base_points": "each base hole's x, y (mm, base frame)",
     "platform_points": "each platform attachment point's x, y (mm, platform frame)",
+    "base_pattern": "the base holes as a pattern: its radius (mm, the holes' mean distance "
+                    "from their centroid) and a rotation of all of them about z (deg)",
+    "platform_pattern": "the platform points as a pattern: radius (mm) and rotation (deg)",
     "platform_mass": "the platform's mass (kg; seen only with gravity)",
     "rod_diameter": "every rod's outer diameter (mm)",
     "force_offsets": "each leg's load-cell zero (N; needs measured forces T1_N..)",
@@ -195,6 +198,8 @@ def _nominal_values(design: Design, key: str) -> np.ndarray:
         "length_offsets": lambda: np.zeros(n),
         "base_points": lambda: (design.base_points[:, :2] * 1e3).reshape(-1),
         "platform_points": lambda: (design.platform_points[:, :2] * 1e3).reshape(-1),
+        "base_pattern": lambda: np.array([_radius(design.base_points) * 1e3, 0.0]),
+        "platform_pattern": lambda: np.array([_radius(design.platform_points) * 1e3, 0.0]),
         "platform_mass": lambda: np.array([design.platform_mass]),
         "rod_diameter": lambda: np.array([rod.diameter * 1e3]),
         "force_offsets": lambda: np.zeros(n),
@@ -207,7 +212,26 @@ def _names(design: Design, key: str) -> list[str]:
         return [f"{key}[{i + 1}]" for i in range(n)]
     if key in ("base_points", "platform_points"):
         return [f"{key}[{i + 1}].{c}" for i in range(n) for c in "xy"]
+    if key in ("base_pattern", "platform_pattern"):
+        return [f"{key}.radius", f"{key}.rotation"]
     return [key]
+
+
+def _radius(points) -> float:
+    """Mean distance (m) of the points from their centroid, in the xy plane."""
+    c = points[:, :2] - points[:, :2].mean(0)
+    return float(np.mean(np.linalg.norm(c, axis=1)))
+
+
+def _patterned(points, radius_mm, rotation_deg) -> np.ndarray:
+    """The points' xy scaled about their centroid to the mean radius and turned about it
+    by rotation (z kept)."""
+    out = np.array(points, dtype=float)
+    c = out[:, :2].mean(0)
+    t = math.radians(rotation_deg)
+    rot = np.array([[math.cos(t), -math.sin(t)], [math.sin(t), math.cos(t)]])
+    out[:, :2] = c + (out[:, :2] - c) @ rot.T * (radius_mm * 1e-3 / _radius(out))
+    return out
 
 
 def apply_parameters(design: Design, values: dict) -> tuple[Design, np.ndarray, np.ndarray]:
@@ -216,6 +240,11 @@ def apply_parameters(design: Design, values: dict) -> tuple[Design, np.ndarray, 
     DesignError) when the values make no valid design."""
     n = design.n_legs
     legs = list(design.legs)
+    pattern = {}
+    for which, pts in (("base", design.base_points), ("platform", design.platform_points)):
+        if f"{which}_pattern" in values:
+            r, t = np.asarray(values[f"{which}_pattern"], dtype=float)
+            pattern[which] = _patterned(pts, r, t)
     rodkw = {}
     if "youngs_modulus" in values:
         rodkw["youngs_modulus"] = float(values["youngs_modulus"][0]) * 1e9
@@ -226,7 +255,8 @@ def apply_parameters(design: Design, values: dict) -> tuple[Design, np.ndarray, 
         if "shear_modulus" in values:
             E = kw.get("youngs_modulus", leg.rod.youngs_modulus)
             kw["poisson_ratio"] = E / (2.0 * float(values["shear_modulus"][0]) * 1e9) - 1.0
-        base, plat = leg.base.copy(), leg.platform.copy()
+        base = pattern["base"][i] if "base" in pattern else leg.base.copy()
+        plat = pattern["platform"][i] if "platform" in pattern else leg.platform.copy()
         if "base_points" in values:
             base[:2] = np.asarray(values["base_points"]).reshape(n, 2)[i] * 1e-3
         if "platform_points" in values:
@@ -256,6 +286,7 @@ class _Space:
         self.names = [nm for k in keys for nm in _names(design, k)]
         self.key_of = [k for k in keys for _ in _names(design, k)]
         scale = {"length_offsets": 0.1, "base_points": 0.1, "platform_points": 0.1,
+                 "base_pattern": 0.1, "platform_pattern": 0.1,
                  "force_offsets": 0.01}
         self.s = np.concatenate([
             np.full(len(self.p0[k]), scale[k]) if k in scale else
@@ -537,7 +568,8 @@ class CalibrationResult:
         leg; x, y pairs for points) for the others."""
         out = {}
         for key in self.keys:
-            idx = [j for j, nm in enumerate(self.names) if nm == key or nm.startswith(key + "[")]
+            idx = [j for j, nm in enumerate(self.names)
+                   if nm == key or nm.startswith((key + "[", key + "."))]
             v, e, c = self.values[idx], self.std_errors[idx], self.ci95[idx]
             if key in ("base_points", "platform_points"):
                 v, e, c = v.reshape(-1, 2), e.reshape(-1, 2), c.reshape(-1, 2, 2)
@@ -559,7 +591,8 @@ class CalibrationResult:
 
     def text(self) -> str:
         unit = {"youngs_modulus": "GPa", "shear_modulus": "GPa", "platform_mass": "kg",
-                "force_offsets": "N"}
+                "force_offsets": "N", "base_pattern.rotation": "deg",
+                "platform_pattern.rotation": "deg"}
         lines = [f"calibration of {self.design.name}: {self.message} "
                  f"({self.evaluations} evaluations)", "parameter  value  std error  95% interval"]
         for nm, v, e, c in zip(self.names, self.values, self.std_errors, self.ci95):
@@ -662,6 +695,10 @@ def calibrate(design: Design, measurements: Measurements, fit, *, sigma_mm: floa
         raise ParameterError("fit", f"unknown key(s) {', '.join(bad) or '(none given)'}; the "
                              f"valid ones are {', '.join(KEYS)}")
     keys = [k for k in KEYS if k in keys]
+    for which in ("base", "platform"):
+        if {f"{which}_points", f"{which}_pattern"} <= set(keys):
+            raise ParameterError("fit", f"{which}_points and {which}_pattern move the same "
+                                 f"holes: fit one of them")
     if "force_offsets" in keys and measurements.tensions is None:
         raise ParameterError("fit", "force_offsets needs measured leg forces (columns "
                              "T1_N..Tn_N)")
