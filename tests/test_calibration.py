@@ -136,6 +136,7 @@ def test_the_command_fits_writes_a_design_that_fk_reproduces(tmp_path, capsys):
     meas = C.read_measurements(M, pcm.load_design())
     for i in (0, 5, 11):  # pcm fk on the calibrated design at commanded + offset lengths
         L = meas.lengths[i] * 1e3 + off
+        assert L == pytest.approx([float(v) for v in rows[i + 1].split(",")[7:13]], abs=1e-6)
         F = [repr(float(x)) for x in meas.loads[i, :3]]  # the row's known load (N)
         code, out, _ = _run(capsys, ["fk", "--design", cal, "--lengths",
                                      *(repr(float(x)) for x in L), "--force", *F, "--json"])

@@ -624,9 +624,12 @@ class CalibrationResult:
 
     def to_csv(self, path) -> None:
         """One row a measurement: row, use (fit, holdout, failed), position and
-        orientation error before and after (mm, deg), outlier."""
+        orientation error before and after (mm, deg), outlier, and the calibrated true
+        lengths L1_true_mm.. (commanded + offsets: what ``pcm fk`` takes to reproduce the
+        row with the calibrated design)."""
         head = ["row", "use", "position_before_mm", "orientation_before_deg",
-                "position_after_mm", "orientation_after_deg", "outlier"]
+                "position_after_mm", "orientation_after_deg", "outlier"] + [
+            f"L{k + 1}_true_mm" for k in range(self.design.n_legs)]
         io.write_csv(path, head, [[r[h] for h in head] for r in self.rows])
 
     def toml(self) -> str:
@@ -796,7 +799,9 @@ def calibrate(design: Design, measurements: Measurements, fit, *, sigma_mm: floa
                              "orientation_deg": float(ea[i, 1]), "sigmas": chi})
         rows.append({"row": row, "use": use[i], "position_before_mm": eb[i, 0],
                      "orientation_before_deg": eb[i, 1], "position_after_mm": ea[i, 0],
-                     "orientation_after_deg": ea[i, 1], "outlier": out})
+                     "orientation_after_deg": ea[i, 1], "outlier": out,
+                     **{f"L{k + 1}_true_mm": float(v) for k, v in
+                        enumerate((measurements.lengths[i] + off) * io.MM)}})
     fitmask = use == "fit"
     residuals = {"before": _summary(eb[fitmask]), "after": _summary(ea[fitmask]),
                  "holdout": _summary(ea[held & (use != "failed")]) if held.any() else None,
