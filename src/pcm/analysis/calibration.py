@@ -434,8 +434,9 @@ def _combination(names, keys, w) -> str:
             a, b = b, a
         c = b / a
         logs = [k in _LOG_KEYS for k in keys]
-        c_txt = f"{abs(c):.2f}".rstrip("0").rstrip(".")
-        one = abs(abs(c) - 1) < 0.02
+        near = abs(abs(c) - round(abs(c))) < 0.05 and round(abs(c)) > 0
+        c_txt = f"{round(abs(c))}" if near else f"{abs(c):.2f}".rstrip("0").rstrip(".")
+        one = c_txt == "1"
         if all(logs):
             second = syms[1] if one else f"{syms[1]}^{c_txt}"
             combo = f"{syms[0]}*{second}" if c > 0 else f"{syms[0]}/{second}"

@@ -623,7 +623,8 @@ def design_to_toml(design: Design, header: str = "") -> str:
         out.append(f"held = {_toml_value(list(design.platform_held))}")
     out += ["", "[gravity]", f"vector_m_s2 = {_toml_value(design.gravity)}"]
     if design.nominal_position is not None or design.nominal_lengths is not None:
-        out += ["", "[nominal]", f"rotation_deg = {_toml_value(np.degrees(design.nominal_rotation))}"]
+        out += ["", "[nominal]",
+                f"rotation_deg = {_toml_value(np.degrees(design.nominal_rotation))}"]
         if design.nominal_position is not None:
             out.append(f"position_mm = {_toml_value(design.nominal_position * 1e3)}")
         if design.nominal_lengths is not None:
@@ -641,5 +642,5 @@ def design_to_toml(design: Design, header: str = "") -> str:
                        f"{_toml_value(np.degrees(leg.platform_rotation))}")
         differs = _rod_lines(leg.rod, rod0)
         if differs:
-            out += [f"[leg.rod]", *differs]
+            out += ["[leg.rod]", *differs]
     return "\n".join(out) + "\n"
