@@ -681,7 +681,7 @@ def calibrate(design: Design, measurements: Measurements, fit, *, sigma_mm: floa
         position coordinate, an orientation component and a leg force; they scale the
         residuals, and the standard errors are further scaled by the residual variance.
     loss : scipy's least-squares loss: "linear" or a robust "soft_l1", "huber", "cauchy"
-        (f_scale 1 sigma... 3 sigmas: OUTLIER_SIGMAS).
+        (their scale, f_scale, is OUTLIER_SIGMAS sigmas).
     holdout : fraction of the rows (chosen with ``seed``) kept out of the fit; their
         errors are reported as the hold-out check.
     steps : integration steps per leg (default: the solver's).
