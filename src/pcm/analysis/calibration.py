@@ -837,7 +837,8 @@ def simulate_measurements(design: Design, poses: int = 60, *, length_offsets=Non
     up to ``load`` (N) in a random direction (the loads are written, as a bench's
     known weights would be); poses from forward kinematics with Gaussian noise
     ``noise_mm`` per coordinate and ``noise_deg`` per rotation component; with
-    ``noise_N``, the leg forces too. Rows whose equilibrium fails are drawn again."""
+    ``noise_N``, the leg forces too. Rows whose equilibrium fails or is flagged (rods in
+    contact or through a plate, unstable, off the branch) are drawn again."""
     n = design.n_legs
     if design.nominal_lengths is None:
         raise ParameterError("design", "simulating measurements needs the design's "
@@ -863,10 +864,10 @@ def simulate_measurements(design: Design, poses: int = 60, *, length_offsets=Non
             F[:3] = u / np.linalg.norm(u) * load * rng.uniform(0.3, 1.0)
         try:
             sol = statics.forward(design, step + off, force=F[:3], guess=prev, steps=steps,
-                                  tol=_SOLVE_TOL, verdicts=False)
+                                  tol=_SOLVE_TOL)
         except ValueError:
             continue
-        if not sol.converged:
+        if not sol.converged or sol.flags:  # a bench would not go there
             continue
         prev, cur = sol, step
         rows_L.append(step)
