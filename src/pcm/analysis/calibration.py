@@ -764,7 +764,7 @@ def calibrate(design: Design, measurements: Measurements, fit, *, sigma_mm: floa
                                  f_scale=OUTLIER_SIGMAS, xtol=1e-12, ftol=1e-12, gtol=1e-12,
                                  max_nfev=max_evaluations)
     z = res.x
-    after_fit = fm.solve(z)
+    after_fit = fm.solve(z) or {}
     r = fm.residuals(z, after_fit)
     J = jac(z)
     dof = max(len(r) - p, 1)
@@ -787,6 +787,9 @@ def calibrate(design: Design, measurements: Measurements, fit, *, sigma_mm: floa
     after = model_after.solve(z)
     eb, ea = _errors(measurements, before, allrows), _errors(measurements, after, allrows)
     use = np.where(held, "holdout", "fit").astype(object)
+    for i in good:
+        if after_fit.get(int(i)) is None:
+            failed[int(i)] = "no equilibrium for the calibrated design"
     for i in failed:
         use[i] = "failed"
     outliers, rows = [], []
@@ -808,10 +811,6 @@ def calibrate(design: Design, measurements: Measurements, fit, *, sigma_mm: floa
                  "holdout": _summary(ea[held & (use != "failed")]) if held.any() else None,
                  "holdout_before": _summary(eb[held & (use != "failed")]) if held.any()
                  else None}
-    for i in good:
-        if after_fit.get(int(i)) is None:
-            failed[int(i)] = "no equilibrium for the calibrated design"
-            use[i] = "failed"
     rows_failed = [{"row": int(measurements.rows[i]), "reason": why}
                    for i, why in sorted(failed.items())]
     return CalibrationResult(
