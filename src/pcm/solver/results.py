@@ -21,7 +21,7 @@ from .. import io
 from ..engine import kernels, packing
 from ..model import so3
 from ..model.design import Design
-from .strain import RodState, strain_of
+from .strain import RodState, Strain, strain_of
 from .verdicts import Flag, Geometry, StabilityReport, flags_of
 
 __all__ = ["Result", "Status", "ConvergenceError", "State", "Drawing", "Solution",
@@ -254,6 +254,20 @@ class State:
         once (a state is immutable)."""
         return _frozen(so3.log(self.R))
 
+    @property
+    def transform(self) -> np.ndarray:
+        """(4, 4) homogeneous transform of the platform frame, platform to base (metres):
+        [[R, position], [0, 0, 0, 1]]; a new array each time."""
+        return so3.transform(self.position, self.R)
+
+    @property
+    def rotation(self):
+        """The platform orientation as a ``scipy.spatial.transform.Rotation`` (platform
+        to base: ``rotation.apply(v)`` is ``R @ v``; ``as_quat()`` gives the quaternion,
+        scalar last)."""
+        from scipy.spatial.transform import Rotation
+        return Rotation.from_matrix(self.R)
+
     def rod_states(self, steps: int | None = None) -> list[RodState]:
         """Each leg's state along its arc length, integrated with the solve's grid
         (``steps`` equal steps of its scheme, or as many as given): a list of
@@ -333,6 +347,7 @@ class Solution(State):
     geometry: Geometry | None = None
     on_branch: bool | None = None
     _jacobian: np.ndarray | None = field(default=None, repr=False)
+    _peaks: np.ndarray | None = field(default=None, repr=False)
 
     def __post_init__(self):
         super().__post_init__()
@@ -369,11 +384,30 @@ class Solution(State):
                 f"{fmt(self.lengths * io.MM)}, position_mm={fmt(v['position_mm'])}, "
                 f"rotation_deg={fmt(v['rotation_deg'])}, flags: {flags})")
 
+    def _repr_html_(self) -> str:
+        """The solution in a notebook: its verdict, pose and one row per leg (length
+        mm, tension N, largest strain %)."""
+        from ..model.display import table
+        if not self.converged:
+            return table(repr(self), [], [], self.message)
+        v = self.shown_values()
+        e = self.strain.equivalent
+        rows = [[i + 1, f"{L * io.MM:.6f}", f"{T:.6f}", f"{100 * e[i]:.3g}"]
+                for i, (L, T) in enumerate(zip(self.lengths, v["tensions_N"]))]
+        pose = (f"position {io.vector(v['position_mm'], 4)} mm, rotation "
+                f"{io.vector(v['rotation_deg'], 4)} deg")
+        return table(f"{self.design.name}: {self.kind}, {self.verdict}",
+                     ["leg", "length (mm)", "tension (N)", "largest strain (%)"], rows, pose)
+
     @functools.cached_property
     def strain(self):
         """The largest strains along each leg (:class:`pcm.solver.strain.Strain`:
         bending, axial, torsional shear, von Mises equivalent at the outer surface, and
-        where along the leg), from its rod states; computed once."""
+        where along the leg): from the verdicts' compiled scan of each rod where the
+        solve made them, else from its rod states (:func:`pcm.solver.strain.strain_of`,
+        the same definitions in NumPy); computed once."""
+        if self._peaks is not None:
+            return Strain.of_peaks(self._peaks)
         return strain_of(self)
 
     @property

@@ -29,14 +29,13 @@ from ..engine import kernels, packing
 from ..model import so3
 from ..model.design import Design
 from ..model.limits import ParameterError, check_steps
-from ..model.poses import POSE_NAMES, check_pose_names
+from ..model.poses import POSE_NAMES, as_pose, check_pose_names
 from .results import (DEFAULT_MAX_ITER, DEFAULT_SCHEME, DEFAULT_STEPS, DEFAULT_TOL,
                       Solution, SolveOptions, State, Status, Strategy, _STATUS)
 from .verdicts import Assessment, assess
 
 __all__ = ["forward", "inverse", "solve", "equilibrium", "jacobian", "moved", "rebased",
-           "scales",
-           "unknown_sizes", "beam_state",
+           "scales", "tension_gradient", "unknown_sizes", "beam_state",
            "beam_lengths", "assessment", "TrackState", "chain", "START_METHODS", "LIMITS"]
 
 
@@ -446,11 +445,11 @@ def _finish(pb: _Problem, raw: _Raw, on_branch, strategy: Strategy | None,
     ``verdicts``) its stability and geometry."""
     o = pb.opts
     status = _STATUS[int(raw.code)]
-    stab = geom = J = None
+    stab = geom = J = peaks = None
     if status is Status.CONVERGED and verdicts:
         a = assess(pb.model, raw.L, raw.X, raw.pc, raw.Rp, pb.load, raw.scales, o["steps"],
                    pb.scheme)
-        stab, geom, J = a.stability, a.geometry, a.jacobian
+        stab, geom, J, peaks = a.stability, a.geometry, a.jacobian, a.peaks
     return Solution(design=pb.design, kind=pb.kind, status=status,
                     iterations=int(raw.info[kernels.I_ITER]),
                     residual=float(raw.info[kernels.I_RESIDUAL]),
@@ -462,7 +461,7 @@ def _finish(pb: _Problem, raw: _Raw, on_branch, strategy: Strategy | None,
                     strategy_record=strategy,
                     scheme=o["scheme"], stability=stab, geometry=geom,
                     on_branch=on_branch if status is Status.CONVERGED else None,
-                    _jacobian=J)
+                    _jacobian=J, _peaks=peaks)
 
 
 def solve(design: Design, lengths, position, rotvec, free_mask, *, force=None, moment=None,
@@ -611,7 +610,7 @@ def forward(design: Design, lengths, *, force=None, moment=None, guess: State | 
                  options=options)
 
 
-def inverse(design: Design, position, rotvec=(0.0, 0.0, 0.0), *, force=None, moment=None,
+def inverse(design: Design, position, rotvec=None, *, force=None, moment=None,
             free=(), lengths=None, guess: State | None = None, start: str | None = None,
             steps: int | None = None, scheme: str | None = None, tol: float | None = None,
             max_iter: int | None = None, verdicts: bool = True,
@@ -619,7 +618,10 @@ def inverse(design: Design, position, rotvec=(0.0, 0.0, 0.0), *, force=None, mom
     """Inverse kinematics: leg lengths and base wrenches that hold a given platform pose.
 
     position : (3,) platform-frame origin (m, base frame); rotvec : rotation vector (rad),
-        R = exp(hat(rotvec)).
+        R = exp(hat(rotvec)), or a 3 x 3 rotation matrix or a scipy Rotation (default:
+        none). The pose may also be one (4, 4) homogeneous transform given as
+        ``position`` (platform to base, metres: :attr:`Solution.transform`'s form), with
+        no rotvec (:func:`pcm.model.poses.as_pose`).
     force, moment : applied at the platform-frame origin, base frame (N, N m).
     free : for designs with fewer than 6 legs, the 6 - n pose coordinates (names from
         ``x, y, z, rx, ry, rz``) that are outputs rather than prescribed; the given values
@@ -640,6 +642,7 @@ def inverse(design: Design, position, rotvec=(0.0, 0.0, 0.0), *, force=None, mom
         raise ValueError(f"inverse kinematics: the design's platform guide holds "
                          f"{', '.join(design.platform_held)} (platform.held), so the pose "
                          f"is not the actuators' to set; use forward kinematics")
+    position, rotvec = as_pose(position, rotvec)
     p = _as_vec(position, 3, "position", "length")
     rv = _as_vec(rotvec, 3, "rotvec", "rotation")
     free = check_pose_names(free, "free")
@@ -746,6 +749,32 @@ def scales(state: State) -> np.ndarray:
     and columns at this state's lengths (the mean leg length, mean EI over its square,
     and their product)."""
     return state.packed.scales(state.lengths)
+
+
+def tension_gradient(state: State) -> np.ndarray:
+    """(n, nx) d(tensions)/d(leg unknowns): N per unit of each leg unknown in the scaled
+    columns of :func:`jacobian` (the tension n(0) . t(0) of a leg depends on its own base
+    unknowns alone). Exact: the tangent for the base-force slots and, for a spherical
+    base, n(0) . d t / d tilt from the right Jacobian of SO(3)."""
+    m = state.packed
+    X = np.asarray(state._x, dtype=float)
+    us = m.unknown_scales(state.lengths)
+    t = m.base_tangents(X)
+    G = np.zeros((m.n, m.nx))
+    off = 0
+    for i, k in enumerate(m.sizes):
+        row = np.zeros(k)
+        row[kernels.layout.X_N:kernels.layout.X_N + 3] = t[i]
+        if m.spherical[i]:
+            tilt = np.array([X[i, kernels.layout.X_TILT], X[i, kernels.layout.X_TILT + 1], 0.0])
+            Rt, Jr = m.Rb[i] @ so3.exp(tilt), so3.right_jacobian(tilt)
+            nb = X[i, kernels.layout.X_N:kernels.layout.X_N + 3]
+            for j in range(2):  # d(R exp(tilt) e3) = R exp(tilt) ((Jr e_j) x e3)
+                dt = Rt @ np.cross(Jr[:, j], [0.0, 0.0, 1.0])
+                row[kernels.layout.X_TILT + j] = nb @ dt
+        G[i, off:off + k] = row * us[off:off + k]
+        off += k
+    return G
 
 
 def unknown_sizes(design: Design) -> tuple[int, ...]:
@@ -956,7 +985,8 @@ def assessment(state: State):
     Solution was made with, or computed now (a Solution made with ``verdicts=False``, or a
     State the caller knows to be an equilibrium)."""
     if getattr(state, "stability", None) is not None and state._jacobian is not None:
-        return Assessment(state.stability, state.geometry, state._jacobian)
+        return Assessment(state.stability, state.geometry, state._jacobian,
+                          getattr(state, "_peaks", None))
     m = state.packed
     return assess(m, state.lengths, state._x, state.position, state.R,
                   m.load(state.force, state.moment), m.scales(state.lengths), state.steps,
