@@ -59,6 +59,9 @@ def _commands(f: dict, tmp: Path) -> dict:
         "sense": ["sense", "--lengths", *N, "--forces", *SENSE_T],
         "sense.file": ["sense", "--file", f["S"]],
         "simulate": ["simulate", "--design", TILL, "--lengths-file", f["T"], "--dt", "0.025"],
+        "calibrate.simulate": ["calibrate", "--simulate", str(tmp / "M.csv"), "--poses", "8"],
+        "calibrate": ["calibrate", "--measurements", str(tmp / "M.csv"), "--fit",
+                      "length_offsets", "--out", str(tmp / "cal.toml"), "--holdout", "0.25"],
     }
 
 

@@ -35,6 +35,7 @@ if TYPE_CHECKING:
     from .solver.tracking import Tracker
     from .solver.verdicts import Flag
     from .app.mesh import export_mesh
+    from .analysis.calibration import calibrate
 
 #: Each public name and the module that defines it.
 _HOME = {
@@ -51,6 +52,7 @@ _HOME = {
     "Tracker": "solver.tracking",
     "Flag": "solver.verdicts",
     "export_mesh": "app.mesh",
+    "calibrate": "analysis.calibration",
 }
 
 __all__ = list(_HOME)
