@@ -118,7 +118,7 @@ def test_serve_takes_the_reference_and_refuses_none(bare, capsys, monkeypatch):
     _names_both_ways(capsys.readouterr().err)
     seen = []
 
-    def app(design):                # the start state's design; then a clean stop
+    def app(design, **kw):          # the start state's design; then a clean stop
         seen.append(design)
         raise KeyboardInterrupt
     monkeypatch.setattr(serve, "create_app", app)

@@ -173,7 +173,8 @@ def test_simulate_message_plays_a_lengths_file(prototype, session_start):
 # --- the server ---------------------------------------------------------------------
 
 class Server:
-    """``pcm serve --port 0`` in its own process; ``url`` is its page."""
+    """``pcm serve --port 0`` in its own process; ``url`` is its page (with the token the
+    server printed), ``ws`` its socket (token included), ``port``."""
 
     def __init__(self, *args):
         self.proc = subprocess.Popen([sys.executable, "-m", "pcm.app.cli", "serve", "--port",
@@ -181,8 +182,10 @@ class Server:
                                      stderr=subprocess.PIPE, text=True, cwd=ROOT)
         line = self.proc.stdout.readline()
         assert "http://127.0.0.1:" in line, (line, self.proc.stderr.read()[-3000:])
-        self.url = line.split(" on ", 1)[1].split()[0]
-        self.ws = self.url.replace("http://", "ws://") + "ws"
+        self.url = line.split(" on ", 1)[1].split()[0]          # .../?token=...
+        base, self.token = self.url.split("/?token=")
+        self.port = base.rsplit(":", 1)[1]
+        self.ws = f"{base.replace('http://', 'ws://')}/ws?token={self.token}"
 
     def stop(self) -> tuple[int, str]:
         self.proc.send_signal(signal.SIGINT)
@@ -371,7 +374,7 @@ def test_ctrl_c_stops_cleanly_and_a_busy_port_is_bad_input():
     """SIGINT (Ctrl-C) stops the server with exit code 0; a second server on the same
     port is refused with exit code 2 and one line naming the address."""
     s = Server()
-    port = s.url.rsplit(":", 1)[1].strip("/")
+    port = s.port
     r = subprocess.run([sys.executable, "-m", "pcm.app.cli", "serve", "--port", port],
                        capture_output=True, text=True, timeout=300, check=False)
     assert r.returncode == 2 and f"cannot listen on 127.0.0.1:{port}" in r.stderr, r.stderr

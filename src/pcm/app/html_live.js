@@ -4,7 +4,8 @@
 // "simulate" (a CSV of lengths or poses against time, played with the time slider).
 // Each move is sent when the previous answer has arrived (the newest move wins), so a
 // slow answer never queues a backlog. body.dataset.answers counts the answers drawn,
-// body.dataset.status is the last answer's status (ok, flagged, unreachable, error).
+// body.dataset.status is the last answer's status (ok, flagged, unreachable, error, busy).
+// The socket presents the token of the page's own URL (?token=..., printed by pcm serve).
 (function () {
   "use strict";
   var view = window.pcmView;
@@ -52,7 +53,9 @@
   }
 
   // --- the socket ---
-  var ws = new WebSocket((location.protocol === "https:" ? "wss://" : "ws://") + location.host + "/ws");
+  var token = new URLSearchParams(location.search).get("token") || "";
+  var ws = new WebSocket((location.protocol === "https:" ? "wss://" : "ws://") + location.host +
+                         "/ws?token=" + encodeURIComponent(token));
   var lastSent = null;
   function post(msg) {
     msg.id = nextId++;
@@ -73,14 +76,20 @@
     verdict.textContent = start.verdict;
     document.body.dataset.connected = "1";
   });
-  ws.addEventListener("close", function () { setStatus("disconnected from the server", "bad"); });
+  ws.addEventListener("close", function (ev) {
+    if (document.body.dataset.status !== "busy") {
+      setStatus("disconnected from the server" + (ev.reason ? ": " + ev.reason : ""), "bad");
+    }
+  });
   ws.addEventListener("message", function (ev) {
     var msg = JSON.parse(ev.data);
     if (msg.type !== "progress") inflight = false;
     if (msg.type === "state") showState(msg);
     else if (msg.type === "progress") setStatus("simulating: " + Math.round(100 * msg.fraction) + " %", "");
     else if (msg.type === "animation") showAnimation(msg);
-    else if (msg.type === "error") { setStatus(msg.error, "bad"); document.body.dataset.status = "error"; }
+    else if (msg.type === "error" || msg.type === "busy") {
+      setStatus(msg.error, "bad"); document.body.dataset.status = msg.type;
+    }
     answers += 1;
     document.body.dataset.answers = String(answers);
     if (queued && !inflight) { var q = queued; queued = null; post(q); }

@@ -200,10 +200,12 @@ def html_string(solution, color_by=None, title=None) -> str:
     return _page(scene_data(solution, color_by=color_by, title=title))
 
 
-def live_page(hello: dict) -> str:
+def live_page(hello: dict, nonce: str | None = None) -> str:
     """The live page of ``pcm serve`` from a :class:`pcm.app.live.LiveSession` "hello" reply:
     the view of its scene with the live controls (``html_live.js``), which talk to the
-    server over its WebSocket."""
+    server over its WebSocket (at ``/ws``, with the ``token`` of the page's own URL).
+    nonce : the Content-Security-Policy nonce its inline scripts and style carry (none
+    by default)."""
     st = hello["state"]
     data = dict(hello["scene"], live={"modes": hello["modes"], "ranges": hello["ranges"],
                                       "start": {"status": st["status"],
@@ -215,15 +217,17 @@ def live_page(hello: dict) -> str:
     lo[:2], hi[:2] = np.minimum(lo[:2], reach[:, 0]), np.maximum(hi[:2], reach[:, 1])
     data["bounds"] = {"lo": lo.tolist(), "hi": hi.tolist()}
     data["ticks"] = [_ticks(lo[k], hi[k]) for k in range(3)]
-    return _page(data, scripts=("html_view.js", "html_live.js"))
+    return _page(data, scripts=("html_view.js", "html_live.js"), nonce=nonce)
 
 
-def _page(data: dict, scripts=("html_view.js",)) -> str:
+def _page(data: dict, scripts=("html_view.js",), nonce: str | None = None) -> str:
     """The page drawing the scene ``data``, as one HTML string: three.js, then
-    ``scripts`` (assets beside this module), inline."""
+    ``scripts`` (assets beside this module), inline; with ``nonce``, each script and
+    style carries it (a Content-Security-Policy nonce)."""
+    attr = "" if nonce is None else f' nonce="{html.escape(nonce)}"'
     # "<" escaped as in JSON strings: no "</script>" or "<!--" can end or bend the block
     payload = json.dumps(data, allow_nan=False).replace("<", "\\u003c")
-    code = "\n".join(f"<script>\n{_inline(_asset(name), 'script')}\n</script>"
+    code = "\n".join(f"<script{attr}>\n{_inline(_asset(name), 'script')}\n</script>"
                      for name in ("vendor/three.min.js", *scripts))
     return f"""<!DOCTYPE html>
 <html lang="en">
@@ -231,7 +235,7 @@ def _page(data: dict, scripts=("html_view.js",)) -> str:
 <meta charset="utf-8">
 <meta name="viewport" content="width=device-width, initial-scale=1">
 <title>{html.escape(data["title"])}</title>
-<style>
+<style{attr}>
 {_inline(_asset("html_view.css"), "style")}
 </style>
 </head>
@@ -247,7 +251,7 @@ def _page(data: dict, scripts=("html_view.js",)) -> str:
 drag: rotate &middot; right-drag: pan &middot; wheel: zoom &middot;
 <button id="reset" type="button">reset view</button></p>
 </div>
-<script type="application/json" id="pcm-data">{payload}</script>
+<script type="application/json" id="pcm-data"{attr}>{payload}</script>
 {code}
 </body>
 </html>

@@ -7,7 +7,8 @@ JSON) and returns the reply (a JSON-ready dict); it never raises on bad input, s
 front end (:mod:`pcm.app.serve`) only moves JSON. Units are those of the CLI: mm, degrees,
 N, N mm, base frame.
 
-Messages (``type`` selects; ``id``, any JSON value, is echoed):
+Messages (``type`` selects; ``id``, any JSON value that encodes back to JSON -- no NaN or
+infinity, at most :data:`MAX_ID` characters -- is echoed):
 
 - ``{"type": "hello"}``: the scene of the last good state (``scene``, as
   :func:`pcm.app.html_view.scene_data`), the ``modes`` this design offers and slider
@@ -29,12 +30,19 @@ moves there), ``"flagged"`` (converged but with
 ``"unreachable"`` (no equilibrium on the branch followed; the robot stays). Every state
 reply has ``verdict`` (one line), ``jacobian_condition`` (see :func:`jacobian_condition`)
 of the state shown and ``solve_ms``. A bad message gets ``{"type": "error", "error":
-...}``.
+...}``. Numbers beyond what the solver takes (:data:`pcm.solver.statics.LIMITS`: 1e9 mm,
+1e9 N, 1e12 N mm, lengths 1e-3 mm to 1e9 mm) are bad messages naming the field, as is an
+``id`` that cannot be echoed; anything else that goes wrong in a solve is an error reply
+too (``"internal error: ..."``), so :meth:`LiveSession.handle` never raises. A solve whose
+``cancel`` event is set stops at its next frame (simulate) with ``{"type": "error",
+"cancelled": true}``.
 """
 
 from __future__ import annotations
 
 import io as _stdio
+import json
+import logging
 import math
 import time
 
@@ -45,9 +53,18 @@ from ..analysis.reference import with_reference
 from ..io import MM, units
 from ..model.design import Design
 from ..solver.results import ConvergenceError, Solution
+from ..solver.statics import LIMITS, MIN_LENGTH
 from ..solver.tracking import Tracker
 
-__all__ = ["LiveSession", "BadMessage", "jacobian_condition"]
+__all__ = ["LiveSession", "BadMessage", "Cancelled", "jacobian_condition"]
+
+log = logging.getLogger("pcm.serve")
+MAX_ID = 1_000               # characters of JSON an id may take (it is echoed)
+#: Largest magnitudes a message may carry, in its units (mm, deg, N, N mm): the solver's
+#: own limits (pcm.solver.statics.LIMITS, SI), beyond which its arithmetic overflows.
+MESSAGE_LIMITS = {"position_mm": LIMITS["length"] * MM, "lengths_mm": LIMITS["length"] * MM,
+                  "rotation_deg": math.degrees(LIMITS["rotation"]),
+                  "force_N": LIMITS["force"], "moment_Nmm": LIMITS["moment"] * MM}
 
 MAX_CSV = 2_000_000          # characters of CSV a simulate message may carry
 MAX_FRAMES = 5_000           # time steps a simulate message may ask for
@@ -61,6 +78,10 @@ class BadMessage(ValueError):
     """A message that is not one this session understands (the reply says why)."""
 
 
+class Cancelled(Exception):
+    """Raised between a simulation's frames when the job's ``cancel`` event is set."""
+
+
 def _vector(msg: dict, key: str, n: int, default=None) -> np.ndarray | None:
     """msg[key] as a float array of n finite numbers (``default`` when absent)."""
     if key not in msg or msg[key] is None:
@@ -71,9 +92,16 @@ def _vector(msg: dict, key: str, n: int, default=None) -> np.ndarray | None:
     if (not isinstance(v, list) or len(v) != n
             or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v)):
         raise BadMessage(f"{key}: expected a list of {n} numbers, got {_short(v)}")
-    a = np.array(v, dtype=float)
+    try:
+        a = np.array(v, dtype=float)
+    except OverflowError:                 # an integer beyond any float
+        a = np.full(n, math.inf)
     if not np.all(np.isfinite(a)):
         raise BadMessage(f"{key}: expected finite numbers, got {_short(v)}")
+    limit = MESSAGE_LIMITS.get(key)
+    if limit is not None and np.abs(a).max(initial=0.0) > limit:
+        raise BadMessage(f"{key}: out of range, magnitudes up to {limit:g} accepted, got "
+                         f"{_short(v)}")
     return a
 
 
@@ -83,8 +111,11 @@ def _number(msg: dict, key: str, default=None, positive=True) -> float | None:
             raise BadMessage(f"{key}: missing (expected a number)")
         return default
     v = msg[key]
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
-            or (positive and v <= 0):
+    try:
+        finite = isinstance(v, (int, float)) and math.isfinite(v)
+    except OverflowError:                 # an integer beyond any float
+        finite = False
+    if isinstance(v, bool) or not finite or (positive and v <= 0):
         raise BadMessage(f"{key}: expected a {'positive ' if positive else ''}number, "
                          f"got {_short(v)}")
     return float(v)
@@ -125,10 +156,17 @@ class LiveSession:
         self._condition = (None, math.nan)     # (solution, its jacobian_condition)
 
     # --- the messages ---------------------------------------------------------------
-    def handle(self, msg, progress=None) -> dict:
-        """The reply to one message (never raises on bad input: see the module doc).
-        ``progress(done, total)`` is called during a simulation's time steps."""
+    def handle(self, msg, progress=None, cancel=None) -> dict:
+        """The reply to one message (never raises: see the module doc).
+        ``progress(done, total)`` is called during a simulation's time steps (and during
+        the inverse kinematics of a poses file); ``cancel``, a :class:`threading.Event`
+        (anything with ``is_set()``), stops a simulation at its next frame: the reply is
+        then ``{"type": "error", "cancelled": True}``."""
         ident = msg.get("id") if isinstance(msg, dict) else None
+        try:
+            ident = _ident(ident)
+        except BadMessage as e:
+            return {"type": "error", "error": f"bad message: {e}", "id": None}
         try:
             if not isinstance(msg, dict):
                 raise BadMessage(f"expected a JSON object, got {_short(msg)}")
@@ -138,9 +176,19 @@ class LiveSession:
             if handler is None:
                 raise BadMessage(f"type: expected one of hello, ik, fk, simulate, got "
                                  f"{_short(kind)}")
-            reply = handler(msg, progress) if kind == "simulate" else handler(msg)
+            if kind == "simulate":
+                reply = handler(msg, _checked(progress, cancel), cancel)
+            else:
+                reply = handler(msg)
         except BadMessage as e:
             reply = {"type": "error", "error": f"bad message: {e}"}
+        except Cancelled:
+            reply = {"type": "error", "error": "cancelled", "cancelled": True}
+        except Exception as e:  # noqa: BLE001 - a reply, never a dead connection
+            log.exception("internal error answering a %r message", _short(msg.get("type"))
+                          if isinstance(msg, dict) else "non-object")
+            reply = {"type": "error", "error": f"internal error: {type(e).__name__}: "
+                                                f"{_short(str(e))}"}
         reply["id"] = ident
         return reply
 
@@ -182,6 +230,9 @@ class LiveSession:
         L = units.m_from_mm(_vector(msg, "lengths_mm", self.design.n_legs))
         if np.any(L <= 0):
             raise BadMessage("lengths_mm: every length must be positive")
+        if np.any(L < MIN_LENGTH):
+            raise BadMessage(f"lengths_mm: out of range, lengths from {MIN_LENGTH * MM:g} "
+                             f"mm accepted, got {_short(msg['lengths_mm'])}")
         return self._solve("forward", *self._wrench(msg), lambda tr: tr.forward(L),
                            lambda kw: self.design.forward(L, **kw))
 
@@ -233,7 +284,7 @@ class LiveSession:
         out["solve_ms"] = 1e3 * (time.perf_counter() - t0) if t0 else 0.0
         return out
 
-    def _simulate(self, msg, progress=None) -> dict:
+    def _simulate(self, msg, progress=None, cancel=None) -> dict:
         from ..solver import dynamics
         from ..io import POSE_COLUMNS, read_csv
         kind = msg.get("kind")
@@ -263,12 +314,40 @@ class LiveSession:
         try:
             if kind == "poses":
                 from ..analysis.motion import lengths_for_poses
-                table = lengths_for_poses(self.design, table, dt, duration)
+                table = lengths_for_poses(self.design, table, dt, duration, progress=progress)
             sim = dynamics.simulate(self.design, table, dt, duration, progress=progress)
         except (ValueError, ConvergenceError) as e:
             return {"type": "error", "error": f"simulate: {e}"}
+        if cancel is not None and cancel.is_set():
+            raise Cancelled           # a last look before the frames are converted
         return {"type": "animation", "completed": sim.completed, "message": sim.message,
                 "scene": html_view.animation_data(sim)}
+
+
+def _ident(ident):
+    """The message's id if it can be echoed (JSON without NaN or infinity, at most
+    MAX_ID characters), else BadMessage naming ``id``."""
+    try:
+        text = json.dumps(ident, allow_nan=False)
+    except (ValueError, TypeError, RecursionError):
+        raise BadMessage(f"id: expected a JSON value without NaN or infinity, got "
+                         f"{_short(ident)}") from None
+    if len(text) > MAX_ID:
+        raise BadMessage(f"id: at most {MAX_ID} characters of JSON, got {len(text)}")
+    return ident
+
+
+def _checked(progress, cancel):
+    """``progress`` that first raises Cancelled once ``cancel`` is set."""
+    if cancel is None:
+        return progress
+
+    def step(done, total):
+        if cancel.is_set():
+            raise Cancelled
+        if progress is not None:
+            progress(done, total)
+    return step
 
 
 def _finite(x: float):

@@ -20,5 +20,5 @@ def report(args) -> int:
 def serve(args) -> int:
     from .. import serve
     design = load_design(args.design)
-    return serve.run(design, host=args.host, port=args.port,
+    return serve.run(design, **{k: getattr(args, k) for k in serve.RUN_OPTIONS},
                      **reference(args.position, args.rotation, args.lengths, design))
