@@ -18,7 +18,8 @@ in all, the median and 99th percentile round trip and the server's resident memo
 (MB, /proc). And the hostile scenario: six clients each start a 5,000-frame simulation
 and disconnect at its first progress report while a seventh moves; ``abandon`` gives
 the seventh's slowest answer (ms, limit 500) during the 2 s after, the server's CPU use
-from 2 s to 3 s after (s per s, limit 0.05: no work left running) and its memory idle before and 2 s after (MB, limit: within 100).
+from 2 s to 3 s after (s per s, limit 0.05: no work left running) and its memory idle
+before and 2 s after (MB, limit: within 100).
 
     python benchmarks/serve.py [--json] [--runs 5] [--quick] [--moves 200]
                                [--clients 6] [--seconds 5]

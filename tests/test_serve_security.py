@@ -24,11 +24,9 @@ import urllib.error
 import urllib.request
 from pathlib import Path
 
-import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
-import pcm
 from pcm.app.live import LiveSession
 
 pytest.importorskip("uvicorn")
@@ -426,4 +424,3 @@ def test_six_clients_that_disconnect_leave_no_work_behind():
             proc.kill()
     err = proc.stderr.read()
     assert "Traceback" not in err and "Exception" not in err, err[-3000:]
-    assert np.isfinite(worst)

@@ -27,8 +27,10 @@ in order; a frame that is not JSON or not text is answered at once with an error
 ``max_connections`` connections (default :data:`MAX_CONNECTIONS`) are open: one more gets
 ``{"type": "busy"}`` and is closed (code 1013). At most ``max_jobs`` simulations (default
 :data:`MAX_JOBS`, the long jobs) run at once across the server: one more is answered
-``{"type": "busy", "error": "busy: ..."}`` (try again later); moves (ik, fk: one solve
-each, milliseconds) are not counted, so a tab stays live while others simulate. A
+``{"type": "busy", "error": "busy: ..."}`` (try again later); moves (hello, ik, fk: one
+solve each, milliseconds) are not counted, so a tab stays live while others simulate:
+they take turns on :data:`MOVE_WORKERS` threads shared by all connections (the solves
+hold the GIL; more threads would only hand it to and fro). A
 disconnect cancels the connection's job at its next simulation frame
 (:class:`pcm.app.live.Cancelled`) and drops what waited, quietly. The server binds to
 127.0.0.1 unless told otherwise; another address needs ``allow_remote``. Ctrl-C stops
@@ -64,6 +66,8 @@ MAX_MESSAGE = 4 * 1024 * 1024      # bytes of one WebSocket message (a simulate 
 MAX_CONNECTIONS = 8
 #: Default cap on simulations running at once across the server (``--max-jobs``).
 MAX_JOBS = 2
+#: Worker threads answering moves (hello, ik, fk) for all connections, in turn.
+MOVE_WORKERS = 2
 #: The keyword arguments of :func:`run` that ``pcm serve``'s options of the same name give.
 RUN_OPTIONS = ("host", "port", "allow_remote", "max_connections", "max_jobs")
 LOOPBACK = ("127.0.0.1", "localhost", "::1")
@@ -131,7 +135,10 @@ def create_app(design: Design, *, token: str | None = None, host: str = "127.0.0
     marker = secrets.token_hex(16)          # where each response's nonce goes
     page = html_view.live_page(first.handle({"type": "hello"}), nonce=marker).split(marker)
     work = {"connections": 0, "jobs": 0, "simulations": 0}
-    pool = ThreadPoolExecutor(max_workers=max_connections, thread_name_prefix="pcm-live")
+    # the solves hold the GIL: more threads than this only hand it to and fro (six tabs
+    # moving at once answered a third as many moves in all on 6 threads as on 2)
+    moves = ThreadPoolExecutor(max_workers=MOVE_WORKERS, thread_name_prefix="pcm-move")
+    sims = ThreadPoolExecutor(max_workers=max_jobs, thread_name_prefix="pcm-simulate")
     sim_lock = threading.Lock()
 
     def ours(where: str) -> bool:
@@ -299,7 +306,7 @@ def create_app(design: Design, *, token: str | None = None, host: str = "127.0.0
                         work["simulations"] -= 1
                     _trim()
 
-            future = pool.submit(task)
+            future = (sims if simulation else moves).submit(task)
             future.add_done_callback(ended)
             text = await asyncio.wrap_future(future)
             if text is not None:
