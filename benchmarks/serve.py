@@ -16,13 +16,13 @@ Then the load (issue 33), on the same server: ``--clients`` clients (default 6) 
 send moves back to back for ``--seconds`` (default 5): ``load``'s messages per second
 in all, the median and 99th percentile round trip and the server's resident memory
 (MB, /proc). And the hostile scenario: six clients each start a 5,000-frame simulation
-and disconnect at its first progress report while a seventh moves; ``abandon`` gives
+and disconnect ``--linger`` s later (default 3) while a seventh moves; ``abandon`` gives
 the seventh's slowest answer (ms, limit 500) during the 2 s after, the server's CPU use
 from 2 s to 3 s after (s per s, limit 0.05: no work left running) and its memory idle
 before and 2 s after (MB, limit: within 100).
 
     python benchmarks/serve.py [--json] [--runs 5] [--quick] [--moves 200]
-                               [--clients 6] [--seconds 5]
+                               [--clients 6] [--seconds 5] [--linger 3]
 """
 
 from __future__ import annotations
@@ -118,7 +118,7 @@ async def load(url, clients, seconds, pid):
             "p99_ms": float(np.percentile(times, 99)), "rss_mb": proc_stats(pid)[1]}
 
 
-async def abandon(url, pid, frames=5000):
+async def abandon(url, pid, frames=5000, linger=0.0):
     """Six clients start ``frames``-frame simulations and disconnect; a seventh moves
     for 2 s meanwhile. The seventh's slowest answer, CPU use 2..3 s after, the time
     memory idle, while they run and after (MB)."""
@@ -133,6 +133,15 @@ async def abandon(url, pid, frames=5000):
     for ws in six:
         await ws.send(json.dumps(simulation(frames)))
     started = [json.loads(await ws.recv())["type"] for ws in six]
+    t_end = time.perf_counter() + linger          # the six read their progress a while
+    while time.perf_counter() < t_end:
+        await asyncio.sleep(0.05)
+        for ws in six:
+            try:
+                while True:
+                    await asyncio.wait_for(ws.recv(), 0.001)
+            except (asyncio.TimeoutError, TimeoutError):
+                pass
     _, peak = proc_stats(pid)
     for ws in six:
         await ws.close()
@@ -152,7 +161,8 @@ async def abandon(url, pid, frames=5000):
     t2, (cpu2, rss2) = time.perf_counter(), proc_stats(pid)
     await asyncio.sleep(1.0)
     t3, after = time.perf_counter(), proc_stats(pid)
-    return {"started": started, "seventh_moves": moves, "seventh_worst_ms": 1e3 * worst,
+    return {"started": started, "linger_s": linger, "seventh_moves": moves,
+            "seventh_worst_ms": 1e3 * worst,
             "cpu_s_per_s_2s_after": (after[0] - cpu2) / (t3 - t2),
             "idle_rss_mb": idle, "peak_rss_mb": peak, "rss_mb_2s_after": rss2,
             "rss_mb_3s_after": after[1]}
@@ -193,6 +203,8 @@ def main():
     p.add_argument("--moves", type=int, default=200, help="moves per run")
     p.add_argument("--clients", type=int, default=6, help="clients of the load run")
     p.add_argument("--seconds", type=float, default=5.0, help="length of the load run (s)")
+    p.add_argument("--linger", type=float, default=3.0,
+                   help="seconds the six simulations run before their clients leave")
     args = parse(p)
     moves = path(20 if args.quick else args.moves)
     proc, url = start_server()
@@ -200,7 +212,8 @@ def main():
         medians, p90s, server, last, all_ok = asyncio.run(measure(url, moves, args.runs))
         loaded = asyncio.run(load(url, args.clients, 1.0 if args.quick else args.seconds,
                                   proc.pid))
-        left = asyncio.run(abandon(url, proc.pid, 200 if args.quick else 5000))
+        left = asyncio.run(abandon(url, proc.pid, 200 if args.quick else 5000,
+                                   0.0 if args.quick else args.linger))
     finally:
         proc.send_signal(signal.SIGINT)
         try:
@@ -240,7 +253,8 @@ def main():
              f"all, round trip median {loaded['median_ms']:.1f} ms, p99 "
              f"{loaded['p99_ms']:.1f} ms; server memory {loaded['rss_mb']:.0f} MB",
              f"six clients start {200 if args.quick else 5000}-frame simulations "
-             f"({', '.join(left['started'])}) and leave: a seventh's slowest answer "
+             f"({', '.join(left['started'])}) and leave {left['linger_s']:g} s later: a "
+             f"seventh's slowest answer "
              f"{left['seventh_worst_ms']:.0f} ms over {left['seventh_moves']} moves (limit "
              f"500); CPU 2-3 s after {left['cpu_s_per_s_2s_after']:.3f} s/s (limit 0.05); "
              f"memory {left['idle_rss_mb']:.0f} MB idle, {left['peak_rss_mb']:.0f} MB "

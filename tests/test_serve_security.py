@@ -24,6 +24,7 @@ import urllib.error
 import urllib.request
 from pathlib import Path
 
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
@@ -216,6 +217,54 @@ def test_a_disconnect_cancels_the_simulation_within_a_frame(served):
     assert served.idle(timeout=0.5) < 0.5
 
 
+@pytest.mark.parametrize("kind", ["lengths", "poses"])
+def test_a_set_cancel_event_stops_the_session_at_the_next_frame(prototype, kind):
+    """LiveSession.handle(msg, progress, cancel): the event set during the first
+    progress report ends the job there (no further step), with a 'cancelled' error
+    reply; a poses file stops in its inverse kinematics as well."""
+    s = LiveSession(prototype)
+    if kind == "lengths":
+        msg = long_simulation()
+    else:
+        rows = "\n".join(f"{t * 0.01:.2f},{t * 0.001:.4f},0,406,0,0,0" for t in range(5001))
+        msg = {"type": "simulate", "kind": "poses", "dt_s": 0.01,
+               "csv": "time_s,x_mm,y_mm,z_mm,rx_deg,ry_deg,rz_deg\n" + rows}
+    cancel, seen = threading.Event(), []
+
+    def progress(done, total):
+        seen.append(done)
+        cancel.set()
+    t0 = time.perf_counter()
+    r = s.handle(dict(msg, id=3), progress, cancel)
+    assert r == {"type": "error", "error": "cancelled", "cancelled": True, "id": 3}
+    assert len(seen) == 1 and time.perf_counter() - t0 < 5.0
+    assert s.handle(ik((0, 1, 400)))["status"] == "ok"           # and the session goes on
+
+
+def test_an_animation_is_encoded_frame_by_frame_and_stops_when_cancelled(prototype):
+    """serve._encoded gives the same text as one json.dumps of the reply (frames
+    encoded one by one, so that a cancel stops it between frames) and None once the
+    cancel event is set; html_view.animation_data's check stops the conversion."""
+    from pcm.app import serve
+    from pcm.app.html_view import animation_data
+    from pcm.solver import dynamics
+    r = LiveSession(prototype).handle(dict(long_simulation(10), id="x"))
+    cancel = threading.Event()
+    assert serve._encoded(r, cancel) == serve._reply_text(r)
+    cancel.set()
+    assert serve._encoded(r, cancel) is None
+    sim = dynamics.simulate(prototype, np.full(6, 0.406), 0.01, 0.05)
+    calls = []
+
+    def check():
+        calls.append(1)
+        if len(calls) > 3:
+            raise KeyError("stop")
+    with pytest.raises(KeyError):
+        animation_data(sim, check=check)
+    assert len(calls) == 4
+
+
 def test_one_job_per_connection_the_newest_waiting_message_wins(served):
     """While a simulation runs, a move waits; a newer move supersedes it (answered
     'superseded' at once, naming the newer id); the newest is answered after the
@@ -372,11 +421,12 @@ def _proc_stats(pid) -> tuple[float, float]:
 
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs Linux /proc")
 def test_six_clients_that_disconnect_leave_no_work_behind():
-    """Six clients start 5,000-frame simulations (two run: --max-jobs 2; four are told
-    busy) and disconnect; meanwhile a seventh client's moves are each answered within
-    0.5 s; 2 s later the server uses no CPU (< 5% over 1 s), its memory is within
-    100 MB of what it was idle, and its log has no traceback."""
-    proc = subprocess.Popen([sys.executable, "-m", "pcm.app.cli", "serve", "--port", "0"],
+    """Six clients start 5,000-frame simulations (all six run: --max-jobs 6), read
+    their progress for 3 s and disconnect; meanwhile a seventh client's moves are each
+    answered within 0.5 s; 2 s later the server uses no CPU (< 5% over 1 s), its
+    memory is within 100 MB of what it was idle, and its log has no traceback."""
+    proc = subprocess.Popen([sys.executable, "-m", "pcm.app.cli", "serve", "--port", "0",
+                             "--max-jobs", "6"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             cwd=ROOT)
     try:
@@ -397,7 +447,15 @@ def test_six_clients_that_disconnect_leave_no_work_behind():
             for ws in six:
                 ws.send(json.dumps(long_simulation()))
             started = [json.loads(ws.recv(timeout=60))["type"] for ws in six]
-        assert sorted(started) == ["busy"] * 4 + ["progress"] * 2, started
+            t_end = time.monotonic() + 3.0
+            while time.monotonic() < t_end:
+                for ws in six:
+                    with contextlib.suppress(TimeoutError):
+                        while True:
+                            ws.recv(timeout=0.001)
+                time.sleep(0.05)
+            _, running_mb = _proc_stats(proc.pid)
+        assert started == ["progress"] * 6, started
         t_gone = time.monotonic()
         worst = 0.0
         with connect(ws_url, max_size=None) as ws:
@@ -412,7 +470,8 @@ def test_six_clients_that_disconnect_leave_no_work_behind():
         time.sleep(1.0)
         cpu1, rss = _proc_stats(proc.pid)
         print(f"seventh client: {k} moves, slowest {1e3 * worst:.0f} ms; CPU after "
-              f"{cpu1 - cpu0:.2f} s/s; memory {idle_mb:.0f} MB idle, {rss:.0f} MB after")
+              f"{cpu1 - cpu0:.2f} s/s; memory {idle_mb:.0f} MB idle, {running_mb:.0f} MB "
+              f"running, {rss:.0f} MB after")
         assert worst < 0.5
         assert cpu1 - cpu0 < 0.05
         assert rss - idle_mb < 100

@@ -148,17 +148,19 @@ def scene_data(solution, color_by=None, title=None) -> dict:
     return scene
 
 
-def animation_data(sim, title=None) -> dict:
+def animation_data(sim, title=None, check=None) -> dict:
     """The scene of a simulated motion (:class:`pcm.solver.dynamics.Simulation`), as
     :func:`scene_data` gives it for its first frame, plus ``frames``: per time step the
     time ``t`` (s), the rods' centrelines and the platform plate (mm, 0.001 mm
     rounding), the platform ``origin`` and the ``pose`` (with the frame's flags); the
     bounds hold every frame, ``frame_dt_s`` is the time step (the page plays at real
-    time)."""
+    time). check : called with no argument before each frame is converted (twice a
+    frame); it may raise to stop the conversion (the live view's cancel)."""
     design = sim.design
+    check = check or (lambda: None)
     rods_all = np.round(np.asarray(sim.rods) * plot.MM, 3)      # (k, n, m, 3)
     base, top0 = plot.plates(design, list(rods_all[0]))
-    tops = [plot.plates(design, list(r))[1] for r in rods_all]
+    tops = [check() or plot.plates(design, list(r))[1] for r in rods_all]
     pts = np.vstack([rods_all.reshape(-1, 3), base, np.vstack(tops)])
     lo, hi = pts.min(axis=0), pts.max(axis=0)
 
@@ -169,7 +171,7 @@ def animation_data(sim, title=None) -> dict:
     scene = _scene(sim, list(rods_all[0]), base, top0, lo, hi, sim.position[0] * plot.MM,
                    pose(0), title or f"{design.name}: simulated motion ({sim.realtime:g} s)")
     scene["frame_dt_s"] = float(sim.dt)
-    scene["frames"] = [{"t": float(sim.times[k]), "rods": rods_all[k].tolist(),
+    scene["frames"] = [check() or {"t": float(sim.times[k]), "rods": rods_all[k].tolist(),
                         "platform": np.round(tops[k], 3).tolist(),
                         "origin": (sim.position[k] * plot.MM).tolist(), "pose": pose(k)}
                        for k in range(len(sim.times))]

@@ -318,10 +318,11 @@ class LiveSession:
             sim = dynamics.simulate(self.design, table, dt, duration, progress=progress)
         except (ValueError, ConvergenceError) as e:
             return {"type": "error", "error": f"simulate: {e}"}
-        if cancel is not None and cancel.is_set():
-            raise Cancelled           # a last look before the frames are converted
+        def check():
+            if cancel is not None and cancel.is_set():
+                raise Cancelled       # converting the frames stops as well
         return {"type": "animation", "completed": sim.completed, "message": sim.message,
-                "scene": html_view.animation_data(sim)}
+                "scene": html_view.animation_data(sim, check=check)}
 
 
 def _ident(ident):

@@ -294,7 +294,7 @@ def create_app(design: Design, *, token: str | None = None, host: str = "127.0.0
                     work["jobs"] += 1
                 try:
                     reply = self.live.handle(msg, progress, self.cancel)
-                    return None if self.cancel.is_set() else _reply_text(reply)
+                    return _encoded(reply, self.cancel)
                 finally:
                     with sim_lock:
                         work["jobs"] -= 1
@@ -339,6 +339,31 @@ def create_app(design: Design, *, token: str | None = None, host: str = "127.0.0
     app.state.token, app.state.work = token, work
     guard.state = app.state
     return guard
+
+
+def _encoded(reply: dict, cancel) -> str | None:
+    """The reply's JSON text, None once ``cancel`` is set: an animation's frames are
+    encoded one by one, so that a disconnect stops that too (5,000 frames: 27 MB,
+    0.7 s)."""
+    frames = reply.get("scene", {}).get("frames") if reply.get("type") == "animation" \
+        else None
+    if cancel.is_set():
+        return None
+    if not isinstance(frames, list):
+        return _reply_text(reply)
+    marker = json.dumps(secrets.token_hex(16))
+    head, tail = _reply_text(dict(reply, scene=dict(reply["scene"], frames=json.loads(
+        marker)))).split(marker)
+    parts = []
+    for frame in frames:
+        if cancel.is_set():
+            return None
+        try:
+            parts.append(json.dumps(frame, allow_nan=False, separators=(",", ":")))
+        except (ValueError, TypeError):
+            return _reply_text({"type": "error", "id": reply.get("id"), "error":
+                                "internal error: a frame not encodable"})
+    return f"{head}[{','.join(parts)}]{tail}"
 
 
 def _echo(msg):
