@@ -16,13 +16,13 @@ Then the load (issue 33), on the same server: ``--clients`` clients (default 6) 
 send moves back to back for ``--seconds`` (default 5): ``load``'s messages per second
 in all, the median and 99th percentile round trip and the server's resident memory
 (MB, /proc). And the hostile scenario: six clients each start a 5,000-frame simulation
-and disconnect ``--linger`` s later (default 3) while a seventh moves; ``abandon`` gives
+and disconnect ``--linger`` s later (default 15) while a seventh moves; ``abandon`` gives
 the seventh's slowest answer (ms, limit 500) during the 2 s after, the server's CPU use
 from 2 s to 3 s after (s per s, limit 0.05: no work left running) and its memory idle
 before and 2 s after (MB, limit: within 100).
 
     python benchmarks/serve.py [--json] [--runs 5] [--quick] [--moves 200]
-                               [--clients 6] [--seconds 5] [--linger 3]
+                               [--clients 6] [--seconds 5] [--linger 15]
 """
 
 from __future__ import annotations
@@ -203,7 +203,7 @@ def main():
     p.add_argument("--moves", type=int, default=200, help="moves per run")
     p.add_argument("--clients", type=int, default=6, help="clients of the load run")
     p.add_argument("--seconds", type=float, default=5.0, help="length of the load run (s)")
-    p.add_argument("--linger", type=float, default=3.0,
+    p.add_argument("--linger", type=float, default=15.0,
                    help="seconds the six simulations run before their clients leave")
     args = parse(p)
     moves = path(20 if args.quick else args.moves)

@@ -278,7 +278,8 @@ def test_one_job_per_connection_the_newest_waiting_message_wins(served):
             replies.append(json.loads(ws.recv(timeout=120)))
     kinds = [(r["type"], r["id"]) for r in replies if r["type"] != "progress"]
     assert kinds == [("superseded", "a"), ("animation", "sim"), ("state", "b")], kinds
-    assert replies[0]["by"] == "b" and replies[-1]["status"] == "ok"
+    assert next(r for r in replies if r["type"] == "superseded")["by"] == "b"
+    assert replies[-1]["status"] == "ok"
     assert replies[-1]["frame"]["pose"]["position_mm"][0] == pytest.approx(2.0, abs=1e-6)
 
 

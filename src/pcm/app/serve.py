@@ -385,6 +385,18 @@ def _trim() -> None:
         pass
 
 
+class _Stderr(logging.StreamHandler):
+    """The server's log lines on whatever sys.stderr is when they are written."""
+
+    @property
+    def stream(self):
+        return sys.stderr
+
+    @stream.setter
+    def stream(self, _value):
+        pass
+
+
 def run(design: Design, host: str = "127.0.0.1", port: int = 8000, *, position=None,
         rotation=None, lengths=None, allow_remote: bool = False,
         max_connections: int = MAX_CONNECTIONS, max_jobs: int = MAX_JOBS) -> int:
@@ -411,12 +423,11 @@ def run(design: Design, host: str = "127.0.0.1", port: int = 8000, *, position=N
               f"token can use the page (plain http, not encrypted)", file=sys.stderr)
     require("serve", "pcm serve (the live view)")
     import uvicorn
-    if not log.handlers:
-        handler = logging.StreamHandler(sys.stderr)
+    if not any(isinstance(h, _Stderr) for h in log.handlers):
+        handler = _Stderr()
         handler.setFormatter(logging.Formatter("pcm serve: %(message)s"))
         log.addHandler(handler)
         log.setLevel(logging.INFO)
-        log.propagate = False
     family = socket.AF_INET6 if ":" in host else socket.AF_INET
     sock = socket.socket(family, socket.SOCK_STREAM)
     try:
