@@ -1,7 +1,7 @@
 """Live-view benchmark: moves sent to ``pcm serve`` over its WebSocket, answered, and
 the server under load.
 
-Starts ``pcm serve --port 0 --max-jobs 6`` (the built-in prototype) as a separate
+Starts ``pcm serve --port 0 --max-jobs 2`` (the built-in prototype) as a separate
 process on loopback, connects as a browser tab would (with the token it prints), and
 sends 200 inverse-kinematics moves along a path (a circle of 20 mm radius at z = 400 mm
 with a 5 deg tilt that turns with it), each sent when the previous answer has arrived,
@@ -16,13 +16,14 @@ Then the load (issue 33), on the same server: ``--clients`` clients (default 6) 
 send moves back to back for ``--seconds`` (default 5): ``load``'s messages per second
 in all, the median and 99th percentile round trip and the server's resident memory
 (MB, /proc). And the hostile scenario: six clients each start a 5,000-frame simulation
-and disconnect ``--linger`` s later (default 15) while a seventh moves; ``abandon`` gives
-the seventh's slowest answer (ms, limit 500) during the 2 s after, the server's CPU use
-from 2 s to 3 s after (s per s, limit 0.05: no work left running) and its memory idle
-before and 2 s after (MB, limit: within 100).
+(two run, four are told busy; with ``--max-jobs 6`` all six run) and disconnect
+``--linger`` s later (default 15) while a seventh moves; ``abandon`` gives the seventh's
+slowest answer (ms, limit 500) during the 2 s after, the server's CPU use for 1 s from
+2 s after (s per s, limit 0.05: no work left running) and its memory idle before and 2 s
+after (MB, limit: within 100).
 
     python benchmarks/serve.py [--json] [--runs 5] [--quick] [--moves 200]
-                               [--clients 6] [--seconds 5] [--linger 15]
+                               [--clients 6] [--seconds 5] [--linger 15] [--max-jobs 2]
 """
 
 from __future__ import annotations
@@ -54,10 +55,10 @@ def path(moves: int) -> list[dict]:
     return out
 
 
-def start_server():
+def start_server(max_jobs=2):
     """(process, its WebSocket URL with the token)."""
     proc = subprocess.Popen([sys.executable, "-m", "pcm.app.cli", "serve", "--port", "0",
-                             "--max-jobs", "6", "--max-connections", "16"],
+                             "--max-jobs", str(max_jobs), "--max-connections", "16"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     line = proc.stdout.readline()
     if "?token=" not in line:
@@ -157,7 +158,8 @@ async def abandon(url, pid, frames=5000, linger=0.0):
             if reply.get("status") != "ok":
                 raise SystemExit(f"abandon: the seventh client's move: {reply}")
             moves += 1
-    await asyncio.sleep(max(0.0, gone + 2.0 - time.perf_counter()))
+    # from 2 s after, and after the seventh's own close has been handled
+    await asyncio.sleep(max(0.2, gone + 2.0 - time.perf_counter()))
     t2, (cpu2, rss2) = time.perf_counter(), proc_stats(pid)
     await asyncio.sleep(1.0)
     t3, after = time.perf_counter(), proc_stats(pid)
@@ -203,11 +205,13 @@ def main():
     p.add_argument("--moves", type=int, default=200, help="moves per run")
     p.add_argument("--clients", type=int, default=6, help="clients of the load run")
     p.add_argument("--seconds", type=float, default=5.0, help="length of the load run (s)")
+    p.add_argument("--max-jobs", type=int, default=2,
+                   help="pcm serve --max-jobs (default 2, its own; 6: all six run)")
     p.add_argument("--linger", type=float, default=15.0,
                    help="seconds the six simulations run before their clients leave")
     args = parse(p)
     moves = path(20 if args.quick else args.moves)
-    proc, url = start_server()
+    proc, url = start_server(args.max_jobs)
     try:
         medians, p90s, server, last, all_ok = asyncio.run(measure(url, moves, args.runs))
         loaded = asyncio.run(load(url, args.clients, 1.0 if args.quick else args.seconds,

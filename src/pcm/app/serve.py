@@ -378,6 +378,8 @@ def _echo(msg):
 def _trim() -> None:
     """Hand freed memory back to the system after a simulation (glibc's malloc_trim;
     nothing elsewhere): its frames are many small blocks the allocator would keep."""
+    import gc
+    gc.collect()
     try:
         import ctypes
         ctypes.CDLL("libc.so.6").malloc_trim(0)
