@@ -1,7 +1,7 @@
 """``pcm serve``: the live view as a local web app (starlette on uvicorn).
 
 ``GET /?token=TOKEN`` is the live page (:func:`pcm.app.html_view.live_page`: the three.js
-view of :mod:`pcm.app.html_view` plus the controls of ``live.js``); ``/ws?token=TOKEN`` is
+view of :mod:`pcm.app.html_view` plus the controls of ``html_live.js``); ``/ws?token=TOKEN`` is
 a WebSocket on which each browser tab gets its own :class:`pcm.app.live.LiveSession`.
 
 Who may use it. Only the page the server itself serves:
@@ -30,9 +30,10 @@ in order; a frame that is not JSON or not text is answered at once with an error
 ``{"type": "busy", "error": "busy: ..."}`` (try again later); moves (hello, ik, fk: one
 solve each, milliseconds) are not counted, so a tab stays live while others simulate:
 they take turns on :data:`MOVE_WORKERS` threads shared by all connections (the solves
-hold the GIL; more threads would only hand it to and fro). A
-disconnect cancels the connection's job at its next simulation frame
-(:class:`pcm.app.live.Cancelled`) and drops what waited, quietly. The server binds to
+hold the GIL; more threads would only hand it to and fro). A disconnect cancels the
+connection's job at its next simulation frame (:class:`pcm.app.live.Cancelled`; the
+frames' conversion and encoding stop too) and drops what waited, quietly; the memory a
+simulation took is handed back to the system when it ends. The server binds to
 127.0.0.1 unless told otherwise; another address needs ``allow_remote``. Ctrl-C stops
 it (uvicorn's graceful shutdown).
 """
