@@ -52,6 +52,8 @@ def _commands(f: dict, tmp: Path) -> dict:
                    "--load-steps", "4"],
         "modes": ["modes", "--design", TILL, "--lengths", *TILL_L, "--count", "2"],
         "simulate": ["simulate", "--design", TILL, "--lengths-file", f["T"], "--dt", "0.025"],
+        "study": ["study", "--vary", "rod.diameter_mm=1.3", "--metrics", "mass_kg",
+                  "--executor", "serial", "--out", str(tmp / "study")],
     }
 
 

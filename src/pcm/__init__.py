@@ -31,6 +31,7 @@ if TYPE_CHECKING:
     from .model.rod import Rod
     from .solver.statics import forward, inverse, solve
     from .analysis.sweep import SweepResult, solve_path, sweep
+    from .analysis.study import StudyResult, study
     from .solver.tracking import Tracker
     from .solver.verdicts import Flag
 
@@ -44,6 +45,7 @@ _HOME = {
     "Strategy": "solver.results", "Result": "solver.results",
     "forward": "solver.statics", "inverse": "solver.statics", "solve": "solver.statics",
     "SweepResult": "analysis.sweep", "solve_path": "analysis.sweep", "sweep": "analysis.sweep",
+    "study": "analysis.study", "StudyResult": "analysis.study",
     "Tracker": "solver.tracking",
     "Flag": "solver.verdicts",
 }

@@ -34,7 +34,7 @@ from .continuation import (continuation, jump_dict, load_derivative, path_rows, 
 from .stability import linearise, platform_modes
 
 __all__ = ["LoadSweep", "load_sweep", "CriticalLoad", "critical_load", "StrainLimit",
-           "strain_limit", "safe_load"]
+           "strain_limit", "safe_load", "LOAD_DIRECTIONS", "LOAD_SPAN"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -107,6 +107,15 @@ def _solve(design, lengths, lam, direction, mdir, guess, fallback=True):
 
 #: Most load steps of a sweep (a mistyped huge count would run for hours).
 MAX_LOAD_STEPS = 10_000
+
+#: Critical loads are searched up to this many times n x 4 pi^2 EI / L^2 (n clamped-
+#: clamped Euler columns of the mean EI and reference length).
+LOAD_SPAN = 2.0
+#: (label, force direction, True for a torsion: the moment direction (0, 0, r) with r the
+#: platform radius, the force direction zero).
+LOAD_DIRECTIONS = (("-z", (0, 0, -1), False), ("+x", (1, 0, 0), False),
+                   ("-x", (-1, 0, 0), False), ("+y", (0, 1, 0), False),
+                   ("-y", (0, -1, 0), False), ("torsion about +z", (0, 0, 0), True))
 
 
 def load_sweep(design: Design, lengths, direction, max_load: float, steps: int = 20,

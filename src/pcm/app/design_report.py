@@ -25,7 +25,8 @@ import numpy as np
 
 from .. import __version__, io
 from . import designinfo, plot
-from ..analysis.loading import critical_load, safe_load, strain_limit
+from ..analysis.loading import (LOAD_DIRECTIONS, LOAD_SPAN, critical_load, safe_load,
+                                strain_limit)
 from ..analysis.reference import with_reference
 from ..analysis.sensitivity import manipulator_jacobian, stiffness
 from ..analysis.stability import buckling_mode
@@ -57,14 +58,6 @@ TILT_DEG = 15.0          # rotation range: +- this (deg)
 MAP_GROWTHS = 4
 MAX_TILT_DEG = 90.0
 LOAD_STEPS = 24          # steps of the load sweep that brackets each critical load
-#: Critical loads are searched up to this many times n x 4 pi^2 EI / L^2 (n clamped-
-#: clamped Euler columns of the mean EI and reference length).
-LOAD_SPAN = 2.0
-#: (label, force direction, True for a torsion: the moment direction (0, 0, r) with r the
-#: platform radius, the force direction zero).
-LOAD_DIRECTIONS = (("-z", (0, 0, -1), False), ("+x", (1, 0, 0), False),
-                   ("-x", (-1, 0, 0), False), ("+y", (0, 1, 0), False),
-                   ("-y", (0, -1, 0), False), ("torsion about +z", (0, 0, 0), True))
 _HELD_BY = {"-z": "z", "+x": "x", "-x": "x", "+y": "y", "-y": "y", "torsion about +z": "rz"}
 
 

@@ -1,7 +1,8 @@
 """Optional parts of pcm that a feature checks for, and the pip command that adds each
 (pyproject.toml's extras): ``serve``, the live view (``pcm serve``,
 :mod:`pcm.app.serve`): starlette, uvicorn and websockets. (The ``dask`` extra has no
-check here: a Dask executor is the caller's, passed to :func:`pcm.sweep`.)
+check here: a Dask executor is the caller's, passed to :func:`pcm.sweep`; ``pcm study
+--executor dask`` checks it.)
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ __all__ = ["DISTRIBUTION", "EXTRAS", "MissingExtra", "require"]
 DISTRIBUTION = "pcm-robotics"
 
 #: Each extra a feature checks for, and the modules it brings.
-EXTRAS = {"serve": ("starlette", "uvicorn", "websockets")}
+EXTRAS = {"serve": ("starlette", "uvicorn", "websockets"), "dask": ("dask", "distributed")}
 
 
 class MissingExtra(ImportError):

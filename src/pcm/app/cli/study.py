@@ -1,0 +1,34 @@
+"""``pcm study``: a study of designs (pcm.analysis.study), its record and report."""
+
+from __future__ import annotations
+
+from ...analysis.study import dask_executor, study
+from ...io.progress import Progress
+from ..extras import require
+from . import BadInput, done
+
+
+def _split(text) -> list:
+    return [s.strip() for s in (text or "").split(",") if s.strip()]
+
+
+def run(args) -> int:
+    executor = args.executor
+    if executor == "dask":
+        if not args.scheduler:
+            raise BadInput("--executor dask needs --scheduler ADDRESS (a Dask scheduler)")
+        require("dask", "pcm study --executor dask")
+        executor = dask_executor(args.scheduler)
+    elif args.scheduler:
+        raise BadInput("--scheduler: only with --executor dask")
+    res = study(args.design, args.vary, _split(args.metrics) or None, args.out,
+                samples=args.samples, sampler=args.sampler, seed=args.seed,
+                objectives=_split(args.objectives), constraints=args.constraint or (),
+                executor=executor, jobs=args.jobs,
+                settings={"tension_limit_N": args.tension_limit},
+                progress=Progress(not args.json, label="study: designs"))
+    from ..study_report import write_study_report
+    report = write_study_report(res)
+    said = [f"design {d['id']} failed: {d['reason']}" for d in res.failed] + \
+        [f"design {d['id']}: not computed: {d['reason']}" for d in res.partial]
+    return done(args, res.to_dict(), f"{res.text()}\nreport: {report}", flagged=said)
