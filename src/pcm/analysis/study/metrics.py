@@ -93,7 +93,8 @@ SETTINGS = {
                   "cells": "x, y over +-shift platform radii, z over +-height_fraction of "
                            "the reference height, at the reference rotation"},
     "critical_loads": {"steps": 24, "max_load": f"{LOAD_SPAN:g} x n x 4 pi^2 EI / L^2",
-                       "tol": 1e-4},
+                       "tol": 1e-4,
+                       "directions": [label for label, _, _ in LOAD_DIRECTIONS]},
     "modes": {"count": 3},
     "tension_limit_N": None,
 }
@@ -206,7 +207,14 @@ def _critical(ref: _Ref) -> dict:
     fmax = LOAD_SPAN * d.n_legs * 4 * math.pi ** 2 * EI / float(np.mean(ref.lengths)) ** 2
     steps = ref.settings["critical_loads"]["steps"]
     found, details = [], {}
+    wanted = ref.settings["critical_loads"]["directions"]
+    unknown = set(wanted) - {label for label, _, _ in LOAD_DIRECTIONS}
+    if unknown or "-z" not in wanted:
+        raise ValueError(f"settings critical_loads directions: labels of LOAD_DIRECTIONS "
+                         f"including -z, got {sorted(wanted)}")
     for label, direction, torsion in LOAD_DIRECTIONS:
+        if label not in wanted:
+            continue
         mdir = np.array((0.0, 0.0, ref.radius)) if torsion else None
         c = critical_load(d, ref.lengths, direction, fmax, steps, moment_direction=mdir)
         value = None if c.kind == "none" else float(c.critical_load)
