@@ -25,6 +25,7 @@ FIGURES = {
     "dynamics": ["realtime_factor", "platform_error_mm"],
     "serve": ["median_roundtrip_ms", "server_solve_ms"],
     "portable": ["trajectory_host_over_portable", "fk_cold_portable_over_host"],
+    "study": ["designs_per_minute_1", "designs_per_minute_2", "rerun_s"],
 }
 
 

@@ -54,7 +54,7 @@ def test_every_command_has_a_help_example_the_parser_accepts():
     examples = _help_examples()
     commands = {e.split()[1] for e in examples}
     assert commands == {"fk", "ik", "jacobian", "stiffness", "workspace", "report", "design",
-                        "load", "buckle", "render", "modes", "simulate", "serve"}
+                        "load", "buckle", "render", "modes", "simulate", "serve", "study"}
     parser = build_parser()
     for example in examples:
         parser.parse_args(shlex.split(example)[1:])  # exits 2 on a stale flag

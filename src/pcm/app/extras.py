@@ -15,7 +15,8 @@ __all__ = ["DISTRIBUTION", "EXTRAS", "MissingExtra", "require"]
 DISTRIBUTION = "pcm-robotics"
 
 #: Each extra a feature checks for, and the modules it brings.
-EXTRAS = {"serve": ("starlette", "uvicorn", "websockets"), "dask": ("dask", "distributed")}
+EXTRAS = {"serve": ("starlette", "uvicorn", "websockets"), "dask": ("dask", "distributed"),
+          "optimise": ("optuna",)}
 
 
 class MissingExtra(ImportError):

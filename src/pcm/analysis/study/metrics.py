@@ -88,8 +88,8 @@ SETTINGS = {
                  "tilt_deg": 10.0,
                  "poses": "the reference pose and one step either way along each "
                           "prescribed coordinate (13 poses for six legs)"},
-    "workspace": {"grid": [7, 7, 5], "shift_of_platform_radius": 1.5,
-                  "height_fraction": 0.3,
+    "workspace": {"grid": [7, 7, 5], "shift_of_platform_radius": 1.25,
+                  "height_fraction": 0.25,
                   "cells": "x, y over +-shift platform radii, z over +-height_fraction of "
                            "the reference height, at the reference rotation"},
     "critical_loads": {"steps": 24, "max_load": f"{LOAD_SPAN:g} x n x 4 pi^2 EI / L^2",
@@ -208,6 +208,8 @@ def _critical(ref: _Ref) -> dict:
     steps = ref.settings["critical_loads"]["steps"]
     found, details = [], {}
     wanted = ref.settings["critical_loads"]["directions"]
+    if "critical_load_min_N" not in ref.metrics:
+        wanted = ["-z"]                  # the one direction asked for
     unknown = set(wanted) - {label for label, _, _ in LOAD_DIRECTIONS}
     if unknown or "-z" not in wanted:
         raise ValueError(f"settings critical_loads directions: labels of LOAD_DIRECTIONS "
@@ -364,6 +366,7 @@ def evaluate(base: dict, parameters: dict, metrics=DEFAULT_METRICS,
     try:
         design = design_from_dict(keys.apply(base, parameters), source=None)
         ref = _Ref(design, settings)
+        ref.metrics = set(metrics)
         row["verdicts"]["reference"] = ref.sol.verdict
         row["details"]["reference_pose_mm_deg"] = (
             np.r_[ref.pose[:3] * 1e3, np.degrees(ref.pose[3:])].tolist())

@@ -158,8 +158,50 @@ def _executor(executor, jobs):
                      f"{executor!r}")
 
 
+class _Runner:
+    """Evaluates the parameter sets the store lacks, on an executor, recording each row
+    as it finishes; counts what it evaluated and reused."""
+
+    def __init__(self, base, metrics, settings, digest, out, progress):
+        self.base, self.metrics, self.settings, self.digest = base, metrics, settings, digest
+        self.store = Store(out) if out is not None else None
+        self.progress, self.evaluated, self.reused, self.total = progress, 0, 0, 0
+
+    def run(self, sets, pool) -> list[dict]:
+        """The rows of ``sets`` (in their order), from the store or evaluated now."""
+        ids = [design_id(self.digest, p) for p in sets]
+        have = self.store.get(ids) if self.store is not None else {}
+        rows = {i: r for i, r in have.items() if set(self.metrics) <= set(r["metrics"])}
+        self.reused += len(rows)
+        todo = list({i: p for i, p in zip(ids, sets) if i not in rows}.items())
+        if pool is None:
+            for i, p in todo:
+                self._record(rows, i, metrics_mod.evaluate(self.base, p, self.metrics,
+                                                           self.settings))
+        else:
+            futures = {pool.submit(metrics_mod.evaluate, self.base, p, self.metrics,
+                                   self.settings): i for i, p in todo}
+            for fut in cf.as_completed(futures):
+                self._record(rows, futures[fut], fut.result())
+        return [rows[i] for i in dict.fromkeys(ids)]
+
+    def _record(self, rows, i, row):
+        row.update(id=i, base=self.digest)
+        rows[i] = row
+        if self.store is not None:
+            self.store.put(row)
+        self.evaluated += 1
+        if self.progress is not None:
+            self.progress(self.evaluated, max(self.total - self.reused, self.evaluated))
+
+    def close(self):
+        if self.store is not None:
+            self.store.close()
+
+
 def study(design=None, vary=None, metrics=None, out=None, *, samples: int | None = None,
           sampler: str = "sobol", seed: int = 0, objectives=(), constraints=(),
+          optimise: int | None = None, optimiser: str = "nsga2", storage: str | None = None,
           executor=None, jobs: int | None = None, settings: dict | None = None,
           progress: Callable[[int, int], None] | None = None) -> StudyResult:
     """A study of designs made from ``design`` (a TOML file's path, its parsed contents,
@@ -174,6 +216,11 @@ def study(design=None, vary=None, metrics=None, out=None, *, samples: int | None
         evaluated again), study.json and study.csv. None: nothing kept.
     objectives : "max:NAME" / "min:NAME" of the Pareto set; constraints: "NAME>=VALUE"
         (or <=, >, <, ==) a design of the set must meet.
+    optimise : a number of trials of Optuna's multi-objective sampler (``optimiser``
+        "nsga2" or "tpe", seeded with ``seed``) over ``vary``'s ranges, in place of a grid
+        or samples: each trial a design of the study (extra ``pcm-robotics[optimise]``);
+        ``storage``: Optuna's storage URL (default: ``DIR/optuna.sqlite``), which trials
+        on several machines may share.
     executor : "processes" (default: a process pool of ``jobs`` workers, all cores
         by default; jobs=1 runs in this process), "serial", or any
         ``concurrent.futures.Executor`` (a Dask cluster's: :func:`dask_executor`).
@@ -195,46 +242,29 @@ def study(design=None, vary=None, metrics=None, out=None, *, samples: int | None
         if name not in metrics:
             raise ValueError(f"{name}: an objective or constraint must be one of the "
                              f"study's metrics ({', '.join(metrics)})")
-    sets = plan(base, vary, samples, sampler, seed)
     settings = metrics_mod.merged_settings(settings)
     digest = base_digest({"design": base, "settings": settings})
-    ids = [design_id(digest, p) for p in sets]
-    store = Store(out) if out is not None else None
-    have = store.get(ids) if store is not None else {}
-    have = {i: r for i, r in have.items() if set(metrics) <= set(r["metrics"])}
-    todo = [(i, p) for i, p in zip(ids, sets) if i not in have and i not in
-            dict.fromkeys(ids[:ids.index(i)])]
-    rows = dict(have)
+    runner = _Runner(base, metrics, settings, digest, out, progress)
+    if optimise is None:
+        sets = plan(base, vary, samples, sampler, seed)
+        runner.total = len(sets)
     pool, own = _executor(executor, jobs)
-    total = len(todo)
-
-    def record(i, row):
-        row.update(id=i, base=digest)
-        rows[i] = row
-        if store is not None:
-            store.put(row)
-        if progress is not None:
-            progress(len(rows) - len(have), total)
-
     try:
-        if pool is None:
-            for i, p in todo:
-                record(i, metrics_mod.evaluate(base, p, metrics, settings))
+        if optimise is None:
+            designs = runner.run(sets, pool)
         else:
-            futures = {pool.submit(metrics_mod.evaluate, base, p, metrics, settings): i for i, p in todo}
-            for fut in cf.as_completed(futures):
-                record(futures[fut], fut.result())
+            from .optimise import optimise_trials
+            designs = optimise_trials(runner, pool, base, vary, optimise, objectives,
+                                      constraints, seed, optimiser, storage, out)
     finally:
         if own:
             pool.shutdown(cancel_futures=True)
-        if store is not None:
-            store.close()
-    designs = [rows[i] for i in dict.fromkeys(ids)]
+        runner.close()
     gravity = np.asarray(base.get("gravity", {}).get("vector_m_s2", [0, 0, 0]), float)
     gfree = not np.any(gravity)
     scaling = laws.with_exact_laws(laws.fit_scaling(designs, list(vary), metrics), gfree)
     result = StudyResult(designs, scaling, laws.pareto(designs, objectives, constraints),
-                         total, len(have), vary, metrics, objectives, constraints, label,
+                         runner.evaluated, runner.reused, vary, metrics, objectives, constraints, label,
                          gfree, None if out is None else Path(out),
                          time.perf_counter() - t0, settings)
     if out is not None:

@@ -21,8 +21,11 @@ def run(args) -> int:
         executor = dask_executor(args.scheduler)
     elif args.scheduler:
         raise BadInput("--scheduler: only with --executor dask")
+    if args.optimise is not None:
+        require("optimise", "pcm study --optimise")
     res = study(args.design, args.vary, _split(args.metrics) or None, args.out,
                 samples=args.samples, sampler=args.sampler, seed=args.seed,
+                optimise=args.optimise, optimiser=args.optimiser, storage=args.storage,
                 objectives=_split(args.objectives), constraints=args.constraint or (),
                 executor=executor, jobs=args.jobs,
                 settings={"tension_limit_N": args.tension_limit},
