@@ -221,3 +221,18 @@ def test_the_dask_executor_gives_the_process_pools_rows():
             distributed.Client(cluster) as client:
         b = pcm.study(SMALL, vary, CHEAP, executor=client.get_executor())
     assert _rows(a) == _rows(b)
+
+
+def test_the_optimiser_with_a_seed_gives_the_same_result_twice(tmp_path):
+    pytest.importorskip("optuna")
+    kw = dict(optimise=10, objectives=["max:stiffness_min_translational_N_per_mm",
+                                       "min:mass_kg"],
+              constraints=["condition_number<=100"], seed=5, executor="serial")
+    vary = {"rod.diameter_mm": (0.6, 1.4), "height_mm": (110.0, 190.0)}
+    a = pcm.study(SMALL, vary, CHEAP, tmp_path / "a", **kw)
+    b = pcm.study(SMALL, vary, CHEAP, tmp_path / "b", **kw)
+    assert [d["id"] for d in a.designs] == [d["id"] for d in b.designs]
+    assert a.pareto == b.pareto and a.pareto and a.evaluated == 10
+    assert all(0.6 <= d["parameters"]["rod.diameter_mm"] <= 1.4 for d in a.designs)
+    again = pcm.study(SMALL, vary, CHEAP, tmp_path / "a", **kw)
+    assert (again.evaluated, again.reused, again.pareto) == (0, 10, a.pareto)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 
 from .keys import INTEGER_KEYS
+from .store import design_id
 
 __all__ = ["optimise_trials", "OPTIMISERS", "BATCH"]
 
@@ -57,8 +58,9 @@ def optimise_trials(runner, pool, base, vary, trials, objectives, constraints, s
     if lists:
         raise ValueError(f"{lists[0]}: the optimiser takes ranges LO:HI")
     optuna.logging.set_verbosity(optuna.logging.WARNING)
+    modern = hasattr(optuna.trial.Trial, "set_constraint")    # Optuna 5
     cons = (lambda t: t.user_attrs.get("constraints", [1.0] * len(constraints))) \
-        if constraints else None
+        if constraints and not modern else None
     sampler = optuna.samplers.NSGAIISampler(seed=seed, constraints_func=cons) \
         if optimiser == "nsga2" else \
         optuna.samplers.TPESampler(seed=seed, multivariate=True, constraints_func=cons)
@@ -81,7 +83,6 @@ def optimise_trials(runner, pool, base, vary, trials, objectives, constraints, s
                  for k, (lo, hi) in vary.items()} for t in batch]
         got = runner.run(sets, pool)
         by_id = {r["id"]: r for r in got}
-        from .store import design_id
         for t, p in zip(batch, sets):
             row = by_id[design_id(runner.digest, p)]
             rows.append(row)
@@ -91,7 +92,12 @@ def optimise_trials(runner, pool, base, vary, trials, objectives, constraints, s
                 study.tell(t, state=optuna.trial.TrialState.FAIL)
                 continue
             if constraints:
-                t.set_user_attr("constraints", _constraint_values(row, constraints))
+                values_c = _constraint_values(row, constraints)
+                if modern:
+                    for (name, op, v), c in zip(constraints, values_c):
+                        t.set_constraint(f"{name}{op}{v:g}", c)
+                else:
+                    t.set_user_attr("constraints", values_c)
             study.tell(t, values)
     return rows
 
