@@ -26,6 +26,8 @@ from _common import parse, parser, report
 GRID = {"rod.diameter_mm": [1.0, 1.3, 1.6], "rod.youngs_modulus_GPa": [150.0, 207.0, 250.0],
         "height_mm": [350.0, 400.0, 450.0]}
 QUICK = {"rod.diameter_mm": [1.2, 1.3]}
+#: --quick's metrics: cheap ones (its figures are not measurements).
+QUICK_METRICS = ["stiffness_min_translational_N_per_mm", "condition_number", "mass_kg"]
 
 
 def _rows(r):
@@ -57,6 +59,7 @@ def _killed_halfway(folder: Path, n: int) -> int:
 def main():
     args = parse(parser(__doc__.splitlines()[0]))
     grid = QUICK if args.quick else GRID
+    metrics = QUICK_METRICS if args.quick else None
     n = 1
     for v in grid.values():
         n *= len(v)
@@ -66,14 +69,14 @@ def main():
         runs = {}
         for jobs in (1, 2):
             t = time.perf_counter()
-            runs[jobs] = pcm.study(None, grid, out=tmp / f"jobs{jobs}", jobs=jobs)
+            runs[jobs] = pcm.study(None, grid, metrics, out=tmp / f"jobs{jobs}", jobs=jobs)
             s = time.perf_counter() - t
             out[f"designs_per_minute_{jobs}"] = 60.0 * n / s
             out[f"grid_s_{jobs}"] = s
             lines.append(f"{n} designs on {jobs} process{'es' if jobs > 1 else ''}: {s:.1f} s, "
                          f"{60 * n / s:.1f} designs/min")
         t = time.perf_counter()
-        again = pcm.study(None, grid, out=tmp / "jobs2", jobs=2)
+        again = pcm.study(None, grid, metrics, out=tmp / "jobs2", jobs=2)
         out["rerun_s"] = time.perf_counter() - t
         lines.append(f"rerun: {out['rerun_s']:.2f} s, {again.evaluated} evaluated, "
                      f"{again.reused} from the store")

@@ -210,17 +210,24 @@ def test_a_power_law_fit_recovers_its_exponents():
     assert "b" not in fit["m"]               # two values only: a regressor, not reported
 
 
-def test_the_dask_executor_gives_the_process_pools_rows():
+def test_the_dask_executor_gives_the_process_pools_rows(tmp_path):
     distributed = pytest.importorskip("distributed")
-    import concurrent.futures as cf
+    from pcm.analysis.study.store import Store
+    f = tmp_path / "small.toml"
+    f.write_text(SMALL_TOML)
     vary = {"rod.diameter_mm": [0.8, 1.2]}
-    with cf.ProcessPoolExecutor(2) as pool:
-        a = pcm.study(SMALL, vary, CHEAP, executor=pool)
+    a = pcm.study(str(f), vary, CHEAP, tmp_path / "pool", jobs=2)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster, \
-            distributed.Client(cluster) as client:
-        b = pcm.study(SMALL, vary, CHEAP, executor=client.get_executor())
-    assert _rows(a) == _rows(b)
+                                  dashboard_address=None) as cluster:
+        with contextlib.redirect_stdout(io.StringIO()), \
+                contextlib.redirect_stderr(io.StringIO()) as err:
+            code = main(["study", "--design", str(f), "--vary", "rod.diameter_mm=0.8,1.2",
+                         "--metrics", ",".join(CHEAP), "--out", str(tmp_path / "dask"),
+                         "--executor", "dask", "--scheduler", cluster.scheduler_address])
+        assert code == 0, err.getvalue()
+    rows = Store(tmp_path / "dask").get([d["id"] for d in a.designs])
+    assert [(i, r["parameters"], r["metrics"], r["status"]) for i, r in
+            ((d["id"], rows[d["id"]]) for d in a.designs)] == _rows(a)
 
 
 def test_the_optimiser_with_a_seed_gives_the_same_result_twice(tmp_path):

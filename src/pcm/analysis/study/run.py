@@ -144,18 +144,27 @@ def dask_executor(scheduler: str):
     return distributed.Client(scheduler).get_executor()
 
 
-def _executor(executor, jobs):
+def _executor(executor, jobs, scheduler):
+    """(executor or None: in this process, a function that closes it or None)."""
     if isinstance(executor, cf.Executor):
-        return executor, False
+        return executor, None
+    if executor == "dask":
+        if not scheduler:
+            raise ValueError("executor dask: needs scheduler (a Dask scheduler's address)")
+        import distributed
+        client = distributed.Client(scheduler)
+        return client.get_executor(), client.close
+    if scheduler:
+        raise ValueError("scheduler: only with executor dask")
     if executor in (None, "processes"):
         if jobs == 1:
-            return None, False
-        return cf.ProcessPoolExecutor(max_workers=jobs or os.cpu_count() or 1), True
+            return None, None
+        pool = cf.ProcessPoolExecutor(max_workers=jobs or os.cpu_count() or 1)
+        return pool, lambda: pool.shutdown(cancel_futures=True)
     if executor == "serial":
-        return None, False
-    raise ValueError(f"executor: one of {', '.join(EXECUTORS[:2])} or a "
-                     f"concurrent.futures.Executor (dask: dask_executor(address)), got "
-                     f"{executor!r}")
+        return None, None
+    raise ValueError(f"executor: one of {', '.join(EXECUTORS)} or a "
+                     f"concurrent.futures.Executor, got {executor!r}")
 
 
 class _Runner:
@@ -202,7 +211,8 @@ class _Runner:
 def study(design=None, vary=None, metrics=None, out=None, *, samples: int | None = None,
           sampler: str = "sobol", seed: int = 0, objectives=(), constraints=(),
           optimise: int | None = None, optimiser: str = "nsga2", storage: str | None = None,
-          executor=None, jobs: int | None = None, settings: dict | None = None,
+          executor=None, scheduler: str | None = None, jobs: int | None = None,
+          settings: dict | None = None,
           progress: Callable[[int, int], None] | None = None) -> StudyResult:
     """A study of designs made from ``design`` (a TOML file's path, its parsed contents,
     or None: the prototype).
@@ -222,8 +232,10 @@ def study(design=None, vary=None, metrics=None, out=None, *, samples: int | None
         ``storage``: Optuna's storage URL (default: ``DIR/optuna.sqlite``), which trials
         on several machines may share.
     executor : "processes" (default: a process pool of ``jobs`` workers, all cores
-        by default; jobs=1 runs in this process), "serial", or any
-        ``concurrent.futures.Executor`` (a Dask cluster's: :func:`dask_executor`).
+        by default; jobs=1 runs in this process), "serial", "dask" (the Dask cluster
+        whose scheduler is at the address ``scheduler``; extra ``pcm-robotics[dask]``),
+        or any ``concurrent.futures.Executor`` (:func:`dask_executor` gives a Dask
+        cluster's).
     settings : entries of :data:`SETTINGS` to change (the pose set, the workspace grid,
         the load steps, a tension limit in N); part of each design's id.
     progress : called as progress(done, total) as designs finish.
@@ -248,7 +260,7 @@ def study(design=None, vary=None, metrics=None, out=None, *, samples: int | None
     if optimise is None:
         sets = plan(base, vary, samples, sampler, seed)
         runner.total = len(sets)
-    pool, own = _executor(executor, jobs)
+    pool, close = _executor(executor, jobs, scheduler)
     try:
         if optimise is None:
             designs = runner.run(sets, pool)
@@ -257,8 +269,8 @@ def study(design=None, vary=None, metrics=None, out=None, *, samples: int | None
             designs = optimise_trials(runner, pool, base, vary, optimise, objectives,
                                       constraints, seed, optimiser, storage, out)
     finally:
-        if own:
-            pool.shutdown(cancel_futures=True)
+        if close is not None:
+            close()
         runner.close()
     gravity = np.asarray(base.get("gravity", {}).get("vector_m_s2", [0, 0, 0]), float)
     gfree = not np.any(gravity)

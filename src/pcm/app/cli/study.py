@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ...analysis.study import dask_executor, study
+from ...analysis.study import study
 from ...io.progress import Progress
 from ..extras import require
 from . import BadInput, done
@@ -13,12 +13,10 @@ def _split(text) -> list:
 
 
 def run(args) -> int:
-    executor = args.executor
-    if executor == "dask":
+    if args.executor == "dask":
         if not args.scheduler:
             raise BadInput("--executor dask needs --scheduler ADDRESS (a Dask scheduler)")
         require("dask", "pcm study --executor dask")
-        executor = dask_executor(args.scheduler)
     elif args.scheduler:
         raise BadInput("--scheduler: only with --executor dask")
     if args.optimise is not None:
@@ -27,7 +25,7 @@ def run(args) -> int:
                 samples=args.samples, sampler=args.sampler, seed=args.seed,
                 optimise=args.optimise, optimiser=args.optimiser, storage=args.storage,
                 objectives=_split(args.objectives), constraints=args.constraint or (),
-                executor=executor, jobs=args.jobs,
+                executor=args.executor, scheduler=args.scheduler, jobs=args.jobs,
                 settings={"tension_limit_N": args.tension_limit},
                 progress=Progress(not args.json, label="study: designs"))
     from ..study_report import write_study_report
