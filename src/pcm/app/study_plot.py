@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.ticker import NullFormatter
 
 __all__ = ["figure_metrics_against", "figure_scaling", "figure_pareto"]
 
@@ -57,10 +58,20 @@ def figure_scaling(designs, key: str, fits: dict, title=None) -> Figure:
                   label=f"slope {f['exponent']:.4g}{law}")
         ax.set_xlabel(key)
         ax.set_ylabel(m, fontsize=8)
+        _plain_ticks(ax, p[:, 0])
         ax.legend(fontsize=7)
         ax.grid(alpha=0.3, which="both")
     fig.suptitle(title or f"power laws in {key} (log-log)")
     return fig
+
+
+def _plain_ticks(ax, x) -> None:
+    """Log axes labelled at the values studied (up to 8) in plain numbers."""
+    values = np.unique(x)
+    if values.size <= 8:
+        ax.set_xticks(values, [f"{v:g}" for v in values])
+        ax.xaxis.set_minor_formatter(NullFormatter())
+    ax.yaxis.set_minor_formatter(NullFormatter())
 
 
 def figure_pareto(designs, objectives, pareto_ids, title=None) -> Figure:

@@ -37,9 +37,28 @@ def _exponents(res) -> list[str]:
            "numerical error." if res.gravity_free else
            "Gravity acts on the design: the exact laws (those without gravity) do not hold, "
            "and the deviation says by how much gravity changes each law (the answer for "
-           "miniaturisation under `scale`).")
+           "miniaturisation under `scale`). " + _gravity_effect(res))
     return [md_table(["metric", "parameter", "exponent", "95% interval", "residual (rms, ln)",
                       "designs", "exact law (no gravity)", "deviation"], rows) + "\n", law + "\n"]
+
+
+def _gravity_effect(res) -> str:
+    """The largest deviation from an exact law, in words: how much the metric's ratio
+    between the ends of the range studied differs from the law's (gravity's effect)."""
+    worst = None
+    for m, by_key in res.scaling.items():
+        for k, f in by_key.items():
+            if "deviation" in f and (worst is None or abs(f["deviation"]) > abs(worst[2])):
+                worst = (m, k, f["deviation"])
+    if worst is None:
+        return ""
+    m, k, dev = worst
+    values = [d["parameters"][k] for d in res.designs if d["status"] != "failed"]
+    span = max(values) / min(values)
+    return (f"The largest deviation is {dev:+.4f} ({m} against {k}): over the range "
+            f"studied ({k} from {min(values):g} to {max(values):g}, a factor {span:g}), "
+            f"the ratio of {m} between its ends differs from the exact law's by "
+            f"{100 * (span ** dev - 1):+.2f}%.")
 
 
 def write_study_report(res, folder=None) -> Path:
