@@ -243,3 +243,13 @@ def test_the_optimiser_with_a_seed_gives_the_same_result_twice(tmp_path):
     assert all(0.6 <= d["parameters"]["rod.diameter_mm"] <= 1.4 for d in a.designs)
     again = pcm.study(SMALL, vary, CHEAP, tmp_path / "a", **kw)
     assert (again.evaluated, again.reused, again.pareto) == (0, 10, a.pareto)
+
+
+def test_a_metric_the_design_does_not_allow_is_not_computed_and_the_study_goes_on():
+    light = {**SMALL, "rod": {k: v for k, v in SMALL["rod"].items() if k != "density_kg_m3"}}
+    r = pcm.study(light, {"rod.diameter_mm": [0.8, 1.0]}, ["first_frequency_hz", "mass_kg"],
+                  executor="serial")
+    assert [d["status"] for d in r.designs] == ["partial", "partial"]
+    for d in r.designs:
+        assert d["metrics"]["first_frequency_hz"] is None and d["metrics"]["mass_kg"] > 0
+        assert "density" in d["not_computed"]["first_frequency_hz"]

@@ -1,7 +1,8 @@
 """Analyses built on converged solutions and on the solver layer: sensitivities
 (manipulator Jacobian, platform compliance and stiffness; exported here), stability and
 buckling modes, load sweeps and critical loads, continuation, several equilibria, the
-energy, workspace slices (each in its module)."""
+energy, workspace slices, design studies (each in its module; studies in the package
+``study``)."""
 
 from .sensitivity import Linearisation, body_jacobian, compliance, linearise, stiffness
 

@@ -371,9 +371,11 @@ def evaluate(base: dict, parameters: dict, metrics=DEFAULT_METRICS,
         row["details"]["reference_pose_mm_deg"] = (
             np.r_[ref.pose[:3] * 1e3, np.degrees(ref.pose[3:])].tolist())
         row["details"]["reference_lengths_mm"] = (ref.lengths * 1e3).tolist()
-    except (DesignError, keys.KeyRefused, Failed, ConvergenceError, ValueError) as e:
+    except Exception as e:        # a design's failure, whatever it is, never stops a study
         invalid = isinstance(e, (DesignError, keys.KeyRefused))
-        row.update(status="failed", reason=f"{'invalid design: ' if invalid else ''}{e}")
+        known = invalid or isinstance(e, (Failed, ConvergenceError, ValueError))
+        row.update(status="failed", reason=f"{'invalid design: ' if invalid else ''}"
+                                           f"{'' if known else type(e).__name__ + ': '}{e}")
         row["seconds"] = time.perf_counter() - t0
         return row
     for fn, names in GROUPS:
@@ -382,8 +384,10 @@ def evaluate(base: dict, parameters: dict, metrics=DEFAULT_METRICS,
             continue
         try:
             got = fn(ref)
-        except (ValueError, RuntimeError, ConvergenceError, np.linalg.LinAlgError) as e:
-            got = {m: _none(f"{fn.__name__.strip('_')}: {e}") for m in names}
+        except Exception as e:    # the metric is not computed; the others go on
+            known = isinstance(e, (ValueError, RuntimeError, ConvergenceError))
+            got = {m: _none(f"{fn.__name__.strip('_')}: "
+                            f"{'' if known else type(e).__name__ + ': '}{e}") for m in names}
         row["verdicts"].update(got.pop("_verdicts", {}))
         row["details"].update(got.pop("_details", {}))
         for m in wanted:
