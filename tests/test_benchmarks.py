@@ -26,6 +26,7 @@ FIGURES = {
     "serve": ["median_roundtrip_ms", "server_solve_ms"],
     "portable": ["trajectory_host_over_portable", "fk_cold_portable_over_host"],
     "sense": ["median_ms", "library_median_ms", "rows_per_second"],
+    "study": ["designs_per_minute_1", "designs_per_minute_2", "rerun_s"],
 }
 
 

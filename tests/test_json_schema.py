@@ -62,6 +62,8 @@ def _commands(f: dict, tmp: Path) -> dict:
         "calibrate.simulate": ["calibrate", "--simulate", str(tmp / "M.csv"), "--poses", "8"],
         "calibrate": ["calibrate", "--measurements", str(tmp / "M.csv"), "--fit",
                       "length_offsets", "--out", str(tmp / "cal.toml"), "--holdout", "0.25"],
+        "study": ["study", "--vary", "rod.diameter_mm=1.3", "--metrics", "mass_kg",
+                  "--executor", "serial", "--out", str(tmp / "study")],
     }
 
 

@@ -32,6 +32,7 @@ if TYPE_CHECKING:
     from .solver.statics import forward, inverse, solve
     from .analysis.sweep import SweepResult, solve_path, sweep
     from .analysis.sensing import Sensing, SensingRows, sense, sense_rows
+    from .analysis.study import StudyResult, study
     from .solver.tracking import Tracker
     from .solver.verdicts import Flag
     from .app.mesh import export_mesh
@@ -49,6 +50,7 @@ _HOME = {
     "SweepResult": "analysis.sweep", "solve_path": "analysis.sweep", "sweep": "analysis.sweep",
     "Sensing": "analysis.sensing", "SensingRows": "analysis.sensing",
     "sense": "analysis.sensing", "sense_rows": "analysis.sensing",
+    "study": "analysis.study", "StudyResult": "analysis.study",
     "Tracker": "solver.tracking",
     "Flag": "solver.verdicts",
     "export_mesh": "app.mesh",

@@ -1,8 +1,9 @@
 """Optional parts of pcm that a feature checks for, and the pip command that adds each
 (pyproject.toml's extras): ``serve``, the live view (``pcm serve``,
 :mod:`pcm.app.serve`): starlette, uvicorn and websockets; ``mesh``, the robot's meshes
-(:func:`pcm.app.mesh.export_mesh`, ``pcm render --mesh``): trimesh. (The ``dask`` extra has no
-check here: a Dask executor is the caller's, passed to :func:`pcm.sweep`.)
+(:func:`pcm.app.mesh.export_mesh`, ``pcm render --mesh``): trimesh; ``dask`` (checked by
+``pcm study --executor dask``; for :func:`pcm.sweep` a Dask executor is the caller's);
+``optimise``, ``pcm study --optimise``: optuna.
 """
 
 from __future__ import annotations
@@ -15,7 +16,8 @@ __all__ = ["DISTRIBUTION", "EXTRAS", "MissingExtra", "require"]
 DISTRIBUTION = "pcm-robotics"
 
 #: Each extra a feature checks for, and the modules it brings.
-EXTRAS = {"serve": ("starlette", "uvicorn", "websockets"), "mesh": ("trimesh",)}
+EXTRAS = {"serve": ("starlette", "uvicorn", "websockets"), "mesh": ("trimesh",),
+          "dask": ("dask", "distributed"), "optimise": ("optuna",)}
 
 
 class MissingExtra(ImportError):
