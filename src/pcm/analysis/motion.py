@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..model.design import Design
+from ..model.limits import check_frames
 from ..solver.dynamics import Table
 from ..solver.results import ConvergenceError
 from ..solver.tracking import Tracker
@@ -32,7 +33,7 @@ def lengths_for_poses(design: Design, poses: Table, dt: float, duration: float |
     if not dt > 0.0:
         raise ValueError(f"dt: must be > 0 s, got {dt!r}")
     end = poses.end if duration is None else float(duration)
-    count = int(round(end / dt))
+    count = check_frames(dt, end)
     times = np.arange(count + 1) * dt
     p0 = poses(0.0)
     first = design.inverse(p0[:3], p0[3:])

@@ -11,13 +11,26 @@ metres) carry a ``param`` the same way; they go through :mod:`warnings`.
 
 from __future__ import annotations
 
-__all__ = ["MAX_STEPS", "ParameterError", "PcmWarning", "UnitsHint", "check_range",
-           "check_steps"]
+__all__ = ["MAX_STEPS", "MAX_FRAMES", "MAX_LEGS", "MAX_ROWS", "ParameterError", "PcmWarning",
+           "UnitsHint", "check_range", "check_steps", "check_frames"]
 
 #: Largest number of integration steps per leg accepted: a solve's cost grows linearly
 #: with it (2 s at 100,000 for one converging FK solve), so a mistyped huge value would
 #: otherwise run for hours.
 MAX_STEPS = 1_000
+#: Most time steps a simulation may take (``duration / dt``): each keeps a frame of the
+#: robot (about 150 kB for six legs at the default steps), so a mistyped duration would
+#: otherwise ask for hundreds of GiB (1e9 s at 8.3 ms: 745 GiB) before its first step.
+#: The live server (``pcm serve``) takes the same cap.
+MAX_FRAMES = 5_000
+#: Most legs a design may have (real ones have 3 to 12): a solve's cost grows with the
+#: cube of the legs (each Newton step's dense system); a ``pcm design check`` whose
+#: solves run their 60 iterations took 0.7 s at 24 legs, 2.4 s at 48 and 26 s at 100,
+#: and a 1,000-leg one ran for ten minutes without output.
+MAX_LEGS = 64
+#: Most data rows an input table (CSV: poses, lengths, loads) may have; the file is
+#: read row by row and refused at row MAX_ROWS + 1, before it fills memory.
+MAX_ROWS = 100_000
 #: Placeholder in a message template for the parameter's name.
 PARAM = "{param}"
 
@@ -78,3 +91,13 @@ def check_steps(steps, even: bool = False, param: str = "steps"):
     if not 1 <= steps <= MAX_STEPS:
         raise ParameterError(param, f"must be 1..{MAX_STEPS}, got {steps}")
     return steps
+
+
+def check_frames(dt: float, duration: float, param: str = "duration") -> int:
+    """The number of time steps ``round(duration / dt)`` (s, s) of a simulation, or a
+    ParameterError naming ``param`` when it is above MAX_FRAMES (or not a number)."""
+    count = duration / dt if dt > 0 else float("inf")
+    if not count <= MAX_FRAMES + 0.5:
+        raise ParameterError(param, f"at most {MAX_FRAMES} time steps, got duration / dt = "
+                                    f"{duration:g} s / {dt:g} s = {count:.4g} steps")
+    return int(round(count))

@@ -45,7 +45,7 @@ import numpy as np
 from .. import io
 from ..engine import packing
 from ..model.design import Design
-from ..model.limits import check_steps
+from ..model.limits import MAX_FRAMES, check_frames, check_steps
 from ..engine.kernels import dynamics as kd
 from ..engine.kernels.jit import announce
 from ..engine.kernels.layout import NPZ, NSINFO, NY_DYN, NZ_DYN, SI_ITER, SI_JAC, SI_OK, SI_RES
@@ -53,7 +53,7 @@ from .verdicts import frames_flags
 
 __all__ = ["Simulation", "Table", "bdf_alpha", "simulate", "grid_steps",
            "dynamic_wavenumbers", "residual_weights", "DEFAULT_ALPHA", "MIN_STEPS",
-           "STEPS_PER_WAVE"]
+           "STEPS_PER_WAVE", "MAX_FRAMES"]
 
 #: The BDF-alpha parameter used unless one is given.
 DEFAULT_ALPHA = -0.2
@@ -464,7 +464,8 @@ def simulate(design: Design, lengths, dt: float, duration: float | None = None, 
 
     lengths : the leg lengths (m) as a function of time t (s) returning (n,), a
         :class:`Table` (then ``duration`` defaults to its end) or (n,) constants.
-    dt : time step (s). duration : simulated time (s), rounded to whole steps.
+    dt : time step (s). duration : simulated time (s), rounded to whole steps; at most
+        :data:`pcm.model.limits.MAX_FRAMES` steps (a ParameterError ``duration`` above).
     load : the applied platform load [fx, fy, fz (N), mx, my, mz (N m)] at the platform
         origin, base frame: a function of time, a Table or 6 constants (default zero).
     alpha : BDF-alpha parameter in [-0.5, 0] (-0.5: no numerical damping).
@@ -489,7 +490,7 @@ def simulate(design: Design, lengths, dt: float, duration: float | None = None, 
         duration = lengths.end
     if not (np.isfinite(duration) and duration >= 0.0):
         raise ValueError(f"duration: must be >= 0 s, got {duration!r}")
-    count = int(round(duration / dt))
+    count = check_frames(dt, duration)       # before the frames are allocated
     times = np.arange(count + 1) * dt
     # every input at every step first: a bad value is reported before any work
     Ls = _series(lengths, times, n, "lengths")
