@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import re
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
@@ -20,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .limits import MAX_LEGS
 from .poses import POSE_NAMES, check_pose_names
 from .rod import Rod
 
@@ -29,6 +31,15 @@ __all__ = ["Leg", "Design", "DesignError", "load_design", "design_from_dict",
 #: Base joints (the kernels have a code for each: pcm.engine.packing maps them).
 BASE_JOINTS = ("torsion-free", "clamped", "spherical")
 PLATFORM_JOINTS = ("clamped", "spherical")
+
+#: Largest design file read (bytes): a design is a few kB; an 80 MB one took 88 s and
+#: 917 MB before it was refused.
+MAX_FILE_BYTES = 1 << 20
+#: Longest line of a design file (characters), and deepest nesting of its arrays and
+#: inline tables: tomllib is quadratic in a dotted key's length and recursive in the
+#: nesting (see :func:`check_toml_shape`).
+MAX_LINE_CHARS = 10_000
+MAX_DEPTH = 32
 
 #: Two points closer than this (m) are "coincident".
 COINCIDENT_TOL = 1e-6
@@ -197,12 +208,19 @@ class Design:
         return np.concatenate([p, self.nominal_rotation])
 
 
+def _check_leg_count(n: int, where: str) -> None:
+    if n > MAX_LEGS:
+        raise DesignError(f"{where}: at most {MAX_LEGS} legs, got {n} (a solve's cost grows "
+                          f"with the cube of the legs: 100 legs took 26 s a check)")
+
+
 def _check_design(d: Design) -> None:
     if not isinstance(d.name, str) or not d.name.strip():
         raise DesignError("name: must be a non-empty string")
     n = len(d.legs)
     if n < 1:
         raise DesignError("leg: a design needs at least 1 leg, got 0")
+    _check_leg_count(n, "leg")
     if not (np.isfinite(d.platform_mass) and d.platform_mass >= 0.0):
         raise DesignError(f"platform.mass_kg: must be finite and >= 0, got {d.platform_mass}")
     for name in ("platform_com", "gravity", "nominal_rotation"):
@@ -424,6 +442,7 @@ def _pattern(data: dict, legs_t: list | None) -> tuple[list, dict]:
         raise DesignError("pattern.legs: missing required key")
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
         raise DesignError(f"pattern.legs: must be an integer >= 1, got {n!r}")
+    _check_leg_count(n, "pattern.legs")
     rb = _get(t, "base_radius_mm", "number", "pattern", True)
     rp = _get(t, "platform_radius_mm", "number", "pattern", False, rb)
     for key, r in (("base_radius_mm", rb), ("platform_radius_mm", rp)):
@@ -519,6 +538,7 @@ def design_from_dict(data: dict, source: str | None = None) -> Design:
     if legs_t is not None and (not isinstance(legs_t, list)
                                or not all(isinstance(t, dict) for t in legs_t)):
         raise DesignError("leg: must be an array of tables ([[leg]])")
+    _check_leg_count(len(legs_t or ()), "leg")
     pattern = None
     if "pattern" in data:
         legs_t, pattern = _pattern(data, legs_t)
@@ -556,24 +576,82 @@ def design_from_dict(data: dict, source: str | None = None) -> Design:
                   pattern=pattern)
 
 
+def _read_limited(p: Path) -> str:
+    """The text of the design file ``p``, refused above MAX_FILE_BYTES before it is read
+    whole (a design file is a few kB)."""
+    with open(p, "rb") as f:
+        data = f.read(MAX_FILE_BYTES + 1)
+    if len(data) > MAX_FILE_BYTES:
+        raise DesignError(f"larger than {MAX_FILE_BYTES} bytes (1 MiB); a design file is a "
+                          f"few kB, so this is not one")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        line = data.count(b"\n", 0, e.start) + 1
+        raise DesignError(f"line {line}: not a text (UTF-8) file") from None
+
+
+_TOKEN = re.compile(r'"""|\'\'\'|["\'#\[\]{}]')
+_CLOSE = {'"""': re.compile(r'\\[\s\S]|"""'), '"': re.compile(r'\\.|"|\n'),
+          "'''": re.compile("'''"), "'": re.compile("'|\n"), "#": re.compile("\n")}
+
+
+def check_toml_shape(text: str) -> None:
+    """Refuse (DesignError naming the line) TOML text that the parser would take a long
+    time or too deep a recursion over: a line longer than MAX_LINE_CHARS (a long dotted
+    key is quadratic in tomllib: 100 kB took over a minute) or arrays and inline tables
+    nested deeper than MAX_DEPTH (100,000 deep raised RecursionError). Strings and
+    comments are skipped; table headers count as one or two levels."""
+    for n, line in enumerate(text.split("\n"), 1):
+        if len(line) > MAX_LINE_CHARS:
+            raise DesignError(f"line {n}: longer than {MAX_LINE_CHARS} characters "
+                              f"({len(line)}); a design file's lines are short")
+    depth, pos = 0, 0
+    while (m := _TOKEN.search(text, pos)) is not None:
+        t, pos = m.group(), m.end()
+        if t in _CLOSE:                  # a string or comment: go to its end
+            while (c := _CLOSE[t].search(text, pos)) is not None:
+                pos = c.end()
+                if c.group() in (t, "\n"):
+                    break
+            else:
+                return
+        elif t in "[{":
+            depth += 1
+            if depth > MAX_DEPTH:
+                raise DesignError(f"line {text.count(chr(10), 0, m.start()) + 1}: arrays or "
+                                  f"tables nested deeper than {MAX_DEPTH}")
+        else:
+            depth = max(depth - 1, 0)
+
+
 def load_design(path: str | Path | None = None) -> Design:
-    """Load a design file (TOML). Without a path: the paper's prototype, shipped with pcm."""
+    """Load a design file (TOML). Without a path: the paper's prototype, shipped with pcm.
+
+    Refuses (DesignError, before parsing) a file above MAX_FILE_BYTES (1 MiB), a line
+    above MAX_LINE_CHARS or nesting above MAX_DEPTH (:func:`check_toml_shape`), and a
+    design of more than :data:`pcm.model.limits.MAX_LEGS` legs."""
     if path is None:
         text = resources.files("pcm.model.designs").joinpath("prototype.toml").read_text()
         source = "prototype (built in)"
     else:
         p = Path(path)
         try:
-            text = p.read_text()
+            text = _read_limited(p)
         except OSError as e:
             raise DesignError(f"{path}: cannot read design file ({e.strerror})") from None
-        except UnicodeDecodeError:
-            raise DesignError(f"{path}: not a text (UTF-8) file") from None
+        except DesignError as e:
+            raise DesignError(f"{path}: {e}") from None
         source = str(p)
     try:
+        check_toml_shape(text)
         data = tomllib.loads(text)
+    except DesignError as e:
+        raise DesignError(f"{source}: {e}") from None
     except tomllib.TOMLDecodeError as e:
         raise DesignError(f"{source}: not valid TOML: {e}") from None
+    except RecursionError:
+        raise DesignError(f"{source}: nested too deeply to parse") from None
     try:
         return design_from_dict(data, source=source)
     except DesignError as e:
