@@ -28,6 +28,7 @@ from matplotlib.colors import Normalize, to_hex, to_rgba
 from matplotlib.ticker import MaxNLocator
 
 from . import plot
+from ..io import files
 
 __all__ = ["html_string", "scene_data", "frame_data", "write_html", "animation_data",
            "write_animation", "live_page"]
@@ -179,10 +180,10 @@ def animation_data(sim, title=None) -> dict:
 def write_animation(sim, path, title=None) -> None:
     """Write the animated page of a simulated motion to ``path`` (see
     :func:`animation_data`): the interactive view with a time slider and a play
-    button. Raises ``OSError`` if the file cannot be written."""
+    button. Raises ``OSError`` if the file cannot be written (then ``path`` keeps what
+    it had: pcm.io.files.atomic_open)."""
     text = _page(animation_data(sim, title=title))
-    with open(path, "w", encoding="utf-8") as f:
-        f.write(text)
+    files.write_text(path, text)        # whole or absent
 
 
 def _asset(name: str) -> str:
@@ -256,8 +257,8 @@ drag: rotate &middot; right-drag: pan &middot; wheel: zoom &middot;
 
 def write_html(solution, path, color_by=None, title=None) -> None:
     """Write the interactive view of ``solution`` to ``path`` (UTF-8); see
-    :func:`html_string`. Raises ``OSError`` if the file cannot be written."""
+    :func:`html_string`. Raises ``OSError`` if the file cannot be written (then ``path``
+    keeps what it had: pcm.io.files.atomic_open)."""
     text = html_string(solution, color_by=color_by, title=title)
-    with open(path, "w", encoding="utf-8") as f:
-        f.write(text)
+    files.write_text(path, text)        # whole or absent
 

@@ -10,6 +10,7 @@ the data (and, for a simulation, taking its change from the start).
 from __future__ import annotations
 
 import math
+import os
 
 import matplotlib
 import numpy as np
@@ -683,11 +684,19 @@ FIXED_LAYOUT = "_pcm_fixed_layout"
 def save(fig: Figure, path) -> None:
     """Write ``fig`` to ``path`` (format from the extension) at 120 dpi, tightly cropped;
     a figure with constrained layout or a fixed one (FIXED_LAYOUT set) is already fitted
-    to its canvas, and is written as laid out (cropping would draw it twice)."""
+    to its canvas, and is written as laid out (cropping would draw it twice). The file
+    is whole or absent (pcm.io.files.atomic_open) and is ``path`` itself: a name without
+    an extension is a PNG of that name (matplotlib would add ".png")."""
     from matplotlib.layout_engine import ConstrainedLayoutEngine
+    from ..io.files import atomic_open
     fitted = (isinstance(fig.get_layout_engine(), ConstrainedLayoutEngine)
               or getattr(fig, FIXED_LAYOUT, False))
-    fig.savefig(path, dpi=120, bbox_inches=None if fitted else "tight")
+    ext = os.path.splitext(os.fspath(path))[1][1:].lower() or "png"
+    if ext not in fig.canvas.get_supported_filetypes():
+        raise ValueError(f"{path}: unknown figure format {ext!r}; expected one of "
+                         f"{', '.join(sorted(fig.canvas.get_supported_filetypes()))}")
+    with atomic_open(path, "wb") as f:
+        fig.savefig(f, format=ext, dpi=120, bbox_inches=None if fitted else "tight")
 
 
 

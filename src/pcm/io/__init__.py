@@ -158,9 +158,12 @@ def read_csv(path, columns: list[str]) -> np.ndarray:
 
 
 def write_csv(path, header: list, rows: list) -> None:
-    """Write one header row, then ``rows`` (see :func:`cell`). Raises OSError when the
-    path cannot be written."""
-    with open(path, "w", newline="") as f:
+    """Write one header row, then ``rows`` (see :func:`cell`), whole or not at all
+    (:func:`pcm.io.files.atomic_open`: a temporary file renamed over ``path``; a symbolic
+    link there is replaced, not followed). Raises OSError when the path cannot be
+    written."""
+    from .files import atomic_open
+    with atomic_open(path, "w", newline="", encoding="utf-8") as f:
         w = csv.writer(f, lineterminator="\n")
         w.writerow(header)
         w.writerows([cell(x) for x in row] for row in rows)
