@@ -193,7 +193,7 @@ def test_report_in_process(tmp_path, capsys, monkeypatch):
 
 def test_report_bad_options(tmp_path, capsys):
     assert main(["report", "--out", str(tmp_path), "--grid", "1"]) == 2
-    assert "--grid: expected at least 2" in capsys.readouterr().err
+    assert "--grid: expected 2..201, got 1" in capsys.readouterr().err
     assert main(["report", "--out", str(tmp_path), "--load-steps", "0"]) == 2
     assert "--load-steps: expected 1..10000" in capsys.readouterr().err
 

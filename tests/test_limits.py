@@ -109,7 +109,8 @@ def test_report_and_serve_refuse_before_doing_anything(tmp_path):
     from pcm.app import serve
     from pcm.app.report import build_report
     out = tmp_path / "never"
-    _refused("grid", "expected at least 2, got 1", build_report, out, grid=1)
+    _refused("grid", "expected 2..201, got 1", build_report, out, grid=1)
+    _refused("grid", "expected 2..201, got 202", build_report, out, grid=202)
     _refused("load_steps", "expected 1..10000, got 0", build_report, out, load_steps=0)
     _refused("jobs", "expected at least 1, got 0", build_report, out, jobs=0)
     assert not out.exists()

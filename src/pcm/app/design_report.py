@@ -622,8 +622,7 @@ def build_design_report(out, design: Design, progress=None, grid: int = GRID,
     if grid < 2:
         raise ValueError(f"grid must be >= 2, got {grid}")
     design = with_reference(design, pose=True)
-    with worker_pool(jobs) as pool:
-        r = ReportWriter.start(out, design, progress, pool)
+    with worker_pool(jobs) as pool, ReportWriter.start(out, design, progress, pool) as r:
         r.shared.update(grid=grid, load_steps=load_steps)
         maps_ahead(r, grid)
         r.w(f"# pcm design report: {design.name}\n")

@@ -22,7 +22,7 @@ from ..analysis.loading import critical_load, load_sweep
 from ..analysis.reference import with_reference
 from ..analysis.sensitivity import manipulator_jacobian, stiffness
 from ..analysis.stability import buckling_mode
-from ..analysis.workspace import workspace_slice
+from ..analysis.workspace import MAX_GRID, workspace_slice
 from ..analysis.loading import MAX_LOAD_STEPS
 from ..model.design import Design, load_design
 from ..model.limits import ParameterError, check_range
@@ -70,7 +70,8 @@ def build_report(out: str | Path, design: Design | None = None,
     design : None (default) for the paper reproduction on the built-in prototype followed
     by the prototype's design report; a :class:`Design` for that design's report alone
     (:func:`pcm.app.design_report.build_design_report`). grid, load_steps : the design
-    report's workspace-map points per coordinate and load-sweep steps.
+    report's workspace-map points per coordinate (2..MAX_GRID, 201, as
+    :func:`pcm.analysis.workspace.workspace_slice`) and load-sweep steps.
     progress : True shows progress on stderr when it is a terminal (a line per stage with
     the elapsed time, a bar over each workspace grid and load sweep); a callable is
     called with a short description before each stage.
@@ -83,7 +84,7 @@ def build_report(out: str | Path, design: Design | None = None,
     :class:`pcm.app.report_writer.ReportPath`, whose ``not_computed`` lists the sections
     that could not be computed and why.
     """
-    check_range("grid", grid, 2)
+    check_range("grid", grid, 2, MAX_GRID)     # as pcm workspace: 201 x 201 points at most
     check_range("load_steps", load_steps, 1, MAX_LOAD_STEPS)
     if isinstance(jobs, int):
         check_range("jobs", jobs, 1)
@@ -95,9 +96,9 @@ def build_report(out: str | Path, design: Design | None = None,
         raise ParameterError("position" if lengths is None else "lengths",
                              "{param}: the paper's report is of the prototype at its own "
                              "nominal pose; a reference goes with a design (--design)")
-    with worker_pool(jobs) as pool:
-        return _paper_report(ReportWriter.start(out, load_design(), progress, pool), grid,
-                             load_steps)
+    with worker_pool(jobs) as pool, ReportWriter.start(out, load_design(), progress,
+                                                       pool) as r:
+        return _paper_report(r, grid, load_steps)
 
 
 def _paper_slice(design: Design, vary, ra, rb) -> tuple:

@@ -20,6 +20,7 @@ import numpy as np
 
 from . import plot
 from ..model.design import Design
+from ..io import files
 from ..io.progress import Progress
 from ..solver.results import ConvergenceError
 
@@ -91,11 +92,21 @@ def worker_pool(jobs: int | str | None):
     if jobs is None or jobs == 1:
         yield None
         return
-    pool = ProcessPoolExecutor(max_workers=jobs)
+    pool = ProcessPoolExecutor(max_workers=jobs, initializer=_ignore_sigint)
     try:
         yield pool
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+    except BaseException:   # Ctrl-C or an error: the workers' work is not waited for
+        for process in list((getattr(pool, "_processes", None) or {}).values()):
+            process.terminate()
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _ignore_sigint() -> None:
+    """A worker's start: Ctrl-C is for the main process, which ends the workers."""
+    import signal
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 @dataclass
@@ -115,20 +126,37 @@ class ReportWriter:
     skipped: list = field(default_factory=list)
     pool: object | None = None          # a concurrent.futures Executor: see ahead()
     _ahead: dict = field(default_factory=dict)
+    final: Path | None = None           # the folder written (out, or a link's target)
+    _folder: object | None = None       # files.replacing_folder's context, until write()
 
     @classmethod
     def start(cls, out, design: Design,
               progress: bool | Callable[[str], None] | None,
               pool=None) -> "ReportWriter":
-        """A writer into the folder ``out`` (made if missing). progress: True shows a
+        """A writer of the folder ``out``: it writes into a new folder beside it, which
+        replaces ``out`` as a whole when :meth:`write` ends (``out`` may be missing,
+        empty or a previous report: report.md and PNG figures; other files are a
+        ParameterError ``out``), and is removed when the writer's ``with`` block raises
+        (Ctrl-C included), so ``out`` never holds a part of a report or two runs' files.
+        progress: True shows a
         line per stage and bars on stderr when it is a terminal; a callable is called
         with each stage's description; None or False: silent. pool: an Executor for
         the work computed ahead (:meth:`ahead`), or None (all in this process)."""
-        out = Path(out)
-        out.mkdir(parents=True, exist_ok=True)
         bar = Progress() if progress is True else None
         say = bar.stage if bar is not None else (progress or (lambda m: None))
-        return cls(out, design, say, bar, pool=pool)
+        folder = files.replacing_folder(out, is_report_folder)
+        r = cls(Path(folder.__enter__()), design, say, bar, pool=pool)
+        r.final, r._folder = files.folder_target(out), folder
+        return r
+
+    def __enter__(self) -> "ReportWriter":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        """An exception (a bug, Ctrl-C) before :meth:`write` removes what was written."""
+        if self._folder is not None and exc[0] is not None:
+            folder, self._folder = self._folder, None
+            folder.__exit__(*exc)
 
     def w(self, text: str) -> None:
         """Append a markdown paragraph (or line)."""
@@ -185,8 +213,12 @@ class ReportWriter:
         """Write the markdown, ending with the list of figures; returns its path, which
         says which sections were not computed and why (:class:`ReportPath`)."""
         self.w(f"Figures: {len(self.figs)} ({', '.join(self.figs)}).\n")
+        files.write_text(self.out / name, "\n".join(self.md))
+        if self._folder is not None:
+            folder, self._folder = self._folder, None
+            folder.__exit__(None, None, None)
+            self.out = self.final
         path = ReportPath(self.out / name)
-        path.write_text("\n".join(self.md))
         path.not_computed = [f"section {number} ({title}) not computed: {reason}"
                              for number, title, reason in self.skipped]
         return path
@@ -197,6 +229,13 @@ class ReportPath(type(Path())):
     not be computed, saying why (empty: every section was)."""
 
     not_computed: list = []
+
+
+def is_report_folder(names: list) -> bool:
+    """Whether a folder holding the files ``names`` may be replaced by a report: it is
+    empty, or it holds report.md and otherwise only PNG figures (a previous report)."""
+    return not names or ("report.md" in names and all(
+        n == "report.md" or n.endswith(".png") for n in names))
 
 
 def not_computed_reason(e: Exception) -> str:
