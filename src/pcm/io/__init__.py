@@ -11,6 +11,7 @@ these; the CLI, the report and the benchmarks print what they give.
 from __future__ import annotations
 
 import csv
+import itertools
 import json
 import math
 
@@ -92,13 +93,21 @@ def zero_noise(a, floor: float) -> np.ndarray:
 
 def fixed(x: float, decimals: int = 6, width: int = 0) -> str:
     """``x`` to ``decimals`` places, right-aligned in ``width``; a value that rounds to
-    zero prints as 0 without a sign (never -0.000000)."""
+    zero prints as 0 without a sign (never -0.000000). With a ``width``, the text keeps
+    a space before it so that columns never run together: a value too wide for it
+    (1e9 mm in a 10-wide column) takes fewer decimals, then exponent notation."""
     x = float("nan") if x is None else float(x)
     if not math.isfinite(x):
         return f"{x:{width}}"
     if round(x, decimals) == 0.0:
         x = 0.0
-    return f"{x:{width}.{decimals}f}"
+    text = f"{x:.{decimals}f}"
+    if width and len(text) >= width:
+        shorter = [f"{x:.{d}f}" for d in range(decimals - 1, -1, -1)] + \
+            [f"{x:.{p}e}" for p in range(max(width - 7, 0), -1, -1)]
+        text = next((t for t in shorter if len(t) < width), shorter[-1])
+        return f"{text:>{width}}" if len(text) < width else " " + text
+    return f"{text:>{width}}"
 
 
 def vector(v, decimals: int = 6) -> str:
@@ -118,30 +127,69 @@ def cell(x) -> str:
     return str(x)
 
 
-def read_csv(path, columns: list[str]) -> np.ndarray:
+def read_csv(path, columns: list[str], max_rows: int | None = None) -> np.ndarray:
     """The named columns of a CSV file with one header row, as an (N, len(columns)) float
     array in the file's row order (other columns are ignored, so a pcm output table can
-    be read back). Raises ValueError naming the file and line on a missing column, a
-    cell that is not a finite number, or no data rows; OSError when it cannot be read.
-    ``path`` may also be an open text stream (its messages then say "CSV")."""
+    be read back). The file (UTF-8, a byte-order mark allowed) is read row by row: at
+    most ``max_rows`` data rows (default :data:`pcm.model.limits.MAX_ROWS`, 100,000) are
+    taken, a longer file being refused at the first row past them. Raises ValueError
+    naming the file and line on a missing column, a cell that is not a finite number,
+    bytes that are not UTF-8, a malformed row, too many rows, or no data rows; OSError
+    when it cannot be read. ``path`` may also be an open text stream (its messages then
+    say "CSV")."""
+    from ..model.limits import MAX_ROWS
+    max_rows = MAX_ROWS if max_rows is None else max_rows
     if hasattr(path, "read"):
-        rows = list(csv.reader(path))
-        path = "CSV"
-    else:
-        with open(path, newline="") as f:
-            rows = list(csv.reader(f))
-    while rows and not any(c.strip() for c in rows[-1]):
-        rows.pop()
-    if not rows:
-        raise ValueError(f"{path}: empty file; expected a header row {','.join(columns)}")
-    head = [c.strip() for c in rows[0]]
-    missing = [c for c in columns if c not in head]
-    if missing:
-        raise ValueError(f"{path}: line 1: missing column(s) {', '.join(missing)}; the header "
-                         f"needs {','.join(columns)} (got {','.join(head)})")
-    idx = [head.index(c) for c in columns]
-    out = np.empty((len(rows) - 1, len(columns)))
-    for r, row in enumerate(rows[1:]):
+        return _read_rows(path, "CSV", columns, max_rows)
+    with open(path, "rb") as f:
+        return _read_rows(_text_lines(f, path), path, columns, max_rows)
+
+
+#: Longest line (bytes) of an input table: a row of a few numbers is far shorter.
+MAX_LINE_BYTES = 65_536
+
+
+def _text_lines(f, path):
+    """The lines of the binary file ``f`` decoded as UTF-8 one by one, so that an error
+    names the line; a line longer than MAX_LINE_BYTES is refused before it is read whole."""
+    for n in itertools.count(1):
+        raw = f.readline(MAX_LINE_BYTES + 1)
+        if not raw:
+            return
+        if len(raw) > MAX_LINE_BYTES:
+            raise ValueError(f"{path}: line {n}: longer than {MAX_LINE_BYTES} bytes")
+        try:
+            yield raw.decode("utf-8-sig" if n == 1 else "utf-8")
+        except UnicodeDecodeError as e:
+            raise ValueError(f"{path}: line {n}: not UTF-8 text (byte "
+                             f"{raw[e.start:e.start + 1]!r} at column {e.start + 1})") from None
+
+
+def _read_rows(lines, path, columns, max_rows) -> np.ndarray:
+    reader = csv.reader(lines)
+    out, idx, line = [], None, 1
+    while True:
+        try:
+            row = next(reader, None)
+        except csv.Error as e:
+            raise ValueError(f"{path}: line {reader.line_num}: not a CSV row ({e})") from None
+        if row is None:
+            break
+        line = reader.line_num
+        if not any(c.strip() for c in row):
+            continue                      # blank lines (trailing ones, say) are skipped
+        if idx is None:
+            head = [c.strip() for c in row]
+            missing = [c for c in columns if c not in head]
+            if missing:
+                raise ValueError(f"{path}: line {line}: missing column(s) {', '.join(missing)}; "
+                                 f"the header needs {','.join(columns)} (got {','.join(head)})")
+            idx = [head.index(c) for c in columns]
+            continue
+        if len(out) == max_rows:
+            raise ValueError(f"{path}: line {line}: more than {max_rows} data rows (the most "
+                             f"an input table may have)")
+        values = np.empty(len(columns))
         for j, k in enumerate(idx):
             cell_text = row[k].strip() if k < len(row) else ""
             try:
@@ -149,12 +197,16 @@ def read_csv(path, columns: list[str]) -> np.ndarray:
             except ValueError:
                 v = float("nan")
             if not math.isfinite(v):
-                raise ValueError(f"{path}: line {r + 2}: column {columns[j]}: expected a "
-                                 f"finite number, got {cell_text!r}")
-            out[r, j] = v
-    if out.shape[0] == 0:
+                raise ValueError(f"{path}: line {line}: column {columns[j]}: expected a "
+                                 f"finite number, got {cell_text[:40]!r}"
+                                 f"{' (cut)' if len(cell_text) > 40 else ''}")
+            values[j] = v
+        out.append(values)
+    if idx is None:
+        raise ValueError(f"{path}: empty file; expected a header row {','.join(columns)}")
+    if not out:
         raise ValueError(f"{path}: no data rows after the header")
-    return out
+    return np.array(out)
 
 
 def write_csv(path, header: list, rows: list) -> None:
