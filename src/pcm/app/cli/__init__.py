@@ -4,7 +4,8 @@ command's handler is a function of a module here (``solve.run``, ``loading.run``
 Exit codes: 0 converged and not flagged; 3 converged but flagged (the result is still
 printed); 1 not converged (stderr says what); 2 bad input (one line on stderr; a library
 ParameterError or PcmWarning names the option its parameter came from); 4 an internal
-error (a bug: the traceback). Exception classes decide them, never message texts."""
+error (a bug: the traceback); 130 interrupted (Ctrl-C: one line, and no file left half
+written). A closed stdout pipe keeps the result's code. Exception classes decide them."""
 
 from __future__ import annotations
 
@@ -20,6 +21,8 @@ from numpy.linalg import LinAlgError
 
 from ... import __version__
 from ...io import files as io_files, json_text
+from ...io.console import (EXIT_INTERRUPTED, internal_error, interrupted, one_line as _one_line,
+                           out as _out, pipe_closed)
 from ...model.design import DesignError
 from ...model.limits import MAX_STEPS as _MAX_STEPS, ParameterError, PcmWarning
 from ...model.poses import POSE_NAMES
@@ -27,7 +30,7 @@ from ...solver.results import ConvergenceError
 from ..extras import MissingExtra
 
 __all__ = ["EXIT_BAD_INPUT", "EXIT_FLAGGED", "EXIT_INTERNAL", "EXIT_NOT_CONVERGED", "EXIT_OK",
-           "JSON_SCHEMAS", "BadInput", "build_parser", "main", "schema_of"]
+           "EXIT_INTERRUPTED", "JSON_SCHEMAS", "BadInput", "build_parser", "main", "schema_of"]
 
 EXIT_OK, EXIT_NOT_CONVERGED, EXIT_BAD_INPUT, EXIT_FLAGGED, EXIT_INTERNAL = 0, 1, 2, 3, 4
 #: The command table (commands.toml): help texts, descriptions, epilogs and options.
@@ -41,11 +44,6 @@ JSON_SCHEMAS = TABLE["json_schemas"]
 
 class BadInput(Exception):
     """Input the CLI refuses; printed as one line, exit code 2."""
-
-
-def _one_line(message) -> str:
-    """An error message on one line (argv tokens or file names may hold line breaks)."""
-    return str(message).replace("\r", "\\r").replace("\n", "\\n")
 
 
 class _Version(argparse.Action):
@@ -151,10 +149,8 @@ def done(args, out: dict, text: str, files: dict | None = None, variant=None, *,
         if getattr(args, param, None):
             io_files.writing(param, getattr(args, param), write)
             written[WRITTEN[param]] = str(getattr(args, param))
-    if getattr(args, "json", False):
-        print(json_text({"schema": schema_of(args, variant), **out, **written}))
-    else:
-        print(text + "".join(f"\n{key}: {path}" for key, path in written.items()))
+    _out(json_text({"schema": schema_of(args, variant), **out, **written}) if getattr(
+        args, "json", False) else text + "".join(f"\n{k}: {p}" for k, p in written.items()))
     said = [failed] if isinstance(failed, str) else list(failed or [])
     for message in said + (flagged if isinstance(flagged, list) else []):
         print(f"pcm: {_one_line(message)}", file=sys.stderr)
@@ -205,18 +201,19 @@ def main(argv=None) -> int:
         except ConvergenceError as e:
             print(f"pcm: {_one_line(e)}", file=sys.stderr)
             return EXIT_NOT_CONVERGED
+        except KeyboardInterrupt:  # Ctrl-C: one line, exit code 130, no traceback
+            return interrupted()
         except LinAlgError:  # a ValueError, but never the user's input: a bug
-            return _internal_error()
+            return internal_error(EXIT_INTERNAL)
         except (BadInput, DesignError, ValueError, MissingExtra) as e:
             text = e.named(flag(args, e.param)) if isinstance(e, ParameterError) else e
             print(f"pcm: error: {_one_line(text)}", file=sys.stderr)
             return EXIT_BAD_INPUT
         except BrokenPipeError:  # the reader (e.g. `| head`) went away: not an error of ours
-            import os
-            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            pipe_closed()
             return EXIT_OK
         except Exception:
-            return _internal_error()
+            return internal_error(EXIT_INTERNAL)
 
 
 def __getattr__(name):  # cli.py's MAX_STEPS, until 0.3 (CHANGELOG.md)
@@ -225,11 +222,3 @@ def __getattr__(name):  # cli.py's MAX_STEPS, until 0.3 (CHANGELOG.md)
     warnings.warn("pcm.app.cli.MAX_STEPS moved to pcm.model.limits", DeprecationWarning, 2)
     return _MAX_STEPS
 
-
-def _internal_error() -> int:
-    """Print the traceback of an unexpected exception as the bug it is; exit code 4."""
-    import traceback
-    traceback.print_exc()
-    print("pcm: internal error (a bug in pcm, not in your input): please report it with "
-          "the command line and the traceback above", file=sys.stderr)
-    return EXIT_INTERNAL
