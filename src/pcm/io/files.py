@@ -154,9 +154,9 @@ def replacing_folder(out, previous=lambda names: not names, param: str = "out"):
     if final.is_dir():
         names = sorted(p.name for p in final.iterdir())
         if not previous(names):
+            shown = ", ".join(names[:3]) + (", ..." if len(names) > 3 else "")
             raise ParameterError(param, f"{out} holds files that are not a previous report's "
-                                        f"({', '.join(names[:3])}{', ...' if len(names) > 3 else ''}); "
-                                        f"give a new or empty folder")
+                                        f"({shown}); give a new or empty folder")
     if not final.parent.is_dir():
         final.parent.mkdir(parents=True, exist_ok=True)
     tmp = _part(final)

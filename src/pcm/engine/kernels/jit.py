@@ -19,7 +19,9 @@ numba's own checks (its version, the CPU, each function's signature) still apply
 The folder is handed to numba through ``numba.config.CACHE_DIR`` (the documented
 ``NUMBA_CACHE_DIR`` setting) while each kernel is decorated, and restored at once, so
 other numba code in the process keeps its own cache. If the folder cannot be created or
-written, the kernels compile in memory and pcm says so once on stderr.
+written, or is not the user's alone (another owner, or writable by its group or others:
+numba unpickles its files), the kernels compile in memory and pcm says so once on
+stderr. pcm creates it with mode 700.
 
 A compile on an empty folder takes about a minute on 2 cores; a first use says so on a
 terminal (:func:`announce`).
@@ -62,7 +64,15 @@ def cache_folder() -> Path | None:
     written (the kernels then compile in memory; said once on stderr)."""
     folder = _user_cache() / f"kernels-{binding.source_digest()[:16]}"
     try:
-        folder.mkdir(parents=True, exist_ok=True)
+        folder.parent.mkdir(parents=True, exist_ok=True)
+        folder.mkdir(mode=0o700, exist_ok=True)
+        unsafe = _not_private(folder)
+        if unsafe:
+            log.warning("pcm: the kernel cache at %s is %s, so its files (which numba "
+                        "unpickles) could be another user's; the kernels compile in memory. "
+                        "Remove the folder, or make it yours alone (chmod go-w), or set "
+                        "PCM_CACHE_DIR to a folder of your own.", folder, unsafe)
+            return None
         probe = folder / f".probe-{os.getpid()}"
         probe.write_bytes(b"")
         probe.unlink()
@@ -73,6 +83,20 @@ def cache_folder() -> Path | None:
                     folder, e)
         return None
     return folder
+
+
+def _not_private(folder: Path) -> str:
+    """Why ``folder`` is not the user's alone ("owned by uid 0", "writable by others"),
+    or "" when it is (or the system has no owners and modes: Windows)."""
+    if not hasattr(os, "getuid"):
+        return ""
+    st = os.stat(folder)
+    if st.st_uid != os.getuid():
+        return f"owned by uid {st.st_uid}, not you (uid {os.getuid()})"
+    if st.st_mode & 0o022:
+        who = "others" if st.st_mode & 0o002 else "its group"
+        return f"writable by {who} (mode {st.st_mode & 0o777:o})"
+    return ""
 
 
 @contextlib.contextmanager
