@@ -211,7 +211,7 @@ class Design:
 def _check_leg_count(n: int, where: str) -> None:
     if n > MAX_LEGS:
         raise DesignError(f"{where}: at most {MAX_LEGS} legs, got {n} (a solve's cost grows "
-                          f"with the cube of the legs: 100 legs took 26 s a check)")
+                          f"with the cube of the legs: 64 legs took 6.6 s a check)")
 
 
 def _check_design(d: Design) -> None:

@@ -24,10 +24,11 @@ MAX_STEPS = 1_000
 #: The live server (``pcm serve``) takes the same cap.
 MAX_FRAMES = 5_000
 #: Most legs a design may have (real ones have 3 to 12): a solve's cost grows with the
-#: cube of the legs (each Newton step's dense system); a ``pcm design check`` whose
-#: solves run their 60 iterations took 0.7 s at 24 legs, 2.4 s at 48 and 26 s at 100,
-#: and a 1,000-leg one ran for ten minutes without output.
-MAX_LEGS = 64
+#: cube of the legs (each Newton step's dense system), and a solve is one compiled call
+#: that Ctrl-C cannot cut short. A Newton solve that runs its 60 iterations took 0.23 s
+#: at 32 legs, 0.66 s at 48 and 1.3 s at 64 (``pcm design check``, five of them: 1.2 s,
+#: 3.3 s, 6.6 s); a 1,000-leg design check ran for ten minutes without output.
+MAX_LEGS = 32
 #: Most data rows an input table (CSV: poses, lengths, loads) may have; the file is
 #: read row by row and refused at row MAX_ROWS + 1, before it fills memory.
 MAX_ROWS = 100_000
