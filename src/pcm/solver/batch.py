@@ -13,6 +13,7 @@ degrees, N).
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -262,7 +263,9 @@ class Batch:
 
     def to_npz(self, path) -> None:
         """Write every array to a NumPy .npz file (SI units; flags as strings joined by
-        '+'; a grid's axes as grid_a, grid_b)."""
+        '+'; a grid's axes as grid_a, grid_b), whole or not at all (see
+        :func:`pcm.io.files.atomic_open`). As numpy does, ".npz" is added to a ``path``
+        without it."""
         extra = {}
         if self.verdicts:
             extra = dict(stable=self.stable, admissible=self.admissible,
@@ -273,10 +276,13 @@ class Batch:
         if self.grid is not None:
             extra.update(grid_vary=np.array(self.vary), grid_a=self.a, grid_b=self.b,
                          grid_nominal=self.nominal)
-        np.savez(path, kind=self.kind, inputs=self.inputs, lengths=self.lengths,
-                 tensions=self.tensions, position=self.position, rotvec=self.rotvec,
-                 converged=self.converged, residual=self.residual,
-                 iterations=self.iterations, **extra)
+        from ..io.files import atomic_open
+        path = os.fspath(path)
+        with atomic_open(path if path.endswith(".npz") else path + ".npz", "wb") as f:
+            np.savez(f, kind=self.kind, inputs=self.inputs, lengths=self.lengths,
+                     tensions=self.tensions, position=self.position, rotvec=self.rotvec,
+                     converged=self.converged, residual=self.residual,
+                     iterations=self.iterations, **extra)
 
     def to_csv(self, path) -> None:
         """Write one row per point in user units. A list: the pose x_mm .. rz_deg (mm,
