@@ -188,13 +188,20 @@ def test_render_writes_the_path_it_reports(tmp_path, capsys):
     assert sorted(os.listdir(tmp_path)) == ["adir", "fig"]
 
 
-def test_a_report_folder_with_other_files_is_refused_before_work(tmp_path, capsys):
+def test_a_report_folder_with_other_files_is_refused_before_work(tmp_path, capsys,
+                                                                monkeypatch):
     out = tmp_path / "mine"
     out.mkdir()
     (out / "notes.txt").write_text("mine")
     code, dt, cap = timed_main(capsys, ["report", "--out", str(out)])
     assert code == 2 and dt < FAST and "not a previous report's (notes.txt)" in cap.err
     assert os.listdir(out) == ["notes.txt"] and os.listdir(tmp_path) == ["mine"]
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    monkeypatch.chdir(empty)      # replacing the current folder would pull it away
+    code, _, cap = timed_main(capsys, ["report", "--out", "."])
+    assert code == 2 and "it is the current folder or holds it" in cap.err
+    assert os.listdir(empty) == [] and sorted(os.listdir(tmp_path)) == ["empty", "mine"]
 
 
 def test_a_closed_stdout_keeps_the_exit_code():

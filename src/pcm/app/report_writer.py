@@ -24,7 +24,8 @@ from ..io import files
 from ..io.progress import Progress
 from ..solver.results import ConvergenceError
 
-__all__ = ["ReportWriter", "ReportPath", "NotComputed", "md_matrix", "md_table", "report_date"]
+__all__ = ["ReportWriter", "ReportPath", "NotComputed", "md_matrix", "md_table", "report_date",
+           "is_report_folder"]
 
 
 def report_date() -> str:
@@ -146,7 +147,9 @@ class ReportWriter:
         say = bar.stage if bar is not None else (progress or (lambda m: None))
         folder = files.replacing_folder(out, is_report_folder)
         r = cls(Path(folder.__enter__()), design, say, bar, pool=pool)
-        r.final, r._folder = files.folder_target(out), folder
+        # the path printed: as given, or a link's target (the folder written)
+        r.final = files.folder_target(out) if Path(out).is_symlink() else Path(out)
+        r._folder = folder
         return r
 
     def __enter__(self) -> "ReportWriter":

@@ -19,7 +19,7 @@ import numpy as np
 
 __all__ = ["MM", "DEG", "NMM", "POSE_COLUMNS", "LOAD_COLUMNS", "TWIST_ROWS", "WRENCH_ROWS", "POSE_UNITS",
            "SIGNIFICANT", "pose_user", "to_list", "json_text", "read_csv", "write_csv", "cell", "fixed", "vector",
-           "zero_noise", "not_converged"]
+           "zero_noise", "not_converged", "MAX_LINE_BYTES"]
 
 #: SI -> user units: m -> mm, rad -> deg, N m -> N mm.
 MM = 1e3

@@ -130,10 +130,10 @@ def _umask() -> int:
 
 
 def folder_target(out) -> Path:
-    """The folder that :func:`replacing_folder` replaces for ``out``: ``out``, or the
-    folder a symbolic link ``out`` points to."""
+    """The folder that :func:`replacing_folder` replaces for ``out``: ``out`` (absolute),
+    or the folder a symbolic link ``out`` points to."""
     out = Path(out)
-    return Path(os.path.realpath(out)) if out.is_symlink() else out
+    return Path(os.path.realpath(out) if out.is_symlink() else os.path.abspath(out))
 
 
 @contextmanager
@@ -146,8 +146,14 @@ def replacing_folder(out, previous=lambda names: not names, param: str = "out"):
     ``previous(names)``: whether a folder ``out`` that exists, holding the files
     ``names``, may be replaced (default: only an empty one); else a ParameterError
     naming ``param``, raised before the block runs. A symbolic link ``out`` to a folder
-    is followed: its target, :func:`folder_target`, is replaced (the link is kept)."""
+    is followed: its target, :func:`folder_target`, is replaced (the link is kept). The
+    current folder and its parents are refused (replacing them would pull the folder
+    from under the shell that runs pcm)."""
     out, final = Path(out), folder_target(out)
+    cwd = Path(os.path.realpath(os.getcwd()))
+    if Path(os.path.realpath(final)) in (cwd, *cwd.parents):
+        raise ParameterError(param, f"cannot replace {out}: it is the current folder or "
+                                    f"holds it; give a new folder")
     if final.exists() and not final.is_dir():
         raise ParameterError(param, f"cannot write the folder {out} (a file of that name "
                                     f"exists)")

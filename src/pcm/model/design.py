@@ -26,7 +26,8 @@ from .poses import POSE_NAMES, check_pose_names
 from .rod import Rod
 
 __all__ = ["Leg", "Design", "DesignError", "load_design", "design_from_dict",
-           "pattern_points", "BASE_JOINTS", "PLATFORM_JOINTS"]
+           "pattern_points", "BASE_JOINTS", "PLATFORM_JOINTS", "check_toml_shape",
+           "MAX_FILE_BYTES", "MAX_LINE_CHARS", "MAX_DEPTH"]
 
 #: Base joints (the kernels have a code for each: pcm.engine.packing maps them).
 BASE_JOINTS = ("torsion-free", "clamped", "spherical")
