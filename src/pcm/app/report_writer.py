@@ -139,10 +139,10 @@ class ReportWriter:
         empty or a previous report: report.md and PNG figures; other files are a
         ParameterError ``out``), and is removed when the writer's ``with`` block raises
         (Ctrl-C included), so ``out`` never holds a part of a report or two runs' files.
-        progress: True shows a
-        line per stage and bars on stderr when it is a terminal; a callable is called
-        with each stage's description; None or False: silent. pool: an Executor for
-        the work computed ahead (:meth:`ahead`), or None (all in this process)."""
+        progress: True shows a line per stage and bars on stderr when it is a terminal;
+        a callable is called with each stage's description; None or False: silent.
+        pool: an Executor for the work computed ahead (:meth:`ahead`), or None (all in
+        this process)."""
         bar = Progress() if progress is True else None
         say = bar.stage if bar is not None else (progress or (lambda m: None))
         folder = files.replacing_folder(out, is_report_folder)

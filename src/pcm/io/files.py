@@ -123,12 +123,6 @@ def write_text(path, text: str, encoding: str = "utf-8") -> None:
         f.write(text)
 
 
-def _umask() -> int:
-    old = os.umask(0o022)
-    os.umask(old)
-    return old
-
-
 def folder_target(out) -> Path:
     """The folder that :func:`replacing_folder` replaces for ``out``: ``out`` (absolute),
     or the folder a symbolic link ``out`` points to."""
@@ -140,7 +134,7 @@ def folder_target(out) -> Path:
 def replacing_folder(out, previous=lambda names: not names, param: str = "out"):
     """A new, empty folder beside ``out`` to write into (yielded as a Path); when the block
     ends without an exception it replaces ``out`` as a whole (the old folder is removed,
-    the new one renamed in its place with the umask's mode bits), and when it raises it
+    the new one renamed in its place), and when it raises it
     is removed and ``out`` keeps what it had, so ``out`` never mixes two runs.
 
     ``previous(names)``: whether a folder ``out`` that exists, holding the files
@@ -166,10 +160,9 @@ def replacing_folder(out, previous=lambda names: not names, param: str = "out"):
     if not final.parent.is_dir():
         final.parent.mkdir(parents=True, exist_ok=True)
     tmp = _part(final)
-    tmp.mkdir(0o700)
+    tmp.mkdir(0o777)                     # the umask's mode bits, as mkdir gives
     try:
         yield tmp
-        os.chmod(tmp, 0o777 & ~_umask())
         old = _part(final) if final.exists() else None
         with _no_interrupt():
             if old is not None:
