@@ -31,18 +31,20 @@ FAST = 2.0      # s: what the issue allows for a refusal
 STOP = 1.0      # s: from SIGINT to the process's end
 
 
-def _pattern(legs: int, lengths: bool = True) -> str:
-    nominal = f"lengths_mm = [{', '.join(['406.0'] * legs)}]\n" if lengths else ""
-    return (f'name = "p{legs}"\n[rod]\ndiameter_mm = 1.3\nyoungs_modulus_GPa = 207.0\n'
-            f'poisson_ratio = 0.305\ndensity_kg_m3 = 7800.0\n[nominal]\n'
-            f'position_mm = [0.0, 0.0, 400.0]\n{nominal}[pattern]\nlegs = {legs}\n'
-            f'base_radius_mm = 87\nbase_joint = "torsion-free"\nplatform_joint = "clamped"\n')
+HEAD = ('name = "many"\n[rod]\ndiameter_mm = 1.3\nyoungs_modulus_GPa = 207.0\n'
+        'poisson_ratio = 0.305\ndensity_kg_m3 = 7800.0\n[nominal]\n'
+        'position_mm = [0.0, 0.0, 400.0]\n')
+
+
+def _pattern(legs: int) -> str:
+    """A [pattern] design of ``legs`` legs with nominal lengths (so check solves)."""
+    return (HEAD + f"lengths_mm = [{', '.join(['406.0'] * legs)}]\n[pattern]\nlegs = {legs}\n"
+            'base_radius_mm = 87\nbase_joint = "torsion-free"\nplatform_joint = "clamped"\n')
 
 
 def _legs(n: int) -> str:
-    return _pattern(1, lengths=False).replace("[pattern]\nlegs = 1\nbase_radius_mm = 87\n"
-                                              'base_joint = "torsion-free"\n'
-                                              'platform_joint = "clamped"\n', "") + "".join(
+    """A design of ``n`` [[leg]] tables."""
+    return HEAD + "".join(
         f"[[leg]]\nbase_mm = [{100 * math.cos(k / n * 6.283):.6f}, "
         f"{100 * math.sin(k / n * 6.283):.6f}, 0]\nplatform_mm = [0, 0, 0]\n"
         f'base_joint = "clamped"\nplatform_joint = "clamped"\n' for k in range(n))
