@@ -52,6 +52,7 @@ from . import html_view
 from ..analysis.reference import with_reference
 from ..io import MM, units
 from ..model.design import Design
+from ..model.limits import MAX_FRAMES  # time steps a simulate message may ask for (the CLI's)
 from ..solver.results import ConvergenceError, Solution
 from ..solver.statics import LIMITS, MIN_LENGTH
 from ..solver.tracking import Tracker
@@ -67,7 +68,6 @@ MESSAGE_LIMITS = {"position_mm": LIMITS["length"] * MM, "lengths_mm": LIMITS["le
                   "force_N": LIMITS["force"], "moment_Nmm": LIMITS["moment"] * MM}
 
 MAX_CSV = 2_000_000          # characters of CSV a simulate message may carry
-MAX_FRAMES = 5_000           # time steps a simulate message may ask for
 #: What the rods are coloured by (pcm.app.plot.COLOR_BY): the equivalent strain (%), on
 #: a scale from 0 to the rods' yield strain (or 1% where none is set), the same for
 #: every state, so a leg nearing its limit shows it.
