@@ -188,7 +188,7 @@ def test_report_in_process(tmp_path, capsys, monkeypatch):
     for title in ("Nominal equilibrium", "Workspace maps", "Critical loads", "Design summary"):
         assert any(x.endswith(f"] {title} ...") for x in stages), title
     assert set(lines[:-1]) == set(stages) | set(bars) and lines[-1] == ""
-    assert any("grid points [" in x for x in bars) and any("load steps [" in x for x in bars)
+    assert any("grid points:" in x for x in bars) and any("load steps:" in x for x in bars)
 
 
 def test_report_bad_options(tmp_path, capsys):

@@ -80,19 +80,26 @@ def test_the_prototype_recovers_a_known_wrench(robot, lengths_mm, w):
     assert s.singular_values.shape == (6,) and s.singular_values.min() > 0.1
 
 
+def _wrench_differences(design, L, w, guess, h=1e-4):
+    """dT/dW (n, 6) by central differences of forward solves at lengths L (m), each
+    wrench component of w moved by +-h (N or N m), warm-started from ``guess``."""
+    out = np.zeros((len(L), 6))
+    for k in range(6):
+        t = []
+        for step in (h, -h):
+            wk = np.array(w, dtype=float)
+            wk[k] += step
+            t.append(pcm.forward(design, L, force=wk[:3], moment=wk[3:], guess=guess).tensions)
+        out[:, k] = (t[0] - t[1]) / (2 * h)
+    return out
+
+
 def test_exact_sensitivities_match_finite_differences(robot, loaded):
     """A = dT/dW and B = dT/dL (wrench held) against central differences of forward solves
     (step 1e-4 N or N m, 1e-6 m: truncation 1e-8 relative, the solves' noise below)."""
     A, B, PW, PL = wrench_maps(loaded)
     w = np.r_[loaded.force, loaded.moment]
-    Afd = np.zeros_like(A)
-    for k in range(6):
-        t = []
-        for h in (1e-4, -1e-4):
-            wk = w.copy()
-            wk[k] += h
-            t.append(pcm.forward(robot, L_BENT, force=wk[:3], moment=wk[3:], guess=loaded).tensions)
-        Afd[:, k] = (t[0] - t[1]) / 2e-4
+    Afd = _wrench_differences(robot, L_BENT, w, loaded)
     Bfd = np.zeros_like(B)
     for k in range(6):
         t = []
@@ -118,14 +125,7 @@ def test_spherical_bases_tension_gradient(robot):
     w = np.array([0.1, -0.1, -0.5, 2e-3, 0.0, 1e-3])
     sol = pcm.forward(d, L, force=w[:3], moment=w[3:]).check()
     A = wrench_maps(sol)[0]
-    Afd = np.zeros_like(A)
-    for k in range(6):
-        t = []
-        for h in (1e-4, -1e-4):
-            wk = w.copy()
-            wk[k] += h
-            t.append(pcm.forward(d, L, force=wk[:3], moment=wk[3:], guess=sol).tensions)
-        Afd[:, k] = (t[0] - t[1]) / 2e-4
+    Afd = _wrench_differences(d, L, w, sol)
     assert np.abs(A - Afd).max() < 1e-6 * np.abs(A).max()
     s = sense(d, L, sol.tensions)
     assert s.converged and _scaled_error(s.wrench, w, 0.087) < 1e-6
