@@ -7,7 +7,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 import pcm
-from pcm.app.mesh import SIDES, export_mesh, robot_meshes
+from pcm.app.mesh import SIDES, export_frames, export_mesh, robot_meshes
 
 trimesh = pytest.importorskip("trimesh")   # the mesh extra (in the test extra)
 
@@ -88,3 +88,44 @@ def test_render_writes_a_mesh_and_refuses_an_unknown_suffix(tmp_path, capsys):
     assert out.stat().st_size > 10_000 and f"mesh: {out}" in capsys.readouterr().out
     assert main(["render", "--position", "0", "0", "400", "--mesh", str(tmp_path / "r.ply")]) == 2
     assert ".glb, .obj, .stl" in capsys.readouterr().err
+
+
+def test_a_simulation_exports_one_obj_a_frame(tmp_path):
+    """export_frames writes frame_0000.obj, ... (every 5th of 41 time steps: 9 files),
+    each loading with trimesh with its part (one leg: no plates); each tube's rings lie at the rod radius
+    from the frame's centreline (1e-12 m: cross-sections by parallel transport, frames
+    orthonormal to 1e-12), and the rod moves between the first and last frame (the
+    load pulse of tests/test_plot.py's swaying wire)."""
+    from pcm.app.mesh import _parts, _transported
+    from pcm.solver import dynamics
+
+    from .test_dynamics import one_leg, pulse
+    d = one_leg()
+    sim = dynamics.simulate(d, [0.25], 1 / 400, 0.1, alpha=-0.5,
+                            load=pulse([0.05, 0.02, 0, 0, 0, 0], 0.05))
+    paths = export_frames(sim, tmp_path / "frames", every=5)
+    assert [p.name for p in paths] == [f"frame_{k:04d}.obj" for k in range(9)]
+    for k, path in zip(range(0, len(sim.times), 5), paths):
+        scene = trimesh.load(path, force="scene")
+        assert set(scene.geometry) == {"leg 1"}        # one leg spans no plate
+        p = np.asarray(sim.rods[k][0])
+        R = _transported(p)
+        assert np.abs(np.einsum("kji,kjl->kil", R, R) - np.eye(3)).max() < 1e-12  # orthonormal
+        v = _parts(d, [p], [R], np.eye(3), "m")["leg 1"][0]
+        rings = v[:-2].reshape(len(p), SIDES, 3)
+        r = d.legs[0].rod.diameter / 2
+        assert np.abs(np.linalg.norm(rings - p[:, None], axis=2) - r).max() <= 1e-12
+    assert np.abs(np.asarray(sim.rods[-1][0]) - np.asarray(sim.rods[0][0])).max() > 1e-5
+
+
+def test_simulate_writes_its_frames_as_meshes(tmp_path, capsys):
+    """pcm simulate --mesh-frames DIR: one OBJ a time step (0.05 s at dt = 0.01 s: 6)."""
+    from pcm.app.cli import main
+    lengths = tmp_path / "L.csv"
+    lengths.write_text("time_s," + ",".join(f"L{i}_mm" for i in range(1, 7)) + "\n"
+                       "0,406,406,406,406,406,406\n0.05,407,406,406,406,406,406\n")
+    out = tmp_path / "frames"
+    assert main(["simulate", "--lengths-file", str(lengths), "--dt", "0.01", "--duration",
+                 "0.05", "--mesh-frames", str(out)]) == 0
+    assert sorted(p.name for p in out.iterdir()) == [f"frame_{k:04d}.obj" for k in range(6)]
+    assert f"mesh_frames: {out}" in capsys.readouterr().out

@@ -15,6 +15,7 @@ import numpy as np
 
 from ..model.design import Design, DesignError
 from ..model.limits import ParameterError
+from ..solver.statics import forward
 
 __all__ = ["NO_REFERENCE", "with_reference", "reference_pose", "reference_lengths"]
 
@@ -43,7 +44,7 @@ def with_reference(design: Design, position=None, rotation=None, lengths=None, *
     elif design.nominal_position is None and design.nominal_lengths is None:
         raise DesignError(f"design {design.name!r}: {NO_REFERENCE}")
     if pose and design.nominal_position is None:
-        sol = design.forward(design.nominal_lengths).check()
+        sol = forward(design, design.nominal_lengths).check()
         design = design.with_nominal(sol.position, sol.rotvec, design.nominal_lengths)
     return design
 

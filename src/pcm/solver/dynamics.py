@@ -49,6 +49,7 @@ from ..model.limits import MAX_FRAMES, check_frames, check_steps
 from ..engine.kernels import dynamics as kd
 from ..engine.kernels.jit import announce
 from ..engine.kernels.layout import NPZ, NSINFO, NY_DYN, NZ_DYN, SI_ITER, SI_JAC, SI_OK, SI_RES
+from .statics import forward
 from .verdicts import frames_flags
 
 __all__ = ["Simulation", "Table", "bdf_alpha", "simulate", "grid_steps",
@@ -307,7 +308,7 @@ class _Stepper:
         self.G = np.zeros((n, 3))
         self.ph = np.zeros(NPZ)
         self.Lh = np.zeros(n)
-        sol = design.forward(self.L, force=force0[:3], moment=force0[3:], verdicts=False)
+        sol = forward(design, self.L, force=force0[:3], moment=force0[3:], verdicts=False)
         sol.check()
         self.R_ref = np.array(sol.R)
         self.plat = packing.platform_array(design, self.R_ref)

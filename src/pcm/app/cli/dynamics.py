@@ -49,5 +49,6 @@ def simulate(args) -> int:
                             progress=Progress(not args.json, label="simulate: time steps"))
     return done(args, sim.to_dict(), sim.text(), {
         "out": figure("figure_simulation", sim),
-        "html": later("html_view", "write_animation", sim), "csv": sim.to_csv},
+        "html": later("html_view", "write_animation", sim), "csv": sim.to_csv,
+        "mesh_frames": later("mesh", "export_frames", sim)},
                 failed=None if sim.completed else sim.message, flagged=any(sim.flags))
