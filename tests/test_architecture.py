@@ -192,7 +192,9 @@ def test_no_literal_slot_outside_the_layout():
 def test_type_checkers_see_every_lazy_export():
     """pcm/__init__.py loads its public names on first use (PEP 562); its imports under
     ``TYPE_CHECKING`` name exactly the same names from the same modules, so that type
-    checkers and IDEs see what ``pcm.<name>`` is."""
+    checkers and IDEs see what ``pcm.<name>`` is; the public modules reached under
+    another name (``pcm.viewer``, ``_MODULES``) are imported there as modules of their
+    package."""
     import pcm
     tree = ast.parse((SRC / "__init__.py").read_text())
     seen = {}
@@ -201,7 +203,9 @@ def test_type_checkers_see_every_lazy_export():
             for imp in node.body:
                 assert isinstance(imp, ast.ImportFrom) and imp.level == 1
                 seen.update({a.name: imp.module for a in imp.names})
-    assert seen == pcm._HOME
+    modules = {name: home.rsplit(".", 1)[0] for name, home in pcm._MODULES.items()}
+    assert seen == {**pcm._HOME, **modules}
+    assert set(pcm._HOME).isdisjoint(pcm._MODULES)
     assert (SRC / "py.typed").exists()
 
 

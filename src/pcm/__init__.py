@@ -37,6 +37,7 @@ if TYPE_CHECKING:
     from .solver.verdicts import Flag
     from .app.mesh import export_mesh
     from .analysis.calibration import calibrate
+    from .app import viewer
 
 #: Each public name and the module that defines it.
 _HOME = {
@@ -57,6 +58,10 @@ _HOME = {
     "calibrate": "analysis.calibration",
 }
 
+#: Public modules reached as ``pcm.<name>`` that live in a wing under another name:
+#: ``pcm.viewer`` is :mod:`pcm.app.viewer` (``pcm.viewer.show(design, solution)``).
+_MODULES = {"viewer": "app.viewer"}
+
 __all__ = list(_HOME)
 #: The version, in this one place (pyproject.toml reads it).
 __version__ = "0.2.0"
@@ -69,6 +74,10 @@ def __getattr__(name: str):
         value = getattr(importlib.import_module(f".{_HOME[name]}", __name__), name)
         globals()[name] = value
         return value
+    if name in _MODULES:
+        value = importlib.import_module(f".{_MODULES[name]}", __name__)
+        globals()[name] = value
+        return value
     if not name.startswith("__"):
         try:
             return importlib.import_module(f".{name}", __name__)
@@ -79,7 +88,7 @@ def __getattr__(name: str):
 
 
 def __dir__():
-    return sorted(set(globals()) | set(_HOME))
+    return sorted(set(globals()) | set(_HOME) | set(_MODULES))
 
 
 class _Package(types.ModuleType):

@@ -3,7 +3,8 @@
 :mod:`pcm.app.serve`): starlette, uvicorn and websockets; ``mesh``, the robot's meshes
 (:func:`pcm.app.mesh.export_mesh`, ``pcm render --mesh``): trimesh; ``dask`` (checked by
 ``pcm study --executor dask``; for :func:`pcm.sweep` a Dask executor is the caller's);
-``optimise``, ``pcm study --optimise``: optuna.
+``optimise``, ``pcm study --optimise``: optuna; ``viser``, the robotics viewer
+(:mod:`pcm.app.viewer`, ``pcm.viewer.show``): viser.
 """
 
 from __future__ import annotations
@@ -17,7 +18,8 @@ DISTRIBUTION = "pcm-robotics"
 
 #: Each extra a feature checks for, and the modules it brings.
 EXTRAS = {"serve": ("starlette", "uvicorn", "websockets"), "mesh": ("trimesh",),
-          "dask": ("dask", "distributed"), "optimise": ("optuna",)}
+          "dask": ("dask", "distributed"), "optimise": ("optuna",),
+          "viser": ("viser",)}
 
 
 class MissingExtra(ImportError):
