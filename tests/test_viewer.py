@@ -15,7 +15,7 @@ import pcm
 from pcm.app import extras, html_view
 
 if importlib.util.find_spec("viser") is None:
-    if os.environ.get("CI", "").lower() == "true":   # the test extra brings it: CI must run these
+    if os.environ.get("CI", "").lower() == "true":   # the test extra brings it to CI
         pytest.fail("viser is missing: pip install -e \".[test]\"", pytrace=False)
     pytest.skip("the viser extra is not installed", allow_module_level=True)
 
@@ -52,7 +52,8 @@ def test_show_draws_the_scene_description(prototype):
             assert np.abs(seg[:, 0] - p[:-1]).max() < 1e-6      # float32
             assert np.abs(seg[-1, 1] - p[-1]).max() < 1e-6
         assert np.allclose(nodes["platform_frame"].position, sol.position, atol=1e-7)
-        assert nodes["plates/platform"].vertices.shape == (len(scene["plates"][1]["points"]) + 1, 3)
+        n = len(scene["plates"][1]["points"])
+        assert nodes["plates/platform"].vertices.shape == (n + 1, 3)     # a fan
 
 
 def test_the_live_sliders_move_the_robot_and_a_bad_target_keeps_it(live_view, prototype):
@@ -67,12 +68,14 @@ def test_the_live_sliders_move_the_robot_and_a_bad_target_keeps_it(live_view, pr
     assert view.last_reply["status"] == "ok", view.status.value
     after = _rods(view)
     assert max(np.abs(a - b).max() for a, b in zip(after, before)) > 5e-3
-    assert view.scene.nodes["platform_frame"].position[0] == pytest.approx(x0 + 0.010, abs=1e-6)
+    assert view.scene.nodes["platform_frame"].position[0] == pytest.approx(x0 + 0.010,
+                                                                           abs=1e-6)
     assert view.session.good.position[0] == pytest.approx(x0 + 0.010, abs=1e-9)
 
     view.controls["rx"].value = 45.0                              # beyond the fold
     assert view.last_reply["status"] == "unreachable"
-    assert view.status.value.startswith("unreachable") and "last good state" in view.status.value
+    assert view.status.value.startswith("unreachable")
+    assert "last good state" in view.status.value
     assert all(np.array_equal(a, b) for a, b in zip(_rods(view), after))
 
     view.controls["rx"].value = 0.0
@@ -90,7 +93,8 @@ def test_pcm_viewer_is_the_app_module_and_the_extra_is_named():
     assert extras.EXTRAS["viser"] == ("viser",)
     import tomllib
     from pathlib import Path
-    project = tomllib.loads((Path(__file__).parents[1] / "pyproject.toml").read_text())["project"]
+    text = (Path(__file__).parents[1] / "pyproject.toml").read_text()
+    project = tomllib.loads(text)["project"]
     optional = project["optional-dependencies"]
     assert optional["viser"][0].startswith("viser") and "viser" in optional["test"][-1]
     assert not any(d.startswith("viser") for d in project["dependencies"])   # an extra only

@@ -43,7 +43,8 @@ HOST = "127.0.0.1"           # loopback unless the caller says otherwise
 
 def _rgba(css: str) -> tuple[tuple[int, int, int], float]:
     """((r, g, b) 0-255, alpha) of ``rgba(r, g, b, a)`` (html_view's plate colours)."""
-    m = re.fullmatch(r"rgba\(\s*([\d.]+),\s*([\d.]+),\s*([\d.]+),\s*([\d.]+)\)", css.strip())
+    m = re.fullmatch(r"rgba\(\s*([\d.]+),\s*([\d.]+),\s*([\d.]+),\s*([\d.]+)\)",
+                     css.strip())
     if m is None:
         r, g, b = to_rgb(css)
         return (round(255 * r), round(255 * g), round(255 * b)), 1.0
@@ -159,7 +160,8 @@ def draw_scene(server, scene: dict, root: str = "/pcm") -> Scene:
 
 
 def _pose_text(pose: dict) -> str:
-    fmt = lambda v, d: ", ".join(f"{round(x, d) + 0.0:.{d}f}" for x in v)  # noqa: E731 (no -0.00)
+    def fmt(v, d):                               # + 0.0: no "-0.00"
+        return ", ".join(f"{round(x, d) + 0.0:.{d}f}" for x in v)
     lines = [f"**position** (mm): {fmt(pose['position_mm'], 2)}",
              f"**rotation** (deg): {fmt(pose['rotation_deg'], 2)}",
              f"**lengths** (mm): {fmt(pose['lengths_mm'], 1)}",
@@ -229,10 +231,10 @@ class Viewer:
                 value = float(pose[key][k])
                 unit = "mm" if key.endswith("_mm") else "deg"
                 self.controls[name] = gui.add_slider(
-                    f"{name} ({unit})", min=float(min(lo, value)), max=float(max(hi, value)),
-                    step=step, initial_value=round(value, 3))
+                    f"{name} ({unit})", min=float(min(lo, value)),
+                    max=float(max(hi, value)), step=step, initial_value=round(value, 3))
         with gui.add_folder("platform force"):
-            for k, name in enumerate(("fx", "fy", "fz")):
+            for name in ("fx", "fy", "fz"):
                 self.controls[name] = gui.add_number(f"{name} (N)", 0.0, step=0.1)
         self.status = gui.add_text("status", hello["state"].get("verdict", "ok"),
                                    multiline=True, disabled=True)
@@ -299,7 +301,8 @@ def show(design, solution=None, *, port: int | None = None, host: str = HOST,
     import viser
 
     if live and color_by not in (None, COLOR_BY):
-        raise ValueError(f"color_by: the live view colours by {COLOR_BY!r}, got {color_by!r}")
+        raise ValueError(f"color_by: the live view colours by {COLOR_BY!r}, "
+                         f"got {color_by!r}")
     server = viser.ViserServer(host=host, port=8080 if port is None else port,
                                label=f"pcm: {design.name}")
     try:
