@@ -12,6 +12,7 @@ fail."""
 import json
 import os
 import re
+import sys
 import time
 from pathlib import Path
 
@@ -82,6 +83,10 @@ def test_the_python3_kernel_starts_from_this_environment():
     assert "python3" in specs, f"no python3 kernel: {specs}"
     spec = KernelSpecManager().get_kernel_spec("python3")
     assert "ipykernel" in " ".join(spec.argv), spec.argv
+    python = spec.argv[0]
+    assert python in ("python", f"python{sys.version_info[0]}") or (
+        Path(python).resolve() == Path(sys.executable).resolve()), (
+        f"the python3 kernel ({spec.resource_dir}) runs {python}, not {sys.executable}")
 
 
 @pytest.mark.xdist_group("notebooks")
@@ -101,7 +106,9 @@ def test_notebook_runs(name, tmp_path):
     try:
         client.execute()
     except CellExecutionError as e:
-        pytest.fail(f"{name}.ipynb: a cell raised:\n{e}", pytrace=False)
+        plain = re.sub(r"\x1b\[[0-9;]*m", "", str(e))     # the traceback without colours
+        pytest.fail(f"{name}.ipynb: a cell raised {e.ename}: {e.evalue}\n{plain}",
+                    pytrace=False)
     seconds = time.perf_counter() - t0
     first = next(c for c in nb.cells if c.cell_type == "code")
     text = "".join(o.get("text", "") for o in first.outputs if o.output_type == "stream")
