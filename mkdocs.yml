@@ -10,12 +10,15 @@ strict: true
 theme:
   name: mkdocs
   navigation_depth: 3
+  # Code is coloured by pygments at build time (pymdownx.highlight, docs/css/pygments.css):
+  # the theme's highlight.js would load from a CDN, and the site should work offline.
+  highlightjs: false
+extra_css:
+  - css/pygments.css
 # docs_hooks.py: pages cut from README.md and CHANGELOG.md (<!-- include: ... -->) and
 # examples/notebooks/*.ipynb rendered as pages (without executing them) when present.
 hooks:
   - docs_hooks.py
-exclude_docs: |
-  *.py
 validation:
   # Every relative link must name a page or file in docs/, and every #anchor one of its
   # headings; links to files outside docs/ (README.md, examples/) are written as code.
