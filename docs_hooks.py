@@ -23,6 +23,7 @@ from pathlib import Path
 
 from markdown import Extension
 from markdown.preprocessors import Preprocessor
+from mkdocs.exceptions import PluginError
 from mkdocs.plugins import event_priority
 from mkdocs.structure.files import File
 
@@ -48,7 +49,7 @@ def _section(text: str, heading: str, name: str) -> str:
         elif start is not None and len(m.group(1)) <= level:
             return "".join(lines[start:i])
     if start is None:
-        raise ValueError(f"{name} has no heading {heading!r} (docs_hooks include)")
+        raise PluginError(f"{name} has no heading {heading!r} (docs_hooks.py: include)")
     return "".join(lines[start:])
 
 
@@ -157,11 +158,13 @@ def notebook_markdown(path: Path) -> str:
         elif cell.get("cell_type") == "code" and source.strip():
             parts.append("```python\n" + source.rstrip("\n") + "\n```\n")
             parts.extend(_outputs(cell))
-    if not parts or not parts[0].startswith("# "):
-        parts.insert(0, f"# {path.stem}\n")
-    link = f"examples/notebooks/{path.name}"
-    parts.insert(1, f"*The notebook `{link}`, with the outputs it was saved with.*\n")
-    return "\n".join(parts)
+    text = "\n".join(parts)
+    if not text.startswith("# "):
+        text = f"# {path.stem}\n\n{text}"
+    title, _, rest = text.partition("\n")
+    note = (f"*The notebook `examples/notebooks/{path.name}`, with the outputs it was saved"
+            " with.*")
+    return f"{title}\n\n{note}\n\n{rest.lstrip()}"
 
 
 def _notebooks() -> list[Path]:

@@ -92,7 +92,7 @@ def test_readme_sections_are_cut_whole():
     assert hooks._section(text, "B", "x") == \
         "## B\n\nb\n\n```bash\n# not a heading\n```\n\n### C\n\nc\n\n"
     assert hooks._section(text, "D", "x") == "## D\n\nd\n"
-    with pytest.raises(ValueError, match="no heading 'E'"):
+    with pytest.raises(hooks.PluginError, match="no heading 'E'"):
         hooks._section(text, "E", "x")
     readme = (ROOT / "README.md").read_text()
     for page in ("index.md", "install.md", "conventions.md", "python-api.md"):
@@ -119,7 +119,7 @@ def test_a_notebook_becomes_a_page(tmp_path):
     path = folder / "tour.ipynb"
     path.write_text(json.dumps(nb))
     md = hooks.notebook_markdown(path)
-    assert md.startswith("# Tour\n")
+    assert md.startswith("# Tour\n\n*The notebook `examples/notebooks/tour.ipynb`")
     assert "[conventions](../conventions.md)" in md
     assert "[README](../index.md#install)" in md
     assert "a design (`examples/d.toml`)" in md
