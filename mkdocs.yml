@@ -26,8 +26,9 @@ validation:
   absolute_links: warn
   unrecognized_links: warn
   anchors: warn
+  # A page in docs/ that the nav below leaves out is an error too.
   nav:
-    omitted_files: info
+    omitted_files: warn
 markdown_extensions:
   - toc:
       permalink: true
@@ -76,6 +77,7 @@ nav:
       - Calibration: calibration.md
       - Design studies: studies.md
       - Dynamics and the live view: dynamics.md
+      - The robotics viewer (viser): viewer.md
   - Background:
       - The paper reproduced: paper.md
       - Performance: performance.md
@@ -112,3 +114,4 @@ nav:
       - pcm.app:
           - plot: api/pcm.app.plot.md
           - mesh: api/pcm.app.mesh.md
+          - viewer: api/pcm.app.viewer.md

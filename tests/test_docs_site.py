@@ -81,6 +81,8 @@ def test_the_pcm_page_lists_every_public_name():
     page = (ROOT / "docs/api/pcm.md").read_text()
     for name, home in pcm._HOME.items():
         assert f"[`pcm.{name}`][pcm.{home}.{name}]" in page, name
+    for name, home in pcm._MODULES.items():
+        assert f"[`pcm.{name}`][pcm.{home}]" in page, name
     nav = (ROOT / "mkdocs.yml").read_text()
     for path in (ROOT / "docs/api").glob("*.md"):
         assert f"api/{path.name}" in nav, f"{path.name} is not in mkdocs.yml's nav"
