@@ -6,10 +6,14 @@
   on GitHub and the site's Home and Conventions pages are cut from it, so the two cannot
   drift. In included text a mention of a docs page as code, `docs/cli.md`, becomes a link
   to that page, and a link to docs/X.md becomes a link to X.md.
-- Notebooks: each examples/notebooks/*.ipynb, when present, becomes a page
-  notebooks/NAME.md (Markdown cells as they are, code cells as Python blocks, the stored
-  text and PNG outputs, nothing executed) under "Notebooks" in the nav. This is
-  mkdocs-jupyter's job without its ~70 dependencies (Jupyter, IPython, a theme).
+- Notebooks: each examples/notebooks/*.ipynb becomes a page notebooks/NAME.md under
+  "Notebooks" in the nav, titled by its first heading: Markdown cells as they are, code
+  cells as Python blocks, and the outputs (text, HTML tables, PNG figures). The notebooks
+  are committed without outputs, so a plain build shows the code alone; with
+  PCM_DOCS_EXECUTE=1 each is first run in a fresh kernel (nbclient, the `notebooks`
+  extra; about a minute for all) and the page shows what it printed and drew, while a
+  cell that raises stops the build. This is mkdocs-jupyter's job without its ~70
+  dependencies (Jupyter, IPython, a theme).
 - Docstrings: a run of doctest lines (``>>> ...`` and the output below them) becomes a
   Python code block; Markdown would read the ``>`` as a quote. The doctest directives
   (``# doctest: +SKIP``) are dropped from what the page shows.
@@ -18,6 +22,7 @@
 from __future__ import annotations
 
 import json
+import os
 import re
 from pathlib import Path
 
@@ -94,7 +99,7 @@ class DoctestExtension(Extension):
 @event_priority(100)          # before mkdocstrings reads the extensions
 def on_config(config):
     config.markdown_extensions.append(DoctestExtension())
-    pages = [{p.stem: f"notebooks/{p.stem}.md"} for p in _notebooks()]
+    pages = [{_title(p): f"notebooks/{p.stem}.md"} for p in _notebooks()]
     if pages and config.nav:
         config.nav.insert(len(config.nav) - 1, {"Notebooks": pages})
     return config
@@ -110,6 +115,12 @@ def _outputs(cell: dict) -> list[str]:
         data = o.get("data", {})
         if o.get("output_type") == "stream":
             text = "".join(o.get("text", ""))
+        elif o.get("output_type") == "error":
+            text = f"{o.get('ename', 'Error')}: {o.get('evalue', '')}"
+        elif "text/html" in data:
+            html = "".join(data["text/html"]).strip()
+            out.append(f'<div class="nb-output">\n{html}\n</div>\n')
+            continue
         elif "image/png" in data:
             png = "".join(data["image/png"]).replace("\n", "")
             out.append(f'<img alt="output" src="data:image/png;base64,{png}">\n')
@@ -146,9 +157,31 @@ def _notebook_link(match: re.Match, path: Path) -> str:
     return f"{text} (`{rel.as_posix()}`)"
 
 
-def notebook_markdown(path: Path) -> str:
-    """The page for one notebook: its cells in order, its stored outputs (not run)."""
-    nb = json.loads(path.read_text(encoding="utf-8"))
+def _execute(path: Path) -> dict:
+    """The notebook run from a fresh kernel in a temporary folder, with its outputs."""
+    import tempfile
+
+    try:
+        import nbformat
+        from nbclient import NotebookClient
+        from nbclient.exceptions import CellExecutionError
+    except ImportError as e:
+        raise PluginError(f"PCM_DOCS_EXECUTE=1 needs the notebooks extra ({e})") from e
+    nb = nbformat.read(path, as_version=4)
+    with tempfile.TemporaryDirectory() as folder:
+        client = NotebookClient(nb, timeout=600, kernel_name="python3",
+                                resources={"metadata": {"path": folder}})
+        try:
+            client.execute()
+        except CellExecutionError as e:
+            raise PluginError(f"{path.name}: a cell raised {e.ename}: {e.evalue}") from e
+    return json.loads(nbformat.writes(nb))
+
+
+def notebook_markdown(path: Path, execute: bool = False) -> str:
+    """The page for one notebook: its cells in order with their outputs (the stored
+    ones, or those of a run when execute)."""
+    nb = _execute(path) if execute else json.loads(path.read_text(encoding="utf-8"))
     parts = []
     for cell in nb.get("cells", []):
         source = "".join(cell.get("source", ""))
@@ -162,8 +195,9 @@ def notebook_markdown(path: Path) -> str:
     if not text.startswith("# "):
         text = f"# {path.stem}\n\n{text}"
     title, _, rest = text.partition("\n")
-    note = (f"*The notebook `examples/notebooks/{path.name}`, with the outputs it was saved"
-            " with.*")
+    note = f"*The notebook `examples/notebooks/{path.name}`" + (
+        ", run when this site was built.*" if execute else
+        "; its outputs show when the site is built with PCM_DOCS_EXECUTE=1.*")
     return f"{title}\n\n{note}\n\n{rest.lstrip()}"
 
 
@@ -171,8 +205,17 @@ def _notebooks() -> list[Path]:
     return sorted(NOTEBOOKS.glob("*.ipynb")) if NOTEBOOKS.is_dir() else []
 
 
+def _title(path: Path) -> str:
+    for cell in json.loads(path.read_text(encoding="utf-8")).get("cells", []):
+        if cell.get("cell_type") == "markdown":
+            first = "".join(cell.get("source", "")).lstrip().split("\n", 1)[0]
+            return first[2:].strip() if first.startswith("# ") else path.stem
+    return path.stem
+
+
 def on_files(files, config):
+    execute = os.environ.get("PCM_DOCS_EXECUTE") == "1"
     for p in _notebooks():
         files.append(File.generated(config, f"notebooks/{p.stem}.md",
-                                    content=notebook_markdown(p)))
+                                    content=notebook_markdown(p, execute)))
     return files

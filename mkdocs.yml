@@ -15,8 +15,9 @@ theme:
   highlightjs: false
 extra_css:
   - css/pygments.css
-# docs_hooks.py: pages cut from README.md and CHANGELOG.md (<!-- include: ... -->) and
-# examples/notebooks/*.ipynb rendered as pages (without executing them) when present.
+  - css/site.css
+# docs_hooks.py: pages cut from README.md and CHANGELOG.md (<!-- include: ... -->), and
+# examples/notebooks/*.ipynb as pages (their code; PCM_DOCS_EXECUTE=1 adds the outputs).
 hooks:
   - docs_hooks.py
 validation:
@@ -83,8 +84,8 @@ nav:
       - Performance: performance.md
       - Architecture: architecture.md
       - Changelog: changelog.md
-  # TODO(notebooks): docs_hooks.py adds a "Notebooks" section here when
-  # examples/notebooks/*.ipynb exist (no nav entry needed; none exist on this branch yet).
+  # Notebooks: docs_hooks.py adds the section here, one page per
+  # examples/notebooks/*.ipynb (PCM_DOCS_EXECUTE=1 runs them first, to show outputs).
   - API reference:
       - pcm: api/pcm.md
       - pcm.model:

@@ -118,15 +118,24 @@ def test_a_notebook_becomes_a_page(tmp_path):
          "outputs": [{"output_type": "display_data", "metadata": {},
                       "data": {"image/png": "iVBORw0KGgo=\n", "text/plain": ["<Figure>"]}}]},
     ], "metadata": {}, "nbformat": 4, "nbformat_minor": 5}
+    nb["cells"].append({"cell_type": "code", "metadata": {}, "execution_count": 3,
+                        "source": ["robot"], "outputs": [{
+                            "output_type": "execute_result", "metadata": {},
+                            "execution_count": 3,
+                            "data": {"text/html": ["<table><tr><td>6 legs</td></tr></table>"],
+                                     "text/plain": ["Design(...)"]}}]})
     path = folder / "tour.ipynb"
     path.write_text(json.dumps(nb))
     md = hooks.notebook_markdown(path)
-    assert md.startswith("# Tour\n\n*The notebook `examples/notebooks/tour.ipynb`")
+    assert md.startswith("# Tour\n\n*The notebook `examples/notebooks/tour.ipynb`;")
     assert "[conventions](../conventions.md)" in md
     assert "[README](../index.md#install)" in md
     assert "a design (`examples/d.toml`)" in md
     assert "```python\nprint(2)\n```" in md and "```text\n2\n```" in md
     assert 'src="data:image/png;base64,iVBORw0KGgo="' in md and "<Figure>" not in md
+    assert '<div class="nb-output">\n<table><tr><td>6 legs</td></tr></table>\n</div>' in md
+    assert "Design(...)" not in md
+    assert hooks._title(path) == "Tour"
 
 
 def test_doctest_lines_become_code():
