@@ -13,8 +13,10 @@ import pcm
 from pcm.app.cli import build_parser
 
 #: Compiled numba kernels: an implementation package with no public API of its own, called
-#: only by the solver layer (like the private ``pcm._*`` modules, also left out).
-INTERNAL = "pcm.engine.kernels"
+#: only by the solver layer (like the private ``pcm._*`` modules, also left out); and the
+#: CLI's command handlers, called only by ``pcm.app.cli.main`` (the package itself, the
+#: CLI's Python names, is checked).
+INTERNAL = ("pcm.engine.kernels", "pcm.app.cli.")
 MODULES = sorted(m.name for m in pkgutil.walk_packages(pcm.__path__, "pcm.")
                  if not m.name.rsplit(".", 1)[-1].startswith("_")
                  and not m.name.startswith(INTERNAL))
