@@ -147,6 +147,7 @@ def test_the_map_section_says_where_the_boundary_is(tripod_maps, tmp_path, monke
     r.shared["grid"] = GRID
     r.run("Workspace maps", design_report._workspace_maps)
     r.run("Design summary", design_report._summary)
+    r.write()                       # swaps the report's new folder in: none left behind
     md = "\n".join(r.md)
     assert "Not computed" not in md
     rows = table_after(md, "| map | range")
