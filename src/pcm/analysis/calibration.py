@@ -29,12 +29,12 @@ import dataclasses
 import math
 import os
 import re
-import tempfile
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .. import io
+from ..io import files
 from ..model import so3
 from ..model.design import Design, DesignError, design_to_toml
 from ..model.limits import ParameterError
@@ -117,7 +117,7 @@ class Measurements:
         head.append(WEIGHT_COLUMN)
         cols.append(self.weights[:, None])
         table = np.hstack(cols)
-        _atomic(path, lambda p: io.write_csv(p, head, [[float(v) for v in r] for r in table]))
+        io.write_csv(path, head, [[float(v) for v in r] for r in table])   # whole or absent
 
 
 def read_measurements(path, design: Design, param: str = "measurements") -> Measurements:
@@ -164,23 +164,6 @@ def read_measurements(path, design: Design, param: str = "measurements") -> Meas
     return Measurements(lengths=a[:, :n] / io.MM,
                         poses=np.concatenate([a[:, n:n + 3] / io.MM, a[:, n + 3:n + 6] / io.DEG],
                                              axis=1), tensions=T, loads=F, weights=w)
-
-
-def _atomic(path, write) -> None:
-    """write(temporary path) in path's folder, then os.replace onto path."""
-    folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".pcm-", suffix=os.path.basename(path))
-    os.close(fd)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)  # as open() would make it, not mkstemp's 0600
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 # ------------------------------------------------------------------ parameters
@@ -646,16 +629,11 @@ class CalibrationResult:
         return design_to_toml(self.design, "\n".join(head))
 
     def write_design(self, path, nominal=None, force: bool = False) -> None:
-        """Write :meth:`toml` to path atomically (a temporary file in its folder, then
-        os.replace); never over ``nominal`` (the design file calibrated) or another
-        existing file unless ``force`` (:func:`check_output`)."""
+        """Write :meth:`toml` to path whole or not at all (:func:`pcm.io.files.write_text`);
+        never over ``nominal`` (the design file calibrated) or another existing file unless
+        ``force`` (:func:`check_output`)."""
         check_output(path, nominal, force)
-        text = self.toml()
-
-        def write(p):
-            with open(p, "w") as f:
-                f.write(text)
-        _atomic(path, write)
+        files.write_text(path, self.toml())
 
 
 def check_output(path, nominal=None, force: bool = False) -> None:

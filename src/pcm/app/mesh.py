@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..io import files
 from . import plot
 from .extras import require
 
@@ -157,7 +158,7 @@ def export_frames(sim, folder, units: str = "m", every: int = 1) -> list:
         for name, mesh in meshes:
             scene.add_geometry(mesh, node_name=name, geom_name=name)
         path = folder / f"frame_{len(paths):04d}.obj"
-        path.write_text(scene.export(file_type="obj"))
+        files.write_text(path, scene.export(file_type="obj"))
         paths.append(path)
     return paths
 
@@ -181,5 +182,6 @@ def export_mesh(solution, path, units: str = "m") -> Path:
         for name, mesh in parts:
             scene.add_geometry(mesh, node_name=name, geom_name=name)
         data = scene.export(file_type=kind)
-    path.write_bytes(data if isinstance(data, bytes) else data.encode())
+    with files.atomic_open(path, "wb") as f:          # whole or absent
+        f.write(data if isinstance(data, bytes) else data.encode())
     return path

@@ -7,6 +7,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from .. import __version__
+from ..io import files
 from . import plot, study_plot
 from .report_writer import md_table, report_date
 
@@ -110,5 +111,5 @@ def write_study_report(res, folder=None) -> Path:
             plot.save(study_plot.figure_scaling(res.designs, k, fits), folder / name)
             w.append(f"![power laws in {k}]({name})\n")
     path = folder / "study.md"
-    path.write_text("\n".join(w))
+    files.write_text(path, "\n".join(w))        # whole or absent
     return path

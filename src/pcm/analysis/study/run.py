@@ -15,6 +15,7 @@ from typing import Callable
 import numpy as np
 
 from ... import __version__, io
+from ...io import files
 from ...model.design import DesignError
 from . import laws, metrics as metrics_mod
 from .plan import parse_vary, plan
@@ -116,7 +117,7 @@ class StudyResult:
     def write(self, folder=None) -> None:
         """study.json and study.csv in ``folder`` (default: the study's)."""
         folder = Path(folder or self.folder)
-        (folder / "study.json").write_text(io.json_text(self.to_dict()) + "\n")
+        files.write_text(folder / "study.json", io.json_text(self.to_dict()) + "\n")
         self.to_csv(folder / "study.csv")
 
 
