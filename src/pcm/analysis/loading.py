@@ -365,8 +365,7 @@ def strain_limit(sweep: LoadSweep, tol: float = 1e-4,
     :func:`safe_load` takes the smaller."""
     s0 = sweep.solutions[0]
     design, lengths = s0.design, s0.lengths
-    limits = np.array([np.nan if leg.rod.yield_strain is None else leg.rod.yield_strain
-                       for leg in design.legs])
+    limits = design.yield_strains
     none = StrainLimit(float("inf"), None, float("nan"), float("nan"), None)
     if np.isnan(limits).all():
         return none

@@ -224,8 +224,7 @@ def _packed(design: Design) -> Packed:
                  sizes=tuple(int(kernels.leg_size(leg_flags[i])) for i in range(n)),
                  EI=design.bending_stiffness, Rb=Rb, Ra=Ra, plates=plates,
                  held=np.array(design.held_mask, dtype=bool),
-                 yield_strain=np.array([np.nan if leg.rod.yield_strain is None
-                                        else leg.rod.yield_strain for leg in design.legs]))
+                 yield_strain=design.yield_strains)
     _read_only(out)
     return out
 

@@ -186,6 +186,13 @@ class Design:
         return len(self.legs)
 
     @property
+    def yield_strains(self) -> np.ndarray:
+        """(n,) each leg's rod's ``yield_strain`` (dimensionless), NaN where its rod sets
+        none; a new array each time."""
+        return np.array([np.nan if leg.rod.yield_strain is None else leg.rod.yield_strain
+                         for leg in self.legs])
+
+    @property
     def base_points(self) -> np.ndarray:
         """(n, 3) hole centres (m, base frame)."""
         return np.array([leg.base for leg in self.legs])

@@ -443,12 +443,11 @@ class Solution(State):
     @property
     def overstrained(self) -> bool | None:
         """Whether a leg's equivalent strain (:attr:`strain`) exceeds its rod's
-        ``yield_strain``; None where no leg's rod sets one, or not converged."""
-        limits = [leg.rod.yield_strain for leg in self.design.legs]
-        if not self.converged or all(y is None for y in limits):
+        ``yield_strain``; None where no leg's rod sets one, or not converged (the test
+        is :meth:`pcm.engine.packing.Packed.overstrained`, the compiled paths' too)."""
+        if not self.converged or np.isnan(self.packed.yield_strain).all():
             return None
-        return bool(any(y is not None and e > y
-                        for e, y in zip(self.strain.equivalent, limits)))
+        return self.packed.overstrained(self.strain.equivalent)
 
     @property
     def verdict(self) -> str:
