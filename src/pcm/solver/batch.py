@@ -21,9 +21,8 @@ import numpy as np
 from .. import io
 from ..io import POSE_UNITS
 from ..model import so3
-from ..engine import kernels as K
 from .results import noise_floors
-from .strain import KINDS
+from .strain import KINDS, Strain
 from .verdicts import assess_chain
 
 __all__ = ["Batch", "Grid", "blank", "put", "put_chain", "merge"]
@@ -386,7 +385,7 @@ def put(out: dict, i: int, s, verdicts: bool) -> None:
             out["clearance"][i] = s.clearance
             out["flags"][i] = tuple(f.value for f in s.flags)
             e = s.strain
-            out["strain"][i] = np.stack([getattr(e, k) for k in KINDS], axis=-1)
+            out["strain"][i] = e.stacked()
             out["strain_at"][i] = e.at
 
 
@@ -412,10 +411,9 @@ def put_chain(out: dict, c, ok, verdicts: bool, on_branch: bool) -> None:
         out["stable"][ok] = v["stable"][ok]
         out["admissible"][ok] = v["admissible"][ok]
         out["clearance"][ok] = v["clearance"][ok]
-        peaks = c.verdicts["peaks"][ok]
-        out["strain"][ok] = peaks[..., [K.PK_BENDING, K.PK_AXIAL, K.PK_SHEAR,
-                                        K.PK_EQUIVALENT]]
-        out["strain_at"][ok] = peaks[..., K.PK_AT]
+        e = Strain.of_peaks(c.verdicts["peaks"][ok])
+        out["strain"][ok] = e.stacked()
+        out["strain_at"][ok] = e.at
         for j in np.nonzero(ok)[0]:
             out["flags"][j] = tuple(f.value for f in v["flags"][j])
 

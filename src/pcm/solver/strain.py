@@ -63,11 +63,16 @@ class Strain:
 
     @classmethod
     def of_peaks(cls, peaks) -> "Strain":
-        """From the verdicts' scan (peaks (n, NPEAK), the kernel layout's PK_ slots)."""
+        """From the verdicts' scan (peaks (..., n, NPEAK), the kernel layout's PK_ slots:
+        one equilibrium, or a stack of them)."""
         p = np.asarray(peaks)
-        return cls(bending=p[:, K.PK_BENDING], axial=p[:, K.PK_AXIAL],
-                   shear=p[:, K.PK_SHEAR], equivalent=p[:, K.PK_EQUIVALENT],
-                   at=p[:, K.PK_AT])
+        return cls(bending=p[..., K.PK_BENDING], axial=p[..., K.PK_AXIAL],
+                   shear=p[..., K.PK_SHEAR], equivalent=p[..., K.PK_EQUIVALENT],
+                   at=p[..., K.PK_AT])
+
+    def stacked(self) -> np.ndarray:
+        """(..., n, 4) the four kinds of :data:`KINDS` stacked on a last axis."""
+        return np.stack([getattr(self, k) for k in KINDS], axis=-1)
 
     def to_dict(self) -> dict:
         """JSON-ready: ``strain`` {bending, axial, shear, equivalent: a list over legs}
