@@ -34,7 +34,7 @@ from .continuation import (continuation, jump_dict, load_derivative, path_rows, 
 from .stability import linearise, platform_modes
 
 __all__ = ["LoadSweep", "load_sweep", "CriticalLoad", "critical_load", "StrainLimit",
-           "strain_limit", "safe_load", "LOAD_DIRECTIONS", "LOAD_SPAN"]
+           "strain_limit", "safe_load", "LOAD_DIRECTIONS", "LOAD_SPAN", "euler_load"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -116,6 +116,14 @@ LOAD_SPAN = 2.0
 LOAD_DIRECTIONS = (("-z", (0, 0, -1), False), ("+x", (1, 0, 0), False),
                    ("-x", (-1, 0, 0), False), ("+y", (0, 1, 0), False),
                    ("-y", (0, -1, 0), False), ("torsion about +z", (0, 0, 0), True))
+
+
+def euler_load(design: Design, lengths) -> float:
+    """n x 4 pi^2 EI / L^2 (N): the Euler load of the design's n legs as clamped-clamped
+    columns of the mean bending stiffness EI (N m^2) and the mean of ``lengths`` (m), the
+    scale that LOAD_SPAN multiplies."""
+    EI = float(np.mean([leg.rod.EI for leg in design.legs]))
+    return design.n_legs * 4 * np.pi ** 2 * EI / float(np.mean(lengths)) ** 2
 
 
 def load_sweep(design: Design, lengths, direction, max_load: float, steps: int = 20,

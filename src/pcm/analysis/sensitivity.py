@@ -175,6 +175,19 @@ class ManipulatorJacobian:
 
     J_body: np.ndarray
 
+    def singular_values(self, length: float) -> np.ndarray:
+        """(min(6, n),) singular values, descending, of J_body with its rotation rows
+        times ``length`` (m), so that every row is dimensionless (m/m)."""
+        J = np.array(self.J_body, dtype=float)
+        J[3:] *= length
+        return np.linalg.svd(J, compute_uv=False)
+
+    def condition_number(self, length: float) -> float:
+        """The ratio of the largest to the smallest of :meth:`singular_values` (1 for
+        an isotropic robot, inf at a singularity)."""
+        sv = self.singular_values(length)
+        return float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf")
+
     @property
     def J_body_user(self) -> np.ndarray:
         """J_body in the paper's units: v in mm/mm, w in deg/mm."""

@@ -25,7 +25,7 @@ import numpy as np
 
 from .. import __version__, io
 from . import designinfo, plot
-from ..analysis.loading import (LOAD_DIRECTIONS, LOAD_SPAN, critical_load, safe_load,
+from ..analysis.loading import (LOAD_DIRECTIONS, LOAD_SPAN, critical_load, euler_load, safe_load,
                                 strain_limit)
 from ..analysis.reference import with_reference
 from ..analysis.sensitivity import manipulator_jacobian, stiffness
@@ -214,10 +214,8 @@ def _conditioning(r: ReportWriter) -> None:
     J = manipulator_jacobian(ref)
     J_user = _denoised(J.J_body_user)
     l_mean = float(np.mean(lengths))
-    scaled = J.J_body.copy()
-    scaled[3:] *= l_mean                       # rotations times the mean leg length
-    sv = np.linalg.svd(scaled, compute_uv=False)
-    cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf")
+    sv = J.singular_values(l_mean)             # rotations times the mean leg length
+    cond = J.condition_number(l_mean)
     r.shared["condition"] = cond
     r.w(f"**Manipulator Jacobian** J^b (platform body twist per unit leg length rate; "
         f"rows vx, vy, vz in mm/mm and wx, wy, wz in deg/mm; columns: legs), from `"
@@ -424,9 +422,7 @@ def _load_plan(r: ReportWriter) -> tuple:
     steps) of the critical-load section."""
     _, lengths = _reference(r)
     d = r.design
-    EI = float(np.mean([leg.rod.EI for leg in d.legs]))
-    l_mean = float(np.mean(lengths))
-    euler = d.n_legs * 4 * math.pi ** 2 * EI / l_mean ** 2
+    euler = euler_load(d, lengths)
     fmax = float(f"{LOAD_SPAN * euler:.2g}")
     r_mm = round(_platform_radius(d) * io.MM, 3)
     return lengths, euler, fmax, r_mm, r.shared.get("load_steps", LOAD_STEPS)

@@ -131,12 +131,9 @@ def jacobian_condition(sol: Solution) -> float:
     (:func:`pcm.analysis.sensitivity.body_jacobian`), its rotation rows multiplied by the
     platform radius so that both halves are lengths: 1 for an isotropic robot, large
     near a singularity (inf at one)."""
-    from ..analysis.sensitivity import body_jacobian
-    J = np.array(body_jacobian(sol), dtype=float)
+    from ..analysis.sensitivity import manipulator_jacobian
     radius = float(np.linalg.norm(sol.design.platform_points, axis=1).max())
-    J[3:] *= radius
-    s = np.linalg.svd(J, compute_uv=False)
-    return float(s[0] / s[-1]) if s[-1] > 0 else math.inf
+    return manipulator_jacobian(sol).condition_number(radius)
 
 
 class LiveSession:

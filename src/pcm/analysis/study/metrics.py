@@ -25,7 +25,7 @@ from ...model.design import Design, DesignError, design_from_dict
 from ...solver.results import ConvergenceError
 from ...solver.verdicts import Flag
 from ..freesets import ik_free
-from ..loading import LOAD_DIRECTIONS, LOAD_SPAN, critical_load
+from ..loading import LOAD_DIRECTIONS, LOAD_SPAN, critical_load, euler_load
 from ..sensitivity import compliance, manipulator_jacobian, stiffness
 from ..workspace import usable, workspace_slice
 from . import keys
@@ -195,16 +195,13 @@ def _stiffness(ref: _Ref) -> dict:
 
 
 def _condition(ref: _Ref) -> dict:
-    J = manipulator_jacobian(ref.sol).J_body.copy()
-    J[3:] *= float(np.mean(ref.lengths))
-    sv = np.linalg.svd(J, compute_uv=False)
-    return {"condition_number": float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf")}
+    J = manipulator_jacobian(ref.sol)
+    return {"condition_number": J.condition_number(float(np.mean(ref.lengths)))}
 
 
 def _critical(ref: _Ref) -> dict:
     d = ref.design
-    EI = float(np.mean([leg.rod.EI for leg in d.legs]))
-    fmax = LOAD_SPAN * d.n_legs * 4 * math.pi ** 2 * EI / float(np.mean(ref.lengths)) ** 2
+    fmax = LOAD_SPAN * euler_load(d, ref.lengths)
     steps = ref.settings["critical_loads"]["steps"]
     found, details = [], {}
     wanted = ref.settings["critical_loads"]["directions"]
