@@ -5,6 +5,7 @@ refused. The truth is known from how the measurements were simulated."""
 from __future__ import annotations
 
 import json
+import re
 import tomllib
 
 import numpy as np
@@ -29,7 +30,7 @@ def _truth():
     d = pcm.load_design()
     base = C._nominal_values(d, "base_points").copy()
     base[4] += 1.0
-    true, _, _ = C.apply_parameters(d, {"youngs_modulus": [207.0 * 0.95], "base_points": base})
+    true, _ = C.apply_parameters(d, {"youngs_modulus": [207.0 * 0.95], "base_points": base})
     return d, true, np.concatenate([[207.0 * 0.95], OFFSETS_MM, base])
 
 
@@ -115,7 +116,7 @@ def _run(capsys, argv):
 def test_the_command_fits_writes_a_design_that_fk_reproduces(tmp_path, capsys):
     M, cal = str(tmp_path / "M.csv"), str(tmp_path / "cal.toml")
     true = tmp_path / "true.toml"
-    t, _, _ = C.apply_parameters(pcm.load_design(), {"youngs_modulus": [207.0 * 0.95]})
+    t, _ = C.apply_parameters(pcm.load_design(), {"youngs_modulus": [207.0 * 0.95]})
     true.write_text(design_to_toml(t))
     code, _, _ = _run(capsys, ["calibrate", "--design", str(true), "--simulate", M, "--poses",
                                "16", "--offsets", *map(str, OFFSETS_MM), "--seed", "4"])
@@ -131,12 +132,14 @@ def test_the_command_fits_writes_a_design_that_fk_reproduces(tmp_path, capsys):
     assert abs(d["parameters"]["youngs_modulus"]["value"] - 196.65) < \
         3 * d["parameters"]["youngs_modulus"]["std_error"]
     off = np.array(d["parameters"]["length_offsets"]["value"])
+    # the calibrated file carries the fitted offsets as its legs' length_offset_mm
+    assert pcm.load_design(cal).length_offsets * 1e3 == pytest.approx(off, abs=1e-9)
+    assert cal_text_has_offsets(cal, off)
     rows = (tmp_path / "rows.csv").read_text().splitlines()
     assert rows[0].startswith("row,use,position_before_mm") and len(rows) == 17
     meas = C.read_measurements(M, pcm.load_design())
-    for i in (0, 5, 11):  # pcm fk on the calibrated design at commanded + offset lengths
-        L = meas.lengths[i] * 1e3 + off
-        assert L == pytest.approx([float(v) for v in rows[i + 1].split(",")[7:13]], abs=1e-6)
+    for i in (0, 5, 11):  # pcm fk on the calibrated design at the commanded lengths as given
+        L = meas.lengths[i] * 1e3
         F = [repr(float(x)) for x in meas.loads[i, :3]]  # the row's known load (N)
         code, out, _ = _run(capsys, ["fk", "--design", cal, "--lengths",
                                      *(repr(float(x)) for x in L), "--force", *F, "--json"])
@@ -148,6 +151,13 @@ def test_the_command_fits_writes_a_design_that_fk_reproduces(tmp_path, capsys):
     code, _, err = _run(capsys, ["calibrate", "--design", cal, "--measurements", M, "--fit",
                                  "length_offsets", "--out", cal])
     assert code == 2 and "is the nominal design" in err and "--force" in err
+
+
+def cal_text_has_offsets(path, off) -> bool:
+    """The file says each fitted offset (mm) as its leg's length_offset_mm key."""
+    found = [float(v) for v in re.findall(r"^length_offset_mm = (\S+)$",
+                                          open(path).read(), flags=re.M)]
+    return found == pytest.approx([v for v in off if v != 0.0], abs=1e-9)
 
 
 def _csv(tmp_path, text):
@@ -220,7 +230,7 @@ def test_each_other_key_is_recovered_from_noise_free_data(key, true_values, rows
     values = {key: np.array(true_values)} if key != "force_offsets" else {}
     if key == "base_pattern":  # about the centroid: the prototype's is the base centre
         assert C._nominal_values(d, key) == pytest.approx([87.0, 0.0])
-    true, _, _ = C.apply_parameters(d, values)
+    true, _ = C.apply_parameters(d, values)
     m = C.simulate_measurements(true, rows, length_offsets=OFFSETS_MM * 1e-3, noise_mm=0.0,
                                 noise_deg=0.0, noise_N=0.0 if key == "force_offsets" else None,
                                 seed=7)

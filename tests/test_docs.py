@@ -6,6 +6,7 @@ import importlib
 import inspect
 import pkgutil
 import shlex
+from pathlib import Path
 
 import pytest
 
@@ -104,3 +105,10 @@ def test_the_cli_tour_lists_every_option():
                     missing.append(f"{sub.prog} {option}")
     assert not missing, missing
     assert "pcm --version" in tour
+
+
+def test_the_readme_is_a_first_page():
+    """README.md stays a user's first page, at most 15 kB (issue 36): the docs site
+    (docs/, mkdocs.yml) carries the rest."""
+    size = (Path(__file__).resolve().parents[1] / "README.md").stat().st_size
+    assert size <= 15_000, f"README.md is {size} bytes; move detail into docs/"

@@ -4,8 +4,8 @@ Each measurement (one row of a CSV file, :func:`read_measurements`) holds the co
 leg lengths, the measured platform pose (position of the platform-frame origin and the
 rotation vector of its orientation, base frame), optionally the measured leg forces and a
 known applied platform load, and a weight. The model of a row is forward kinematics
-(:func:`pcm.solver.statics.forward`) at the commanded lengths plus each leg's length
-offset, with the design's parameters and the row's load; a row's residual is its
+(:func:`pcm.solver.statics.forward`) at the commanded lengths, with the design's
+parameters (its legs' length offsets among them) and the row's load; a row's residual is its
 position error (mm) / ``sigma_mm``, its orientation error log(R_meas^T R_model) (deg) /
 ``sigma_deg`` and, with forces, (T_model + force offset - T_meas) / ``sigma_N``, times
 sqrt(weight). :func:`calibrate` minimises their sum of squares with
@@ -14,9 +14,10 @@ scipy.optimize.least_squares (``loss`` "linear", or a robust one: "soft_l1", "hu
 Newton from the current one (warm), and each row warm-started from its neighbour on the
 first pass (rows chained by nearest commanded lengths).
 
-Length offsets are a calibration parameter, not a design-file field: the true length of
-leg i is the commanded length plus offset i, which the result reports (``length_offsets``)
-and applies to the lengths it is given; :meth:`CalibrationResult.true_lengths` converts.
+Length offsets are the legs' ``length_offset`` (the design file's ``length_offset_mm`` per
+``[[leg]]``): the rod of leg i is the commanded length plus offset i long. Every solve
+honours them, so the calibrated design file reproduces the measured poses from the
+commanded lengths as they are (``pcm fk --design CALIBRATED.toml --lengths ...``).
 
 Units: the library's SI inside; parameters are reported in the design file's units (GPa,
 mm, kg, N), residuals in mm and degrees. See docs/calibration.md.
@@ -50,7 +51,8 @@ KEYS = {
                       "follows through the Poisson ratio unless shear_modulus is fitted too)",
     "shear_modulus": "shear modulus G of every rod (GPa; fitted with E, it sets the "
                      "Poisson ratio E / 2G - 1)",
-    "length_offsets": "one per leg (mm): true length = commanded length + offset",
+    "length_offsets": "one per leg (mm; the design file's length_offset_mm): the rod's "
+                      "length = commanded length + offset",
     "base_points": "each base hole's x, y (mm, base frame)",
     "platform_points": "each platform attachment point's x, y (mm, platform frame)",
     "base_pattern": "the base holes as a pattern: its radius (mm, the holes' mean distance "
@@ -178,7 +180,7 @@ def _nominal_values(design: Design, key: str) -> np.ndarray:
     return {
         "youngs_modulus": lambda: np.array([rod.youngs_modulus / 1e9]),
         "shear_modulus": lambda: np.array([rod.shear_modulus / 1e9]),
-        "length_offsets": lambda: np.zeros(n),
+        "length_offsets": lambda: design.length_offsets * 1e3,
         "base_points": lambda: (design.base_points[:, :2] * 1e3).reshape(-1),
         "platform_points": lambda: (design.platform_points[:, :2] * 1e3).reshape(-1),
         "base_pattern": lambda: np.array([_radius(design.base_points) * 1e3, 0.0]),
@@ -217,10 +219,11 @@ def _patterned(points, radius_mm, rotation_deg) -> np.ndarray:
     return out
 
 
-def apply_parameters(design: Design, values: dict) -> tuple[Design, np.ndarray, np.ndarray]:
-    """The design with ``values`` ({KEY: values in file units, as :data:`KEYS`}) put in;
-    returns (design, length offsets (n,) m, force offsets (n,) N). ValueError (a
-    DesignError) when the values make no valid design."""
+def apply_parameters(design: Design, values: dict) -> tuple[Design, np.ndarray]:
+    """The design with ``values`` ({KEY: values in file units, as :data:`KEYS`}) put in
+    (length offsets as its legs' ``length_offset``); returns (design, force offsets (n,)
+    N: the load cells' zeros, not a part of the design). ValueError (a DesignError) when
+    the values make no valid design."""
     n = design.n_legs
     legs = list(design.legs)
     pattern = {}
@@ -245,13 +248,14 @@ def apply_parameters(design: Design, values: dict) -> tuple[Design, np.ndarray, 
         if "platform_points" in values:
             plat[:2] = np.asarray(values["platform_points"]).reshape(n, 2)[i] * 1e-3
         rod = dataclasses.replace(leg.rod, **kw) if kw else leg.rod
-        legs[i] = dataclasses.replace(leg, base=base, platform=plat, rod=rod)
+        offset = float(values["length_offsets"][i]) * 1e-3 if "length_offsets" in values \
+            else leg.length_offset
+        legs[i] = dataclasses.replace(leg, base=base, platform=plat, rod=rod,
+                                      length_offset=offset)
     mass = float(values["platform_mass"][0]) if "platform_mass" in values else \
         design.platform_mass
     out = dataclasses.replace(design, legs=tuple(legs), platform_mass=mass)
-    zero = np.zeros(n)
-    return (out, np.asarray(values.get("length_offsets", zero), float) * 1e-3,
-            np.asarray(values.get("force_offsets", zero), float))
+    return out, np.asarray(values.get("force_offsets", np.zeros(n)), float)
 
 
 #: Parameters that are positive and enter multiplicatively: scaled in log terms.
@@ -322,13 +326,13 @@ class _Model:
         verdicts: judge each equilibrium, and fail the rows flagged (outside the
         workspace: rods through a plate, unstable, off the branch)."""
         try:
-            design, off, _ = self.space.model(z)
+            design, _ = self.space.model(z)
         except (ValueError, DesignError):
             return None
         start = self.sols if start is None else start
         out, prev, meas = {}, None, self.meas
         for i in self.order:
-            L = meas.lengths[i] + off
+            L = meas.lengths[i]
             F, M = (meas.loads[i, :3], meas.loads[i, 3:]) if meas.loads is not None else (
                 None, None)
             sol, why = None, None
@@ -510,9 +514,10 @@ class CalibrationResult:
     unidentifiable : findings in plain words; residuals : "before", "after", "holdout"
     summaries (RMS and max, mm and deg); rows : per-measurement table (see to_csv);
     rows_failed : [{"row", "reason"}] not used; outliers : [{"row", ...}] used, but
-    beyond OUTLIER_SIGMAS; design : the calibrated Design (its length offsets in
-    ``length_offsets`` m, applied to commanded lengths); success, message, evaluations :
-    of the least-squares solver.
+    beyond OUTLIER_SIGMAS; design : the calibrated Design (its legs' fitted length offsets
+    in it: it takes the commanded lengths); force_offsets : (n,) N, the load cells'
+    fitted zeros (measured = model + offset; zero unless fitted); success, message,
+    evaluations : of the least-squares solver.
     """
 
     names: list
@@ -528,16 +533,16 @@ class CalibrationResult:
     rows_failed: list
     outliers: list
     design: Design
-    length_offsets: np.ndarray
     force_offsets: np.ndarray
     success: bool
     message: str
     evaluations: int
     extra: dict = field(default_factory=dict)
 
-    def true_lengths(self, commanded) -> np.ndarray:
-        """Commanded lengths (m, (..., n)) as the calibrated design's true lengths."""
-        return np.asarray(commanded, dtype=float) + self.length_offsets
+    @property
+    def length_offsets(self) -> np.ndarray:
+        """(n,) m: the calibrated design's length offsets (its legs' ``length_offset``)."""
+        return self.design.length_offsets
 
     @staticmethod
     def _plain(a):
@@ -602,27 +607,21 @@ class CalibrationResult:
             lines.append(f"row {r['row']} is an outlier: {r['position_mm']:.4g} mm, "
                          f"{r['orientation_deg']:.4g} deg after the fit")
         if np.any(self.length_offsets):
-            lines.append("length offsets (mm; true = commanded + offset): " + " ".join(
-                f"{v:.4f}" for v in self.length_offsets * io.MM))
+            lines.append("length offsets (mm; rod length = commanded + offset; in the "
+                         "calibrated design file as length_offset_mm): " + " ".join(
+                             f"{v:.4f}" for v in self.length_offsets * io.MM))
         return "\n".join(lines)
 
     def to_csv(self, path) -> None:
         """One row a measurement: row, use (fit, holdout, failed), position and
-        orientation error before and after (mm, deg), outlier, and the calibrated true
-        lengths L1_true_mm.. (commanded + offsets: what ``pcm fk`` takes to reproduce the
-        row with the calibrated design)."""
+        orientation error before and after (mm, deg), outlier."""
         head = ["row", "use", "position_before_mm", "orientation_before_deg",
-                "position_after_mm", "orientation_after_deg", "outlier"] + [
-            f"L{k + 1}_true_mm" for k in range(self.design.n_legs)]
+                "position_after_mm", "orientation_after_deg", "outlier"]
         io.write_csv(path, head, [[r[h] for h in head] for r in self.rows])
 
     def toml(self) -> str:
         """The calibrated design as a complete design file."""
         head = [f"{self.design.name}: calibrated by pcm calibrate ({', '.join(self.keys)})"]
-        if np.any(self.length_offsets):
-            head += ["length offsets (mm, legs 1..n; true length = commanded + offset; not a "
-                     "design-file key: add them to the lengths you give pcm fk):",
-                     "  " + " ".join(f"{v:.6f}" for v in self.length_offsets * io.MM)]
         if np.any(self.force_offsets):
             head += ["load-cell zeros (N, legs 1..n; measured = model + offset):",
                      "  " + " ".join(f"{v:.6f}" for v in self.force_offsets)]
@@ -758,7 +757,7 @@ def calibrate(design: Design, measurements: Measurements, fit, *, sigma_mm: floa
         corr = cov / np.outer(d, d)
     np.fill_diagonal(corr, 1.0)
     sv, findings = _identifiability(J, space, measurements, values)
-    cal, off, foff = space.model(z)
+    cal, foff = space.model(z)
     # every row (held out too) with the calibrated design
     model_after = _Model(space, measurements, allrows, steps, sig)
     model_after.sols = {i: s for i, s in after_fit.items() if s is not None}
@@ -781,9 +780,7 @@ def calibrate(design: Design, measurements: Measurements, fit, *, sigma_mm: floa
                              "orientation_deg": float(ea[i, 1]), "sigmas": chi})
         rows.append({"row": row, "use": use[i], "position_before_mm": eb[i, 0],
                      "orientation_before_deg": eb[i, 1], "position_after_mm": ea[i, 0],
-                     "orientation_after_deg": ea[i, 1], "outlier": out,
-                     **{f"L{k + 1}_true_mm": float(v) for k, v in
-                        enumerate((measurements.lengths[i] + off) * io.MM)}})
+                     "orientation_after_deg": ea[i, 1], "outlier": out})
     fitmask = use == "fit"
     residuals = {"before": _summary(eb[fitmask]), "after": _summary(ea[fitmask]),
                  "holdout": _summary(ea[held & (use != "failed")]) if held.any() else None,
@@ -795,7 +792,7 @@ def calibrate(design: Design, measurements: Measurements, fit, *, sigma_mm: floa
         names=space.names, keys=keys, values=values, std_errors=se, ci95=ci,
         correlation=corr, singular_values=sv, unidentifiable=findings, residuals=residuals,
         rows=rows, rows_failed=rows_failed, outliers=outliers, design=cal,
-        length_offsets=off, force_offsets=foff, success=bool(res.success),
+        force_offsets=foff, success=bool(res.success),
         message=str(res.message), evaluations=int(res.nfev),
         extra={"sigma2": s2, "dof": dof})
 
@@ -808,8 +805,8 @@ def simulate_measurements(design: Design, poses: int = 60, *, length_offsets=Non
                           spread: float = 0.02, seed: int = 0,
                           steps: int | None = None) -> Measurements:
     """Measurements a bench would give of ``design`` (the *true* robot: put the errors
-    to plan for in it) with leg length offsets ``length_offsets`` (m, true = commanded +
-    offset): ``poses`` rows of commanded lengths, the design's [nominal] lengths plus a
+    to plan for in it), its legs' length offsets replaced by ``length_offsets`` (m; rod
+    length = commanded + offset) where given: ``poses`` rows of commanded lengths, the design's [nominal] lengths plus a
     random walk of up to ``spread`` (m) per leg; two rows in three under a known force of
     up to ``load`` (N) in a random direction (the loads are written, as a bench's
     known weights would be); poses from forward kinematics with Gaussian noise
@@ -827,7 +824,12 @@ def simulate_measurements(design: Design, poses: int = 60, *, length_offsets=Non
         if v is not None and not (math.isfinite(v) and v >= 0):
             raise ParameterError(name, f"must be finite and >= 0, got {v!r}")
     rng = np.random.default_rng(seed)
-    off = np.zeros(n) if length_offsets is None else np.asarray(length_offsets, float)
+    if length_offsets is not None:
+        off = np.asarray(length_offsets, float)
+        if off.shape != (n,) or not np.all(np.isfinite(off)):
+            raise ParameterError("length_offsets", f"expected {n} finite numbers (m), got "
+                                 f"{np.asarray(length_offsets).tolist()!r}")
+        design, _ = apply_parameters(design, {"length_offsets": off * 1e3})
     L0 = design.nominal_lengths
     rows_L, rows_P, rows_T, rows_F = [], [], [], []
     cur, prev, tries = L0.copy(), None, 0
@@ -840,7 +842,7 @@ def simulate_measurements(design: Design, poses: int = 60, *, length_offsets=Non
             u = rng.normal(size=3)
             F[:3] = u / np.linalg.norm(u) * load * rng.uniform(0.3, 1.0)
         try:
-            sol = statics.forward(design, step + off, force=F[:3], guess=prev, steps=steps,
+            sol = statics.forward(design, step, force=F[:3], guess=prev, steps=steps,
                                   tol=_SOLVE_TOL)
         except ValueError:
             continue

@@ -97,9 +97,10 @@ def ik_free(design: Design, free=()) -> tuple[str, ...]:
 
 
 def straight_lengths(design: Design) -> np.ndarray | None:
-    """Base-to-attachment distances (m) at the nominal pose, or None without one."""
+    """The commanded lengths (m) whose rods span the base-to-attachment distances at the
+    nominal pose (the distances less the legs' length offsets), or None without one."""
     if design.nominal_position is None:
         return None
     R = so3.exp(design.nominal_rotation)
     tips = design.nominal_position + design.platform_points @ R.T
-    return np.linalg.norm(tips - design.base_points, axis=1)
+    return np.linalg.norm(tips - design.base_points, axis=1) - design.length_offsets

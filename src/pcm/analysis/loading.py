@@ -120,10 +120,11 @@ LOAD_DIRECTIONS = (("-z", (0, 0, -1), False), ("+x", (1, 0, 0), False),
 
 def euler_load(design: Design, lengths) -> float:
     """n x 4 pi^2 EI / L^2 (N): the Euler load of the design's n legs as clamped-clamped
-    columns of the mean bending stiffness EI (N m^2) and the mean of ``lengths`` (m), the
-    scale that LOAD_SPAN multiplies."""
+    columns of the mean bending stiffness EI (N m^2) and the mean rod length L (m) at the
+    commanded ``lengths`` (m; :meth:`~pcm.model.design.Design.rod_lengths`), the scale
+    that LOAD_SPAN multiplies."""
     EI = float(np.mean([leg.rod.EI for leg in design.legs]))
-    return design.n_legs * 4 * np.pi ** 2 * EI / float(np.mean(lengths)) ** 2
+    return design.n_legs * 4 * np.pi ** 2 * EI / float(np.mean(design.rod_lengths(lengths))) ** 2
 
 
 def load_sweep(design: Design, lengths, direction, max_load: float, steps: int = 20,

@@ -30,9 +30,10 @@ def summary(design: Design) -> dict:
 
     Per leg: hole and attachment points (``base_mm``, ``platform_mm``), joints, diameters
     (mm), EA and GA (N), EI and GJ (N*mm^2), area (mm^2), radius of gyration
-    r = sqrt(I / A) (mm) and slenderness L / r, with L the nominal length (``[nominal]
-    lengths_mm``, else the straight base-to-platform distance at the nominal pose;
-    ``slenderness`` is None without either). Platform mass (kg), its weight (N) and
+    r = sqrt(I / A) (mm) and slenderness L / r, with L the rod's length at the nominal
+    length (``length_mm``: ``[nominal] lengths_mm``, else the length that spans the
+    straight base-to-platform distance at the nominal pose; the rod's is that plus
+    ``length_offset_mm``; ``slenderness`` is None without either). Platform mass (kg), its weight (N) and
     gravity (m/s^2); the nominal configuration if the design has one; ``pattern``: the
     ``[pattern]`` section the legs were made from (None without one).
     """
@@ -65,7 +66,8 @@ def summary(design: Design) -> dict:
             "GJ_Nmm2": rod.GJ * 1e6,
             "radius_of_gyration_mm": r_g * 1e3,
             "length_mm": None if L is None else L * 1e3,
-            "slenderness": None if L is None else L / r_g,
+            "length_offset_mm": leg.length_offset * 1e3,
+            "slenderness": None if L is None else (L + leg.length_offset) / r_g,
             "precurvature_per_m": list(rod.precurvature),
             "spin_unknown": leg.spin_unknown,
         })
@@ -238,6 +240,10 @@ def check_text(info: dict) -> str:
                     f"{d:>7s} {g['EA_N']:11.5g} {g['GA_N']:11.5g} {g['EI_Nmm2']:12.5g} "
                     f"{g['GJ_Nmm2']:12.5g} {g['radius_of_gyration_mm']:9.4g} "
                     f"{_opt(g['length_mm'], '9.3f')} {_opt(g['slenderness'], '6.0f')}")
+    if any(g["length_offset_mm"] for g in info["legs"]):
+        rows.append("length offsets (mm; rod length = commanded length + offset; L/r_g uses "
+                    "the rod's): " + " ".join(f"{g['length_offset_mm']:.4f}"
+                                              for g in info["legs"]))
     nom = info["nominal"]
     if nom is None:
         rows += ["", "no [nominal] section: neutral pose not solved"]

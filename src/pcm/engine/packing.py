@@ -258,6 +258,7 @@ def _pack(design: Design):
         P[i, K.P_MOMENT:K.P_MOMENT + 3] = rod.distributed_moment
         P[i, K.P_RADIUS] = rod.diameter / 2.0
         P[i, K.P_G_OVER_E] = rod.shear_modulus / rod.youngs_modulus
+        P[i, K.P_LOFF] = leg.length_offset
         leg_flags[i, K.FL_BASE] = (K.TORSION_FREE, K.CLAMPED, K.SPHERICAL)[
             BASE_JOINTS.index(leg.base_joint)]
         leg_flags[i, K.FL_TIP] = leg.platform_joint == "spherical"

@@ -73,6 +73,12 @@ class Leg:
         leaves along its z axis. Zero: straight up.
     platform_rotation : rotation vector (rad) of the tip's frame in the platform frame;
         a clamped tip's tangent is its z axis. Zero: normal to the platform.
+    length_offset : m, the rod's arc length from its base hole to the platform minus the
+        leg's length as pcm takes and gives it (the commanded length: what the actuator
+        is told or reports). Zero by default; a calibration (``pcm calibrate --fit
+        length_offsets``) finds it, for a clamp that holds the rod a little off its zero.
+        Every solve honours it: lengths in and out are commanded lengths, the rod's shape,
+        strain and mass are those of its arc length (:meth:`Design.rod_lengths`).
     """
 
     base: np.ndarray
@@ -82,6 +88,7 @@ class Leg:
     platform_joint: str = "clamped"
     base_rotation: np.ndarray = field(default_factory=lambda: _vec3((0, 0, 0)))
     platform_rotation: np.ndarray = field(default_factory=lambda: _vec3((0, 0, 0)))
+    length_offset: float = 0.0
 
     def __post_init__(self):
         for name in ("base", "platform", "base_rotation", "platform_rotation"):
@@ -89,6 +96,14 @@ class Leg:
             if not np.all(np.isfinite(a)):
                 raise DesignError(f"leg {name} must be finite, got {a.tolist()}")
             object.__setattr__(self, name, a)
+        try:
+            offset = float(self.length_offset)
+        except (TypeError, ValueError):
+            offset = float("nan")
+        if not np.isfinite(offset):
+            raise DesignError(f"leg length_offset must be a finite number (m), got "
+                              f"{self.length_offset!r}")
+        object.__setattr__(self, "length_offset", offset)
         if self.base_joint not in BASE_JOINTS:
             raise DesignError(f"unknown base joint {self.base_joint!r}; expected one of "
                               f"{', '.join(BASE_JOINTS)}")
@@ -171,14 +186,17 @@ class Design:
     def _repr_html_(self) -> str:
         """The design in a notebook: one row per leg (holes mm, joints, rod)."""
         from .display import table
+        offsets = bool(np.any(self.length_offsets))
         rows = [[i + 1, _mm3(leg.base), _mm3(leg.platform),
                  f"{leg.base_joint} / {leg.platform_joint}",
                  f"{leg.rod.diameter * 1e3:g}", f"{leg.rod.youngs_modulus / 1e9:g}",
                  "-" if leg.rod.yield_strain is None else f"{100 * leg.rod.yield_strain:g}%"]
+                + ([f"{leg.length_offset * 1e3:.4f}"] if offsets else [])
                 for i, leg in enumerate(self.legs)]
         return table(repr(self), ["leg", "base point (mm)", "platform point (mm)",
                                   "joints (base / platform)", "d (mm)", "E (GPa)",
-                                  "yield strain"], rows, self.description or None)
+                                  "yield strain"] + (["length offset (mm)"] if offsets else []),
+                     rows, self.description or None)
 
     @property
     def n_legs(self) -> int:
@@ -191,6 +209,17 @@ class Design:
         none; a new array each time."""
         return np.array([np.nan if leg.rod.yield_strain is None else leg.rod.yield_strain
                          for leg in self.legs])
+
+    @property
+    def length_offsets(self) -> np.ndarray:
+        """(n,) each leg's ``length_offset`` (m): rod arc length = commanded length + it."""
+        return np.array([leg.length_offset for leg in self.legs])
+
+    def rod_lengths(self, lengths) -> np.ndarray:
+        """(n,) or (..., n): the rods' arc lengths (m) at the commanded leg lengths
+        ``lengths`` (m), which are what every solve takes and gives: lengths plus
+        :attr:`length_offsets`. A new array."""
+        return np.asarray(lengths, dtype=float) + self.length_offsets
 
     @property
     def base_points(self) -> np.ndarray:
@@ -326,7 +355,7 @@ _PLATFORM_KEYS = {"mass_kg", "center_of_mass_mm", "inertia_kg_m2", "held"}
 _GRAVITY_KEYS = {"vector_m_s2"}
 _NOMINAL_KEYS = {"position_mm", "rotation_deg", "lengths_mm"}
 _LEG_KEYS = {"base_mm", "platform_mm", "base_joint", "platform_joint", "base_rotation_deg",
-             "platform_rotation_deg", "rod"}
+             "platform_rotation_deg", "length_offset_mm", "rod"}
 
 
 def _check_keys(table, allowed, where):
@@ -582,12 +611,13 @@ def design_from_dict(data: dict, source: str | None = None) -> Design:
                               f"{', '.join(repr(j) for j in PLATFORM_JOINTS)}")
         brot = np.radians(_get(t, "base_rotation_deg", "vec3", where, False, np.zeros(3)))
         prot = np.radians(_get(t, "platform_rotation_deg", "vec3", where, False, np.zeros(3)))
+        offset = _get(t, "length_offset_mm", "number", where, False, 0.0) * 1e-3
         values = dict(rod_defaults)
         if "rod" in t:
             values.update(_rod_values(t["rod"], f"{where}.rod", False))
         rod = _make_rod(values, f"{where}.rod" if "rod" in t else "rod")
         legs.append(Leg(base=base, platform=plat, rod=rod, base_joint=bj, platform_joint=pj,
-                        base_rotation=brot, platform_rotation=prot))
+                        base_rotation=brot, platform_rotation=prot, length_offset=offset))
     return Design(name=name, legs=tuple(legs), platform_mass=mass, platform_com=com,
                   platform_inertia=inertia, gravity=gravity,
                   nominal_position=None if nom_p is None else nom_p * 1e-3,
@@ -743,6 +773,8 @@ def design_to_toml(design: Design, header: str = "") -> str:
         if np.any(leg.platform_rotation):
             out.append(f"platform_rotation_deg = "
                        f"{_toml_value(np.degrees(leg.platform_rotation))}")
+        if leg.length_offset:
+            out.append(f"length_offset_mm = {_toml_value(leg.length_offset * 1e3)}")
         differs = _rod_lines(leg.rod, rod0)
         if differs:
             out += ["[leg.rod]", *differs]

@@ -108,10 +108,11 @@ def dynamic_wavenumbers(design: Design, lengths, dt: float, alpha: float) -> np.
     """(n,) k L of each leg: k = (rho A c0^2 / EI)^(1/4) (1/m) is the wavenumber of the
     bending boundary layers of one time step's problem (a beam on the "foundation"
     rho A c0^2), so its shooting matrix grows like exp(k L): past k L of about 10 the
-    step's Newton loses its digits."""
+    step's Newton loses its digits. ``lengths``: the commanded lengths (m); L is the
+    rod's length (:meth:`~pcm.model.design.Design.rod_lengths`)."""
     c0 = bdf_alpha(dt, alpha)[0]
     return np.array([L * (leg.rod.density * leg.rod.area * c0**2 / leg.rod.EI) ** 0.25
-                     for leg, L in zip(design.legs, np.asarray(lengths, dtype=float))])
+                     for leg, L in zip(design.legs, design.rod_lengths(lengths))])
 
 
 def residual_weights(design: Design, c0: float, sc) -> tuple[float, float]:
@@ -376,7 +377,9 @@ class _Stepper:
         n = self.n
         c0 = self.c0
         # the rods' last stage values and their history, carried to the new grid
-        kd.carry_histories(self.Zc, self.A, self.L_prev, L_new, self.Zp, self.H)
+        # (on the rods' arc lengths: the grid stretches with them)
+        kd.carry_histories(self.Zc, self.A, self.d.rod_lengths(self.L_prev),
+                           self.d.rod_lengths(L_new), self.Zp, self.H)
         self.L = np.array(L_new, dtype=float)
         self.Lt = c0 * self.L + self.Lh
         packing.set_platform_load(self.plat, wrench[:3], wrench[3:])

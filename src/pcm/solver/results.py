@@ -213,7 +213,9 @@ class State:
     """A configuration of the model, not necessarily an equilibrium (SI units, base
     frame): a start for a solve (``guess=``), or the shape of a drawing.
 
-    lengths : (n,) leg lengths (m). position : (3,) platform-frame origin (m).
+    lengths : (n,) leg lengths (m), as commanded: each rod's arc length is its length
+    plus its leg's ``length_offset`` (:attr:`rod_lengths`). position : (3,) platform-frame
+    origin (m).
     R : (3, 3) platform orientation, platform to base frame; rotvec its rotation vector
     (rad). force, moment : (3,) the applied platform load (N, N m; base frame, at
     the platform origin). unknowns : (n, 6) each leg's base values in the kernels'
@@ -253,6 +255,12 @@ class State:
         """(3,) rotation vector (rad) of ``R``: R = exp(hat(rotvec)). Read-only, computed
         once (a state is immutable)."""
         return _frozen(so3.log(self.R))
+
+    @property
+    def rod_lengths(self) -> np.ndarray:
+        """(n,) the rods' arc lengths (m): :attr:`lengths` plus the legs' length offsets
+        (:meth:`pcm.model.design.Design.rod_lengths`); a new array each time."""
+        return self.design.rod_lengths(self.lengths)
 
     @property
     def transform(self) -> np.ndarray:

@@ -59,18 +59,28 @@ def _as_vec(v, n, name, limit=None) -> np.ndarray:
 
 
 def _check_lengths(design: Design, L: np.ndarray, name="lengths"):
-    bad = (L <= 0) | (L < MIN_LENGTH) | (L > LIMITS["length"])
+    """ValueError unless every rod's arc length (the commanded length ``L`` plus the leg's
+    length offset, m) is > 0 and within MIN_LENGTH .. LIMITS["length"]."""
+    arc = design.rod_lengths(L)
+    bad = (arc <= 0) | (arc < MIN_LENGTH) | (arc > LIMITS["length"])
     if np.any(bad):
         i = int(np.argmax(bad))
-        what = "must be > 0" if L[i] <= 0 else (f"is out of range ({MIN_LENGTH:g} to "
-                                                 f"{LIMITS['length']:g} m)")
+        what = "must be > 0" if arc[i] <= 0 else (f"is out of range ({MIN_LENGTH:g} to "
+                                                   f"{LIMITS['length']:g} m)")
+        offset = design.legs[i].length_offset
+        if offset:
+            raise ValueError(f"{name}: leg {i + 1}'s rod length (commanded length "
+                             f"{float(L[i])!r} m + length offset {offset!r} m) {what}, got "
+                             f"{float(arc[i])!r} m")
         raise ValueError(f"{name}: leg {i + 1} length {what}, got {float(L[i])!r} m")
 
 
 def _cold_pose(design: Design, L: np.ndarray):
-    """Straight-leg guess for FK: platform level, above the base centroid."""
+    """Straight-leg guess for FK: platform level, above the base centroid (L: the
+    commanded lengths, m)."""
     b = design.base_points
     r = design.platform_points
+    L = design.rod_lengths(L)
     d = np.linalg.norm((b - b.mean(0))[:, :2] - (r - r.mean(0))[:, :2], axis=1)
     h = np.sqrt(np.maximum(L**2 - d**2, (0.5 * L) ** 2))
     pc = b.mean(0) + np.array([0.0, 0.0, h.mean()]) - r.mean(0)
@@ -107,7 +117,7 @@ def _start(design: Design, model, L, pose, free, method):
         X[:] = 0.0
         Rp = so3.exp(pose[3:])
         Lb = np.linalg.norm(pose[:3] + design.platform_points @ Rp.T - design.base_points,
-                            axis=1)
+                            axis=1) - design.length_offsets
     L[free[:n]] = Lb[free[:n]]
     return X, L, pose
 
@@ -801,9 +811,10 @@ def beam_state(design: Design, lengths, position, rotvec, *, force=None, moment=
 
 def beam_lengths(design: Design, position, rotvec) -> np.ndarray:
     """(n,) m: the leg lengths that reach the platform pose (position m, rotation vector
-    rad; base frame) as unloaded linear (Euler-Bernoulli) beams, the arc lengths of their
-    beam shapes: lengths that set no self-stress to first order, unlike the straight
-    distances where a leg's ends are not aligned with its chord."""
+    rad; base frame) as unloaded linear (Euler-Bernoulli) beams: the arc lengths of their
+    beam shapes less the legs' length offsets (commanded lengths, as every solve takes):
+    lengths that set no self-stress to first order, unlike the straight distances where a
+    leg's ends are not aligned with its chord."""
     P, leg_flags, _ = packing.packed(design)
     X, L = np.zeros((design.n_legs, kernels.NX)), np.zeros(design.n_legs)
     kernels.beam_guess(P, leg_flags, np.concatenate([np.asarray(position, float),

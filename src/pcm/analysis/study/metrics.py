@@ -316,7 +316,8 @@ def _workspace(ref: _Ref) -> dict:
 
 def _mass(ref: _Ref) -> dict:
     d = ref.design
-    rods = sum(leg.rod.density * leg.rod.area * L for leg, L in zip(d.legs, ref.lengths))
+    rods = sum(leg.rod.density * leg.rod.area * L
+               for leg, L in zip(d.legs, d.rod_lengths(ref.lengths)))
     return {"mass_kg": float(rods + d.platform_mass),
             "_details": {"rod_mass_kg": float(rods), "platform_mass_kg": d.platform_mass}}
 

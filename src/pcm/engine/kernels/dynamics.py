@@ -45,7 +45,7 @@ from .iteration import broyden_update, report
 from .jit import njit
 from .layout import (
     RK4, CLAMPED, DA_BBT, DA_BSE, DA_DRAG, FL_BASE, FL_TIP, IN_RHOA, IN_RHOJ, NY_DYN,
-    NZ_DYN, P_BASE, P_FORCE, P_KBT_INV, P_KSE_INV, P_RA, P_RB, P_TIP,
+    NZ_DYN, P_BASE, P_FORCE, P_KBT_INV, P_KSE_INV, P_LOFF, P_RA, P_RB, P_TIP,
     P_USTAR, P_VSTAR, PL_COM, PL_FORCE, PL_INERTIA, PL_MASS, PL_MOMENT, PL_RREF,
     PL_WEIGHT, SI_OK, SO_BACKTRACK, SO_CENTRAL, SO_EPS,
     SO_LOOSE, SO_MAXIT, SO_SLOW, SO_STEP_TOL, SO_WF, SO_WM, SO_TOL, SPHERICAL, X_MU,
@@ -240,11 +240,11 @@ def integrate_leg(P, flags, B, inertia, L, Lt, x, gh, H, nsteps, c0, tip, rec_y,
     tip <- the state there. H (STAGES nsteps, NZ_DYN) is the history at every stage of
     every step (row STAGES j + k: stage k of step j). When rec_y has nsteps + 1 rows, the
     state at every node is stored there, and rec_z (like H) gets (v, u, q, w) at every
-    stage."""
+    stage. L is the leg's commanded length: the rod's arc length is L + P[P_LOFF]."""
     y = np.zeros(NY_DYN)
     g = np.zeros(3)
     _base(P, flags, x, Lt, gh, c0, y, g)
-    h = L / nsteps
+    h = (L + P[P_LOFF]) / nsteps
     K = np.zeros((STAGES, NY_DYN))
     Zs = np.zeros((STAGES, NZ_DYN))
     yt = np.zeros(NY_DYN)
@@ -676,7 +676,8 @@ def next_histories(coef, Z, H, Zp, A, g, G, gprev, zq, ph, zqprev, L, Lh, Lprev)
 
 @njit(cache=True)
 def carry_histories(Zc, Ac, Lold, Lnew, Zp, Hn):
-    """carry_history for every leg: arrays (n, STAGES nsteps, NZ_DYN), lengths (n,)."""
+    """carry_history for every leg: arrays (n, STAGES nsteps, NZ_DYN), lengths (n,): the
+    rods' arc lengths (commanded lengths plus P_LOFF), old and new."""
     for leg in range(Zc.shape[0]):
         carry_history(Zc[leg], Ac[leg], Lold[leg], Lnew[leg], Zp[leg], Hn[leg])
 
@@ -737,7 +738,7 @@ def energy(P, inertia, L, Y, Z, zq, plat):
     total = 0.0
     for leg in range(n):
         N = Y.shape[1] - 1
-        h = L[leg] / N
+        h = (L[leg] + P[leg, P_LOFF]) / N  # the arc length, over the steps
         e = 0.0
         for k in range(Z.shape[1]):
             zk = Z[leg, k]

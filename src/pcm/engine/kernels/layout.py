@@ -25,6 +25,12 @@ Leg parameter vector ``P`` (NP floats), one per leg:
     P_MOMENT (3)    distributed moment l (N m / m), global
     P_RADIUS (1)    the outer radius r (m): the surface where the strains are largest
     P_G_OVER_E (1)  G / E, the shear modulus over Young's modulus
+    P_LOFF (1)      the length offset (m): the rod's arc length is the leg length plus
+                    it. Lengths in the kernels' arrays (L) are the legs' commanded
+                    lengths, as everywhere in pcm; the kernels add P_LOFF where the
+                    arc length enters: every leg-level entry point (_eval_leg,
+                    rod_states, leg_tangents_along, leg_transfer, integrate_leg,
+                    energy, the scan's per-leg parts) and beam_guess's estimate.
 
 Leg flags (NFLAGS int64 per leg; ``leg_flags`` (n, NFLAGS) for the robot, ``flags`` for
 one leg's row, in the kernels, packing and the solver alike): FL_BASE the base joint code
@@ -62,7 +68,7 @@ track_step() puts its quasi-Newton iterations in I_QN.
 
 from __future__ import annotations
 
-NP = 44
+NP = 45
 P_BASE = 0
 P_RB = 3
 P_TIP = 12
@@ -75,6 +81,7 @@ P_FORCE = 36
 P_MOMENT = 39
 P_RADIUS = 42
 P_G_OVER_E = 43
+P_LOFF = 44
 
 NFLAGS = 3
 FL_BASE = 0

@@ -25,7 +25,7 @@ import numpy as np
 from .jit import njit
 from .layout import (
     CLAMPED, FL_BASE, FL_TIP, IN_RHOA, IN_RHOJ, LD_COM, LD_FORCE, MAXDIR, P_FORCE,
-    P_KBT_INV, P_KSE_INV, P_RB, P_TIP, SPHERICAL, ST,
+    P_KBT_INV, P_KSE_INV, P_LOFF, P_RB, P_TIP, SPHERICAL, ST,
     X_N, NZ)
 from .counts import unknown_scale
 from .rod import _TAB_A, _TAB_B, _TAB_C, _TAB_STAGES, _leg_init, _state_rhs
@@ -132,7 +132,9 @@ def leg_transfer(P, flags, L, x, inertia, lam, nsteps, scheme, tip,
     (NINERTIA,): rho A (kg/m) and the diagonal of rho J (kg m, rod frame). tip (NZ, 6)
     gets the perturbation state at s = L per base unknown; when rec has nsteps + 1 rows,
     it gets the perturbation columns at every grid point (row 0 the base). Returns the
-    static state at s = L (ST,)."""
+    static state at s = L (ST,). L is the leg's commanded length: the rod's arc length
+    is L + P[P_LOFF]."""
+    L = L + P[P_LOFF]
     Y0 = np.zeros((MAXDIR + 1, ST))
     _leg_init(P, flags, x, np.int64(0), np.int64(-1), Y0)
     y = np.zeros(NFLAT)
@@ -238,7 +240,7 @@ def modal_matrix(Pm, leg_flags, L, X, pc, Rp, load, inertia, mass, Ic, scales, l
         c0 = 6 * leg
         nL = np.zeros(3)
         for i in range(3):
-            nL[i] = X[leg, X_N + i] - P[P_FORCE + i] * L[leg]
+            nL[i] = X[leg, X_N + i] - P[P_FORCE + i] * (L[leg] + P[P_LOFF])
         arm = np.zeros(3)  # p(L) - p_c
         for i in range(3):
             arm[i] = y[i] - pc[i] - wc[i]

@@ -24,7 +24,7 @@ from .jit import njit
 from .rod import WORK_SHAPE, integrate
 from .layout import (
     ALIGN, CLAMPED, FL_BASE, FL_SPIN, FL_TIP, LD_COM, LD_FORCE, LD_HELD,
-    LD_HELD_POS, LD_HELD_R, LD_MOMENT, LD_WEIGHT, MAXDIR, P_FORCE, P_RA, P_TIP, RW,
+    LD_HELD_POS, LD_HELD_R, LD_MOMENT, LD_WEIGHT, MAXDIR, P_FORCE, P_LOFF, P_RA, P_TIP, RW,
     ST, X_N)
 from .counts import leg_size, leg_unknowns, unknown_scale
 
@@ -119,6 +119,7 @@ def _eval_leg(P, flags, L, x, pc, Rp, scales, nsteps, scheme, want_jac, want_L, 
     (see integrate).
     """
     k = leg_size(flags)
+    L = L + P[P_LOFF]  # the commanded length -> the rod's arc length
     ls = scales[0]
     fs = scales[1]
     ms = scales[2]

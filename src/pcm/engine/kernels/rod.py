@@ -23,7 +23,7 @@ from .jit import njit
 from .rotations import _mul33, _right_jacobian, _rodrigues
 from .layout import (
     CLAMPED, FL_BASE, FL_SPIN, MAXDIR, P_BASE, P_FORCE, P_KBT_INV, P_KSE_INV,
-    P_MOMENT, P_RB, P_USTAR, P_VSTAR, SPHERICAL, ST, X_MU, X_N, X_SPIN, X_TILT)
+    P_LOFF, P_MOMENT, P_RB, P_USTAR, P_VSTAR, SPHERICAL, ST, X_MU, X_N, X_SPIN, X_TILT)
 from .counts import leg_size
 
 
@@ -414,7 +414,9 @@ def integrate(P, flags, L, x, nsteps, scheme, nd, jL, Y, W, rec, rec_all=np.zero
 @njit(cache=True)
 def rod_states(P, flags, L, x, nsteps, scheme):
     """States along one leg at the nsteps + 1 grid points: (nsteps + 1, 19) array of
-    [s, p (3), R (9, row-major), n (3), m (3)], SI units, global frame."""
+    [s, p (3), R (9, row-major), n (3), m (3)], SI units, global frame; L the leg's
+    commanded length (the arc length is L + P[P_LOFF])."""
+    L = L + P[P_LOFF]
     Y = np.zeros((MAXDIR + 1, ST))
     W = np.zeros(WORK_SHAPE)
     rec = np.zeros((nsteps + 1, ST))
@@ -436,7 +438,9 @@ def rod_states(P, flags, L, x, nsteps, scheme):
 @njit(cache=True)
 def leg_tangents_along(P, flags, L, x, nsteps, scheme):
     """State and the tangents to the leg's k base unknowns after every step:
-    (nsteps + 1, 1 + k, ST), row 0 the state, rows 1.. d/d(unknown j) (unscaled)."""
+    (nsteps + 1, 1 + k, ST), row 0 the state, rows 1.. d/d(unknown j) (unscaled); L the
+    leg's commanded length (the arc length is L + P[P_LOFF])."""
+    L = L + P[P_LOFF]
     k = leg_size(flags)
     Y = np.zeros((MAXDIR + 1, ST))
     W = np.zeros(WORK_SHAPE)

@@ -11,8 +11,8 @@ from .linalg import _det
 from .residuals import _assemble_dense, _eval_leg, _hold, _platform_terms, eval_work
 from .rod import WORK_SHAPE, integrate
 from .layout import (
-    FL_BASE, FL_TIP, MAXDIR, NPEAK, P_FORCE, P_G_OVER_E, P_KBT_INV, P_KSE_INV, P_RADIUS,
-    P_USTAR, PK_AT, PK_AXIAL, PK_BENDING, PK_CURVATURE, PK_EQUIVALENT, PK_SHEAR, ST, X_N)
+    FL_BASE, FL_TIP, MAXDIR, NPEAK, P_FORCE, P_G_OVER_E, P_KBT_INV, P_KSE_INV, P_LOFF,
+    P_RADIUS,    P_USTAR, PK_AT, PK_AXIAL, PK_BENDING, PK_CURVATURE, PK_EQUIVALENT, PK_SHEAR, ST, X_N)
 from .counts import leg_size, leg_unknowns, unknown_scale
 
 
@@ -236,9 +236,10 @@ def scan_state(Pm, leg_flags, L, X, pc, Rp, load, scales, nsteps, scheme, work, 
             D_all[i, leg] = Dc[i, 0]
             for c in range(6):
                 D_all[i, n + c] += Dc[i, 1 + c]
-        ncp[leg] = _leg_conjugate_points(P, leg_flags[leg], L[leg], X[leg], nsteps, scheme,
+        arc = L[leg] + P[P_LOFF]  # the rod's arc length
+        ncp[leg] = _leg_conjugate_points(P, leg_flags[leg], arc, X[leg], nsteps, scheme,
                                          scales, rec_all, cps[leg])
-        _leg_peaks(P, L[leg], X[leg], nsteps, rec_all, centres[leg], peaks[leg])
+        _leg_peaks(P, arc, X[leg], nsteps, rec_all, centres[leg], peaks[leg])
     Dp = np.zeros((6, 6))
     _platform_terms(load, pc, Rp, scales, bal, Dp)
     for i in range(6):

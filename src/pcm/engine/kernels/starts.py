@@ -10,7 +10,7 @@ from .jit import njit
 from .linalg import _lu_solve
 from .rotations import _rodrigues
 from .layout import (
-    FL_BASE, FL_TIP, P_KBT_INV, P_RA, P_RB, P_TIP, SPHERICAL, X_MU, X_N, X_SPIN)
+    FL_BASE, FL_TIP, P_KBT_INV, P_LOFF, P_RA, P_RB, P_TIP, SPHERICAL, X_MU, X_N, X_SPIN)
 
 
 _GL_X = np.array([-0.8611363115940526, -0.3399810435848563, 0.3399810435848563,
@@ -28,7 +28,8 @@ def beam_guess(Pm, leg_flags, pose, X, L):
     (spherical tip), in the hole's frame: x(s) = (b s^2/2 - fx s^3/6)/EI,
     y(s) = -(a s^2/2 + fy s^3/6)/EI over the axial distance h. Writes the base unknowns
     (n(0) = Rb (fx, fy, 0), mu = (a, b, 0)) into X and the inextensible arc length
-    h + (1/2) int(x'^2 + y'^2) ds into L.
+    h + (1/2) int(x'^2 + y'^2) ds, less the leg's length offset P_LOFF (the commanded
+    length, as every L of the kernels), into L.
     """
     n = Pm.shape[0]
     Rp = np.zeros((3, 3))
@@ -105,6 +106,7 @@ def beam_guess(Pm, leg_flags, pose, X, L):
             a = -ang * d[1] / sxy if sxy > 0.0 else 0.0
             b = ang * d[0] / sxy if sxy > 0.0 else 0.0
             L[leg] = dn
+        L[leg] -= P[P_LOFF]  # the arc length -> the commanded length
         for i in range(3):
             X[leg, X_N + i] = P[P_RB + 3 * i] * fx + P[P_RB + 1 + 3 * i] * fy
         X[leg, X_MU] = a  # the base moment, or a spherical base's tilt (X_TILT)
