@@ -167,7 +167,9 @@ def _text_lines(f, path):
 
 def _read_rows(lines, path, columns, max_rows) -> np.ndarray:
     reader = csv.reader(lines)
-    out, idx, line = [], None, 1
+    out: list[np.ndarray] = []
+    idx: list[int] | None = None
+    line = 1
     while True:
         try:
             row = next(reader, None)

@@ -13,6 +13,7 @@ import importlib.util
 import sys
 import time
 from collections.abc import Callable
+from typing import Protocol
 
 __all__ = ["Progress", "as_callback", "in_notebook"]
 
@@ -36,7 +37,17 @@ def in_notebook() -> bool:
     return get is not None and type(get()).__name__ == "ZMQInteractiveShell"
 
 
-def _bar_class(notebook: bool):
+class _Bar(Protocol):
+    """What Progress uses of a tqdm bar (tqdm ships no type information)."""
+
+    n: int
+
+    def update(self, n: int = 1) -> object: ...
+
+    def close(self) -> None: ...
+
+
+def _bar_class(notebook: bool) -> Callable[..., _Bar]:
     """tqdm's notebook widget bar in a notebook with ipywidgets, else its text bar."""
     if notebook and importlib.util.find_spec("ipywidgets") is not None:
         from tqdm.notebook import tqdm
@@ -65,8 +76,8 @@ class Progress:
         self.enabled = bool(enabled and (self.notebook or (isatty is not None and isatty())))
         self.label = label
         self._start = time.monotonic()
-        self._bar = None
-        self._key = None
+        self._bar: _Bar | None = None
+        self._key: tuple[int, str] | None = None
 
     def __call__(self, done: int, total: int) -> None:
         self.count(done, total, self.label)
