@@ -73,14 +73,14 @@ class Packed:
         """(n,) bool: the legs with a spherical base joint."""
         return self.leg_flags[:, K.FL_BASE] == K.SPHERICAL
 
-    def overstrained(self, equivalent) -> list:
+    def overstrained(self, equivalent) -> list[bool | None] | bool | None:
         """Per equilibrium, whether a leg's equivalent strain (..., n) exceeds its rod's
         yield strain (a list over the leading axis, or one value): None where no rod
         sets one (not tested), else a bool."""
         eq = np.asarray(equivalent, dtype=float)
         if np.isnan(self.yield_strain).all():
             return [None] * len(eq) if eq.ndim > 1 else None
-        over = (eq > self.yield_strain).any(axis=-1)     # NaN limits compare False
+        over = np.asarray((eq > self.yield_strain).any(axis=-1))  # NaN compares False
         return [bool(o) for o in over] if eq.ndim > 1 else bool(over)
 
     @property

@@ -447,7 +447,9 @@ class Solution(State):
         is :meth:`pcm.engine.packing.Packed.overstrained`, the compiled paths' too)."""
         if not self.converged or np.isnan(self.packed.yield_strain).all():
             return None
-        return self.packed.overstrained(self.strain.equivalent)
+        over = self.packed.overstrained(self.strain.equivalent)
+        assert not isinstance(over, list)   # one equilibrium's (n,) strains: one value
+        return over
 
     @property
     def verdict(self) -> str:
@@ -465,6 +467,7 @@ class Solution(State):
         else:
             gap = ""
             if np.isfinite(g.clearance):
+                assert g.contact is not None   # a finite gap is between two legs
                 a, b = g.contact
                 gap = (f"legs {a} and {b} interpenetrate by {-g.clearance * 1e3:.3g} mm"
                        if g.clearance < 0 else

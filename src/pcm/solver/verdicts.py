@@ -114,7 +114,7 @@ class Geometry:
     admissibility flags these give."""
 
     clearance: float
-    contact: tuple | None
+    contact: tuple[int, int] | None
     base_depth: np.ndarray
     platform_depth: np.ndarray
     flags: tuple
@@ -404,6 +404,7 @@ def assess_chain(model, chain, on_branch: bool | None) -> dict:
         admissible[ok] = [not g for g in geo]
         clearance[ok] = clr
         over = model.overstrained(v["peaks"][ok][..., kernels.PK_EQUIVALENT])
+        assert isinstance(over, list)   # a stack of equilibria: one value each
         for j, s_, g, o in zip(np.nonzero(ok)[0], st, geo, over):
             flags[j] = flags_of(bool(s_), g, on_branch, o)
     return {"stable": stable, "admissible": admissible, "clearance": clearance,
@@ -434,8 +435,8 @@ def assess(model, lengths, X, pc, Rp, load, scales, steps: int, scheme: int) -> 
         S = schur_from_jacobian(J, n)
     except np.linalg.LinAlgError:            # singular: a neutral mode, never stable
         S = np.full((6, 6), np.nan)
-    stable, eig = stability_of_schur(S, ncp, model.held, scales, Rp)
-    stable = bool(stable)
+    stable_of, eig = stability_of_schur(S, ncp, model.held, scales, Rp)
+    stable = bool(stable_of)
     geometry = _geometry(model, lengths, X, pc, Rp, steps, scheme, centres, curvature)
     J.setflags(write=False)
     peaks.setflags(write=False)
