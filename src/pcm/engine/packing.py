@@ -157,7 +157,7 @@ class Packed:
 
 
 #: The packed designs, by the design's identity, while the design lives.
-_PACKED: dict = {}
+_PACKED: dict[int, tuple[weakref.ref[Design], Packed]] = {}
 
 
 def pack(design: Design) -> Packed:
@@ -168,8 +168,18 @@ def pack(design: Design) -> Packed:
     if hit is not None and hit[0]() is design:
         return hit[1]
     out = _packed(design)
-    _PACKED[key] = (weakref.ref(design, lambda _, key=key: _PACKED.pop(key, None)), out)
+    _keep(design, out)
     return out
+
+
+def _keep(design: Design, known: Packed) -> None:
+    """Hold ``known`` as the packed arrays of ``design`` until the design is collected."""
+    key = id(design)
+
+    def forget(_: weakref.ref[Design]) -> None:
+        _PACKED.pop(key, None)
+
+    _PACKED[key] = (weakref.ref(design, forget), known)
 
 
 def _reduce_design(design: Design):
@@ -187,8 +197,7 @@ def _restore_design(cls, state: dict, known: Packed | None) -> Design:
     design.__dict__.update(state)
     if known is not None:
         _read_only(known)   # arrays come back from pickle writable
-        key = id(design)
-        _PACKED[key] = (weakref.ref(design, lambda _, key=key: _PACKED.pop(key, None)), known)
+        _keep(design, known)
     return design
 
 
