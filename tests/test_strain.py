@@ -133,6 +133,22 @@ def test_rod_states_are_records_that_read_as_dicts_too(prototype):
                                                          rel=1e-12)   # NumPy vs kernel
 
 
+def test_a_drawings_rod_states_are_records_too(prototype):
+    """A Drawing (a mode displaced, for the figures) gives RodState records like any
+    State: attributes and dict reading alike, its shapes' values; no strain (no rod)."""
+    from pcm.analysis.stability import buckling_mode
+    from pcm.solver.strain import RodState
+    sol = prototype.inverse([0, 0, 0.4]).check()
+    drawing = buckling_mode(sol).displaced(1e-3)
+    states = drawing.rod_states()
+    assert len(states) == sol.design.n_legs
+    for st, shape in zip(states, drawing.shapes):
+        assert isinstance(st, RodState)
+        assert st.p is st["p"] and st.p is shape["p"] and set(dict(st)) == set(shape)
+    with pytest.raises(AttributeError, match="no rod"):
+        states[0].strain
+
+
 def test_reprs_are_one_line(prototype):
     sol = prototype.inverse([0, 0, 0.4]).check()
     for r in (repr(sol), repr(prototype), repr(sol.rod_states()[0])):

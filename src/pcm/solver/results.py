@@ -307,9 +307,10 @@ class Drawing(State):
                    R=state.R if R is None else R, steps=state.steps, scheme=state.scheme,
                    shapes=tuple(shapes))
 
-    def rod_states(self, steps: int | None = None) -> list[dict]:
-        """The given shapes (``steps`` is ignored)."""
-        return list(self.shapes)
+    def rod_states(self, steps: int | None = None) -> list[RodState]:
+        """The given shapes as :class:`~pcm.solver.strain.RodState` records (no rod, so
+        no ``strain``: it is not an equilibrium's); ``steps`` is ignored."""
+        return [RodState(st["s"], st["p"], st["R"], st["n"], st["m"]) for st in self.shapes]
 
 
 @dataclass(frozen=True, eq=False, kw_only=True)
