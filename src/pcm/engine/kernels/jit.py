@@ -101,12 +101,14 @@ def _not_private(folder: Path) -> str:
 
 @contextlib.contextmanager
 def _numba_cache_dir(folder: Path):
-    old = numba.config.CACHE_DIR
-    numba.config.CACHE_DIR = str(folder)
+    # numba.config makes its options module globals at run time (globals()[name] = ...),
+    # so its inline types have no CACHE_DIR
+    old = numba.config.CACHE_DIR  # type: ignore[attr-defined]  # set at run time
+    numba.config.CACHE_DIR = str(folder)  # type: ignore[attr-defined]  # set at run time
     try:
         yield
     finally:
-        numba.config.CACHE_DIR = old
+        numba.config.CACHE_DIR = old  # type: ignore[attr-defined]  # set at run time
 
 
 def njit(func=None, *, cache: bool = False, **options):
