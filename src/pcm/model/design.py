@@ -562,6 +562,7 @@ def design_from_dict(data: dict, source: str | None = None) -> Design:
     pattern = None
     if "pattern" in data:
         legs_t, pattern = _pattern(data, legs_t)
+    assert legs_t is not None   # no [[leg]] array is refused above without a [pattern]
 
     legs = []
     for i, t in enumerate(legs_t):

@@ -425,12 +425,12 @@ def _series(f, times, n, name) -> np.ndarray:
     if isinstance(f, Table):
         v = f.sample(times)
     elif callable(f):
-        v = [np.asarray(f(t), dtype=float).reshape(-1) for t in times]
-        for t, row in zip(times, v):
+        rows = [np.asarray(f(t), dtype=float).reshape(-1) for t in times]
+        for t, row in zip(times, rows):
             if row.shape != (n,):
                 raise ValueError(f"{name} at t = {t:g} s: expected {n} values, got "
                                  f"{row!r}")
-        v = np.array(v)
+        v = np.array(rows)
     else:
         a = np.asarray(f, dtype=float).reshape(-1)
         if a.shape != (n,):

@@ -140,8 +140,8 @@ def along(rod, R, n, m) -> dict:
 def strain_of(state, steps: int | None = None) -> Strain:
     """The largest strains along each leg of ``state`` (a converged Solution, or any
     State), from its rod states on the solve's grid (or ``steps`` steps)."""
-    out = {k: [] for k in KINDS}
-    at = []
+    out: dict[str, list[float]] = {k: [] for k in KINDS}
+    at: list[float] = []
     for leg, st in zip(state.design.legs, state.rod_states(steps)):
         e = along(leg.rod, st["R"], st["n"], st["m"])
         for k in KINDS:
