@@ -48,7 +48,8 @@ class Grid:
 
     def columns(self) -> tuple[str, str]:
         """The two coordinates' column names, with their units (x_mm, rz_deg)."""
-        return tuple(f"{v}_{POSE_UNITS[v][0]}" for v in self.vary)
+        a, b = self.vary
+        return f"{a}_{POSE_UNITS[a][0]}", f"{b}_{POSE_UNITS[b][0]}"
 
 
 @dataclass(frozen=True, eq=False)
@@ -104,16 +105,25 @@ class Batch:
         ``inputs`` without its last axis; without verdicts their arrays are None."""
         inputs = np.asarray(inputs)
         shape = inputs.shape[:-1]
-        out = {k: np.asarray(arrays[k]).reshape(shape + np.shape(arrays[k])[1:])
-               for k in ARRAYS}
+
+        def shaped(key: str) -> np.ndarray:
+            return np.asarray(arrays[key]).reshape(shape + np.shape(arrays[key])[1:])
+
+        def verdict(key: str) -> np.ndarray | None:    # one of VERDICT_ARRAYS
+            return shaped(key) if verdicts else None
+
         flags = list(arrays["flags"])
         if len(shape) == 2:
             flags = [flags[i * shape[1]:(i + 1) * shape[1]] for i in range(shape[0])]
-        out["flags"] = flags
-        if not verdicts:
-            for key in VERDICT_ARRAYS:
-                out[key] = None
-        return cls(kind=kind, inputs=inputs, verdicts=verdicts, grid=grid, **out, **kw)
+        return cls(kind=kind, inputs=inputs, lengths=shaped("lengths"),
+                   tensions=shaped("tensions"), position=shaped("position"),
+                   rotvec=shaped("rotvec"), converged=shaped("converged"),
+                   residual=shaped("residual"), iterations=shaped("iterations"),
+                   verdicts=verdicts, stable=verdict("stable"),
+                   admissible=verdict("admissible"), on_branch=shaped("on_branch"),
+                   clearance=verdict("clearance"), flags=flags if verdicts else None,
+                   strain=verdict("strain"), strain_at=verdict("strain_at"), grid=grid,
+                   **kw)
 
     # ------------------------------------------------------------------ the counts
 
@@ -132,6 +142,18 @@ class Batch:
         """Number of converged points with a flag (unstable, inadmissible, distant,
         overstrained)."""
         return 0 if self.flags is None else sum(1 for f in self._flat_flags() if f)
+
+    def _verdict_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                       np.ndarray, np.ndarray]:
+        """(stable, admissible, on_branch, clearance, strain, strain_at) of a batch made
+        with its verdicts, which :meth:`of` sets (with :attr:`flags`); ValueError for a
+        batch without them."""
+        st, ad, ob, cl = self.stable, self.admissible, self.on_branch, self.clearance
+        e, at = self.strain, self.strain_at
+        if (st is None or ad is None or ob is None or cl is None or e is None or at is None
+                or self.flags is None):
+            raise ValueError(f"this {self.kind} batch was made without its verdicts")
+        return st, ad, ob, cl, e, at
 
     def _flat_flags(self) -> list:
         if self.flags is None:
@@ -257,7 +279,7 @@ class Batch:
         verdicts stable, admissible, on_branch, clearance_mm, flags, strain {bending,
         axial, shear, equivalent: shaped as lengths_mm} and strain_at_mm (null where not
         converged), and the counts points, failed, flagged."""
-        out = {"kind": self.kind}
+        out: dict[str, object] = {"kind": self.kind}
         if self.grid is not None:
             a, b = self.grid.columns()
             out.update({"vary": list(self.vary),
@@ -270,15 +292,16 @@ class Batch:
                     "converged": self.converged.tolist(),
                     "residual": io.to_list(self.residual), "verdicts": self.verdicts})
         if self.verdicts:
+            stable, admissible, on_branch, clearance, strain, strain_at = \
+                self._verdict_arrays()
             nest = (lambda f: [[list(x) for x in row] for row in f]) if self.grid else \
                 (lambda f: [list(x) for x in f])
-            out.update(stable=self.stable.tolist(), admissible=self.admissible.tolist(),
-                       on_branch=self.on_branch.tolist(),
-                       clearance_mm=io.to_list(self.clearance * io.MM),
+            out.update(stable=stable.tolist(), admissible=admissible.tolist(),
+                       on_branch=on_branch.tolist(),
+                       clearance_mm=io.to_list(clearance * io.MM),
                        flags=nest(self.flags),
-                       strain={k: io.to_list(self.strain[..., j])
-                               for j, k in enumerate(KINDS)},
-                       strain_at_mm=io.to_list(self.strain_at * io.MM))
+                       strain={k: io.to_list(strain[..., j]) for j, k in enumerate(KINDS)},
+                       strain_at_mm=io.to_list(strain_at * io.MM))
         out.update(points=int(self.converged.size), failed=self.n_failed,
                    flagged=self.n_flagged)
         return out
@@ -288,11 +311,12 @@ class Batch:
         '+'; a grid's axes as grid_a, grid_b), whole or not at all (see
         :func:`pcm.io.files.atomic_open`). As numpy does, ".npz" is added to a ``path``
         without it."""
-        extra = {}
+        extra: dict[str, np.ndarray] = {}
         if self.verdicts:
-            extra = dict(stable=self.stable, admissible=self.admissible,
-                         on_branch=self.on_branch, clearance=self.clearance,
-                         strain=self.strain, strain_at=self.strain_at,
+            stable, admissible, on_branch, clearance, strain, strain_at = \
+                self._verdict_arrays()
+            extra = dict(stable=stable, admissible=admissible, on_branch=on_branch,
+                         clearance=clearance, strain=strain, strain_at=strain_at,
                          flags=np.array(["+".join(f) for f in self._flat_flags()]
                                         ).reshape(self.shape))
         if self.grid is not None:
@@ -301,9 +325,10 @@ class Batch:
         from ..io.files import atomic_open
         path = os.fspath(path)
         with atomic_open(path if path.endswith(".npz") else path + ".npz", "wb") as f:
-            np.savez(f, kind=self.kind, inputs=self.inputs, lengths=self.lengths,
-                     tensions=self.tensions, position=self.position, rotvec=self.rotvec,
-                     converged=self.converged, residual=self.residual,
+            # allow_pickle (numpy's default) named, so that **extra can only be arrays
+            np.savez(f, allow_pickle=True, kind=self.kind, inputs=self.inputs,
+                     lengths=self.lengths, tensions=self.tensions, position=self.position,
+                     rotvec=self.rotvec, converged=self.converged, residual=self.residual,
                      iterations=self.iterations, **extra)
 
     def to_csv(self, path) -> None:
@@ -328,7 +353,8 @@ class Batch:
         if self.grid is not None:
             head = list(self.grid.columns()) + ["converged", "residual"] + LT + [
                 "stable", "admissible", "flags"] + eps
-            st, ad = self.stable.ravel(), self.admissible.ravel()
+            stable, admissible, *_ = self._verdict_arrays()   # a grid has its verdicts
+            st, ad = stable.ravel(), admissible.ravel()
             coords = [(a, b) for a in self.a_values for b in self.b_values]
             rows = [[*coords[k], bool(flat["converged"][k]), flat["residual"][k],
                      *(flat["lengths"][k] * io.MM), *flat["tensions"][k], bool(st[k]),
@@ -339,15 +365,16 @@ class Batch:
         head = io.POSE_COLUMNS + ["converged", "residual"] + LT
         if self.verdicts:
             head += ["stable", "admissible", "clearance_mm", "flags", "on_branch"] + eps
+        if self.verdicts:
+            stable, admissible, on_branch, clearance, *_ = self._verdict_arrays()
         rows = []
         for i in range(self.converged.size):
             row = [*io.pose_user(flat["position"][i], flat["rotvec"][i]),
                    bool(flat["converged"][i]), flat["residual"][i],
                    *(flat["lengths"][i] * io.MM), *flat["tensions"][i]]
             if self.verdicts:
-                row += [bool(self.stable[i]), bool(self.admissible[i]),
-                        self.clearance[i] * io.MM, "+".join(flags[i]),
-                        bool(self.on_branch[i]), *flat["strain"][i]]
+                row += [bool(stable[i]), bool(admissible[i]), clearance[i] * io.MM,
+                        "+".join(flags[i]), bool(on_branch[i]), *flat["strain"][i]]
             rows.append(row)
         io.write_csv(path, head, rows)
 
@@ -420,6 +447,7 @@ def put_chain(out: dict, c, ok, verdicts: bool, on_branch: bool) -> None:
 
 def merge(parts: list[dict]) -> dict:
     """Chunks' arrays (from :func:`blank`) joined in order."""
-    out = {k: np.concatenate([p[k] for p in parts]) for k in ARRAYS}
+    out: dict[str, np.ndarray | list] = {k: np.concatenate([p[k] for p in parts])
+                                         for k in ARRAYS}
     out["flags"] = [f for p in parts for f in p["flags"]]
     return out
