@@ -22,6 +22,7 @@ frame (dead loads).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TypedDict
 
 import numpy as np
 
@@ -300,13 +301,14 @@ def _reference(pb: _Problem):
     if key not in cache:
         rp = _Problem(pb.design, pb.free, gref, np.zeros(3), np.zeros(3), o, pb.kind,
                       pb.start, pb.model)
-        raw = None
+        found: _Raw | None = None
         for attempt in (lambda: _direct(rp, pb.start), lambda: _direct(rp, _other(pb.start)),
                         lambda: _home_continuation(rp, 4, pb.start)):
             raw = attempt()
             if raw.converged:
+                found = raw
                 break
-        cache[key] = (gref, raw if raw.converged else None)
+        cache[key] = (gref, found)
     return cache[key]
 
 
@@ -361,6 +363,13 @@ def _from_target(pb: _Problem, raw: _Raw, gref) -> _Raw:
     return out
 
 
+class _Branch(TypedDict, total=False):
+    """What a cold plan's Strategy records of the reference configuration's branch."""
+
+    reference_failed: bool
+    reference_ends: float
+
+
 def _cold(pb: _Problem) -> tuple[_Raw, bool | None, Strategy]:
     """The cold plan: (state, on the reference's branch?, strategy).
 
@@ -375,7 +384,7 @@ def _cold(pb: _Problem) -> tuple[_Raw, bool | None, Strategy]:
     """
     gref, ref = _reference(pb)
     first = _direct(pb, pb.start)
-    branch = {"reference_failed": ref is None}
+    branch: _Branch = {"reference_failed": ref is None}
     if ref is not None and first.converged:
         back = _from_target(pb, first, gref)
         if back.converged and _same_state(pb, back, ref):
@@ -689,7 +698,7 @@ def inverse(design: Design, position, rotvec=None, *, force=None, moment=None,
 
 # ----------------------------------------------------------- the boundary for analyses
 
-def jacobian(state: State) -> tuple[np.ndarray, np.ndarray]:
+def jacobian(state: State) -> tuple[np.ndarray | None, np.ndarray]:
     """Residual r (m,) and Jacobian J (m, nx + n + 6) of the coupled problem at a state,
     both scaled by :func:`scales` of its lengths: rows each leg's residuals
     (:func:`unknown_sizes`), then the platform balance (6); columns each leg's
@@ -976,17 +985,17 @@ def chain(first: Solution, given: np.ndarray, tol: float = DEFAULT_TOL,
 
 # Design's own forward() and inverse(): the solver layer attaches them (design.py does not
 # import the solver, so there is no import cycle).
-Design.forward = forward
-Design.inverse = inverse
+Design.forward = forward  # type: ignore[attr-defined]  # attached at run time
+Design.inverse = inverse  # type: ignore[attr-defined]  # attached at run time
 
 
-def assessment(state: State):
+def assessment(state: State) -> Assessment:
     """The verdicts' reports of an equilibrium (:func:`pcm.solver.verdicts.assess`): those the
     Solution was made with, or computed now (a Solution made with ``verdicts=False``, or a
     State the caller knows to be an equilibrium)."""
-    if getattr(state, "stability", None) is not None and state._jacobian is not None:
-        return Assessment(state.stability, state.geometry, state._jacobian,
-                          getattr(state, "_peaks", None))
+    if (isinstance(state, Solution) and state.stability is not None
+            and state.geometry is not None and state._jacobian is not None):
+        return Assessment(state.stability, state.geometry, state._jacobian, state._peaks)
     m = state.packed
     return assess(m, state.lengths, state._x, state.position, state.R,
                   m.load(state.force, state.moment), m.scales(state.lengths), state.steps,
