@@ -11,6 +11,8 @@ tracker stays on its branch or says it cannot. Units are SI, as in :mod:`pcm.sol
 
 from __future__ import annotations
 
+from typing import TypedDict
+
 import numpy as np
 
 from ..model.poses import as_pose
@@ -22,6 +24,20 @@ __all__ = ["Tracker", "MODES"]
 
 #: What a tracker follows: "inverse" (poses; 6-leg designs) or "forward" (leg lengths).
 MODES = ("inverse", "forward")
+
+
+class _Fallback(TypedDict):
+    """The keyword arguments of a tracker's fallback solve (statics.forward, inverse)."""
+
+    force: np.ndarray
+    moment: np.ndarray
+    guess: Solution
+    steps: int
+    scheme: str
+    tol: float
+    max_iter: int
+    verdicts: bool
+    fallback: bool
 
 
 class Tracker:
@@ -94,9 +110,10 @@ class Tracker:
             return
         # the fast path failed: continue the last solution to the target
         self.fallbacks += 1
-        kw = dict(force=self._start.force, moment=self._start.moment, guess=self._last(),
-                  steps=self._start.steps, scheme=self._start.scheme, tol=self.tol,
-                  max_iter=self.max_iter, verdicts=False, fallback=False)
+        kw = _Fallback(force=self._start.force, moment=self._start.moment,
+                       guess=self._last(), steps=self._start.steps,
+                       scheme=self._start.scheme, tol=self.tol, max_iter=self.max_iter,
+                       verdicts=False, fallback=False)
         if self.mode == "inverse":
             sol = statics.inverse(self.design, target["position"], target["rotvec"], **kw)
         else:
