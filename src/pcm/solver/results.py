@@ -315,9 +315,10 @@ class Drawing(State):
                    R=state.R if R is None else R, steps=state.steps, scheme=state.scheme,
                    shapes=tuple(shapes))
 
-    def rod_states(self, steps: int | None = None) -> list[dict]:
-        """The given shapes (``steps`` is ignored)."""
-        return list(self.shapes)
+    def rod_states(self, steps: int | None = None) -> list[RodState]:
+        """The given shapes as :class:`~pcm.solver.strain.RodState` records (no rod, so
+        no ``strain``: it is not an equilibrium's); ``steps`` is ignored."""
+        return [RodState(st["s"], st["p"], st["R"], st["n"], st["m"]) for st in self.shapes]
 
 
 @dataclass(frozen=True, eq=False, kw_only=True)
@@ -455,7 +456,9 @@ class Solution(State):
         is :meth:`pcm.engine.packing.Packed.overstrained`, the compiled paths' too)."""
         if not self.converged or np.isnan(self.packed.yield_strain).all():
             return None
-        return self.packed.overstrained(self.strain.equivalent)
+        over = self.packed.overstrained(self.strain.equivalent)
+        assert not isinstance(over, list)   # one equilibrium's (n,) strains: one value
+        return over
 
     @property
     def verdict(self) -> str:
@@ -473,6 +476,7 @@ class Solution(State):
         else:
             gap = ""
             if np.isfinite(g.clearance):
+                assert g.contact is not None   # a finite gap is between two legs
                 a, b = g.contact
                 gap = (f"legs {a} and {b} interpenetrate by {-g.clearance * 1e3:.3g} mm"
                        if g.clearance < 0 else
