@@ -61,7 +61,7 @@ def fit_scaling(rows, varied: list, metrics) -> dict:
             i = 1 + regress.index(k)
             a = float(coef[i])
             ci = [a - t * math.sqrt(cov[i, i]), a + t * math.sqrt(cov[i, i])] \
-                if cov is not None else None
+                if cov is not None and t is not None else None
             out[m][k] = {"exponent": a, "ci95": ci, "residual": rms, "points": len(pts)}
     return out
 
@@ -82,11 +82,13 @@ def parse_constraints(items) -> list[tuple[str, str, float]]:
     out = []
     for s in items or ():
         m = re.fullmatch(r"\s*([A-Za-z_][A-Za-z0-9_]*)\s*(>=|<=|==|>|<)\s*(\S+)\s*", str(s))
-        try:
-            value = float(m.group(3)) if m else None
-        except ValueError:
-            value = None
-        if value is None or not math.isfinite(value):
+        value: float | None = None
+        if m is not None:
+            try:
+                value = float(m.group(3))
+            except ValueError:
+                pass
+        if m is None or value is None or not math.isfinite(value):
             raise ValueError(f"constraint {s!r}: expected METRIC>=VALUE (or <=, >, <, ==)")
         out.append((m.group(1), m.group(2), value))
     return out
