@@ -73,9 +73,9 @@ def optimise_trials(runner, pool, base, vary, trials, objectives, constraints, s
                                 load_if_exists=True)
     runner.total = trials
     rows = []
-    for t in study.trials:              # the ones stored: their designs
-        if t.state.is_finished() and "parameters" in t.user_attrs:
-            rows += runner.run([t.user_attrs["parameters"]], None)
+    for stored in study.trials:         # the ones stored: their designs
+        if stored.state.is_finished() and "parameters" in stored.user_attrs:
+            rows += runner.run([stored.user_attrs["parameters"]], None)
     while len(rows) < trials:
         batch = [study.ask() for _ in range(min(BATCH, trials - len(rows)))]
         sets = [{k: (float(t.suggest_int(k, int(round(lo)), int(round(hi))))
