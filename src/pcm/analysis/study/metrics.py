@@ -17,12 +17,16 @@ from __future__ import annotations
 import math
 import time
 import warnings
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ... import __version__
 from ...model.design import Design, DesignError, design_from_dict
-from ...solver.results import ConvergenceError
+from ...solver.results import ConvergenceError, Solution
+from ...solver.statics import forward, inverse
 from ...solver.verdicts import Flag
 from ..freesets import ik_free
 from ..loading import LOAD_DIRECTIONS, LOAD_SPAN, critical_load, euler_load
@@ -121,15 +125,20 @@ def _radius(design: Design) -> float:
 
 
 class _Ref:
-    """The reference state of one design, and what its metrics share."""
+    """The reference state of one design, and what its metrics share (``metrics``: the
+    names asked for)."""
 
-    def __init__(self, d: Design, settings: dict):
+    def __init__(self, d: Design, settings: dict, metrics: Iterable[str]):
         self.design, self.settings = d, settings
-        self.free, self.fixed = (), None
+        self.metrics = set(metrics)
+        self.free: tuple[str, ...] = ()
+        self.fixed: dict[int, float] | None = None
+        self.ik: Solution | None = None
+        self.pose: NDArray[np.float64]
         if d.platform_held or d.nominal_position is None:
             if d.nominal_lengths is None:
                 raise Failed("no reference: the design has no [nominal] section")
-            s = d.forward(d.nominal_lengths)
+            s = forward(d, d.nominal_lengths)
             if not s.converged:
                 raise Failed(f"forward kinematics at the nominal lengths did not converge "
                              f"(residual {s.residual:.2e})")
@@ -145,16 +154,18 @@ class _Ref:
                 if d.nominal_lengths is None:
                     raise Failed("legs 7 and beyond need [nominal] lengths_mm")
                 self.fixed = {k: float(d.nominal_lengths[k - 1]) for k in range(7, d.n_legs + 1)}
-            self.ik = d.inverse(self.pose[:3], self.pose[3:], free=self.free,
-                                lengths=self.fixed)
+            self.ik = inverse(d, self.pose[:3], self.pose[3:], free=self.free,
+                              lengths=self.fixed)
             if not self.ik.converged:
                 raise Failed(f"inverse kinematics at the reference pose did not converge "
                              f"(residual {self.ik.residual:.2e})")
             lengths = self.ik.lengths
         else:
+            # a held platform took the first branch, which requires nominal lengths
+            assert d.nominal_lengths is not None
             lengths = d.nominal_lengths
-        self.sol = d.forward(lengths, guess=self.ik) if self.ik is not None else \
-            d.forward(lengths)
+        self.sol = forward(d, lengths, guess=self.ik) if self.ik is not None else \
+            forward(d, lengths)
         if not self.sol.converged:
             raise Failed(f"forward kinematics at the reference lengths did not converge "
                          f"(residual {self.sol.residual:.2e})")
@@ -181,29 +192,44 @@ def _overlap(d: Design) -> None:
                                  f"({dia * 1e3:.4g} mm)")
 
 
-def _stiffness(ref: _Ref) -> dict:
+class _none(str):
+    """A metric not computed: its reason."""
+
+
+@dataclass
+class _Got:
+    """What one group of metrics gives: each metric's value (a :class:`_none`: not
+    computed, with its reason), and the verdicts and details it adds to the row."""
+
+    values: dict[str, float | _none]
+    verdicts: dict[str, object] = field(default_factory=dict)
+    details: dict[str, object] = field(default_factory=dict)
+
+
+def _stiffness(ref: _Ref) -> _Got:
     K = stiffness(ref.sol)
     C = compliance(ref.sol)
     kt = np.linalg.eigvalsh(0.5 * (K.K3 + K.K3.T)) * 1e-3            # N/mm
     Kr = np.linalg.inv(C[3:, 3:])
     kr = np.linalg.eigvalsh(0.5 * (Kr + Kr.T)) * 1e3                  # N mm/rad
-    return {"stiffness_min_translational_N_per_mm": float(kt[0]),
-            "stiffness_max_translational_N_per_mm": float(kt[-1]),
-            "stiffness_min_rotational_Nmm_per_rad": float(kr[0]),
-            "_details": {"stiffness_translational_eigenvalues_N_per_mm": kt.tolist(),
-                         "stiffness_rotational_eigenvalues_Nmm_per_rad": kr.tolist()}}
+    return _Got({"stiffness_min_translational_N_per_mm": float(kt[0]),
+                 "stiffness_max_translational_N_per_mm": float(kt[-1]),
+                 "stiffness_min_rotational_Nmm_per_rad": float(kr[0])},
+                details={"stiffness_translational_eigenvalues_N_per_mm": kt.tolist(),
+                         "stiffness_rotational_eigenvalues_Nmm_per_rad": kr.tolist()})
 
 
-def _condition(ref: _Ref) -> dict:
+def _condition(ref: _Ref) -> _Got:
     J = manipulator_jacobian(ref.sol)
-    return {"condition_number": J.condition_number(float(np.mean(ref.lengths)))}
+    return _Got({"condition_number": J.condition_number(float(np.mean(ref.lengths)))})
 
 
-def _critical(ref: _Ref) -> dict:
+def _critical(ref: _Ref) -> _Got:
     d = ref.design
     fmax = LOAD_SPAN * euler_load(d, ref.lengths)
     steps = ref.settings["critical_loads"]["steps"]
-    found, details = [], {}
+    found: list[tuple[float, str, str]] = []
+    loads: dict[str, tuple[float | None, str]] = {}     # label: (critical load, kind)
     wanted = ref.settings["critical_loads"]["directions"]
     if "critical_load_min_N" not in ref.metrics:
         wanted = ["-z"]                  # the one direction asked for
@@ -217,44 +243,44 @@ def _critical(ref: _Ref) -> dict:
         mdir = np.array((0.0, 0.0, ref.radius)) if torsion else None
         c = critical_load(d, ref.lengths, direction, fmax, steps, moment_direction=mdir)
         value = None if c.kind == "none" else float(c.critical_load)
-        details[label] = {"critical_load_N": value, "kind": c.kind}
+        loads[label] = (value, c.kind)
         if value is not None:
             found.append((value, label, c.kind))
-    out = {"_details": {"critical_loads": details, "critical_load_max_searched_N": fmax}}
-    z = details["-z"]
-    out["critical_load_z_N"] = z["critical_load_N"] if z["critical_load_N"] is not None \
+    details = {label: {"critical_load_N": value, "kind": kind}
+               for label, (value, kind) in loads.items()}
+    out = _Got({}, details={"critical_loads": details, "critical_load_max_searched_N": fmax})
+    z_load, z_kind = loads["-z"]
+    out.values["critical_load_z_N"] = z_load if z_load is not None \
         else _none(f"stable along -z up to {fmax:.4g} N (the largest load searched)")
-    out["_verdicts"] = {"critical_load_z_kind": z["kind"]}
+    out.verdicts["critical_load_z_kind"] = z_kind
     if found:
         value, label, kind = min(found)
-        out["critical_load_min_N"] = value
-        out["_verdicts"].update(critical_load_min_direction=label, critical_load_min_kind=kind)
+        out.values["critical_load_min_N"] = value
+        out.verdicts.update(critical_load_min_direction=label, critical_load_min_kind=kind)
     else:
-        out["critical_load_min_N"] = _none(f"stable in every direction up to {fmax:.4g} N")
+        out.values["critical_load_min_N"] = _none(f"stable in every direction up to "
+                                                  f"{fmax:.4g} N")
     return out
 
 
-def _modes(ref: _Ref) -> dict:
+def _modes(ref: _Ref) -> _Got:
     from ...solver.modes import modes
     f = modes(ref.sol, ref.settings["modes"]["count"]).frequencies_Hz
-    return {"first_frequency_hz": float(f[0]),
-            "second_frequency_hz": float(f[1]) if f.size > 1 else _none("one mode found"),
-            "_details": {"frequencies_hz": f.tolist()}}
+    return _Got({"first_frequency_hz": float(f[0]),
+                 "second_frequency_hz": float(f[1]) if f.size > 1 else _none("one mode found")},
+                details={"frequencies_hz": f.tolist()})
 
 
-class _none(str):
-    """A metric not computed: its reason."""
-
-
-def _prescribed(ref: _Ref) -> list:
+def _prescribed(ref: _Ref) -> list[int]:
     return [i for i, name in enumerate(("x", "y", "z", "rx", "ry", "rz"))
             if name not in ref.free]
 
 
-def _pose_set(ref: _Ref) -> dict:
+def _pose_set(ref: _Ref) -> _Got:
     if ref.ik is None or ref.design.platform_held:
-        return {k: _none("the platform guide holds coordinates: no inverse kinematics")
-                for k in ("max_tension_N", "max_bending_strain", "bending_strain_yield_ratio")}
+        return _Got({k: _none("the platform guide holds coordinates: no inverse kinematics")
+                     for k in ("max_tension_N", "max_bending_strain",
+                               "bending_strain_yield_ratio")})
     p = ref.settings["pose_set"]
     step = [p["shift_of_platform_radius"] * ref.radius] * 2 + \
         [p["height_fraction"] * ref.height] + [math.radians(p["tilt_deg"])] * 3
@@ -266,30 +292,30 @@ def _pose_set(ref: _Ref) -> dict:
             poses.append(q)
     T, bend, used = 0.0, 0.0, 0
     for q in poses:
-        s = ref.design.inverse(q[:3], q[3:], free=ref.free, lengths=ref.fixed, guess=ref.ik)
+        s = inverse(ref.design, q[:3], q[3:], free=ref.free, lengths=ref.fixed, guess=ref.ik)
         if not s.converged or any(f is not Flag.OVERSTRAINED for f in s.flags):
             continue
         used += 1
         T = max(T, float(np.abs(s.tensions).max()))
         bend = max(bend, float(s.strain.bending.max()))
-    out = {"_verdicts": {"pose_set_used": f"{used} of {len(poses)}"}}
-    out["max_tension_N"], out["max_bending_strain"] = T, bend
+    out = _Got({"max_tension_N": T, "max_bending_strain": bend},
+               verdicts={"pose_set_used": f"{used} of {len(poses)}"})
     limits = [leg.rod.yield_strain for leg in ref.design.legs if leg.rod.yield_strain]
     if limits:
-        out["bending_strain_yield_ratio"] = bend / min(limits)
-        out["_verdicts"]["bending_strain_of_yield"] = bend / min(limits)
+        out.values["bending_strain_yield_ratio"] = bend / min(limits)
+        out.verdicts["bending_strain_of_yield"] = bend / min(limits)
     else:
-        out["bending_strain_yield_ratio"] = _none("the design gives no yield_strain")
+        out.values["bending_strain_yield_ratio"] = _none("the design gives no yield_strain")
     return out
 
 
-def _workspace(ref: _Ref) -> dict:
+def _workspace(ref: _Ref) -> _Got:
     key = "workspace_volume_mm3"
     if ref.ik is None or ref.design.platform_held:
-        return {key: _none("the platform guide holds coordinates: no inverse kinematics")}
+        return _Got({key: _none("the platform guide holds coordinates: no inverse kinematics")})
     if {"x", "y", "z"} & set(ref.free):
-        return {key: _none(f"inverse kinematics leaves {' '.join(ref.free)} free: the "
-                           f"x-y-z grid needs x, y and z prescribed")}
+        return _Got({key: _none(f"inverse kinematics leaves {' '.join(ref.free)} free: the "
+                                f"x-y-z grid needs x, y and z prescribed")})
     w = ref.settings["workspace"]
     gx, gy, gz = w["grid"]
     hx = w["shift_of_platform_radius"] * ref.radius
@@ -310,19 +336,20 @@ def _workspace(ref: _Ref) -> dict:
         ring = np.concatenate([good[0], good[-1], good[:, 0], good[:, -1]])
         edge |= bool(ring.any()) or (k in (0, gz - 1) and bool(good.any()))
     cell = (2 * hx / (gx - 1)) * (2 * hx / (gy - 1)) * (2 * hz / (gz - 1)) * 1e9
-    return {key: count * cell, "_verdicts": {"workspace_points": f"{count} of {gx * gy * gz}",
-                                             "workspace_reaches_grid_edge": edge}}
+    return _Got({key: count * cell},
+                verdicts={"workspace_points": f"{count} of {gx * gy * gz}",
+                          "workspace_reaches_grid_edge": edge})
 
 
-def _mass(ref: _Ref) -> dict:
+def _mass(ref: _Ref) -> _Got:
     d = ref.design
     rods = sum(leg.rod.density * leg.rod.area * L for leg, L in zip(d.legs, ref.lengths))
-    return {"mass_kg": float(rods + d.platform_mass),
-            "_details": {"rod_mass_kg": float(rods), "platform_mass_kg": d.platform_mass}}
+    return _Got({"mass_kg": float(rods + d.platform_mass)},
+                details={"rod_mass_kg": float(rods), "platform_mass_kg": d.platform_mass})
 
 
 #: Each group of metrics and the function that computes it.
-GROUPS = ((_stiffness, ("stiffness_min_translational_N_per_mm",
+GROUPS: tuple[tuple[Callable[[_Ref], _Got], tuple[str, ...]], ...] = ((_stiffness, ("stiffness_min_translational_N_per_mm",
                         "stiffness_max_translational_N_per_mm",
                         "stiffness_min_rotational_Nmm_per_rad")),
           (_condition, ("condition_number",)),
@@ -340,8 +367,9 @@ def merged_settings(settings: dict | None) -> dict:
     for k, v in (settings or {}).items():
         if k not in out:
             raise ValueError(f"settings: unknown entry {k!r}; entries: {', '.join(out)}")
-        if isinstance(out[k], dict):
-            out[k].update(v)
+        entry = out[k]
+        if isinstance(entry, dict):
+            entry.update(v)
         else:
             out[k] = v
     return out
@@ -357,17 +385,21 @@ def evaluate(base: dict, parameters: dict, metrics=DEFAULT_METRICS,
     settings : :func:`merged_settings`'s. Never raises for a design's own failure."""
     settings = merged_settings(settings)
     t0 = time.perf_counter()
-    row = {"parameters": dict(parameters), "metrics": {m: None for m in metrics},
-           "not_computed": {}, "verdicts": {}, "details": {}, "status": "ok",
-           "reason": None, "pcm_version": __version__}
+    values: dict[str, float | None] = {m: None for m in metrics}
+    not_computed: dict[str, str] = {}
+    verdicts: dict[str, object] = {}
+    details: dict[str, object] = {}
+    row: dict[str, object] = {
+        "parameters": dict(parameters), "metrics": values, "not_computed": not_computed,
+        "verdicts": verdicts, "details": details, "status": "ok", "reason": None,
+        "pcm_version": __version__}
     try:
         design = design_from_dict(keys.apply(base, parameters), source=None)
-        ref = _Ref(design, settings)
-        ref.metrics = set(metrics)
-        row["verdicts"]["reference"] = ref.sol.verdict
-        row["details"]["reference_pose_mm_deg"] = (
+        ref = _Ref(design, settings, metrics)
+        verdicts["reference"] = ref.sol.verdict
+        details["reference_pose_mm_deg"] = (
             np.r_[ref.pose[:3] * 1e3, np.degrees(ref.pose[3:])].tolist())
-        row["details"]["reference_lengths_mm"] = (ref.lengths * 1e3).tolist()
+        details["reference_lengths_mm"] = (ref.lengths * 1e3).tolist()
     except Exception as e:        # a design's failure, whatever it is, never stops a study
         invalid = isinstance(e, (DesignError, keys.KeyRefused))
         known = invalid or isinstance(e, (Failed, ConvergenceError, ValueError))
@@ -376,27 +408,28 @@ def evaluate(base: dict, parameters: dict, metrics=DEFAULT_METRICS,
         row["seconds"] = time.perf_counter() - t0
         return row
     for fn, names in GROUPS:
-        wanted = [m for m in names if m in row["metrics"]]
+        wanted = [m for m in names if m in values]
         if not wanted:
             continue
         try:
             got = fn(ref)
         except Exception as e:    # the metric is not computed; the others go on
             known = isinstance(e, (ValueError, RuntimeError, ConvergenceError))
-            got = {m: _none(f"{fn.__name__.strip('_')}: "
-                            f"{'' if known else type(e).__name__ + ': '}{e}") for m in names}
-        row["verdicts"].update(got.pop("_verdicts", {}))
-        row["details"].update(got.pop("_details", {}))
+            got = _Got({m: _none(f"{fn.__name__.strip('_')}: "
+                                 f"{'' if known else type(e).__name__ + ': '}{e}")
+                        for m in names})
+        verdicts.update(got.verdicts)
+        details.update(got.details)
         for m in wanted:
-            v = got.get(m)
+            v = got.values.get(m)
             if isinstance(v, _none):
-                row["not_computed"][m] = str(v)
+                not_computed[m] = str(v)
             elif v is not None and math.isfinite(v):
-                row["metrics"][m] = v
+                values[m] = v
             else:
-                row["not_computed"][m] = f"not finite ({v})"
-    if row["not_computed"]:
+                not_computed[m] = f"not finite ({v})"
+    if not_computed:
         row["status"] = "partial"
-        row["reason"] = "; ".join(f"{k}: {v}" for k, v in row["not_computed"].items())
+        row["reason"] = "; ".join(f"{k}: {v}" for k, v in not_computed.items())
     row["seconds"] = time.perf_counter() - t0
     return row
