@@ -253,3 +253,13 @@ def test_a_metric_the_design_does_not_allow_is_not_computed_and_the_study_goes_o
     for d in r.designs:
         assert d["metrics"]["first_frequency_hz"] is None and d["metrics"]["mass_kg"] > 0
         assert "density" in d["not_computed"]["first_frequency_hz"]
+
+
+def test_a_study_without_a_folder_writes_where_it_is_told(tmp_path):
+    r = pcm.study(SMALL, {"rod.diameter_mm": [1.0]}, ["mass_kg"], executor="serial")
+    assert r.folder is None
+    with pytest.raises(TypeError, match="no folder"):
+        r.write()
+    r.write(tmp_path)
+    assert json.loads((tmp_path / "study.json").read_text())["evaluated"] == 1
+    assert (tmp_path / "study.csv").exists()

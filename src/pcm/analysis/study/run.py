@@ -115,8 +115,12 @@ class StudyResult:
         return "\n".join(lines)
 
     def write(self, folder=None) -> None:
-        """study.json and study.csv in ``folder`` (default: the study's)."""
-        folder = Path(folder or self.folder)
+        """study.json and study.csv in ``folder`` (default: the study's; TypeError when
+        neither is given)."""
+        where = folder or self.folder
+        if where is None:
+            raise TypeError("write: the study has no folder (it ran without out); give one")
+        folder = Path(where)
         files.write_text(folder / "study.json", io.json_text(self.to_dict()) + "\n")
         self.to_csv(folder / "study.csv")
 
