@@ -71,8 +71,8 @@ def workspace_slice(design: Design, vary: tuple[str, str], a_range, b_range, gri
         if len(rng) != 2 or not np.all(np.isfinite(rng)) or not rng[0] < rng[1]:
             raise ValueError(f"{name}: expected (min, max) with min < max, got {rng}")
     ia, ib = (POSE_NAMES.index(v) for v in vary)
-    a = np.linspace(*a_range, grid)
-    b = np.linspace(*b_range, grid)
+    a = np.linspace(a_range[0], a_range[1], grid)
+    b = np.linspace(b_range[0], b_range[1], grid)
     out = blank(grid * grid, design.n_legs)
     inputs = np.tile(nominal, (grid, grid, 1))
     inputs[:, :, ia] = a[:, None]
@@ -104,7 +104,7 @@ def workspace_slice(design: Design, vary: tuple[str, str], a_range, b_range, gri
             if progress is not None:
                 progress(done, grid * grid)
     return Batch.of("inverse", inputs, out, verdicts=True,
-                    grid=Grid(tuple(vary), nominal, a, b), strategies=strategies,
+                    grid=Grid((vary[0], vary[1]), nominal, a, b), strategies=strategies,
                     design_name=design.name)
 
 
@@ -125,11 +125,11 @@ def open_coordinates(ws: Batch) -> tuple[bool, bool]:
     edges and say nothing of which one bounds the workspace, so with 3 or more points
     along the edge they are left out (with 2, an edge is its two corners)."""
     good = usable(ws)
-    out = []
-    for edges in (good[[0, -1], :], good[:, [0, -1]].T):
+
+    def open_along(edges: np.ndarray) -> bool:
         inner = edges[:, 1:-1] if edges.shape[1] >= 3 else edges
-        out.append(bool(inner.all()))
-    return tuple(out)
+        return bool(inner.all())
+    return open_along(good[[0, -1], :]), open_along(good[:, [0, -1]].T)
 
 
 def workspace_slice_to_boundary(design: Design, vary: tuple[str, str], a_range, b_range,
@@ -157,9 +157,12 @@ def workspace_slice_to_boundary(design: Design, vary: tuple[str, str], a_range, 
     if len(limits) != 2 or not all(np.isfinite(limits)) or min(limits) <= 0:
         raise ValueError(f"limits: expected two half-ranges > 0, got {limits}")
     ranges = [tuple(float(x) for x in a_range), tuple(float(x) for x in b_range)]
-    kw = dict(nominal=nominal, steps=steps, free=free, fixed_lengths=fixed_lengths,
-              progress=progress)
-    ws = workspace_slice(design, vary, *ranges, grid, **kw)
+
+    def solve() -> Batch:
+        return workspace_slice(design, vary, ranges[0], ranges[1], grid, nominal=nominal,
+                               steps=steps, free=free, fixed_lengths=fixed_lengths,
+                               progress=progress)
+    ws = solve()
     for _ in range(growths):
         grown = False
         for k, is_open in enumerate(open_coordinates(ws)):
@@ -171,7 +174,7 @@ def workspace_slice_to_boundary(design: Design, vary: tuple[str, str], a_range, 
                 grown = True
         if not grown:
             break
-        ws = workspace_slice(design, vary, *ranges, grid, **kw)
+        ws = solve()
     return ws
 
 
