@@ -16,6 +16,7 @@ from ..model import so3
 from ..model.design import Design
 from ..model.limits import ParameterError, PcmWarning
 from ..model.poses import POSE_NAMES
+from ..solver.statics import forward
 from .sensitivity import body_jacobian
 
 __all__ = ["free_sets", "ik_free", "straight_lengths", "FREE_ORDER", "FREE_CONDITION_MAX"]
@@ -40,7 +41,7 @@ def free_sets(design: Design) -> list[dict]:
     L = design.nominal_lengths if design.nominal_lengths is not None else straight_lengths(design)
     if n >= 6 or L is None:
         return []
-    fk = design.forward(L, verdicts=False)
+    fk = forward(design, L, verdicts=False)
     if not fk.converged:
         return []
     Jb = body_jacobian(fk)

@@ -15,6 +15,7 @@ from ..model.design import Design
 from ..model.limits import check_frames
 from ..solver.dynamics import Table
 from ..solver.results import ConvergenceError
+from ..solver.statics import inverse
 from ..solver.tracking import Tracker
 
 __all__ = ["lengths_for_poses"]
@@ -36,7 +37,7 @@ def lengths_for_poses(design: Design, poses: Table, dt: float, duration: float |
     count = check_frames(dt, end)
     times = np.arange(count + 1) * dt
     p0 = poses(0.0)
-    first = design.inverse(p0[:3], p0[3:])
+    first = inverse(design, p0[:3], p0[3:])
     first.check()
     tr = Tracker(first)
     out = [first.lengths.copy()]

@@ -15,7 +15,7 @@ import numpy as np
 
 from ..model.design import Design, DesignError
 from ..model.limits import ParameterError
-from ..solver.statics import forward
+from ..solver.statics import forward, inverse
 
 __all__ = ["NO_REFERENCE", "with_reference", "reference_pose", "reference_lengths"]
 
@@ -66,5 +66,5 @@ def reference_lengths(design: Design, position=None, rotation=None, lengths=None
     d = with_reference(design, position, rotation, lengths)
     if d.nominal_lengths is not None:
         return np.asarray(d.nominal_lengths, dtype=float)
-    return d.inverse(d.nominal_position, d.nominal_rotation, free=ik_free(d)).check().lengths
+    return inverse(d, d.nominal_position, d.nominal_rotation, free=ik_free(d)).check().lengths
 
