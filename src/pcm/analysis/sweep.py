@@ -82,7 +82,7 @@ def _solve_chunk(design: Design, kind: str, items: np.ndarray, opts: dict):
     ok = c.converged.copy()
     ok[0] = False
     for j in np.nonzero(~c.converged)[0]:
-        put(out, j, single(j), verdicts)
+        put(out, int(j), single(j), verdicts)
     put_chain(out, c, ok, verdicts, bool(first.on_branch))
     return out
 
@@ -187,10 +187,9 @@ def sweep(design: Design, poses=None, lengths=None, *, executor: cf.Executor | N
     if chunk_size is None:
         chunk_size = max(16, -(-N // DEFAULT_TASKS))
     chunks = [(a, min(a + chunk_size, N)) for a in range(0, N, chunk_size)]
-    if own:
-        executor = cf.ProcessPoolExecutor(max_workers=workers)
+    pool = cf.ProcessPoolExecutor(max_workers=workers) if executor is None else executor
     try:
-        futures = {executor.submit(_solve_chunk, design, kind, items[a:b], opts): (a, b)
+        futures = {pool.submit(_solve_chunk, design, kind, items[a:b], opts): (a, b)
                    for a, b in chunks}
         parts = {}
         done = 0
@@ -202,6 +201,6 @@ def sweep(design: Design, poses=None, lengths=None, *, executor: cf.Executor | N
                 progress(done, N)
     finally:
         if own:
-            executor.shutdown()
+            pool.shutdown()
     return Batch.of(kind, items, merge([parts[a] for a, _ in chunks]),
                     verdicts=bool(verdicts), design_name=design.name)
