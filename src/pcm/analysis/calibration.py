@@ -30,6 +30,7 @@ import math
 import os
 import re
 from dataclasses import dataclass, field
+from typing import TypedDict
 
 import numpy as np
 
@@ -40,6 +41,7 @@ from ..model.design import Design, DesignError, design_to_toml
 from ..model.limits import ParameterError
 from ..model.rod import Rod
 from ..solver import statics
+from ..solver.results import Solution
 
 __all__ = ["KEYS", "Measurements", "CalibrationResult", "calibrate", "read_measurements",
            "simulate_measurements", "apply_parameters", "check_output"]
@@ -115,6 +117,7 @@ class Measurements:
             head += LOAD_COLUMNS
             cols += [self.loads[:, :3], self.loads[:, 3:] * io.NMM]
         head.append(WEIGHT_COLUMN)
+        assert self.weights is not None     # __post_init__ gives every row a weight
         cols.append(self.weights[:, None])
         table = np.hstack(cols)
         io.write_csv(path, head, [[float(v) for v in r] for r in table])   # whole or absent
@@ -217,6 +220,14 @@ def _patterned(points, radius_mm, rotation_deg) -> np.ndarray:
     return out
 
 
+class _RodChange(TypedDict, total=False):
+    """The rod fields a calibration changes (SI)."""
+
+    youngs_modulus: float
+    diameter: float
+    poisson_ratio: float
+
+
 def apply_parameters(design: Design, values: dict) -> tuple[Design, np.ndarray, np.ndarray]:
     """The design with ``values`` ({KEY: values in file units, as :data:`KEYS`}) put in;
     returns (design, length offsets (n,) m, force offsets (n,) N). ValueError (a
@@ -228,13 +239,13 @@ def apply_parameters(design: Design, values: dict) -> tuple[Design, np.ndarray, 
         if f"{which}_pattern" in values:
             r, t = np.asarray(values[f"{which}_pattern"], dtype=float)
             pattern[which] = _patterned(pts, r, t)
-    rodkw = {}
+    rodkw: _RodChange = {}
     if "youngs_modulus" in values:
         rodkw["youngs_modulus"] = float(values["youngs_modulus"][0]) * 1e9
     if "rod_diameter" in values:
         rodkw["diameter"] = float(values["rod_diameter"][0]) * 1e-3
     for i, leg in enumerate(legs):
-        kw = dict(rodkw)
+        kw = rodkw.copy()
         if "shear_modulus" in values:
             E = kw.get("youngs_modulus", leg.rod.youngs_modulus)
             kw["poisson_ratio"] = E / (2.0 * float(values["shear_modulus"][0]) * 1e9) - 1.0
@@ -313,11 +324,12 @@ class _Model:
         self.space, self.meas, self.rows, self.steps = space, meas, rows, steps
         self.sig = sig  # (mm, deg, N)
         self.order = rows[_chain_order(meas.lengths[rows])]
-        self.sols: dict[int, object] = {}
+        self.sols: dict[int, Solution] = {}
         self.failed: dict[int, str] = {}
         self.evaluations = 0
 
-    def solve(self, z, keep: bool = True, start: dict | None = None, verdicts: bool = False):
+    def solve(self, z, keep: bool = True, start: dict[int, Solution] | None = None,
+              verdicts: bool = False) -> dict[int, Solution | None] | None:
         """{row: Solution or None} at z (warm from ``start``, default the kept ones).
         verdicts: judge each equilibrium, and fail the rows flagged (outside the
         workspace: rods through a plate, unstable, off the branch)."""
@@ -326,7 +338,8 @@ class _Model:
         except (ValueError, DesignError):
             return None
         start = self.sols if start is None else start
-        out, prev, meas = {}, None, self.meas
+        out: dict[int, Solution | None] = {}
+        prev, meas = None, self.meas
         for i in self.order:
             L = meas.lengths[i] + off
             F, M = (meas.loads[i, :3], meas.loads[i, 3:]) if meas.loads is not None else (
@@ -361,28 +374,30 @@ class _Model:
                 i: s for i, s in self.sols.items() if out.get(i) is None}
         return out
 
-    def row_residual(self, i: int, sol, z) -> np.ndarray:
+    def row_residual(self, i: int | np.integer, sol, z) -> np.ndarray:
         """The row's residual in sigmas (not weighted): position (3), orientation (3),
         forces (n, if measured)."""
         meas, (smm, sdeg, sN) = self.meas, self.sig
-        nT = 0 if meas.tensions is None else meas.lengths.shape[1]
+        tensions = meas.tensions
+        nT = 0 if tensions is None else meas.lengths.shape[1]
         if sol is None:
             return np.full(6 + nT, _FAILED)
         dp = (sol.position - meas.poses[i, :3]) * io.MM / smm
         dr = so3.log(so3.exp(meas.poses[i, 3:]).T @ sol.R) * io.DEG / sdeg
         parts = [dp, dr]
-        if nT:
+        if tensions is not None:
             foff = self.space.values(z).get("force_offsets", np.zeros(nT))
-            parts.append((sol.tensions + foff - meas.tensions[i]) / sN)
+            parts.append((sol.tensions + foff - tensions[i]) / sN)
         return np.concatenate(parts)
 
     def residuals(self, z, sols) -> np.ndarray:
+        assert self.meas.weights is not None    # __post_init__ gives every row a weight
         w = np.sqrt(self.meas.weights)
         return np.concatenate([self.row_residual(i, sols.get(int(i)), z) * w[i]
                                for i in self.rows])
 
 
-def _errors(meas: Measurements, sols: dict, rows) -> np.ndarray:
+def _errors(meas: Measurements, sols: dict[int, Solution | None], rows) -> np.ndarray:
     """(len(rows), 2): each row's position error (mm) and orientation error (deg), NaN
     for a failed row."""
     out = np.full((len(rows), 2), np.nan)
@@ -708,6 +723,7 @@ def calibrate(design: Design, measurements: Measurements, fit, *, sigma_mm: floa
     model = _Model(space, measurements, allrows, steps, sig)
     z0 = np.zeros(p)
     before = model.solve(z0, verdicts=True)
+    assert before is not None       # z0 holds the design's own parameters: a valid design
     failed = dict(model.failed)
     good = np.array([i for i in fitrows if i not in failed], dtype=int)
     if len(good) < p:
@@ -715,7 +731,7 @@ def calibrate(design: Design, measurements: Measurements, fit, *, sigma_mm: floa
                              f"have an equilibrium for the nominal design; {p} parameters "
                              f"need as many")
     fm = _Model(space, measurements, good, steps, sig)
-    fm.sols = {i: before[i] for i in good}
+    fm.sols = {i: s for i in good if (s := before[i]) is not None}  # all: none failed
     cache = {}
 
     def fun(z):
@@ -763,6 +779,7 @@ def calibrate(design: Design, measurements: Measurements, fit, *, sigma_mm: floa
     model_after = _Model(space, measurements, allrows, steps, sig)
     model_after.sols = {i: s for i, s in after_fit.items() if s is not None}
     after = model_after.solve(z)
+    assert after is not None        # space.model(z) gave the calibrated design just above
     eb, ea = _errors(measurements, before, allrows), _errors(measurements, after, allrows)
     use = np.where(held, "holdout", "fit").astype(object)
     for i in good:
@@ -770,12 +787,14 @@ def calibrate(design: Design, measurements: Measurements, fit, *, sigma_mm: floa
             failed[int(i)] = "no equilibrium for the calibrated design"
     for i in failed:
         use[i] = "failed"
+    numbers = measurements.rows
+    assert numbers is not None      # __post_init__ numbers the rows
     outliers, rows = [], []
     for i in allrows:
         chi = float(np.sqrt(np.mean(fm.row_residual(i, after.get(int(i)), z) ** 2))) \
             if after.get(int(i)) is not None else np.nan
         out = bool(use[i] == "fit" and chi > OUTLIER_SIGMAS)
-        row = int(measurements.rows[i])
+        row = int(numbers[i])
         if out:
             outliers.append({"row": row, "position_mm": float(ea[i, 0]),
                              "orientation_deg": float(ea[i, 1]), "sigmas": chi})
@@ -789,7 +808,7 @@ def calibrate(design: Design, measurements: Measurements, fit, *, sigma_mm: floa
                  "holdout": _summary(ea[held & (use != "failed")]) if held.any() else None,
                  "holdout_before": _summary(eb[held & (use != "failed")]) if held.any()
                  else None}
-    rows_failed = [{"row": int(measurements.rows[i]), "reason": why}
+    rows_failed = [{"row": int(numbers[i]), "reason": why}
                    for i, why in sorted(failed.items())]
     return CalibrationResult(
         names=space.names, keys=keys, values=values, std_errors=se, ci95=ci,
@@ -829,7 +848,10 @@ def simulate_measurements(design: Design, poses: int = 60, *, length_offsets=Non
     rng = np.random.default_rng(seed)
     off = np.zeros(n) if length_offsets is None else np.asarray(length_offsets, float)
     L0 = design.nominal_lengths
-    rows_L, rows_P, rows_T, rows_F = [], [], [], []
+    rows_L: list[np.ndarray] = []
+    rows_P: list[np.ndarray] = []
+    rows_T: list[np.ndarray] = []
+    rows_F: list[np.ndarray] = []
     cur, prev, tries = L0.copy(), None, 0
     while len(rows_L) < poses and tries < 20 * poses:
         tries += 1
