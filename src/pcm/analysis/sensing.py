@@ -355,7 +355,7 @@ def _newton(design, L, Tm, sT, sL, hold, free, W, sol, o, rp, max_iter) -> Sensi
         r = sol.tensions - Tm
         dW, null, K = _step(maps[0], r, free, scale)
         size = np.linalg.norm(dW / scale)
-        if size <= STEP_TOL * max(1.0, np.linalg.norm(W / scale)):
+        if size <= STEP_TOL * max(1.0, float(np.linalg.norm(W / scale))):
             converged = True
             break
         if it == max_iter:
@@ -465,16 +465,19 @@ def sense_rows(design: Design, lengths, forces, *, progress=None, **kw) -> Sensi
         raise ParameterError("lengths", f"expected rows of {design.n_legs} lengths and as many "
                              f"rows of forces, got {L.shape} and {T.shape}")
     bar = as_callback(progress, "sense: samples")
-    out, messages, last = [], [], None
+    out: list[Sensing | None] = []
+    messages: list[str] = []
+    last = None
     for i in range(L.shape[0]):
+        s: Sensing | None
         try:
-            s = sense(design, L[i], T[i], guess=last, **kw)
+            got = sense(design, L[i], T[i], guess=last, **kw)
         except ConvergenceError as e:
             s, msg = None, str(e)
         else:
-            msg = s.message
-            if s.converged:
-                last = s.solution
+            s, msg = got, got.message
+            if got.converged:
+                last = got.solution
         out.append(s)
         messages.append(msg)
         if bar is not None:
