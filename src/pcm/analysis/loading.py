@@ -226,6 +226,7 @@ class CriticalLoad:
         if self.kind == "none":
             return f"{title}stable up to the largest load"
         d = self.to_dict()
+        assert self.mode is not None    # critical_load gives a mode to every kind but none
         lines = [f"{title}critical load {self.critical_load:.4f} N ({self.kind})",
                  f"  mode [dx, dy, dz] / leg length, [drx, dry, drz] (rad), unit norm: "
                  f"{np.round(self.mode, 4).tolist()}"]
@@ -415,6 +416,7 @@ def _load_of(s: Solution, sweep: LoadSweep) -> float:
     if np.any(sweep.direction):
         return float(np.dot(s.force, sweep.direction))
     m = sweep.moment_direction
+    assert m is not None    # a zero force direction is allowed for a pure moment only
     return float(np.dot(s.moment, m) / np.dot(m, m))
 
 
