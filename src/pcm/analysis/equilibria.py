@@ -119,5 +119,8 @@ def equilibria(design: Design, lengths, *, force=None, moment=None, same_mm: flo
     for g in _starts(design, found[0]):
         keep(forward(design, lengths, force=force, moment=moment, guess=g, steps=steps,
                      fallback=False))
-    out = [Equilibrium(s, s.stability, potential_energy(s)) for s in found]
+    out = []
+    for s in found:
+        assert s.stability is not None  # converged, and solved with its verdicts
+        out.append(Equilibrium(s, s.stability, potential_energy(s)))
     return sorted(out, key=lambda e: e.energy)
