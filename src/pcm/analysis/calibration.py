@@ -330,7 +330,8 @@ class _Model:
 
     def solve(self, z, keep: bool = True, start: dict[int, Solution] | None = None,
               verdicts: bool = False) -> dict[int, Solution | None] | None:
-        """{row: Solution or None} at z (warm from ``start``, default the kept ones).
+        """{row: Solution or None} at z (warm from ``start``, default the kept ones);
+        None when z makes no valid design.
         verdicts: judge each equilibrium, and fail the rows flagged (outside the
         workspace: rods through a plate, unstable, off the branch)."""
         try:
