@@ -19,7 +19,7 @@ from ..analysis.freesets import (FREE_CONDITION_MAX, FREE_ORDER, free_sets, ik_f
 from ..model.design import Design
 from ..solver.results import Solution
 from ..model.limits import ParameterError
-from ..solver.statics import beam_lengths, forward
+from ..solver.statics import beam_lengths, forward, inverse
 
 __all__ = ["summary", "nominal_solutions", "mismatch", "check", "check_text", "show", "ik_free",
            "free_sets", "FREE_ORDER", "FREE_CONDITION_MAX"]   # the last four: pcm.analysis.freesets
@@ -37,7 +37,7 @@ def summary(design: Design) -> dict:
     ``[pattern]`` section the legs were made from (None without one).
     """
     lengths = design.nominal_lengths
-    length_source = "nominal lengths_mm"
+    length_source: str | None = "nominal lengths_mm"
     if lengths is None:
         lengths = straight_lengths(design)
         length_source = "straight distance at the nominal pose"
@@ -133,7 +133,6 @@ def nominal_solutions(design: Design, *, steps: int | None = None,
     steps, scheme : integration steps per leg and scheme of both solves (defaults:
     the solver's).
     """
-    kwargs = dict(steps=steps, scheme=scheme)
     out: dict[str, Solution | None] = {"ik": None, "fk": None}
     n = design.n_legs
     if design.nominal_position is not None and not design.platform_held:
@@ -145,14 +144,14 @@ def nominal_solutions(design: Design, *, steps: int | None = None,
                                             design.nominal_rotation) * 1e3, 6) * 1e-3
             prescribed = {leg: float(ref[leg - 1]) for leg in range(7, n + 1)}
         free = ik_free(design)
-        out["ik"] = design.inverse(design.nominal_position, design.nominal_rotation,
-                                   free=free, lengths=prescribed, **kwargs)
+        out["ik"] = inverse(design, design.nominal_position, design.nominal_rotation,
+                            free=free, lengths=prescribed, steps=steps, scheme=scheme)
     if design.nominal_lengths is not None:
-        out["fk"] = design.forward(design.nominal_lengths, **kwargs)
+        out["fk"] = forward(design, design.nominal_lengths, steps=steps, scheme=scheme)
     return out
 
 
-def mismatch(design: Design, solutions: dict) -> dict:
+def mismatch(design: Design, solutions: dict) -> dict[str, float | None]:
     """How far the nominal section is from the model (CLI units, None where not solved):
     ``ik_lengths_minus_nominal_mm`` (largest |IK length - nominal length| at the nominal
     pose) and ``fk_position_minus_nominal_mm`` / ``fk_rotation_minus_nominal_deg``
@@ -160,8 +159,9 @@ def mismatch(design: Design, solutions: dict) -> dict:
     nominal position; angle of the rotation between the FK and the nominal orientation).
     Near zero (the rounding of the file's values) for a self-consistent nominal section."""
     ik, fk = solutions.get("ik"), solutions.get("fk")
-    out = {"ik_lengths_minus_nominal_mm": None, "fk_position_minus_nominal_mm": None,
-           "fk_rotation_minus_nominal_deg": None}
+    out: dict[str, float | None] = {"ik_lengths_minus_nominal_mm": None,
+                                    "fk_position_minus_nominal_mm": None,
+                                    "fk_rotation_minus_nominal_deg": None}
     if ik is not None and ik.converged and design.nominal_lengths is not None:
         out["ik_lengths_minus_nominal_mm"] = float(
             np.abs(ik.lengths - design.nominal_lengths).max() * 1e3)
