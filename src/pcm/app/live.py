@@ -47,6 +47,7 @@ import math
 import time
 
 import numpy as np
+from numpy.typing import NDArray
 
 from . import html_view
 from ..analysis.reference import with_reference
@@ -54,7 +55,7 @@ from ..io import MM, units
 from ..model.design import Design
 from ..model.limits import MAX_FRAMES  # time steps a simulate message may ask for (the CLI's)
 from ..solver.results import ConvergenceError, Solution
-from ..solver.statics import LIMITS, MIN_LENGTH
+from ..solver.statics import LIMITS, MIN_LENGTH, forward, inverse
 from ..solver.tracking import Tracker
 
 __all__ = ["LiveSession", "BadMessage", "Cancelled", "jacobian_condition"]
@@ -82,8 +83,9 @@ class Cancelled(Exception):
     """Raised between a simulation's frames when the job's ``cancel`` event is set."""
 
 
-def _vector(msg: dict, key: str, n: int, default=None) -> np.ndarray | None:
-    """msg[key] as a float array of n finite numbers (``default`` when absent)."""
+def _vector(msg: dict, key: str, n: int, default=None) -> NDArray[np.float64]:
+    """msg[key] as a float array of n finite numbers (``default`` when absent; without
+    one, BadMessage)."""
     if key not in msg or msg[key] is None:
         if default is None:
             raise BadMessage(f"{key}: missing (expected {n} numbers)")
@@ -105,7 +107,9 @@ def _vector(msg: dict, key: str, n: int, default=None) -> np.ndarray | None:
     return a
 
 
-def _number(msg: dict, key: str, default=None, positive=True) -> float | None:
+def _number(msg: dict, key: str, default: float | None = None, positive=True) -> float:
+    """msg[key] as a finite (positive) float (``default`` when absent; without one,
+    BadMessage)."""
     if key not in msg or msg[key] is None:
         if default is None:
             raise BadMessage(f"{key}: missing (expected a number)")
@@ -150,7 +154,8 @@ class LiveSession:
         self.ik_ok = design.n_legs == 6 and not design.platform_held
         self._trackers: dict[str, Tracker] = {}
         self._loads: dict[str, tuple] = {}
-        self._condition = (None, math.nan)     # (solution, its jacobian_condition)
+        # (solution, its jacobian_condition)
+        self._condition: tuple[Solution | None, float] = (None, math.nan)
 
     # --- the messages ---------------------------------------------------------------
     def handle(self, msg, progress=None, cancel=None) -> dict:
@@ -174,7 +179,7 @@ class LiveSession:
                 raise BadMessage(f"type: expected one of hello, ik, fk, simulate, got "
                                  f"{_short(kind)}")
             if kind == "simulate":
-                reply = handler(msg, _checked(progress, cancel), cancel)
+                reply = self._simulate(msg, _checked(progress, cancel), cancel)
             else:
                 reply = handler(msg)
         except BadMessage as e:
@@ -221,7 +226,7 @@ class LiveSession:
         rotvec = units.rad_from_deg(_vector(msg, "rotation_deg", 3))
         return self._solve("inverse", *self._wrench(msg),
                            lambda tr: tr.inverse(position, rotvec),
-                           lambda kw: self.design.inverse(position, rotvec, **kw))
+                           lambda kw: inverse(self.design, position, rotvec, **kw))
 
     def _fk(self, msg) -> dict:
         L = units.m_from_mm(_vector(msg, "lengths_mm", self.design.n_legs))
@@ -231,7 +236,7 @@ class LiveSession:
             raise BadMessage(f"lengths_mm: out of range, lengths from {MIN_LENGTH * MM:g} "
                              f"mm accepted, got {_short(msg['lengths_mm'])}")
         return self._solve("forward", *self._wrench(msg), lambda tr: tr.forward(L),
-                           lambda kw: self.design.forward(L, **kw))
+                           lambda kw: forward(self.design, L, **kw))
 
     def _solve(self, mode, force, moment, step, solve) -> dict:
         """Move the ``mode`` tracker to a target (``step(tracker)``), or, when the
@@ -274,6 +279,7 @@ class LiveSession:
             out["frame"] = html_view.frame_data(shown, color_by=COLOR_BY)
             out["verdict"] = shown.verdict
         elif status == "flagged":
+            assert flagged is not None, "a flagged reply names the flagged solution"
             out["flags"] = [f.value for f in flagged.flags]
             out["verdict"] = flagged.verdict
         else:
@@ -362,7 +368,8 @@ def _nominal(design: Design) -> Solution:
     from .designinfo import nominal_solutions
     sols = nominal_solutions(with_reference(design))
     for key in ("fk", "ik"):
-        if sols[key] is not None and sols[key].converged:
-            return sols[key]
+        sol = sols[key]
+        if sol is not None and sol.converged:
+            return sol
     raise ValueError(f"design {design.name!r}: no converged reference state to start from "
                      f"(give other reference lengths or another pose)")
