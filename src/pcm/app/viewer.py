@@ -24,12 +24,16 @@ from __future__ import annotations
 import re
 import threading
 import webbrowser
+from typing import TYPE_CHECKING
 
 import numpy as np
 from matplotlib.colors import to_rgb
 
 from . import extras
 from .live import COLOR_BY, LiveSession
+
+if TYPE_CHECKING:                 # viser is an extra: imported where a view is made
+    from viser import GuiMarkdownHandle, GuiTextHandle
 
 __all__ = ["show", "live", "Viewer", "Scene", "draw_scene"]
 
@@ -48,7 +52,8 @@ def _rgba(css: str) -> tuple[tuple[int, int, int], float]:
     if m is None:
         r, g, b = to_rgb(css)
         return (round(255 * r), round(255 * g), round(255 * b)), 1.0
-    return tuple(int(round(float(v))) for v in m.groups()[:3]), float(m.group(4))
+    r, g, b = (int(round(float(v))) for v in m.groups()[:3])
+    return (r, g, b), float(m.group(4))
 
 
 def _uint8(hex_colors) -> np.ndarray:
@@ -183,12 +188,12 @@ class Viewer:
     def __init__(self, server, scene: Scene, session: LiveSession | None = None):
         self.server, self.scene, self.session = server, scene, session
         self.controls: dict = {}
-        self.status = None
-        self.info = None
-        self.mode = None
+        self.status: GuiTextHandle | None = None
+        self.info: GuiMarkdownHandle | None = None
+        self.mode: str | None = None
         self.last_reply: dict | None = None
         self._lock = threading.Lock()
-        self._last_target = None
+        self._last_target: str | None = None
 
     @property
     def port(self) -> int:
@@ -259,6 +264,8 @@ class Viewer:
         ``unreachable`` keeps the last good state and the status says why."""
         if self.session is None:
             raise RuntimeError("a still view has no controls: show(..., live=True)")
+        # a live viewer's GUI is built by show() (Viewer._build_gui) before any move
+        assert self.status is not None and self.info is not None, "no GUI built"
         with self._lock:                 # moves from several clients take turns
             msg = self._message()
             key = repr(msg)
@@ -268,7 +275,7 @@ class Viewer:
             reply = self.session.handle(msg)
             self.last_reply = reply
             if reply.get("type") != "state":
-                self.status.value = reply.get("error", str(reply))
+                _set_text(self.status, reply.get("error", str(reply)))
                 return reply
             if "frame" in reply:
                 self.scene.update(reply["frame"])
@@ -276,8 +283,15 @@ class Viewer:
             text = reply["verdict"]                 # it starts with ok, flagged, ...
             if reply["status"] != "ok":
                 text += " (the robot stays at the last good state)"
-            self.status.value = f"{text}\n{reply['solve_ms']:.0f} ms"
+            _set_text(self.status, f"{text}\n{reply['solve_ms']:.0f} ms")
             return reply
+
+
+def _set_text(handle: GuiTextHandle, text: str) -> None:
+    """Show ``text`` in a viser text box (synchronised to every client)."""
+    # viser's value setter is not right after its getter, which mypy needs to see the
+    # property as writable (python/mypy#1465); viser documents it as assignable
+    handle.value = text  # type: ignore[misc]
 
 
 def show(design, solution=None, *, port: int | None = None, host: str = HOST,
