@@ -136,7 +136,7 @@ def _trimesh(parts):
     return trimesh, out
 
 
-def export_frames(sim, folder, units: str = "m", every: int = 1) -> list:
+def export_frames(sim, folder, units: str = "m", every: int = 1) -> list[Path]:
     """Write a simulated motion (:class:`pcm.solver.dynamics.Simulation`) as one Wavefront
     OBJ a frame into ``folder`` (made if missing): ``frame_0000.obj``, ``frame_0001.obj``,
     ... (every ``every``-th time step, the first included), each the robot of
@@ -148,7 +148,7 @@ def export_frames(sim, folder, units: str = "m", every: int = 1) -> list:
         raise ValueError(f"every: expected a step count >= 1, got {every!r}")
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    paths = []
+    paths: list[Path] = []
     for k in range(0, len(sim.times), int(every)):
         rods = [np.asarray(r) for r in sim.rods[k]]
         parts = _parts(sim.design, rods, [_transported(r) for r in rods],

@@ -14,6 +14,7 @@ import os
 
 import matplotlib
 import numpy as np
+from matplotlib.artist import Artist
 from matplotlib.colors import Normalize, to_rgba
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
@@ -351,7 +352,8 @@ def figure_workspace(ws) -> Figure:
     marks = _flag_marks(ws, ok)
     good = _workspace_mask(ws, ok)
     edge = bool(good.any() and not good.all())
-    handles = [Patch(facecolor="0.75", label="not converged")] if (~ok).any() else []
+    handles: list[Artist] = ([Patch(facecolor="0.75", label="not converged")]
+                             if (~ok).any() else [])
     handles += [Patch(facecolor="none", edgecolor="k", hatch=h, label=lab)
                 for (mask, h, _), lab in zip(marks, _FLAG_LABELS) if mask.any()]
     if edge:
@@ -736,8 +738,9 @@ def figure_calibration(result, title=None) -> Figure:
                                label=f"{when}{' (held out)' if use == 'holdout' else ''}")
         out = [r["row"] for r in rows if r["outlier"]]
         if out:
-            y = [r[f"{what}_after_{unit}"] for r in rows if r["outlier"]]
-            ax.scatter(out, y, s=90, facecolors="none", edgecolors="tab:red", label="outlier")
+            out_y = [r[f"{what}_after_{unit}"] for r in rows if r["outlier"]]
+            ax.scatter(out, out_y, s=90, facecolors="none", edgecolors="tab:red",
+                       label="outlier")
         bad = [r["row"] for r in rows if r["use"] == "failed"]
         if bad:
             ax.plot(bad, [0.03] * len(bad), "x", color="tab:red", label="no equilibrium",
