@@ -10,8 +10,9 @@ from __future__ import annotations
 
 import datetime
 import os
-from concurrent.futures import ProcessPoolExecutor
-from contextlib import contextmanager
+import sys
+from concurrent.futures import Executor, ProcessPoolExecutor
+from contextlib import AbstractContextManager, contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -125,15 +126,16 @@ class ReportWriter:
     shared: dict = field(default_factory=dict)
     number: int = 0
     skipped: list = field(default_factory=list)
-    pool: object | None = None          # a concurrent.futures Executor: see ahead()
+    pool: Executor | None = None        # see ahead()
     _ahead: dict = field(default_factory=dict)
     final: Path | None = None           # the folder written (out, or a link's target)
-    _folder: object | None = None       # files.replacing_folder's context, until write()
+    # files.replacing_folder's context, from start() until write()
+    _folder: AbstractContextManager[Path] | None = None
 
     @classmethod
     def start(cls, out, design: Design,
               progress: bool | Callable[[str], None] | None,
-              pool=None) -> "ReportWriter":
+              pool: Executor | None = None) -> "ReportWriter":
         """A writer of the folder ``out``: it writes into a new folder beside it, which
         replaces ``out`` as a whole when :meth:`write` ends (``out`` may be missing,
         empty or a previous report: report.md and PNG figures; other files are a
@@ -143,8 +145,13 @@ class ReportWriter:
         a callable is called with each stage's description; None or False: silent.
         pool: an Executor for the work computed ahead (:meth:`ahead`), or None (all in
         this process)."""
-        bar = Progress() if progress is True else None
-        say = bar.stage if bar is not None else (progress or (lambda m: None))
+        bar: Progress | None = None
+        say: Callable[[str], None]
+        if progress is True:
+            bar = Progress()
+            say = bar.stage
+        else:
+            say = progress or (lambda m: None)
         folder = files.replacing_folder(out, is_report_folder)
         r = cls(Path(folder.__enter__()), design, say, bar, pool=pool)
         # the path printed: as given, or a link's target (the folder written)
@@ -220,6 +227,7 @@ class ReportWriter:
         if self._folder is not None:
             folder, self._folder = self._folder, None
             folder.__exit__(None, None, None)
+            assert self.final is not None, "start() sets final with the folder"
             self.out = self.final
         path = ReportPath(self.out / name)
         path.not_computed = [f"section {number} ({title}) not computed: {reason}"
@@ -227,11 +235,18 @@ class ReportWriter:
         return path
 
 
-class ReportPath(type(Path())):
+# the concrete class Path() makes here (Path itself cannot be subclassed before 3.12)
+if sys.platform == "win32":
+    from pathlib import WindowsPath as _LocalPath
+else:
+    from pathlib import PosixPath as _LocalPath
+
+
+class ReportPath(_LocalPath):
     """The path of a report written; ``not_computed``: one line per section that could
     not be computed, saying why (empty: every section was)."""
 
-    not_computed: list = []
+    not_computed: list[str] = []
 
 
 def is_report_folder(names: list) -> bool:
