@@ -113,7 +113,7 @@ def _split_host(text: str) -> tuple[str, str | None]:
 
 def create_app(design: Design, *, token: str | None = None, host: str = "127.0.0.1",
                port: int | None = None, max_connections: int = MAX_CONNECTIONS,
-               max_jobs: int = MAX_JOBS):
+               max_jobs: int = MAX_JOBS) -> _Guarded:
     """The ASGI application serving ``design``: solves its start state once (the
     design's nominal equilibrium, :class:`pcm.app.live.LiveSession`), then answers. Needs
     the ``serve`` extra (:class:`pcm.app.extras.MissingExtra` otherwise).
@@ -338,8 +338,19 @@ def create_app(design: Design, *, token: str | None = None, host: str = "127.0.0
     app = Starlette(routes=[Route("/", index), Route("/favicon.ico", favicon),
                             WebSocketRoute("/ws", session)])
     app.state.token, app.state.work = token, work
-    guard.state = app.state
-    return guard
+    return _Guarded(guard, app.state)
+
+
+class _Guarded:
+    """What :func:`create_app` returns: an ASGI application that is ``call`` (the
+    checks in front of the starlette app) with that app's ``state`` (``token``,
+    ``work``)."""
+
+    def __init__(self, call, state):
+        self._call, self.state = call, state
+
+    async def __call__(self, scope, receive, send):
+        return await self._call(scope, receive, send)
 
 
 def _encoded(reply: dict, cancel) -> str | None:
