@@ -16,6 +16,7 @@ import sys
 import tomllib
 import warnings
 from importlib import resources
+from typing import Any, Callable
 
 from numpy.linalg import LinAlgError
 
@@ -69,10 +70,11 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(EXIT_BAD_INPUT)
 
 
-#: The table's spelling of argparse values that TOML cannot hold.
-_VALUES = {"type": {"float": float, "int": int}.get,
-           "choices": lambda c: POSE_NAMES if c == "POSE_NAMES" else c,
-           "metavar": lambda m: tuple(m) if isinstance(m, list) else m}
+#: The table's spelling of argparse values that TOML cannot hold (of tomllib's values).
+_VALUES: dict[str, Callable[[Any], object]] = {
+    "type": {"float": float, "int": int}.get,
+    "choices": lambda c: POSE_NAMES if c == "POSE_NAMES" else c,
+    "metavar": lambda m: tuple(m) if isinstance(m, list) else m}
 
 
 def _argument(spec: dict, **override) -> tuple[list, dict]:

@@ -9,8 +9,8 @@ from . import done, views
 
 def check(args) -> int:
     from ..designinfo import check, check_text
-    info, sols = check(load_design(args.file))
-    sols = [s for s in sols.values() if s is not None]
+    info, by_kind = check(load_design(args.file))
+    sols = [s for s in by_kind.values() if s is not None]
     return done(args, info, check_text(info), failed=[s.message for s in sols if not s.converged],
                 flagged=any(s.flags for s in sols))
 
@@ -20,5 +20,5 @@ def show(args) -> int:
     design = load_design(args.file)
     views(args, None, "")
     sol, which = show(design, units.lengths_from_mm(args.lengths, design))
-    return done(args, sol.to_dict(), sol.table(), sol.converged and views(
-        args, sol, f"{design.name}: FK at the {which} lengths"), sol=sol)
+    return done(args, sol.to_dict(), sol.table(), views(args, sol, f"{design.name}: FK at "
+                f"the {which} lengths") if sol.converged else None, sol=sol)
