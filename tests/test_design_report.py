@@ -179,3 +179,18 @@ def test_report_numbers_are_the_commands_numbers(reports, name, capsys):
         assert "No yield_strain is set" in payload
     else:
         assert "set by the stability limit" in payload or "set by the strain limit" in payload
+
+
+def test_a_guided_platform_at_a_pose_without_lengths_says_why(tmp_path):
+    """A platform guide refuses inverse kinematics, so a [nominal] section with a pose
+    but no lengths leaves the report without a reference state: the nominal section
+    says so (exit 3), where it was an internal error (no solution to look at)."""
+    text = (BUCKLING[0].parent / "euler_pinned_pinned.toml").read_text()
+    path = tmp_path / "guided.toml"
+    path.write_text("".join(line for line in text.splitlines(keepends=True)
+                            if not line.startswith("lengths_mm")))
+    assert load_design(path).nominal_lengths is None
+    code, stderr, md, _ = _report((path, tmp_path / "report"))
+    assert code == 3 and "Traceback" not in stderr, stderr
+    assert re.search(r"^Not computed: the platform guide holds coordinates and \[nominal\] "
+                     r"gives no lengths_mm", md, flags=re.M), md

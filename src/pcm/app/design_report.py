@@ -34,9 +34,10 @@ from ..analysis.workspace import open_coordinates, usable, workspace_slice_to_bo
 from ..model import so3
 from ..model.design import Design
 from ..model.poses import POSE_NAMES
-from .report_writer import (NotComputed, ReportWriter, md_matrix, md_table, report_date,
-                            worker_pool)
+from .report_writer import (NotComputed, ReportPath, ReportWriter, md_matrix, md_table,
+                            report_date, worker_pool)
 from ..solver.results import DEFAULT_SCHEME, DEFAULT_STEPS
+from ..solver.statics import forward
 from ..solver.strain import typical_limits_text
 
 __all__ = ["build_design_report", "run_design_sections", "DESIGN_SECTIONS", "SLICE_PAIRS",
@@ -168,12 +169,15 @@ def _nominal(r: ReportWriter) -> None:
     if d.nominal_position is not None and sols["ik"] is None:
         r.w("Inverse kinematics is not solved: the platform guide holds coordinates.\n")
     source = sols["fk"] if sols["fk"] is not None else sols["ik"]
+    if source is None:          # a guided platform at a nominal pose without its lengths
+        raise NotComputed("the platform guide holds coordinates and [nominal] gives no "
+                          "lengths_mm, so no later section has a reference state")
     if not source.converged:
         raise NotComputed(f"the nominal equilibrium did not converge "
                           f"(residual {source.residual:.2e}), so no later section has a "
                           f"reference state")
     lengths = np.round(source.lengths * io.MM, 6) / io.MM
-    ref = d.forward(lengths)
+    ref = forward(d, lengths)
     if not ref.converged:
         raise NotComputed(f"forward kinematics at the nominal lengths did not converge "
                           f"(residual {ref.residual:.2e})")
@@ -302,14 +306,16 @@ def _map_limits(design: Design, vary) -> tuple[float, float]:
     legs' mean chord (:func:`_chord`) for x and y, and for z the smaller of the chord and
     the nominal height (the map stays above the base plane); never below the starting
     half-range (:func:`_slice_ranges`)."""
+    p = design.nominal_position
+    assert p is not None, "a report's design has a reference pose (with_reference)"
     out = []
-    chord, height = _chord(design), abs(float(design.nominal_position[2]))
+    chord, height = _chord(design), abs(float(p[2]))
     for name, ((lo, hi), _) in zip(vary, _slice_ranges(design, vary)):
         unit, scale = io.POSE_UNITS[name]
         limit = math.radians(MAX_TILT_DEG) if unit == "deg" else \
             min(chord, height or chord) if name == "z" else chord
         out.append(max(_round_down(limit * scale) / scale, (hi - lo) / 2))
-    return tuple(out)
+    return out[0], out[1]
 
 
 def _map_args(d: Design, vary, grid: int, free, fixed) -> tuple[tuple, dict]:
@@ -598,7 +604,8 @@ def run_design_sections(r: ReportWriter) -> None:
 
 
 def build_design_report(out, design: Design, progress=None, grid: int = GRID,
-                        load_steps: int = LOAD_STEPS, jobs: int | str | None = None):
+                        load_steps: int = LOAD_STEPS,
+                        jobs: int | str | None = None) -> ReportPath:
     """Write ``out/report.md`` (and its PNG figures) for ``design``; returns its path (a
     :class:`pcm.app.report_writer.ReportPath`: ``not_computed`` lists the sections that
     could not be). The design needs a reference (``[nominal]`` or
