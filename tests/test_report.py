@@ -114,6 +114,15 @@ def test_a_slice_with_no_converged_point_says_so(prototype):
     assert "0 converged, 4 failed" in text and "no point converged" in text
 
 
+def test_a_fig7_configuration_stable_throughout_is_not_computed(prototype):
+    """A Fig. 7 configuration stable up to the largest load swept has no buckling mode
+    to draw: the section says so (NotComputed), where it was an internal error."""
+    from pcm.app.report import _fig7_config
+    from pcm.app.report_writer import NotComputed
+    with pytest.raises(NotComputed, match="stable up to 0.5 N"):
+        _fig7_config(prototype, 1, 0.5)
+
+
 def test_parallel_report_equals_the_serial_one(tmp_path):
     """pcm report --jobs 2 (workspace maps and critical loads computed by worker
     processes ahead of their sections) writes the same report.md, byte for byte, and

@@ -26,8 +26,10 @@ from ..analysis.workspace import MAX_GRID, workspace_slice
 from ..analysis.loading import MAX_LOAD_STEPS
 from ..model.design import Design, load_design
 from ..model.limits import ParameterError, check_range
-from .report_writer import ReportWriter, md_matrix, report_date, worker_pool
+from .report_writer import NotComputed, ReportPath, ReportWriter, md_matrix, report_date, \
+    worker_pool
 from ..solver.results import DEFAULT_SCHEME, DEFAULT_STEPS, Solution
+from ..solver.statics import forward, inverse
 
 __all__ = ["build_report", "WORKSPACE_SLICES", "PAPER_SECTIONS"]
 
@@ -64,7 +66,7 @@ def build_report(out: str | Path, design: Design | None = None,
                  grid: int = design_report.GRID,
                  load_steps: int = design_report.LOAD_STEPS,
                  jobs: int | str | None = None, *, position=None, rotation=None,
-                 lengths=None) -> Path:
+                 lengths=None) -> ReportPath:
     """Write ``out/report.md`` with its figures (PNG) beside it; returns its path.
 
     design : None (default) for the paper reproduction on the built-in prototype followed
@@ -106,7 +108,7 @@ def _paper_slice(design: Design, vary, ra, rb) -> tuple:
     return (design, vary, _user(vary[0], ra), _user(vary[1], rb), 9)
 
 
-def _paper_report(r: ReportWriter, grid: int, load_steps: int) -> Path:
+def _paper_report(r: ReportWriter, grid: int, load_steps: int) -> ReportPath:
     design = r.design
     for vary, ra, rb in WORKSPACE_SLICES:
         r.ahead(("slice", vary), workspace_slice, *_paper_slice(design, vary, ra, rb),
@@ -133,10 +135,12 @@ def _paper_report(r: ReportWriter, grid: int, load_steps: int) -> Path:
 def _neutral_ik(r: ReportWriter) -> None:
     """Inverse kinematics at the workspace centre."""
     design = r.design
-    ik = design.inverse(design.nominal_position, design.nominal_rotation).check()
+    p = design.nominal_position
+    assert p is not None, "the paper's prototype has a [nominal] pose"
+    ik = inverse(design, p, design.nominal_rotation).check()
     r.shared["neutral_ik_mm"] = float(ik.lengths.mean() * 1e3)
     tensions = ik.shown_values()["tensions_N"]
-    r.w(f"Platform at p = {np.round(design.nominal_position * 1e3, 3).tolist()} mm, R = I: "
+    r.w(f"Platform at p = {np.round(p * 1e3, 3).tolist()} mm, R = I: "
         f"leg lengths {', '.join(f'{x:.4f}' for x in ik.lengths * 1e3)} mm; axial tensions "
         f"{', '.join(f'{t:.6f}' for t in tensions)} N (zero by the pattern's symmetry; "
         f"values below the solve's resolution shown as 0). {ik.message}.\n")
@@ -157,8 +161,8 @@ def _table_i(r: ReportWriter) -> None:
     w("|---|---|---|---|---|---|---|---|---|---|---|---|")
     table = []
     for k, L in enumerate(paper.TABLE_I_LENGTHS_MM):
-        s = design.forward(L * 1e-3)
-        z = design.forward(L * 1e-3, start="straight")
+        s = forward(design, L * 1e-3)
+        z = forward(design, L * 1e-3, start="straight")
         table.append(s)
         same = (np.abs(s.position - z.position).max() * 1e3
                 if s.converged and z.converged else float("nan"))
@@ -178,7 +182,7 @@ def _fig4(r: ReportWriter) -> None:
     """Fig. 4: the prototype's motions."""
     w, say, fig, design = r.w, r.say, r.fig, r.design
     names = list(paper.FIG4_LENGTHS_MM)
-    sols = [design.forward(np.array(paper.FIG4_LENGTHS_MM[k]) * 1e-3) for k in names]
+    sols = [forward(design, np.array(paper.FIG4_LENGTHS_MM[k]) * 1e-3) for k in names]
     w("The paper shows these motions without printing their lengths; we use its 20 mm "
       "actuation steps.\n")
     w("| configuration | lengths (mm) | centroid (mm) | rotation vector (deg) |")
@@ -194,7 +198,7 @@ def _fig4(r: ReportWriter) -> None:
 def _jacobian(r: ReportWriter) -> None:
     """The manipulator Jacobian J^b at all legs 406 mm, against the paper's."""
     w, say, fig, design = r.w, r.say, r.fig, r.design
-    s406 = design.forward(np.full(6, 0.406)).check()
+    s406 = forward(design, np.full(6, 0.406)).check()
     r.shared["neutral"] = s406
     J = _jb_user(s406)
     D = J - paper.JACOBIAN_BODY
@@ -214,12 +218,12 @@ def _jacobian(r: ReportWriter) -> None:
       f"most {100 * relative:.1f}% of their value.\n")
     # the length at which the paper's J^b fits best
     Ls = np.arange(400.0, 406.01, 0.5)
-    fits = []
+    fit_rows = []
     for Lmm in Ls:
-        Ji = _jb_user(design.forward(np.full(6, Lmm * 1e-3)).check())
+        Ji = _jb_user(forward(design, np.full(6, Lmm * 1e-3)).check())
         Di = Ji - paper.JACOBIAN_BODY
-        fits.append((np.abs(Di).max(), int((np.abs(Di) <= 0.005 + 1e-12).sum())))
-    fits = np.array(fits)
+        fit_rows.append((np.abs(Di).max(), int((np.abs(Di) <= 0.005 + 1e-12).sum())))
+    fits = np.array(fit_rows)
     best = int(np.argmin(fits[:, 0]))
     f = plot.figure_lines(Ls, {"largest |pcm - paper| (mm/mm or deg/mm)": fits[:, 0]},
                           "leg length, all legs (mm)", "largest difference",
@@ -239,7 +243,7 @@ def _jacobian(r: ReportWriter) -> None:
                             "best_mm": float(Ls[best])}
     spread = []
     for dmm in (1.0, 2.6):
-        Jd = _jb_user(_with_diameter(design, dmm).forward(np.full(6, 0.406)).check())
+        Jd = _jb_user(forward(_with_diameter(design, dmm), np.full(6, 0.406)).check())
         spread.append(np.abs(Jd - paper.JACOBIAN_BODY).max())
     w(f"Changing the wire diameter instead (1.0 mm: {spread[0]:.4f}; 2.6 mm: "
       f"{spread[1]:.4f}) barely moves the largest difference: J^b is nearly "
@@ -252,8 +256,8 @@ def _stiffness(r: ReportWriter) -> None:
     paper's values."""
     w, say, fig, design = r.w, r.say, r.fig, r.design
     bend_L = paper.TABLE_I_LENGTHS_MM[BENDING - 1] * 1e-3
-    sb = design.forward(bend_L).check()
-    s406 = r.shared.get("neutral") or design.forward(np.full(6, 0.406)).check()
+    sb = forward(design, bend_L).check()
+    s406 = r.shared.get("neutral") or forward(design, np.full(6, 0.406)).check()
     Kn = stiffness(s406)
     Kb = stiffness(sb)
     w("K maps a displacement of the platform centroid to the force there, "
@@ -282,9 +286,9 @@ def _stiffness(r: ReportWriter) -> None:
     rows_h = []
     for dmm in (1.3, 2.6):
         dd = design if dmm == 1.3 else _with_diameter(design, dmm)
-        k0 = stiffness(dd.forward(np.full(6, 0.406)).check())
+        k0 = stiffness(forward(dd, np.full(6, 0.406)).check())
         for cfg in (1, BENDING, 14):
-            sc = dd.forward(paper.TABLE_I_LENGTHS_MM[cfg - 1] * 1e-3).check()
+            sc = forward(dd, paper.TABLE_I_LENGTHS_MM[cfg - 1] * 1e-3).check()
             kc = stiffness(sc)
             for mode, key in (("rotation free", "K3"), ("rotation held", "K3_rotation_held")):
                 K = kc[key] / 1000
@@ -320,7 +324,7 @@ def _stiffness(r: ReportWriter) -> None:
     kyy, kxx, kzz = [], [], []
     for dl in deltas:
         L = np.array([-1, -1, 0, 1, 1, 0]) * dl + 406.0
-        K = stiffness(design.forward(L * 1e-3).check())["K3"] / 1000
+        K = stiffness(forward(design, L * 1e-3).check())["K3"] / 1000
         kxx.append(K[0, 0])
         kyy.append(K[1, 1])
         kzz.append(K[2, 2])
@@ -382,12 +386,15 @@ FIG7 = ((1, 60.0), (4, 30.0), (5, 30.0))
 
 def _fig7_config(design: Design, k: int, fmax: float, progress=None) -> tuple:
     """Table I #k under a growing downward force: (critical load, path of equilibria by
-    continuation up to 1.3 times it, load sweep over the same span, buckling mode).
+    continuation up to 1.3 times it, load sweep over the same span, buckling mode);
+    NotComputed if it is stable up to ``fmax`` (N).
     progress: None, or a function of a label giving a (done, total) callback or None
     (ReportWriter.counter)."""
     bar = progress or (lambda label: None)
     Lk = paper.TABLE_I_LENGTHS_MM[k - 1] * 1e-3
     c = critical_load(design, Lk, [0, 0, -1], fmax, steps=30)
+    if c.solution is None:        # kind "none": no critical load below fmax, no mode
+        raise NotComputed(f"Table I #{k} is stable up to {fmax:g} N: no buckling mode")
     span = 1.3 * c.critical_load if np.isfinite(c.critical_load) else fmax
     br = continuation(design, Lk, [0, 0, -1], span, max_points=80,
                       progress=bar("  path points"))
