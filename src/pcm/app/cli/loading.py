@@ -22,6 +22,7 @@ def run(args) -> int:
     if args.command == "buckle":
         return _buckle(args, design, L, d, mdir)
     title, bar = f"{design.name}: load along {d.round(3).tolist()}", Progress(not args.json)
+    res: cont.Branch | loading.LoadSweep
     if args.continuation:
         res = cont.continuation(design, L, d, args.max_load, moment_direction=mdir,
                                 max_points=args.max_points,
@@ -53,6 +54,7 @@ def _buckle(args, design, L, d, mdir) -> int:
                               title=f"{design.name}: buckling mode at {c.critical_load:.4g} N "
                                     f"({c.kind})")
     if args.branch and c.kind == "bifurcation":
+        assert c.solution is not None, "a bifurcation has its last stable equilibrium"
         br = cont.switch_branch(design, L, d, c.solution, args.max_load, leg=leg,
                                 moment_direction=mdir, max_points=60)
         files["branch"] = figure("figure_branch", br, title=f"{design.name}: the branch "

@@ -36,15 +36,15 @@ def run(args) -> int:
         free, fixed = ik_free(design, args.free), units.fixed_lengths_from_mm(args.fixed_length)
         sol = inverse(design, units.position_from_mm(args.position, design),
                       units.rad_from_deg(args.rotation), free=free, lengths=fixed, **kw)
-    out, text, result = sol.to_dict(), sol.table(), sol
+    out, text, to_csv = sol.to_dict(), sol.table(), sol.to_csv
     if sol.converged and args.command in ("jacobian", "stiffness"):
         from ...analysis import sensitivity
         result = (sensitivity.manipulator_jacobian if args.command == "jacobian"
                   else sensitivity.stiffness)(sol)
         out.update(result.to_dict())
-        text += "\n\n" + result.text()
+        text, to_csv = text + "\n\n" + result.text(), result.to_csv
     files_ = dict(views(args, sol, f"{design.name}: {sol.kind}", args.color_by)
-                  if args.command == "render" else {}, csv=result.to_csv)
+                  if args.command == "render" else {}, csv=to_csv)
     return done(args, out, text, files_ if sol.converged else {}, sol=sol)
 
 
@@ -52,18 +52,18 @@ def _path(args, design, load) -> int:
     """fk --lengths-file, ik --poses: a path solved in order (pcm.analysis.sweep.solve_path)."""
     from ...analysis.sweep import solve_path
     output_folders_exist(args, ("csv",))
-    kw = dict(load, options=SolveOptions(start=args.start, steps=args.steps, scheme=args.scheme),
-              progress=Progress(not args.json, label=f"{args.command}: path points"))
+    opts = SolveOptions(start=args.start, steps=args.steps, scheme=args.scheme)
+    bar = Progress(not args.json, label=f"{args.command}: path points")
     if args.command == "ik":
         rows = files.reading("poses", lambda: read_csv(args.poses, POSE_COLUMNS))
         free, fixed = ik_free(design, args.free), units.fixed_lengths_from_mm(args.fixed_length)
         res = solve_path(design, poses=units.poses_from_mm_deg(rows, design), free=free,
-                         fixed_lengths=fixed, **kw)
+                         fixed_lengths=fixed, **load, options=opts, progress=bar)
     else:
         rows = files.reading("lengths_file", lambda: read_csv(
             args.lengths_file, [f"L{i + 1}_mm" for i in range(design.n_legs)]))
         res = solve_path(design, lengths=units.lengths_from_mm(rows, design, "lengths_file"),
-                         **kw)
+                         **load, options=opts, progress=bar)
     failed = not_converged(res.converged, "rows", True, "the path went on from the last good row")
     return done(args, res.to_dict(), res.text(f"{design.name}: {args.command} path"),
                 {"csv": res.to_csv}, "path", failed=failed, flagged=bool(res.n_flagged))
