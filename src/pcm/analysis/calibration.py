@@ -844,13 +844,13 @@ def simulate_measurements(design: Design, poses: int = 60, *, length_offsets=Non
         if v is not None and not (math.isfinite(v) and v >= 0):
             raise ParameterError(name, f"must be finite and >= 0, got {v!r}")
     rng = np.random.default_rng(seed)
+    L0 = design.nominal_lengths     # the offsets below leave it as it is
     if length_offsets is not None:
         off = np.asarray(length_offsets, float)
         if off.shape != (n,) or not np.all(np.isfinite(off)):
             raise ParameterError("length_offsets", f"expected {n} finite numbers (m), got "
                                  f"{np.asarray(length_offsets).tolist()!r}")
         design, _ = apply_parameters(design, {"length_offsets": off * 1e3})
-    L0 = design.nominal_lengths
     rows_L: list[np.ndarray] = []
     rows_P: list[np.ndarray] = []
     rows_T: list[np.ndarray] = []

@@ -18,6 +18,7 @@ import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
+from typing import Any, Callable, ClassVar
 
 import numpy as np
 
@@ -156,6 +157,12 @@ class Design:
     description: str = ""
     source: str | None = None
     pattern: dict | None = None
+    #: :func:`pcm.solver.statics.forward` and :func:`~pcm.solver.statics.inverse` as
+    #: methods, attached when the solver wing is imported (``import pcm`` does it on the
+    #: first public name). The model wing does not import the solver, so their types say
+    #: only "a callable" here; the functions themselves are fully typed.
+    forward: ClassVar[Callable[..., Any]]
+    inverse: ClassVar[Callable[..., Any]]
 
     def __post_init__(self):
         object.__setattr__(self, "legs", tuple(self.legs))

@@ -996,8 +996,8 @@ def chain(first: Solution, given: np.ndarray, tol: float = DEFAULT_TOL,
 
 # Design's own forward() and inverse(): the solver layer attaches them (design.py does not
 # import the solver, so there is no import cycle).
-Design.forward = forward  # type: ignore[attr-defined]  # attached at run time
-Design.inverse = inverse  # type: ignore[attr-defined]  # attached at run time
+Design.forward = forward
+Design.inverse = inverse
 
 
 def assessment(state: State) -> Assessment:
