@@ -14,6 +14,11 @@
   extra; about a minute for all) and the page shows what it printed and drew, while a
   cell that raises stops the build. This is mkdocs-jupyter's job without its ~70
   dependencies (Jupyter, IPython, a theme).
+- The render: the Home page (README.md) opens with the prototype as ``pcm.export_mesh``
+  exports it (glTF), read back with trimesh and shaded by matplotlib, made afresh at
+  every build (``assets/prototype-render.png``, never committed: the repository holds no
+  generated images). It needs pcm importable with the ``mesh`` extra; without them the
+  page has no image and the build says so at INFO level.
 - Docstrings: a run of doctest lines (``>>> ...`` and the output below them) becomes a
   Python code block; Markdown would read the ``>`` as a quote. The doctest directives
   (``# doctest: +SKIP``) are dropped from what the page shows.
@@ -22,8 +27,10 @@
 from __future__ import annotations
 
 import json
+import logging
 import os
 import re
+import tempfile
 from pathlib import Path
 
 from markdown import Extension
@@ -37,6 +44,15 @@ NOTEBOOKS = ROOT / "examples" / "notebooks"
 _INCLUDE = re.compile(r"<!--\s*include:\s*([^#\s]+)(?:#([^>]+?))?\s*-->")
 _DOCS_CODE = re.compile(r"`docs/([\w./-]+\.md)`")
 _DOCS_LINK = re.compile(r"\]\(docs/([\w./-]+\.md(?:#[\w-]*)?)\)")
+log = logging.getLogger("mkdocs.hooks.pcm")
+RENDER = "assets/prototype-render.png"
+#: The pose and load of the render: the prototype 30 mm off centre, 380 mm up, tilted
+#: 0.2 rad about y, carrying 1 N down (m, rad, N).
+RENDER_POSE = ([0.03, 0.0, 0.38], [0.0, 0.2, 0.0], [0.0, 0.0, -1.0])
+RENDER_CAPTION = ("The prototype 30 mm off centre, tilted 11.5 deg about y and carrying 1 N: "
+                  "`pcm.export_mesh` wrote it as glTF (tubes around the rods' centre lines, "
+                  "the plates), trimesh read it back and matplotlib shaded it when this "
+                  "site was built (docs_hooks.py).")
 
 
 def _section(text: str, heading: str, name: str) -> str:
@@ -106,7 +122,58 @@ def on_config(config):
 
 
 def on_page_markdown(markdown, page, config, files):
-    return _INCLUDE.sub(_include, markdown)
+    markdown = _INCLUDE.sub(_include, markdown)
+    if page.file.src_uri == "index.md" and files.get_file_from_path(RENDER) is not None:
+        title, _, rest = markdown.partition("\n")
+        markdown = f"{title}\n\n![{RENDER_CAPTION}]({RENDER})\n\n*{RENDER_CAPTION}*\n{rest}"
+    return markdown
+
+
+def render_png() -> bytes:
+    """The Home page's picture (PNG bytes): the prototype at RENDER_POSE exported by
+    pcm.export_mesh (glTF, mm), loaded back with trimesh, every triangle shaded by its
+    normal towards one light and drawn by matplotlib in one collection (so that its
+    painter's sort covers them all). ImportError without pcm or trimesh."""
+    import io
+
+    import matplotlib
+    import numpy as np
+    import trimesh
+    matplotlib.use("Agg")
+    from matplotlib import pyplot as plt
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    import pcm
+
+    position, rotation, force = RENDER_POSE
+    sol = pcm.load_design().inverse(position, rotation, force=force).check()
+    with tempfile.TemporaryDirectory() as tmp:
+        scene = trimesh.load(pcm.export_mesh(sol, Path(tmp) / "robot.glb", units="mm"),
+                             force="scene")
+    light = np.array([0.5, -0.7, 0.6]) / np.linalg.norm([0.5, -0.7, 0.6])
+    tris, colours = [], []
+    for node in scene.graph.nodes_geometry:
+        transform, name = scene.graph[node]
+        part = scene.geometry[name].copy()
+        part.apply_transform(transform)
+        visual = part.visual.to_color() if hasattr(part.visual, "to_color") else part.visual
+        shade = 0.35 + 0.65 * np.clip(part.face_normals @ light, 0.0, 1.0)
+        tris.append(part.triangles)
+        colours.append(np.asarray(visual.face_colors[:, :3], float) / 255 * shade[:, None])
+    tris = np.concatenate(tris)
+    fig = plt.figure(figsize=(4.2, 5.4), dpi=120)
+    ax = fig.add_subplot(projection="3d")
+    ax.add_collection3d(Poly3DCollection(tris, facecolors=np.concatenate(colours),
+                                         edgecolors="none"))
+    lo, hi = tris.reshape(-1, 3).min(0), tris.reshape(-1, 3).max(0)
+    ax.set(xlim=(lo[0], hi[0]), ylim=(lo[1], hi[1]), zlim=(lo[2], hi[2]))
+    ax.set_box_aspect(hi - lo)          # equal scales: mm are mm on every axis
+    ax.view_init(elev=15, azim=-55)
+    ax.set_axis_off()
+    out = io.BytesIO()
+    fig.savefig(out, format="png", bbox_inches="tight", pad_inches=0.05)
+    plt.close(fig)
+    return out.getvalue()
 
 
 def _outputs(cell: dict) -> list[str]:
@@ -218,4 +285,8 @@ def on_files(files, config):
     for p in _notebooks():
         files.append(File.generated(config, f"notebooks/{p.stem}.md",
                                     content=notebook_markdown(p, execute)))
+    try:
+        files.append(File.generated(config, RENDER, content=render_png()))
+    except ImportError as e:     # pcm or the mesh extra missing: the page goes without
+        log.info(f"no render of the prototype on the Home page: {e}")
     return files

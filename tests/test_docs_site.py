@@ -54,6 +54,10 @@ def test_the_site_builds_strict(tmp_path):
     assert 'id="pcm.model.design.load_design"' in design
     # The Conventions page is README's section, cut by docs_hooks.py.
     assert "rotation vectors" in (site / "conventions/index.html").read_text()
+    # Home (README.md) opens with a render of the exported mesh, made by this build
+    png = (site / "assets/prototype-render.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
+    assert 'src="assets/prototype-render.png"' in (site / "index.html").read_text()
 
 
 @pytest.mark.xdist_group("docs_site")
