@@ -167,6 +167,19 @@ def test_the_old_module_paths_are_the_new_modules_with_a_warning():
         assert importlib.util.find_spec(f"pcm.{new}") is not None, new
 
 
+def test_a_public_short_path_imports_without_a_warning():
+    """``import pcm.viewer`` (and ``from pcm.viewer import show``) is pcm.app.viewer, the
+    module ``pcm.viewer`` names as an attribute, and warns of nothing: it is a name to
+    keep (pcm._moved.ALIASES), not an old one."""
+    import subprocess
+    import sys
+    code = ("import pcm.viewer, pcm, pcm.app.viewer as v; from pcm.viewer import show; "
+            "assert pcm.viewer is v and show is v.show and v.__spec__.name == 'pcm.app.viewer'")
+    run = subprocess.run([sys.executable, "-W", "error", "-c", code], capture_output=True,
+                         text=True, timeout=120)
+    assert run.returncode == 0, run.stderr
+
+
 #: Indexing of the kernels' arrays by a literal slot: P[24], P[i, 3], x[3], X[leg, 5],
 #: unknowns[:, 0:3], load[12], flags[0], leg_flags[i, 0], info[3] (a solver's counters).
 LITERAL_SLOT = re.compile(

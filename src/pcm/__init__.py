@@ -60,7 +60,7 @@ _HOME = {
 
 #: Public modules reached as ``pcm.<name>`` that live in a wing under another name:
 #: ``pcm.viewer`` is :mod:`pcm.app.viewer` (``pcm.viewer.show(design, solution)``).
-_MODULES = {"viewer": "app.viewer"}
+_MODULES = _moved.ALIASES      # import pcm.viewer works too (pcm._moved's finder)
 
 __all__ = list(_HOME)
 #: The version, in this one place (pyproject.toml reads it).

@@ -4,7 +4,9 @@ imports, as the same module object as the new one, with a DeprecationWarning, un
 ``pcm.statics`` as an attribute all work; ``python -m`` takes the new paths only.
 
 A finder on ``sys.meta_path`` (installed by ``pcm/__init__.py``) answers the old names;
-the modules themselves live only at their new paths.
+the modules themselves live only at their new paths. It also answers the public short
+paths of :data:`ALIASES` (``import pcm.viewer``), without a warning: those are names to
+keep, not old ones.
 """
 
 from __future__ import annotations
@@ -28,14 +30,20 @@ MOVED = {
     "live": "app.live", "plot": "app.plot", "html_view": "app.html_view", "paper": "app.paper",
 }
 
+#: Public short path (under pcm) -> the module in its wing: ``pcm.viewer`` is
+#: :mod:`pcm.app.viewer` (pcm/__init__.py's ``_MODULES`` gives the attribute).
+ALIASES = {"viewer": "app.viewer"}
+
 
 def new_name(fullname: str) -> str | None:
-    """The new path of an old module path (``pcm.kernels.rod`` -> ``pcm.engine.kernels.rod``),
-    or None if ``fullname`` did not move."""
+    """The new path of an old module path (``pcm.kernels.rod`` -> ``pcm.engine.kernels.rod``)
+    or of a public alias (``pcm.viewer`` -> ``pcm.app.viewer``), or None if ``fullname``
+    is neither."""
     parts = fullname.split(".")
-    if parts[0] != "pcm" or len(parts) < 2 or parts[1] not in MOVED:
+    table = {**MOVED, **ALIASES}
+    if parts[0] != "pcm" or len(parts) < 2 or parts[1] not in table:
         return None
-    return ".".join(["pcm", MOVED[parts[1]], *parts[2:]])
+    return ".".join(["pcm", table[parts[1]], *parts[2:]])
 
 
 class _Alias(importlib.abc.MetaPathFinder, importlib.abc.Loader):
@@ -47,8 +55,9 @@ class _Alias(importlib.abc.MetaPathFinder, importlib.abc.Loader):
 
     def create_module(self, spec):
         new = new_name(spec.name)
-        warnings.warn(f"{spec.name} moved to {new} in pcm 0.2.0; the old name works until "
-                      "0.3 (CHANGELOG.md)", DeprecationWarning, stacklevel=4)
+        if spec.name.split(".")[1] not in ALIASES:
+            warnings.warn(f"{spec.name} moved to {new} in pcm 0.2.0; the old name works "
+                          "until 0.3 (CHANGELOG.md)", DeprecationWarning, stacklevel=4)
         module = importlib.import_module(new)     # the module itself, not a copy
         spec.loader_state = (module.__spec__, module.__loader__)
         return module
