@@ -365,7 +365,6 @@ class Batch:
         head = io.POSE_COLUMNS + ["converged", "residual"] + LT
         if self.verdicts:
             head += ["stable", "admissible", "clearance_mm", "flags", "on_branch"] + eps
-        if self.verdicts:
             stable, admissible, on_branch, clearance, *_ = self._verdict_arrays()
         rows = []
         for i in range(self.converged.size):
