@@ -174,3 +174,6 @@ def test_every_command_takes_and_gives_commanded_lengths(pair, tmp_path, capsys)
     assert s["force_N"] == pytest.approx([0, 0, 0], abs=1e-7)
     chk = _cli(capsys, ["design", "check", str(path), "--json"])
     assert [g["length_offset_mm"] for g in chk["legs"]] == pytest.approx(DELTA * 1e3)
+    assert main(["design", "check", str(path)]) == 0
+    assert "length offsets (mm; rod length = commanded length + offset; L/r_g uses the " \
+        "rod's): 1.5000 -2.0000 0.7000 0.0000 -0.4000 2.0000" in capsys.readouterr().out

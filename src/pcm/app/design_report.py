@@ -131,6 +131,10 @@ def _parameters(r: ReportWriter) -> None:
     if info["slenderness_length"]:
         r.w(f"L: the {info['slenderness_length']}; r_g = sqrt(I / A), the radius of "
             "gyration.\n")
+    if any(g["length_offset_mm"] for g in info["legs"]):
+        r.w("Length offsets (mm, legs 1..n; each rod is its leg's commanded length plus "
+            "its offset, and L / r_g is the rod's): " + ", ".join(
+                f"{g['length_offset_mm']:.4f}" for g in info["legs"]) + ".\n")
     sets = info["ik_free_sets"]
     if sets:
         listed = "; ".join(f"{' '.join(s['free'])} (condition {s['condition']:.3g})"
