@@ -598,7 +598,8 @@ def forward(design: Design, lengths, *, force=None, moment=None, guess: State | 
             options: SolveOptions | None = None) -> Solution:
     """Forward kinematics: the equilibrium pose for given leg lengths and platform load.
 
-    lengths : (n,) leg lengths (m) between base holes and platform.
+    lengths : (n,) leg lengths (m) between base holes and platform, as commanded: each
+        rod is its length plus its leg's ``length_offset`` long (zero by default).
     force, moment : applied at the platform-frame origin, base frame (N, N m).
     guess : an earlier Solution to continue from (warm start; the answer is then on its
         branch), or a :class:`State` to start Newton from.
@@ -652,7 +653,8 @@ def inverse(design: Design, position, rotvec=None, *, force=None, moment=None,
     guess : an earlier Solution to continue from, or a State to start from; start : cold
         start; verdicts, fallback, options: see :func:`forward`.
 
-    Returns a :class:`Solution` (its ``lengths`` are the answer; ``tensions`` the
+    Returns a :class:`Solution` (its ``lengths`` are the answer, as commanded lengths:
+    the rods are longer by their legs' ``length_offset``; ``tensions`` the
     actuator forces); check ``.converged`` (or call ``.check()``). Refused (ValueError)
     for a design whose platform guide holds coordinates (``platform.held``).
     """
