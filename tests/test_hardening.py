@@ -289,6 +289,39 @@ def test_ctrl_c_stops_simulate_and_leaves_its_outputs_as_they_were(tmp_path):
     assert (tmp_path / "s.csv").read_text() == "old\n"
 
 
+BIG_RESULTS = """\
+import sys, time
+from pcm.app.report_writer import worker_pool
+
+def big(n):
+    return b"x" * n
+
+if __name__ == "__main__":
+    try:
+        with worker_pool(2) as pool:
+            jobs = [pool.submit(big, 100_000_000) for _ in range(2)]
+            time.sleep(float(sys.argv[1]))
+            raise KeyboardInterrupt
+    except KeyboardInterrupt:
+        print("interrupted", flush=True)
+"""
+
+
+@pytest.mark.parametrize("after", [0.1, 0.3])
+def test_ctrl_c_ends_a_report_pool_busy_sending_results(tmp_path, after):
+    """Ctrl-C while the report's workers send large results (100 MB each, as a big
+    workspace map might be): the pool ends them and the process exits at once. With
+    ProcessPoolExecutor's workers ended so, its manager thread blocked on the half-sent
+    result and the interpreter's exit waited for it forever (both delays hung)."""
+    script = tmp_path / "big.py"
+    script.write_text(BIG_RESULTS)
+    t = time.monotonic()
+    run = subprocess.run([sys.executable, str(script), str(after)], capture_output=True,
+                         text=True, timeout=60)
+    assert run.returncode == 0 and run.stdout == "interrupted\n", run.stderr
+    assert time.monotonic() - t < 20
+
+
 # ------------------------------------------------------------------- fuzz
 
 FUZZ = settings(max_examples=60, deadline=None, database=None,

@@ -173,7 +173,7 @@ def test_auto_jobs_is_the_cores_at_most_four(monkeypatch):
     for cores, workers in ((1, None), (2, 2), (16, 4)):
         monkeypatch.setattr(os, "cpu_count", lambda: cores)
         with report_writer.worker_pool("auto") as pool:
-            assert (pool and pool._max_workers) == workers
+            assert (pool and pool.workers) == workers
     for bad in (0, "all"):
         with pytest.raises(ValueError, match="at least 1 or 'auto'"):
             with report_writer.worker_pool(bad):

@@ -11,11 +11,10 @@ from __future__ import annotations
 import datetime
 import os
 import sys
-from concurrent.futures import Executor, ProcessPoolExecutor
 from contextlib import AbstractContextManager, contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
 
@@ -94,15 +93,48 @@ def worker_pool(jobs: int | str | None):
     if jobs is None or jobs == 1:
         yield None
         return
-    pool = ProcessPoolExecutor(max_workers=jobs, initializer=_ignore_sigint)
+    pool = WorkerPool(jobs)
     try:
         yield pool
-    except BaseException:   # Ctrl-C or an error: the workers' work is not waited for
-        for process in list((getattr(pool, "_processes", None) or {}).values()):
-            process.terminate()
-        pool.shutdown(wait=False, cancel_futures=True)
-        raise
-    pool.shutdown(wait=True, cancel_futures=True)
+    finally:    # done, Ctrl-C or an error: work not asked for is not waited for
+        pool.terminate()
+
+
+class WorkerPool:
+    """A process pool for a report's work computed ahead: ``submit(fn, *args, **kwargs)``
+    returns a handle whose ``result()`` waits for fn's value (or raises its exception),
+    as a concurrent.futures Future does; ``workers``: how many processes.
+
+    It is a :class:`multiprocessing.pool.Pool` because that pool's ``terminate()`` ends
+    workers that are busy, even one sending its result, and leaves nothing to wait for.
+    A ProcessPoolExecutor whose workers are ended so (Ctrl-C must not wait for a
+    workspace map) can leave its manager thread blocked on a half-sent result, and the
+    interpreter joins that thread at exit: ``pcm report`` then hung after Ctrl-C
+    (tests/test_hardening.py reproduces it with large results).
+    """
+
+    def __init__(self, workers: int):
+        import multiprocessing
+        self.workers = workers
+        self._pool = multiprocessing.get_context().Pool(workers, initializer=_ignore_sigint)
+
+    def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> "_Pending":
+        return _Pending(self._pool.apply_async(fn, args, kwargs))
+
+    def terminate(self) -> None:
+        """End the workers now (what they were doing is dropped) and wait for them."""
+        self._pool.terminate()
+        self._pool.join()
+
+
+@dataclass(frozen=True)
+class _Pending:
+    """One piece of work submitted to a :class:`WorkerPool`."""
+
+    job: Any        # a multiprocessing AsyncResult
+
+    def result(self) -> Any:
+        return self.job.get()
 
 
 def _ignore_sigint() -> None:
@@ -126,7 +158,7 @@ class ReportWriter:
     shared: dict = field(default_factory=dict)
     number: int = 0
     skipped: list = field(default_factory=list)
-    pool: Executor | None = None        # see ahead()
+    pool: WorkerPool | None = None      # see ahead()
     _ahead: dict = field(default_factory=dict)
     final: Path | None = None           # the folder written (out, or a link's target)
     # files.replacing_folder's context, from start() until write()
@@ -135,7 +167,7 @@ class ReportWriter:
     @classmethod
     def start(cls, out, design: Design,
               progress: bool | Callable[[str], None] | None,
-              pool: Executor | None = None) -> "ReportWriter":
+              pool: WorkerPool | None = None) -> "ReportWriter":
         """A writer of the folder ``out``: it writes into a new folder beside it, which
         replaces ``out`` as a whole when :meth:`write` ends (``out`` may be missing,
         empty or a previous report: report.md and PNG figures; other files are a
@@ -143,7 +175,7 @@ class ReportWriter:
         (Ctrl-C included), so ``out`` never holds a part of a report or two runs' files.
         progress: True shows a line per stage and bars on stderr when it is a terminal;
         a callable is called with each stage's description; None or False: silent.
-        pool: an Executor for the work computed ahead (:meth:`ahead`), or None (all in
+        pool: a WorkerPool for the work computed ahead (:meth:`ahead`), or None (all in
         this process)."""
         bar: Progress | None = None
         say: Callable[[str], None]
