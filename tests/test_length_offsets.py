@@ -159,6 +159,9 @@ def test_every_command_takes_and_gives_commanded_lengths(pair, tmp_path, capsys)
     path.write_text(design_to_toml(off))
     L = np.array([406.0, 404.0, 407.0, 405.0, 408.0, 403.0])   # mm, commanded
     mm = lambda a: [repr(float(x)) for x in a]                 # noqa: E731
+    assert main(["fk", "--design", str(path), "--lengths", *mm(L)]) == 0
+    assert "lengths as commanded; each rod is longer by its leg's length offset (mm): " \
+        "1.5000 -2.0000 0.7000 0.0000 -0.4000 2.0000" in capsys.readouterr().out
     fk_off = _cli(capsys, ["fk", "--design", str(path), "--lengths", *mm(L), "--json"])
     fk_nom = _cli(capsys, ["fk", "--lengths", *mm(L + DELTA * 1e3), "--json"])
     assert fk_off["position_mm"] == pytest.approx(fk_nom["position_mm"], abs=1e-7)

@@ -597,7 +597,8 @@ class Solution(State):
         return self.table()
 
     def table(self) -> str:
-        """The solution for people: message, verdict, pose and one line per leg."""
+        """The solution for people: message, verdict, pose and one line per leg (and,
+        for a design with length offsets, a line saying the lengths are commanded)."""
         v = self.shown_values()
         rows = [f"{self.design.name}: {self.message}", f"verdict: {self.verdict}", "",
                 f"platform position (mm):        {io.vector(v['position_mm'])}",
@@ -607,6 +608,10 @@ class Solution(State):
             rows.append(f"{i + 1:4d} {io.fixed(self.lengths[i] * io.MM, 6, 13)} "
                         f"{io.fixed(v['tensions_N'][i], 6, 13)}   "
                         f"{io.vector(v['base_force_N'][i])}")
+        offsets = self.design.length_offsets
+        if np.any(offsets):
+            rows.append("lengths as commanded; each rod is longer by its leg's length offset "
+                        "(mm): " + " ".join(f"{x * io.MM:.4f}" for x in offsets))
         return "\n".join(rows)
 
     @property
