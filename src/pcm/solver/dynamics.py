@@ -377,9 +377,7 @@ class _Stepper:
         n = self.n
         c0 = self.c0
         # the rods' last stage values and their history, carried to the new grid
-        # (on the rods' arc lengths: the grid stretches with them)
-        kd.carry_histories(self.Zc, self.A, self.d.rod_lengths(self.L_prev),
-                           self.d.rod_lengths(L_new), self.Zp, self.H)
+        kd.carry_histories(self.P, self.Zc, self.A, self.L_prev, L_new, self.Zp, self.H)
         self.L = np.array(L_new, dtype=float)
         self.Lt = c0 * self.L + self.Lh
         packing.set_platform_load(self.plat, wrench[:3], wrench[3:])

@@ -675,11 +675,13 @@ def next_histories(coef, Z, H, Zp, A, g, G, gprev, zq, ph, zqprev, L, Lh, Lprev)
 
 
 @njit(cache=True)
-def carry_histories(Zc, Ac, Lold, Lnew, Zp, Hn):
-    """carry_history for every leg: arrays (n, STAGES nsteps, NZ_DYN), lengths (n,): the
-    rods' arc lengths (commanded lengths plus P_LOFF), old and new."""
+def carry_histories(P, Zc, Ac, Lold, Lnew, Zp, Hn):
+    """carry_history for every leg: arrays (n, STAGES nsteps, NZ_DYN), the legs' old and
+    new (commanded) lengths (n,); the grid stretches with the rods' arc lengths, the
+    lengths plus P[leg, P_LOFF]."""
     for leg in range(Zc.shape[0]):
-        carry_history(Zc[leg], Ac[leg], Lold[leg], Lnew[leg], Zp[leg], Hn[leg])
+        off = P[leg, P_LOFF]
+        carry_history(Zc[leg], Ac[leg], Lold[leg] + off, Lnew[leg] + off, Zp[leg], Hn[leg])
 
 
 @njit(cache=True)

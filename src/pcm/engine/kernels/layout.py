@@ -30,7 +30,8 @@ Leg parameter vector ``P`` (NP floats), one per leg:
                     lengths, as everywhere in pcm; the kernels add P_LOFF where the
                     arc length enters: every leg-level entry point (_eval_leg,
                     rod_states, leg_tangents_along, leg_transfer, integrate_leg,
-                    energy, the scan's per-leg parts) and beam_guess's estimate.
+                    energy, carry_histories, the scan's per-leg parts) and
+                    beam_guess's estimate.
 
 Leg flags (NFLAGS int64 per leg; ``leg_flags`` (n, NFLAGS) for the robot, ``flags`` for
 one leg's row, in the kernels, packing and the solver alike): FL_BASE the base joint code
