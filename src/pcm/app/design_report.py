@@ -85,13 +85,10 @@ def _radius_m(points) -> float:
 
 
 def _platform_radius(design: Design) -> float:
-    """The platform's radius (m): of its attachment points, else of the base points, else
-    a tenth of the nominal height (a single leg)."""
-    for points in (design.platform_points, design.base_points):
-        if _radius_m(points) > 1e-9:
-            return _radius_m(points)
+    """The platform's radius (m): :attr:`Design.platform_radius`, else (every point
+    coincides) a tenth of the nominal height."""
     z = design.nominal_position[2] if design.nominal_position is not None else 0.1
-    return 0.1 * abs(z) or 0.01
+    return design.platform_radius or 0.1 * abs(z) or 0.01
 
 
 def _design_option(design: Design) -> str:

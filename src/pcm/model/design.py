@@ -238,6 +238,18 @@ class Design:
         """(n, 3) attachment points (m, platform frame)."""
         return np.array([leg.platform for leg in self.legs])
 
+    @property
+    def platform_radius(self) -> float:
+        """The platform's size (m): the largest distance of the attachment points from
+        their centroid; where they coincide (a single leg, a common point), that of the
+        base holes; 0.0 where those coincide too. The scale the design report and the
+        studies give their pose offsets and load arms."""
+        for points in (self.platform_points, self.base_points):
+            r = float(np.linalg.norm(points - points.mean(axis=0), axis=1).max())
+            if r > 1e-9:
+                return r
+        return 0.0
+
     @functools.cached_property
     def bending_stiffness(self) -> float:
         """Mean EI of the legs (N m^2): sets the force scale of the solver. Computed once

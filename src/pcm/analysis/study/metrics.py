@@ -114,16 +114,6 @@ class Failed(Exception):
     """The design has no usable reference state (the message says why)."""
 
 
-def _radius(design: Design) -> float:
-    """The platform's radius (m): of its attachment points about their centroid (else of
-    the base points)."""
-    for pts in (design.platform_points, design.base_points):
-        r = float(np.linalg.norm(pts - pts.mean(axis=0), axis=1).max())
-        if r > 1e-9:
-            return r
-    return 0.01
-
-
 class _Ref:
     """The reference state of one design, and what its metrics share (``metrics``: the
     names asked for)."""
@@ -174,7 +164,7 @@ class _Ref:
         if bad:
             raise Failed(f"the reference equilibrium is {', '.join(bad)}: {self.sol.verdict}")
         self.lengths = np.asarray(self.sol.lengths, float)
-        self.radius = _radius(d)
+        self.radius = d.platform_radius or 0.01   # m; 1 cm where every point coincides
         self.height = abs(float(self.pose[2])) or self.radius
 
 
