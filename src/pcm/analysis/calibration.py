@@ -110,10 +110,10 @@ class Measurements:
     def to_csv(self, path) -> None:
         """Write as a measurement file (mm, deg, N, N mm), atomically."""
         n = self.lengths.shape[1]
-        head = [f"L{i + 1}_mm" for i in range(n)] + POSE_COLUMNS
+        head = io.length_columns(n) + POSE_COLUMNS
         cols = [self.lengths * io.MM, self.poses[:, :3] * io.MM, self.poses[:, 3:] * io.DEG]
         if self.tensions is not None:
-            head += [f"T{i + 1}_N" for i in range(n)]
+            head += io.tension_columns(n)
             cols.append(self.tensions)
         if self.loads is not None:
             head += LOAD_COLUMNS
@@ -144,15 +144,15 @@ def read_measurements(path, design: Design, param: str = "measurements") -> Meas
                              f"expected length columns L1_mm..L{n}_mm, got "
                              f"{len(nL)} ({', '.join(f'L{k}_mm' for k in nL) or 'none'})")
     nT = [c for c in head if re.fullmatch(r"T\d+_N", c)]
-    if nT and sorted(nT) != sorted(f"T{i + 1}_N" for i in range(n)):
+    if nT and sorted(nT) != sorted(io.tension_columns(n)):
         raise ParameterError(param, f"{path}: force columns must be T1_N..T{n}_N, got "
                              f"{', '.join(nT)}")
     loads = [c for c in LOAD_COLUMNS if c in head]
     if loads and len(loads) != 6:
         raise ParameterError(param, f"{path}: a load needs all of {', '.join(LOAD_COLUMNS)}, "
                              f"got {', '.join(loads)}")
-    cols = [f"L{i + 1}_mm" for i in range(n)] + POSE_COLUMNS + (
-        [f"T{i + 1}_N" for i in range(n)] if nT else []) + (LOAD_COLUMNS if loads else []) + (
+    cols = io.length_columns(n) + POSE_COLUMNS + (
+        io.tension_columns(n) if nT else []) + (LOAD_COLUMNS if loads else []) + (
         [WEIGHT_COLUMN] if WEIGHT_COLUMN in head else [])
     try:
         a = io.read_csv(path, cols)

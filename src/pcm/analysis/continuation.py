@@ -145,7 +145,7 @@ def write_path_csv(rows: list[dict], path) -> None:
     """The rows of :func:`path_rows` as CSV (PATH_CSV_HEADER, then T1_N .. Tn_N; flags
     joined by '+'). Raises OSError."""
     n = len(rows[0]["tensions_N"]) if rows else 0
-    io.write_csv(path, PATH_CSV_HEADER + [f"T{i + 1}_N" for i in range(n)],
+    io.write_csv(path, PATH_CSV_HEADER + io.tension_columns(n),
                  [[r["load_N"], r["converged"], bool(r["stable"]), r["jump"],
                    "+".join(r["flags"]), *r["position_mm"], *r["displacement_mm"],
                    *r["tensions_N"]] for r in rows])

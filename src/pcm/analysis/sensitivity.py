@@ -211,7 +211,7 @@ class ManipulatorJacobian:
         """One table: header matrix, row, L1_mm .. Ln_mm; rows vx_mm .. wz_deg; each
         entry d(row)/d(column): mm/mm, deg/mm. Raises OSError."""
         n = self.J_body.shape[1]
-        io.write_csv(path, ["matrix", "row"] + [f"L{i + 1}_mm" for i in range(n)],
+        io.write_csv(path, ["matrix", "row"] + io.length_columns(n),
                      [["J_body", r, *v] for r, v in zip(io.TWIST_ROWS, self.J_body_user)])
 
 

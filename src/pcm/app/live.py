@@ -51,7 +51,7 @@ from numpy.typing import NDArray
 
 from . import html_view
 from ..analysis.reference import with_reference
-from ..io import MM, units
+from ..io import MM, length_columns, units
 from ..model.design import Design
 from ..model.limits import MAX_FRAMES  # time steps a simulate message may ask for (the CLI's)
 from ..solver.results import ConvergenceError, Solution
@@ -300,7 +300,7 @@ class LiveSession:
         dt = _number(msg, "dt_s")
         n = self.design.n_legs
         if kind == "lengths":
-            columns, to_si = [f"L{i + 1}_mm" for i in range(n)], units.m_from_mm
+            columns, to_si = length_columns(n), units.m_from_mm
         else:
             if not self.ik_ok:
                 raise BadMessage("kind: poses need a 6-leg design; give lengths")

@@ -18,7 +18,7 @@ import math
 import numpy as np
 
 __all__ = ["MM", "DEG", "NMM", "POSE_COLUMNS", "LOAD_COLUMNS", "TWIST_ROWS", "WRENCH_ROWS", "POSE_UNITS",
-           "SIGNIFICANT", "pose_user", "to_list", "json_text", "read_csv", "write_csv", "cell", "fixed", "vector",
+           "SIGNIFICANT", "length_columns", "tension_columns", "pose_user", "to_list", "json_text", "read_csv", "write_csv", "cell", "fixed", "vector",
            "zero_noise", "not_converged", "MAX_LINE_BYTES"]
 
 #: SI -> user units: m -> mm, rad -> deg, N m -> N mm.
@@ -30,6 +30,18 @@ NMM = 1e3
 POSE_COLUMNS = ["x_mm", "y_mm", "z_mm", "rx_deg", "ry_deg", "rz_deg"]
 #: A platform load as columns (N at the platform origin, N mm; base frame).
 LOAD_COLUMNS = ["fx_N", "fy_N", "fz_N", "mx_Nmm", "my_Nmm", "mz_Nmm"]
+
+
+def length_columns(n: int) -> list[str]:
+    """The columns of n leg lengths, L1_mm..Ln_mm (commanded lengths, mm; legs from 1)."""
+    return [f"L{i + 1}_mm" for i in range(n)]
+
+
+def tension_columns(n: int) -> list[str]:
+    """The columns of n leg forces, T1_N..Tn_N (axial, tension positive, N; legs from 1)."""
+    return [f"T{i + 1}_N" for i in range(n)]
+
+
 #: Body-twist rows of the manipulator Jacobian (per mm of leg length: mm/mm, deg/mm).
 TWIST_ROWS = ["vx_mm", "vy_mm", "vz_mm", "wx_deg", "wy_deg", "wz_deg"]
 #: Wrench rows of a stiffness (N, N mm).

@@ -269,7 +269,7 @@ class Batch:
         more = self.converged.size - len(rows)
         return table(f"{self.design_name}: {self.summary()}",
                      ["row", "converged", "flags", *io.POSE_COLUMNS,
-                      *(f"L{i + 1}_mm" for i in range(n))], rows,
+                      *io.length_columns(n)], rows,
                      f"{more} more rows (to_csv writes them all)" if more > 0 else None)
 
     def to_dict(self) -> dict:
@@ -342,7 +342,7 @@ class Batch:
         in the names), converged, residual, L1_mm .. Ln_mm, T1_N .. Tn_N, stable,
         admissible, flags, strain1 .. strainn. Failed points hold nan. Raises OSError."""
         n = self.lengths.shape[-1]
-        LT = [f"L{i + 1}_mm" for i in range(n)] + [f"T{i + 1}_N" for i in range(n)]
+        LT = io.length_columns(n) + io.tension_columns(n)
         flat = {k: getattr(self, k).reshape(self.converged.size, *getattr(self, k).shape[
             len(self.shape):]) for k in ("lengths", "tensions", "position", "rotvec",
                                          "converged", "residual")}

@@ -244,8 +244,8 @@ class Simulation:
         L1_mm .. Ln_mm, the tensions T1_N .. Tn_N, energy_J, residual, iterations and
         flags (names joined by '+')."""
         n = self.lengths.shape[1]
-        head = (["time_s"] + io.POSE_COLUMNS + [f"L{i + 1}_mm" for i in range(n)]
-                + [f"T{i + 1}_N" for i in range(n)]
+        head = (["time_s"] + io.POSE_COLUMNS + io.length_columns(n)
+                + io.tension_columns(n)
                 + ["energy_J", "residual", "iterations", "flags"])
         rows = [[t, *io.pose_user(p, r), *(L * 1e3), *T, e, res, int(it),
                  "+".join(str(f) for f in fl)]

@@ -3,7 +3,7 @@
 
 from __future__ import annotations
 
-from ...io import LOAD_COLUMNS, POSE_COLUMNS, files, read_csv, units
+from ...io import LOAD_COLUMNS, POSE_COLUMNS, files, length_columns, read_csv, units
 from ...io.progress import Progress
 from ...model.design import load_design
 from ...model.limits import check_steps
@@ -35,7 +35,7 @@ def simulate(args) -> int:
         return dynamics.Table(rows[:, 0], to_si(rows[:, 1:]))
 
     if args.lengths_file:
-        lengths = table("lengths_file", [f"L{i + 1}_mm" for i in range(design.n_legs)],
+        lengths = table("lengths_file", length_columns(design.n_legs),
                         units.m_from_mm)
     else:
         from ...analysis.motion import lengths_for_poses

@@ -4,7 +4,7 @@ sample (``--lengths --forces``) or one a row of ``--file`` (pcm.analysis.sensing
 from __future__ import annotations
 
 from ...analysis.sensing import sense, sense_rows
-from ...io import files, not_converged, read_csv, units
+from ...io import files, length_columns, not_converged, read_csv, tension_columns, units
 from ...io.progress import Progress
 from ...model.design import load_design
 from ...solver.results import SolveOptions
@@ -22,7 +22,7 @@ def run(args) -> int:
             raise BadInput("--forces goes with --lengths; --file holds the forces (T1_N ..)")
         n = design.n_legs
         rows = files.reading("sense_file", lambda: read_csv(
-            args.sense_file, [f"L{i + 1}_mm" for i in range(n)] + [f"T{i + 1}_N" for i in range(n)]))
+            args.sense_file, length_columns(n) + tension_columns(n)))
         res = sense_rows(design, units.lengths_from_mm(rows[:, :n], design, "sense_file"),
                          rows[:, n:], progress=Progress(not args.json, label="sense: samples"),
                          **kw)

@@ -5,7 +5,7 @@ adds to it."""
 from __future__ import annotations
 
 from ...analysis.freesets import ik_free
-from ...io import POSE_COLUMNS, files, not_converged, read_csv, units
+from ...io import POSE_COLUMNS, files, length_columns, not_converged, read_csv, units
 from ...io.progress import Progress
 from ...model.design import load_design
 from ...solver.results import SolveOptions
@@ -61,7 +61,7 @@ def _path(args, design, load) -> int:
                          fixed_lengths=fixed, **load, options=opts, progress=bar)
     else:
         rows = files.reading("lengths_file", lambda: read_csv(
-            args.lengths_file, [f"L{i + 1}_mm" for i in range(design.n_legs)]))
+            args.lengths_file, length_columns(design.n_legs)))
         res = solve_path(design, lengths=units.lengths_from_mm(rows, design, "lengths_file"),
                          **load, options=opts, progress=bar)
     failed = not_converged(res.converged, "rows", True, "the path went on from the last good row")
