@@ -33,6 +33,8 @@ MOVED = {
 #: Public short path (under pcm) -> the module in its wing: ``pcm.viewer`` is
 #: :mod:`pcm.app.viewer` (pcm/__init__.py's ``_MODULES`` gives the attribute).
 ALIASES = {"viewer": "app.viewer"}
+#: Both, as the finder looks names up (it is asked about every import in the process).
+_PATHS = {**MOVED, **ALIASES}
 
 
 def new_name(fullname: str) -> str | None:
@@ -40,10 +42,9 @@ def new_name(fullname: str) -> str | None:
     or of a public alias (``pcm.viewer`` -> ``pcm.app.viewer``), or None if ``fullname``
     is neither."""
     parts = fullname.split(".")
-    table = {**MOVED, **ALIASES}
-    if parts[0] != "pcm" or len(parts) < 2 or parts[1] not in table:
+    if parts[0] != "pcm" or len(parts) < 2 or parts[1] not in _PATHS:
         return None
-    return ".".join(["pcm", table[parts[1]], *parts[2:]])
+    return ".".join(["pcm", _PATHS[parts[1]], *parts[2:]])
 
 
 class _Alias(importlib.abc.MetaPathFinder, importlib.abc.Loader):
